@@ -1,0 +1,849 @@
+#include "config/config_loader.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <tuple>
+
+#include "config/overrides.hpp"
+#include "config/waypoints_csv.hpp"
+#include "config/yaml_reader.hpp"
+#include "crtp/uri.hpp"
+#include "formation/formation_shape.hpp"
+#include "formation/vc_trajectory.hpp"
+
+namespace flockd::config {
+
+using formation::LineAxis;
+using formation::ShapeKind;
+using formation::YawMode;
+
+std::string Diagnostic::to_string() const {
+  std::string s = file;
+  if (line > 0) s += ":" + std::to_string(line) + ":" + std::to_string(column);
+  s += ": ";
+  if (!key.empty()) s += key + ": ";
+  return s + reason;
+}
+
+std::string to_string(const std::vector<Diagnostic>& diagnostics) {
+  std::string out;
+  for (const auto& d : diagnostics) out += d.to_string() + "\n";
+  return out;
+}
+
+namespace {
+
+const std::vector<std::string> kSections = {"stream",     "radios",  "drones", "formation",
+                                            "trajectory", "mission", "health", "control",
+                                            "recording",  "simulation"};
+
+constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
+constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock};
+constexpr std::array kLostPolicies{LostPolicy::land, LostPolicy::stop};
+constexpr std::array kShapeKinds{ShapeKind::polygon, ShapeKind::line,   ShapeKind::grid,
+                                 ShapeKind::wedge,   ShapeKind::layers, ShapeKind::offsets};
+constexpr std::array kLayerShapes{ShapeKind::polygon, ShapeKind::line, ShapeKind::grid,
+                                  ShapeKind::wedge};
+constexpr std::array kLineAxes{LineAxis::lateral, LineAxis::longitudinal, LineAxis::vertical};
+constexpr std::array kYawModes{YawMode::path_facing, YawMode::fixed, YawMode::waypoints};
+
+// The brief's default: a polygon whose radius is d_max, as in the paper.
+constexpr double kDefaultDMax = 1.414;
+// sockaddr_un::sun_path is 108 bytes with the terminating NUL.
+constexpr std::size_t kMaxSocketPath = 107;
+constexpr int kMaxRadioId = 31;
+
+// The keys that describe one shape (besides shape, d_min, d_max and phase).
+std::vector<std::string> shape_keys(ShapeKind k) {
+  switch (k) {
+    case ShapeKind::polygon:
+      return {"radius", "side"};
+    case ShapeKind::line:
+      return {"spacing", "axis"};
+    case ShapeKind::grid:
+      return {"spacing", "columns"};
+    case ShapeKind::wedge:
+      return {"spacing", "angle"};
+    case ShapeKind::layers:
+      return {"layers", "layer_spacing", "layer_shape"};
+    case ShapeKind::offsets:
+      return {"offsets"};
+  }
+  return {};
+}
+
+bool is_name_char(char c) {
+  return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
+}
+
+std::optional<std::string> read_text_file(const std::filesystem::path& path, std::string& error) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    error = std::strerror(errno);
+    return std::nullopt;
+  }
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) {
+    error = std::strerror(errno);
+    return std::nullopt;
+  }
+  return ss.str();
+}
+
+// Octal permission bits, written 0660, "0660", 660 or 0o660.
+std::optional<std::uint32_t> parse_mode(std::string_view s) {
+  if (s.starts_with("0o")) s.remove_prefix(2);
+  if (s.empty() || s.size() > 4) return std::nullopt;
+  std::uint32_t v = 0;
+  for (char c : s) {
+    if (c < '0' || c > '7') return std::nullopt;
+    v = v * 8 + static_cast<std::uint32_t>(c - '0');
+  }
+  return v <= 0777 ? std::optional(v) : std::nullopt;
+}
+
+// The link a URI names: two drones on the same link would answer each other's packets.
+using LinkKey = std::tuple<std::string, int, crtp::DataRate, std::uint64_t>;
+LinkKey link_of(const crtp::RadioUri& u) {
+  std::string dongle = std::holds_alternative<int>(u.dongle)
+                           ? "#" + std::to_string(std::get<int>(u.dongle))
+                           : std::get<std::string>(u.dongle);
+  return {dongle, u.channel, u.rate, u.address};
+}
+
+class ConfigReader {
+ public:
+  ConfigReader(DiagnosticSink& sink, std::filesystem::path base_dir)
+      : sink_(sink), base_dir_(std::move(base_dir)) {}
+
+  FlightConfig read(const YAML::Node& root);
+
+ private:
+  struct SeenDrone {
+    Field uri_field;
+    std::optional<crtp::RadioUri> uri;
+  };
+
+  void read_stream(const Field& f, StreamConfig& s);
+  void read_radios(const std::optional<Field>& f, std::vector<RadioConfig>& radios);
+  void read_drones(const Field& f, std::vector<DroneConfig>& drones);
+  void check_drone_radios(const std::vector<RadioConfig>& radios);
+  void read_formation(const std::optional<Field>& f, FormationConfig& fc);
+  void read_shape_keys(MapReader& m, ShapeKind kind, formation::ShapeSpec& s);
+  void read_trajectory(const Field& f, formation::TrajectorySpec& t);
+  std::optional<formation::WaypointsSegment> read_waypoints(const Field& f,
+                                                            std::optional<bool> with_yaw);
+  std::optional<formation::WaypointsSegment> read_waypoints_file(const Field& f,
+                                                                 std::optional<bool> with_yaw);
+  std::optional<formation::SegmentSpec> read_segment(const Field& f, std::optional<bool> with_yaw);
+  void read_mission(const std::optional<Field>& f, MissionConfig& m, std::size_t drone_count);
+  void read_health(const std::optional<Field>& f, HealthConfig& h, double rate_hz);
+  void read_control(const Field& f, ControlConfig& c);
+  void read_recording(const Field& f, RecordingConfig& r);
+  void read_simulation(const Field& f, SimulationConfig& s);
+
+  // A required number, reported when missing.
+  std::optional<double> required_number(MapReader& m, std::string_view key, const Range& range);
+  std::optional<formation::Vec3> read_point(const Field& f);  // z above the ground
+  bool not_zero(const Field& f, double v);
+
+  DiagnosticSink& sink_;
+  std::filesystem::path base_dir_;
+  Field root_field_;
+  bool radios_declared_ = false;
+  bool radios_ok_ = true;
+  std::vector<SeenDrone> seen_drones_;
+};
+
+std::optional<double> ConfigReader::required_number(MapReader& m, std::string_view key,
+                                                    const Range& range) {
+  auto f = m.require(key);
+  if (!f) return std::nullopt;
+  return read_number(sink_, *f, range);
+}
+
+std::optional<formation::Vec3> ConfigReader::read_point(const Field& f) {
+  auto p = read_vec3(sink_, f);
+  if (p && !(p->z() > 0.0)) {
+    sink_.error(f.path + "[2]", f.item(2).mark(),
+                "z must be > 0 (above the ground), got " + format_number(p->z()));
+    return std::nullopt;
+  }
+  return p;
+}
+
+bool ConfigReader::not_zero(const Field& f, double v) {
+  if (v != 0.0) return true;
+  sink_.error(f.path, f.mark(), "must not be 0");
+  return false;
+}
+
+FlightConfig ConfigReader::read(const YAML::Node& root) {
+  FlightConfig cfg;
+  cfg.formation.limits.d_max = kDefaultDMax;
+  root_field_ = Field{root, "", YAML::Mark()};
+  root_field_.key_mark = root.Mark();
+  MapReader top(sink_, root_field_);
+  if (!top.valid()) return cfg;
+
+  if (auto f = top.get("stream")) read_stream(*f, cfg.stream);
+  read_radios(top.get("radios"), cfg.radios);
+  if (auto f = top.require("drones")) read_drones(*f, cfg.drones);
+  check_drone_radios(cfg.radios);
+  read_formation(top.get("formation"), cfg.formation);
+  if (auto f = top.require("trajectory")) read_trajectory(*f, cfg.trajectory);
+  read_mission(top.get("mission"), cfg.mission, cfg.drones.size());
+  read_health(top.get("health"), cfg.health, cfg.stream.rate_hz);
+  if (auto f = top.get("control")) read_control(*f, cfg.control);
+  if (auto f = top.get("recording")) read_recording(*f, cfg.recording);
+  if (auto f = top.get("simulation")) read_simulation(*f, cfg.simulation);
+  top.finish();
+  return cfg;
+}
+
+void ConfigReader::read_stream(const Field& f, StreamConfig& s) {
+  MapReader m(sink_, f);
+  m.number("rate_hz", s.rate_hz, Range::positive(1000));
+  m.enumeration("setpoint", s.setpoint, kSetpointKinds);
+  m.number("lookahead_s", s.lookahead_s, Range::closed(0, 1));
+  m.finish();
+}
+
+void ConfigReader::read_radios(const std::optional<Field>& f, std::vector<RadioConfig>& radios) {
+  radios.clear();
+  if (!f || f->node.IsNull()) {
+    radios.push_back(RadioConfig{});  // one crazyradio, id 0
+    return;
+  }
+  radios_declared_ = true;
+  const std::size_t errors_before = sink_.count();
+  auto items = read_sequence(sink_, *f);
+  if (!items) {
+    radios_ok_ = false;
+    return;
+  }
+  if (items->empty()) {
+    sink_.error(f->path, f->mark(),
+                "at least one radio is needed (leave radios out for one crazyradio with id 0)");
+  }
+  std::map<int, Field> ids;
+  std::map<std::string, Field> serials;
+  for (const Field& item : *items) {
+    MapReader m(sink_, item);
+    RadioConfig r;
+    if (auto id = m.require("id")) {
+      if (auto v = read_integer(sink_, *id, 0, kMaxRadioId)) {
+        r.id = static_cast<int>(*v);
+        if (auto [it, fresh] = ids.emplace(r.id, *id); !fresh) {
+          sink_.error(id->path, id->mark(),
+                      "radio id " + std::to_string(r.id) + " is declared twice (first as " +
+                          it->second.path.substr(0, it->second.path.find(']') + 1) + " at " +
+                          sink_.where(it->second.path, it->second.mark()) + ")");
+        }
+      }
+    }
+    m.enumeration("driver", r.driver, kRadioDrivers);
+    if (auto serial = m.get("serial")) {
+      if (auto v = read_string(sink_, *serial)) {
+        r.serial = *v;
+        if (!r.serial.empty()) {
+          if (auto [it, fresh] = serials.emplace(r.serial, *serial); !fresh) {
+            sink_.error(serial->path, serial->mark(),
+                        "serial \"" + r.serial + "\" is given twice (first at " +
+                            sink_.where(it->second.path, it->second.mark()) + ")");
+          }
+        }
+      }
+    }
+    m.finish();
+    radios.push_back(r);
+  }
+  radios_ok_ = sink_.count() == errors_before;
+}
+
+void ConfigReader::read_drones(const Field& f, std::vector<DroneConfig>& drones) {
+  auto items = read_sequence(sink_, f);
+  if (!items) return;
+  if (items->empty()) sink_.error(f.path, f.mark(), "at least one drone is needed");
+  std::map<std::string, Field> names;
+  std::map<LinkKey, Field> links;
+  for (const Field& item : *items) {
+    MapReader m(sink_, item);
+    DroneConfig d;
+    SeenDrone seen;
+    if (auto name = m.require("name")) {
+      if (auto v = read_string(sink_, *name)) {
+        const bool chars_ok = std::all_of(v->begin(), v->end(), is_name_char);
+        if (v->empty() || v->size() > 32 || !chars_ok) {
+          sink_.error(name->path, name->mark(),
+                      "a name is 1 to 32 letters, digits, '_', '-' or '.', got " +
+                          describe(name->node));
+        } else if (auto [it, fresh] = names.emplace(*v, *name); !fresh) {
+          sink_.error(name->path, name->mark(),
+                      "duplicate name \"" + *v + "\" (also " + it->second.path + " at " +
+                          sink_.where(it->second.path, it->second.mark()) + ")");
+        }
+        d.name = *v;
+      }
+    }
+    if (auto uri = m.require("uri")) {
+      if (auto v = read_string(sink_, *uri)) {
+        auto parsed = crtp::parse_uri(*v);
+        if (!parsed) {
+          sink_.error(uri->path, uri->mark(), parsed.error());  // names the URI and the part
+        } else {
+          seen = SeenDrone{*uri, parsed.value()};
+          if (auto [it, fresh] = links.emplace(link_of(parsed.value()), *uri); !fresh) {
+            sink_.error(uri->path, uri->mark(),
+                        "duplicate URI: " + it->second.path + " at " +
+                            sink_.where(it->second.path, it->second.mark()) +
+                            " already uses this radio link");
+          }
+        }
+        d.uri = *v;
+      }
+    }
+    m.vec3("initial_position", d.initial_position);
+    m.angle("initial_yaw", d.initial_yaw, Range::closed(-360, 360));
+    m.finish();
+    drones.push_back(d);
+    seen_drones_.push_back(seen);
+  }
+}
+
+void ConfigReader::check_drone_radios(const std::vector<RadioConfig>& radios) {
+  if (!radios_ok_) return;
+  std::string declared;
+  for (const auto& r : radios) declared += (declared.empty() ? "" : ", ") + std::to_string(r.id);
+  for (const SeenDrone& d : seen_drones_) {
+    if (!d.uri) continue;
+    if (const int* index = std::get_if<int>(&d.uri->dongle)) {
+      const bool found = std::any_of(radios.begin(), radios.end(),
+                                     [&](const RadioConfig& r) { return r.id == *index; });
+      if (!found) {
+        sink_.error(d.uri_field.path, d.uri_field.mark(),
+                    "radio " + std::to_string(*index) + " is not declared in radios (" +
+                        (radios_declared_ ? "declared: " + declared
+                                          : std::string("radios is left out, so there is only "
+                                                        "one crazyradio with id 0")) +
+                        ")");
+      }
+    } else {
+      const auto& serial = std::get<std::string>(d.uri->dongle);
+      const bool found = std::any_of(radios.begin(), radios.end(),
+                                     [&](const RadioConfig& r) { return r.serial == serial; });
+      if (!found) {
+        sink_.error(d.uri_field.path, d.uri_field.mark(),
+                    "no radio in radios has serial \"" + serial + "\"");
+      }
+    }
+  }
+}
+
+void ConfigReader::read_shape_keys(MapReader& m, ShapeKind kind, formation::ShapeSpec& s) {
+  switch (kind) {
+    case ShapeKind::polygon: {
+      m.number("radius", s.radius, Range::closed(0, 100));
+      auto side = m.get("side");
+      if (side) {
+        if (auto v = read_number(sink_, *side, Range::closed(0, 100))) s.side = *v;
+      }
+      if (s.radius > 0.0 && s.side > 0.0) {
+        sink_.error(side->path, side->mark(), "give radius or side, not both");
+      }
+      break;
+    }
+    case ShapeKind::line:
+      m.number("spacing", s.spacing, Range::positive(100));
+      m.enumeration("axis", s.axis, kLineAxes);
+      break;
+    case ShapeKind::grid:
+      m.number("spacing", s.spacing, Range::positive(100));
+      m.integer("columns", s.columns, 0, 1000);
+      break;
+    case ShapeKind::wedge:
+      m.number("spacing", s.spacing, Range::positive(100));
+      m.angle("angle", s.wedge_angle, Range::open(0, 180));
+      break;
+    case ShapeKind::layers: {
+      m.integer("layers", s.layer_count, 1, 100);
+      m.number("layer_spacing", s.layer_spacing, Range::positive(100));
+      if (!m.contains("layer_shape") || m.enumeration("layer_shape", s.layer_shape, kLayerShapes)) {
+        read_shape_keys(m, s.layer_shape, s);
+      } else {
+        for (ShapeKind k : kLayerShapes) {
+          for (const auto& key : shape_keys(k)) m.ignore(key);
+        }
+      }
+      break;
+    }
+    case ShapeKind::offsets: {
+      auto f = m.require("offsets");
+      if (!f) break;
+      auto items = read_sequence(sink_, *f);
+      if (!items) break;
+      if (items->empty()) sink_.error(f->path, f->mark(), "needs at least one [x, y, z]");
+      for (const Field& item : *items) {
+        if (auto v = read_numbers(sink_, item, 3, 4, "[x, y, z] or [x, y, z, yaw]")) {
+          formation::Slot slot;
+          slot.offset = formation::Vec3((*v)[0], (*v)[1], (*v)[2]);
+          if (v->size() == 4) slot.yaw = formation::deg2rad((*v)[3]);
+          s.offsets.push_back(slot);
+        }
+      }
+      break;
+    }
+  }
+}
+
+void ConfigReader::read_formation(const std::optional<Field>& f, FormationConfig& fc) {
+  const std::size_t errors_before = sink_.count();
+  const Field field = f ? *f : Field{YAML::Node(), "formation", root_field_.key_mark};
+  MapReader m(sink_, field);
+  const bool shape_ok = !m.contains("shape") || m.enumeration("shape", fc.shape.kind, kShapeKinds);
+  if (auto d_max = m.get("d_max")) {
+    if (d_max->node.IsNull()) {
+      fc.limits.d_max.reset();
+    } else if (auto v = read_number(sink_, *d_max, Range::positive(1000))) {
+      fc.limits.d_max = *v;
+    }
+  }
+  m.number("d_min", fc.limits.d_min, Range::positive(100));
+  m.angle("phase", fc.shape.phase, Range::closed(-360, 360));
+  if (shape_ok) {
+    read_shape_keys(m, fc.shape.kind, fc.shape);
+  } else {
+    for (ShapeKind k : kShapeKinds) {
+      for (const auto& key : shape_keys(k)) m.ignore(key);
+    }
+  }
+  const ShapeKind kind = fc.shape.kind;
+  m.finish([&](std::string_view key) -> std::optional<std::string> {
+    std::string users;
+    for (ShapeKind k : kShapeKinds) {
+      const auto keys = shape_keys(k);
+      if (std::find(keys.begin(), keys.end(), key) != keys.end()) {
+        users += (users.empty() ? "" : ", ") + std::string(to_string(k));
+      }
+    }
+    if (users.empty()) return std::nullopt;
+    return "does not apply to shape " + std::string(to_string(kind)) + " (it is a key of " +
+           users + ")";
+  });
+
+  if (!m.valid() || sink_.count() != errors_before) return;
+  const bool polygon = kind == ShapeKind::polygon ||
+                       (kind == ShapeKind::layers && fc.shape.layer_shape == ShapeKind::polygon);
+  if (polygon && fc.shape.radius == 0.0 && fc.shape.side == 0.0 && !fc.limits.d_max) {
+    sink_.error(field.path, field.key_mark,
+                "a polygon needs radius or side when d_max is null (its radius is d_max)");
+    return;
+  }
+  if (seen_drones_.empty()) return;
+  const formation::FormationShape shape(fc.shape, fc.limits);
+  auto slots = shape.slots(seen_drones_.size());
+  if (!slots) {
+    sink_.error(field.path, field.key_mark,
+                "infeasible for " + std::to_string(seen_drones_.size()) + " drones: " +
+                    slots.error().message);
+  }
+}
+
+std::optional<formation::WaypointsSegment> ConfigReader::read_waypoints(
+    const Field& f, std::optional<bool> with_yaw) {
+  auto items = read_sequence(sink_, f);
+  if (!items) return std::nullopt;
+  if (items->empty()) {
+    sink_.error(f.path, f.mark(), "needs at least one waypoint");
+    return std::nullopt;
+  }
+  formation::WaypointsSegment w;
+  bool ok = true;
+  const bool yaw_column = with_yaw.value_or(items->front().node.size() == 4);
+  for (const Field& item : *items) {
+    const std::size_t n = item.node.IsSequence() ? item.node.size() : 0;
+    if (with_yaw == false && n == 4) {
+      sink_.error(item.path, item.mark(),
+                  "a 4th element (yaw) is only used with trajectory.yaw: waypoints");
+      ok = false;
+      continue;
+    }
+    const std::size_t want = yaw_column ? 4 : 3;
+    auto v = read_numbers(sink_, item, want, want, yaw_column ? "[x, y, z, yaw]" : "[x, y, z]");
+    if (!v) {
+      ok = false;
+      continue;
+    }
+    if (!((*v)[2] > 0.0)) {
+      sink_.error(item.path + "[2]", item.item(2).mark(),
+                  "z must be > 0 (above the ground), got " + format_number((*v)[2]));
+      ok = false;
+      continue;
+    }
+    w.points.emplace_back((*v)[0], (*v)[1], (*v)[2]);
+    if (yaw_column) w.yaws.push_back(formation::deg2rad((*v)[3]));
+  }
+  if (!ok) return std::nullopt;
+  return w;
+}
+
+std::optional<formation::WaypointsSegment> ConfigReader::read_waypoints_file(
+    const Field& f, std::optional<bool> with_yaw) {
+  auto name = read_string(sink_, f);
+  if (!name) return std::nullopt;
+  if (name->empty()) {
+    sink_.error(f.path, f.mark(), "expected a CSV file name");
+    return std::nullopt;
+  }
+  // A name given on the command line is taken from the working directory.
+  std::filesystem::path path(*name);
+  if (path.is_relative() && sink_.override_for(f.path) == nullptr) path = base_dir_ / path;
+  std::string error;
+  auto text = read_text_file(path, error);
+  if (!text) {
+    sink_.error(f.path, f.mark(), "cannot read \"" + path.string() + "\": " + error);
+    return std::nullopt;
+  }
+  auto parsed = parse_waypoints_csv(*text, path.string(), with_yaw.value_or(false), f.path);
+  if (!parsed) {
+    for (auto d : parsed.error()) {
+      if (d.line == 0) {
+        sink_.error(f.path, f.mark(), "\"" + path.string() + "\": " + d.reason);
+      } else {
+        sink_.add(std::move(d));
+      }
+    }
+    return std::nullopt;
+  }
+  return std::move(parsed).value();
+}
+
+std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
+                                                                 std::optional<bool> with_yaw) {
+  static const std::vector<std::string> kinds = {"waypoints", "line",    "arc",    "circle",
+                                                 "helix",     "figure8", "rotate", "hold"};
+  if (!f.node.IsMap() || f.node.size() != 1) {
+    sink_.error(f.path, f.mark(),
+                "expected a segment, a map with one key naming its kind (" + [] {
+                  std::string list;
+                  for (const auto& k : kinds) list += (list.empty() ? "" : ", ") + k;
+                  return list;
+                }() + "), got " +
+                    (f.node.IsMap() ? std::to_string(f.node.size()) + " keys" : describe(f.node)));
+    return std::nullopt;
+  }
+  const auto entry = f.node.begin();
+  const std::string kind = entry->first.Scalar();
+  const Field v{entry->second, f.path + "." + kind, entry->first.Mark()};
+  const std::size_t errors_before = sink_.count();
+
+  if (kind == "waypoints") {
+    auto w = read_waypoints(v, with_yaw);
+    if (!w) return std::nullopt;
+    return formation::SegmentSpec(std::move(*w));
+  }
+  if (kind == "rotate") {
+    auto deg = read_number(sink_, v, Range::closed(-3600, 3600));
+    if (!deg || !not_zero(v, *deg)) return std::nullopt;
+    return formation::SegmentSpec(formation::RotateSegment{formation::deg2rad(*deg)});
+  }
+  if (kind == "hold") {
+    auto s = read_number(sink_, v, Range::positive(3600));
+    if (!s) return std::nullopt;
+    return formation::SegmentSpec(formation::HoldSegment{*s});
+  }
+  if (std::find(kinds.begin(), kinds.end(), kind) == kinds.end()) {
+    sink_.error(v.path, v.key_mark, "unknown segment kind" + suggestion_for(kind, kinds));
+    return std::nullopt;
+  }
+
+  MapReader m(sink_, v);
+  if (!m.valid()) return std::nullopt;
+  if (v.node.IsNull()) {
+    sink_.error(v.path, v.mark(), "expected a map of the " + kind + "'s parameters");
+    return std::nullopt;
+  }
+  std::optional<formation::SegmentSpec> out;
+  if (kind == "line") {
+    formation::LineSegment line;
+    auto to = m.get("to");
+    auto length = m.get("length");
+    if (to && length) {
+      sink_.error(length->path, length->key_mark, "give to or length, not both");
+    } else if (to) {
+      line.to = read_point(*to);
+    } else if (length) {
+      if (auto l = read_number(sink_, *length, Range::positive(1000))) line.length = *l;
+    } else {
+      sink_.error(v.path, v.mark(), "needs to: [x, y, z] or length");
+    }
+    out = line;
+  } else if (kind == "arc") {
+    formation::ArcSegment arc;
+    if (auto r = required_number(m, "radius", Range::positive(100))) arc.radius = *r;
+    if (auto a = m.require("angle")) {
+      if (auto deg = read_number(sink_, *a, Range::closed(-3600, 3600)); deg && not_zero(*a, *deg)) {
+        arc.angle = formation::deg2rad(*deg);
+      }
+    }
+    m.number("climb", arc.climb, Range::closed(-100, 100));
+    out = arc;
+  } else if (kind == "circle" || kind == "helix") {
+    formation::ArcSegment arc;
+    arc.climb = 0.0;
+    if (auto r = required_number(m, "radius", Range::positive(100))) arc.radius = *r;
+    double turns = 1.0;
+    auto t = kind == "helix" ? m.require("turns") : m.get("turns");
+    if (t) {
+      if (auto n = read_number(sink_, *t, Range::closed(-100, 100)); n && not_zero(*t, *n)) {
+        turns = *n;
+      }
+    }
+    arc.angle = formation::deg2rad(360.0 * turns);
+    if (kind == "helix") {
+      if (auto c = required_number(m, "climb", Range::closed(-100, 100))) arc.climb = *c;
+    }
+    out = arc;
+  } else if (kind == "figure8") {
+    formation::Figure8Segment f8;
+    if (auto l = required_number(m, "length", Range::positive(1000))) f8.length = *l;
+    if (auto w = required_number(m, "width", Range::positive(1000))) f8.width = *w;
+    m.number("climb", f8.climb, Range::closed(-100, 100));
+    out = f8;
+  }
+  m.finish();
+  if (sink_.count() != errors_before) return std::nullopt;
+  return out;
+}
+
+void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t) {
+  const std::size_t errors_before = sink_.count();
+  MapReader m(sink_, f);
+  if (!m.valid()) return;
+  bool start_given = false;
+  if (auto s = m.get("start")) {
+    start_given = true;
+    if (auto p = read_point(*s)) t.start = *p;
+  }
+  const bool start_yaw_given = m.contains("start_yaw");
+  m.angle("start_yaw", t.start_yaw, Range::closed(-360, 360));
+  // The yaw mode decides the waypoints' shape; if it is wrong, take rows as they come.
+  std::optional<bool> with_yaw = false;
+  if (m.contains("yaw")) {
+    with_yaw = m.enumeration("yaw", t.yaw, kYawModes) ? std::optional(t.yaw == YawMode::waypoints)
+                                                       : std::nullopt;
+  }
+  m.number("max_speed", t.limits.max_speed, Range::positive(10));
+  m.number("max_accel", t.limits.max_accel, Range::positive(20));
+  m.number("max_jerk", t.limits.max_jerk, Range::closed(0, 500));
+  m.angle("max_yaw_rate", t.limits.max_yaw_rate, Range::positive(1440));
+  m.angle("max_yaw_accel", t.limits.max_yaw_accel, Range::positive(7200));
+
+  // Three ways to give the path; exactly one is used.
+  const std::array<std::optional<Field>, 3> paths = {m.get("waypoints"), m.get("waypoints_csv"),
+                                                      m.get("segments")};
+  std::optional<std::size_t> given;
+  for (std::size_t i = 0; i < paths.size(); ++i) {
+    if (!paths[i]) continue;
+    if (given) {
+      const Field& first = *paths[*given];
+      sink_.error(paths[i]->path, paths[i]->key_mark,
+                  "give only one of waypoints, waypoints_csv and segments (" + first.path +
+                      " is given at " + sink_.where(first.path, first.key_mark) + ")");
+      continue;
+    }
+    given = i;
+  }
+  t.segments.clear();
+  if (!given) {
+    sink_.error(f.path, f.key_mark, "needs waypoints, waypoints_csv or segments");
+  } else if (*given == 0) {
+    if (auto w = read_waypoints(*paths[0], with_yaw)) t.segments.emplace_back(std::move(*w));
+  } else if (*given == 1) {
+    if (auto w = read_waypoints_file(*paths[1], with_yaw)) t.segments.emplace_back(std::move(*w));
+  } else if (auto items = read_sequence(sink_, *paths[2])) {
+    if (items->empty()) sink_.error(paths[2]->path, paths[2]->mark(), "needs at least one segment");
+    for (const Field& item : *items) {
+      if (auto seg = read_segment(item, with_yaw)) t.segments.push_back(std::move(*seg));
+    }
+  }
+  m.finish();
+
+  // The VC starts where the path starts unless told otherwise.
+  if (!t.segments.empty()) {
+    if (const auto* w = std::get_if<formation::WaypointsSegment>(&t.segments.front())) {
+      if (!start_given && !w->points.empty()) t.start = w->points.front();
+      if (!start_yaw_given && !w->yaws.empty()) t.start_yaw = w->yaws.front();
+    }
+  }
+  if (sink_.count() != errors_before) return;
+  auto built = formation::VcTrajectory::build(t);
+  if (!built) sink_.error(f.path, f.key_mark, built.error());
+}
+
+void ConfigReader::read_mission(const std::optional<Field>& f, MissionConfig& mc,
+                                std::size_t drone_count) {
+  if (!f) return;
+  MapReader m(sink_, *f);
+  m.number("takeoff_height", mc.takeoff_height, Range::positive(10));
+  m.number("takeoff_speed", mc.takeoff_speed, Range::positive(2));
+  m.number("land_speed", mc.land_speed, Range::positive(2));
+  if (auto md = m.get("min_drones")) {
+    if (auto v = read_integer(sink_, *md, 1, 1000)) {
+      mc.min_drones = static_cast<int>(*v);
+      if (drone_count > 0 && static_cast<std::size_t>(*v) > drone_count) {
+        sink_.error(md->path, md->mark(),
+                    "must be <= the number of drones (" + std::to_string(drone_count) + "), got " +
+                        std::to_string(*v));
+      }
+    }
+  }
+  m.number("keep_out_radius", mc.keep_out_radius, Range::positive(10));
+  if (auto tf = m.get("transition")) {
+    MapReader t(sink_, *tf);
+    auto& tl = mc.transition;
+    t.number("max_relative_speed", tl.max_relative_speed, Range::positive(10));
+    t.number("max_relative_accel", tl.max_relative_accel, Range::positive(50));
+    const bool min_ok = t.number("min_duration", tl.min_duration, Range::closed(0, 600));
+    const bool max_ok = t.number("max_duration", tl.max_duration, Range::positive(600));
+    if ((min_ok || max_ok) && tl.min_duration > tl.max_duration) {
+      const Field at = *t.get(min_ok ? "min_duration" : "max_duration");
+      sink_.error(at.path, at.mark(),
+                  "min_duration (" + format_number(tl.min_duration) +
+                      ") must be <= max_duration (" + format_number(tl.max_duration) + ")");
+    }
+    t.finish();
+  }
+  m.finish();
+}
+
+void ConfigReader::read_health(const std::optional<Field>& f, HealthConfig& h, double rate_hz) {
+  const Field field = f ? *f : Field{YAML::Node(), "health", root_field_.key_mark};
+  MapReader m(sink_, field);
+  const std::size_t errors_before = sink_.count();
+  m.number("degraded_after_s", h.degraded_after_s, Range::positive(10));
+  // The firmware's watchdog levels a drone after 0.5 s without setpoints and stops its
+  // motors after 2 s: a loss noticed later than that is noticed too late.
+  m.number("lost_after_s", h.lost_after_s, Range::positive(2));
+  m.enumeration("on_link_back", h.on_link_back, kLostPolicies);
+  m.finish();
+  if (sink_.count() != errors_before) return;
+  const auto at = [&](std::string_view key) {
+    auto k = m.get(key);
+    return k ? *k : Field{YAML::Node(), m.path_of(key), field.mark()};
+  };
+  if (h.degraded_after_s >= h.lost_after_s) {
+    const Field a = at("degraded_after_s");
+    sink_.error(a.path, a.mark(),
+                "must be less than lost_after_s (" + format_number(h.lost_after_s) + "), got " +
+                    format_number(h.degraded_after_s));
+  } else if (rate_hz > 0.0 && h.degraded_after_s <= 1.0 / rate_hz) {
+    const Field a = at("degraded_after_s");
+    sink_.error(a.path, a.mark(),
+                "must be longer than one setpoint period (1 / stream.rate_hz = " +
+                    format_number(1.0 / rate_hz) + " s), got " +
+                    format_number(h.degraded_after_s));
+  }
+}
+
+void ConfigReader::read_control(const Field& f, ControlConfig& c) {
+  MapReader m(sink_, f);
+  if (auto s = m.get("socket")) {
+    if (auto v = read_string(sink_, *s)) {
+      if (v->empty() || v->front() != '/') {
+        sink_.error(s->path, s->mark(), "must be an absolute path, got " + describe(s->node));
+      } else if (v->size() > kMaxSocketPath) {
+        sink_.error(s->path, s->mark(),
+                    "is " + std::to_string(v->size()) + " characters long; a UNIX socket path has "
+                    "at most " + std::to_string(kMaxSocketPath));
+      } else {
+        c.socket_path = *v;
+      }
+    }
+  }
+  if (auto g = m.get("group")) {
+    if (auto v = read_string(sink_, *g)) {
+      if (v->size() > 32 || !std::all_of(v->begin(), v->end(), is_name_char)) {
+        sink_.error(g->path, g->mark(), "is not a group name: " + describe(g->node));
+      } else {
+        c.group = *v;
+      }
+    }
+  }
+  if (auto md = m.get("mode")) {
+    const auto v = md->node.IsScalar() ? parse_mode(md->node.Scalar()) : std::nullopt;
+    if (!v) {
+      sink_.error(md->path, md->mark(),
+                  "expected octal permission bits such as \"0660\", got " + describe(md->node));
+    } else if ((*v & 0002) != 0) {
+      sink_.error(md->path, md->mark(),
+                  "must not let others write: anyone could fly the swarm (use 0660 and a group)");
+    } else {
+      c.mode = *v;
+    }
+  }
+  m.integer("max_clients", c.max_clients, 1, 1024);
+  m.finish();
+}
+
+void ConfigReader::read_recording(const Field& f, RecordingConfig& r) {
+  MapReader m(sink_, f);
+  m.string("path", r.path);
+  m.number("flush_interval_s", r.flush_interval_s, Range::positive(60));
+  m.finish();
+}
+
+void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
+  MapReader m(sink_, f);
+  if (auto seed = m.get("seed")) {
+    if (auto v = read_unsigned(sink_, *seed)) s.seed = *v;
+  }
+  m.boolean("realtime", s.realtime);
+  m.number("position_noise_m", s.position_noise_m, Range::closed(0, 1));
+  m.finish();
+}
+
+LoadResult load(std::string_view text, const std::string& name,
+                const std::filesystem::path& base_dir, const std::vector<Override>& overrides) {
+  DiagnosticSink sink(name);
+  YAML::Node root;
+  try {
+    root = YAML::Load(std::string(text));
+  } catch (const YAML::Exception& e) {
+    const bool has_mark = !e.mark.is_null();
+    sink.add(Diagnostic{name, has_mark ? e.mark.line + 1 : 1, has_mark ? e.mark.column + 1 : 1, "",
+                        e.msg});
+    return unexpected(sink.take());
+  }
+  if (!root.IsDefined() || root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+  apply_overrides(root, overrides, kSections, sink);
+  FlightConfig cfg = ConfigReader(sink, base_dir).read(root);
+  if (sink.count() > 0) return unexpected(sink.take());
+  cfg.source = name;
+  return cfg;
+}
+
+}  // namespace
+
+LoadResult load_config(const std::string& path, const std::vector<Override>& overrides) {
+  std::string error;
+  auto text = read_text_file(path, error);
+  if (!text) return unexpected(std::vector{Diagnostic{path, 0, 0, "", "cannot read: " + error}});
+  return load(*text, path, std::filesystem::path(path).parent_path(), overrides);
+}
+
+LoadResult load_config_from_string(std::string_view yaml, std::string_view name,
+                                   const std::vector<Override>& overrides) {
+  const std::string n(name);
+  return load(yaml, n, std::filesystem::path(n).parent_path(), overrides);
+}
+
+}  // namespace flockd::config

@@ -1,0 +1,274 @@
+// print_config: the effective configuration as YAML in the schema's layout. Strings are
+// always double-quoted so that a name like "true" or "0660" reads back as the same string;
+// numbers use the shortest text that reads back as the same double.
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <variant>
+
+#include "config/config_loader.hpp"
+#include "config/yaml_reader.hpp"
+
+namespace flockd::config {
+
+namespace {
+
+std::string number(double v) { return v == 0.0 ? "0" : format_number(v); }
+
+// Degrees that convert back to exactly `rad`: the fewest decimals that do, so 90 prints as
+// 90 and not as 90.00000000000001.
+std::string degrees(double rad) {
+  if (rad == 0.0) return "0";
+  const double deg = formation::rad2deg(rad);
+  const auto reads_back = [&](double d) { return formation::deg2rad(d) == rad; };
+  for (int decimals = 0; decimals <= 15; ++decimals) {
+    char buf[400];
+    const auto [end, ec] =
+        std::to_chars(buf, buf + sizeof buf, deg, std::chars_format::fixed, decimals);
+    if (ec != std::errc()) break;
+    double d = 0.0;
+    std::from_chars(buf, end, d);
+    if (reads_back(d)) return std::string(buf, end);
+  }
+  for (int precision = 1; precision <= 17; ++precision) {
+    char buf[64];
+    const auto [end, ec] =
+        std::to_chars(buf, buf + sizeof buf, deg, std::chars_format::general, precision);
+    if (ec != std::errc()) break;
+    double d = 0.0;
+    std::from_chars(buf, end, d);
+    if (reads_back(d)) return std::string(buf, end);
+  }
+  // rad2deg and deg2rad round; the degrees that map back may be a few ulps away.
+  double up = deg, down = deg;
+  for (int i = 0; i < 64; ++i) {
+    if (reads_back(up)) return format_number(up);
+    if (reads_back(down)) return format_number(down);
+    up = std::nextafter(up, HUGE_VAL);
+    down = std::nextafter(down, -HUGE_VAL);
+  }
+  // Not every double is deg2rad of some double; this one reads back within an ulp.
+  return format_number(deg);
+}
+
+std::string quoted(std::string_view s) {
+  std::string out = "\"";
+  for (char c : s) {
+    switch (c) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\x%02x", static_cast<unsigned>(c));
+          out += buf;
+        } else {
+          out += c;
+        }
+    }
+  }
+  return out + "\"";
+}
+
+std::string vec(const formation::Vec3& v) {
+  return "[" + number(v.x()) + ", " + number(v.y()) + ", " + number(v.z()) + "]";
+}
+
+std::string boolean(bool b) { return b ? "true" : "false"; }
+
+class Writer {
+ public:
+  void section(std::string_view name) { out_ += std::string(name) + ":\n"; }
+  void key(int indent, std::string_view name, std::string_view value) {
+    out_ += std::string(indent, ' ') + std::string(name) + ": " + std::string(value) + "\n";
+  }
+  void open(int indent, std::string_view name) {
+    out_ += std::string(indent, ' ') + std::string(name) + ":\n";
+  }
+  // "  - name: value": the first key of a map inside a sequence.
+  void item(int indent, std::string_view name, std::string_view value) {
+    out_ += std::string(indent, ' ') + "- " + std::string(name) + ": " + std::string(value) + "\n";
+  }
+  void raw(std::string_view text) { out_ += text; }
+  std::string take() { return std::move(out_); }
+
+ private:
+  std::string out_;
+};
+
+void shape_keys(Writer& w, formation::ShapeKind kind, const formation::ShapeSpec& s) {
+  using formation::ShapeKind;
+  switch (kind) {
+    case ShapeKind::polygon:
+      w.key(2, "radius", number(s.radius));
+      w.key(2, "side", number(s.side));
+      break;
+    case ShapeKind::line:
+      w.key(2, "spacing", number(s.spacing));
+      w.key(2, "axis", to_string(s.axis));
+      break;
+    case ShapeKind::grid:
+      w.key(2, "spacing", number(s.spacing));
+      w.key(2, "columns", std::to_string(s.columns));
+      break;
+    case ShapeKind::wedge:
+      w.key(2, "spacing", number(s.spacing));
+      w.key(2, "angle", degrees(s.wedge_angle));
+      break;
+    case ShapeKind::layers:
+      w.key(2, "layers", std::to_string(s.layer_count));
+      w.key(2, "layer_spacing", number(s.layer_spacing));
+      w.key(2, "layer_shape", to_string(s.layer_shape));
+      // A layer shape is never layers or offsets (the loader refuses them).
+      if (s.layer_shape != ShapeKind::layers && s.layer_shape != ShapeKind::offsets) {
+        shape_keys(w, s.layer_shape, s);
+      }
+      break;
+    case ShapeKind::offsets: {
+      w.open(2, "offsets");
+      for (const auto& slot : s.offsets) {
+        std::string row = "[" + number(slot.offset.x()) + ", " + number(slot.offset.y()) + ", " +
+                          number(slot.offset.z());
+        if (slot.yaw != 0.0) row += ", " + degrees(slot.yaw);
+        w.raw("    - " + row + "]\n");
+      }
+      break;
+    }
+  }
+}
+
+std::string waypoint_rows(const formation::WaypointsSegment& wp) {
+  std::string rows = "[";
+  for (std::size_t i = 0; i < wp.points.size(); ++i) {
+    const auto& p = wp.points[i];
+    rows += std::string(i == 0 ? "" : ", ") + "[" + number(p.x()) + ", " + number(p.y()) + ", " +
+            number(p.z());
+    if (i < wp.yaws.size()) rows += ", " + degrees(wp.yaws[i]);
+    rows += "]";
+  }
+  return rows + "]";
+}
+
+std::string segment(const formation::SegmentSpec& spec) {
+  struct Visitor {
+    std::string operator()(const formation::WaypointsSegment& s) const {
+      return "waypoints: " + waypoint_rows(s);
+    }
+    std::string operator()(const formation::LineSegment& s) const {
+      return s.to ? "line: {to: " + vec(*s.to) + "}" : "line: {length: " + number(s.length) + "}";
+    }
+    std::string operator()(const formation::ArcSegment& s) const {
+      return "arc: {radius: " + number(s.radius) + ", angle: " + degrees(s.angle) +
+             ", climb: " + number(s.climb) + "}";
+    }
+    std::string operator()(const formation::Figure8Segment& s) const {
+      return "figure8: {length: " + number(s.length) + ", width: " + number(s.width) +
+             ", climb: " + number(s.climb) + "}";
+    }
+    std::string operator()(const formation::RotateSegment& s) const {
+      return "rotate: " + degrees(s.angle);
+    }
+    std::string operator()(const formation::HoldSegment& s) const {
+      return "hold: " + number(s.duration);
+    }
+  };
+  return std::visit(Visitor{}, spec);
+}
+
+}  // namespace
+
+std::string print_config(const FlightConfig& c) {
+  Writer w;
+  w.raw("# flockd configuration: every key with its effective value (angles in degrees).\n");
+  if (!c.source.empty()) w.raw("# Read from " + quoted(c.source) + ".\n");
+
+  w.section("stream");
+  w.key(2, "rate_hz", number(c.stream.rate_hz));
+  w.key(2, "setpoint", to_string(c.stream.setpoint));
+  w.key(2, "lookahead_s", number(c.stream.lookahead_s));
+
+  w.section("radios");
+  for (const auto& r : c.radios) {
+    w.item(2, "id", std::to_string(r.id));
+    w.key(4, "driver", to_string(r.driver));
+    w.key(4, "serial", quoted(r.serial));
+  }
+
+  w.section("drones");
+  for (const auto& d : c.drones) {
+    w.item(2, "name", quoted(d.name));
+    w.key(4, "uri", quoted(d.uri));
+    w.key(4, "initial_position", vec(d.initial_position));
+    w.key(4, "initial_yaw", degrees(d.initial_yaw));
+  }
+
+  const auto& f = c.formation;
+  w.section("formation");
+  w.key(2, "shape", to_string(f.shape.kind));
+  w.key(2, "d_max", f.limits.d_max ? number(*f.limits.d_max) : "null");
+  w.key(2, "d_min", number(f.limits.d_min));
+  w.key(2, "phase", degrees(f.shape.phase));
+  shape_keys(w, f.shape.kind, f.shape);
+
+  const auto& t = c.trajectory;
+  w.section("trajectory");
+  w.key(2, "start", vec(t.start));
+  w.key(2, "start_yaw", degrees(t.start_yaw));
+  w.key(2, "yaw", to_string(t.yaw));
+  w.key(2, "max_speed", number(t.limits.max_speed));
+  w.key(2, "max_accel", number(t.limits.max_accel));
+  w.key(2, "max_jerk", number(t.limits.max_jerk));
+  w.key(2, "max_yaw_rate", degrees(t.limits.max_yaw_rate));
+  w.key(2, "max_yaw_accel", degrees(t.limits.max_yaw_accel));
+  w.open(2, "segments");
+  for (const auto& s : t.segments) w.raw("    - " + segment(s) + "\n");
+
+  const auto& m = c.mission;
+  w.section("mission");
+  w.key(2, "takeoff_height", number(m.takeoff_height));
+  w.key(2, "takeoff_speed", number(m.takeoff_speed));
+  w.key(2, "land_speed", number(m.land_speed));
+  w.key(2, "min_drones", std::to_string(m.min_drones));
+  w.key(2, "keep_out_radius", number(m.keep_out_radius));
+  w.open(2, "transition");
+  w.key(4, "max_relative_speed", number(m.transition.max_relative_speed));
+  w.key(4, "max_relative_accel", number(m.transition.max_relative_accel));
+  w.key(4, "min_duration", number(m.transition.min_duration));
+  w.key(4, "max_duration", number(m.transition.max_duration));
+
+  w.section("health");
+  w.key(2, "degraded_after_s", number(c.health.degraded_after_s));
+  w.key(2, "lost_after_s", number(c.health.lost_after_s));
+  w.key(2, "on_link_back", to_string(c.health.on_link_back));
+
+  char mode[16];
+  std::snprintf(mode, sizeof mode, "\"%04o\"", static_cast<unsigned>(c.control.mode));
+  w.section("control");
+  w.key(2, "socket", quoted(c.control.socket_path));
+  w.key(2, "group", quoted(c.control.group));
+  w.key(2, "mode", mode);
+  w.key(2, "max_clients", std::to_string(c.control.max_clients));
+
+  w.section("recording");
+  w.key(2, "path", quoted(c.recording.path));
+  w.key(2, "flush_interval_s", number(c.recording.flush_interval_s));
+
+  w.section("simulation");
+  w.key(2, "seed", std::to_string(c.simulation.seed));
+  w.key(2, "realtime", boolean(c.simulation.realtime));
+  w.key(2, "position_noise_m", number(c.simulation.position_noise_m));
+  return w.take();
+}
+
+}  // namespace flockd::config

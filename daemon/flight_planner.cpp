@@ -1,0 +1,104 @@
+#include "daemon/flight_planner.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+namespace flockd::daemon {
+
+using formation::Reference;
+
+formation::FlightPlanSpec plan_spec_from(const config::FlightConfig& c) {
+  formation::FlightPlanSpec s;
+  for (const auto& d : c.drones) {
+    s.initial_positions.push_back(d.initial_position);
+    s.initial_yaws.push_back(d.initial_yaw);
+  }
+  s.shape = c.formation.shape;
+  s.limits = c.formation.limits;
+  s.trajectory = c.trajectory;
+  s.transition = c.mission.transition;
+  s.takeoff_height = c.mission.takeoff_height;
+  s.takeoff_speed = c.mission.takeoff_speed;
+  s.land_speed = c.mission.land_speed;
+  return s;
+}
+
+Result<PlannedFlight> plan_flight(const config::FlightConfig& config) {
+  auto plan = formation::FlightPlan::build(plan_spec_from(config));
+  if (!plan) return unexpected(plan.error());
+  auto report =
+      formation::analyse(*plan, config.formation.limits.d_min, 1.0 / config.stream.rate_hz);
+  return PlannedFlight{std::move(*plan), std::move(report)};
+}
+
+namespace {
+
+void line(std::ostream& out, const char* fmt, auto... args) {
+  char buf[512];
+  std::snprintf(buf, sizeof buf, fmt, args...);
+  out << buf << '\n';
+}
+
+}  // namespace
+
+void print_summary(std::ostream& out, const config::FlightConfig& c, const PlannedFlight& f) {
+  const auto& p = f.plan;
+  const auto& r = f.report;
+  line(out, "flight plan: %zu drones, %s formation, %s setpoints at %.0f Hz (%s)", c.drones.size(),
+       std::string(to_string(c.formation.shape.kind)).c_str(),
+       std::string(config::to_string(c.stream.setpoint)).c_str(), c.stream.rate_hz,
+       c.source.c_str());
+  line(out, "  take-off   %7.2f s", 0.0);
+  line(out, "  assemble   %7.2f s  (%s, %.2f s)", p.t_assemble(),
+       std::string(to_string(p.assembly().strategy())).c_str(), p.assembly().duration());
+  line(out, "  fly        %7.2f s  (VC trajectory %.2f s, %zu segments)", p.t_fly(),
+       p.trajectory().duration(), p.trajectory().segments().size());
+  line(out, "  land       %7.2f s", p.t_land());
+  line(out, "  end        %7.2f s", p.duration());
+  line(out, "duration %.2f s", p.duration());
+  line(out, "  %-12s %12s %14s %s", "drone", "peak speed", "peak accel", "slot (VC frame)");
+  for (std::size_t i = 0; i < c.drones.size(); ++i) {
+    const auto& slot = p.slots()[i].offset;
+    line(out, "  %-12s %8.3f m/s %9.3f m/s^2 (%.2f, %.2f, %.2f)", c.drones[i].name.c_str(),
+         r.peak_speed[i], r.peak_accel[i], slot.x(), slot.y(), slot.z());
+  }
+  if (c.drones.size() >= 2) {
+    line(out, "minimum pair separation %.3f m (%s-%s at t = %.2f s; d_min %.3f m)",
+         r.min_separation, c.drones[static_cast<std::size_t>(r.min_pair_i)].name.c_str(),
+         c.drones[static_cast<std::size_t>(r.min_pair_j)].name.c_str(), r.min_separation_t,
+         c.formation.limits.d_min);
+  }
+  if (r.feasible) {
+    line(out, "feasible: yes");
+  } else {
+    line(out, "feasible: no: %s", r.reason.c_str());
+  }
+}
+
+std::size_t write_csv(std::ostream& out, const config::FlightConfig& c,
+                      const formation::FlightPlan& plan) {
+  out << "t,drone,x,y,z,yaw,vx,vy,vz,ax,ay,az\n";
+  const std::size_t n = plan.drones();
+  std::vector<Reference> refs(n);
+  const double dt = 1.0 / c.stream.rate_hz;
+  const auto ticks = static_cast<std::size_t>(std::ceil(plan.duration() / dt - 1e-9));
+  std::size_t rows = 0;
+  char buf[320];
+  for (std::size_t k = 0; k <= ticks; ++k) {
+    const double t = std::min(plan.duration(), static_cast<double>(k) * dt);
+    plan.sample(t, refs);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Reference& r = refs[i];
+      std::snprintf(buf, sizeof buf, "%.4f,%s,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f\n",
+                    t, c.drones[i].name.c_str(), r.position.x(), r.position.y(), r.position.z(),
+                    r.yaw, r.velocity.x(), r.velocity.y(), r.velocity.z(), r.acceleration.x(),
+                    r.acceleration.y(), r.acceleration.z());
+      out << buf;
+      ++rows;
+    }
+  }
+  return rows;
+}
+
+}  // namespace flockd::daemon

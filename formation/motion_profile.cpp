@@ -1,0 +1,90 @@
+#include "formation/motion_profile.hpp"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+
+namespace flockd::formation {
+
+ProfileSamples plan_profile(double length, std::span<const double> speed_cap,
+                            std::span<const double> curvature, const ProfileLimits& limits,
+                            double dt) {
+  ProfileSamples out;
+  out.dt = dt;
+  if (length <= 0.0) {
+    out.s = {0.0};
+    out.v = {0.0};
+    out.a = {0.0};
+    return out;
+  }
+  const std::size_t n = speed_cap.size();
+  assert(n >= 3 && curvature.size() == n);
+  const double ds = length / static_cast<double>(n - 1);
+  const double amax2 = limits.max_accel * limits.max_accel;
+  // Tangential acceleration left once the normal part is paid for; never below 10 % so a
+  // profile always makes progress.
+  auto tangential = [&](double v, double kappa) {
+    const double an = v * v * kappa;
+    return std::sqrt(std::max(amax2 - an * an, 0.01 * amax2));
+  };
+
+  std::vector<double> v(n);
+  for (std::size_t k = 0; k < n; ++k) v[k] = std::min(limits.max_speed, speed_cap[k]);
+  v.front() = 0.0;
+  v.back() = 0.0;
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    const double reach = std::sqrt(v[k] * v[k] + 2.0 * tangential(v[k], curvature[k]) * ds);
+    v[k + 1] = std::min(v[k + 1], reach);
+  }
+  for (std::size_t k = n - 1; k > 0; --k) {
+    const double reach =
+        std::sqrt(v[k] * v[k] + 2.0 * tangential(v[k], curvature[k]) * ds);
+    v[k - 1] = std::min(v[k - 1], reach);
+  }
+
+  // Time at each grid point, constant acceleration within a cell.
+  std::vector<double> t(n, 0.0);
+  for (std::size_t k = 0; k + 1 < n; ++k) t[k + 1] = t[k] + 2.0 * ds / (v[k] + v[k + 1]);
+
+  // Resample the speed uniformly in time.
+  const auto m_raw = static_cast<std::size_t>(std::ceil(t.back() / dt)) + 1;
+  std::vector<double> vt(m_raw, 0.0);
+  std::size_t cell = 0;
+  for (std::size_t j = 0; j < m_raw; ++j) {
+    const double tj = std::min(static_cast<double>(j) * dt, t.back());
+    while (cell + 2 < n && t[cell + 1] < tj) ++cell;
+    const double acc = (v[cell + 1] * v[cell + 1] - v[cell] * v[cell]) / (2.0 * ds);
+    vt[j] = std::max(0.0, v[cell] + acc * (tj - t[cell]));
+  }
+  vt.back() = 0.0;
+
+  // Moving average of width 2 a / j: the acceleration (the average's derivative) becomes
+  // (v(t) - v(t - w)) / w, continuous, with |jerk| <= 2 a_max / w = j_max.
+  const double width = 2.0 * limits.max_accel / limits.max_jerk;
+  const auto w = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(width / dt)));
+  const std::size_t m = m_raw + w - 1;
+  out.v.assign(m, 0.0);
+  out.a.assign(m, 0.0);
+  out.s.assign(m, 0.0);
+  double window = 0.0;
+  for (std::size_t j = 0; j < m; ++j) {
+    const double in = j < m_raw ? vt[j] : 0.0;
+    const double leaving = j >= w ? vt[j - w] : 0.0;
+    window += in - leaving;
+    out.v[j] = window / static_cast<double>(w);
+    out.a[j] = (in - leaving) / (static_cast<double>(w) * dt);
+  }
+  out.v.back() = 0.0;
+  out.a.back() = 0.0;
+  for (std::size_t j = 1; j < m; ++j) out.s[j] = out.s[j - 1] + 0.5 * (out.v[j - 1] + out.v[j]) * dt;
+  // Close the small integration error so the motion ends exactly at `length`.
+  const double scale = length / out.s.back();
+  for (std::size_t j = 0; j < m; ++j) {
+    out.s[j] *= scale;
+    out.v[j] *= scale;
+    out.a[j] *= scale;
+  }
+  return out;
+}
+
+}  // namespace flockd::formation

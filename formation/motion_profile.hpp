@@ -1,0 +1,31 @@
+#pragma once
+// A rest-to-rest motion along a 1-D coordinate (arc length, or an angle): the fastest
+// speed profile under a speed cap that varies along the way and an acceleration budget
+// shared with the normal (centripetal) acceleration, then made jerk-limited by a moving
+// average in time, which turns every acceleration step into a ramp. The result is
+// sampled uniformly in time: s, ds/dt and d2s/dt2 are continuous.
+
+#include <span>
+#include <vector>
+
+namespace flockd::formation {
+
+struct ProfileLimits {
+  double max_speed = 1.0;
+  double max_accel = 1.0;  // norm of tangential and normal acceleration together
+  double max_jerk = 4.0;
+};
+
+struct ProfileSamples {
+  double dt = 0.001;
+  std::vector<double> s, v, a;
+  double duration() const { return s.empty() ? 0.0 : dt * static_cast<double>(s.size() - 1); }
+};
+
+// speed_cap and curvature (normal acceleration per unit speed squared) are sampled on a
+// uniform grid of at least 3 points over [0, length]. A zero length gives one sample.
+ProfileSamples plan_profile(double length, std::span<const double> speed_cap,
+                            std::span<const double> curvature, const ProfileLimits& limits,
+                            double dt);
+
+}  // namespace flockd::formation

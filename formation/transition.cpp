@@ -1,0 +1,400 @@
+#include "formation/transition.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <set>
+
+#include "formation/assignment.hpp"
+#include "formation/hermite.hpp"
+
+namespace flockd::formation {
+
+std::string_view to_string(TransitionStrategy s) {
+  switch (s) {
+    case TransitionStrategy::direct: return "direct";
+    case TransitionStrategy::lengthened: return "lengthened";
+    case TransitionStrategy::vertical_staged: return "vertical_staged";
+    case TransitionStrategy::sequential: return "sequential";
+  }
+  return "?";
+}
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kTol = 1e-9;
+
+std::string format(const char* fmt, auto... args) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, fmt, args...);
+  return buf;
+}
+
+SlotState blend(const SlotState& from, const Slot& to, double duration, double u) {
+  SlotState out;
+  if (duration <= 0.0 || u >= 1.0) {
+    out = SlotState::at_rest(to);
+    return out;
+  }
+  u = std::max(0.0, u);
+  const Hermite5 h(u);
+  const Vec3 zero = Vec3::Zero();
+  h.eval(from.offset, from.velocity, from.acceleration, to.offset, zero, zero, duration,
+         out.offset, out.velocity, out.acceleration);
+  double yaw_acc = 0.0;
+  const double yaw_to = from.yaw + wrap_angle(to.yaw - from.yaw);
+  h.eval(from.yaw, from.yaw_rate, 0.0, yaw_to, 0.0, 0.0, duration, out.yaw, out.yaw_rate, yaw_acc);
+  return out;
+}
+
+SlotState stage_sample(const TransitionStage& st, std::size_t i, double t) {
+  const double d = st.t_end - st.t_begin;
+  return blend(st.from[i], st.to[i], d, d > 0.0 ? (t - st.t_begin) / d : 1.0);
+}
+
+bool at_rest(const SlotState& s) {
+  return s.velocity.squaredNorm() < 1e-12 && s.acceleration.squaredNorm() < 1e-12;
+}
+
+// Shortest duration for which every blend keeps within the relative speed and acceleration.
+double stage_duration(const std::vector<SlotState>& from, const std::vector<Slot>& to,
+                      const TransitionLimits& lim) {
+  double dmax = 0.0;
+  bool moving_start = false;
+  for (std::size_t i = 0; i < from.size(); ++i) {
+    dmax = std::max(dmax, (to[i].offset - from[i].offset).norm());
+    moving_start = moving_start || !at_rest(from[i]);
+  }
+  // Peaks of the rest-to-rest quintic: 15/8 d/T in speed, 10/sqrt(3) d/T^2 in acceleration.
+  double T = std::max({lim.min_duration, 1.875 * dmax / lim.max_relative_speed,
+                       std::sqrt(5.773502691896258 * dmax / lim.max_relative_accel)});
+  if (!moving_start) return T;
+  for (; T < lim.max_duration; T *= 1.05) {
+    bool ok = true;
+    for (std::size_t i = 0; i < from.size() && ok; ++i) {
+      for (int k = 0; k <= 64 && ok; ++k) {
+        const SlotState s = blend(from[i], to[i], T, k / 64.0);
+        ok = s.velocity.norm() <= lim.max_relative_speed * 1.001 &&
+             s.acceleration.norm() <= lim.max_relative_accel * 1.001;
+      }
+    }
+    if (ok) break;
+  }
+  return T;
+}
+
+// Closest distance of a relative vector moving on a straight line from d0 to d1; `at` gets
+// the fraction of the way where it happens.
+double closest_approach(const Vec3& d0, const Vec3& d1, double* at = nullptr) {
+  const Vec3 delta = d1 - d0;
+  const double dd = delta.squaredNorm();
+  const double h = dd > 0.0 ? std::clamp(-d0.dot(delta) / dd, 0.0, 1.0) : 0.0;
+  if (at) *at = h;
+  return (d0 + h * delta).norm();
+}
+
+struct Violation {
+  int i = -1, j = -1;  // drones (j = -1: keep-out k)
+  int keep_out = -1;
+  double distance = kInf;
+  double t = 0.0;
+};
+
+// The safety of a plan: closest pair, closest approach to a keep-out, and which drones
+// take part in any violation.
+struct Safety {
+  double min_separation = kInf;
+  double min_clearance = kInf;
+  Violation worst_pair, worst_keep_out;
+  std::set<std::size_t> offenders;
+  bool ok() const { return offenders.empty(); }
+};
+
+void check_pairs(const TransitionStage& st, const TransitionRequest& req,
+                 const TransitionLimits& lim, Safety& out) {
+  const std::size_t n = st.from.size();
+  // A pair that starts closer than d_min may not get closer still.
+  auto bound = [&](std::size_t i, std::size_t j) {
+    return std::min(req.d_min, (st.from[i].offset - st.from[j].offset).norm()) - 1e-6;
+  };
+  auto record = [&](std::size_t i, std::size_t j, double d, double t) {
+    if (d < out.min_separation) {
+      out.min_separation = d;
+      out.worst_pair = {static_cast<int>(i), static_cast<int>(j), -1, d, t};
+    }
+    if (d < bound(i, j)) {
+      out.offenders.insert(i);
+      out.offenders.insert(j);
+    }
+  };
+  const bool rest = std::all_of(st.from.begin(), st.from.end(), at_rest);
+  if (rest) {
+    // Every drone follows the same time law along a straight line, so each pair's relative
+    // vector moves along a straight line too: the closest approach is exact.
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::size_t j = i + 1; j < n; ++j) {
+        const Vec3 d0 = st.from[i].offset - st.from[j].offset;
+        const Vec3 d1 = st.to[i].offset - st.to[j].offset;
+        double h = 0.0;
+        const double d = closest_approach(d0, d1, &h);
+        // The time reported is where h would be under a linear time law: for reports only.
+        record(i, j, d, st.t_begin + h * (st.t_end - st.t_begin));
+      }
+    }
+    return;
+  }
+  const double T = st.t_end - st.t_begin;
+  const auto steps = std::max<std::size_t>(8, static_cast<std::size_t>(std::ceil(T / lim.check_step)));
+  std::vector<Vec3> pos(n);
+  for (std::size_t k = 0; k <= steps; ++k) {
+    const double t = st.t_begin + T * static_cast<double>(k) / static_cast<double>(steps);
+    for (std::size_t i = 0; i < n; ++i) pos[i] = stage_sample(st, i, t).offset;
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::size_t j = i + 1; j < n; ++j) record(i, j, (pos[i] - pos[j]).norm(), t);
+    }
+  }
+}
+
+// Distance from q to the segment [a, b].
+double distance_to_segment(const Vec3& q, const Vec3& a, const Vec3& b) {
+  const Vec3 ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double h = len2 > 0.0 ? std::clamp((q - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return (q - a - h * ab).norm();
+}
+
+void check_keep_outs(const TransitionStage& st, bool last, const TransitionRequest& req,
+                     const TransitionLimits& lim, Safety& out) {
+  if (req.keep_outs.empty()) return;
+  double until = st.t_end;
+  if (last) {
+    for (const auto& k : req.keep_outs) until = std::max(until, std::isfinite(k.until) ? k.until : st.t_end);
+  }
+  // From rest, a slot moves on the straight segment from its start to its target, so the
+  // distance from the keep-out to that segment (in the VC frame) bounds it from below:
+  // only slots the bound cannot clear are sampled.
+  const bool rest = std::all_of(st.from.begin(), st.from.end(), at_rest);
+  for (double t = st.t_begin; t <= until + kTol; t += lim.check_step) {
+    const VcState vc = req.vc_at(t);
+    const Pose pose = vc.pose();
+    const Pose to_vc = pose.inverse();
+    for (std::size_t k = 0; k < req.keep_outs.size(); ++k) {
+      const auto& ko = req.keep_outs[k];
+      if (t > ko.until) continue;
+      const Vec3 centre_vc = to_vc * ko.center;
+      for (std::size_t i = 0; i < st.from.size(); ++i) {
+        if (rest) {
+          const double bound =
+              distance_to_segment(centre_vc, st.from[i].offset, st.to[i].offset) - ko.radius;
+          if (bound > 0.0 && bound >= out.min_clearance) continue;
+        }
+        const Vec3 offset = stage_sample(st, i, std::min(t, st.t_end)).offset;
+        const double clearance = (offset - centre_vc).norm() - ko.radius;
+        if (clearance < out.min_clearance) {
+          out.min_clearance = clearance;
+          out.worst_keep_out = {static_cast<int>(i), -1, static_cast<int>(k), clearance, t};
+        }
+        if (clearance < 0.0) out.offenders.insert(i);
+      }
+    }
+  }
+}
+
+Safety check(const std::vector<TransitionStage>& stages, const TransitionRequest& req,
+             const TransitionLimits& lim) {
+  Safety s;
+  for (std::size_t k = 0; k < stages.size(); ++k) {
+    check_pairs(stages[k], req, lim, s);
+    check_keep_outs(stages[k], k + 1 == stages.size(), req, lim, s);
+  }
+  return s;
+}
+
+std::vector<Slot> rest_slots(const std::vector<SlotState>& s) {
+  std::vector<Slot> out(s.size());
+  for (std::size_t i = 0; i < s.size(); ++i) out[i] = {s[i].offset, s[i].yaw};
+  return out;
+}
+
+std::vector<SlotState> at_rest_states(const std::vector<Slot>& s) {
+  std::vector<SlotState> out(s.size());
+  for (std::size_t i = 0; i < s.size(); ++i) out[i] = SlotState::at_rest(s[i]);
+  return out;
+}
+
+// Appends a stage from where the last one ended (or the request's start) to `to`.
+void push_stage(std::vector<TransitionStage>& stages, const TransitionRequest& req,
+                const std::vector<Slot>& to, const TransitionLimits& lim, double scale = 1.0) {
+  TransitionStage st;
+  st.t_begin = stages.empty() ? req.t_start : stages.back().t_end;
+  st.from = stages.empty() ? req.from : at_rest_states(stages.back().to);
+  st.to = to;
+  st.t_end = st.t_begin + stage_duration(st.from, st.to, lim) * scale;
+  stages.push_back(std::move(st));
+}
+
+double total(const std::vector<TransitionStage>& s) { return s.back().t_end - s.front().t_begin; }
+
+}  // namespace
+
+SlotState Transition::sample(std::size_t drone, double t) const {
+  if (stages_.empty()) return SlotState::at_rest(targets_[drone]);
+  if (t <= stages_.front().t_begin) return stages_.front().from[drone];
+  for (const auto& st : stages_) {
+    if (t < st.t_end) return stage_sample(st, drone, t);
+  }
+  return SlotState::at_rest(targets_[drone]);
+}
+
+void Transition::sample_all(double t, std::span<SlotState> out) const {
+  for (std::size_t i = 0; i < out.size(); ++i) out[i] = sample(i, t);
+}
+
+Result<Transition> plan_transition(const TransitionRequest& req, const TransitionLimits& lim) {
+  const std::size_t n = req.from.size();
+  if (req.to.size() < n) {
+    return unexpected(format("%zu drones but only %zu slots", n, req.to.size()));
+  }
+  if (!req.keep_outs.empty() && !req.vc_at) {
+    return unexpected(std::string("keep-outs need the VC's motion"));
+  }
+  Transition plan;
+  plan.t_start_ = req.t_start;
+  if (n == 0) return plan;
+
+  std::vector<Vec3> from_pts(n), to_pts(req.to.size());
+  for (std::size_t i = 0; i < n; ++i) from_pts[i] = req.from[i].offset;
+  for (std::size_t j = 0; j < req.to.size(); ++j) to_pts[j] = req.to[j].offset;
+  plan.assignment_ = assign_min_cost(squared_distance_costs(from_pts, to_pts));
+  plan.targets_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    plan.targets_[i] = req.to[static_cast<std::size_t>(plan.assignment_[i])];
+  }
+
+  auto accept = [&](std::vector<TransitionStage> stages, TransitionStrategy strategy,
+                    const Safety& s) -> Result<Transition> {
+    if (total(stages) > lim.max_duration + kTol) {
+      return unexpected(format("the transition would take %.1f s, more than max_duration %.1f s",
+                               total(stages), lim.max_duration));
+    }
+    plan.stages_ = std::move(stages);
+    plan.strategy_ = strategy;
+    plan.min_separation_ = s.min_separation;
+    plan.min_clearance_ = s.min_clearance;
+    return plan;
+  };
+
+  // 1. Direct: one blend, as short as the limits allow.
+  std::vector<TransitionStage> direct;
+  push_stage(direct, req, plan.targets_, lim);
+  Safety s = check(direct, req, lim);
+  if (s.ok()) return accept(std::move(direct), TransitionStrategy::direct, s);
+  const Safety first = s;
+
+  // 2. Lengthened: slower blends let a moving VC carry the slots past a keep-out.
+  if (!req.keep_outs.empty()) {
+    for (double scale : {1.25, 1.5, 1.75, 2.0, 2.5, 3.0, 4.0, 6.0}) {
+      std::vector<TransitionStage> longer;
+      push_stage(longer, req, plan.targets_, lim, scale);
+      if (total(longer) > lim.max_duration) break;
+      s = check(longer, req, lim);
+      if (s.ok()) return accept(std::move(longer), TransitionStrategy::lengthened, s);
+    }
+  }
+
+  // 3. Vertically staged: the drones in conflict climb or sink to layers of their own, cross,
+  // and come back to the plane, the return waiting until the keep-outs are clear.
+  const double dz = [&] {
+    double r = req.d_min;
+    for (const auto& k : req.keep_outs) r = std::max(r, k.radius);
+    return r + 0.05;
+  }();
+  for (int widen = 0; widen < 2; ++widen) {
+    std::set<std::size_t> lifted = first.offenders;
+    if (widen == 1) {
+      for (std::size_t i = 0; i < n; ++i) {
+        if ((plan.targets_[i].offset - req.from[i].offset).norm() > 1e-6) lifted.insert(i);
+      }
+    }
+    // Levels by greedy colouring: two drones share a level only if their straight crossings
+    // keep d_min; most conflicts need two levels, one above and one below the plane.
+    std::vector<int> level_of(n, 0);
+    for (std::size_t i : lifted) {
+      for (int k = 1;; ++k) {
+        const int candidate = (k % 2 == 1) ? (k + 1) / 2 : -(k / 2);
+        bool clash = false;
+        for (std::size_t j : lifted) {
+          if (j == i || level_of[j] != candidate) continue;
+          const Vec3 d0 = req.from[i].offset - req.from[j].offset;
+          const Vec3 d1 = plan.targets_[i].offset - plan.targets_[j].offset;
+          clash = closest_approach(d0, d1) < req.d_min;
+          if (clash) break;
+        }
+        if (!clash) {
+          level_of[i] = candidate;
+          break;
+        }
+      }
+    }
+    std::vector<Vec3> level(n, Vec3::Zero());
+    for (std::size_t i = 0; i < n; ++i) level[i] = Vec3(0, 0, dz * level_of[i]);
+    std::vector<Slot> up = rest_slots(req.from), across = plan.targets_;
+    for (std::size_t i = 0; i < n; ++i) {
+      up[i].offset += level[i];
+      across[i].offset += level[i];
+    }
+    std::vector<TransitionStage> staged;
+    push_stage(staged, req, up, lim);
+    push_stage(staged, req, across, lim);
+    const std::size_t before_down = staged.size();
+    for (double wait = 0.0; wait <= lim.max_duration; wait += 0.1) {
+      staged.resize(before_down);
+      if (wait > 0.0) {
+        TransitionStage hold;
+        hold.t_begin = staged.back().t_end;
+        hold.t_end = hold.t_begin + wait;
+        hold.from = at_rest_states(across);
+        hold.to = across;
+        staged.push_back(std::move(hold));
+      }
+      push_stage(staged, req, plan.targets_, lim);
+      if (total(staged) > lim.max_duration) break;
+      s = check(staged, req, lim);
+      if (s.ok()) return accept(std::move(staged), TransitionStrategy::vertical_staged, s);
+      // Waiting only helps against keep-outs that expire or that the VC flies away from.
+      if (req.keep_outs.empty()) break;
+    }
+  }
+
+  // 4. Sequential: one drone at a time, the others holding still.
+  {
+    std::vector<TransitionStage> seq;
+    std::vector<Slot> current = rest_slots(req.from);
+    push_stage(seq, req, current, lim);  // come to rest first if moving
+    for (std::size_t i = 0; i < n; ++i) {
+      if ((plan.targets_[i].offset - current[i].offset).norm() < 1e-9) continue;
+      current[i] = plan.targets_[i];
+      push_stage(seq, req, current, lim);
+    }
+    s = check(seq, req, lim);
+    if (s.ok() && total(seq) <= lim.max_duration) {
+      return accept(std::move(seq), TransitionStrategy::sequential, s);
+    }
+  }
+
+  std::string why;
+  if (first.worst_pair.distance < req.d_min) {
+    why = format("drones %d and %d would come %.3f m apart (d_min %.3f m)", first.worst_pair.i,
+                 first.worst_pair.j, first.worst_pair.distance, req.d_min);
+  }
+  if (first.worst_keep_out.distance < 0.0) {
+    if (!why.empty()) why += "; ";
+    why += format("drone %d would enter keep-out %d (%.3f m inside)", first.worst_keep_out.i,
+                  first.worst_keep_out.keep_out, -first.worst_keep_out.distance);
+  }
+  return unexpected("no safe transition found: " + why);
+}
+
+}  // namespace flockd::formation

@@ -1,0 +1,94 @@
+#pragma once
+// Transitions of the slots in the VC frame: the setup phase (from where the drones are to
+// their slots while the VC waits) and reshapes in flight (from the current references to
+// the slot set for a new N or a new shape while the VC keeps moving).
+//
+// Each drone follows a quintic Hermite blend in the VC frame from its current offset and
+// rates to its new slot at rest, all drones in step. Since distances are the same in the
+// VC frame as in the world, d_min is checked there; keep-out spheres are fixed in the world
+// and are checked against the moving VC densely.
+
+#include <functional>
+#include <limits>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "base/result.hpp"
+#include "formation/formation_shape.hpp"
+#include "formation/references.hpp"
+#include "formation/vc_trajectory.hpp"
+
+namespace flockd::formation {
+
+struct TransitionLimits {
+  double max_relative_speed = 2.0;  // peak speed of a slot in the VC frame (m/s)
+  double max_relative_accel = 4.0;  // peak acceleration of a slot in the VC frame (m/s^2)
+  double min_duration = 0.3;        // s
+  double max_duration = 30.0;       // s; a plan that needs longer is refused
+  double check_step = 0.005;        // s between dense checks
+};
+
+struct KeepOut {
+  Vec3 center = Vec3::Zero();  // world frame
+  double radius = 0.5;         // m
+  double until = std::numeric_limits<double>::infinity();  // absolute time it stops mattering
+};
+
+// The VC at an absolute time (the trajectory, or a frozen pose during assembly).
+using VcAt = std::function<VcState(double)>;
+
+struct TransitionRequest {
+  std::vector<SlotState> from;     // every drone's slot state now, VC frame
+  std::vector<Slot> to;            // slots to fill (to.size() >= from.size())
+  double d_min = 0.5;
+  std::vector<KeepOut> keep_outs;  // world frame
+  double t_start = 0.0;            // absolute time the transition begins
+  VcAt vc_at;                      // required when keep_outs is not empty
+};
+
+enum class TransitionStrategy { direct, lengthened, vertical_staged, sequential };
+std::string_view to_string(TransitionStrategy s);
+
+struct TransitionStage {
+  double t_begin = 0.0, t_end = 0.0;   // absolute
+  std::vector<SlotState> from;          // per drone
+  std::vector<Slot> to;                 // per drone
+};
+
+class Transition {
+ public:
+  double t_start() const { return t_start_; }
+  double t_end() const { return stages_.empty() ? t_start_ : stages_.back().t_end; }
+  double duration() const { return t_end() - t_start_; }
+  const std::vector<int>& assignment() const { return assignment_; }  // drone -> slot index
+  const std::vector<Slot>& targets() const { return targets_; }       // per drone
+  const std::vector<TransitionStage>& stages() const { return stages_; }
+  TransitionStrategy strategy() const { return strategy_; }
+  double min_separation() const { return min_separation_; }      // over the whole transition
+  double min_keep_out_clearance() const { return min_clearance_; } // to the sphere surfaces
+
+  // Slot of `drone` at absolute time t (clamped to the transition).
+  SlotState sample(std::size_t drone, double t) const;
+  // out.size() == number of drones. Allocates nothing.
+  void sample_all(double t, std::span<SlotState> out) const;
+
+ private:
+  friend Result<Transition> plan_transition(const TransitionRequest&, const TransitionLimits&);
+  double t_start_ = 0.0;
+  std::vector<int> assignment_;
+  std::vector<Slot> targets_;
+  std::vector<TransitionStage> stages_;
+  TransitionStrategy strategy_ = TransitionStrategy::direct;
+  double min_separation_ = 0.0;
+  double min_clearance_ = 0.0;
+};
+
+// Optimal assignment (sum of squared distances), then the shortest blend that respects the
+// limits; if it breaks d_min or a keep-out, a lengthened, vertically staged or sequential
+// plan. The error says why nothing was found.
+Result<Transition> plan_transition(const TransitionRequest& request,
+                                   const TransitionLimits& limits);
+
+}  // namespace flockd::formation

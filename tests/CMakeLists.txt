@@ -1,0 +1,25 @@
+# Tests mirror the source tree: tests/<layer>/ for unit tests (doctest), tests/hil for the
+# real binaries on the mock radio, tests/fuzz for libFuzzer harnesses, tests/bench for
+# Google Benchmark executables (built, never timed by ctest).
+
+add_library(flockd_test_main STATIC doctest_main.cpp)
+target_link_libraries(flockd_test_main PUBLIC doctest::doctest)
+
+# flockd_unit_test(<name> SOURCES <files...> LIBS <targets...>)
+function(flockd_unit_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE flockd_test_main ${ARG_LIBS})
+  target_compile_definitions(${name} PRIVATE
+    FLOCKD_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FLOCKD_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  add_test(NAME ${name} COMMAND ${name})
+endfunction()
+
+add_subdirectory(formation)
+add_subdirectory(crtp)
+add_subdirectory(config)
+add_subdirectory(daemon)
+add_subdirectory(fuzz)
+if(FLOCKD_BENCH)
+  add_subdirectory(bench)
+endif()

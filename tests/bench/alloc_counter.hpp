@@ -1,0 +1,7 @@
+#pragma once
+// Counts every heap allocation of the process (operator new is replaced in
+// alloc_counter.cpp), so a benchmark can report allocations per iteration.
+
+namespace flockd::bench {
+long heap_allocations();
+}  // namespace flockd::bench

@@ -1,0 +1,8 @@
+# The configuration layer: YAML -> FlightConfig, --set overrides, print_config round trips,
+# waypoint CSVs, and the shipped examples and docs kept in step with the code.
+flockd_unit_test(test_config
+  SOURCES
+    test_config_errors.cpp
+    test_config_overrides.cpp
+    test_config_print.cpp
+  LIBS flockd_config)

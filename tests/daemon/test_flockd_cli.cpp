@@ -1,0 +1,100 @@
+// The flockd binary's command line: exit statuses and messages.
+#include <doctest/doctest.h>
+
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+namespace {
+
+struct Run {
+  int status = -1;
+  std::string output;  // stdout and stderr
+};
+
+Run run(const std::string& args) {
+  const std::string cmd = std::string(FLOCKD_EXE) + " " + args + " 2>&1";
+  Run r;
+  FILE* p = popen(cmd.c_str(), "r");
+  REQUIRE(p != nullptr);
+  std::array<char, 4096> buf{};
+  while (std::fgets(buf.data(), buf.size(), p)) r.output += buf.data();
+  const int st = pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+std::string temp_file(const std::string& name, const std::string& text) {
+  const auto dir = std::filesystem::temp_directory_path() / "flockd-cli-test";
+  std::filesystem::create_directories(dir);
+  const auto path = dir / name;
+  std::ofstream(path) << text;
+  return path.string();
+}
+
+const std::string kDemo = FLOCKD_SOURCE_DIR "/config/examples/demo.yaml";
+
+}  // namespace
+
+TEST_SUITE("flockd_cli") {
+  TEST_CASE("--check-config accepts the demo") {
+    const auto r = run("--config " + kDemo + " --check-config");
+    CHECK(r.status == 0);
+    CHECK(r.output.find("ok") != std::string::npos);
+  }
+
+  TEST_CASE("a bad config exits 78 naming file:line:col") {
+    const auto path = temp_file("bad.yaml",
+                                "drones:\n"
+                                "  - { name: cf1, uri: radio://0/80/2M/E7E7E7E701 }\n"
+                                "trajectory:\n"
+                                "  waypoints: [[0, 0, 1], [5, 0, 1]]\n"
+                                "  max_sped: 1.0\n");
+    const auto r = run("--config " + path + " --check-config");
+    CHECK(r.status == 78);
+    CHECK(r.output.find(path + ":5:3:") != std::string::npos);
+    CHECK(r.output.find("max_sped") != std::string::npos);
+  }
+
+  TEST_CASE("--dry-run --out writes the CSV and exits 0") {
+    const auto out = std::filesystem::temp_directory_path() / "flockd-cli-test" / "plan.csv";
+    std::filesystem::create_directories(out.parent_path());
+    std::filesystem::remove(out);
+    const auto r = run("--config " + kDemo + " --dry-run --out " + out.string());
+    CHECK(r.status == 0);
+    CHECK(r.output.find("feasible: yes") != std::string::npos);
+    std::ifstream in(out);
+    std::string header;
+    std::getline(in, header);
+    CHECK(header == "t,drone,x,y,z,yaw,vx,vy,vz,ax,ay,az");
+  }
+
+  TEST_CASE("--set overrides reach the plan") {
+    const auto slow = run("--config " + kDemo + " --dry-run");
+    const auto fast = run("--config " + kDemo + " --dry-run --set trajectory.max_speed=1.0");
+    REQUIRE(slow.status == 0);
+    REQUIRE(fast.status == 0);
+    auto duration = [](const std::string& s) {
+      const auto at = s.find("duration ");
+      REQUIRE(at != std::string::npos);
+      return std::stod(s.substr(at + 9));
+    };
+    CHECK(duration(fast.output) < duration(slow.output));
+  }
+
+  TEST_CASE("an infeasible plan exits 1 and says why") {
+    const auto r =
+        run("--config " + kDemo + " --dry-run --set mission.transition.max_duration=0.5");
+    CHECK(r.status == 1);
+    CHECK(r.output.find("no feasible plan") != std::string::npos);
+  }
+
+  TEST_CASE("a malformed --set is a usage error") {
+    const auto r = run("--config " + kDemo + " --dry-run --set nonsense");
+    CHECK(r.status == 64);
+  }
+}

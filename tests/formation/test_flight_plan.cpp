@@ -1,0 +1,3 @@
+#include <doctest/doctest.h>
+
+#include "formation/flight_plan.hpp"
