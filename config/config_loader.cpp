@@ -4,11 +4,11 @@
 #include <array>
 #include <cctype>
 #include <cerrno>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
+#include <system_error>
 #include <tuple>
 
 #include "config/overrides.hpp"
@@ -40,8 +40,8 @@ std::string to_string(const std::vector<Diagnostic>& diagnostics) {
 
 namespace {
 
-const std::vector<std::string> kSections = {"stream",     "radios",  "drones", "formation",
-                                            "trajectory", "mission", "health", "control",
+const std::vector<std::string> kSections = {"stream",     "radios",    "drones", "formation",
+                                            "trajectory", "mission",   "health", "control",
                                             "recording",  "simulation"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
@@ -79,20 +79,31 @@ std::vector<std::string> shape_keys(ShapeKind k) {
   return {};
 }
 
+std::string join(const std::vector<std::string>& words) {
+  std::string out;
+  for (const auto& w : words) out += (out.empty() ? "" : ", ") + w;
+  return out;
+}
+
 bool is_name_char(char c) {
   return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
 }
 
 std::optional<std::string> read_text_file(const std::filesystem::path& path, std::string& error) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    error = "is a directory";
+    return std::nullopt;
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) {
-    error = std::strerror(errno);
+    error = std::generic_category().message(errno);
     return std::nullopt;
   }
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) {
-    error = std::strerror(errno);
+    error = std::generic_category().message(errno);
     return std::nullopt;
   }
   return ss.str();
@@ -189,8 +200,7 @@ bool ConfigReader::not_zero(const Field& f, double v) {
 FlightConfig ConfigReader::read(const YAML::Node& root) {
   FlightConfig cfg;
   cfg.formation.limits.d_max = kDefaultDMax;
-  root_field_ = Field{root, "", YAML::Mark()};
-  root_field_.key_mark = root.Mark();
+  root_field_ = Field{root, "", root.Mark()};
   MapReader top(sink_, root_field_);
   if (!top.valid()) return cfg;
 
@@ -243,9 +253,10 @@ void ConfigReader::read_radios(const std::optional<Field>& f, std::vector<RadioC
       if (auto v = read_integer(sink_, *id, 0, kMaxRadioId)) {
         r.id = static_cast<int>(*v);
         if (auto [it, fresh] = ids.emplace(r.id, *id); !fresh) {
+          const std::string& first = it->second.path;  // radios[i].id
           sink_.error(id->path, id->mark(),
                       "radio id " + std::to_string(r.id) + " is declared twice (first as " +
-                          it->second.path.substr(0, it->second.path.find(']') + 1) + " at " +
+                          first.substr(0, first.find(']') + 1) + " at " +
                           sink_.where(it->second.path, it->second.mark()) + ")");
         }
       }
@@ -283,9 +294,9 @@ void ConfigReader::read_drones(const Field& f, std::vector<DroneConfig>& drones)
       if (auto v = read_string(sink_, *name)) {
         const bool chars_ok = std::all_of(v->begin(), v->end(), is_name_char);
         if (v->empty() || v->size() > 32 || !chars_ok) {
-          sink_.error(name->path, name->mark(),
-                      "a name is 1 to 32 letters, digits, '_', '-' or '.', got " +
-                          describe(name->node));
+          sink_.error(
+              name->path, name->mark(),
+              "a name is 1 to 32 letters, digits, '_', '-' or '.', got " + describe(name->node));
         } else if (auto [it, fresh] = names.emplace(*v, *name); !fresh) {
           sink_.error(name->path, name->mark(),
                       "duplicate name \"" + *v + "\" (also " + it->second.path + " at " +
@@ -435,25 +446,25 @@ void ConfigReader::read_formation(const std::optional<Field>& f, FormationConfig
       }
     }
     if (users.empty()) return std::nullopt;
-    return "does not apply to shape " + std::string(to_string(kind)) + " (it is a key of " +
-           users + ")";
+    return "does not apply to shape " + std::string(to_string(kind)) + " (it is a key of " + users +
+           ")";
   });
 
   if (!m.valid() || sink_.count() != errors_before) return;
   const bool polygon = kind == ShapeKind::polygon ||
                        (kind == ShapeKind::layers && fc.shape.layer_shape == ShapeKind::polygon);
   if (polygon && fc.shape.radius == 0.0 && fc.shape.side == 0.0 && !fc.limits.d_max) {
-    sink_.error(field.path, field.key_mark,
-                "a polygon needs radius or side when d_max is null (its radius is d_max)");
+    sink_.section_error(field.path, field.key_mark,
+                        "a polygon needs radius or side when d_max is null (its radius is d_max)");
     return;
   }
   if (seen_drones_.empty()) return;
   const formation::FormationShape shape(fc.shape, fc.limits);
   auto slots = shape.slots(seen_drones_.size());
   if (!slots) {
-    sink_.error(field.path, field.key_mark,
-                "infeasible for " + std::to_string(seen_drones_.size()) + " drones: " +
-                    slots.error().message);
+    sink_.section_error(field.path, field.key_mark,
+                        "infeasible for " + std::to_string(seen_drones_.size()) +
+                            " drones: " + slots.error().message);
   }
 }
 
@@ -532,11 +543,8 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
                                                  "helix",     "figure8", "rotate", "hold"};
   if (!f.node.IsMap() || f.node.size() != 1) {
     sink_.error(f.path, f.mark(),
-                "expected a segment, a map with one key naming its kind (" + [] {
-                  std::string list;
-                  for (const auto& k : kinds) list += (list.empty() ? "" : ", ") + k;
-                  return list;
-                }() + "), got " +
+                "expected a segment, a map with one key naming its kind (" + join(kinds) +
+                    "), got " +
                     (f.node.IsMap() ? std::to_string(f.node.size()) + " keys" : describe(f.node)));
     return std::nullopt;
   }
@@ -590,7 +598,8 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
     formation::ArcSegment arc;
     if (auto r = required_number(m, "radius", Range::positive(100))) arc.radius = *r;
     if (auto a = m.require("angle")) {
-      if (auto deg = read_number(sink_, *a, Range::closed(-3600, 3600)); deg && not_zero(*a, *deg)) {
+      if (auto deg = read_number(sink_, *a, Range::closed(-3600, 3600));
+          deg && not_zero(*a, *deg)) {
         arc.angle = formation::deg2rad(*deg);
       }
     }
@@ -598,7 +607,6 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
     out = arc;
   } else if (kind == "circle" || kind == "helix") {
     formation::ArcSegment arc;
-    arc.climb = 0.0;
     if (auto r = required_number(m, "radius", Range::positive(100))) arc.radius = *r;
     double turns = 1.0;
     auto t = kind == "helix" ? m.require("turns") : m.get("turns");
@@ -639,7 +647,7 @@ void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t)
   std::optional<bool> with_yaw = false;
   if (m.contains("yaw")) {
     with_yaw = m.enumeration("yaw", t.yaw, kYawModes) ? std::optional(t.yaw == YawMode::waypoints)
-                                                       : std::nullopt;
+                                                      : std::nullopt;
   }
   m.number("max_speed", t.limits.max_speed, Range::positive(10));
   m.number("max_accel", t.limits.max_accel, Range::positive(20));
@@ -649,7 +657,7 @@ void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t)
 
   // Three ways to give the path; exactly one is used.
   const std::array<std::optional<Field>, 3> paths = {m.get("waypoints"), m.get("waypoints_csv"),
-                                                      m.get("segments")};
+                                                     m.get("segments")};
   std::optional<std::size_t> given;
   for (std::size_t i = 0; i < paths.size(); ++i) {
     if (!paths[i]) continue;
@@ -686,7 +694,7 @@ void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t)
   }
   if (sink_.count() != errors_before) return;
   auto built = formation::VcTrajectory::build(t);
-  if (!built) sink_.error(f.path, f.key_mark, built.error());
+  if (!built) sink_.section_error(f.path, f.key_mark, built.error());
 }
 
 void ConfigReader::read_mission(const std::optional<Field>& f, MissionConfig& mc,
@@ -749,8 +757,7 @@ void ConfigReader::read_health(const std::optional<Field>& f, HealthConfig& h, d
     const Field a = at("degraded_after_s");
     sink_.error(a.path, a.mark(),
                 "must be longer than one setpoint period (1 / stream.rate_hz = " +
-                    format_number(1.0 / rate_hz) + " s), got " +
-                    format_number(h.degraded_after_s));
+                    format_number(1.0 / rate_hz) + " s), got " + format_number(h.degraded_after_s));
   }
 }
 
@@ -762,8 +769,10 @@ void ConfigReader::read_control(const Field& f, ControlConfig& c) {
         sink_.error(s->path, s->mark(), "must be an absolute path, got " + describe(s->node));
       } else if (v->size() > kMaxSocketPath) {
         sink_.error(s->path, s->mark(),
-                    "is " + std::to_string(v->size()) + " characters long; a UNIX socket path has "
-                    "at most " + std::to_string(kMaxSocketPath));
+                    "is " + std::to_string(v->size()) +
+                        " characters long; a UNIX socket path has "
+                        "at most " +
+                        std::to_string(kMaxSocketPath));
       } else {
         c.socket_path = *v;
       }

@@ -14,7 +14,9 @@ namespace flockd::config {
 
 namespace {
 
-std::string number(double v) { return v == 0.0 ? "0" : format_number(v); }
+std::string number(double v) {
+  return v == 0.0 ? "0" : format_number(v);
+}
 
 // Degrees that convert back to exactly `rad`: the fewest decimals that do, so 90 prints as
 // 90 and not as 90.00000000000001.
@@ -85,7 +87,9 @@ std::string vec(const formation::Vec3& v) {
   return "[" + number(v.x()) + ", " + number(v.y()) + ", " + number(v.z()) + "]";
 }
 
-std::string boolean(bool b) { return b ? "true" : "false"; }
+std::string boolean(bool b) {
+  return b ? "true" : "false";
+}
 
 class Writer {
  public:

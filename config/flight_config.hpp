@@ -26,22 +26,22 @@ enum class LostPolicy { land, stop };
 std::string_view to_string(LostPolicy p);
 
 struct StreamConfig {
-  double rate_hz = 100.0;           // setpoints per drone per second
+  double rate_hz = 100.0;  // setpoints per drone per second
   SetpointKind setpoint = SetpointKind::full_state;
-  double lookahead_s = 0.0;         // sample references this far ahead of the tick
+  double lookahead_s = 0.0;  // sample references this far ahead of the tick
 };
 
 struct RadioConfig {
-  int id = 0;                       // the dongle index used in drone URIs
+  int id = 0;  // the dongle index used in drone URIs
   RadioDriver driver = RadioDriver::crazyradio;
-  std::string serial;               // optional: bind this id to a dongle serial
+  std::string serial;  // optional: bind this id to a dongle serial
 };
 
 struct DroneConfig {
   std::string name;
-  std::string uri;                  // validated with crtp::parse_uri
+  std::string uri;  // validated with crtp::parse_uri
   Vec3 initial_position = Vec3::Zero();
-  double initial_yaw = 0.0;         // rad (degrees in YAML)
+  double initial_yaw = 0.0;  // rad (degrees in YAML)
 };
 
 struct FormationConfig {
@@ -50,29 +50,29 @@ struct FormationConfig {
 };
 
 struct MissionConfig {
-  double takeoff_height = 1.0;      // m above each drone's initial position
-  double takeoff_speed = 0.5;       // m/s
-  double land_speed = 0.4;          // m/s
-  int min_drones = 1;               // fewer attached drones than this: do not fly / land
+  double takeoff_height = 1.0;             // m above each drone's initial position
+  double takeoff_speed = 0.5;              // m/s
+  double land_speed = 0.4;                 // m/s
+  int min_drones = 1;                      // fewer attached drones than this: do not fly / land
   formation::TransitionLimits transition;  // assembly and reshape limits
-  double keep_out_radius = 0.6;     // around a lost drone's last position (m)
+  double keep_out_radius = 0.6;            // around a lost drone's last position (m)
 };
 
 struct HealthConfig {
-  double degraded_after_s = 0.1;    // no ack for this long: DEGRADED
-  double lost_after_s = 0.5;        // no ack for this long: LOST
+  double degraded_after_s = 0.1;  // no ack for this long: DEGRADED
+  double lost_after_s = 0.5;      // no ack for this long: LOST
   LostPolicy on_link_back = LostPolicy::land;
 };
 
 struct ControlConfig {
   std::string socket_path = "/run/flockd/control.sock";
-  std::string group;                // empty: the daemon's own group
-  std::uint32_t mode = 0660;        // octal in YAML as a string "0660" or an integer
+  std::string group;          // empty: the daemon's own group
+  std::uint32_t mode = 0660;  // octal in YAML as a string "0660" or an integer
   int max_clients = 16;
 };
 
 struct RecordingConfig {
-  std::string path;                 // empty: no recording
+  std::string path;  // empty: no recording
   double flush_interval_s = 0.5;
 };
 
@@ -83,7 +83,7 @@ struct SimulationConfig {
 };
 
 struct FlightConfig {
-  std::string source;               // file the config came from
+  std::string source;  // file the config came from
   StreamConfig stream;
   std::vector<RadioConfig> radios;
   std::vector<DroneConfig> drones;

@@ -8,7 +8,9 @@ namespace flockd::config {
 
 namespace {
 
-bool is_name_char(char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; }
+bool is_name_char(char c) {
+  return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+}
 bool is_digits(std::string_view s) {
   if (s.empty()) return false;
   for (char c : s) {
@@ -71,8 +73,9 @@ Result<KeyPath, std::string> parse_key_path(std::string_view text) {
       const std::size_t close = text.find(']', j);
       if (close == std::string_view::npos) return bad("missing ]");
       const auto idx = parse_index(text.substr(j + 1, close - j - 1));
-      if (!idx) return bad("expected an index in [], got \"" +
-                           std::string(text.substr(j + 1, close - j - 1)) + "\"");
+      if (!idx)
+        return bad("expected an index in [], got \"" +
+                   std::string(text.substr(j + 1, close - j - 1)) + "\"");
       path.parts.emplace_back(*idx);
       j = close + 1;
     }
@@ -87,7 +90,9 @@ Result<KeyPath, std::string> parse_key_path(std::string_view text) {
   return path;
 }
 
-std::string override_label(const Override& o) { return "--set " + o.path + "=" + o.value; }
+std::string override_label(const Override& o) {
+  return "--set " + o.path + "=" + o.value;
+}
 
 Result<Override, std::string> parse_override(std::string_view arg) {
   const std::size_t eq = arg.find('=');
@@ -158,9 +163,10 @@ void apply_overrides(YAML::Node& root, const std::vector<Override>& overrides,
         const std::size_t idx = std::get<std::size_t>(part);
         walked += "[" + std::to_string(idx) + "]";
         if (!cur.IsSequence()) {
-          fail(canonical, here + " is " + (cur.IsDefined() && !cur.IsNull() ? kind_of(cur)
-                                                                             : std::string("empty")) +
-                              ", not a sequence that [" + std::to_string(idx) + "] could index");
+          fail(canonical,
+               here + " is " +
+                   (cur.IsDefined() && !cur.IsNull() ? kind_of(cur) : std::string("empty")) +
+                   ", not a sequence that [" + std::to_string(idx) + "] could index");
           ok = false;
           break;
         }

@@ -12,7 +12,9 @@ struct CsvField {
   int column = 1;  // 1-based, of the field's first non-blank character
 };
 
-bool is_blank(char c) { return c == ' ' || c == '\t'; }
+bool is_blank(char c) {
+  return c == ' ' || c == '\t';
+}
 
 std::vector<CsvField> split_row(std::string_view line) {
   std::vector<CsvField> fields;
@@ -73,8 +75,8 @@ Result<formation::WaypointsSegment, std::vector<Diagnostic>> parse_waypoints_csv
     }
     seen_row = true;
     if (fields.size() != want) {
-      std::string reason = "expected " + std::to_string(want) + " columns (" + columns +
-                           "), got " + std::to_string(fields.size());
+      std::string reason = "expected " + std::to_string(want) + " columns (" + columns + "), got " +
+                           std::to_string(fields.size());
       if (!with_yaw && fields.size() == 4) {
         reason += "; a yaw column is only used with trajectory.yaw: waypoints";
       }
@@ -95,7 +97,8 @@ Result<formation::WaypointsSegment, std::vector<Diagnostic>> parse_waypoints_csv
     }
     if (!ok) continue;
     if (!(v[2] > 0.0)) {
-      fail(line_no, fields[2].column, "z must be > 0 (above the ground), got " + std::string(fields[2].text));
+      fail(line_no, fields[2].column,
+           "z must be > 0 (above the ground), got " + std::string(fields[2].text));
       continue;
     }
     segment.points.emplace_back(v[0], v[1], v[2]);

@@ -10,7 +10,9 @@ namespace flockd::config {
 
 namespace {
 
-bool has_mark(const YAML::Mark& m) { return !m.is_null() && m.line >= 0 && m.column >= 0; }
+bool has_mark(const YAML::Mark& m) {
+  return !m.is_null() && m.line >= 0 && m.column >= 0;
+}
 
 // YAML writes "+1"; from_chars does not take a sign.
 std::string_view strip_plus(std::string_view s) {
@@ -35,7 +37,9 @@ std::optional<Int> parse_int(std::string_view s) {
 }
 
 // Quoted scalars are strings in YAML; taking "1.0" as a number would hide a mistake.
-bool is_quoted(const YAML::Node& n) { return n.Tag() == "!"; }
+bool is_quoted(const YAML::Node& n) {
+  return n.Tag() == "!";
+}
 
 std::size_t edit_distance(std::string_view a, std::string_view b) {
   // Optimal string alignment: a swap of two neighbours counts as one edit.
@@ -77,17 +81,33 @@ const OverrideOrigin* DiagnosticSink::override_creating(std::string_view key) co
   return nullptr;
 }
 
+const OverrideOrigin* DiagnosticSink::origin_of(std::string_view key,
+                                                const YAML::Mark& mark) const {
+  if (const OverrideOrigin* o = override_for(key)) return o;
+  // Nodes an override created on the way to its key (a missing section) have no mark.
+  return has_mark(mark) ? nullptr : override_creating(key);
+}
+
 void DiagnosticSink::error(std::string_view key, const YAML::Mark& mark, std::string reason) {
   Diagnostic d{file_, 1, 1, std::string(key), std::move(reason)};
-  const OverrideOrigin* origin = override_for(key);
-  // Nodes an override created on the way to its key (a missing section) have no mark.
-  if (origin == nullptr && !has_mark(mark)) origin = override_creating(key);
-  if (origin != nullptr) d.file = origin->label;
+  if (const OverrideOrigin* origin = origin_of(key, mark)) d.file = origin->label;
   if (has_mark(mark)) {
     d.line = mark.line + 1;
     d.column = mark.column + 1;
   }
   diagnostics_.push_back(std::move(d));
+}
+
+void DiagnosticSink::section_error(std::string_view key, const YAML::Mark& mark,
+                                   std::string reason) {
+  if (origin_of(key, mark) == nullptr) {
+    std::string labels;
+    for (const auto& o : overrides_) {
+      if (key_within(o.path, key)) labels += (labels.empty() ? "" : ", ") + o.label;
+    }
+    if (!labels.empty()) reason += " (with " + labels + ")";
+  }
+  error(key, mark, std::move(reason));
 }
 
 std::string DiagnosticSink::where(std::string_view key, const YAML::Mark& mark) const {
@@ -166,7 +186,14 @@ std::optional<std::string> closest_match(std::string_view word,
   if (best && best_distance <= allowed && best_distance < std::max(word.size(), best->size())) {
     return best;
   }
-  return std::nullopt;
+  // Or the start of exactly one name ("path" for "path_facing").
+  std::optional<std::string> prefixed;
+  for (const auto& c : candidates) {
+    if (word.size() < 3 || !std::string_view(c).starts_with(word)) continue;
+    if (prefixed) return std::nullopt;
+    prefixed = c;
+  }
+  return prefixed;
 }
 
 std::string suggestion_for(std::string_view word, std::span<const std::string> candidates) {
@@ -202,7 +229,7 @@ std::optional<double> read_number(DiagnosticSink& sink, const Field& f, const Ra
 std::optional<long long> read_integer(DiagnosticSink& sink, const Field& f, long long lo,
                                       long long hi) {
   const auto v = f.node.IsScalar() && !is_quoted(f.node) ? parse_int<long long>(f.node.Scalar())
-                                                          : std::nullopt;
+                                                         : std::nullopt;
   if (!v) {
     sink.error(f.path, f.mark(), "expected an integer, got " + describe(f.node));
     return std::nullopt;
@@ -217,9 +244,8 @@ std::optional<long long> read_integer(DiagnosticSink& sink, const Field& f, long
 }
 
 std::optional<std::uint64_t> read_unsigned(DiagnosticSink& sink, const Field& f) {
-  const auto v = f.node.IsScalar() && !is_quoted(f.node)
-                     ? parse_int<std::uint64_t>(f.node.Scalar())
-                     : std::nullopt;
+  const auto v = f.node.IsScalar() && !is_quoted(f.node) ? parse_int<std::uint64_t>(f.node.Scalar())
+                                                         : std::nullopt;
   if (!v) {
     sink.error(f.path, f.mark(),
                "expected an integer in [0, 18446744073709551615], got " + describe(f.node));
@@ -302,8 +328,8 @@ MapReader::MapReader(DiagnosticSink& sink, Field field) : sink_(&sink), field_(s
     }
     if (const Entry* first = find(key.Scalar())) {
       sink.error(path_of(key.Scalar()), key.Mark(),
-                 "duplicate key (first given at " + sink.where(path_of(key.Scalar()), first->key_mark) +
-                     ")");
+                 "duplicate key (first given at " +
+                     sink.where(path_of(key.Scalar()), first->key_mark) + ")");
       continue;
     }
     entries_.push_back(Entry{key.Scalar(), key.Mark(), it->second});
@@ -321,7 +347,9 @@ const MapReader::Entry* MapReader::find(std::string_view key) const {
   return nullptr;
 }
 
-bool MapReader::contains(std::string_view key) const { return find(key) != nullptr; }
+bool MapReader::contains(std::string_view key) const {
+  return find(key) != nullptr;
+}
 
 std::optional<Field> MapReader::get(std::string_view key) {
   known_.emplace_back(key);

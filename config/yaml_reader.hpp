@@ -51,6 +51,10 @@ class DiagnosticSink {
 
   // The last override that replaced `key` or a parent of it.
   const OverrideOrigin* override_for(std::string_view key) const;
+  // An error about a whole section (infeasible formation, unbuildable trajectory): when it
+  // points at the file but overrides changed keys inside the section, the reason ends with
+  // " (with --set a.b=1, ...)", since they may be the cause.
+  void section_error(std::string_view key, const YAML::Mark& mark, std::string reason);
 
   std::size_t count() const { return diagnostics_.size(); }
   // File order first (the config file, then others as they appeared), then line and column.
@@ -58,6 +62,8 @@ class DiagnosticSink {
 
  private:
   const OverrideOrigin* override_creating(std::string_view key) const;
+  // Where an error at `key`/`mark` points; nullptr: the file.
+  const OverrideOrigin* origin_of(std::string_view key, const YAML::Mark& mark) const;
 
   std::string file_;
   std::vector<OverrideOrigin> overrides_;

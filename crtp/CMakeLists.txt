@@ -1,5 +1,9 @@
-# CRTP: link URIs and the pure packet codecs (no I/O, no threads, no clock).
-add_library(flockd_crtp STATIC
+# CRTP: link URIs and the pure packet codecs (no I/O, no threads, no clock); the Crazyradio
+# driver over the UsbDevice seam and its libusb backend; links and the radio scheduler; the
+# mock Crazyradio and the simulated Crazyflies behind the same seam.
+
+# Codecs and URIs.
+set(crtp_codec_sources
   uri.cpp
   packet.cpp
   quaternion.cpp
@@ -9,4 +13,23 @@ add_library(flockd_crtp STATIC
   localization_codec.cpp
   param_log_codec.cpp
   platform_codec.cpp)
-target_link_libraries(flockd_crtp PUBLIC flockd_base)
+
+# Crazyradio driver and the libusb backend.
+set(crtp_driver_sources
+  usb_device.cpp
+  crazyradio.cpp
+  libusb_backend.cpp)
+
+# Links, radio scheduler, capture.
+set(crtp_link_sources)
+
+# Mock Crazyradio, simulated Crazyflies and their dynamics.
+set(crtp_sim_sources
+  sim_dynamics.cpp
+  radio_medium.cpp
+  simulated_crazyflie.cpp
+  mock_crazyradio.cpp)
+
+add_library(flockd_crtp STATIC
+  ${crtp_codec_sources} ${crtp_driver_sources} ${crtp_link_sources} ${crtp_sim_sources})
+target_link_libraries(flockd_crtp PUBLIC flockd_base Eigen3::Eigen PRIVATE PkgConfig::LIBUSB)

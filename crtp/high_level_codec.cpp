@@ -1,6 +1,8 @@
 #include "crtp/high_level_codec.hpp"
 
+#include <initializer_list>
 #include <string>
+#include <utility>
 
 #include "crtp/wire.hpp"
 
@@ -13,7 +15,7 @@ using wire::PayloadWriter;
 
 constexpr std::size_t kTakeoffLandSize = 1 + 1 + 4 + 4 + 1 + 4;  // 15
 constexpr std::size_t kStopSize = 1 + 1;
-constexpr std::size_t kGoToSize = 1 + 1 + 1 + 1 + 5 * 4;          // 24
+constexpr std::size_t kGoToSize = 1 + 1 + 1 + 1 + 5 * 4;                 // 24
 constexpr std::size_t kStartTrajectorySize = 1 + 1 + 1 + 1 + 1 + 1 + 4;  // 10
 constexpr std::size_t kDefineTrajectorySize = 1 + 1 + 1 + 1 + 4 + 1;     // 9
 constexpr std::size_t kReplySize = 4;
@@ -34,8 +36,7 @@ Status check_positive(std::string_view what, std::string_view field, float v) {
 
 // takeoff_2 and land_2 share data_takeoff_2's layout.
 Result<CrtpPacket> encode_vertical(HlCommandId id, std::string_view what, std::uint8_t mask,
-                                   float height, float yaw, bool use_current_yaw,
-                                   float duration) {
+                                   float height, float yaw, bool use_current_yaw, float duration) {
   if (auto st = check_floats(what, {{"height", height}, {"yaw", yaw}, {"duration", duration}});
       !st) {
     return unexpected(st.error());
@@ -98,8 +99,8 @@ std::string_view to_string(TrajectoryType t) {
 }
 
 Result<CrtpPacket> encode_hl_takeoff(const HlTakeoff& c) {
-  return encode_vertical(HlCommandId::takeoff_2, "hl takeoff", c.group_mask, c.height_m,
-                         c.yaw_rad, c.use_current_yaw, c.duration_s);
+  return encode_vertical(HlCommandId::takeoff_2, "hl takeoff", c.group_mask, c.height_m, c.yaw_rad,
+                         c.use_current_yaw, c.duration_s);
 }
 
 Result<CrtpPacket> encode_hl_land(const HlLand& c) {
@@ -117,7 +118,8 @@ CrtpPacket encode_hl_stop(const HlStop& c) {
 Result<CrtpPacket> encode_hl_go_to(const HlGoTo& c) {
   constexpr std::string_view what = "hl go_to";
   if (auto st = check_floats(
-          what, {{"x", c.x}, {"y", c.y}, {"z", c.z}, {"yaw", c.yaw_rad}, {"duration", c.duration_s}});
+          what,
+          {{"x", c.x}, {"y", c.y}, {"z", c.z}, {"yaw", c.yaw_rad}, {"duration", c.duration_s}});
       !st) {
     return unexpected(st.error());
   }
@@ -193,15 +195,14 @@ CrtpPacket encode_hl_reply(const HlReply& r) {
 }
 
 Result<HlCommand> decode_hl_command(const CrtpPacket& p) {
-  if (auto st = wire::expect_address(p, Port::setpoint_hl, kHighLevelChannel, "hl command");
-      !st) {
+  if (auto st = wire::expect_address(p, Port::setpoint_hl, kHighLevelChannel, "hl command"); !st) {
     return unexpected(st.error());
   }
   if (p.size() == 0) return unexpected(std::string("hl command: empty, no command byte"));
   PayloadReader r(p.payload());
   const auto id = static_cast<HlCommandId>(r.u8());
   auto sized = [&p, id](std::size_t n) {
-    return wire::expect_size(p, n, "hl command " + std::string(to_string(id)));
+    return wire::expect_size(p, n, "hl command", to_string(id));
   };
   switch (id) {
     case HlCommandId::takeoff_2:
@@ -275,8 +276,7 @@ Result<HlCommand> decode_hl_command(const CrtpPacket& p) {
       return unexpected("hl command: " + std::string(to_string(id)) +
                         " not supported by this codec");
   }
-  return unexpected("hl command: unknown command " +
-                    wire::hex_byte(static_cast<std::uint8_t>(id)));
+  return unexpected("hl command: unknown command " + wire::hex_byte(static_cast<std::uint8_t>(id)));
 }
 
 Result<HlReply> decode_hl_reply(const CrtpPacket& p) {

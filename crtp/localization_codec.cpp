@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <string>
+#include <utility>
 
 #include "crtp/wire.hpp"
 
@@ -14,8 +15,8 @@ using wire::PayloadWriter;
 
 constexpr std::size_t kExtPositionSize = 3 * 4;
 constexpr std::size_t kExtPoseSize = 1 + 7 * 4;
-constexpr std::size_t kPackedPositionItem = 1 + 3 * 2;    // 7
-constexpr std::size_t kPackedPoseItem = 1 + 3 * 2 + 4;    // 11
+constexpr std::size_t kPackedPositionItem = 1 + 3 * 2;  // 7
+constexpr std::size_t kPackedPoseItem = 1 + 3 * 2 + 4;  // 11
 
 Status check_vec(const Vec3f& v, std::string_view what) {
   if (auto st = expect_finite(v.x, what, "x"); !st) return st;
@@ -151,8 +152,7 @@ Result<CrtpPacket> encode_packed_poses(std::span<const PackedPose> items) {
 
 Result<LocalizationMessage> decode_localization(const CrtpPacket& p) {
   if (p.port() != Port::localization) {
-    return unexpected("localization: expected port 6, got port " +
-                      std::to_string(p.port_number()));
+    return unexpected("localization: expected port 6, got port " + std::to_string(p.port_number()));
   }
   PayloadReader r(p.payload());
   switch (p.channel()) {

@@ -58,7 +58,9 @@ Result<CrtpPacket> CrtpPacket::make(Port port, std::uint8_t channel,
   return p;
 }
 
-std::uint8_t CrtpPacket::header() const { return encode_header(port_, channel_); }
+std::uint8_t CrtpPacket::header() const {
+  return encode_header(port_, channel_);
+}
 
 WireBytes CrtpPacket::to_wire() const {
   std::array<std::uint8_t, kMaxWireSize> buf{};
@@ -107,27 +109,40 @@ Result<CrtpPacket> checked_packet(Port port, std::uint8_t channel, const Payload
   return CrtpPacket::make(port, channel, w.view());
 }
 
-Status expect_address(const CrtpPacket& p, Port port, std::uint8_t channel,
-                      std::string_view what) {
-  if (p.port() == port && p.channel() == channel) return {};
-  return unexpected(std::string(what) + ": expected port " +
-                    std::to_string(static_cast<int>(port)) + " channel " +
-                    std::to_string(channel) + ", got port " + std::to_string(p.port_number()) +
-                    " channel " + std::to_string(p.channel()));
+namespace {
+
+std::string label(std::string_view what, std::string_view detail) {
+  std::string s(what);
+  if (!detail.empty()) {
+    s += ' ';
+    s += detail;
+  }
+  return s;
 }
 
-Status expect_size(const CrtpPacket& p, std::size_t size, std::string_view what) {
+}  // namespace
+
+Status expect_address(const CrtpPacket& p, Port port, std::uint8_t channel, std::string_view what,
+                      std::string_view detail) {
+  if (p.port() == port && p.channel() == channel) return {};
+  return unexpected(label(what, detail) + ": expected port " +
+                    std::to_string(static_cast<int>(port)) + " channel " + std::to_string(channel) +
+                    ", got port " + std::to_string(p.port_number()) + " channel " +
+                    std::to_string(p.channel()));
+}
+
+Status expect_size(const CrtpPacket& p, std::size_t size, std::string_view what,
+                   std::string_view detail) {
   if (p.size() == size) return {};
-  return unexpected(std::string(what) + ": " + std::to_string(p.size()) +
+  return unexpected(label(what, detail) + ": " + std::to_string(p.size()) +
                     " payload bytes, expected " + std::to_string(size));
 }
 
 Status expect_size_range(const CrtpPacket& p, std::size_t min, std::size_t max,
-                         std::string_view what) {
+                         std::string_view what, std::string_view detail) {
   if (p.size() >= min && p.size() <= max) return {};
-  return unexpected(std::string(what) + ": " + std::to_string(p.size()) +
-                    " payload bytes, expected " + std::to_string(min) + ".." +
-                    std::to_string(max));
+  return unexpected(label(what, detail) + ": " + std::to_string(p.size()) +
+                    " payload bytes, expected " + std::to_string(min) + ".." + std::to_string(max));
 }
 
 Status expect_finite(float v, std::string_view what, std::string_view field) {

@@ -107,6 +107,8 @@ CrtpHeader decode_header(std::uint8_t header);
 Result<CrtpPacket> decode_packet(std::span<const std::uint8_t> wire);
 
 // Port 15 channel 3 with any link bits: the link-level "null" packet (polls, empty acks).
-inline bool is_null_header(std::uint8_t header) { return (header & 0xF3) == 0xF3; }
+inline bool is_null_header(std::uint8_t header) {
+  return (header & 0xF3) == 0xF3;
+}
 
 }  // namespace flockd::crtp

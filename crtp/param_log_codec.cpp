@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <string>
+#include <utility>
 
 #include "crtp/wire.hpp"
 
@@ -11,20 +12,26 @@ namespace {
 using wire::PayloadReader;
 using wire::PayloadWriter;
 
-constexpr std::size_t kParamTocInfoSize = 1 + 2 + 4;     // 7
+constexpr std::size_t kParamTocInfoSize = 1 + 2 + 4;            // 7
 constexpr std::size_t kLogTocInfoSize = kParamTocInfoSize + 2;  // 9
 constexpr std::size_t kLogDataHeaderSize = 1 + 3;
 constexpr std::uint32_t kMaxTimestamp = 0xFFFFFF;
 
-Port port_of(TocKind kind) { return kind == TocKind::param ? Port::param : Port::log; }
+Port port_of(TocKind kind) {
+  return kind == TocKind::param ? Port::param : Port::log;
+}
 
 std::string toc_what(TocKind kind, std::string_view what) {
   return std::string(to_string(kind)) + " " + std::string(what);
 }
 
-bool valid_value_size(std::size_t n) { return n == 1 || n == 2 || n == 4 || n == 8; }
+bool valid_value_size(std::size_t n) {
+  return n == 1 || n == 2 || n == 4 || n == 8;
+}
 
-SmallBytes<8> small(std::span<const std::uint8_t> b) { return *SmallBytes<8>::from(b); }
+SmallBytes<8> small(std::span<const std::uint8_t> b) {
+  return *SmallBytes<8>::from(b);
+}
 
 Status check_name(std::string_view s, std::string_view what, std::string_view field,
                   bool may_be_empty) {
@@ -60,7 +67,9 @@ Status check_toc_type(TocKind kind, std::uint8_t type, std::string_view what) {
   return {};
 }
 
-bool known_log_type(std::uint8_t v) { return v >= 1 && v <= 8; }
+bool known_log_type(std::uint8_t v) {
+  return v >= 1 && v <= 8;
+}
 
 Result<CrtpPacket> encode_block_entries(LogControlCommand cmd, std::uint8_t block_id,
                                         std::span<const LogBlockEntry> entries,
@@ -273,26 +282,28 @@ CrtpPacket encode_toc_item_request(TocKind kind, std::uint16_t id) {
 }
 
 Result<TocRequest> decode_toc_request(TocKind kind, const CrtpPacket& p) {
-  const std::string what = toc_what(kind, "toc request");
-  if (auto st = wire::expect_address(p, port_of(kind), kTocChannel, what); !st) {
+  // Messages are built only on failure.
+  const auto what = [kind] { return toc_what(kind, "toc request"); };
+  if (auto st = wire::expect_address(p, port_of(kind), kTocChannel, to_string(kind), "toc request");
+      !st) {
     return unexpected(st.error());
   }
-  if (p.size() == 0) return unexpected(what + ": empty, no command byte");
+  if (p.size() == 0) return unexpected(what() + ": empty, no command byte");
   PayloadReader r(p.payload());
   const std::uint8_t cmd = r.u8();
   if (cmd == static_cast<std::uint8_t>(TocCommand::get_info_v2)) {
-    if (auto st = wire::expect_size(p, 1, what + " get_info_v2"); !st) {
+    if (auto st = wire::expect_size(p, 1, to_string(kind), "toc request get_info_v2"); !st) {
       return unexpected(st.error());
     }
     return TocRequest{TocCommand::get_info_v2, 0};
   }
   if (cmd == static_cast<std::uint8_t>(TocCommand::get_item_v2)) {
-    if (auto st = wire::expect_size(p, 3, what + " get_item_v2"); !st) {
+    if (auto st = wire::expect_size(p, 3, to_string(kind), "toc request get_item_v2"); !st) {
       return unexpected(st.error());
     }
     return TocRequest{TocCommand::get_item_v2, r.u16()};
   }
-  return unexpected(what + ": command " + wire::hex_byte(cmd) + " not supported (TOC v2 only)");
+  return unexpected(what() + ": command " + wire::hex_byte(cmd) + " not supported (TOC v2 only)");
 }
 
 CrtpPacket encode_toc_info_reply(TocKind kind, const TocInfo& info) {
@@ -308,17 +319,21 @@ CrtpPacket encode_toc_info_reply(TocKind kind, const TocInfo& info) {
 }
 
 Result<TocInfo> decode_toc_info_reply(TocKind kind, const CrtpPacket& p) {
-  const std::string what = toc_what(kind, "toc info reply");
-  if (auto st = wire::expect_address(p, port_of(kind), kTocChannel, what); !st) {
+  // Messages are built only on failure.
+  const auto what = [kind] { return toc_what(kind, "toc info reply"); };
+  if (auto st =
+          wire::expect_address(p, port_of(kind), kTocChannel, to_string(kind), "toc info reply");
+      !st) {
     return unexpected(st.error());
   }
-  if (p.size() == 0) return unexpected(what + ": empty");
+  if (p.size() == 0) return unexpected(what() + ": empty");
   PayloadReader r(p.payload());
   if (const std::uint8_t cmd = r.u8(); cmd != static_cast<std::uint8_t>(TocCommand::get_info_v2)) {
-    return unexpected(what + ": command " + wire::hex_byte(cmd) + ", expected 0x03");
+    return unexpected(what() + ": command " + wire::hex_byte(cmd) + ", expected 0x03");
   }
   const std::size_t size = kind == TocKind::param ? kParamTocInfoSize : kLogTocInfoSize;
-  if (auto st = wire::expect_size(p, size, what); !st) return unexpected(st.error());
+  if (auto st = wire::expect_size(p, size, to_string(kind), "toc info reply"); !st)
+    return unexpected(st.error());
   TocInfo info;
   info.count = r.u16();
   info.crc = r.u32();
@@ -589,8 +604,8 @@ Result<ParamSetByName> decode_param_set_by_name(const CrtpPacket& p) {
   const auto value = r.rest();
   if (value.size() != param_type_size(out.type)) {
     return unexpected("param set-by-name: " + std::to_string(value.size()) +
-                      " value bytes for type " + std::string(to_string(out.type)) +
-                      ", expected " + std::to_string(param_type_size(out.type)));
+                      " value bytes for type " + std::string(to_string(out.type)) + ", expected " +
+                      std::to_string(param_type_size(out.type)));
   }
   out.value = small(value);
   return out;
@@ -734,7 +749,7 @@ Result<LogControlRequest> decode_log_control_request(const CrtpPacket& p) {
   const std::uint8_t cmd = r.u8();
   LogControlRequest req;
   auto sized = [&p](LogControlCommand c, std::size_t n) {
-    return wire::expect_size(p, n, "log control request " + std::string(to_string(c)));
+    return wire::expect_size(p, n, "log control request", to_string(c));
   };
   switch (cmd) {
     case static_cast<std::uint8_t>(LogControlCommand::reset):
@@ -779,8 +794,8 @@ Result<LogControlRequest> decode_log_control_request(const CrtpPacket& p) {
                             " has an unknown log type");
         }
         if (e.var_id == 0xFFFF) {
-          return unexpected(std::string(
-              "log control request: raw memory entries (id 0xFFFF) are not supported"));
+          return unexpected(
+              std::string("log control request: raw memory entries (id 0xFFFF) are not supported"));
         }
         e.fetch_as = static_cast<LogType>(type & 0x0F);
         e.stored_as = static_cast<LogType>(stored);
@@ -789,8 +804,7 @@ Result<LogControlRequest> decode_log_control_request(const CrtpPacket& p) {
       return req;
     }
     default:
-      return unexpected("log control request: command " + wire::hex_byte(cmd) +
-                        " not supported");
+      return unexpected("log control request: command " + wire::hex_byte(cmd) + " not supported");
   }
 }
 
@@ -859,8 +873,7 @@ Result<std::vector<double>> unpack_log_values(std::span<const std::uint8_t> valu
   }
   if (expected != values.size()) {
     return unexpected("log values: " + std::to_string(values.size()) + " bytes, the block's " +
-                      std::to_string(types.size()) + " variables need " +
-                      std::to_string(expected));
+                      std::to_string(types.size()) + " variables need " + std::to_string(expected));
   }
   PayloadReader r(values);
   std::vector<double> out;

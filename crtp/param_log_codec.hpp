@@ -35,7 +35,7 @@ inline constexpr std::uint8_t kParamWriteChannel = 2;
 inline constexpr std::uint8_t kParamMiscChannel = 3;
 inline constexpr std::uint8_t kLogControlChannel = 1;
 inline constexpr std::uint8_t kLogDataChannel = 2;
-inline constexpr std::size_t kMaxLogValueBytes = 26;  // 30 - block id - 3-byte timestamp
+inline constexpr std::size_t kMaxLogValueBytes = 26;       // 30 - block id - 3-byte timestamp
 inline constexpr std::size_t kMaxLogEntriesPerPacket = 9;  // (30 - 2) / 3
 inline constexpr int kProtocolTocV2 = 4;
 
@@ -119,9 +119,9 @@ struct ParamTypeInfo {
 Result<ParamTypeInfo> param_type_info(std::uint8_t toc_type_byte);
 
 // fp16 parameters decode to float; there is no typed way to write one (use the raw form).
-using ParamValue = std::variant<std::uint8_t, std::uint16_t, std::uint32_t, std::uint64_t,
-                                std::int8_t, std::int16_t, std::int32_t, std::int64_t, float,
-                                double>;
+using ParamValue =
+    std::variant<std::uint8_t, std::uint16_t, std::uint32_t, std::uint64_t, std::int8_t,
+                 std::int16_t, std::int32_t, std::int64_t, float, double>;
 ParamType param_type_of(const ParamValue& v);
 SmallBytes<8> encode_param_value(const ParamValue& v);  // little-endian, natural size
 Result<ParamValue> decode_param_value(ParamType type, std::span<const std::uint8_t> bytes);

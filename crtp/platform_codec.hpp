@@ -54,7 +54,7 @@ Result<std::int32_t> decode_protocol_version_reply(const CrtpPacket& p);
 
 struct VersionTextReply {
   VersionCommand command = VersionCommand::firmware_version;  // firmware_version/device_type
-  std::string text;  // e.g. "2025.12" or "CF2.1"
+  std::string text;                                           // e.g. "2025.12" or "CF2.1"
   bool operator==(const VersionTextReply&) const = default;
 };
 Result<CrtpPacket> encode_version_text_reply(const VersionTextReply& r);  // text <= 29 chars
@@ -81,8 +81,8 @@ Result<std::string> decode_console(const CrtpPacket& p);
 // Raw radio payloads handled by the nRF51, below CRTP.
 inline constexpr std::uint8_t kNullPacketByte = 0xFF;
 inline constexpr std::uint8_t kSafelinkCommand = 0x05;
-WireBytes null_packet_wire();                  // {0xFF}
-WireBytes safelink_probe_wire(bool enable);    // {0xFF, 0x05, 0x01 or 0x00}
+WireBytes null_packet_wire();                // {0xFF}
+WireBytes safelink_probe_wire(bool enable);  // {0xFF, 0x05, 0x01 or 0x00}
 // The ack payload answering a safelink probe: 3 bytes, null header (link bits ignored),
 // 0x05, then 0 or 1. Returns the state the Crazyflie confirmed.
 Result<bool> decode_safelink_ack(std::span<const std::uint8_t> ack);

@@ -30,9 +30,8 @@ std::uint32_t quat_compress(const Quaternion& q) {
     const std::uint32_t sign = ((v[i] < 0.0f) != negate) ? 1u : 0u;
     // |v[i]| <= 1/sqrt(2) for a non-largest component; clamp so rounding cannot reach the
     // sign bit.
-    auto mag = static_cast<std::uint32_t>(static_cast<float>(kMagMask) *
-                                              (std::fabs(v[i]) / kSqrt1_2) +
-                                          0.5f);
+    auto mag = static_cast<std::uint32_t>(
+        static_cast<float>(kMagMask) * (std::fabs(v[i]) / kSqrt1_2) + 0.5f);
     if (mag > kMagMask) mag = kMagMask;
     comp = (comp << 10) | (sign << 9) | mag;
   }

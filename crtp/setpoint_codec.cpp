@@ -1,7 +1,9 @@
 #include "crtp/setpoint_codec.hpp"
 
 #include <cmath>
+#include <initializer_list>
 #include <string>
+#include <utility>
 
 #include "crtp/wire.hpp"
 
@@ -12,7 +14,7 @@ using wire::expect_finite;
 using wire::PayloadReader;
 using wire::PayloadWriter;
 
-constexpr std::size_t kFourFloatsSize = 1 + 4 * 4;        // type + 4 x f32
+constexpr std::size_t kFourFloatsSize = 1 + 4 * 4;             // type + 4 x f32
 constexpr std::size_t kFullStateSize = 1 + 9 * 2 + 4 + 3 * 2;  // 29
 constexpr std::size_t kNotifyStopSize = 1 + 4;
 
@@ -31,8 +33,8 @@ Result<std::int16_t> to_fixed(float value, double scale, std::string_view field)
   }
   const double scaled = std::round(static_cast<double>(value) * scale);
   if (scaled < -32768.0 || scaled > 32767.0) {
-    return unexpected("full-state setpoint: " + std::string(field) + " = " +
-                      std::to_string(value) + " out of the int16 range after scaling by " +
+    return unexpected("full-state setpoint: " + std::string(field) + " = " + std::to_string(value) +
+                      " out of the int16 range after scaling by " +
                       std::to_string(static_cast<int>(scale)));
   }
   return static_cast<std::int16_t>(scaled);
@@ -95,10 +97,9 @@ CrtpPacket encode_stop_setpoint() {
 }
 
 Result<CrtpPacket> encode_position_setpoint(const PositionSetpoint& sp) {
-  if (auto st = finite_all("position setpoint", {{"x", sp.position.x},
-                                                 {"y", sp.position.y},
-                                                 {"z", sp.position.z},
-                                                 {"yaw", sp.yaw_deg}});
+  if (auto st = finite_all(
+          "position setpoint",
+          {{"x", sp.position.x}, {"y", sp.position.y}, {"z", sp.position.z}, {"yaw", sp.yaw_deg}});
       !st) {
     return unexpected(st.error());
   }
@@ -132,8 +133,7 @@ Result<CrtpPacket> encode_hover_setpoint(const HoverSetpoint& sp, int protocol_v
     return unexpected(st.error());
   }
   if (protocol_version >= kProtocolSetpointsV2) {
-    return four_floats(GenericSetpointType::hover, sp.vx, sp.vy, sp.yaw_rate_deg_s,
-                       sp.z_distance);
+    return four_floats(GenericSetpointType::hover, sp.vx, sp.vy, sp.yaw_rate_deg_s, sp.z_distance);
   }
   return four_floats(GenericSetpointType::legacy_hover, sp.vx, sp.vy, -sp.yaw_rate_deg_s,
                      sp.z_distance);
@@ -141,8 +141,8 @@ Result<CrtpPacket> encode_hover_setpoint(const HoverSetpoint& sp, int protocol_v
 
 Result<CrtpPacket> encode_full_state_setpoint(const FullStateSetpoint& sp) {
   const Quaternion& q = sp.attitude;
-  if (auto st = finite_all("full-state setpoint",
-                           {{"qx", q.x}, {"qy", q.y}, {"qz", q.z}, {"qw", q.w}});
+  if (auto st =
+          finite_all("full-state setpoint", {{"qx", q.x}, {"qy", q.y}, {"qz", q.z}, {"qw", q.w}});
       !st) {
     return unexpected(st.error());
   }
@@ -220,7 +220,7 @@ Result<GenericSetpoint> decode_generic_setpoint(const CrtpPacket& p) {
   PayloadReader r(p.payload());
   const auto type = static_cast<GenericSetpointType>(r.u8());
   auto sized = [&p](GenericSetpointType t, std::size_t n) -> Status {
-    return wire::expect_size(p, n, std::string("generic setpoint ") + std::string(to_string(t)));
+    return wire::expect_size(p, n, "generic setpoint", to_string(t));
   };
   switch (type) {
     case GenericSetpointType::stop: {
@@ -283,8 +283,7 @@ Result<GenericSetpoint> decode_generic_setpoint(const CrtpPacket& p) {
 
 Result<NotifySetpointsStop> decode_meta_command(const CrtpPacket& p) {
   constexpr std::string_view what = "meta command";
-  if (auto st = wire::expect_address(p, Port::setpoint_generic, kMetaCommandChannel, what);
-      !st) {
+  if (auto st = wire::expect_address(p, Port::setpoint_generic, kMetaCommandChannel, what); !st) {
     return unexpected(st.error());
   }
   if (p.size() == 0) return unexpected(std::string("meta command: empty, no type byte"));
@@ -293,8 +292,7 @@ Result<NotifySetpointsStop> decode_meta_command(const CrtpPacket& p) {
   if (type != static_cast<std::uint8_t>(MetaCommandType::notify_setpoints_stop)) {
     return unexpected("meta command: unknown type " + wire::hex_byte(type));
   }
-  if (auto st = wire::expect_size(p, kNotifyStopSize, "meta command notify_setpoints_stop");
-      !st) {
+  if (auto st = wire::expect_size(p, kNotifyStopSize, "meta command notify_setpoints_stop"); !st) {
     return unexpected(st.error());
   }
   return NotifySetpointsStop{r.u32()};

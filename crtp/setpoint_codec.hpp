@@ -54,13 +54,13 @@ struct StopSetpoint {
 };
 
 struct PositionSetpoint {
-  Vec3f position;       // m, world frame
+  Vec3f position;        // m, world frame
   float yaw_deg = 0.0f;  // degrees, absolute
   bool operator==(const PositionSetpoint&) const = default;
 };
 
 struct VelocityWorldSetpoint {
-  Vec3f velocity;              // m/s, world frame
+  Vec3f velocity;               // m/s, world frame
   float yaw_rate_deg_s = 0.0f;  // deg/s as the Crazyflie applies it
   bool operator==(const VelocityWorldSetpoint&) const = default;
 };
@@ -75,11 +75,11 @@ struct HoverSetpoint {
 
 // SI units here; on the wire mm, mm/s, mm/s^2 and mrad/s as int16 (range +-32.767).
 struct FullStateSetpoint {
-  Vec3f position;      // m
-  Vec3f velocity;      // m/s
-  Vec3f acceleration;  // m/s^2
+  Vec3f position;       // m
+  Vec3f velocity;       // m/s
+  Vec3f acceleration;   // m/s^2
   Quaternion attitude;  // unit quaternion, compressed on the wire
-  Vec3f angular_rate;  // rad/s (roll, pitch, yaw rates)
+  Vec3f angular_rate;   // rad/s (roll, pitch, yaw rates)
   bool operator==(const FullStateSetpoint&) const = default;
 };
 

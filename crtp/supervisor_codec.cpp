@@ -1,6 +1,7 @@
 #include "crtp/supervisor_codec.hpp"
 
 #include <string>
+#include <utility>
 
 #include "crtp/wire.hpp"
 
@@ -20,8 +21,7 @@ CrtpPacket command_packet(Port port, std::uint8_t channel, std::uint8_t cmd) {
   return wire::fixed_packet(port, channel, w);
 }
 
-CrtpPacket three_byte_packet(Port port, std::uint8_t channel, std::uint8_t b0, bool b1,
-                             bool b2) {
+CrtpPacket three_byte_packet(Port port, std::uint8_t channel, std::uint8_t b0, bool b1, bool b2) {
   PayloadWriter w;
   w.u8(b0);
   w.boolean(b1);
@@ -29,7 +29,9 @@ CrtpPacket three_byte_packet(Port port, std::uint8_t channel, std::uint8_t b0, b
   return wire::fixed_packet(port, channel, w);
 }
 
-constexpr auto u8(SupervisorCommand c) { return static_cast<std::uint8_t>(c); }
+constexpr auto u8(SupervisorCommand c) {
+  return static_cast<std::uint8_t>(c);
+}
 
 // Shared by the arm and recovery reply decoders: [code, a, b] on 9:1 (code = cmd|0x80) or
 // on 13:0 (code = cmd).
@@ -41,7 +43,8 @@ Result<std::pair<bool, bool>> decode_pair_reply(const CrtpPacket& p, SupervisorC
   } else if (p.port() == Port::platform && p.channel() == kPlatformCommandChannel) {
     expected_code = u8(cmd);
   } else {
-    return unexpected(std::string(what) + ": expected port 9 channel 1 or port 13 channel 0, got port " +
+    return unexpected(std::string(what) +
+                      ": expected port 9 channel 1 or port 13 channel 0, got port " +
                       std::to_string(p.port_number()) + " channel " + std::to_string(p.channel()));
   }
   if (auto st = wire::expect_size(p, 3, what); !st) return unexpected(st.error());
@@ -147,42 +150,40 @@ CrtpPacket encode_emergency_stop_watchdog(int protocol_version) {
 }
 
 CrtpPacket encode_supervisor_info_request(SupervisorInfo which) {
-  return command_packet(Port::supervisor, kSupervisorInfoChannel,
-                        static_cast<std::uint8_t>(which));
+  return command_packet(Port::supervisor, kSupervisorInfoChannel, static_cast<std::uint8_t>(which));
 }
 
 Result<SupervisorRequest> decode_supervisor_request(const CrtpPacket& p) {
   constexpr std::string_view what = "supervisor request";
-  const bool on_supervisor = p.port() == Port::supervisor && p.channel() == kSupervisorCommandChannel;
+  const bool on_supervisor =
+      p.port() == Port::supervisor && p.channel() == kSupervisorCommandChannel;
   const bool on_platform = p.port() == Port::platform && p.channel() == kPlatformCommandChannel;
   const bool on_localization =
       p.port() == Port::localization && p.channel() == kLocalizationGenericChannel;
   if (!on_supervisor && !on_platform && !on_localization) {
-    return unexpected("supervisor request: expected port 9 channel 1, 13 channel 0 or 6 channel "
-                      "1, got port " +
-                      std::to_string(p.port_number()) + " channel " + std::to_string(p.channel()));
+    return unexpected(
+        "supervisor request: expected port 9 channel 1, 13 channel 0 or 6 channel "
+        "1, got port " +
+        std::to_string(p.port_number()) + " channel " + std::to_string(p.channel()));
   }
   if (p.size() == 0) return unexpected(std::string("supervisor request: empty, no command byte"));
   PayloadReader r(p.payload());
   const std::uint8_t cmd = r.u8();
   SupervisorRequest req;
   req.legacy = !on_supervisor;
-  const bool arm_family = cmd == u8(SupervisorCommand::arm) ||
-                          cmd == u8(SupervisorCommand::crash_recovery);
+  const bool arm_family =
+      cmd == u8(SupervisorCommand::arm) || cmd == u8(SupervisorCommand::crash_recovery);
   const bool stop_family = cmd == u8(SupervisorCommand::emergency_stop) ||
                            cmd == u8(SupervisorCommand::emergency_stop_watchdog);
   // The legacy ports each carry only half of the commands.
   if (!(arm_family || stop_family) || (on_platform && !arm_family) ||
       (on_localization && !stop_family)) {
-    return unexpected("supervisor request: command " + wire::hex_byte(cmd) +
-                      " not valid on port " + std::to_string(p.port_number()) + " channel " +
-                      std::to_string(p.channel()));
+    return unexpected("supervisor request: command " + wire::hex_byte(cmd) + " not valid on port " +
+                      std::to_string(p.port_number()) + " channel " + std::to_string(p.channel()));
   }
   req.command = static_cast<SupervisorCommand>(cmd);
   const std::size_t size = req.command == SupervisorCommand::arm ? 2 : 1;
-  if (auto st = wire::expect_size(p, size, std::string(what) + " " +
-                                               std::string(to_string(req.command)));
-      !st) {
+  if (auto st = wire::expect_size(p, size, what, to_string(req.command)); !st) {
     return unexpected(st.error());
   }
   if (req.command == SupervisorCommand::arm) req.arm = r.boolean();

@@ -92,7 +92,7 @@ struct SupervisorInfoReply {
 CrtpPacket encode_arm_reply(const ArmReply& r, int protocol_version);
 CrtpPacket encode_crash_recovery_reply(const CrashRecoveryReply& r, int protocol_version);
 CrtpPacket encode_supervisor_info_reply(const SupervisorInfoReply& r);
-Result<ArmReply> decode_arm_reply(const CrtpPacket& p);  // either form
+Result<ArmReply> decode_arm_reply(const CrtpPacket& p);                       // either form
 Result<CrashRecoveryReply> decode_crash_recovery_reply(const CrtpPacket& p);  // either form
 Result<SupervisorInfoReply> decode_supervisor_info_reply(const CrtpPacket& p);
 

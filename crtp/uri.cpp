@@ -75,9 +75,9 @@ Result<int> parse_channel(std::string_view s) {
   if (s.empty()) return unexpected(std::string("channel is empty"));
   if (!all_of(s, is_digit)) return unexpected("channel " + quoted(s) + " is not a decimal number");
   auto v = parse_decimal(s);
-  if (!v || *v > static_cast<std::uint64_t>(kMaxChannel)) {
+  if (!v || *v > static_cast<std::uint64_t>(kMaxRadioChannel)) {
     return unexpected("channel " + std::string(s) + " out of range 0.." +
-                      std::to_string(kMaxChannel));
+                      std::to_string(kMaxRadioChannel));
   }
   return static_cast<int>(*v);
 }

@@ -154,13 +154,16 @@ CrtpPacket fixed_packet(Port port, std::uint8_t channel, const PayloadWriter& w)
 Result<CrtpPacket> checked_packet(Port port, std::uint8_t channel, const PayloadWriter& w,
                                   std::string_view what);
 
+// Messages name "<what> <detail>" (detail optional) and are only built on failure, so the
+// success path allocates nothing.
 // "<what>: expected port P channel C, got port p channel c"
-Status expect_address(const CrtpPacket& p, Port port, std::uint8_t channel,
-                      std::string_view what);
+Status expect_address(const CrtpPacket& p, Port port, std::uint8_t channel, std::string_view what,
+                      std::string_view detail = {});
 // "<what>: N payload bytes, expected M"
-Status expect_size(const CrtpPacket& p, std::size_t size, std::string_view what);
+Status expect_size(const CrtpPacket& p, std::size_t size, std::string_view what,
+                   std::string_view detail = {});
 Status expect_size_range(const CrtpPacket& p, std::size_t min, std::size_t max,
-                         std::string_view what);
+                         std::string_view what, std::string_view detail = {});
 
 // "<what>: <field> is not finite" (NaN/inf must never reach a Crazyflie).
 Status expect_finite(float v, std::string_view what, std::string_view field);

@@ -34,10 +34,15 @@ Result<PlannedFlight> plan_flight(const config::FlightConfig& config) {
 
 namespace {
 
-void line(std::ostream& out, const char* fmt, auto... args) {
-  char buf[512];
-  std::snprintf(buf, sizeof buf, fmt, args...);
-  out << buf << '\n';
+template <class... Args>
+void line(std::ostream& out, const char* fmt, Args... args) {
+  if constexpr (sizeof...(Args) == 0) {
+    out << fmt << '\n';
+  } else {
+    char buf[512];
+    std::snprintf(buf, sizeof buf, fmt, args...);
+    out << buf << '\n';
+  }
 }
 
 }  // namespace

@@ -11,7 +11,7 @@ namespace {
 
 constexpr int kUsageExit = 64;  // sysexits.h EX_USAGE
 constexpr int kInfeasibleExit = 1;
-constexpr int kIoExit = 74;     // EX_IOERR
+constexpr int kIoExit = 74;  // EX_IOERR
 
 }  // namespace
 

@@ -11,11 +11,16 @@ namespace flockd::formation {
 
 std::string_view to_string(FlightPhase p) {
   switch (p) {
-    case FlightPhase::takeoff: return "takeoff";
-    case FlightPhase::assemble: return "assemble";
-    case FlightPhase::fly: return "fly";
-    case FlightPhase::land: return "land";
-    case FlightPhase::done: return "done";
+    case FlightPhase::takeoff:
+      return "takeoff";
+    case FlightPhase::assemble:
+      return "assemble";
+    case FlightPhase::fly:
+      return "fly";
+    case FlightPhase::land:
+      return "land";
+    case FlightPhase::done:
+      return "done";
   }
   return "?";
 }
@@ -27,8 +32,7 @@ double vertical_duration(double height, double speed) {
   return std::max(0.5, 1.875 * std::abs(height) / speed);
 }
 
-void vertical(double t, double duration, double z0, double z1, double& z, double& vz,
-              double& az) {
+void vertical(double t, double duration, double z0, double z1, double& z, double& vz, double& az) {
   const double u = std::clamp(t / duration, 0.0, 1.0);
   Hermite5(u).eval(z0, 0.0, 0.0, z1, 0.0, 0.0, duration, z, vz, az);
 }
@@ -109,7 +113,9 @@ FlightPhase FlightPlan::phase_at(double t) const {
   return FlightPhase::done;
 }
 
-VcState FlightPlan::vc_at(double t) const { return trajectory_.sample(t - t_fly_); }
+VcState FlightPlan::vc_at(double t) const {
+  return trajectory_.sample(t - t_fly_);
+}
 
 void FlightPlan::sample(double t, std::span<Reference> out) const {
   const std::size_t n = initial_.size();
@@ -119,8 +125,8 @@ void FlightPlan::sample(double t, std::span<Reference> out) const {
         Reference& r = out[i];
         r = {};
         r.position = initial_[i];
-        vertical(t, t_assemble_, initial_[i].z(), initial_[i].z() + takeoff_height_,
-                 r.position.z(), r.velocity.z(), r.acceleration.z());
+        vertical(t, t_assemble_, initial_[i].z(), initial_[i].z() + takeoff_height_, r.position.z(),
+                 r.velocity.z(), r.acceleration.z());
         r.yaw = initial_yaw_[i];
       }
       return;
@@ -188,9 +194,9 @@ FlightPlanReport analyse(const FlightPlan& plan, double d_min, double step) {
   const double bound = std::min(d_min, rep.min_initial_separation) - 1e-6;
   rep.feasible = n < 2 || rep.min_separation >= bound;
   if (!rep.feasible) {
-    rep.reason = format("drones %d and %d come %.3f m apart at t = %.2f s (d_min %.3f m)",
-                        rep.min_pair_i, rep.min_pair_j, rep.min_separation, rep.min_separation_t,
-                        d_min);
+    rep.reason =
+        format("drones %d and %d come %.3f m apart at t = %.2f s (d_min %.3f m)", rep.min_pair_i,
+               rep.min_pair_j, rep.min_separation, rep.min_separation_t, d_min);
   }
   return rep;
 }

@@ -9,12 +9,18 @@ namespace flockd::formation {
 
 std::string_view to_string(ShapeKind k) {
   switch (k) {
-    case ShapeKind::polygon: return "polygon";
-    case ShapeKind::line: return "line";
-    case ShapeKind::grid: return "grid";
-    case ShapeKind::wedge: return "wedge";
-    case ShapeKind::layers: return "layers";
-    case ShapeKind::offsets: return "offsets";
+    case ShapeKind::polygon:
+      return "polygon";
+    case ShapeKind::line:
+      return "line";
+    case ShapeKind::grid:
+      return "grid";
+    case ShapeKind::wedge:
+      return "wedge";
+    case ShapeKind::layers:
+      return "layers";
+    case ShapeKind::offsets:
+      return "offsets";
   }
   return "?";
 }
@@ -29,9 +35,12 @@ std::optional<ShapeKind> shape_kind_from_string(std::string_view s) {
 
 std::string_view to_string(LineAxis a) {
   switch (a) {
-    case LineAxis::lateral: return "lateral";
-    case LineAxis::longitudinal: return "longitudinal";
-    case LineAxis::vertical: return "vertical";
+    case LineAxis::lateral:
+      return "lateral";
+    case LineAxis::longitudinal:
+      return "longitudinal";
+    case LineAxis::vertical:
+      return "vertical";
   }
   return "?";
 }
@@ -82,9 +91,15 @@ std::vector<Slot> line(double spacing, LineAxis axis, std::size_t n) {
   for (std::size_t i = 0; i < n; ++i) {
     const double u = (static_cast<double>(i) - mid) * spacing;
     switch (axis) {
-      case LineAxis::lateral: out[i].offset = Vec3(0.0, -u, 0.0); break;  // left to right
-      case LineAxis::longitudinal: out[i].offset = Vec3(-u, 0.0, 0.0); break;  // front first
-      case LineAxis::vertical: out[i].offset = Vec3(0.0, 0.0, -u); break;  // top first
+      case LineAxis::lateral:
+        out[i].offset = Vec3(0.0, -u, 0.0);
+        break;  // left to right
+      case LineAxis::longitudinal:
+        out[i].offset = Vec3(-u, 0.0, 0.0);
+        break;  // front first
+      case LineAxis::vertical:
+        out[i].offset = Vec3(0.0, 0.0, -u);
+        break;  // top first
     }
   }
   return out;
@@ -124,12 +139,17 @@ std::vector<Slot> wedge(double spacing, double opening, std::size_t n) {
 std::vector<Slot> planar(ShapeKind kind, const ShapeSpec& spec, const FormationLimits& limits,
                          std::size_t n) {
   switch (kind) {
-    case ShapeKind::polygon: return polygon(polygon_radius(spec, limits, n), n);
-    case ShapeKind::line: return line(spec.spacing, spec.axis, n);
-    case ShapeKind::grid: return grid(spec.spacing, spec.columns, n);
-    case ShapeKind::wedge: return wedge(spec.spacing, spec.wedge_angle, n);
+    case ShapeKind::polygon:
+      return polygon(polygon_radius(spec, limits, n), n);
+    case ShapeKind::line:
+      return line(spec.spacing, spec.axis, n);
+    case ShapeKind::grid:
+      return grid(spec.spacing, spec.columns, n);
+    case ShapeKind::wedge:
+      return wedge(spec.spacing, spec.wedge_angle, n);
     case ShapeKind::layers:
-    case ShapeKind::offsets: break;
+    case ShapeKind::offsets:
+      break;
   }
   return std::vector<Slot>(n);
 }
@@ -148,8 +168,9 @@ std::vector<Slot> FormationShape::geometry(std::size_t n) const {
   std::vector<Slot> out;
   switch (spec_.kind) {
     case ShapeKind::offsets:
-      out.assign(spec_.offsets.begin(),
-                 spec_.offsets.begin() + static_cast<std::ptrdiff_t>(std::min(n, spec_.offsets.size())));
+      out.assign(
+          spec_.offsets.begin(),
+          spec_.offsets.begin() + static_cast<std::ptrdiff_t>(std::min(n, spec_.offsets.size())));
       break;
     case ShapeKind::layers: {
       // Drones spread over the layers as evenly as possible, the first layers fuller.
@@ -167,7 +188,9 @@ std::vector<Slot> FormationShape::geometry(std::size_t n) const {
       recentre(out);
       break;
     }
-    default: out = planar(spec_.kind, spec_, limits_, n); break;
+    default:
+      out = planar(spec_.kind, spec_, limits_, n);
+      break;
   }
   if (spec_.phase != 0.0) {
     const Eigen::AngleAxisd rot(spec_.phase, Vec3::UnitZ());
@@ -178,8 +201,8 @@ std::vector<Slot> FormationShape::geometry(std::size_t n) const {
 
 Result<std::vector<Slot>, FeasibilityError> FormationShape::slots(std::size_t n) const {
   if (auto cap = capacity(); cap && n > *cap) {
-    return unexpected(FeasibilityError{
-        format("%zu drones but the offsets list has only %zu slots", n, *cap)});
+    return unexpected(
+        FeasibilityError{format("%zu drones but the offsets list has only %zu slots", n, *cap)});
   }
   auto out = geometry(n);
   if (auto ok = check_feasible(out, limits_); !ok) return unexpected(ok.error());

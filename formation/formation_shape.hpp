@@ -38,17 +38,17 @@ struct ShapeSpec {
   int columns = 0;                 // grid: 0 = ceil(sqrt(N))
   double wedge_angle = kPi / 2.0;  // wedge: full opening angle (rad)
   LineAxis axis = LineAxis::lateral;
-  int layer_count = 2;                   // layers: number of stacked layers
-  double layer_spacing = 1.0;            // layers: vertical distance (m)
+  int layer_count = 2;                         // layers: number of stacked layers
+  double layer_spacing = 1.0;                  // layers: vertical distance (m)
   ShapeKind layer_shape = ShapeKind::polygon;  // layers: shape of each layer (not layers/offsets)
-  std::vector<Slot> offsets;             // offsets: explicit slots, in priority order
-  double phase = 0.0;                    // rotation of the whole shape about z (rad)
+  std::vector<Slot> offsets;                   // offsets: explicit slots, in priority order
+  double phase = 0.0;                          // rotation of the whole shape about z (rad)
 };
 
 // The Reynolds bounds the geometry must satisfy (paper eqs. cohesion, separation).
 struct FormationLimits {
-  double d_min = 0.5;             // every pair at least this far apart (m)
-  std::optional<double> d_max;    // every slot at most this far from the VC (m)
+  double d_min = 0.5;           // every pair at least this far apart (m)
+  std::optional<double> d_max;  // every slot at most this far from the VC (m)
 };
 
 // A violated bound, naming the slots and the distances.

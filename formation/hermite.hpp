@@ -31,15 +31,17 @@ class Hermite5 {
 
   // T is double or an Eigen vector. Writes value p and its derivatives v, a in time.
   template <class T>
-  void eval(const T& p0, const T& v0, const T& a0, const T& p1, const T& v1, const T& a1,
-            double h, T& p, T& v, T& a) const {
+  void eval(const T& p0, const T& v0, const T& a0, const T& p1, const T& v1, const T& a1, double h,
+            T& p, T& v, T& a) const {
     const double h2 = h * h;
     p = b_[0] * p0 + b_[1] * h * v0 + b_[2] * h2 * a0 + b_[3] * p1 + b_[4] * h * v1 +
         b_[5] * h2 * a1;
     v = (db_[0] * p0 + db_[1] * h * v0 + db_[2] * h2 * a0 + db_[3] * p1 + db_[4] * h * v1 +
-         db_[5] * h2 * a1) / h;
+         db_[5] * h2 * a1) /
+        h;
     a = (ddb_[0] * p0 + ddb_[1] * h * v0 + ddb_[2] * h2 * a0 + ddb_[3] * p1 + ddb_[4] * h * v1 +
-         ddb_[5] * h2 * a1) / h2;
+         ddb_[5] * h2 * a1) /
+        h2;
   }
 
  private:

@@ -37,8 +37,7 @@ ProfileSamples plan_profile(double length, std::span<const double> speed_cap,
     v[k + 1] = std::min(v[k + 1], reach);
   }
   for (std::size_t k = n - 1; k > 0; --k) {
-    const double reach =
-        std::sqrt(v[k] * v[k] + 2.0 * tangential(v[k], curvature[k]) * ds);
+    const double reach = std::sqrt(v[k] * v[k] + 2.0 * tangential(v[k], curvature[k]) * ds);
     v[k - 1] = std::min(v[k - 1], reach);
   }
 
@@ -76,7 +75,8 @@ ProfileSamples plan_profile(double length, std::span<const double> speed_cap,
   }
   out.v.back() = 0.0;
   out.a.back() = 0.0;
-  for (std::size_t j = 1; j < m; ++j) out.s[j] = out.s[j - 1] + 0.5 * (out.v[j - 1] + out.v[j]) * dt;
+  for (std::size_t j = 1; j < m; ++j)
+    out.s[j] = out.s[j - 1] + 0.5 * (out.v[j - 1] + out.v[j]) * dt;
   // Close the small integration error so the motion ends exactly at `length`.
   const double scale = length / out.s.back();
   for (std::size_t j = 0; j < m; ++j) {

@@ -22,8 +22,12 @@ double segment_length(const ParametricCurve& c, double a, double b) {
   return sum * h;
 }
 
-Vec3 heading_dir(double heading) { return {std::cos(heading), std::sin(heading), 0.0}; }
-Vec3 left_of(double heading) { return {-std::sin(heading), std::cos(heading), 0.0}; }
+Vec3 heading_dir(double heading) {
+  return {std::cos(heading), std::sin(heading), 0.0};
+}
+Vec3 left_of(double heading) {
+  return {-std::sin(heading), std::cos(heading), 0.0};
+}
 
 }  // namespace
 
@@ -46,8 +50,10 @@ PathCurve PathCurve::from_parametric(ParametricCurve curve, double u0, double u1
 PathCurve PathCurve::line(const Vec3& from, const Vec3& to) {
   const Vec3 d = to - from;
   return from_parametric(
-      [from, d](double u) { return ParametricPoint{from + u * d, d, Vec3::Zero()}; }, 0.0, 1.0,
-      1);
+      [from, d](double u) {
+        return ParametricPoint{from + u * d, d, Vec3::Zero()};
+      },
+      0.0, 1.0, 1);
 }
 
 PathCurve PathCurve::arc(const Vec3& from, double heading, double radius, double angle,
@@ -186,8 +192,8 @@ void CubicSpline1D::eval(double x, double& y, double& dy, double& ddy) const {
     const std::size_t i = lo ? 0 : n - 2;
     const double h = x_[i + 1] - x_[i];
     const double slope = (y_[i + 1] - y_[i]) / h;
-    const double end_slope =
-        lo ? slope - h * (2.0 * m_[0] + m_[1]) / 6.0 : slope + h * (m_[n - 2] + 2.0 * m_[n - 1]) / 6.0;
+    const double end_slope = lo ? slope - h * (2.0 * m_[0] + m_[1]) / 6.0
+                                : slope + h * (m_[n - 2] + 2.0 * m_[n - 1]) / 6.0;
     const double x0 = lo ? x_.front() : x_.back();
     y = (lo ? y_.front() : y_.back()) + end_slope * (x - x0);
     dy = end_slope;
@@ -198,7 +204,8 @@ void CubicSpline1D::eval(double x, double& y, double& dy, double& ddy) const {
   const auto i = static_cast<std::size_t>(it - x_.begin() - 1);
   const double h = x_[i + 1] - x_[i];
   const double a = (x_[i + 1] - x) / h, b = (x - x_[i]) / h;
-  y = a * y_[i] + b * y_[i + 1] + ((a * a * a - a) * m_[i] + (b * b * b - b) * m_[i + 1]) * h * h / 6.0;
+  y = a * y_[i] + b * y_[i + 1] +
+      ((a * a * a - a) * m_[i] + (b * b * b - b) * m_[i + 1]) * h * h / 6.0;
   dy = (y_[i + 1] - y_[i]) / h - (3.0 * a * a - 1.0) / 6.0 * h * m_[i] +
        (3.0 * b * b - 1.0) / 6.0 * h * m_[i + 1];
   ddy = a * m_[i] + b * m_[i + 1];

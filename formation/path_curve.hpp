@@ -14,8 +14,8 @@ namespace flockd::formation {
 
 struct CurvePoint {
   Vec3 position = Vec3::Zero();
-  Vec3 tangent = Vec3::UnitX();    // dp/ds, unit
-  Vec3 curvature = Vec3::Zero();   // d2p/ds2, normal to the tangent, norm = 1/radius
+  Vec3 tangent = Vec3::UnitX();   // dp/ds, unit
+  Vec3 curvature = Vec3::Zero();  // d2p/ds2, normal to the tangent, norm = 1/radius
 };
 
 // c(u) and its first two derivatives in u.
@@ -32,8 +32,7 @@ class PathCurve {
   static PathCurve line(const Vec3& from, const Vec3& to);
   // Horizontal circular arc (a helix when climb != 0) leaving `from` with heading `heading`;
   // angle > 0 turns left.
-  static PathCurve arc(const Vec3& from, double heading, double radius, double angle,
-                       double climb);
+  static PathCurve arc(const Vec3& from, double heading, double radius, double angle, double climb);
   // Lemniscate of Gerono through `from`: a front lobe then a back lobe.
   static PathCurve figure8(const Vec3& from, double heading, double length, double width,
                            double climb);

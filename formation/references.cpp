@@ -10,15 +10,15 @@ namespace {
 struct VcFrame {
   explicit VcFrame(const VcState& state)
       : vc(state), c(std::cos(state.yaw)), s(std::sin(state.yaw)), yaw(wrap_angle(state.yaw)) {}
-  Vec3 rotate(const Vec3& v) const {
-    return {c * v.x() - s * v.y(), s * v.x() + c * v.y(), v.z()};
-  }
+  Vec3 rotate(const Vec3& v) const { return {c * v.x() - s * v.y(), s * v.x() + c * v.y(), v.z()}; }
   const VcState& vc;
   double c, s, yaw;
 };
 
 // w = (0, 0, wz): the cross products written out.
-inline Vec3 cross_z(double wz, const Vec3& r) { return {-wz * r.y(), wz * r.x(), 0.0}; }
+inline Vec3 cross_z(double wz, const Vec3& r) {
+  return {-wz * r.y(), wz * r.x(), 0.0};
+}
 
 inline Reference reference_in(const VcFrame& f, const SlotState& slot) {
   const VcState& vc = f.vc;

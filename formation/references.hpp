@@ -21,7 +21,9 @@ struct SlotState {
   double yaw = 0.0;
   double yaw_rate = 0.0;
 
-  static SlotState at_rest(const Slot& s) { return {s.offset, Vec3::Zero(), Vec3::Zero(), s.yaw, 0.0}; }
+  static SlotState at_rest(const Slot& s) {
+    return {s.offset, Vec3::Zero(), Vec3::Zero(), s.yaw, 0.0};
+  }
 };
 
 // One drone's reference in the world frame.
@@ -29,8 +31,8 @@ struct Reference {
   Vec3 position = Vec3::Zero();
   Vec3 velocity = Vec3::Zero();
   Vec3 acceleration = Vec3::Zero();
-  double yaw = 0.0;        // rad
-  double yaw_rate = 0.0;   // rad/s
+  double yaw = 0.0;       // rad
+  double yaw_rate = 0.0;  // rad/s
 };
 
 Reference reference_for(const VcState& vc, const SlotState& slot);

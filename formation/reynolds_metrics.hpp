@@ -49,9 +49,9 @@ struct MetricsWindow {
 };
 
 struct ReynoldsSummary {
-  std::vector<RunningStat> cohesion;          // [i]
-  std::vector<RunningStat> reference_error;   // [i]
-  std::vector<RunningStat> alignment;         // [i]
+  std::vector<RunningStat> cohesion;                 // [i]
+  std::vector<RunningStat> reference_error;          // [i]
+  std::vector<RunningStat> alignment;                // [i]
   std::vector<std::vector<RunningStat>> separation;  // [i][j], symmetric, diagonal empty
   double min_separation = std::numeric_limits<double>::infinity();  // whole flight
   int min_pair_i = -1, min_pair_j = -1;

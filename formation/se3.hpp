@@ -19,8 +19,12 @@ inline double wrap_angle(double a) {
   return a <= -kPi ? a + 2.0 * kPi : a;
 }
 
-inline double deg2rad(double d) { return d * kPi / 180.0; }
-inline double rad2deg(double r) { return r * 180.0 / kPi; }
+inline double deg2rad(double d) {
+  return d * kPi / 180.0;
+}
+inline double rad2deg(double r) {
+  return r * 180.0 / kPi;
+}
 
 // A rigid transform: x_parent = rotation * x_child + translation.
 struct Pose {

@@ -13,10 +13,14 @@ namespace flockd::formation {
 
 std::string_view to_string(TransitionStrategy s) {
   switch (s) {
-    case TransitionStrategy::direct: return "direct";
-    case TransitionStrategy::lengthened: return "lengthened";
-    case TransitionStrategy::vertical_staged: return "vertical_staged";
-    case TransitionStrategy::sequential: return "sequential";
+    case TransitionStrategy::direct:
+      return "direct";
+    case TransitionStrategy::lengthened:
+      return "lengthened";
+    case TransitionStrategy::vertical_staged:
+      return "vertical_staged";
+    case TransitionStrategy::sequential:
+      return "sequential";
   }
   return "?";
 }
@@ -41,8 +45,8 @@ SlotState blend(const SlotState& from, const Slot& to, double duration, double u
   u = std::max(0.0, u);
   const Hermite5 h(u);
   const Vec3 zero = Vec3::Zero();
-  h.eval(from.offset, from.velocity, from.acceleration, to.offset, zero, zero, duration,
-         out.offset, out.velocity, out.acceleration);
+  h.eval(from.offset, from.velocity, from.acceleration, to.offset, zero, zero, duration, out.offset,
+         out.velocity, out.acceleration);
   double yaw_acc = 0.0;
   const double yaw_to = from.yaw + wrap_angle(to.yaw - from.yaw);
   h.eval(from.yaw, from.yaw_rate, 0.0, yaw_to, 0.0, 0.0, duration, out.yaw, out.yaw_rate, yaw_acc);
@@ -146,7 +150,8 @@ void check_pairs(const TransitionStage& st, const TransitionRequest& req,
     return;
   }
   const double T = st.t_end - st.t_begin;
-  const auto steps = std::max<std::size_t>(8, static_cast<std::size_t>(std::ceil(T / lim.check_step)));
+  const auto steps =
+      std::max<std::size_t>(8, static_cast<std::size_t>(std::ceil(T / lim.check_step)));
   std::vector<Vec3> pos(n);
   for (std::size_t k = 0; k <= steps; ++k) {
     const double t = st.t_begin + T * static_cast<double>(k) / static_cast<double>(steps);
@@ -170,7 +175,8 @@ void check_keep_outs(const TransitionStage& st, bool last, const TransitionReque
   if (req.keep_outs.empty()) return;
   double until = st.t_end;
   if (last) {
-    for (const auto& k : req.keep_outs) until = std::max(until, std::isfinite(k.until) ? k.until : st.t_end);
+    for (const auto& k : req.keep_outs)
+      until = std::max(until, std::isfinite(k.until) ? k.until : st.t_end);
   }
   // From rest, a slot moves on the straight segment from its start to its target, so the
   // distance from the keep-out to that segment (in the VC frame) bounds it from below:
@@ -235,7 +241,9 @@ void push_stage(std::vector<TransitionStage>& stages, const TransitionRequest& r
   stages.push_back(std::move(st));
 }
 
-double total(const std::vector<TransitionStage>& s) { return s.back().t_end - s.front().t_begin; }
+double total(const std::vector<TransitionStage>& s) {
+  return s.back().t_end - s.front().t_begin;
+}
 
 }  // namespace
 

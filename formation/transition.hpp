@@ -31,8 +31,8 @@ struct TransitionLimits {
 };
 
 struct KeepOut {
-  Vec3 center = Vec3::Zero();  // world frame
-  double radius = 0.5;         // m
+  Vec3 center = Vec3::Zero();                              // world frame
+  double radius = 0.5;                                     // m
   double until = std::numeric_limits<double>::infinity();  // absolute time it stops mattering
 };
 
@@ -40,8 +40,8 @@ struct KeepOut {
 using VcAt = std::function<VcState(double)>;
 
 struct TransitionRequest {
-  std::vector<SlotState> from;     // every drone's slot state now, VC frame
-  std::vector<Slot> to;            // slots to fill (to.size() >= from.size())
+  std::vector<SlotState> from;  // every drone's slot state now, VC frame
+  std::vector<Slot> to;         // slots to fill (to.size() >= from.size())
   double d_min = 0.5;
   std::vector<KeepOut> keep_outs;  // world frame
   double t_start = 0.0;            // absolute time the transition begins
@@ -52,9 +52,9 @@ enum class TransitionStrategy { direct, lengthened, vertical_staged, sequential 
 std::string_view to_string(TransitionStrategy s);
 
 struct TransitionStage {
-  double t_begin = 0.0, t_end = 0.0;   // absolute
-  std::vector<SlotState> from;          // per drone
-  std::vector<Slot> to;                 // per drone
+  double t_begin = 0.0, t_end = 0.0;  // absolute
+  std::vector<SlotState> from;        // per drone
+  std::vector<Slot> to;               // per drone
 };
 
 class Transition {
@@ -66,8 +66,8 @@ class Transition {
   const std::vector<Slot>& targets() const { return targets_; }       // per drone
   const std::vector<TransitionStage>& stages() const { return stages_; }
   TransitionStrategy strategy() const { return strategy_; }
-  double min_separation() const { return min_separation_; }      // over the whole transition
-  double min_keep_out_clearance() const { return min_clearance_; } // to the sphere surfaces
+  double min_separation() const { return min_separation_; }         // over the whole transition
+  double min_keep_out_clearance() const { return min_clearance_; }  // to the sphere surfaces
 
   // Slot of `drone` at absolute time t (clamped to the transition).
   SlotState sample(std::size_t drone, double t) const;

@@ -12,9 +12,12 @@ namespace flockd::formation {
 
 std::string_view to_string(YawMode m) {
   switch (m) {
-    case YawMode::path_facing: return "path_facing";
-    case YawMode::fixed: return "fixed";
-    case YawMode::waypoints: return "waypoints";
+    case YawMode::path_facing:
+      return "path_facing";
+    case YawMode::fixed:
+      return "fixed";
+    case YawMode::waypoints:
+      return "waypoints";
   }
   return "?";
 }
@@ -82,9 +85,9 @@ class TrajectoryBuilder {
     push_knot({pos_, Vec3::Zero(), Vec3::Zero(), yaw_, 0.0, 0.0});
     for (std::size_t i = 0; i < spec_.segments.size(); ++i) {
       if (auto ok = append(spec_.segments[i]); !ok) {
-        return unexpected(format("segment %zu (%s): ", i,
-                                 std::string(segment_name(spec_.segments[i])).c_str()) +
-                          ok.error());
+        return unexpected(
+            format("segment %zu (%s): ", i, std::string(segment_name(spec_.segments[i])).c_str()) +
+            ok.error());
       }
     }
     traj_.knot_dt_ = kKnotDt;
@@ -113,8 +116,7 @@ class TrajectoryBuilder {
     if (const auto* a = std::get_if<ArcSegment>(&seg)) {
       if (!(a->radius > 0.0)) return unexpected(std::string("radius must be > 0"));
       if (a->angle == 0.0) return unexpected(std::string("angle must not be 0"));
-      return append_path(PathCurve::arc(pos_, yaw_, a->radius, a->angle, a->climb), "arc",
-                         nullptr);
+      return append_path(PathCurve::arc(pos_, yaw_, a->radius, a->angle, a->climb), "arc", nullptr);
     }
     if (const auto* f = std::get_if<Figure8Segment>(&seg)) {
       if (!(f->length > 0.0) || !(f->width > 0.0)) {
@@ -193,7 +195,9 @@ class TrajectoryBuilder {
           psi = prev;
           dpsi = ddpsi = 0.0;
           return;
-        case YawAlongPath::Kind::spline: yaw.spline.eval(s, psi, dpsi, ddpsi); return;
+        case YawAlongPath::Kind::spline:
+          yaw.spline.eval(s, psi, dpsi, ddpsi);
+          return;
         case YawAlongPath::Kind::tangent: {
           const double h2 = c.tangent.head<2>().squaredNorm();
           psi = h2 < 1e-6 ? prev : unwrap_near(std::atan2(c.tangent.y(), c.tangent.x()), prev);
@@ -255,16 +259,16 @@ class TrajectoryBuilder {
   void append_rotate(double angle, bool inserted) {
     const double wmax = lim_.max_yaw_rate * scale_, alpha = lim_.max_yaw_accel * scale_ * scale_;
     const std::vector<double> cap(3, wmax), kappa(3, 0.0);
-    const auto profile = plan_profile(std::abs(angle), cap, kappa, {wmax, alpha, 4.0 * alpha},
-                                      kFineDt);
+    const auto profile =
+        plan_profile(std::abs(angle), cap, kappa, {wmax, alpha, 4.0 * alpha}, kFineDt);
     const double sgn = angle >= 0.0 ? 1.0 : -1.0;
     const double t0 = now(), yaw0 = yaw_;
     const std::size_t m = profile.s.size();
     for (std::size_t j = kKnotStride; j < round_up(m); j += kKnotStride) {
       const bool rest = j >= m;
       const double s = rest ? std::abs(angle) : profile.s[j];
-      push_knot({pos_, Vec3::Zero(), Vec3::Zero(), yaw0 + sgn * s,
-                 rest ? 0.0 : sgn * profile.v[j], rest ? 0.0 : sgn * profile.a[j]});
+      push_knot({pos_, Vec3::Zero(), Vec3::Zero(), yaw0 + sgn * s, rest ? 0.0 : sgn * profile.v[j],
+                 rest ? 0.0 : sgn * profile.a[j]});
     }
     yaw_ = yaw0 + angle;
     traj_.knots_.back().yaw = yaw_;
@@ -274,7 +278,8 @@ class TrajectoryBuilder {
   void append_hold(double duration) {
     const double t0 = now();
     const auto count = static_cast<std::size_t>(std::lround(duration / kKnotDt));
-    for (std::size_t i = 0; i < count; ++i) push_knot({pos_, Vec3::Zero(), Vec3::Zero(), yaw_, 0, 0});
+    for (std::size_t i = 0; i < count; ++i)
+      push_knot({pos_, Vec3::Zero(), Vec3::Zero(), yaw_, 0, 0});
     traj_.segments_.push_back({"hold", t0, now(), 0.0, false});
   }
 

@@ -21,39 +21,39 @@ std::optional<YawMode> yaw_mode_from_string(std::string_view s);
 
 // Segments; each starts where the previous one ended, at rest. Angles in radians.
 struct WaypointsSegment {
-  std::vector<Vec3> points;           // a C2 spline passes through all of them
-  std::vector<double> yaws;           // optional, one per point (yaw: waypoints)
+  std::vector<Vec3> points;  // a C2 spline passes through all of them
+  std::vector<double> yaws;  // optional, one per point (yaw: waypoints)
 };
 struct LineSegment {
-  std::optional<Vec3> to;             // end point, or
-  double length = 0.0;                // distance along the current heading
+  std::optional<Vec3> to;  // end point, or
+  double length = 0.0;     // distance along the current heading
 };
-struct ArcSegment {                   // also circle (angle = 2*pi*turns) and helix (climb != 0)
+struct ArcSegment {  // also circle (angle = 2*pi*turns) and helix (climb != 0)
   double radius = 1.0;
-  double angle = kPi / 2.0;           // > 0 turns left (counter-clockwise seen from above)
-  double climb = 0.0;                 // height gained over the whole arc (m)
+  double angle = kPi / 2.0;  // > 0 turns left (counter-clockwise seen from above)
+  double climb = 0.0;        // height gained over the whole arc (m)
 };
-struct Figure8Segment {               // a lemniscate of Gerono, first lobe to the left
-  double length = 4.0;                // extent along the current heading (m)
-  double width = 2.0;                 // extent across it (m)
-  double climb = 0.0;                 // height gained over the figure (m)
+struct Figure8Segment {  // a lemniscate of Gerono, first lobe to the left
+  double length = 4.0;   // extent along the current heading (m)
+  double width = 2.0;    // extent across it (m)
+  double climb = 0.0;    // height gained over the figure (m)
 };
 struct RotateSegment {
-  double angle = 0.0;                 // yaw change in place, > 0 counter-clockwise
+  double angle = 0.0;  // yaw change in place, > 0 counter-clockwise
 };
 struct HoldSegment {
-  double duration = 1.0;              // s
+  double duration = 1.0;  // s
 };
 using SegmentSpec = std::variant<WaypointsSegment, LineSegment, ArcSegment, Figure8Segment,
                                  RotateSegment, HoldSegment>;
 std::string_view segment_name(const SegmentSpec& s);
 
 struct TrajectoryLimits {
-  double max_speed = 0.5;             // m/s
-  double max_accel = 1.0;             // m/s^2, norm of the whole acceleration
-  double max_jerk = 0.0;              // m/s^3; 0 = 4 * max_accel
-  double max_yaw_rate = kPi / 2.0;    // rad/s
-  double max_yaw_accel = kPi;         // rad/s^2
+  double max_speed = 0.5;           // m/s
+  double max_accel = 1.0;           // m/s^2, norm of the whole acceleration
+  double max_jerk = 0.0;            // m/s^3; 0 = 4 * max_accel
+  double max_yaw_rate = kPi / 2.0;  // rad/s
+  double max_yaw_accel = kPi;       // rad/s^2
 };
 
 struct TrajectorySpec {
@@ -80,11 +80,11 @@ struct VcState {
 
 // What one built segment became.
 struct SegmentInfo {
-  std::string kind;                   // "line", "rotate", ... ("rotate" also when inserted)
+  std::string kind;  // "line", "rotate", ... ("rotate" also when inserted)
   double t_begin = 0.0;
   double t_end = 0.0;
-  double length = 0.0;                // path length (m) or |angle| (rad) for rotate
-  bool inserted = false;              // a turn flockd inserted to face the next segment
+  double length = 0.0;    // path length (m) or |angle| (rad) for rotate
+  bool inserted = false;  // a turn flockd inserted to face the next segment
 };
 
 class VcTrajectory {

@@ -5,6 +5,10 @@
 add_library(flockd_test_main STATIC doctest_main.cpp)
 target_link_libraries(flockd_test_main PUBLIC doctest::doctest)
 
+# Counts heap allocations (replaces operator new) for "allocates nothing" checks.
+add_library(flockd_alloc_counter STATIC support/alloc_counter.cpp)
+target_include_directories(flockd_alloc_counter PUBLIC ${PROJECT_SOURCE_DIR})
+
 # flockd_unit_test(<name> SOURCES <files...> LIBS <targets...>)
 function(flockd_unit_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})

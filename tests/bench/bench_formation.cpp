@@ -8,12 +8,12 @@
 #include <cmath>
 #include <vector>
 
-#include "alloc_counter.hpp"
 #include "formation/assignment.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/references.hpp"
 #include "formation/transition.hpp"
 #include "formation/vc_trajectory.hpp"
+#include "tests/support/alloc_counter.hpp"
 
 namespace {
 
@@ -42,7 +42,7 @@ void References(benchmark::State& state) {
   for (const auto& s : grid_slots(n)) slots.push_back(SlotState::at_rest(s));
   std::vector<Reference> out(n);
   double t = 0.0;
-  const long allocs_before = flockd::bench::heap_allocations();
+  const long allocs_before = flockd::testing::heap_allocations();
   for (auto _ : state) {
     const VcState vc = traj.sample(t);
     compute_references(vc, slots, out);
@@ -51,13 +51,13 @@ void References(benchmark::State& state) {
     t += 0.01;
     if (t > traj.duration()) t = 0.0;
   }
-  const long allocs = flockd::bench::heap_allocations() - allocs_before;
+  const long allocs = flockd::testing::heap_allocations() - allocs_before;
   state.counters["allocs_per_tick"] =
       benchmark::Counter(static_cast<double>(allocs) / static_cast<double>(state.iterations()));
   // Seconds per drone (rate of drone-updates, inverted); shown in ns by the reporter.
-  state.counters["per_drone"] = benchmark::Counter(
-      static_cast<double>(state.iterations()) * static_cast<double>(n),
-      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["per_drone"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * static_cast<double>(n),
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
   state.SetItemsProcessed(static_cast<long>(state.iterations()) * static_cast<long>(n));
 }
 BENCHMARK(References)->Arg(12)->Arg(100)->Arg(1000);

@@ -5,4 +5,5 @@ flockd_unit_test(test_config
     test_config_errors.cpp
     test_config_overrides.cpp
     test_config_print.cpp
+    test_config_files.cpp
   LIBS flockd_config)

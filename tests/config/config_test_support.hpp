@@ -42,7 +42,9 @@ inline std::vector<Override> sets(std::initializer_list<std::string_view> args) 
   return out;
 }
 
-inline std::string all(const LoadResult& r) { return r ? std::string("(loaded)") : to_string(r.error()); }
+inline std::string all(const LoadResult& r) {
+  return r ? std::string("(loaded)") : to_string(r.error());
+}
 
 inline FlightConfig load_ok(std::string_view yaml, const std::vector<Override>& overrides = {}) {
   auto r = load(yaml, overrides);

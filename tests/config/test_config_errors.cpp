@@ -17,7 +17,9 @@ struct BadConfig {
 };
 
 // `prefix` goes before the valid minimal config, so its line numbers are its own.
-std::string with(std::string_view prefix) { return std::string(prefix) + std::string(kMinimal); }
+std::string with(std::string_view prefix) {
+  return std::string(prefix) + std::string(kMinimal);
+}
 
 const std::string kTwoDrones = R"(drones:
   - name: cf1
@@ -31,12 +33,12 @@ const std::vector<BadConfig>& bad_configs() {
   static const std::vector<BadConfig> cases = {
       {"YAML syntax error, with yaml-cpp's mark", "stream: {rate_hz: 100\ndrones: []\n", 2, 7, "",
        "end of map flow not found"},
-      {"unknown key, with a suggestion", with("stream:\n  rate_hx: 50\n"), 2, 3,
-       "stream.rate_hx", "unknown key (did you mean \"rate_hz\"?)"},
+      {"unknown key, with a suggestion", with("stream:\n  rate_hx: 50\n"), 2, 3, "stream.rate_hx",
+       "unknown key (did you mean \"rate_hz\"?)"},
       {"unknown section, with a suggestion", with("strem:\n  rate_hz: 50\n"), 1, 1, "strem",
        "unknown key (did you mean \"stream\"?)"},
-      {"unknown key, far from any: the keys are listed", with("stream:\n  frequency: 50\n"), 2,
-       3, "stream.frequency", "expected one of: rate_hz, setpoint, lookahead_s"},
+      {"unknown key, far from any: the keys are listed", with("stream:\n  frequency: 50\n"), 2, 3,
+       "stream.frequency", "expected one of: rate_hz, setpoint, lookahead_s"},
       {"duplicate key", with("stream:\n  rate_hz: 50\n  rate_hz: 60\n"), 3, 3, "stream.rate_hz",
        "duplicate key (first given at line 2)"},
       {"wrong type: a sequence for a number", with("stream:\n  rate_hz: [1, 2]\n"), 2, 12,
@@ -55,16 +57,22 @@ const std::vector<BadConfig>& bad_configs() {
        "must be in (0, 100], got 0"},
       {"unknown enum value, with a suggestion", with("formation:\n  shape: polgon\n"), 2, 10,
        "formation.shape", "unknown value \"polgon\" (did you mean \"polygon\"?)"},
+      {"unknown enum value that starts a name",
+       kTwoDrones + "trajectory:\n  yaw: path\n  waypoints: [[0, 0, 1], [5, 0, 1]]\n", 7, 8,
+       "trajectory.yaw", "unknown value \"path\" (did you mean \"path_facing\"?)"},
       {"a key of another shape", with("formation:\n  shape: polygon\n  spacing: 1\n"), 3, 3,
        "formation.spacing", "does not apply to shape polygon (it is a key of line, grid, wedge)"},
       {"duplicate drone name, naming the other line",
        "drones:\n  - name: cf1\n    uri: radio://0/80/2M/E7E7E7E701\n  - name: cf1\n"
-       "    uri: radio://0/80/2M/E7E7E7E702\n" + kPath,
+       "    uri: radio://0/80/2M/E7E7E7E702\n" +
+           kPath,
        4, 11, "drones[1].name", "duplicate name \"cf1\" (also drones[0].name at line 2)"},
       {"duplicate URI, in another spelling of the same link",
        "drones:\n  - name: cf1\n    uri: radio://0/80/2M/E7E7E7E701\n  - name: cf2\n"
-       "    uri: radio://0/80/2M/e7e7e7e701?safelink=0\n" + kPath,
-       5, 10, "drones[1].uri", "duplicate URI: drones[0].uri at line 3 already uses this radio link"},
+       "    uri: radio://0/80/2M/e7e7e7e701?safelink=0\n" +
+           kPath,
+       5, 10, "drones[1].uri",
+       "duplicate URI: drones[0].uri at line 3 already uses this radio link"},
       {"bad URI: channel out of range",
        "drones:\n  - name: cf1\n    uri: radio://0/200/2M/E7E7E7E701\n" + kPath, 3, 10,
        "drones[0].uri", "invalid URI \"radio://0/200/2M/E7E7E7E701\": channel 200 out of range"},
@@ -86,8 +94,8 @@ const std::vector<BadConfig>& bad_configs() {
        with("formation:\n  shape: polygon\n  d_max: 1\n  d_min: 2\n"), 1, 1, "formation",
        "infeasible for 3 drones: slots 0 and 1 are 1.732 m apart, below d_min 2.000 m"},
       {"infeasible formation: too few offsets",
-       with("formation:\n  shape: offsets\n  offsets: [[0, 0, 0], [1, 0, 0]]\n"), 1, 1,
-       "formation", "3 drones but the offsets list has only 2 slots"},
+       with("formation:\n  shape: offsets\n  offsets: [[0, 0, 0], [1, 0, 0]]\n"), 1, 1, "formation",
+       "3 drones but the offsets list has only 2 slots"},
       {"polygon without a size", with("formation:\n  d_max: null\n"), 1, 1, "formation",
        "a polygon needs radius or side when d_max is null"},
       {"bad trajectory (VcTrajectory::build)",
@@ -101,11 +109,13 @@ const std::vector<BadConfig>& bad_configs() {
        "line 7)"},
       {"trajectory: no path", kTwoDrones + "trajectory:\n  max_speed: 1\n", 6, 1, "trajectory",
        "needs waypoints, waypoints_csv or segments"},
-      {"waypoint below the ground", kTwoDrones + "trajectory:\n  waypoints: [[0, 0, 1], [5, 0, 0]]\n",
-       7, 33, "trajectory.waypoints[1][2]", "z must be > 0 (above the ground), got 0"},
+      {"waypoint below the ground",
+       kTwoDrones + "trajectory:\n  waypoints: [[0, 0, 1], [5, 0, 0]]\n", 7, 33,
+       "trajectory.waypoints[1][2]", "z must be > 0 (above the ground), got 0"},
       {"waypoint with a yaw without yaw: waypoints",
        kTwoDrones + "trajectory:\n  waypoints: [[0, 0, 1], [5, 0, 1, 90]]\n", 7, 26,
-       "trajectory.waypoints[1]", "a 4th element (yaw) is only used with trajectory.yaw: waypoints"},
+       "trajectory.waypoints[1]",
+       "a 4th element (yaw) is only used with trajectory.yaw: waypoints"},
       {"waypoint without a yaw with yaw: waypoints",
        kTwoDrones + "trajectory:\n  yaw: waypoints\n  waypoints: [[0, 0, 1, 0], [5, 0, 1]]\n", 8,
        29, "trajectory.waypoints[1]", "expected [x, y, z, yaw], got 3 elements"},
@@ -131,8 +141,8 @@ const std::vector<BadConfig>& bad_configs() {
       {"transition min_duration > max_duration",
        with("mission:\n  transition:\n    min_duration: 5\n    max_duration: 2\n"), 3, 19,
        "mission.transition.min_duration", "min_duration (5) must be <= max_duration (2)"},
-      {"world-writable control socket", with("control:\n  mode: \"0666\"\n"), 2, 9,
-       "control.mode", "must not let others write"},
+      {"world-writable control socket", with("control:\n  mode: \"0666\"\n"), 2, 9, "control.mode",
+       "must not let others write"},
       {"control mode not octal", with("control:\n  mode: 0x1ff\n"), 2, 9, "control.mode",
        "expected octal permission bits"},
       {"relative control socket", with("control:\n  socket: flockd.sock\n"), 2, 11,

@@ -23,11 +23,11 @@ TEST_CASE("parse_override splits at the first '=' and checks the path") {
     const char* arg;
     const char* reason;
   };
-  for (const Bad& b : {Bad{"trajectory.max_speed", "expected key.path=value"},
-                       Bad{"=5", "it is empty"}, Bad{"a..b=1", "expected a key name at position 3"},
-                       Bad{"a.=1", "it ends with '.'"}, Bad{"drones[x].name=1", "expected an index"},
-                       Bad{"drones[0.name=1", "missing ]"}, Bad{"0.a=1", "must start with a section"},
-                       Bad{"a-b=1", "unexpected '-'"}}) {
+  for (const Bad& b :
+       {Bad{"trajectory.max_speed", "expected key.path=value"}, Bad{"=5", "it is empty"},
+        Bad{"a..b=1", "expected a key name at position 3"}, Bad{"a.=1", "it ends with '.'"},
+        Bad{"drones[x].name=1", "expected an index"}, Bad{"drones[0.name=1", "missing ]"},
+        Bad{"0.a=1", "must start with a section"}, Bad{"a-b=1", "unexpected '-'"}}) {
     auto r = parse_override(b.arg);
     INFO(b.arg);
     REQUIRE(!r.has_value());
@@ -51,9 +51,9 @@ TEST_CASE("overrides replace values before validation") {
     CHECK(c.drones[1].name == "cf8");
   }
   SUBCASE("a whole section, and a section the file does not have") {
-    const auto c = load_ok(kMinimal, sets({"formation={shape: line, spacing: 0.8}",
-                                           "recording.path=/tmp/flight.rec",
-                                           "radios=[{id: 0, driver: mock}]"}));
+    const auto c = load_ok(
+        kMinimal, sets({"formation={shape: line, spacing: 0.8}", "recording.path=/tmp/flight.rec",
+                        "radios=[{id: 0, driver: mock}]"}));
     CHECK(c.formation.shape.kind == formation::ShapeKind::line);
     CHECK(c.formation.shape.spacing == 0.8);
     CHECK(c.recording.path == "/tmp/flight.rec");
@@ -86,8 +86,8 @@ TEST_CASE("errors in an overridden value point at the --set argument") {
        "trajectory.waypoints[1]", "expected [x, y, z], got 2 elements"},
       {"inside a map value", "stream={rate_hz: 5000}", 1, 11, "stream.rate_hz",
        "must be in (0, 1000]"},
-      {"unknown key created by the override", "trajectory.max_sped=1", 1, 1,
-       "trajectory.max_sped", "unknown key (did you mean \"max_speed\"?)"},
+      {"unknown key created by the override", "trajectory.max_sped=1", 1, 1, "trajectory.max_sped",
+       "unknown key (did you mean \"max_speed\"?)"},
       {"unknown section", "strem.rate_hz=5", 1, 1, "strem",
        "unknown section (did you mean \"stream\"?)"},
       {"past the end of a sequence", "drones[5].name=x", 1, 1, "drones[5].name",
@@ -100,17 +100,17 @@ TEST_CASE("errors in an overridden value point at the --set argument") {
        "the value is not valid YAML"},
       {"a cross-key rule", "mission.min_drones=5", 1, 1, "mission.min_drones",
        "must be <= the number of drones (3)"},
-      {"a duplicate names the file line of the other", "drones[1].name=cf1", 1, 1,
-       "drones[1].name", "duplicate name \"cf1\" (also drones[0].name at line 2)"},
-      {"a missing key of an item the override set", "drones[2]={name: cf4}", 1, 1,
-       "drones[2].uri", "required key is missing"},
+      {"a duplicate names the file line of the other", "drones[1].name=cf1", 1, 1, "drones[1].name",
+       "duplicate name \"cf1\" (also drones[0].name at line 2)"},
+      {"a missing key of an item the override set", "drones[2]={name: cf4}", 1, 1, "drones[2].uri",
+       "required key is missing"},
   };
   for (const auto& c : cases) {
     SUBCASE(c.legend) {
       const auto errors = load_errors(kMinimal, sets({c.arg}));
       INFO(to_string(errors));
-      CHECK(has_diagnostic(errors, std::string("--set ") + c.arg, c.line, c.column, c.key,
-                           c.reason));
+      CHECK(
+          has_diagnostic(errors, std::string("--set ") + c.arg, c.line, c.column, c.key, c.reason));
     }
   }
 }
@@ -128,6 +128,22 @@ TEST_CASE("a duplicate of an overridden value names the --set") {
   INFO(to_string(errors));
   CHECK(has_diagnostic(errors, "test.yaml", 6, 11, "drones[2].name",
                        "(also drones[0].name at --set drones[0].name=cf3)"));
+}
+
+TEST_CASE("an error about a whole section names the overrides inside it") {
+  SUBCASE("the section is in the file") {
+    const std::string yaml = "formation:\n  shape: polygon\n" + std::string(kMinimal);
+    const auto errors = load_errors(yaml, sets({"formation.d_min=3", "stream.rate_hz=50"}));
+    REQUIRE(errors.size() == 1);
+    CHECK(errors[0].to_string().starts_with("test.yaml:1:1: formation: infeasible for 3 drones: "));
+    CHECK(errors[0].reason.ends_with("(with --set formation.d_min=3)"));
+  }
+  SUBCASE("the override made the section: the error points at it") {
+    const auto errors = load_errors(kMinimal, sets({"formation.d_min=3"}));
+    REQUIRE(errors.size() == 1);
+    CHECK(errors[0].file == "--set formation.d_min=3");
+    CHECK(errors[0].reason.find("(with") == std::string::npos);
+  }
 }
 
 TEST_CASE("file errors elsewhere still point at the file when overrides are given") {

@@ -76,8 +76,9 @@ TEST_CASE("a minimal config gets every default") {
 
 TEST_CASE("start and start_yaw default to the first waypoint") {
   SUBCASE("the first waypoint, with its yaw") {
-    const auto c = load_ok(kMinimal, sets({"trajectory.yaw=waypoints",
-                                           "trajectory.waypoints=[[1, 2, 1.5, 45], [5, 0, 1, 0]]"}));
+    const auto c = load_ok(
+        kMinimal,
+        sets({"trajectory.yaw=waypoints", "trajectory.waypoints=[[1, 2, 1.5, 45], [5, 0, 1, 0]]"}));
     CHECK(c.trajectory.start == formation::Vec3(1, 2, 1.5));
     CHECK(c.trajectory.start_yaw == deg2rad(45));
   }
@@ -130,7 +131,9 @@ TEST_CASE("enum names") {
 }
 
 TEST_CASE("print_config round trip") {
-  SUBCASE("the minimal config") { check_round_trip(load_ok(kMinimal)); }
+  SUBCASE("the minimal config") {
+    check_round_trip(load_ok(kMinimal));
+  }
   SUBCASE("every section set away from its default") {
     const std::string yaml = R"(stream: {rate_hz: 250, setpoint: position, lookahead_s: 0.015}
 radios:
@@ -196,8 +199,8 @@ simulation: {seed: 18446744073709551615, realtime: true, position_noise_m: 0.01}
                               &back.formation.shape.phase, &back.trajectory.start_yaw};
     const double wanted[] = {0.1, -formation::kPi / 3.0, 1e-7, 2.0};
     for (std::size_t i = 0; i < 4; ++i) {
-      CHECK(std::abs(*angles[i] - wanted[i]) <= 2.0 * std::numeric_limits<double>::epsilon() *
-                                                     std::abs(wanted[i]));
+      CHECK(std::abs(*angles[i] - wanted[i]) <=
+            2.0 * std::numeric_limits<double>::epsilon() * std::abs(wanted[i]));
       *angles[i] = wanted[i];
     }
     check_same(c, back);

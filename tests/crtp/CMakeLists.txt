@@ -1,12 +1,38 @@
-flockd_unit_test(test_crtp
-  SOURCES
-    test_uri.cpp
-    test_packet.cpp
-    test_setpoint_codec.cpp
-    test_high_level_codec.cpp
-    test_supervisor_codec.cpp
-    test_localization_codec.cpp
-    test_param_log_codec.cpp
-    test_platform_codec.cpp
-    test_decoder_robustness.cpp
-  LIBS flockd_crtp)
+set(crtp_test_sources
+  test_uri.cpp
+  test_packet.cpp
+  test_setpoint_codec.cpp
+  test_high_level_codec.cpp
+  test_supervisor_codec.cpp
+  test_localization_codec.cpp
+  test_param_log_codec.cpp
+  test_platform_codec.cpp
+  test_decoder_robustness.cpp)
+set(crtp_test_libs flockd_crtp)
+# The allocation counter lives in tests/support (shared); use it when it is there.
+if(TARGET flockd_alloc_counter)
+  list(APPEND crtp_test_sources test_no_allocation.cpp)
+  list(APPEND crtp_test_libs flockd_alloc_counter)
+endif()
+
+flockd_unit_test(test_crtp SOURCES ${crtp_test_sources} LIBS ${crtp_test_libs})
+
+# Crazyradio driver and libusb backend tests.
+set(radio_test_sources
+  test_crazyradio.cpp
+  test_libusb_backend.cpp)
+# Links, scheduler and capture tests (on the mock radio, simulated clock).
+set(link_test_sources)
+# Mock Crazyradio, simulated Crazyflie and dynamics tests.
+set(sim_test_sources
+  test_sim_dynamics.cpp)
+
+if(radio_test_sources)
+  flockd_unit_test(test_radio SOURCES ${radio_test_sources} LIBS flockd_crtp)
+endif()
+if(link_test_sources)
+  flockd_unit_test(test_link SOURCES ${link_test_sources} LIBS flockd_crtp)
+endif()
+if(sim_test_sources)
+  flockd_unit_test(test_sim SOURCES ${sim_test_sources} LIBS flockd_crtp)
+endif()

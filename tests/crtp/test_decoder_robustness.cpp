@@ -1,6 +1,9 @@
 #include <doctest/doctest.h>
 
+#include <filesystem>
+#include <fstream>
 #include <functional>
+#include <iterator>
 #include <random>
 #include <string>
 #include <vector>
@@ -42,8 +45,7 @@ TEST_CASE("fixed-length decoders reject one byte short and one byte long") {
       {"notify stop", encode_notify_setpoints_stop(), accepts(decode_meta_command)},
       {"hl takeoff", encode_hl_takeoff({0, 1.0f, 0.0f, false, 1.0f}).value(),
        accepts(decode_hl_command)},
-      {"hl land", encode_hl_land({0, 0.0f, 0.0f, false, 1.0f}).value(),
-       accepts(decode_hl_command)},
+      {"hl land", encode_hl_land({0, 0.0f, 0.0f, false, 1.0f}).value(), accepts(decode_hl_command)},
       {"hl stop", encode_hl_stop({}), accepts(decode_hl_command)},
       {"hl go_to", encode_hl_go_to({0, false, false, 0, 0, 0, 0, 1.0f}).value(),
        accepts(decode_hl_command)},
@@ -112,6 +114,12 @@ TEST_CASE("every decoder survives random payloads on every port and channel") {
     std::vector<std::uint8_t> payload(static_cast<std::size_t>(length(rng)));
     for (auto& b : payload) b = static_cast<std::uint8_t>(byte(rng));
     accepted += run_payload_everywhere(payload);
+    // Only the decoders of the packet's own port may accept it.
+    for (std::uint8_t port = 0; port < 16; ++port) {
+      auto p = CrtpPacket::make(static_cast<Port>(port), static_cast<std::uint8_t>(i % 4), payload);
+      REQUIRE(p.has_value());
+      CHECK(run_all_decoders(*p) == run_decoders_for_port(*p));
+    }
     std::vector<std::uint8_t> raw(payload);
     raw.insert(raw.begin(), static_cast<std::uint8_t>(byte(rng)));
     accepted += run_raw_decoders(raw);
@@ -127,4 +135,25 @@ TEST_CASE("all-zero and all-0xFF payloads of every length") {
     (void)run_raw_decoders(std::vector<std::uint8_t>(n + 1, 0xFF));
   }
   CHECK(run_raw_decoders(std::vector<std::uint8_t>(40, 0x00)) >= 0);  // oversized: rejected
+}
+
+TEST_CASE("every committed fuzz seed is a packet some decoder accepts") {
+  const std::filesystem::path dir =
+      std::filesystem::path(FLOCKD_SOURCE_DIR) / "tests/fuzz/corpus/fuzz_crtp_decoders";
+  REQUIRE(std::filesystem::is_directory(dir));
+  int files = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    std::ifstream in(entry.path(), std::ios::binary);
+    const std::vector<std::uint8_t> raw((std::istreambuf_iterator<char>(in)),
+                                        std::istreambuf_iterator<char>());
+    INFO(entry.path().filename().string());
+    auto p = decode_packet(raw);
+    REQUIRE(p.has_value());
+    // The null packet, safelink probe and empty ack are link-level: decoded as raw bytes.
+    CHECK(run_decoders_for_port(*p) + (decode_safelink_ack(raw).has_value() ? 1 : 0) +
+              (decode_empty_ack(raw).has_value() ? 1 : 0) >
+          0);
+    ++files;
+  }
+  CHECK(files >= 10);
 }

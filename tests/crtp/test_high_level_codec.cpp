@@ -69,7 +69,8 @@ TEST_CASE("high-level commander encoders reject bad values") {
     const char* message_part;
   };
   const std::vector<Row> rows = {
-      {"takeoff NaN height", encode_hl_takeoff({0, NAN, 0.0f, false, 1.0f}), "height is not finite"},
+      {"takeoff NaN height", encode_hl_takeoff({0, NAN, 0.0f, false, 1.0f}),
+       "height is not finite"},
       {"takeoff zero duration", encode_hl_takeoff({0, 1.0f, 0.0f, false, 0.0f}),
        "duration must be > 0"},
       {"land negative duration", encode_hl_land({0, 0.0f, 0.0f, false, -1.0f}),
@@ -78,8 +79,8 @@ TEST_CASE("high-level commander encoders reject bad values") {
        "x is not finite"},
       {"go_to zero duration", encode_hl_go_to({0, false, false, 0, 0, 0, 0, 0.0f}),
        "duration must be > 0"},
-      {"start_trajectory timescale 0", encode_hl_start_trajectory({0, false, false, false, 1, 0.0f}),
-       "timescale must be > 0"},
+      {"start_trajectory timescale 0",
+       encode_hl_start_trajectory({0, false, false, false, 1, 0.0f}), "timescale must be > 0"},
       {"start_trajectory NaN timescale",
        encode_hl_start_trajectory({0, false, false, false, 1, NAN}), "timescale is not finite"},
   };
@@ -111,8 +112,8 @@ TEST_CASE("high-level commander decoders") {
     }
   }
   SUBCASE("takeoff from hand-written bytes") {
-    auto d = decode_hl_command(packet(cat(bytes({0x80, 0x07, 0x00}), f32_1, f32_0, bytes({0x00}),
-                                          f32_2)));
+    auto d = decode_hl_command(
+        packet(cat(bytes({0x80, 0x07, 0x00}), f32_1, f32_0, bytes({0x00}), f32_2)));
     REQUIRE(d.has_value());
     CHECK(std::get<HlTakeoff>(*d) == HlTakeoff{0, 1.0f, 0.0f, false, 2.0f});
   }

@@ -35,8 +35,8 @@ TEST_CASE("localization encoders: exact bytes") {
               0x00})},
       // identity = 00 00 00 C0; (0, 0, -0.6, 0.8) = 0xC00003B2
       {"two packed poses 6:1 type 9", encode_packed_poses(poses),
-       bytes({0x61, 0x09, 0x01, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x00, 0x00, 0x00, 0xC0,
-              0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xB2, 0x03, 0x00, 0xC0})},
+       bytes({0x61, 0x09, 0x01, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x00, 0x00, 0x00,
+              0xC0, 0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xB2, 0x03, 0x00, 0xC0})},
   };
   for (const auto& row : rows) {
     SUBCASE(row.legend) {
@@ -99,8 +99,8 @@ TEST_CASE("localization decoder") {
     CHECK(std::get<ExtPose>(*d) == ExtPose{{1.0f, 2.0f, 0.5f}, {0.0f, 0.0f, 0.0f, 1.0f}});
   }
   SUBCASE("packed positions: count from the length") {
-    auto d = decode_localization(packet(bytes(
-        {0x62, 0x0A, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x0B, 0x00, 0x00, 0x00, 0x00, 0x01, 0x00})));
+    auto d = decode_localization(packet(bytes({0x62, 0x0A, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x0B,
+                                               0x00, 0x00, 0x00, 0x00, 0x01, 0x00})));
     REQUIRE(d.has_value());
     const auto& items = std::get<std::vector<PackedPosition>>(*d);
     REQUIRE(items.size() == 2);
@@ -109,8 +109,8 @@ TEST_CASE("localization decoder") {
     CHECK(items[1].position.z == doctest::Approx(0.001));
   }
   SUBCASE("packed poses") {
-    auto d = decode_localization(packet(bytes({0x61, 0x09, 0x01, 0xE8, 0x03, 0x30, 0xF8, 0xF4,
-                                               0x01, 0x00, 0x00, 0x00, 0xC0})));
+    auto d = decode_localization(packet(
+        bytes({0x61, 0x09, 0x01, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x00, 0x00, 0x00, 0xC0})));
     REQUIRE(d.has_value());
     const auto& items = std::get<std::vector<PackedPose>>(*d);
     REQUIRE(items.size() == 1);
@@ -133,8 +133,7 @@ TEST_CASE("localization decoder") {
         {"packed poses 11 bytes", cat(bytes({0x61, 0x09}), Bytes(10, 0)), "expected 12 or 23"},
         {"packed poses type only", bytes({0x61, 0x09}), "expected 12 or 23"},
         {"generic empty", bytes({0x61}), "empty"},
-        {"deprecated e-stop is not a localization message", bytes({0x61, 0x03}),
-         "emergency_stop"},
+        {"deprecated e-stop is not a localization message", bytes({0x61, 0x03}), "emergency_stop"},
         {"unknown type", bytes({0x61, 0x42}), "type 0x42"},
         {"channel 3", bytes({0x63, 0x00}), "unknown channel 3"},
         {"wrong port", cat(bytes({0x70}), f32_1, f32_2, f32_0_5), "expected port 6"},

@@ -155,7 +155,9 @@ TEST_CASE("quaternion compression: hand-computed vectors") {
       {"tie and negate", {-0.7f, 0.1f, 0.1f, 0.7f}, 0x248923FAu},
   };
   for (const auto& row : rows) {
-    SUBCASE(row.legend) { CHECK(quat_compress(row.q) == row.comp); }
+    SUBCASE(row.legend) {
+      CHECK(quat_compress(row.q) == row.comp);
+    }
   }
   SUBCASE("decompress the identity") {
     CHECK(quat_decompress(0xC0000000u) == Quaternion{0.0f, 0.0f, 0.0f, 1.0f});

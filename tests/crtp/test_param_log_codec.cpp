@@ -70,14 +70,14 @@ TEST_CASE("TOC v2 decoders") {
     REQUIRE(l.has_value());
     CHECK(*l == TocInfo{16, 0xDEADBEEF, 16, 128});
     // A param-sized reply on the log port is short, and the reverse is long.
-    CHECK_FALSE(decode_toc_info_reply(TocKind::log, packet(bytes({0x50, 0x03, 0x34, 0x12, 0x78,
-                                                                 0x56, 0x34, 0x12})))
+    CHECK_FALSE(decode_toc_info_reply(
+                    TocKind::log, packet(bytes({0x50, 0x03, 0x34, 0x12, 0x78, 0x56, 0x34, 0x12})))
                     .has_value());
     CHECK_FALSE(decode_toc_info_reply(TocKind::param, packet(bytes({0x20, 0x03, 0x10, 0x00, 0xEF,
-                                                                   0xBE, 0xAD, 0xDE, 0x10, 0x80})))
+                                                                    0xBE, 0xAD, 0xDE, 0x10, 0x80})))
                     .has_value());
-    CHECK_FALSE(decode_toc_info_reply(TocKind::param, packet(bytes({0x20, 0x02, 0x34, 0x12, 0x78,
-                                                                   0x56, 0x34, 0x12})))
+    CHECK_FALSE(decode_toc_info_reply(
+                    TocKind::param, packet(bytes({0x20, 0x02, 0x34, 0x12, 0x78, 0x56, 0x34, 0x12})))
                     .has_value());
   }
   SUBCASE("item replies") {
@@ -110,9 +110,8 @@ TEST_CASE("TOC v2 decoders") {
          cat(bytes({0x50, 0x02, 0x03, 0x00, 0x07}), text("pm", true), text("vbat", true),
              bytes({0x41})),
          "1 bytes after the name terminator"},
-        {"empty name", TocKind::log, cat(bytes({0x50, 0x02, 0x03, 0x00, 0x07}), text("pm", true),
-                                         bytes({0x00})),
-         "empty name"},
+        {"empty name", TocKind::log,
+         cat(bytes({0x50, 0x02, 0x03, 0x00, 0x07}), text("pm", true), bytes({0x00})), "empty name"},
         {"unknown log type", TocKind::log,
          cat(bytes({0x50, 0x02, 0x03, 0x00, 0x09}), text("pm", true), text("vbat", true)),
          "unknown type code"},
@@ -160,9 +159,15 @@ TEST_CASE("parameter values") {
   }
   SUBCASE("encode and decode every type") {
     const std::vector<ParamValue> values = {
-        std::uint8_t{200},       std::uint16_t{0xBEEF},       std::uint32_t{0xDEADBEEF},
-        std::uint64_t{1} << 40,  std::int8_t{-5},             std::int16_t{-300},
-        std::int32_t{-70000},    std::int64_t{-(1LL << 40)},  1.5f,
+        std::uint8_t{200},
+        std::uint16_t{0xBEEF},
+        std::uint32_t{0xDEADBEEF},
+        std::uint64_t{1} << 40,
+        std::int8_t{-5},
+        std::int16_t{-300},
+        std::int32_t{-70000},
+        std::int64_t{-(1LL << 40)},
+        1.5f,
         -2.25,
     };
     for (const auto& v : values) {
@@ -198,7 +203,8 @@ TEST_CASE("parameter access: exact bytes") {
       {"read reply ok, u8 2", encode_param_read_reply({5, 0, *SmallBytes<8>::from(bytes({2}))}),
        bytes({0x21, 0x05, 0x00, 0x00, 0x02})},
       {"read reply ENOENT", encode_param_read_reply({5, 2, {}}), bytes({0x21, 0x05, 0x00, 0x02})},
-      {"write u8 2 to id 5", encode_param_write(5, std::uint8_t{2}), bytes({0x22, 0x05, 0x00, 0x02})},
+      {"write u8 2 to id 5", encode_param_write(5, std::uint8_t{2}),
+       bytes({0x22, 0x05, 0x00, 0x02})},
       {"write float 1.5 to id 0x100", encode_param_write(0x100, 1.5f),
        cat(bytes({0x22, 0x00, 0x01}), f32_1_5)},
       {"raw write of 2 bytes", encode_param_write_raw(7, bytes({0x00, 0x3C})),
@@ -207,8 +213,7 @@ TEST_CASE("parameter access: exact bytes") {
        encode_param_set_by_name("stabilizer", "estimator", std::uint8_t{2}),
        cat(bytes({0x23, 0x00}), text("stabilizer", true), text("estimator", true),
            bytes({0x08, 0x02}))},
-      {"set by name reply ok",
-       encode_param_set_by_name_reply({"stabilizer", "estimator", 0}),
+      {"set by name reply ok", encode_param_set_by_name_reply({"stabilizer", "estimator", 0}),
        cat(bytes({0x23, 0x00}), text("stabilizer", true), text("estimator", true), bytes({0x00}))},
       {"value updated id 5 = 2", encode_param_value_updated({5, *SmallBytes<8>::from(bytes({2}))}),
        bytes({0x23, 0x01, 0x05, 0x00, 0x02})},
@@ -294,7 +299,8 @@ TEST_CASE("parameter access decoders") {
     CHECK(u->id == 5);
     CHECK(u->value.size() == 1);
     CHECK_FALSE(decode_param_value_updated(packet(bytes({0x23, 0x01, 0x05, 0x00}))).has_value());
-    CHECK_FALSE(decode_param_value_updated(packet(bytes({0x23, 0x00, 0x05, 0x00, 0x02}))).has_value());
+    CHECK_FALSE(
+        decode_param_value_updated(packet(bytes({0x23, 0x00, 0x05, 0x00, 0x02}))).has_value());
   }
 }
 
@@ -349,14 +355,16 @@ TEST_CASE("log control encoders reject what the firmware would refuse") {
 
 TEST_CASE("log decoders") {
   SUBCASE("control requests") {
-    auto create =
-        decode_log_control_request(packet(bytes({0x51, 0x06, 0x01, 0x77, 0x03, 0x00, 0x22, 0x02, 0x01})));
+    auto create = decode_log_control_request(
+        packet(bytes({0x51, 0x06, 0x01, 0x77, 0x03, 0x00, 0x22, 0x02, 0x01})));
     REQUIRE_MESSAGE(create.has_value(), create.error());
     CHECK(create->command == LogControlCommand::create_block);
     CHECK(create->block_id == 1);
-    CHECK(create->entries == std::vector<LogBlockEntry>{{3, LogType::float32, LogType::float32},
-                                                        {0x0102, LogType::uint16, LogType::uint16}});
-    auto no_storage = decode_log_control_request(packet(bytes({0x51, 0x07, 0x02, 0x07, 0x03, 0x00})));
+    CHECK(create->entries ==
+          std::vector<LogBlockEntry>{{3, LogType::float32, LogType::float32},
+                                     {0x0102, LogType::uint16, LogType::uint16}});
+    auto no_storage =
+        decode_log_control_request(packet(bytes({0x51, 0x07, 0x02, 0x07, 0x03, 0x00})));
     REQUIRE(no_storage.has_value());
     CHECK(no_storage->entries.at(0).stored_as == LogType::float32);
     auto start = decode_log_control_request(packet(bytes({0x51, 0x03, 0x01, 0x0A})));
@@ -404,7 +412,8 @@ TEST_CASE("log decoders") {
     CHECK(decode_log_control_reply(packet(bytes({0x51, 0x06, 0x01, 0x11}))).value() ==
           LogControlReply{LogControlCommand::create_block, 1, 17});  // EEXIST
     CHECK_FALSE(decode_log_control_reply(packet(bytes({0x51, 0x06, 0x01}))).has_value());
-    CHECK_FALSE(decode_log_control_reply(packet(bytes({0x51, 0x06, 0x01, 0x00, 0x00}))).has_value());
+    CHECK_FALSE(
+        decode_log_control_reply(packet(bytes({0x51, 0x06, 0x01, 0x00, 0x00}))).has_value());
     CHECK_FALSE(decode_log_control_reply(packet(bytes({0x51, 0x09, 0x01, 0x00}))).has_value());
   }
   SUBCASE("data packet and value unpacking") {
@@ -430,8 +439,8 @@ TEST_CASE("log decoders") {
     const Bytes raw = cat(bytes({0xFF}), bytes({0x34, 0x12}), bytes({0x78, 0x56, 0x34, 0x12}),
                           bytes({0x80}), bytes({0x00, 0x80}), bytes({0xFF, 0xFF, 0xFF, 0xFF}),
                           f32_m0_5, bytes({0x00, 0xC0}));  // fp16 0xC000 = -2
-    const std::vector<LogType> types = {LogType::uint8,  LogType::uint16,  LogType::uint32,
-                                        LogType::int8,   LogType::int16,   LogType::int32,
+    const std::vector<LogType> types = {LogType::uint8,   LogType::uint16, LogType::uint32,
+                                        LogType::int8,    LogType::int16,  LogType::int32,
                                         LogType::float32, LogType::fp16};
     auto values = unpack_log_values(raw, types);
     REQUIRE(values.has_value());

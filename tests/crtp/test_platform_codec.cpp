@@ -11,7 +11,9 @@ namespace {
 using namespace flockd::crtp;
 using namespace flockd::crtp::test;
 
-Bytes span_bytes(const WireBytes& w) { return Bytes(w.span().begin(), w.span().end()); }
+Bytes span_bytes(const WireBytes& w) {
+  return Bytes(w.span().begin(), w.span().end());
+}
 
 }  // namespace
 
@@ -46,10 +48,10 @@ TEST_CASE("platform, link and console encoders: exact bytes") {
     }
   }
   SUBCASE("text limits") {
-    CHECK(encode_version_text_reply({VersionCommand::device_type, std::string(29, 'x')})
-              .has_value());
-    CHECK_FALSE(encode_version_text_reply({VersionCommand::device_type, std::string(30, 'x')})
-                    .has_value());
+    CHECK(
+        encode_version_text_reply({VersionCommand::device_type, std::string(29, 'x')}).has_value());
+    CHECK_FALSE(
+        encode_version_text_reply({VersionCommand::device_type, std::string(30, 'x')}).has_value());
     CHECK_FALSE(encode_version_text_reply({VersionCommand::protocol_version, "12"}).has_value());
     CHECK_FALSE(encode_echo(Bytes(31, 0)).has_value());
     CHECK_FALSE(encode_console(std::string(31, 'x')).has_value());
@@ -116,7 +118,8 @@ TEST_CASE("platform decoders") {
     CHECK_FALSE(decode_protocol_version_reply(packet(bytes({0xD1, 0x00, 0x0C}))).has_value());
     CHECK_FALSE(
         decode_protocol_version_reply(packet(bytes({0xD1, 0x00, 0x0C, 0, 0, 0, 0}))).has_value());
-    CHECK_FALSE(decode_protocol_version_reply(packet(bytes({0xD1, 0x01, 0x0C, 0, 0, 0}))).has_value());
+    CHECK_FALSE(
+        decode_protocol_version_reply(packet(bytes({0xD1, 0x01, 0x0C, 0, 0, 0}))).has_value());
     CHECK_FALSE(decode_protocol_version_reply(packet(bytes({0xD1}))).has_value());
   }
   SUBCASE("version text replies") {
@@ -137,13 +140,14 @@ TEST_CASE("platform decoders") {
     CHECK_FALSE(decode_echo(packet(bytes({0xF1, 0x00}))).has_value());
   }
   SUBCASE("source reply") {
-    auto s = decode_source_reply(packet(cat(bytes({0xF1}), text("Bitcraze Crazyflie"), Bytes(12, 0))));
+    auto s =
+        decode_source_reply(packet(cat(bytes({0xF1}), text("Bitcraze Crazyflie"), Bytes(12, 0))));
     REQUIRE(s.has_value());
     CHECK(*s == "Bitcraze Crazyflie");
     CHECK(is_crazyflie_source(*s));
     CHECK_FALSE(is_crazyflie_source("Bitcraze"));
-    CHECK_FALSE(decode_source_reply(packet(cat(bytes({0xF1}), text("Bitcraze Crazyflie"))))
-                    .has_value());
+    CHECK_FALSE(
+        decode_source_reply(packet(cat(bytes({0xF1}), text("Bitcraze Crazyflie")))).has_value());
   }
   SUBCASE("console") {
     CHECK(decode_console(packet(cat(bytes({0x00}), text("SYS: ok\n")))).value() == "SYS: ok\n");

@@ -33,8 +33,7 @@ TEST_CASE("generic setpoint encoders: exact bytes") {
 
   const std::vector<EncodeRow> rows = {
       {"stop: type 0 alone", encode_stop_setpoint(), bytes({0x70, 0x00})},
-      {"position (1, 2, 0.5) m, yaw 90 deg",
-       encode_position_setpoint({{1.0f, 2.0f, 0.5f}, 90.0f}),
+      {"position (1, 2, 0.5) m, yaw 90 deg", encode_position_setpoint({{1.0f, 2.0f, 0.5f}, 90.0f}),
        cat(bytes({0x70, 0x07}), f32_1, f32_2, f32_0_5, f32_90)},
       {"velocity-world, protocol 9: type 8, yaw rate as is",
        encode_velocity_world_setpoint({{0.5f, -0.5f, 0.0f}, 45.0f}, 9),
@@ -51,14 +50,14 @@ TEST_CASE("generic setpoint encoders: exact bytes") {
       // mm: 1000 = E8 03, -2000 = 30 F8, 500 = F4 01; mm/s: 100 = 64 00, -100 = 9C FF;
       // mm/s^2: 9810 = 52 26; identity = C0000000; mrad/s: 1, -2 = FE FF, 1500 = DC 05
       {"full state, identity attitude", encode_full_state_setpoint(full),
-       bytes({0x70, 0x06, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x64, 0x00, 0x00, 0x00,
-              0x9C, 0xFF, 0x00, 0x00, 0x00, 0x00, 0x52, 0x26, 0x00, 0x00, 0x00, 0xC0,
-              0x01, 0x00, 0xFE, 0xFF, 0xDC, 0x05})},
+       bytes({0x70, 0x06, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x64, 0x00,
+              0x00, 0x00, 0x9C, 0xFF, 0x00, 0x00, 0x00, 0x00, 0x52, 0x26,
+              0x00, 0x00, 0x00, 0xC0, 0x01, 0x00, 0xFE, 0xFF, 0xDC, 0x05})},
       {"full state, quaternion (0.5, 0.5, 0.5, 0.5) = 0x1695A569",
        encode_full_state_setpoint(tilted),
-       bytes({0x70, 0x06, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x64, 0x00, 0x00, 0x00,
-              0x9C, 0xFF, 0x00, 0x00, 0x00, 0x00, 0x52, 0x26, 0x69, 0xA5, 0x95, 0x16,
-              0x01, 0x00, 0xFE, 0xFF, 0xDC, 0x05})},
+       bytes({0x70, 0x06, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x64, 0x00,
+              0x00, 0x00, 0x9C, 0xFF, 0x00, 0x00, 0x00, 0x00, 0x52, 0x26,
+              0x69, 0xA5, 0x95, 0x16, 0x01, 0x00, 0xFE, 0xFF, 0xDC, 0x05})},
       {"notify setpoints stop, 0 ms: 7:1 [0x00, u32]", encode_notify_setpoints_stop(),
        bytes({0x71, 0x00, 0x00, 0x00, 0x00, 0x00})},
       {"notify setpoints stop, 100 ms", encode_notify_setpoints_stop(100),
@@ -137,16 +136,16 @@ TEST_CASE("generic setpoint decoders") {
     CHECK(std::holds_alternative<StopSetpoint>(*d));
   }
   SUBCASE("position") {
-    auto d = decode_generic_setpoint(packet(cat(bytes({0x70, 0x07}), f32_1, f32_2, f32_0_5,
-                                                f32_90)));
+    auto d =
+        decode_generic_setpoint(packet(cat(bytes({0x70, 0x07}), f32_1, f32_2, f32_0_5, f32_90)));
     REQUIRE(d.has_value());
     CHECK(std::get<PositionSetpoint>(*d) == PositionSetpoint{{1.0f, 2.0f, 0.5f}, 90.0f});
   }
   SUBCASE("velocity world type 8 and legacy type 1 give the applied yaw rate") {
-    auto v8 = decode_generic_setpoint(packet(cat(bytes({0x70, 0x08}), f32_0_5, f32_m0_5, f32_0,
-                                                 f32_45)));
-    auto v1 = decode_generic_setpoint(packet(cat(bytes({0x70, 0x01}), f32_0_5, f32_m0_5, f32_0,
-                                                 f32_m45)));
+    auto v8 =
+        decode_generic_setpoint(packet(cat(bytes({0x70, 0x08}), f32_0_5, f32_m0_5, f32_0, f32_45)));
+    auto v1 = decode_generic_setpoint(
+        packet(cat(bytes({0x70, 0x01}), f32_0_5, f32_m0_5, f32_0, f32_m45)));
     REQUIRE(v8.has_value());
     REQUIRE(v1.has_value());
     const VelocityWorldSetpoint expected{{0.5f, -0.5f, 0.0f}, 45.0f};
@@ -154,10 +153,10 @@ TEST_CASE("generic setpoint decoders") {
     CHECK(std::get<VelocityWorldSetpoint>(*v1) == expected);
   }
   SUBCASE("hover type 10 and legacy type 5") {
-    auto h10 = decode_generic_setpoint(packet(cat(bytes({0x70, 0x0A}), f32_1, f32_0, f32_m90,
-                                                  f32_0_5)));
-    auto h5 = decode_generic_setpoint(packet(cat(bytes({0x70, 0x05}), f32_1, f32_0, f32_90,
-                                                 f32_0_5)));
+    auto h10 =
+        decode_generic_setpoint(packet(cat(bytes({0x70, 0x0A}), f32_1, f32_0, f32_m90, f32_0_5)));
+    auto h5 =
+        decode_generic_setpoint(packet(cat(bytes({0x70, 0x05}), f32_1, f32_0, f32_90, f32_0_5)));
     REQUIRE(h10.has_value());
     REQUIRE(h5.has_value());
     const HoverSetpoint expected{1.0f, 0.0f, -90.0f, 0.5f};
@@ -166,9 +165,9 @@ TEST_CASE("generic setpoint decoders") {
   }
   SUBCASE("full state in SI units") {
     auto d = decode_generic_setpoint(
-        packet(bytes({0x70, 0x06, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x64, 0x00, 0x00, 0x00,
-                      0x9C, 0xFF, 0x00, 0x00, 0x00, 0x00, 0x52, 0x26, 0x00, 0x00, 0x00, 0xC0,
-                      0x01, 0x00, 0xFE, 0xFF, 0xDC, 0x05})));
+        packet(bytes({0x70, 0x06, 0xE8, 0x03, 0x30, 0xF8, 0xF4, 0x01, 0x64, 0x00,
+                      0x00, 0x00, 0x9C, 0xFF, 0x00, 0x00, 0x00, 0x00, 0x52, 0x26,
+                      0x00, 0x00, 0x00, 0xC0, 0x01, 0x00, 0xFE, 0xFF, 0xDC, 0x05})));
     REQUIRE(d.has_value());
     const auto& fs = std::get<FullStateSetpoint>(*d);
     CHECK(fs.position.x == doctest::Approx(1.0));

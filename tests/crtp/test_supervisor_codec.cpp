@@ -34,11 +34,12 @@ TEST_CASE("supervisor commands are chosen by protocol version") {
       {"e-stop watchdog, protocol 4: 6:1 [0x04]", encode_emergency_stop_watchdog(4),
        bytes({0x61, 0x04})},
       {"unknown protocol (-1) uses the old forms", encode_emergency_stop(-1), bytes({0x61, 0x03})},
-      {"state bitfield query 9:0 [0x0C]", encode_supervisor_info_request(SupervisorInfo::state_bitfield),
-       bytes({0x90, 0x0C})},
+      {"state bitfield query 9:0 [0x0C]",
+       encode_supervisor_info_request(SupervisorInfo::state_bitfield), bytes({0x90, 0x0C})},
       {"is_flying query", encode_supervisor_info_request(SupervisorInfo::is_flying),
        bytes({0x90, 0x05})},
-      {"arm reply, protocol 12", encode_arm_reply({true, true}, 12), bytes({0x91, 0x81, 0x01, 0x01})},
+      {"arm reply, protocol 12", encode_arm_reply({true, true}, 12),
+       bytes({0x91, 0x81, 0x01, 0x01})},
       {"arm reply, legacy", encode_arm_reply({true, false}, 10), bytes({0xD0, 0x01, 0x01, 0x00})},
       {"recovery reply, protocol 12", encode_crash_recovery_reply({false, false}, 12),
        bytes({0x91, 0x82, 0x00, 0x00})},
@@ -48,7 +49,9 @@ TEST_CASE("supervisor commands are chosen by protocol version") {
        bytes({0x90, 0x82, 0x01})},
   };
   for (const auto& row : rows) {
-    SUBCASE(row.legend) { CHECK(hex(wire_of(row.packet)) == hex(row.wire)); }
+    SUBCASE(row.legend) {
+      CHECK(hex(wire_of(row.packet)) == hex(row.wire));
+    }
   }
 }
 
@@ -66,9 +69,11 @@ TEST_CASE("supervisor request decoder accepts every form") {
       {"recovery legacy", bytes({0xD0, 0x02}), {SupervisorCommand::crash_recovery, false, true}},
       {"e-stop 9:1", bytes({0x91, 0x03}), {SupervisorCommand::emergency_stop, false, false}},
       {"e-stop legacy 6:1", bytes({0x61, 0x03}), {SupervisorCommand::emergency_stop, false, true}},
-      {"watchdog 9:1", bytes({0x91, 0x04}),
+      {"watchdog 9:1",
+       bytes({0x91, 0x04}),
        {SupervisorCommand::emergency_stop_watchdog, false, false}},
-      {"watchdog legacy", bytes({0x61, 0x04}),
+      {"watchdog legacy",
+       bytes({0x61, 0x04}),
        {SupervisorCommand::emergency_stop_watchdog, false, true}},
   };
   for (const auto& row : rows) {

@@ -8,4 +8,5 @@ flockd_unit_test(test_formation
     test_transition.cpp
     test_reynolds_metrics.cpp
     test_flight_plan.cpp
-  LIBS flockd_formation)
+    test_no_allocation.cpp
+  LIBS flockd_formation flockd_alloc_counter)

@@ -188,8 +188,8 @@ TEST_SUITE("formation_shape") {
     CAPTURE(m);
     CHECK(contains(m, "slots"));
     CHECK(contains(m, "below d_min"));
-    CHECK(contains(m, "0.400"));  // the side: 2 * 0.4 * sin(30 deg)
-    CHECK(contains(m, "0.500"));  // d_min
+    CHECK(contains(m, "0.400"));    // the side: 2 * 0.4 * sin(30 deg)
+    CHECK(contains(m, "0.500"));    // d_min
     CHECK(contains(m, "6 pairs"));  // every side of the hexagon
     CHECK_FALSE(contains(m, "d_max"));
 
@@ -218,8 +218,8 @@ TEST_SUITE("formation_shape") {
     CHECK_FALSE(contains(m, "below d_min"));
 
     // Both kinds at once are joined.
-    std::vector<Slot> both = {{Vec3(0, 0, 0), 0}, {Vec3(0.1, 0, 0), 0}, {Vec3(0, 3, 0), 0},
-                              {Vec3(0, -2, 0), 0}};
+    std::vector<Slot> both = {
+        {Vec3(0, 0, 0), 0}, {Vec3(0.1, 0, 0), 0}, {Vec3(0, 3, 0), 0}, {Vec3(0, -2, 0), 0}};
     auto b = check_feasible(both, lim);
     REQUIRE_FALSE(b.has_value());
     CAPTURE(b.error().message);
@@ -358,8 +358,7 @@ TEST_SUITE("formation_shape") {
     std::set<long> levels;
     for (const auto& x : *s) levels.insert(std::lround(x.offset.z() * 1e6));
     REQUIRE(levels.size() == 2);
-    CHECK(static_cast<double>(*levels.rbegin() - *levels.begin()) * 1e-6 ==
-          doctest::Approx(0.9));
+    CHECK(static_cast<double>(*levels.rbegin() - *levels.begin()) * 1e-6 == doctest::Approx(0.9));
     // The first layer on top.
     CHECK((*s)[0].offset.z() == doctest::Approx(0.45));
     CHECK((*s)[3].offset.z() == doctest::Approx(-0.45));

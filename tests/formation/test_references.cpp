@@ -41,7 +41,9 @@ VcState vc_at(const Vec3& p, const Vec3& v, const Vec3& a, double yaw, double w,
   return s;
 }
 
-SlotState slot_at(const Vec3& r) { return SlotState::at_rest(Slot{r, 0.0}); }
+SlotState slot_at(const Vec3& r) {
+  return SlotState::at_rest(Slot{r, 0.0});
+}
 
 // A curved, climbing, turning trajectory.
 VcTrajectory curved() {
@@ -211,9 +213,9 @@ TEST_SUITE("references") {
         const Vec3 p1 = (t.sample(x).pose() * g.pose()).translation;
         const Vec3 p2 = (t.sample(x + h2).pose() * g.pose()).translation;
         const Vec3 a_num = (p2 - 2.0 * p1 + p0) / (h2 * h2);
-        worst_pp = std::max(worst_pp, (a_num - reference_for(t.sample(x), SlotState::at_rest(g))
-                                                   .acceleration)
-                                          .norm());
+        worst_pp = std::max(
+            worst_pp,
+            (a_num - reference_for(t.sample(x), SlotState::at_rest(g)).acceleration).norm());
       }
     }
     CHECK(worst_pp < 1e-2);
@@ -249,8 +251,8 @@ TEST_SUITE("references") {
       const Vec3 r0(u(rng), u(rng), u(rng)), r1(u(rng), u(rng), u(rng)), r2(u(rng), u(rng), u(rng));
       const double sy0 = u(rng), sw = u(rng);
       auto vc = [&](double t) {
-        return vc_at(p0 + v0 * t + 0.5 * a0 * t * t, v0 + a0 * t, a0, y0 + w0 * t + 0.5 * al * t * t,
-                     w0 + al * t, al);
+        return vc_at(p0 + v0 * t + 0.5 * a0 * t * t, v0 + a0 * t, a0,
+                     y0 + w0 * t + 0.5 * al * t * t, w0 + al * t, al);
       };
       auto slot = [&](double t) {
         SlotState s;

@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include "formation/reynolds_metrics.hpp"
+#include "tests/support/alloc_counter.hpp"
 
 #include <algorithm>
 #include <array>
@@ -12,26 +13,6 @@
 #include <new>
 #include <random>
 #include <vector>
-
-// Counts every heap allocation made through operator new, so that the test below can check
-// that ReynoldsMetrics::add allocates nothing. Behaviour is otherwise the default one.
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-// Kept out of line: inlined, GCC's -Wmismatched-new-delete flags the free() of memory that
-// the caller got from operator new.
-[[gnu::noinline]] void* operator new(std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-[[gnu::noinline]] void operator delete(void* p) noexcept {
-  std::free(p);
-}
-[[gnu::noinline]] void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
 
 namespace {
 
@@ -398,7 +379,7 @@ TEST_SUITE("reynolds_metrics") {
     constexpr std::size_t kDrones = 10;
     ReynoldsMetrics metrics(kDrones, MetricsWindow{.t_begin = 1.0, .t_end = 4.0});
     std::vector<DroneSample> drones(kDrones);
-    const long before = g_allocations.load();
+    const long before = flockd::testing::heap_allocations();
     for (int k = 0; k < 100; ++k) {
       const double t = 0.05 * k;
       const VcState vc = turning(t, 0.2);
@@ -408,13 +389,13 @@ TEST_SUITE("reynolds_metrics") {
       }
       metrics.add(t, vc, drones);
     }
-    const long after = g_allocations.load();
+    const long after = flockd::testing::heap_allocations();
     CHECK(after - before == 0);
     CHECK(metrics.summary().cohesion[1].count() > 0);  // the loop did record samples
     // The counter itself works.
-    const long probe_before = g_allocations.load();
+    const long probe_before = flockd::testing::heap_allocations();
     void* volatile probe = ::operator new(16);
     ::operator delete(probe);
-    CHECK(g_allocations.load() - probe_before == 1);
+    CHECK(flockd::testing::heap_allocations() - probe_before == 1);
   }
 }

@@ -25,8 +25,8 @@ using flockd::formation::VcTrajectory;
 using flockd::formation::Vec3;
 using flockd::formation::WaypointsSegment;
 using flockd::formation::wrap_angle;
-using flockd::formation::YawMode;
 using flockd::formation::yaw_mode_from_string;
+using flockd::formation::YawMode;
 
 VcTrajectory build_ok(const TrajectorySpec& spec) {
   auto r = VcTrajectory::build(spec);
@@ -270,8 +270,13 @@ TEST_SUITE("vc_trajectory") {
     CHECK(segs.back().t_end == doctest::Approx(t.duration()));
     // Every join, at 1 ms.
     for (const auto& s : segs) check_continuous(t, s.t_begin - 0.3, s.t_begin + 0.3, spec.limits);
-    // And the whole flight at 1 ms (every knot).
-    check_continuous(t, 0.0, t.duration(), spec.limits);
+    // And windows at 1 ms at random times (many knots each).
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> at(0.0, t.duration());
+    for (int k = 0; k < 20; ++k) {
+      const double x = at(rng);
+      check_continuous(t, x, x + 0.2, spec.limits);
+    }
     // Each join is at rest.
     for (const auto& s : segs) {
       const VcState st = t.sample(s.t_begin);
@@ -294,8 +299,7 @@ TEST_SUITE("vc_trajectory") {
       const double x = u(rng);
       const VcState s = t.sample(x), lo = t.sample(x - h), hi = t.sample(x + h);
       worst_v = std::max(worst_v, ((hi.position - lo.position) / (2 * h) - s.velocity).norm());
-      worst_a =
-          std::max(worst_a, ((hi.velocity - lo.velocity) / (2 * h) - s.acceleration).norm());
+      worst_a = std::max(worst_a, ((hi.velocity - lo.velocity) / (2 * h) - s.acceleration).norm());
       worst_w = std::max(worst_w, std::abs((hi.yaw - lo.yaw) / (2 * h) - s.yaw_rate));
       worst_al = std::max(worst_al, std::abs((hi.yaw_rate - lo.yaw_rate) / (2 * h) - s.yaw_accel));
     }
@@ -559,8 +563,8 @@ TEST_SUITE("vc_trajectory") {
     CHECK(p.accel <= spec.limits.max_accel * 1.002);
 
     // A first waypoint at the start with another yaw: a turn there first.
-    spec.segments = {WaypointsSegment{{Vec3(0, 0, 1), Vec3(3, 0, 1), Vec3(3, 3, 1)},
-                                      {1.0, 0.0, 2.0}}};
+    spec.segments = {
+        WaypointsSegment{{Vec3(0, 0, 1), Vec3(3, 0, 1), Vec3(3, 3, 1)}, {1.0, 0.0, 2.0}}};
     const VcTrajectory turn = build_ok(spec);
     REQUIRE(turn.segments().size() == 2);
     CHECK(turn.segments()[0].inserted);

@@ -1,0 +1,172 @@
+# flockd reference configuration: every key, with its meaning, units, default and allowed
+# values. It loads as it is (flockd --config config/examples/reference.yaml --check-config);
+# copy what you need. Keys left out keep their defaults; only `drones` and `trajectory` are
+# required. docs/configuration.md has the same keys as a table.
+#
+# Units: metres, seconds, metres per second (squared); ANGLES ARE IN DEGREES (positive is
+# counter-clockwise seen from above; yaw 0 faces +x). Ranges: (a, b] excludes a, includes b.
+# A mistake anywhere is reported as file:line:col: key: reason, all at once, and flockd exits
+# with status 78 before it opens any radio.
+
+# ---- setpoint streaming ---------------------------------------------------------------
+stream:
+  rate_hz: 100            # setpoints per drone per second; (0, 1000]; default 100
+  setpoint: full_state    # full_state (position, velocity, acceleration, attitude, rates:
+                          # the formation's feed-forward) | position (position and yaw only);
+                          # default full_state
+  lookahead_s: 0.0        # sample each reference this far ahead of the tick, to make up for
+                          # radio latency; [0, 1] s; default 0
+
+# ---- Crazyradio dongles ---------------------------------------------------------------
+# Left out: one crazyradio with id 0. Every radio a drone URI names must be declared here.
+radios:
+  - id: 0                 # required; the dongle index used in drone URIs (radio://<id>/...);
+                          # [0, 31]; unique
+    driver: crazyradio    # crazyradio (a real dongle over USB) | mock (the simulated radio and
+                          # Crazyflies: no hardware); default crazyradio
+    serial: ""            # optional: bind this id to the dongle with this USB serial; a URI
+                          # may also name a dongle by serial (radio://<serial>/...); unique
+                          # when not empty; default "" (the id-th dongle found)
+
+# ---- the swarm ------------------------------------------------------------------------
+drones:
+  - name: cf1             # required; 1 to 32 of A-Z a-z 0-9 _ - . ; unique
+    uri: radio://0/80/2M/E7E7E7E701
+                          # required; radio://<dongle id|serial>/<channel 0..125>/<250K|1M|2M>/
+                          # <address, up to 10 hex digits>[?safelink=0|1&autoping=0|1&
+                          # ackfilter=0|1]; quote it in a {flow: map} when it has a '?'.
+                          # Unique per link (dongle, channel, rate, address)
+    initial_position: [0.0, -1.0, 0.0]
+                          # [x, y, z] m where the drone sits before take-off; default [0, 0, 0]
+    initial_yaw: 0        # deg, [-360, 360]; default 0
+  - name: cf2
+    uri: radio://0/80/2M/E7E7E7E702
+    initial_position: [0.0, 0.0, 0.0]
+  - name: cf3
+    uri: radio://0/80/2M/E7E7E7E703
+    initial_position: [0.0, 1.0, 0.0]
+
+# ---- the formation: where each drone sits in the virtual centroid's (VC's) frame --------
+# x forward, y left, z up. Checked at load time for the number of drones: every pair at
+# least d_min apart, every slot within d_max of the VC.
+formation:
+  shape: polygon          # polygon | line | grid | wedge | layers | offsets; default polygon
+  d_max: 1.414            # cohesion: no slot farther than this from the VC, m; (0, 1000] or
+                          # null (no bound); default 1.414
+  d_min: 0.5              # separation: no two slots closer than this, m; (0, 100]; default 0.5
+  phase: 0                # rotation of the whole shape about z, deg; [-360, 360]; default 0
+  # polygon: N drones on a circle, drone 0 in front.
+  radius: 0               # circumradius, m; [0, 100]; 0 = d_max (the paper's formation);
+                          # default 0
+  side: 0                 # or the side length, kept as N changes, m; [0, 100]; 0 = unused;
+                          # give radius or side, not both; default 0
+  # line:    spacing, axis
+  #   spacing: 1.0        # distance between neighbours, m; (0, 100]; default 1 (line, grid, wedge,
+  #                       # and layers of those)
+  #   axis: lateral       # lateral (across the heading) | longitudinal (along it) | vertical;
+  #                       # default lateral
+  # grid:    spacing, columns
+  #   columns: 0          # drones per row; [0, 1000]; 0 = ceil(sqrt(N)); default 0
+  # wedge:   spacing, angle
+  #   angle: 90           # full opening angle of the V, deg; (0, 180); default 90
+  # layers:  stacked copies of one planar shape, the drones spread over them
+  #   layers: 2           # number of layers; [1, 100]; default 2
+  #   layer_spacing: 1.0  # vertical distance between layers, m; (0, 100]; default 1
+  #   layer_shape: polygon  # polygon | line | grid | wedge, with that shape's keys; default polygon
+  # offsets: explicit slots in the VC frame, in priority order (the first N are used)
+  #   offsets:
+  #     - [0.0, 0.0, 0.0]          # [x, y, z] m
+  #     - [-1.0, 0.5, 0.0, 90]     # [x, y, z, yaw deg]: a slot may face its own way
+
+# ---- the VC's trajectory ----------------------------------------------------------------
+trajectory:
+  start: [0, 0, 1]        # [x, y, z] m where the VC starts (after take-off and assembly); z > 0;
+                          # default: the first waypoint if the path starts with waypoints,
+                          # else [0, 0, 1]
+  start_yaw: 0            # deg, [-360, 360]; default 0 (with yaw: waypoints, the first
+                          # waypoint's yaw)
+  yaw: path_facing        # path_facing (the formation turns with the path) | fixed (keeps
+                          # start_yaw) | waypoints (interpolates each waypoint's yaw, given as
+                          # a 4th element); default path_facing
+  max_speed: 0.5          # m/s; (0, 10]; default 0.5
+  max_accel: 1.0          # m/s^2, of the whole acceleration; (0, 20]; default 1
+  max_jerk: 0             # m/s^3; [0, 500]; 0 = 4 * max_accel; default 0
+  max_yaw_rate: 90        # deg/s; (0, 1440]; default 90
+  max_yaw_accel: 180      # deg/s^2; (0, 7200]; default 180
+  # The path: exactly one of waypoints, waypoints_csv and segments.
+  #   waypoints: [[0, 0, 1], [15, 0, 1]]
+  #                       # shorthand for one waypoints segment: [x, y, z] m, z > 0
+  #                       # ([x, y, z, yaw deg] with yaw: waypoints); a smooth spline through all
+  #   waypoints_csv: path.csv
+  #                       # the same from a CSV file, relative to this file's folder (to the
+  #                       # working directory when given with --set): x,y,z[,yaw_deg] per row,
+  #                       # an optional header row, '#' comments
+  segments:               # a list of pieces, each starting where the last one ended
+    - waypoints: [[0, 0, 1], [2, 0, 1], [3, 1, 1]]
+                          # a spline through the points (the first may be where the VC is)
+    - line: { length: 2 } # straight on along the current heading, m; (0, 1000]
+    - line: { to: [5, 6, 1.2] }
+                          # or straight to a point; give to or length
+    - arc: { radius: 2, angle: 90, climb: 0 }
+                          # radius m (0, 100]; angle deg, > 0 turns left, not 0,
+                          # [-3600, 3600]; climb m gained over the arc, [-100, 100], default 0
+    - circle: { radius: 2, turns: 1 }
+                          # an arc of 360 * turns deg; turns [-100, 100], not 0, < 0 turns
+                          # right; default 1
+    - helix: { radius: 2, turns: 1, climb: 0.5 }
+                          # a circle that climbs; radius, turns and climb required
+    - figure8: { length: 3, width: 1.5, climb: 0 }
+                          # a figure eight, first lobe to the left; length along the heading
+                          # and width across it, m, (0, 1000]; climb [-100, 100], default 0
+    - rotate: 90          # turn in place, deg, not 0, [-3600, 3600]
+    - hold: 2.0           # wait in place, s; (0, 3600]
+
+# ---- the mission ------------------------------------------------------------------------
+mission:
+  takeoff_height: 1.0     # m above each drone's initial position; (0, 10]; default 1
+  takeoff_speed: 0.5      # m/s; (0, 2]; default 0.5
+  land_speed: 0.4         # m/s; (0, 2]; default 0.4
+  min_drones: 1           # fewer attached drones than this: do not fly, or land; [1, number of
+                          # drones]; default 1
+  keep_out_radius: 0.6    # sphere the others avoid around a lost drone's last position, m;
+                          # (0, 10]; default 0.6
+  transition:             # assembly (from the ground to the slots) and reshapes (N changes)
+    max_relative_speed: 2.0   # peak speed of a slot in the VC frame, m/s; (0, 10]; default 2
+    max_relative_accel: 4.0   # peak acceleration of a slot in the VC frame, m/s^2; (0, 50];
+                              # default 4
+    min_duration: 0.3         # s; [0, 600], <= max_duration; default 0.3
+    max_duration: 30          # s; (0, 600]; a transition that needs longer is refused;
+                              # default 30
+
+# ---- link health ------------------------------------------------------------------------
+health:
+  degraded_after_s: 0.1   # no ack for this long: DEGRADED; (0, 10], < lost_after_s and longer
+                          # than one setpoint period (1 / rate_hz); default 0.1
+  lost_after_s: 0.5       # no ack for this long: LOST, detached, the others reshape; (0, 2]
+                          # (the firmware stops a drone after 2 s without setpoints);
+                          # default 0.5
+  on_link_back: land      # what a lost drone whose link comes back is told: land | stop
+                          # (motors off); default land
+
+# ---- control socket ---------------------------------------------------------------------
+control:
+  socket: /run/flockd/control.sock
+                          # UNIX socket path; absolute, at most 107 characters;
+                          # default /run/flockd/control.sock
+  group: ""               # group that owns the socket; "" = the daemon's own; default ""
+  mode: "0660"            # octal permission bits; others may not write (anyone could fly the
+                          # swarm); default "0660"
+  max_clients: 16         # [1, 1024]; default 16
+
+# ---- flight recorder --------------------------------------------------------------------
+recording:
+  path: ""                # file to record every tick to; "" = no recording; default ""
+  flush_interval_s: 0.5   # s; (0, 60]; default 0.5
+
+# ---- simulation (driver: mock) ----------------------------------------------------------
+simulation:
+  seed: 1                 # random seed, [0, 2^64 - 1]; the same seed flies the same flight;
+                          # default 1
+  realtime: false         # true: run at wall-clock speed; false: a simulated clock, as fast as
+                          # it runs; default false
+  position_noise_m: 0.002 # std of the simulated position estimate, m; [0, 1]; default 0.002

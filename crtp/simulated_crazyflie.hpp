@@ -1,0 +1,228 @@
+#pragma once
+// A simulated Crazyflie, as far as a ground station can tell it from a real one through the
+// radio (docs/mock-radio.md):
+//   - the radio chip (nRF51 firmware, src/esb.c): own address and the broadcast address,
+//     safelink (FF 05 01 echo, uplink duplicate filter, downlink retransmission), the
+//     Enhanced ShockBurst retransmission filter, the ack payload queue and empty acks;
+//   - the firmware (STM32) where the station sees it: generic setpoints, commander
+//     priorities, the 0.5 s level-out / 2 s motors-off watchdog, notify-setpoints-stop, the
+//     high-level commander (takeoff/land/go_to/stop), supervisor arming and latching
+//     emergency stop with its keep-alive watchdog, a small param and log TOC (v2), platform
+//     version, link echo and source; one downlink packet released per unicast packet;
+//   - the flight: SimulatedDynamics stepped on the simulated time passed in advance_to();
+//   - faults: dead (no radio at all), packet loss per direction, extra latency, reboot,
+//     battery sag, now or at given times.
+//
+// Thread-safe: every public member locks the Crazyflie's own mutex. Time only moves when
+// advance_to() (or a reception, which advances first) is called with a later time.
+
+#include <Eigen/Core>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+#include "base/clock.hpp"
+#include "crtp/packet.hpp"
+#include "crtp/sim_dynamics.hpp"
+#include "crtp/uri.hpp"
+
+namespace flockd::crtp {
+
+// One radio payload as Enhanced ShockBurst carries it (up to 32 bytes).
+using RadioBytes = SmallBytes<32>;
+
+// Firmware commander priorities (commander.h): a setpoint is taken if its priority is at
+// least the current one.
+enum class CommanderPriority : std::uint8_t { disable = 0, high_level = 1, crtp = 2 };
+std::string_view to_string(CommanderPriority p);
+
+// The high-level planner: disabled (no opinion: the last setpoint stands and ages), a
+// trajectory (takeoff, land, go_to) being flown or held at its end, or stopped (motors off).
+enum class HighLevelState { disabled, active, stopped };
+std::string_view to_string(HighLevelState s);
+
+// What the supervisor would say.
+enum class SimFlightState {
+  not_armed,          // arming required (brushless builds) and not armed
+  ready,              // can fly, motors off
+  flying,             // motors on, fresh setpoints
+  warning_level_out,  // no setpoint for 0.5 s: levelled, height kept
+  locked,             // no setpoint for 2 s while flying, or emergency stop: reboot needed
+};
+std::string_view to_string(SimFlightState s);
+
+// ---- Faults ----
+
+struct CrazyflieDead {
+  bool dead = true;  // no reception at all (no acks, no broadcasts); the firmware runs on
+};
+struct CrazyfliePacketLoss {
+  double uplink = 0.0;    // probability that a packet from the station is not heard
+  double downlink = 0.0;  // probability that the ack is lost
+};
+struct CrazyflieExtraLatency {
+  Nanos latency{0};  // added to the air time of every exchange addressed to this Crazyflie
+};
+struct CrazyflieReboot {};  // motors off, silent for reboot_duration, then a fresh boot
+struct CrazyflieBatterySag {
+  double volts = 0.0;  // subtracted from pm.vbat
+};
+using CrazyflieFault = std::variant<CrazyflieDead, CrazyfliePacketLoss, CrazyflieExtraLatency,
+                                    CrazyflieReboot, CrazyflieBatterySag>;
+
+struct ScheduledCrazyflieFault {
+  Nanos at{0};  // simulated time
+  CrazyflieFault fault;
+};
+
+struct SimulatedCrazyflieConfig {
+  std::string name = "cf";
+  std::uint64_t address = kDefaultAddress;  // 40 bits
+  int channel = kDefaultChannel;
+  DataRate rate = DataRate::rate_2m;
+  std::uint64_t broadcast_address = kBroadcastAddress;  // nRF logical address 1
+
+  Eigen::Vector3d initial_position = Eigen::Vector3d::Zero();  // m, on the floor
+  double initial_yaw = 0.0;                                    // rad
+  SimDynamicsParams dynamics{};
+  std::uint64_t seed = 1;  // dynamics noise and packet loss
+
+  int protocol_version = 12;                 // 13:1 [0x00]
+  std::string firmware_version = "2026.04";  // 13:1 [0x01], at most 29 characters
+  std::string device_type = "CF21";          // 13:1 [0x02]
+  bool requires_arming = false;              // brushless builds; brushed ones auto-arm
+
+  Nanos firmware_tick = std::chrono::milliseconds(2);       // commander/supervisor/log rate
+  Nanos reboot_duration = std::chrono::milliseconds(1500);  // silent time of a reboot
+  std::size_t radio_queue_depth = 8;      // nRF51 downlink (ack payload) queue
+  std::size_t firmware_queue_depth = 16;  // STM32 CRTP transmit queue; full: packet dropped
+  int rssi_dbm = -40;                     // signal the dongle measures on the acks
+  bool rssi_in_empty_ack = false;         // nRF51 build option RSSI_ACK_PACKET
+
+  double uplink_loss = 0.0;
+  double downlink_loss = 0.0;
+  Nanos extra_latency{0};
+
+  // Battery (pm.vbat): full at rest, minus a sag while the motors run, minus a drain per
+  // second of motor time, minus an injected sag. pm.state says low power below low_voltage.
+  double vbat_full = 4.15;
+  double vbat_load_sag = 0.25;
+  double vbat_drain_per_s = 0.002;
+  double low_voltage = 3.2;
+
+  std::vector<ScheduledCrazyflieFault> faults;
+};
+
+struct SimCrazyflieCounters {
+  std::uint64_t unicast_heard = 0;       // attempts heard on the own address
+  std::uint64_t esb_retransmissions = 0;  // the dongle's retries of a packet already heard
+  std::uint64_t duplicates_dropped = 0;   // safelink: uplink bit unchanged, acked, not forwarded
+  std::uint64_t downlink_retransmitted = 0;  // safelink: host's down bit unchanged
+  std::uint64_t forwarded = 0;            // unicast packets handed to the firmware (incl. null)
+  std::uint64_t broadcasts_heard = 0;     // radio.numRxBc
+  std::uint64_t uplink_lost = 0;          // injected loss
+  std::uint64_t downlink_lost = 0;
+  std::uint64_t downlink_dropped = 0;  // firmware queue full (replies, log data)
+  std::uint64_t setpoints = 0;
+  std::uint64_t log_packets = 0;
+  std::uint64_t unsupported = 0;  // packets the simulation does not model (ignored)
+  bool operator==(const SimCrazyflieCounters&) const = default;
+};
+
+struct SimCrazyflieSnapshot {
+  Nanos time{0};    // simulated time reached
+  Nanos uptime{0};  // since the last boot
+  std::uint32_t boots = 1;
+  SimVehicleState vehicle;
+  Eigen::Vector3d estimate = Eigen::Vector3d::Zero();  // stateEstimate.x/y/z
+  SimSetpoint setpoint;                                // what the controller flies now
+  SimFlightState flight_state = SimFlightState::ready;
+  CommanderPriority priority = CommanderPriority::disable;
+  HighLevelState high_level = HighLevelState::disabled;
+  Nanos setpoint_age{0};
+  bool armed = false;
+  bool emergency_stopped = false;
+  bool emergency_watchdog_running = false;
+  bool halted = false;  // firmware assertion (a setpoint of a wrong length): reboot needed
+  bool rebooting = false;
+  bool dead = false;
+  bool safelink = false;
+  double vbat = 0.0;
+  std::optional<Eigen::Vector3d> external_position;  // last mocap position for this drone
+  std::size_t radio_queue = 0;
+  std::size_t firmware_queue = 0;
+  std::size_t log_blocks_running = 0;
+  SimCrazyflieCounters counters;
+};
+
+// A packet the firmware was handed (after the radio chip's filters), null packets excluded.
+struct SimReceivedPacket {
+  Nanos t{0};
+  bool broadcast = false;
+  RadioBytes bytes;  // CRTP header (with its link bits) first
+};
+
+// What one radio attempt on the Crazyflie's own address produced.
+struct UnicastReception {
+  bool heard = false;              // reached the radio chip
+  std::optional<RadioBytes> ack;   // the ack payload, or nullopt when no ack came back
+};
+
+class SimulatedCrazyflie {
+ public:
+  static constexpr std::size_t kReceivedLogSize = 1024;
+
+  // Boots at `now`. Throws std::invalid_argument on a bad config (start-up error).
+  explicit SimulatedCrazyflie(SimulatedCrazyflieConfig config, Nanos now = Nanos(0));
+  ~SimulatedCrazyflie();
+  SimulatedCrazyflie(const SimulatedCrazyflie&) = delete;
+  SimulatedCrazyflie& operator=(const SimulatedCrazyflie&) = delete;
+
+  // Fixed at construction.
+  const SimulatedCrazyflieConfig& config() const;
+  bool listens(int channel, DataRate rate) const;
+
+  // Runs firmware ticks and physics up to t (never backwards).
+  void advance_to(Nanos t);
+
+  // ---- The air (RadioMedium) ----
+  // One attempt of a packet on the own address. exchange_id identifies the dongle's packet:
+  // a second attempt with the same id is an ESB retransmission, answered with the same ack
+  // and not processed again.
+  UnicastReception receive_unicast(std::uint64_t exchange_id,
+                                   std::span<const std::uint8_t> packet, Nanos t);
+  // A packet on the broadcast address: never acked, never releases downlink data. False if
+  // not heard.
+  bool receive_broadcast(std::span<const std::uint8_t> packet, Nanos t);
+  Nanos extra_latency() const;
+  int rssi_dbm() const;
+
+  // ---- Faults, now ----
+  void apply_fault(const CrazyflieFault& fault);
+  void set_dead(bool dead) { apply_fault(CrazyflieDead{dead}); }
+  void set_packet_loss(double uplink, double downlink) {
+    apply_fault(CrazyfliePacketLoss{uplink, downlink});
+  }
+  void set_extra_latency(Nanos latency) { apply_fault(CrazyflieExtraLatency{latency}); }
+  void reboot() { apply_fault(CrazyflieReboot{}); }
+  void set_battery_sag(double volts) { apply_fault(CrazyflieBatterySag{volts}); }
+  // ... or when simulated time reaches `at`.
+  void schedule_fault(Nanos at, CrazyflieFault fault);
+
+  // ---- Observation ----
+  SimCrazyflieSnapshot snapshot() const;
+  std::vector<SimReceivedPacket> received() const;  // oldest first, at most kReceivedLogSize
+  void clear_received();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace flockd::crtp
