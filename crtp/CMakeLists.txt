@@ -21,7 +21,11 @@ set(crtp_driver_sources
   libusb_backend.cpp)
 
 # Links, radio scheduler, capture.
-set(crtp_link_sources)
+set(crtp_link_sources
+  link_health.cpp
+  link.cpp
+  radio_scheduler.cpp
+  capture.cpp)
 
 # Mock Crazyradio, simulated Crazyflies and their dynamics.
 set(crtp_sim_sources
@@ -33,3 +37,5 @@ set(crtp_sim_sources
 add_library(flockd_crtp STATIC
   ${crtp_codec_sources} ${crtp_driver_sources} ${crtp_link_sources} ${crtp_sim_sources})
 target_link_libraries(flockd_crtp PUBLIC flockd_base Eigen3::Eigen PRIVATE PkgConfig::LIBUSB)
+# The capture's JSON lines (crtp/capture.cpp only).
+target_link_libraries(flockd_crtp PRIVATE nlohmann_json::nlohmann_json)

@@ -132,7 +132,8 @@ RadioFirmware classify_firmware(std::uint16_t bcd_device) {
   return f;
 }
 
-Crazyradio::Crazyradio(std::unique_ptr<UsbDevice> device) : device_(std::move(device)) {
+Crazyradio::Crazyradio(std::unique_ptr<UsbDevice> device, CrazyradioTimeouts timeouts)
+    : device_(std::move(device)), timeouts_(timeouts) {
   assert(device_);
   firmware_ = classify_firmware(device_->info().bcd_device);
 }
@@ -147,7 +148,7 @@ Result<void, UsbError> Crazyradio::control(std::uint8_t request, std::uint16_t v
                                            std::span<const std::uint8_t> data) {
   if (dead_) return unexpected(UsbError::no_device);
   ++stats_.control_transfers;
-  auto r = device_->control_out(request, value, 0, data, kRadioControlTimeout);
+  auto r = device_->control_out(request, value, 0, data, timeouts_.control);
   if (!r) return unexpected(failed(r.error()));
   return {};
 }
@@ -160,7 +161,7 @@ Result<void, UsbError> Crazyradio::control(RadioRequest request, std::uint16_t v
 Result<void, UsbError> Crazyradio::bulk_out(std::span<const std::uint8_t> data) {
   if (dead_) return unexpected(UsbError::no_device);
   ++stats_.bulk_out;
-  auto r = device_->bulk_out(kCrazyradioBulkOut, data, kRadioBulkOutTimeout);
+  auto r = device_->bulk_out(kCrazyradioBulkOut, data, timeouts_.bulk_out);
   if (!r) {
     // A timed-out OUT may still reach the radio and produce an answer later.
     if (r.error() == UsbError::timeout) drain_pending_ = true;
@@ -193,7 +194,7 @@ Result<void, UsbError> Crazyradio::drain() {
   drain_pending_ = false;
   std::array<std::uint8_t, 64> buf{};
   ++stats_.bulk_in;
-  auto r = device_->bulk_in(kCrazyradioBulkIn, buf, kRadioDrainTimeout);
+  auto r = device_->bulk_in(kCrazyradioBulkIn, buf, timeouts_.drain);
   if (r) {
     ++stats_.stale_answers;
     return {};
@@ -206,7 +207,7 @@ UsbTimeout Crazyradio::in_timeout(DataRate rate) const {
   // Worst case on air: ARC+1 attempts, each a packet plus the ack wait (CR-PA at 250K:
   // 1.5 ms wait + ~1.3 ms for 32 bytes); USB scheduling slack is the base.
   const int per_attempt_ms = rate == DataRate::rate_250k ? 3 : 1;
-  return kRadioBulkInBaseTimeout + UsbTimeout((arc_ + 1) * per_attempt_ms);
+  return timeouts_.bulk_in_base + UsbTimeout((arc_ + 1) * per_attempt_ms);
 }
 
 bool Crazyradio::valid(const RadioTarget& to, std::span<const std::uint8_t> packet) const {
@@ -249,7 +250,7 @@ Result<void, UsbError> Crazyradio::init() {
   if (firmware_.inline_mode && !inline_refused_) {
     ++stats_.control_transfers;
     auto r = device_->control_out(static_cast<std::uint8_t>(RadioRequest::set_inline_mode), 1, 0,
-                                  {}, kRadioControlTimeout);
+                                  {}, timeouts_.control);
     if (r) {
       inline_ = true;
     } else if (r.error() == UsbError::pipe) {

@@ -69,6 +69,15 @@ inline constexpr UsbTimeout kRadioBulkInBaseTimeout{10};
 // exchange swallows it so it is not taken for the next packet's ack.
 inline constexpr UsbTimeout kRadioDrainTimeout{1};
 
+// The timeouts one Crazyradio uses; the defaults above unless a test or an unusual host
+// needs more slack (e.g. an emulated device).
+struct CrazyradioTimeouts {
+  UsbTimeout control = kRadioControlTimeout;
+  UsbTimeout bulk_out = kRadioBulkOutTimeout;
+  UsbTimeout bulk_in_base = kRadioBulkInBaseTimeout;  // + (ARC+1) x 1 ms (x 3 ms at 250K)
+  UsbTimeout drain = kRadioDrainTimeout;
+};
+
 // Where one packet goes.
 struct RadioTarget {
   int channel = 80;
@@ -110,7 +119,7 @@ struct CrazyradioStats {
 class Crazyradio {
  public:
   // Takes the opened device; runs nothing until init().
-  explicit Crazyradio(std::unique_ptr<UsbDevice> device);
+  explicit Crazyradio(std::unique_ptr<UsbDevice> device, CrazyradioTimeouts timeouts = {});
 
   // The open-time sequence (data rate, channel, carrier off, address, power, ARC, ARD, ack
   // enable), then inline mode on a Crazyradio 2.0 that has it (a stall there falls back to
@@ -167,6 +176,7 @@ class Crazyradio {
   UsbError failed(UsbError e);
 
   std::unique_ptr<UsbDevice> device_;
+  CrazyradioTimeouts timeouts_;
   RadioFirmware firmware_;
   Settings current_;
   bool inline_ = false;

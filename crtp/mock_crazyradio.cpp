@@ -7,8 +7,10 @@ namespace flockd::crtp {
 
 std::string_view to_string(MockRadioFamily f) {
   switch (f) {
-    case MockRadioFamily::crazyradio_pa: return "crazyradio_pa";
-    case MockRadioFamily::crazyradio2: return "crazyradio2";
+    case MockRadioFamily::crazyradio_pa:
+      return "crazyradio_pa";
+    case MockRadioFamily::crazyradio2:
+      return "crazyradio2";
   }
   return "?";
 }
@@ -39,13 +41,18 @@ constexpr std::size_t kInlineHeader = 8;
 constexpr std::size_t kMaxScanResult = 63;
 constexpr Nanos kCr2AckWait = 500us;  // fixed on the 2.0, whatever ARD says
 
-int bcd_byte(std::uint8_t b) { return (b >> 4) * 10 + (b & 0x0F); }
+int bcd_byte(std::uint8_t b) {
+  return (b >> 4) * 10 + (b & 0x0F);
+}
 
 DataRate data_rate(int raw) {
   switch (raw) {
-    case 0: return DataRate::rate_250k;
-    case 1: return DataRate::rate_1m;
-    default: return DataRate::rate_2m;
+    case 0:
+      return DataRate::rate_250k;
+    case 1:
+      return DataRate::rate_1m;
+    default:
+      return DataRate::rate_2m;
   }
 }
 
@@ -85,9 +92,9 @@ MockRadioFeatures mock_radio_features(std::uint16_t bcd_device) {
 
 MockRadioTiming default_mock_timing(std::uint16_t bcd_device) {
   MockRadioTiming t;
-  t.control_transfer =
-      mock_radio_features(bcd_device).family == MockRadioFamily::crazyradio_pa ? Nanos(1ms)
-                                                                               : Nanos(2500us);
+  t.control_transfer = mock_radio_features(bcd_device).family == MockRadioFamily::crazyradio_pa
+                           ? Nanos(1ms)
+                           : Nanos(2500us);
   t.bulk_out = 350us;
   t.bulk_in = 350us;
   t.extra_packet = 200us;
@@ -103,8 +110,8 @@ std::uint64_t MockRadioSettings::address_value() const {
 MockCrazyradio::MockCrazyradio(MockCrazyradioConfig config, RadioMedium* medium, Clock& clock)
     : features_(mock_radio_features(config.bcd_device)),
       timing_(config.timing.value_or(default_mock_timing(config.bcd_device))),
-      info_{kCrazyradioVendorId, kCrazyradioProductId, config.bcd_device, config.serial,
-            config.bus, config.address},
+      info_{kCrazyradioVendorId, kCrazyradioProductId, config.bcd_device,
+            config.serial,       config.bus,           config.address},
       medium_(medium),
       clock_(clock),
       rng_(config.seed) {
@@ -117,6 +124,10 @@ namespace {
 MockCrazyradioConfig config_for(std::uint16_t bcd_device, std::string serial) {
   MockCrazyradioConfig c;
   c.bcd_device = bcd_device;
+  // A USB address from the serial (1..127), so that dongles made this way differ.
+  std::uint32_t h = 2166136261u;
+  for (char ch : serial) h = (h ^ static_cast<std::uint8_t>(ch)) * 16777619u;
+  c.address = static_cast<std::uint8_t>(1 + h % 127);
   c.serial = std::move(serial);
   return c;
 }
@@ -200,10 +211,16 @@ MockCrazyradio::Gate MockCrazyradio::gate_locked() {
 
 UsbError MockCrazyradio::fail(Gate g, UsbTimeout timeout, Nanos base_cost) {
   switch (g) {
-    case Gate::no_device: return UsbError::no_device;  // libusb fails at once
-    case Gate::stalled: sleep(effective(timeout)); return UsbError::timeout;
-    case Gate::pipe: sleep(base_cost); return UsbError::pipe;
-    case Gate::ok: break;
+    case Gate::no_device:
+      return UsbError::no_device;  // libusb fails at once
+    case Gate::stalled:
+      sleep(effective(timeout));
+      return UsbError::timeout;
+    case Gate::pipe:
+      sleep(base_cost);
+      return UsbError::pipe;
+    case Gate::ok:
+      break;
   }
   return UsbError::other;
 }
@@ -305,7 +322,8 @@ Result<void, UsbError> MockCrazyradio::control_out(std::uint8_t request, std::ui
 }
 
 Result<std::size_t, UsbError> MockCrazyradio::control_in(std::uint8_t request, std::uint16_t,
-                                                         std::uint16_t, std::span<std::uint8_t> data,
+                                                         std::uint16_t,
+                                                         std::span<std::uint8_t> data,
                                                          UsbTimeout timeout) {
   Gate g;
   std::size_t n = 0;
@@ -334,8 +352,8 @@ Result<std::size_t, UsbError> MockCrazyradio::control_in(std::uint8_t request, s
 // PA validates in the setup handler and stalls; the 2.0 queues the request and silently
 // ignores what it does not like (a wrong wLength, an out-of-range value).
 bool MockCrazyradio::vendor_request_locked(std::uint8_t request, std::uint16_t value,
-                                           std::uint16_t index,
-                                           std::span<const std::uint8_t> data, Nanos& extra) {
+                                           std::uint16_t index, std::span<const std::uint8_t> data,
+                                           Nanos& extra) {
   const bool pa = features_.family == MockRadioFamily::crazyradio_pa;
   const bool no_data = data.empty();
   auto leave_inline = [this] { settings_.inline_mode = 0; };
@@ -416,7 +434,8 @@ bool MockCrazyradio::vendor_request_locked(std::uint8_t request, std::uint16_t v
       bootloader_ = true;
       answer_.reset();
       return true;
-    default: return false;
+    default:
+      return false;
   }
 }
 
@@ -427,13 +446,16 @@ Nanos MockCrazyradio::scan_locked(int start, int stop, std::span<const std::uint
   if (stop < start) return air;
   const int step = pa && settings_.data_rate == 2 ? 2 : 1;  // 2M channels are 2 MHz wide
   const auto probe = payload.first(std::min(payload.size(), kMaxRadioPacket));
+  const int stored_channel = settings_.channel;
   for (int ch = start; ch <= stop && scan_result_.size() < kMaxScanResult; ch += step) {
-    settings_.channel = ch;  // the radio stays on the last scanned channel
+    settings_.channel = ch;
     Nanos t{0};
     const bool acked = settings_sendable() && send_locked(probe, true, t).acked;
     air += t + timing_.extra_packet;
     if (acked) scan_result_.push_back(static_cast<std::uint8_t>(ch));
   }
+  // The PA stays on the last scanned channel; the 2.0 keeps its stored one.
+  if (!pa) settings_.channel = stored_channel;
   return air;
 }
 
@@ -566,8 +588,7 @@ Nanos MockCrazyradio::inline_out_locked(std::span<const std::uint8_t> data) {
   return air;
 }
 
-AirResult MockCrazyradio::send_locked(std::span<const std::uint8_t> payload, bool ack,
-                                      Nanos& air) {
+AirResult MockCrazyradio::send_locked(std::span<const std::uint8_t> payload, bool ack, Nanos& air) {
   ++counters_.packets;
   AirPacket p;
   p.channel = settings_.channel;
@@ -664,8 +685,8 @@ class MockUsbHandle final : public UsbDevice {
   MockUsbHandle& operator=(const MockUsbHandle&) = delete;
 
   const UsbDeviceInfo& info() const override { return info_; }
-  Result<void, UsbError> control_out(std::uint8_t request, std::uint16_t value,
-                                     std::uint16_t index, std::span<const std::uint8_t> data,
+  Result<void, UsbError> control_out(std::uint8_t request, std::uint16_t value, std::uint16_t index,
+                                     std::span<const std::uint8_t> data,
                                      UsbTimeout timeout) override {
     if (stale()) return unexpected(UsbError::no_device);
     return dongle_->control_out(request, value, index, data, timeout);
@@ -722,8 +743,7 @@ void MockUsbBackend::replug(std::string_view serial) {
   if (auto d = find(serial)) d->replug();
 }
 
-std::vector<UsbDeviceInfo> MockUsbBackend::list(std::uint16_t vendor_id,
-                                                std::uint16_t product_id) {
+std::vector<UsbDeviceInfo> MockUsbBackend::list(std::uint16_t vendor_id, std::uint16_t product_id) {
   std::vector<UsbDeviceInfo> out;
   if (vendor_id != kCrazyradioVendorId || product_id != kCrazyradioProductId) return out;
   std::lock_guard lock(mutex_);

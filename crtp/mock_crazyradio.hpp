@@ -48,15 +48,15 @@ struct MockRadioFeatures {
   MockRadioFamily family = MockRadioFamily::crazyradio2;
   int major = 0;  // BCD digits: 0x9955 -> 99.55, 0x0504 -> 5.4
   int minor = 0;
-  bool two_packet_broadcast = false;  // no-ack OUT > 32 bytes split in halves (PA 99.55, CR2)
-  bool set_mode = false;              // 0x22 accepted (PA 99.55, CR2)
-  int inline_max_mode = 0;            // SET_INLINE_MODE: 0 stalls; 1 (>= 5.1); 2 RSSI (>= 5.3)
+  bool two_packet_broadcast = false;    // no-ack OUT > 32 bytes split in halves (PA 99.55, CR2)
+  bool set_mode = false;                // 0x22 accepted (PA 99.55, CR2)
+  int inline_max_mode = 0;              // SET_INLINE_MODE: 0 stalls; 1 (>= 5.1); 2 RSSI (>= 5.3)
   bool packet_loss_simulation = false;  // 0x30 (CR2 >= 5.0)
   bool radio_mode_request = false;      // 0x24 (CR2 >= 5.4)
-  bool repeats_no_ack = false;  // CR2 1.x sends no-ack packets ARC+1 times
-  int max_channel = 125;        // packets on higher channels are not sent (CR2: 100)
-  bool rate_250k = true;        // CR2 stores 250K but sends nothing
-  int default_channel = 2;      // power-on channel (CR2 5.x: 42)
+  bool repeats_no_ack = false;          // CR2 1.x sends no-ack packets ARC+1 times
+  int max_channel = 125;                // packets on higher channels are not sent (CR2: 100)
+  bool rate_250k = true;                // CR2 stores 250K but sends nothing
+  int default_channel = 2;              // power-on channel (CR2 5.x: 42)
   bool operator==(const MockRadioFeatures&) const = default;
 };
 MockRadioFeatures mock_radio_features(std::uint16_t bcd_device);
@@ -144,8 +144,8 @@ class MockCrazyradio final : public UsbDevice {
 
   // ---- UsbDevice ----
   const UsbDeviceInfo& info() const override { return info_; }
-  Result<void, UsbError> control_out(std::uint8_t request, std::uint16_t value,
-                                     std::uint16_t index, std::span<const std::uint8_t> data,
+  Result<void, UsbError> control_out(std::uint8_t request, std::uint16_t value, std::uint16_t index,
+                                     std::span<const std::uint8_t> data,
                                      UsbTimeout timeout) override;
   Result<std::size_t, UsbError> control_in(std::uint8_t request, std::uint16_t value,
                                            std::uint16_t index, std::span<std::uint8_t> data,

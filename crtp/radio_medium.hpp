@@ -28,9 +28,9 @@ struct AirPacket {
   int channel = kDefaultChannel;
   DataRate rate = DataRate::rate_2m;
   std::uint64_t address = kDefaultAddress;
-  bool ack = true;   // wait for an ack; retransmit up to arc times
-  int arc = 3;       // retransmissions allowed (ack) or extra copies (see copies)
-  int copies = 1;    // no-ack: times the packet goes on air (old Crazyradio 2.0: ARC+1)
+  bool ack = true;  // wait for an ack; retransmit up to arc times
+  int arc = 3;      // retransmissions allowed (ack) or extra copies (see copies)
+  int copies = 1;   // no-ack: times the packet goes on air (old Crazyradio 2.0: ARC+1)
   std::span<const std::uint8_t> payload;
   // The dongle's own loss simulation (Crazyradio 2.0 SET_PACKET_LOSS_SIMULATION), per attempt.
   double drop_packet = 0.0;

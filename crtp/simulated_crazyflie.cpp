@@ -23,29 +23,40 @@ namespace flockd::crtp {
 
 std::string_view to_string(CommanderPriority p) {
   switch (p) {
-    case CommanderPriority::disable: return "disable";
-    case CommanderPriority::high_level: return "high_level";
-    case CommanderPriority::crtp: return "crtp";
+    case CommanderPriority::disable:
+      return "disable";
+    case CommanderPriority::high_level:
+      return "high_level";
+    case CommanderPriority::crtp:
+      return "crtp";
   }
   return "?";
 }
 
 std::string_view to_string(HighLevelState s) {
   switch (s) {
-    case HighLevelState::disabled: return "disabled";
-    case HighLevelState::active: return "active";
-    case HighLevelState::stopped: return "stopped";
+    case HighLevelState::disabled:
+      return "disabled";
+    case HighLevelState::active:
+      return "active";
+    case HighLevelState::stopped:
+      return "stopped";
   }
   return "?";
 }
 
 std::string_view to_string(SimFlightState s) {
   switch (s) {
-    case SimFlightState::not_armed: return "not_armed";
-    case SimFlightState::ready: return "ready";
-    case SimFlightState::flying: return "flying";
-    case SimFlightState::warning_level_out: return "warning_level_out";
-    case SimFlightState::locked: return "locked";
+    case SimFlightState::not_armed:
+      return "not_armed";
+    case SimFlightState::ready:
+      return "ready";
+    case SimFlightState::flying:
+      return "flying";
+    case SimFlightState::warning_level_out:
+      return "warning_level_out";
+    case SimFlightState::locked:
+      return "locked";
   }
   return "?";
 }
@@ -64,8 +75,8 @@ constexpr std::uint8_t kEbusy = 16;
 constexpr std::uint8_t kEexist = 17;
 constexpr std::uint8_t kEinval = 22;
 
-constexpr Nanos kWatchdogLevelOut = 500ms;   // COMMANDER_WDT_TIMEOUT_STABILIZE
-constexpr Nanos kWatchdogShutdown = 2000ms;  // COMMANDER_WDT_TIMEOUT_SHUTDOWN
+constexpr Nanos kWatchdogLevelOut = 500ms;    // COMMANDER_WDT_TIMEOUT_STABILIZE
+constexpr Nanos kWatchdogShutdown = 2000ms;   // COMMANDER_WDT_TIMEOUT_SHUTDOWN
 constexpr Nanos kEmergencyWatchdog = 1000ms;  // DEFAULT_EMERGENCY_STOP_WATCHDOG_TIMEOUT
 constexpr Nanos kRadioActivity = 1000ms;      // radio.isConnected window
 constexpr std::size_t kMaxLogBlocks = 16;
@@ -99,7 +110,7 @@ struct ParamDef {
 };
 
 constexpr std::array<ParamDef, static_cast<std::size_t>(ParamId::count)> kParams = {{
-    {"stabilizer", "estimator", ParamType::uint8, 0, 2},  // 2 = EKF
+    {"stabilizer", "estimator", ParamType::uint8, 0, 2},   // 2 = EKF
     {"stabilizer", "controller", ParamType::uint8, 0, 1},  // 1 = PID
     {"stabilizer", "stop", ParamType::uint8, 0, 0},
     {"commander", "enHighLevel", ParamType::uint8, 0, 1},  // a no-op, kept for old clients
@@ -186,17 +197,27 @@ std::uint32_t log_toc_crc() {
 
 ParamValue typed_param(ParamType t, double v) {
   switch (t) {
-    case ParamType::int8: return static_cast<std::int8_t>(v);
-    case ParamType::int16: return static_cast<std::int16_t>(v);
-    case ParamType::int32: return static_cast<std::int32_t>(v);
-    case ParamType::int64: return static_cast<std::int64_t>(v);
-    case ParamType::uint8: return static_cast<std::uint8_t>(v);
-    case ParamType::uint16: return static_cast<std::uint16_t>(v);
-    case ParamType::uint32: return static_cast<std::uint32_t>(v);
-    case ParamType::uint64: return static_cast<std::uint64_t>(v);
-    case ParamType::float64: return v;
+    case ParamType::int8:
+      return static_cast<std::int8_t>(v);
+    case ParamType::int16:
+      return static_cast<std::int16_t>(v);
+    case ParamType::int32:
+      return static_cast<std::int32_t>(v);
+    case ParamType::int64:
+      return static_cast<std::int64_t>(v);
+    case ParamType::uint8:
+      return static_cast<std::uint8_t>(v);
+    case ParamType::uint16:
+      return static_cast<std::uint16_t>(v);
+    case ParamType::uint32:
+      return static_cast<std::uint32_t>(v);
+    case ParamType::uint64:
+      return static_cast<std::uint64_t>(v);
+    case ParamType::float64:
+      return v;
     case ParamType::fp16:
-    case ParamType::float32: return static_cast<float>(v);
+    case ParamType::float32:
+      return static_cast<float>(v);
   }
   return static_cast<float>(v);
 }
@@ -234,16 +255,30 @@ void put_log_value(wire::PayloadWriter& w, LogType t, double v) {
     return std::clamp(std::trunc(v), lo, hi);
   };
   switch (t) {
-    case LogType::uint8: w.u8(static_cast<std::uint8_t>(sat(0, 255))); return;
-    case LogType::uint16: w.u16(static_cast<std::uint16_t>(sat(0, 65535))); return;
-    case LogType::uint32: w.u32(static_cast<std::uint32_t>(sat(0, 4294967295.0))); return;
-    case LogType::int8: w.i8(static_cast<std::int8_t>(sat(-128, 127))); return;
-    case LogType::int16: w.i16(static_cast<std::int16_t>(sat(-32768, 32767))); return;
+    case LogType::uint8:
+      w.u8(static_cast<std::uint8_t>(sat(0, 255)));
+      return;
+    case LogType::uint16:
+      w.u16(static_cast<std::uint16_t>(sat(0, 65535)));
+      return;
+    case LogType::uint32:
+      w.u32(static_cast<std::uint32_t>(sat(0, 4294967295.0)));
+      return;
+    case LogType::int8:
+      w.i8(static_cast<std::int8_t>(sat(-128, 127)));
+      return;
+    case LogType::int16:
+      w.i16(static_cast<std::int16_t>(sat(-32768, 32767)));
+      return;
     case LogType::int32:
       w.i32(static_cast<std::int32_t>(sat(-2147483648.0, 2147483647.0)));
       return;
-    case LogType::float32: w.f32(static_cast<float>(v)); return;
-    case LogType::fp16: w.u16(float_to_half(static_cast<float>(v))); return;
+    case LogType::float32:
+      w.f32(static_cast<float>(v));
+      return;
+    case LogType::fp16:
+      w.u16(float_to_half(static_cast<float>(v)));
+      return;
   }
 }
 
@@ -264,7 +299,9 @@ double wrap_angle(double a) {
   return a - kPi;
 }
 
-Eigen::Vector3d vec(const Vec3f& v) { return {v.x, v.y, v.z}; }
+Eigen::Vector3d vec(const Vec3f& v) {
+  return {v.x, v.y, v.z};
+}
 
 // A straight move of the high-level setpoint: smooth (quintic, rest to rest) or linear.
 struct HlPlan {
@@ -297,8 +334,8 @@ HlEval evaluate(const HlPlan& p, Nanos t) {
   if (tau >= 1.0) ds = dds = 0.0;
   const Eigen::Vector3d d = p.to - p.from;
   const double dyaw = wrap_angle(p.yaw_to - p.yaw_from);
-  return {p.from + s * d, ds * d, dds * d, wrap_angle(p.yaw_from + s * dyaw), ds * dyaw,
-          tau >= 1.0};
+  return {p.from + s * d, ds * d,    dds * d, wrap_angle(p.yaw_from + s * dyaw),
+          ds * dyaw,      tau >= 1.0};
 }
 
 struct LogBlock {
@@ -323,7 +360,7 @@ void validate(const SimulatedCrazyflieConfig& c) {
   };
   if (c.address > 0xFFFFFFFFFFull) fail("address above 40 bits");
   if (c.broadcast_address > 0xFFFFFFFFFFull) fail("broadcast address above 40 bits");
-  if (c.channel < 0 || c.channel > kMaxChannel) fail("channel outside 0..125");
+  if (c.channel < 0 || c.channel > kMaxRadioChannel) fail("channel outside 0..125");
   if (c.firmware_tick <= Nanos(0)) fail("firmware_tick must be > 0");
   if (c.reboot_duration < Nanos(0)) fail("reboot_duration must be >= 0");
   if (c.radio_queue_depth == 0 || c.firmware_queue_depth == 0) fail("queue depths must be >= 1");
@@ -558,8 +595,7 @@ struct SimulatedCrazyflie::Impl {
 
   std::uint16_t supervisor_bits() const {
     const auto& s = dynamics.state();
-    const bool hl_finished =
-        hl_state != HighLevelState::active || evaluate(hl_plan, now).finished;
+    const bool hl_finished = hl_state != HighLevelState::active || evaluate(hl_plan, now).finished;
     std::uint16_t b = 0;
     auto set = [&b](SupervisorInfo i, bool v) {
       if (v) b = static_cast<std::uint16_t>(b | (1u << (static_cast<unsigned>(i) - 1)));
@@ -693,8 +729,8 @@ struct SimulatedCrazyflie::Impl {
       std::array<std::uint8_t, 3> empty{static_cast<std::uint8_t>(0xF3 | (curr_down << 2)), 0x01,
                                         static_cast<std::uint8_t>(-config.rssi_dbm)};
       last_sent = LastSent::empty_ack;
-      last_sent_bytes = radio_bytes(std::span<const std::uint8_t>(
-          empty.data(), config.rssi_in_empty_ack ? empty.size() : 1));
+      last_sent_bytes = radio_bytes(
+          std::span<const std::uint8_t>(empty.data(), config.rssi_in_empty_ack ? empty.size() : 1));
     }
     return last_sent_bytes;
   }
@@ -754,9 +790,12 @@ struct SimulatedCrazyflie::Impl {
         if (p.channel() == kLinkSourceChannel) return send(encode_source_reply(kSourceMagic));
         if (p.channel() == kLinkSinkChannel) return;
         break;
-      case Port::param: return on_param(p);
-      case Port::log: return on_log(p, t);
-      default: break;
+      case Port::param:
+        return on_param(p);
+      case Port::log:
+        return on_log(p, t);
+      default:
+        break;
     }
     ++counters.unsupported;
   }
@@ -766,12 +805,22 @@ struct SimulatedCrazyflie::Impl {
     if (!sp) {
       const std::uint8_t type = p.size() > 0 ? p.payload()[0] : 0;
       switch (type) {
-        case 0: case 1: case 5: case 6: case 7: case 8: case 10:
+        case 0:
+        case 1:
+        case 5:
+        case 6:
+        case 7:
+        case 8:
+        case 10:
           // A known type of the wrong length: the firmware ASSERTs and halts.
           halted = true;
           dynamics.kill();
           return;
-        case 2: case 3: case 4: case 9: case 11:
+        case 2:
+        case 3:
+        case 4:
+        case 9:
+        case 11:
           ++counters.unsupported;  // attitude-level setpoints: not modelled
           return;
         default:
@@ -884,7 +933,9 @@ struct SimulatedCrazyflie::Impl {
       case SupervisorCommand::crash_recovery:
         send(encode_crash_recovery_reply({!locked, !locked}, version));
         return;
-      case SupervisorCommand::emergency_stop: emergency_stop(); return;
+      case SupervisorCommand::emergency_stop:
+        emergency_stop();
+        return;
       case SupervisorCommand::emergency_stop_watchdog:
         estop_watchdog = true;
         estop_watchdog_last = t;
@@ -953,13 +1004,14 @@ struct SimulatedCrazyflie::Impl {
         if (!req) break;
         if (req->command == TocCommand::get_info_v2) {
           static const std::uint32_t crc = param_toc_crc();
-          return send(encode_toc_info_reply(
-              TocKind::param, {static_cast<std::uint16_t>(count), crc, 0, 0}));
+          return send(encode_toc_info_reply(TocKind::param,
+                                            {static_cast<std::uint16_t>(count), crc, 0, 0}));
         }
         if (req->id >= count) return send(encode_toc_item_end_reply(TocKind::param));
         const auto& d = kParams[req->id];
         return send(encode_toc_item_reply(
-            TocKind::param, {req->id, param_toc_type(d), std::string(d.group), std::string(d.name)}));
+            TocKind::param,
+            {req->id, param_toc_type(d), std::string(d.group), std::string(d.name)}));
       }
       case kParamReadChannel: {
         auto id = decode_param_read_request(p);
@@ -987,7 +1039,8 @@ struct SimulatedCrazyflie::Impl {
         if (!s) break;
         return send(encode_param_set_by_name_reply({s->group, s->name, set_by_name(*s)}));
       }
-      default: break;
+      default:
+        break;
     }
     ++counters.unsupported;
   }
@@ -1016,9 +1069,9 @@ struct SimulatedCrazyflie::Impl {
       if (req->command == TocCommand::get_info_v2) {
         static const std::uint32_t crc = log_toc_crc();
         return send(encode_toc_info_reply(
-            TocKind::log, {static_cast<std::uint16_t>(kLogVars.size()), crc,
-                           static_cast<std::uint8_t>(kMaxLogBlocks),
-                           static_cast<std::uint8_t>(kMaxLogOps)}));
+            TocKind::log,
+            {static_cast<std::uint16_t>(kLogVars.size()), crc,
+             static_cast<std::uint8_t>(kMaxLogBlocks), static_cast<std::uint8_t>(kMaxLogOps)}));
       }
       if (req->id >= kLogVars.size()) return send(encode_toc_item_end_reply(TocKind::log));
       const auto& d = kLogVars[req->id];
@@ -1093,9 +1146,12 @@ struct SimulatedCrazyflie::Impl {
         if (!b) return kEnoent;
         b->running = false;
         return 0;
-      case LogControlCommand::reset: log_blocks.clear(); return 0;
+      case LogControlCommand::reset:
+        log_blocks.clear();
+        return 0;
       case LogControlCommand::create_block_v1:
-      case LogControlCommand::append_block_v1: return kEnoexec;
+      case LogControlCommand::append_block_v1:
+        return kEnoexec;
     }
     return kEnoexec;
   }
@@ -1104,26 +1160,41 @@ struct SimulatedCrazyflie::Impl {
     const auto& s = dynamics.state();
     const Eigen::Vector3d e = dynamics.estimate();
     switch (v) {
-      case LogVar::x: return e.x();
-      case LogVar::y: return e.y();
-      case LogVar::z: return e.z();
-      case LogVar::vx: return s.velocity.x();
-      case LogVar::vy: return s.velocity.y();
-      case LogVar::vz: return s.velocity.z();
-      case LogVar::yaw: return s.yaw / kDeg;
-      case LogVar::vbat: return vbat();
-      case LogVar::pm_state: return vbat() < config.low_voltage ? 3.0 : 0.0;
-      case LogVar::supervisor_info: return supervisor_bits();
-      case LogVar::rssi: return -config.rssi_dbm;
-      case LogVar::is_connected: return heard_unicast && now - last_unicast < kRadioActivity;
-      case LogVar::num_rx_bc: return static_cast<double>(counters.broadcasts_heard & 0xFFFF);
-      case LogVar::num_rx_uc: return static_cast<double>(counters.forwarded & 0xFFFF);
+      case LogVar::x:
+        return e.x();
+      case LogVar::y:
+        return e.y();
+      case LogVar::z:
+        return e.z();
+      case LogVar::vx:
+        return s.velocity.x();
+      case LogVar::vy:
+        return s.velocity.y();
+      case LogVar::vz:
+        return s.velocity.z();
+      case LogVar::yaw:
+        return s.yaw / kDeg;
+      case LogVar::vbat:
+        return vbat();
+      case LogVar::pm_state:
+        return vbat() < config.low_voltage ? 3.0 : 0.0;
+      case LogVar::supervisor_info:
+        return supervisor_bits();
+      case LogVar::rssi:
+        return -config.rssi_dbm;
+      case LogVar::is_connected:
+        return heard_unicast && now - last_unicast < kRadioActivity;
+      case LogVar::num_rx_bc:
+        return static_cast<double>(counters.broadcasts_heard & 0xFFFF);
+      case LogVar::num_rx_uc:
+        return static_cast<double>(counters.forwarded & 0xFFFF);
       case LogVar::thrust: {
         const auto& d = config.dynamics;
         const double max_n = d.max_thrust_to_weight * d.mass * SimDynamicsParams::gravity;
         return std::clamp(s.thrust / max_n, 0.0, 1.0) * 65535.0;
       }
-      case LogVar::count: break;
+      case LogVar::count:
+        break;
     }
     return 0.0;
   }
@@ -1246,7 +1317,9 @@ SimulatedCrazyflie::SimulatedCrazyflie(SimulatedCrazyflieConfig config, Nanos no
 
 SimulatedCrazyflie::~SimulatedCrazyflie() = default;
 
-const SimulatedCrazyflieConfig& SimulatedCrazyflie::config() const { return impl_->config; }
+const SimulatedCrazyflieConfig& SimulatedCrazyflie::config() const {
+  return impl_->config;
+}
 
 bool SimulatedCrazyflie::listens(int channel, DataRate rate) const {
   return impl_->config.channel == channel && impl_->config.rate == rate;
@@ -1274,7 +1347,9 @@ Nanos SimulatedCrazyflie::extra_latency() const {
   return impl_->extra_latency;
 }
 
-int SimulatedCrazyflie::rssi_dbm() const { return impl_->config.rssi_dbm; }
+int SimulatedCrazyflie::rssi_dbm() const {
+  return impl_->config.rssi_dbm;
+}
 
 void SimulatedCrazyflie::apply_fault(const CrazyflieFault& fault) {
   std::lock_guard lock(impl_->mutex);

@@ -100,7 +100,7 @@ struct SimulatedCrazyflieConfig {
 
   Nanos firmware_tick = std::chrono::milliseconds(2);       // commander/supervisor/log rate
   Nanos reboot_duration = std::chrono::milliseconds(1500);  // silent time of a reboot
-  std::size_t radio_queue_depth = 8;      // nRF51 downlink (ack payload) queue
+  std::size_t radio_queue_depth = 8;                        // nRF51 downlink (ack payload) queue
   std::size_t firmware_queue_depth = 16;  // STM32 CRTP transmit queue; full: packet dropped
   int rssi_dbm = -40;                     // signal the dongle measures on the acks
   bool rssi_in_empty_ack = false;         // nRF51 build option RSSI_ACK_PACKET
@@ -120,13 +120,13 @@ struct SimulatedCrazyflieConfig {
 };
 
 struct SimCrazyflieCounters {
-  std::uint64_t unicast_heard = 0;       // attempts heard on the own address
-  std::uint64_t esb_retransmissions = 0;  // the dongle's retries of a packet already heard
-  std::uint64_t duplicates_dropped = 0;   // safelink: uplink bit unchanged, acked, not forwarded
+  std::uint64_t unicast_heard = 0;           // attempts heard on the own address
+  std::uint64_t esb_retransmissions = 0;     // the dongle's retries of a packet already heard
+  std::uint64_t duplicates_dropped = 0;      // safelink: uplink bit unchanged, acked, not forwarded
   std::uint64_t downlink_retransmitted = 0;  // safelink: host's down bit unchanged
-  std::uint64_t forwarded = 0;            // unicast packets handed to the firmware (incl. null)
-  std::uint64_t broadcasts_heard = 0;     // radio.numRxBc
-  std::uint64_t uplink_lost = 0;          // injected loss
+  std::uint64_t forwarded = 0;               // unicast packets handed to the firmware (incl. null)
+  std::uint64_t broadcasts_heard = 0;        // radio.numRxBc
+  std::uint64_t uplink_lost = 0;             // injected loss
   std::uint64_t downlink_lost = 0;
   std::uint64_t downlink_dropped = 0;  // firmware queue full (replies, log data)
   std::uint64_t setpoints = 0;
@@ -170,8 +170,8 @@ struct SimReceivedPacket {
 
 // What one radio attempt on the Crazyflie's own address produced.
 struct UnicastReception {
-  bool heard = false;              // reached the radio chip
-  std::optional<RadioBytes> ack;   // the ack payload, or nullopt when no ack came back
+  bool heard = false;             // reached the radio chip
+  std::optional<RadioBytes> ack;  // the ack payload, or nullopt when no ack came back
 };
 
 class SimulatedCrazyflie {
@@ -195,8 +195,8 @@ class SimulatedCrazyflie {
   // One attempt of a packet on the own address. exchange_id identifies the dongle's packet:
   // a second attempt with the same id is an ESB retransmission, answered with the same ack
   // and not processed again.
-  UnicastReception receive_unicast(std::uint64_t exchange_id,
-                                   std::span<const std::uint8_t> packet, Nanos t);
+  UnicastReception receive_unicast(std::uint64_t exchange_id, std::span<const std::uint8_t> packet,
+                                   Nanos t);
   // A packet on the broadcast address: never acked, never releases downlink data. False if
   // not heard.
   bool receive_broadcast(std::span<const std::uint8_t> packet, Nanos t);

@@ -25,7 +25,7 @@ namespace flockd::crtp {
 enum class DataRate { rate_250k, rate_1m, rate_2m };
 std::string_view to_string(DataRate r);  // "250K", "1M", "2M"
 
-inline constexpr int kDefaultChannel = 80;  // Crazyflie firmware default (config.h)
+inline constexpr int kDefaultChannel = 80;    // Crazyflie firmware default (config.h)
 inline constexpr int kMaxRadioChannel = 125;  // nRF51 / Crazyradio PA (kMaxChannel: CRTP)
 inline constexpr int kMaxDongleIndex = 255;
 inline constexpr std::uint64_t kDefaultAddress = 0xE7E7E7E7E7;

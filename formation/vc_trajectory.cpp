@@ -146,7 +146,9 @@ class TrajectoryBuilder {
     std::size_t first = 0;
     if (!w.points.empty() && (w.points.front() - pos_).norm() < 0.01) first = 1;
     pts.push_back(pos_);
-    yaws.push_back(with_yaw && first == 1 ? w.yaws.front() : yaw_);
+    // Yaws unwrapped from the VC's current yaw on, so a waypoint yaw that equals it up to
+    // whole turns does not turn the formation around.
+    yaws.push_back(with_yaw && first == 1 ? unwrap_near(w.yaws.front(), yaw_) : yaw_);
     for (std::size_t k = first; k < w.points.size(); ++k) {
       pts.push_back(w.points[k]);
       if (with_yaw) yaws.push_back(w.yaws[k]);
@@ -158,7 +160,6 @@ class TrajectoryBuilder {
     if (with_yaw) {
       // Shortest turn between consecutive waypoint yaws.
       for (std::size_t k = 1; k < yaws.size(); ++k) yaws[k] = unwrap_near(yaws[k], yaws[k - 1]);
-      if (first == 0) yaws.front() = yaw_;
       yaw.kind = YawAlongPath::Kind::spline;
       yaw.spline = CubicSpline1D(curve->waypoint_arclengths(), yaws);
     }
@@ -258,7 +259,9 @@ class TrajectoryBuilder {
 
   void append_rotate(double angle, bool inserted) {
     const double wmax = lim_.max_yaw_rate * scale_, alpha = lim_.max_yaw_accel * scale_ * scale_;
-    const std::vector<double> cap(3, wmax), kappa(3, 0.0);
+    // The same fine grid as for paths, so the profile can use the whole acceleration.
+    const auto n = static_cast<std::size_t>(std::clamp(std::abs(angle) / 0.002, 2.0, 20000.0)) + 1;
+    const std::vector<double> cap(n, wmax), kappa(n, 0.0);
     const auto profile =
         plan_profile(std::abs(angle), cap, kappa, {wmax, alpha, 4.0 * alpha}, kFineDt);
     const double sgn = angle >= 0.0 ? 1.0 : -1.0;

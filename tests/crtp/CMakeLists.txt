@@ -20,12 +20,15 @@ flockd_unit_test(test_crtp SOURCES ${crtp_test_sources} LIBS ${crtp_test_libs})
 # Crazyradio driver and libusb backend tests.
 set(radio_test_sources
   test_crazyradio.cpp
-  test_libusb_backend.cpp)
+  test_libusb_backend.cpp
+  test_libusb_umockdev.cpp)
 # Links, scheduler and capture tests (on the mock radio, simulated clock).
 set(link_test_sources)
 # Mock Crazyradio, simulated Crazyflie and dynamics tests.
 set(sim_test_sources
-  test_sim_dynamics.cpp)
+  test_sim_dynamics.cpp
+  test_mock_crazyradio.cpp
+  test_simulated_crazyflie.cpp)
 
 if(radio_test_sources)
   flockd_unit_test(test_radio SOURCES ${radio_test_sources} LIBS flockd_crtp)

@@ -12,6 +12,7 @@
 
 #include "base/clock.hpp"
 #include "crtp/packet.hpp"
+#include "crtp/platform_codec.hpp"
 #include "crtp/radio_medium.hpp"
 #include "crtp/simulated_crazyflie.hpp"
 #include "test_helpers.hpp"
@@ -20,8 +21,8 @@ namespace flockd::crtp::test {
 
 using namespace std::chrono_literals;
 
-inline SimulatedCrazyflieConfig cf_config(std::string name, std::uint64_t address,
-                                          int channel = 80, DataRate rate = DataRate::rate_2m) {
+inline SimulatedCrazyflieConfig cf_config(std::string name, std::uint64_t address, int channel = 80,
+                                          DataRate rate = DataRate::rate_2m) {
   SimulatedCrazyflieConfig c;
   c.name = std::move(name);
   c.address = address;
@@ -31,14 +32,16 @@ inline SimulatedCrazyflieConfig cf_config(std::string name, std::uint64_t addres
   return c;
 }
 
-inline Bytes to_bytes(std::span<const std::uint8_t> s) { return Bytes(s.begin(), s.end()); }
+inline Bytes to_bytes(std::span<const std::uint8_t> s) {
+  return Bytes(s.begin(), s.end());
+}
 
 class AirLink {
  public:
   struct Exchange {
     bool acked = false;
     int retries = 0;
-    Bytes ack;                    // raw ack payload (empty if not acked)
+    Bytes ack;                      // raw ack payload (empty if not acked)
     std::optional<Bytes> accepted;  // downlink data taken (not a duplicate, not a null packet)
   };
 
@@ -60,10 +63,11 @@ class AirLink {
     return e;
   }
 
-  // FF 05 01; true if echoed.
+  // FF 05 01; true if the Crazyflie confirmed it.
   bool enable_safelink() {
-    const auto e = raw(bytes({0xFF, 0x05, 0x01}));
-    safelink = e.acked && e.ack == bytes({0xFF, 0x05, 0x01});
+    const auto e = raw(to_bytes(safelink_probe_wire(true).span()));
+    const auto confirmed = decode_safelink_ack(e.ack);
+    safelink = e.acked && confirmed && *confirmed;
     up = down = 0;
     return safelink;
   }
@@ -78,6 +82,14 @@ class AirLink {
   }
   Exchange send(const CrtpPacket& p) { return send(wire_of(p)); }
   Exchange poll() { return send(bytes({0xFF})); }
+  // As send(), but the ack is lost on its way to the host: nothing is followed.
+  Exchange send_but_lose_ack(Bytes wire) {
+    if (safelink) {
+      wire[0] = static_cast<std::uint8_t>((wire[0] & 0xF3) | (up << 3) | (down << 2));
+    }
+    last_sent = wire;
+    return raw(wire);
+  }
   // The last packet again, same bits (a host retry after a lost ack).
   Exchange resend() { return follow(raw(last_sent)); }
 

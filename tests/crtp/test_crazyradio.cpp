@@ -630,6 +630,22 @@ TEST_CASE("arguments the dongle cannot take are refused without a transfer") {
   CHECK(cr2.radio->send(ch100, kNull)->acked);
 }
 
+TEST_CASE("custom timeouts are the ones passed to the device") {
+  auto script = std::make_shared<Script>();
+  CrazyradioTimeouts t;
+  t.control = UsbTimeout(50);
+  t.bulk_out = UsbTimeout(7);
+  t.bulk_in_base = UsbTimeout(40);
+  t.drain = UsbTimeout(3);
+  Crazyradio radio(std::make_unique<FakeDevice>(kPa, script), t);
+  REQUIRE(radio.set_arc(3).has_value());
+  REQUIRE(radio.send(kDrone1, kNull).has_value());  // IN times out
+  REQUIRE(radio.send(kDrone1, kNull).has_value());
+  CHECK(script->log == Log{"C 06 0003 [] 50", "C 01 0050 [] 50", "C 03 0002 [] 50",
+                           "C 02 0000 [E7 E7 E7 E7 01] 50", "C 10 0001 [] 50", "O 01 [FF] 7",
+                           "I 81 64 44", "I 81 64 3", "O 01 [FF] 7", "I 81 64 44"});
+}
+
 TEST_CASE("send before init works in legacy mode with what it needs") {
   Rig rig(kCr2, false);
   rig.answer({0x01});

@@ -316,6 +316,15 @@ TEST_SUITE("flight_plan") {
       CHECK(contains(p.error(), "trajectory"));
       CHECK(contains(p.error(), "max_speed"));
     }
+    SUBCASE("an assembly longer than max_duration") {
+      // 60 m away at a relative 0.8 m/s: 1.875 * 60 / 0.8 = 140 s, more than 30 s.
+      for (auto& p : spec.initial_positions) p.x() -= 60.0;
+      auto p = FlightPlan::build(spec);
+      REQUIRE_FALSE(p.has_value());
+      CAPTURE(p.error());
+      CHECK(contains(p.error(), "assembly"));
+      CHECK(contains(p.error(), "max_duration"));
+    }
     SUBCASE("more drones than offsets") {
       spec.shape.kind = ShapeKind::offsets;
       spec.shape.offsets = {Slot{Vec3(1, 0, 0), 0.0}, Slot{Vec3(-1, 0, 0), 0.0}};

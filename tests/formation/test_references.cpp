@@ -126,6 +126,29 @@ TEST_SUITE("references") {
     CHECK(r.yaw_rate == 0.25);
   }
 
+  TEST_CASE("reference yaw is wrapped whatever the VC's and the slot's yaw") {
+    // The VC's yaw is continuous (unwrapped) along a trajectory: it can be many turns.
+    for (double vc_yaw : {0.5, 0.5 + 6.0 * kPi, 0.5 - 10.0 * kPi, kPi, -kPi, 3.0}) {
+      for (double slot_yaw : {0.0, 3.0, -3.0, kPi, 7.0, -20.0}) {
+        CAPTURE(vc_yaw);
+        CAPTURE(slot_yaw);
+        const VcState vc = vc_at(Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), vc_yaw, 0.0, 0.0);
+        SlotState s = slot_at(Vec3(1, 0, 0));
+        s.yaw = slot_yaw;
+        const Reference r = reference_for(vc, s);
+        CHECK(r.yaw > -kPi);
+        CHECK(r.yaw <= kPi);
+        CHECK(std::cos(r.yaw) == doctest::Approx(std::cos(vc_yaw + slot_yaw)));
+        CHECK(std::sin(r.yaw) == doctest::Approx(std::sin(vc_yaw + slot_yaw)));
+        // The position turns with the VC's yaw, multiple turns or not.
+        CHECK((r.position - Vec3(std::cos(vc_yaw), std::sin(vc_yaw), 0)).norm() < 1e-9);
+        std::vector<Reference> out(1);
+        compute_references(vc, std::span<const SlotState>(&s, 1), out);
+        CHECK(out[0].yaw == r.yaw);
+      }
+    }
+  }
+
   TEST_CASE("position is sigma_VC * G_i") {
     std::mt19937 rng(5);
     std::uniform_real_distribution<double> u(-3.0, 3.0);

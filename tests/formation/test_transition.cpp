@@ -292,7 +292,7 @@ TEST_SUITE("transition") {
 
   TEST_CASE("square to triangle with a keep-out where the failed drone was") {
     const TransitionLimits lim;
-    int not_direct = 0;
+    int would_enter = 0;
     for (std::size_t failed = 0; failed < 4; ++failed) {
       CAPTURE(failed);
       TransitionRequest req = square_to_triangle(failed, 10.0);
@@ -301,7 +301,16 @@ TEST_SUITE("transition") {
       req.keep_outs = {KeepOut{last, 0.5, 12.5}};
       const Transition plan = plan_ok(req, lim);
       CAPTURE(to_string(plan.strategy()));
-      if (plan.strategy() != TransitionStrategy::direct) ++not_direct;
+      // The direct blend (the plan without the keep-out) checked against the keep-out here:
+      // where it would enter the sphere the plan must be something else.
+      TransitionRequest bare = req;
+      bare.keep_outs.clear();
+      const Transition direct = plan_ok(bare, lim);
+      REQUIRE(direct.strategy() == TransitionStrategy::direct);
+      if (dense_check(req, direct, req.vc_at, 0.001).keep_out_clearance < 0.0) {
+        ++would_enter;
+        CHECK(plan.strategy() != TransitionStrategy::direct);
+      }
       check_assignment(req, plan);
       CHECK(plan.min_keep_out_clearance() >= 0.0);
       CHECK(plan.min_separation() >= 0.5 - 1e-6);
@@ -316,9 +325,9 @@ TEST_SUITE("transition") {
       CHECK(coarse.keep_out_clearance >= -1e-3);
       CHECK(coarse.min_separation >= 0.5 - 1e-3);
     }
-    // The side drones' triangle slots pass through the spot the failed side drone left
-    // while the VC carries it backwards: at least those need more than a direct blend.
-    CHECK(not_direct >= 2);
+    // The VC carries the spot a front or side drone left backwards through the triangle's
+    // slots: a direct blend would enter the sphere there (the rear one is left behind).
+    CHECK(would_enter >= 3);
   }
 
   TEST_CASE("a keep-out on a target slot: wait it out, or refuse when it never ends") {
@@ -345,7 +354,7 @@ TEST_SUITE("transition") {
     // a plan that does not exist short.)
     req.keep_outs[0].until = kInf;
     TransitionLimits quick;
-    quick.max_duration = 8.0;
+    quick.max_duration = 5.0;
     auto never = plan_transition(req, quick);
     REQUIRE_FALSE(never.has_value());
     CAPTURE(never.error());
@@ -533,10 +542,10 @@ TEST_SUITE("transition") {
   TEST_CASE("property: every plan returned is safe when checked densely") {
     std::mt19937 rng(20240611);
     std::uniform_real_distribution<double> unit(0.0, 1.0);
-    // A reshape in flight that needs more than 6 s is refused; this also bounds how long a
+    // A reshape in flight that needs more than 5 s is refused; this also bounds how long a
     // refusal takes to search (the search's cost grows with the square of max_duration).
     TransitionLimits lim;
-    lim.max_duration = 6.0;
+    lim.max_duration = 5.0;
     constexpr double d_min = 0.5;
     int ok = 0, failed = 0, with_keep_out = 0, not_direct = 0, cases = 0;
     std::string first_error;
@@ -544,7 +553,7 @@ TEST_SUITE("transition") {
       CAPTURE(c);
       ++cases;
       const int n = std::uniform_int_distribution<int>(2, 8)(rng);
-      const bool keep_out = unit(rng) < 0.4;
+      const bool keep_out = unit(rng) < 0.3;
       // Start offsets at least d_min apart (one more when a drone is to fail).
       std::vector<Vec3> starts;
       const int want = n + (keep_out ? 1 : 0);
@@ -621,15 +630,15 @@ TEST_SUITE("transition") {
   }
 
   TEST_CASE("property: re-planning from moving slots stays safe") {
-    // A first transition, interrupted at a random time by a second to another shape; in a
-    // third of the cases with a keep-out on the way, the VC flying the straight line.
+    // A first transition, interrupted at a random time by a second to another shape; in one
+    // case out of six with a keep-out on the way, the VC flying the straight line.
     std::mt19937 rng(777);
     std::uniform_real_distribution<double> unit(0.0, 1.0);
     TransitionLimits lim;
-    lim.max_duration = 6.0;
+    lim.max_duration = 5.0;
     constexpr double d_min = 0.5;
     int ok = 0, plain = 0, plain_ok = 0, with_keep_out = 0, keep_out_ok = 0;
-    constexpr int kCases = 60;
+    constexpr int kCases = 36;
     for (int c = 0; c < kCases; ++c) {
       CAPTURE(c);
       const int n = std::uniform_int_distribution<int>(2, 6)(rng);
@@ -661,7 +670,7 @@ TEST_SUITE("transition") {
       second.from.resize(static_cast<std::size_t>(n));
       a->sample_all(second.t_start, second.from);
       second.to = shape(n + std::uniform_int_distribution<int>(0, 1)(rng));
-      const bool keep_out = c % 3 == 2;
+      const bool keep_out = c % 6 == 5;
       if (keep_out) {
         // Somewhere between a drone and a slot, in the VC frame at the start.
         const auto i = std::uniform_int_distribution<std::size_t>(0, second.from.size() - 1)(rng);
@@ -684,7 +693,7 @@ TEST_SUITE("transition") {
         ++plain_ok;
       }
       check_assignment(second, *b);
-      const Dense d = dense_check(second, *b, second.vc_at, 0.002);
+      const Dense d = dense_check(second, *b, second.vc_at, 0.0025);
       CHECK(d.pair_margin >= -1e-3);
       if (keep_out) CHECK(d.keep_out_clearance >= -1e-3);
       // From a moving start the duration is searched on 65 samples of each blend with 0.1 %

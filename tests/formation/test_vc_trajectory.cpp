@@ -191,37 +191,44 @@ TEST_SUITE("vc_trajectory") {
     }
   }
 
-  TEST_CASE("paper experiment: 20 m half circle flown path-facing") {
-    TrajectorySpec spec = base_spec(1.0);
-    const double r = 20.0 / kPi;
-    spec.segments = {ArcSegment{r, kPi, 0.0}};
-    const VcTrajectory t = build_ok(spec);
-    REQUIRE(t.segments().size() == 1);  // starts along the heading: no turn inserted
-    CHECK(t.segments()[0].length == doctest::Approx(20.0).epsilon(1e-6));
+  TEST_CASE("paper experiment: 20 m half circle flown path-facing at 0.5, 1 and 2 m/s") {
+    for (double v : {0.5, 1.0, 2.0}) {
+      CAPTURE(v);
+      TrajectorySpec spec = base_spec(v);
+      const double r = 20.0 / kPi;
+      spec.segments = {ArcSegment{r, kPi, 0.0}};
+      const VcTrajectory t = build_ok(spec);
+      REQUIRE(t.segments().size() == 1);  // starts along the heading: no turn inserted
+      CHECK(t.segments()[0].length == doctest::Approx(20.0).epsilon(1e-6));
 
-    const Vec3 centre(0, r, 1);
-    int checked = 0;
-    for (double x = 0.0; x <= t.duration(); x += 0.01) {
-      const VcState s = t.sample(x);
-      CHECK((s.position - centre).norm() == doctest::Approx(r).epsilon(1e-6));
-      CHECK(s.position.z() == doctest::Approx(1.0));
-      if (s.velocity.norm() > 0.05) {
-        ++checked;
-        const double heading = std::atan2(s.velocity.y(), s.velocity.x());
-        CHECK(std::abs(wrap_angle(s.yaw - heading)) < 1e-3);
-        // A left turn at speed v on radius r: yaw rate v / r.
-        CHECK(s.yaw_rate == doctest::Approx(s.velocity.norm() / r).epsilon(1e-3));
+      const Vec3 centre(0, r, 1);
+      int checked = 0;
+      double worst_radius = 0.0, worst_yaw = 0.0, worst_rate = 0.0;
+      for (double x = 0.0; x <= t.duration(); x += 0.01) {
+        const VcState s = t.sample(x);
+        worst_radius = std::max(worst_radius, std::abs((s.position - centre).norm() - r));
+        CHECK(s.position.z() == doctest::Approx(1.0));
+        if (s.velocity.norm() > 0.05) {
+          ++checked;
+          const double heading = std::atan2(s.velocity.y(), s.velocity.x());
+          worst_yaw = std::max(worst_yaw, std::abs(wrap_angle(s.yaw - heading)));
+          // A left turn at speed v on radius r: yaw rate v / r.
+          worst_rate = std::max(worst_rate, std::abs(s.yaw_rate - s.velocity.norm() / r));
+        }
       }
+      CHECK(checked > 500);
+      CHECK(worst_radius < 1e-5);
+      CHECK(worst_yaw < 1e-3);
+      CHECK(worst_rate < 1e-3);
+      const VcState end = t.sample(t.duration());
+      CHECK((end.position - Vec3(0, 2.0 * r, 1)).norm() < 1e-6);
+      CHECK(std::abs(wrap_angle(end.yaw - kPi)) < 1e-6);
+      CHECK(end.velocity.norm() < 1e-12);
+      const Peaks p = scan(t, 0.005);
+      CHECK(std::abs(p.speed - v) <= 0.005 * v);
+      CHECK(p.accel <= spec.limits.max_accel * 1.002);
+      CHECK(p.yaw_rate <= spec.limits.max_yaw_rate * 1.002);
     }
-    CHECK(checked > 1000);
-    const VcState end = t.sample(t.duration());
-    CHECK((end.position - Vec3(0, 2.0 * r, 1)).norm() < 1e-6);
-    CHECK(std::abs(wrap_angle(end.yaw - kPi)) < 1e-6);
-    CHECK(end.velocity.norm() < 1e-12);
-    const Peaks p = scan(t, 0.005);
-    CHECK(std::abs(p.speed - 1.0) <= 0.005);
-    CHECK(p.accel <= spec.limits.max_accel * 1.002);
-    CHECK(p.yaw_rate <= spec.limits.max_yaw_rate * 1.002);
   }
 
   TEST_CASE("yaw on a full circle equals the tangent, both directions") {
@@ -416,12 +423,11 @@ TEST_SUITE("vc_trajectory") {
     }
   }
 
-  // The rotate's speed profile is planned on a grid of only 3 points (vc_trajectory.cpp,
-  // append_rotate: `cap(3, wmax)`), so the yaw accelerates at wmax^2 / angle instead of
-  // max_yaw_accel, the cruise at max_yaw_rate is never reached and the turn takes longer than
-  // the limits need. Expected: trapezoid time angle / w + w / alpha plus the 2 alpha / j of the
-  // smoothing (j = 4 alpha), peak rate w.
-  TEST_CASE("rotate in place uses the yaw acceleration budget" * doctest::may_fail()) {
+  // Regression: the rotate's speed profile was planned on a grid of only 3 points, so the yaw
+  // accelerated at w^2 / angle instead of max_yaw_accel, never cruised at max_yaw_rate and a
+  // 2 rad turn took 3.05 s instead of 2.27 s. Expected: the trapezoid time angle / w + w / alpha
+  // plus the 2 alpha / j of the smoothing (j = 4 alpha), peak rate w, peak yaw accel alpha.
+  TEST_CASE("rotate in place uses the yaw acceleration budget") {
     for (double angle : {2.0, 4.0 * kPi}) {
       CAPTURE(angle);
       TrajectorySpec spec = base_spec(0.5);
@@ -452,10 +458,11 @@ TEST_SUITE("vc_trajectory") {
     }
   }
 
-  TEST_CASE("waypoint yaws equal to the current yaw up to 2 pi do not make the yaw jump" *
-            doctest::may_fail()) {
-    // The VC faces 180 deg; the first waypoint is where it stands, with yaw -170 deg (10 deg
-    // further on). Expected: a 10 deg turn, a continuous yaw and |yaw rate| <= max_yaw_rate.
+  TEST_CASE("waypoint yaws equal to the current yaw up to 2 pi do not make the yaw jump") {
+    // Regression: the first waypoint's yaw was not unwrapped against the VC's yaw, so the yaw
+    // jumped by 2 pi in one 10 ms knot interval (yaw rate 1178 rad/s). The VC faces 180 deg; the
+    // first waypoint is where it stands, with yaw -170 deg (10 deg further on). Expected: a
+    // 10 deg turn, a continuous yaw and |yaw rate| <= max_yaw_rate.
     TrajectorySpec spec = base_spec(0.5);
     spec.yaw = YawMode::waypoints;
     spec.start_yaw = kPi;
@@ -467,6 +474,19 @@ TEST_SUITE("vc_trajectory") {
     const Peaks p = scan(t, 0.001);
     CHECK(p.yaw_rate <= spec.limits.max_yaw_rate * 1.002);
     CHECK(std::abs(wrap_angle(t.sample(t.duration()).yaw + kPi / 2.0)) < 1e-6);
+    REQUIRE(t.segments().size() == 2);
+    CHECK(t.segments()[0].inserted);
+    CHECK(t.segments()[0].length == doctest::Approx(0.1745).epsilon(1e-6));
+
+    // A first waypoint yaw of 2 pi while facing 0: the same heading, nothing to turn.
+    spec.start_yaw = 0.0;
+    spec.segments = {
+        WaypointsSegment{{Vec3(0, 0, 1), Vec3(3, 0, 1), Vec3(3, 3, 1)}, {2.0 * kPi, 0.3, 1.0}}};
+    const VcTrajectory same = build_ok(spec);
+    CHECK(same.segments().size() == 1);
+    CHECK(jumps(same, 0.0, same.duration(), 0.001).yaw <= 1.01 * spec.limits.max_yaw_rate * 0.001);
+    CHECK(scan(same, 0.001).yaw_rate <= spec.limits.max_yaw_rate * 1.002);
+    CHECK(std::abs(wrap_angle(same.sample(same.duration()).yaw - 1.0)) < 1e-6);
   }
 
   TEST_CASE("hold keeps still for its duration") {
@@ -530,6 +550,21 @@ TEST_SUITE("vc_trajectory") {
     for (double x = 0.0; x <= fixed.duration(); x += 0.05) {
       CHECK(fixed.sample(x).yaw == doctest::Approx(0.0));
     }
+  }
+
+  TEST_CASE("a vertical line keeps the yaw, path-facing or not") {
+    TrajectorySpec spec = base_spec(0.5);
+    spec.start_yaw = 0.8;
+    spec.segments = {LineSegment{Vec3(0, 0, 3), 0.0}};
+    const VcTrajectory t = build_ok(spec);
+    REQUIRE(t.segments().size() == 1);  // nothing to face: no turn
+    for (double x = 0.0; x <= t.duration(); x += 0.05) {
+      const VcState s = t.sample(x);
+      CHECK(s.yaw == doctest::Approx(0.8));
+      CHECK(s.position.head<2>().norm() < 1e-12);
+    }
+    CHECK((t.sample(t.duration()).position - Vec3(0, 0, 3)).norm() < 1e-9);
+    CHECK(t.peak_speed() == doctest::Approx(0.5).epsilon(0.005));
   }
 
   TEST_CASE("line by length follows the current heading") {

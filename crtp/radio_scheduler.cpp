@@ -1,0 +1,653 @@
+#include "crtp/radio_scheduler.hpp"
+
+#include <algorithm>
+#include <cassert>
+#include <cstdio>
+#include <stdexcept>
+#include <tuple>
+#include <utility>
+
+namespace flockd::crtp {
+
+namespace {
+
+constexpr Nanos kNever = Nanos::max();
+constexpr std::size_t kMaxRadioPacket = 32;
+// The idle worker re-checks at least this often (a guard, not a poll: work wakes it).
+constexpr Nanos kMaxIdleWait = std::chrono::seconds(1);
+
+// Backend enumeration and opening are rare (start-up, recovery) but may come from several
+// dongle workers at once, and a backend (libusb's) may keep caches meant for one thread.
+std::mutex& backend_mutex() {
+  static std::mutex m;
+  return m;
+}
+
+std::string firmware_text(const RadioFirmware& f, bool inline_mode) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%s %d.%d%s", std::string(to_string(f.model)).c_str(), f.major,
+                f.minor, inline_mode ? ", inline" : "");
+  return buf;
+}
+
+auto group_key(const LinkConfig& c) {
+  return std::make_tuple(static_cast<int>(c.target.rate), c.target.channel);
+}
+
+}  // namespace
+
+std::string_view to_string(DongleState s) {
+  switch (s) {
+    case DongleState::closed:
+      return "closed";
+    case DongleState::running:
+      return "running";
+    case DongleState::recovering:
+      return "recovering";
+  }
+  return "?";
+}
+
+std::string_view to_string(StepResult::Kind k) {
+  switch (k) {
+    case StepResult::Kind::exchange:
+      return "exchange";
+    case StepResult::Kind::broadcast:
+      return "broadcast";
+    case StepResult::Kind::open:
+      return "open";
+    case StepResult::Kind::idle:
+      return "idle";
+  }
+  return "?";
+}
+
+std::string validate(const RadioSchedulerConfig& c) {
+  if (c.unresponsive_after < 1) return "unresponsive_after must be at least 1";
+  if (c.probe_interval <= Nanos(0)) return "probe_interval must be positive";
+  if (!(c.probe_share > 0.0 && c.probe_share <= 1.0)) return "probe_share must be in (0, 1]";
+  if (c.probe_burst <= Nanos(0)) return "probe_burst must be positive";
+  if (c.reopen_initial <= Nanos(0) || c.reopen_max < c.reopen_initial) {
+    return "reopen back-off must satisfy 0 < reopen_initial <= reopen_max";
+  }
+  if (c.hang_after_in_timeouts < 1) return "hang_after_in_timeouts must be at least 1";
+  if (c.broadcast_max_age <= Nanos(0)) return "broadcast_max_age must be positive";
+  if (c.broadcast_capacity < 1 || c.event_capacity < 1) return "capacities must be at least 1";
+  if (c.arc < 0 || c.arc > 15) return "arc must be 0..15";
+  if (c.power < 0 || c.power > 3) return "power must be 0..3";
+  return {};
+}
+
+void RadioScheduler::WakeSignal::notify() {
+  {
+    std::lock_guard lock(mutex);
+    pending = true;
+  }
+  cv.notify_one();
+}
+
+RadioScheduler::RadioScheduler(UsbBackend& backend, Clock& clock, RadioSchedulerConfig config,
+                               CaptureWriter* capture)
+    : backend_(backend),
+      clock_(clock),
+      config_(std::move(config)),
+      capture_(capture),
+      wake_(std::make_shared<WakeSignal>()),
+      serial_(config_.serial),
+      reopen_delay_(config_.reopen_initial),
+      probe_budget_ns_(static_cast<double>(config_.probe_burst.count())),
+      probe_refilled_(clock.now()),
+      window_(clock.now()) {
+  if (const std::string e = validate(config_); !e.empty()) {
+    throw std::invalid_argument("radio scheduler: " + e);
+  }
+}
+
+RadioScheduler::~RadioScheduler() {
+  stop();
+}
+
+// ---- Links ----
+
+Result<std::shared_ptr<CrazyflieLink>> RadioScheduler::add_link(LinkConfig config) {
+  if (const std::string e = validate(config); !e.empty()) return unexpected(config.name + ": " + e);
+  std::lock_guard lock(mutex_);
+  if (firmware_) {
+    if (config.target.channel > firmware_->max_channel) {
+      return unexpected(config.name + ": channel " + std::to_string(config.target.channel) +
+                        " is above this dongle's " + std::to_string(firmware_->max_channel));
+    }
+    if (config.target.rate == DataRate::rate_250k && !firmware_->rate_250k) {
+      return unexpected(config.name + ": this dongle cannot send at 250K");
+    }
+  }
+  for (const auto& l : links_) {
+    if (l->config().target == config.target) {
+      return unexpected(config.name + ": " + l->name() + " already uses this channel, rate and address");
+    }
+  }
+  auto wake = wake_;
+  auto link = std::make_shared<CrazyflieLink>(next_link_id_++, std::move(config), clock_,
+                                              [wake] { wake->notify(); });
+  // Keep links of one rate and channel together: fewer retunes per round.
+  const auto key = group_key(link->config());
+  const auto pos = std::upper_bound(
+      links_.begin(), links_.end(), key,
+      [](const auto& k, const std::shared_ptr<CrazyflieLink>& l) { return k < group_key(l->config()); });
+  const auto index = static_cast<std::size_t>(pos - links_.begin());
+  links_.insert(pos, link);
+  if (index < cursor_) ++cursor_;
+  wake_->notify();
+  return link;
+}
+
+void RadioScheduler::remove_link(LinkId id) {
+  std::shared_ptr<CrazyflieLink> removed;
+  {
+    std::lock_guard lock(mutex_);
+    const auto it = std::find_if(links_.begin(), links_.end(),
+                                 [id](const auto& l) { return l->id() == id; });
+    if (it == links_.end()) return;
+    const auto index = static_cast<std::size_t>(it - links_.begin());
+    removed = *it;
+    links_.erase(it);
+    if (index < cursor_) --cursor_;
+    if (cursor_ >= links_.size()) cursor_ = 0;
+  }
+  removed->fail_all(RequestError::link_removed, clock_.now());
+}
+
+std::vector<std::shared_ptr<CrazyflieLink>> RadioScheduler::links() const {
+  std::lock_guard lock(mutex_);
+  return links_;
+}
+
+// ---- Broadcasts ----
+
+void RadioScheduler::enqueue_locked(std::deque<Broadcast>& queue, const CrtpPacket& packet,
+                                    const BroadcastOptions& options, Nanos now) {
+  std::vector<RadioTarget> targets;
+  if (options.channel) {
+    RadioTarget t;
+    t.channel = *options.channel;
+    t.rate = options.rate.value_or(DataRate::rate_2m);
+    targets.push_back(t);
+  } else {
+    for (const auto& l : links_) {
+      RadioTarget t;
+      t.channel = l->config().target.channel;
+      t.rate = l->config().target.rate;
+      if (options.rate && t.rate != *options.rate) continue;
+      if (std::find(targets.begin(), targets.end(), t) == targets.end()) targets.push_back(t);
+    }
+  }
+  const int repeats = std::max(1, options.repeats);
+  for (int k = 0; k < repeats; ++k) {
+    for (auto t : targets) {
+      t.address = kBroadcastAddress;
+      Broadcast b{packet, t, now + options.spacing * k, now};
+      if (queue.size() >= config_.broadcast_capacity) {
+        ++stats_.broadcasts_dropped;
+        continue;
+      }
+      // Sorted by due time, first come first served among equals.
+      const auto pos = std::upper_bound(queue.begin(), queue.end(), b.due,
+                                        [](Nanos d, const Broadcast& x) { return d < x.due; });
+      queue.insert(pos, std::move(b));
+    }
+  }
+}
+
+void RadioScheduler::broadcast(const CrtpPacket& packet, const BroadcastOptions& options) {
+  {
+    std::lock_guard lock(mutex_);
+    enqueue_locked(broadcasts_, packet, options, clock_.now());
+  }
+  wake_->notify();
+}
+
+void RadioScheduler::emergency_broadcast(const CrtpPacket& packet,
+                                         const BroadcastOptions& options) {
+  {
+    std::lock_guard lock(mutex_);
+    enqueue_locked(emergency_, packet, options, clock_.now());
+  }
+  wake_->notify();
+}
+
+bool RadioScheduler::broadcast_due_locked(Nanos now) {
+  while (!broadcasts_.empty() && now - broadcasts_.front().created > config_.broadcast_max_age) {
+    broadcasts_.pop_front();
+    ++stats_.broadcasts_expired;
+  }
+  return (!emergency_.empty() && emergency_.front().due <= now) ||
+         (!broadcasts_.empty() && broadcasts_.front().due <= now);
+}
+
+// ---- Stepping ----
+
+bool RadioScheduler::rationed_locked(CrazyflieLink& link) const {
+  return link.consecutive_failures() >= config_.unresponsive_after;
+}
+
+void RadioScheduler::refill_probe_budget_locked(Nanos now) {
+  const double cap = static_cast<double>(config_.probe_burst.count());
+  const double gained = static_cast<double>((now - probe_refilled_).count()) * config_.probe_share;
+  probe_budget_ns_ = std::min(cap, probe_budget_ns_ + std::max(0.0, gained));
+  probe_refilled_ = std::max(probe_refilled_, now);
+}
+
+Nanos RadioScheduler::probe_allowed_at_locked(CrazyflieLink& link, Nanos now) const {
+  Nanos t = now;
+  if (const auto last = link.last_attempt()) t = std::max(t, *last + config_.probe_interval);
+  if (probe_budget_ns_ <= 0.0) {
+    const auto wait = static_cast<std::int64_t>(-probe_budget_ns_ / config_.probe_share) + 1;
+    t = std::max(t, now + Nanos(wait));
+  }
+  return t;
+}
+
+std::shared_ptr<CrazyflieLink> RadioScheduler::pick_link_locked(Nanos now, bool& rationed) {
+  const std::size_t n = links_.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t index = (cursor_ + i) % n;
+    CrazyflieLink& link = *links_[index];
+    if (!link.wants_slot(now)) continue;
+    const bool r = rationed_locked(link);
+    if (r && probe_allowed_at_locked(link, now) > now) continue;
+    cursor_ = (index + 1) % n;
+    rationed = r;
+    return links_[index];
+  }
+  return nullptr;
+}
+
+Nanos RadioScheduler::next_due_locked(Nanos now) {
+  Nanos t = kNever;
+  for (const auto& l : links_) t = std::min(t, l->next_tick());
+  if (state_ != DongleState::running) return std::min(t, reopen_at_);
+  if (!emergency_.empty()) t = std::min(t, emergency_.front().due);
+  if (!broadcasts_.empty()) t = std::min(t, broadcasts_.front().due);
+  for (const auto& l : links_) {
+    Nanos w = l->next_slot(now);
+    if (rationed_locked(*l)) w = std::max(w, probe_allowed_at_locked(*l, now));
+    t = std::min(t, w);
+  }
+  return t;
+}
+
+void RadioScheduler::set_state_locked(Nanos now, DongleState to, std::string reason) {
+  if (dongle_events_.size() >= config_.event_capacity) {
+    dongle_events_.erase(dongle_events_.begin());
+    ++stats_.events_dropped;
+  }
+  dongle_events_.push_back(DongleEvent{now, serial_, state_, to, std::move(reason)});
+  state_ = to;
+  stats_.state = to;
+}
+
+void RadioScheduler::push_link_events_locked(std::vector<LinkEvent>& events) {
+  for (auto& e : events) {
+    if (link_events_.size() >= config_.event_capacity) {
+      link_events_.erase(link_events_.begin());
+      ++stats_.events_dropped;
+    }
+    link_events_.push_back(std::move(e));
+  }
+  events.clear();
+}
+
+void RadioScheduler::fault_locked(Nanos now, const std::string& reason,
+                                  std::vector<LinkEvent>& events) {
+  if (radio_) {
+    control_transfers_closed_ += radio_->stats().control_transfers;
+    radio_.reset();  // closes the handle: a stale one must not be reused
+  }
+  ++stats_.faults;
+  stats_.driver = {};
+  set_state_locked(now, DongleState::recovering, reason);
+  reopen_delay_ = config_.reopen_initial;
+  reopen_at_ = now + reopen_delay_;
+  const std::string why = "dongle " + (serial_.empty() ? std::string("?") : serial_) + ": " + reason;
+  for (const auto& l : links_) l->on_dongle_fault(why, now, events);
+  push_link_events_locked(events);
+}
+
+StepResult RadioScheduler::open_dongle(Nanos now) {
+  std::string serial;
+  {
+    std::lock_guard lock(mutex_);
+    ++stats_.open_attempts;
+    serial = serial_;
+  }
+  std::string failure;
+  std::unique_ptr<Crazyradio> radio;
+  {
+    std::lock_guard backend_lock(backend_mutex());
+    const auto found = backend_.list(kCrazyradioVendorId, kCrazyradioProductId);
+    const auto it = std::find_if(found.begin(), found.end(), [&](const UsbDeviceInfo& d) {
+      return serial.empty() || d.serial == serial;
+    });
+    if (it == found.end()) {
+      failure = "not present";
+    } else {
+      if (serial.empty()) serial = it->serial;
+      auto device = backend_.open(*it);
+      if (!device) {
+        failure = "open failed: " + std::string(to_string(device.error()));
+      } else {
+        radio = std::make_unique<Crazyradio>(std::move(*device));
+      }
+    }
+  }
+  if (radio) {
+    // init() re-applies every setting: after a replug the dongle is at power-on defaults.
+    auto r = radio->init();
+    if (r) r = radio->set_arc(config_.arc);
+    if (r) r = radio->set_power(config_.power);
+    if (!r) {
+      failure = "init failed: " + std::string(to_string(r.error()));
+      radio.reset();
+    }
+  }
+
+  const Nanos end = clock_.now();
+  std::lock_guard lock(mutex_);
+  serial_ = serial;
+  if (radio) {
+    radio_ = std::move(radio);
+    firmware_ = radio_->firmware();
+    stats_.firmware = firmware_;
+    stats_.inline_mode = radio_->inline_active();
+    stats_.driver = radio_->stats();
+    ++stats_.opens;
+    reopen_delay_ = config_.reopen_initial;
+    set_state_locked(end, DongleState::running,
+                     "opened: " + firmware_text(*firmware_, radio_->inline_active()));
+  } else {
+    std::vector<LinkEvent> events;
+    if (state_ != DongleState::recovering) {
+      set_state_locked(end, DongleState::recovering, failure);
+      const std::string why = "dongle " + (serial_.empty() ? std::string("?") : serial_) + ": " + failure;
+      for (const auto& l : links_) l->on_dongle_fault(why, end, events);
+      push_link_events_locked(events);
+    }
+    reopen_at_ = end + reopen_delay_;
+    reopen_delay_ = std::min(reopen_delay_ * 2, config_.reopen_max);
+  }
+  (void)now;
+  return StepResult{StepResult::Kind::open, end};
+}
+
+void RadioScheduler::capture(const CaptureRecord& r) {
+  if (capture_) capture_->write(r);
+}
+
+StepResult RadioScheduler::send_broadcast(Nanos now) {
+  Broadcast first, second;
+  bool paired = false;
+  {
+    std::lock_guard lock(mutex_);
+    auto& queue = !emergency_.empty() && emergency_.front().due <= now ? emergency_ : broadcasts_;
+    first = std::move(queue.front());
+    queue.pop_front();
+    // Two equal packets in one transfer, where the firmware splits it (legacy mode only).
+    const bool can_pair = firmware_ && firmware_->broadcast_two_per_transfer && radio_ &&
+                          !radio_->inline_active();
+    if (can_pair && !queue.empty() && queue.front().due <= now &&
+        queue.front().target == first.target &&
+        queue.front().packet.size() == first.packet.size() &&
+        2 * (first.packet.size() + 1) > kMaxRadioPacket) {
+      second = std::move(queue.front());
+      queue.pop_front();
+      paired = true;
+    }
+  }
+  const WireBytes a = first.packet.to_wire();
+  const WireBytes b = second.packet.to_wire();
+  const Nanos start = clock_.now();
+  auto r = paired ? radio_->broadcast(first.target, a.span(), b.span())
+                  : radio_->broadcast(first.target, a.span());
+  const Nanos end = clock_.now();
+
+  CaptureRecord rec;
+  rec.radio = config_.radio_index;
+  rec.link = "broadcast";
+  rec.channel = first.target.channel;
+  rec.rate = first.target.rate;
+  rec.address = first.target.address;
+  rec.ack = false;
+  rec.tx.assign(a.span().begin(), a.span().end());
+  if (paired) rec.tx2.assign(b.span().begin(), b.span().end());
+  if (capture_) {
+    rec.t = capture_->seconds(start);
+    rec.dt = to_seconds(end - start);
+  }
+
+  std::vector<LinkEvent> events;
+  std::lock_guard lock(mutex_);
+  stats_.busy += end - start;
+  if (!r) {
+    rec.error = std::string(to_string(r.error()));
+    if (r.error() == UsbError::other) {
+      ++stats_.rejected;
+    } else {
+      ++stats_.usb_errors;
+      fault_locked(end, "usb error: " + rec.error, events);
+    }
+  } else {
+    ++stats_.broadcast_transfers;
+    stats_.broadcast_packets += paired ? 2 : 1;
+  }
+  if (radio_) stats_.driver = radio_->stats();
+  capture(rec);
+  return StepResult{StepResult::Kind::broadcast, end};
+}
+
+StepResult RadioScheduler::exchange(const std::shared_ptr<CrazyflieLink>& link, bool rationed,
+                                    Nanos now) {
+  const CrazyflieLink::Outgoing out = link->next_packet(now);
+  const WireBytes bytes = link->stamped(out);
+  const RadioTarget& target = link->config().target;
+  const Nanos start = clock_.now();
+  auto r = radio_->send(target, bytes.span());
+  const Nanos end = clock_.now();
+
+  CaptureRecord rec;
+  rec.radio = config_.radio_index;
+  rec.link = link->name();
+  rec.channel = target.channel;
+  rec.rate = target.rate;
+  rec.address = target.address;
+  rec.ack = true;
+  rec.tx.assign(bytes.span().begin(), bytes.span().end());
+  if (capture_) {
+    rec.t = capture_->seconds(start);
+    rec.dt = to_seconds(end - start);
+  }
+
+  std::vector<LinkEvent> events;
+  RadioAck ack;
+  bool fault = false;
+  if (r) {
+    ack = *r;
+    rec.acked = ack.acked;
+    rec.retries = ack.retries;
+    rec.rx.assign(ack.payload.span().begin(), ack.payload.span().end());
+  } else {
+    rec.error = std::string(to_string(r.error()));
+    rec.retries = 0;
+    fault = r.error() != UsbError::other;
+  }
+  if (!fault) link->on_exchange(out, ack, start, end, events);
+
+  std::lock_guard lock(mutex_);
+  stats_.busy += end - start;
+  if (rationed) {
+    ++stats_.probes;
+    stats_.probe_airtime += end - start;
+    refill_probe_budget_locked(end);
+    probe_budget_ns_ -= static_cast<double>((end - start).count());
+  }
+  if (r) {
+    ++stats_.exchanges;
+    ExchangeCounts c;
+    c.sent = 1;
+    c.acked = ack.acked ? 1 : 0;
+    c.nulls = out.kind == ExchangeKind::poll ? 1 : 0;
+    c.setpoints = ack.acked && out.kind == ExchangeKind::setpoint ? 1 : 0;
+    c.retries = ack.acked ? static_cast<std::uint64_t>(ack.retries) : 0;
+    window_.add(start, c);
+    if (ack.acked) ++stats_.acked;
+  } else if (!fault) {
+    ++stats_.rejected;
+  }
+  push_link_events_locked(events);
+  if (fault) {
+    ++stats_.usb_errors;
+    fault_locked(end, "usb error: " + rec.error, events);
+  } else if (radio_ && radio_->stats().consecutive_in_timeouts >= config_.hang_after_in_timeouts) {
+    // Every link silent with IN timeouts (not the 0x00 of a missing ack): the dongle hangs.
+    fault_locked(end, "usb error: timeout (no answer to " +
+                          std::to_string(radio_->stats().consecutive_in_timeouts) +
+                          " exchanges in a row)",
+                 events);
+  }
+  if (radio_) stats_.driver = radio_->stats();
+  capture(rec);
+  return StepResult{StepResult::Kind::exchange, end};
+}
+
+StepResult RadioScheduler::step() {
+  // One stepper at a time: the driver is not thread-safe.
+  [[maybe_unused]] const bool busy = stepping_.exchange(true);
+  assert(!busy && "RadioScheduler::step from two threads");
+  struct Release {
+    std::atomic<bool>& flag;
+    ~Release() { flag.store(false); }
+  } release{stepping_};
+
+  const Nanos now = clock_.now();
+  std::shared_ptr<CrazyflieLink> link;
+  bool rationed = false;
+  {
+    std::unique_lock lock(mutex_);
+    std::vector<LinkEvent> events;
+    for (const auto& l : links_) l->tick(now, events);
+    push_link_events_locked(events);
+    if (state_ != DongleState::running) {
+      if (now < reopen_at_) return StepResult{StepResult::Kind::idle, next_due_locked(now)};
+      lock.unlock();
+      return open_dongle(now);
+    }
+    if (!broadcast_due_locked(now)) {
+      refill_probe_budget_locked(now);
+      link = pick_link_locked(now, rationed);
+      if (!link) return StepResult{StepResult::Kind::idle, next_due_locked(now)};
+    }
+  }
+  if (!link) return send_broadcast(now);
+  return exchange(link, rationed, now);
+}
+
+void RadioScheduler::run_until(Nanos t) {
+  while (clock_.now() < t) {
+    const StepResult r = step();
+    if (r.kind != StepResult::Kind::idle) continue;
+    // Never a zero-length sleep: idle always means "nothing before next_due".
+    const Nanos now = clock_.now();
+    clock_.sleep_until(std::min(t, std::max(r.next_due, now + Nanos(1))));
+  }
+}
+
+void RadioScheduler::worker_loop() {
+  while (!stop_.load()) {
+    const StepResult r = step();
+    if (r.kind != StepResult::Kind::idle) continue;
+    const Nanos wait = std::min(kMaxIdleWait, r.next_due - std::min(r.next_due, clock_.now()));
+    std::unique_lock lock(wake_->mutex);
+    wake_->cv.wait_for(lock, wait, [&] { return wake_->pending || stop_.load(); });
+    wake_->pending = false;
+  }
+}
+
+void RadioScheduler::start() {
+  if (worker_.joinable()) return;
+  stop_.store(false);
+  worker_ = std::thread([this] { worker_loop(); });
+}
+
+void RadioScheduler::stop() {
+  if (!worker_.joinable()) return;
+  stop_.store(true);
+  wake_->notify();
+  worker_.join();
+}
+
+void RadioScheduler::reconnect_now() {
+  {
+    std::lock_guard lock(mutex_);
+    if (state_ != DongleState::running) reopen_at_ = clock_.now();
+  }
+  wake_->notify();
+}
+
+// ---- Observation ----
+
+DongleState RadioScheduler::state() const {
+  std::lock_guard lock(mutex_);
+  return state_;
+}
+
+std::optional<RadioFirmware> RadioScheduler::firmware() const {
+  std::lock_guard lock(mutex_);
+  return firmware_;
+}
+
+DongleStats RadioScheduler::stats() const {
+  const Nanos now = clock_.now();
+  std::lock_guard lock(mutex_);
+  DongleStats s = stats_;
+  s.control_transfers = control_transfers_closed_ + stats_.driver.control_transfers;
+  Nanos covered{0};
+  s.window = window_rates(window_.sum(now, &covered), covered);
+  return s;
+}
+
+std::vector<LinkEvent> RadioScheduler::take_link_events() {
+  std::lock_guard lock(mutex_);
+  std::vector<LinkEvent> out;
+  out.swap(link_events_);
+  return out;
+}
+
+std::vector<DongleEvent> RadioScheduler::take_dongle_events() {
+  std::lock_guard lock(mutex_);
+  std::vector<DongleEvent> out;
+  out.swap(dongle_events_);
+  return out;
+}
+
+void run_until(std::span<RadioScheduler* const> schedulers, Nanos t) {
+  if (schedulers.empty()) return;
+  Clock& clock = schedulers.front()->clock();
+  while (clock.now() < t) {
+    bool worked = false;
+    Nanos due = kNever;
+    for (RadioScheduler* s : schedulers) {
+      assert(&s->clock() == &clock);
+      const StepResult r = s->step();
+      if (r.kind == StepResult::Kind::idle) {
+        due = std::min(due, r.next_due);
+      } else {
+        worked = true;
+      }
+    }
+    if (!worked) {
+      const Nanos now = clock.now();
+      clock.sleep_until(std::min(t, std::max(due, now + Nanos(1))));
+    }
+  }
+}
+
+}  // namespace flockd::crtp
