@@ -91,8 +91,18 @@ std::string_view to_string(RadioRequest r) {
       return "ACK_ENABLE";
     case RadioRequest::set_cont_carrier:
       return "SET_CONT_CARRIER";
+    case RadioRequest::channel_scan:
+      return "CHANNEL_SCAN";
+    case RadioRequest::set_mode:
+      return "SET_MODE";
     case RadioRequest::set_inline_mode:
       return "SET_INLINE_MODE";
+    case RadioRequest::set_radio_mode:
+      return "SET_RADIO_MODE";
+    case RadioRequest::set_packet_loss_simulation:
+      return "SET_PACKET_LOSS_SIMULATION";
+    case RadioRequest::launch_bootloader:
+      return "LAUNCH_BOOTLOADER";
   }
   return "?";
 }

@@ -1,5 +1,7 @@
 #include "crtp/mock_crazyradio.hpp"
 
+#include "crtp/crazyradio.hpp"
+
 #include <algorithm>
 #include <utility>
 
@@ -19,21 +21,6 @@ namespace {
 
 using namespace std::chrono_literals;
 
-// Vendor requests (crazyflie-protocol.md 1.3).
-constexpr std::uint8_t kSetRadioChannel = 0x01;
-constexpr std::uint8_t kSetRadioAddress = 0x02;
-constexpr std::uint8_t kSetDataRate = 0x03;
-constexpr std::uint8_t kSetRadioPower = 0x04;
-constexpr std::uint8_t kSetRadioArd = 0x05;
-constexpr std::uint8_t kSetRadioArc = 0x06;
-constexpr std::uint8_t kAckEnable = 0x10;
-constexpr std::uint8_t kSetContCarrier = 0x20;
-constexpr std::uint8_t kChannelScan = 0x21;
-constexpr std::uint8_t kSetMode = 0x22;
-constexpr std::uint8_t kSetInlineMode = 0x23;
-constexpr std::uint8_t kSetRadioMode = 0x24;
-constexpr std::uint8_t kSetPacketLossSimulation = 0x30;
-constexpr std::uint8_t kLaunchBootloader = 0xFF;
 
 constexpr std::size_t kMaxRadioPacket = 32;
 constexpr std::size_t kUsbPacket = 64;  // bulk max packet size: one firmware OUT
@@ -333,7 +320,7 @@ Result<std::size_t, UsbError> MockCrazyradio::control_in(std::uint8_t request, s
     g = gate_locked();
     if (g == Gate::ok) {
       ++counters_.control_transfers;
-      if (request == kChannelScan) {
+      if (request == static_cast<std::uint8_t>(RadioRequest::channel_scan)) {
         accepted = true;
         n = std::min(data.size(), scan_result_.size());
         std::copy_n(scan_result_.begin(), n, data.begin());
@@ -357,8 +344,8 @@ bool MockCrazyradio::vendor_request_locked(std::uint8_t request, std::uint16_t v
   const bool pa = features_.family == MockRadioFamily::crazyradio_pa;
   const bool no_data = data.empty();
   auto leave_inline = [this] { settings_.inline_mode = 0; };
-  switch (request) {
-    case kSetRadioChannel:
+  switch (static_cast<RadioRequest>(request)) {
+    case RadioRequest::set_radio_channel:
       if (pa) {
         if (value <= 125) settings_.channel = value;
       } else if (no_data) {
@@ -367,7 +354,7 @@ bool MockCrazyradio::vendor_request_locked(std::uint8_t request, std::uint16_t v
         leave_inline();
       }
       return true;
-    case kSetRadioAddress:
+    case RadioRequest::set_radio_address:
       if (pa) {
         if (data.size() < 3 || data.size() > 5) return false;
         // The firmware always loads 5 bytes from its EP0 buffer.
@@ -378,58 +365,58 @@ bool MockCrazyradio::vendor_request_locked(std::uint8_t request, std::uint16_t v
         leave_inline();
       }
       return true;
-    case kSetDataRate:
+    case RadioRequest::set_data_rate:
       if (value <= 2 && (pa || no_data)) {
         settings_.data_rate = value;
         if (!pa) leave_inline();
       }
       return true;
-    case kSetRadioPower:
+    case RadioRequest::set_radio_power:
       if (pa) {
         settings_.power = value & 0x03;
       } else if (no_data) {
         settings_.power = std::min<int>(value, 3);
       }
       return true;
-    case kSetRadioArd:
+    case RadioRequest::set_radio_ard:
       if (pa) settings_.ard = static_cast<std::uint8_t>(value & 0xFF);
       return true;  // the 2.0 only logs it
-    case kSetRadioArc:
+    case RadioRequest::set_radio_arc:
       if (pa || no_data) settings_.arc = value & 0x0F;
       return true;
-    case kAckEnable:
+    case RadioRequest::ack_enable:
       if (pa || no_data) {
         settings_.ack_enabled = value != 0;
         if (!pa) leave_inline();
       }
       return true;
-    case kSetContCarrier:
+    case RadioRequest::set_cont_carrier:
       if (pa || no_data) settings_.cont_carrier = value != 0;
       return true;
-    case kChannelScan:
+    case RadioRequest::channel_scan:
       if (pa && data.empty()) return false;
       extra += scan_locked(value, pa ? std::min<int>(index, 125) : index, data);
       return true;
-    case kSetMode:
+    case RadioRequest::set_mode:
       if (!features_.set_mode) return false;
       if (pa) settings_.mode = value;  // the 2.0 accepts and ignores it
       return true;
-    case kSetInlineMode:
+    case RadioRequest::set_inline_mode:
       if (features_.inline_max_mode == 0 || value > features_.inline_max_mode) return false;
       if (no_data) settings_.inline_mode = value;
       return true;
-    case kSetRadioMode:
+    case RadioRequest::set_radio_mode:
       if (!features_.radio_mode_request || value >= 2) return false;
       if (no_data) settings_.radio_mode = value;
       return true;
-    case kSetPacketLossSimulation:
+    case RadioRequest::set_packet_loss_simulation:
       if (!features_.packet_loss_simulation) return false;
       if (data.size() == 2) {
         settings_.packet_loss_percent = std::min<int>(data[0], 100);
         settings_.ack_loss_percent = std::min<int>(data[1], 100);
       }
       return true;
-    case kLaunchBootloader:
+    case RadioRequest::launch_bootloader:
       // Acked, then the dongle leaves for its bootloader (a different USB device).
       bootloader_ = true;
       answer_.reset();

@@ -23,7 +23,8 @@ set(radio_test_sources
   test_libusb_backend.cpp
   test_libusb_umockdev.cpp)
 # Links, scheduler and capture tests (on the mock radio, simulated clock).
-set(link_test_sources)
+set(link_test_sources
+  test_link.cpp)
 # Mock Crazyradio, simulated Crazyflie and dynamics tests.
 set(sim_test_sources
   test_sim_dynamics.cpp
