@@ -5,6 +5,9 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# -O2 for Release: GCC 12's -O3 raises false -Wrestrict/-Wstringop-overflow warnings inside
+# libstdc++ (GCC bugs 105329, 106199), which -Werror would turn into failures.
+set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG" CACHE STRING "" FORCE)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "" FORCE)
 endif()
@@ -43,6 +46,7 @@ add_subdirectory(formation)
 add_subdirectory(crtp)
 add_subdirectory(config)
 add_subdirectory(daemon)
+add_subdirectory(systemd)
 
 include(CTest)
 if(BUILD_TESTING)

@@ -47,8 +47,12 @@ std::string num(double v, int precision = 3) {
   return os.str();
 }
 
+// Built with a stream: gcc 12 at -O3 warns (-Wrestrict, a false positive) on
+// "literal" + std::string temporaries.
 std::string vec(const Vec3f& v) {
-  return "(" + num(v.x) + ", " + num(v.y) + ", " + num(v.z) + ")";
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(3) << '(' << v.x << ", " << v.y << ", " << v.z << ')';
+  return os.str();
 }
 
 std::string quat(const Quaternion& q) {
@@ -74,7 +78,8 @@ std::string port_channel(const CrtpPacket& p) {
 }
 
 std::string raw(const CrtpPacket& p) {
-  return port_channel(p) + " " + std::string(to_string(p.port())) + " [" + to_hex(p.payload()) + "]";
+  return port_channel(p) + " " + std::string(to_string(p.port())) + " [" + to_hex(p.payload()) +
+         "]";
 }
 
 template <class T>
@@ -94,8 +99,8 @@ std::string describe_setpoint(const GenericSetpoint& sp) {
           return "setpoint velocity " + vec(s.velocity) + " yaw rate " + num(s.yaw_rate_deg_s, 1) +
                  " deg/s";
         } else if constexpr (std::is_same_v<T, HoverSetpoint>) {
-          return "setpoint hover vx " + num(s.vx) + " vy " + num(s.vy) + " z " +
-                 num(s.z_distance) + " yaw rate " + num(s.yaw_rate_deg_s, 1) + " deg/s";
+          return "setpoint hover vx " + num(s.vx) + " vy " + num(s.vy) + " z " + num(s.z_distance) +
+                 " yaw rate " + num(s.yaw_rate_deg_s, 1) + " deg/s";
         } else {
           return "setpoint full-state pos " + vec(s.position) + " vel " + vec(s.velocity) +
                  " acc " + vec(s.acceleration) + " " + quat(s.attitude) + " rates " +
@@ -172,8 +177,9 @@ std::string describe_param(const CrtpPacket& p, bool uplink) {
       if (uplink) {
         const auto r = decode_toc_request(TocKind::param, p);
         if (!r) return undecodable(p, r);
-        return r->command == TocCommand::get_info_v2 ? "param toc info?"
-                                                      : "param toc item " + std::to_string(r->id) + "?";
+        return r->command == TocCommand::get_info_v2
+                   ? "param toc info?"
+                   : "param toc item " + std::to_string(r->id) + "?";
       } else if (const auto info = decode_toc_info_reply(TocKind::param, p)) {
         return "param toc info: " + std::to_string(info->count) + " items";
       } else {
@@ -223,8 +229,9 @@ std::string describe_log(const CrtpPacket& p, bool uplink) {
       if (uplink) {
         const auto r = decode_toc_request(TocKind::log, p);
         if (!r) return undecodable(p, r);
-        return r->command == TocCommand::get_info_v2 ? "log toc info?"
-                                                      : "log toc item " + std::to_string(r->id) + "?";
+        return r->command == TocCommand::get_info_v2
+                   ? "log toc info?"
+                   : "log toc item " + std::to_string(r->id) + "?";
       } else if (const auto info = decode_toc_info_reply(TocKind::log, p)) {
         return "log toc info: " + std::to_string(info->count) + " items";
       } else {
@@ -501,7 +508,8 @@ std::string describe_radio_packet(std::span<const std::uint8_t> wire, bool uplin
   if (is_null_header(wire[0])) {
     if (uplink) return "null";
     const auto e = decode_empty_ack(wire);
-    if (e && e->rssi_neg_dbm) return "empty ack, rssi -" + std::to_string(*e->rssi_neg_dbm) + " dBm";
+    if (e && e->rssi_neg_dbm)
+      return "empty ack, rssi -" + std::to_string(*e->rssi_neg_dbm) + " dBm";
     return "empty ack";
   }
   const auto decoded = decode_packet(wire);
@@ -554,9 +562,12 @@ std::string describe_record(const CaptureRecord& r) {
      << to_string(r.rate) << ' ' << address_hex(r.address);
   if (!r.link.empty()) os << ' ' << r.link;
   os << " -> ";
-  // The sequence bits of the header, when it is a CRTP packet and not a null packet.
+  // The header's two link bits (uplink, downlink toggle).
   auto bits = [](const std::vector<std::uint8_t>& b) {
-    return "[" + std::to_string((b[0] >> 3) & 1) + std::to_string((b[0] >> 2) & 1) + "] ";
+    std::string s = "[00] ";
+    s[1] = static_cast<char>('0' + ((b[0] >> 3) & 1));
+    s[2] = static_cast<char>('0' + ((b[0] >> 2) & 1));
+    return s;
   };
   os << bits(r.tx) << describe_radio_packet(r.tx, true);
   if (!r.tx2.empty()) os << " + " << describe_radio_packet(r.tx2, true);

@@ -28,9 +28,9 @@
 namespace flockd::crtp {
 
 struct CaptureRecord {
-  double t = 0.0;   // s since the capture's epoch, start of the exchange
-  double dt = 0.0;  // s the USB exchange took (0: not recorded)
-  int radio = 0;    // the dongle's index
+  double t = 0.0;    // s since the capture's epoch, start of the exchange
+  double dt = 0.0;   // s the USB exchange took (0: not recorded)
+  int radio = 0;     // the dongle's index
   std::string link;  // link name, "broadcast", or empty
   int channel = kDefaultChannel;
   DataRate rate = DataRate::rate_2m;

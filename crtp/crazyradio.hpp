@@ -55,10 +55,10 @@ enum class RadioRequest : std::uint8_t {
   set_radio_arc = 0x06,
   ack_enable = 0x10,
   set_cont_carrier = 0x20,
-  channel_scan = 0x21,     // OUT: start a scan; IN: its result
+  channel_scan = 0x21,  // OUT: start a scan; IN: its result
   set_mode = 0x22,
-  set_inline_mode = 0x23,  // CR2 >= 5.1; stalls elsewhere
-  set_radio_mode = 0x24,   // CR2 >= 5.4 (sniffer)
+  set_inline_mode = 0x23,             // CR2 >= 5.1; stalls elsewhere
+  set_radio_mode = 0x24,              // CR2 >= 5.4 (sniffer)
   set_packet_loss_simulation = 0x30,  // CR2 >= 5.0; a different request on the PA
   launch_bootloader = 0xFF,
 };

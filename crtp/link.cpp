@@ -145,8 +145,7 @@ bool ExpectedReply::matches(const CrtpPacket& p) const {
   return b.size() >= want.size() && std::equal(want.begin(), want.end(), b.begin());
 }
 
-CrazyflieLink::CrazyflieLink(LinkId id, LinkConfig config, Clock& clock,
-                             std::function<void()> wake)
+CrazyflieLink::CrazyflieLink(LinkId id, LinkConfig config, Clock& clock, std::function<void()> wake)
     : id_(id),
       config_(std::move(config)),
       clock_(clock),
@@ -417,8 +416,8 @@ CrazyflieLink::Outgoing CrazyflieLink::next_packet(Nanos now) {
     }
   } else {
     const bool other_waiting = request_ready_locked() || echo_due_locked(now);
-    if (setpoint_ && (consecutive_setpoints_ < config_.max_consecutive_setpoints ||
-                      !other_waiting)) {
+    if (setpoint_ &&
+        (consecutive_setpoints_ < config_.max_consecutive_setpoints || !other_waiting)) {
       take_setpoint(out);
     } else if (request_ready_locked()) {
       std::size_t in_flight = 0;
@@ -471,8 +470,8 @@ WireBytes CrazyflieLink::stamped(const Outgoing& out) const {
 void CrazyflieLink::emit_locked(std::optional<HealthChange> change, Nanos t,
                                 std::vector<LinkEvent>& events) {
   if (!change) return;
-  events.push_back(LinkEvent{t, id_, config_.name, change->from, change->to,
-                             std::move(change->reason)});
+  events.push_back(
+      LinkEvent{t, id_, config_.name, change->from, change->to, std::move(change->reason)});
 }
 
 void CrazyflieLink::restart_safelink_locked() {
@@ -595,7 +594,8 @@ void CrazyflieLink::tick(Nanos now, std::vector<LinkEvent>& events) {
   emit_locked(health_.update(now), now, events);
   for (auto it = requests_.begin(); it != requests_.end();) {
     const bool overall = now >= it->created + it->options.timeout * it->options.attempts;
-    const bool waited = it->sent && !it->needs_send && now >= it->attempt_started + it->options.timeout;
+    const bool waited =
+        it->sent && !it->needs_send && now >= it->attempt_started + it->options.timeout;
     if (overall || (waited && it->attempts >= it->options.attempts)) {
       const RequestId id = it->id;
       finish_locked(it, now, unexpected(RequestError::timed_out));
@@ -610,8 +610,7 @@ void CrazyflieLink::tick(Nanos now, std::vector<LinkEvent>& events) {
   if (echo_in_flight_ && now - *echo_in_flight_ >= kEchoGiveUp) echo_in_flight_.reset();
 }
 
-void CrazyflieLink::on_dongle_fault(std::string reason, Nanos now,
-                                    std::vector<LinkEvent>& events) {
+void CrazyflieLink::on_dongle_fault(std::string reason, Nanos now, std::vector<LinkEvent>& events) {
   std::lock_guard lock(mutex_);
   ++counters_.dongle_faults;
   emit_locked(health_.force_lost(std::move(reason)), now, events);
@@ -627,6 +626,11 @@ void CrazyflieLink::on_dongle_fault(std::string reason, Nanos now,
   more_downlink_ = false;
   consecutive_failures_ = 0;
   restart_safelink_locked();
+}
+
+void CrazyflieLink::force_lost(std::string reason, Nanos now, std::vector<LinkEvent>& events) {
+  std::lock_guard lock(mutex_);
+  emit_locked(health_.force_lost(std::move(reason)), now, events);
 }
 
 void CrazyflieLink::fail_all(RequestError error, Nanos now) {

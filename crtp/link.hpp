@@ -126,15 +126,15 @@ enum class ExchangeKind { safelink_probe, setpoint, request, echo, poll };
 std::string_view to_string(ExchangeKind k);
 
 struct LinkCounters {
-  std::uint64_t sent = 0;     // exchanges (unicast packets put on air)
+  std::uint64_t sent = 0;  // exchanges (unicast packets put on air)
   std::uint64_t acked = 0;
   std::uint64_t retries = 0;  // radio retransmissions, from the status byte
   std::uint64_t nulls_sent = 0;
   std::uint64_t safelink_probes = 0;
-  std::uint64_t downlink = 0;    // accepted downlink packets with data
-  std::uint64_t null_acks = 0;   // accepted empty acks
-  std::uint64_t duplicates = 0;  // downlink repeats discarded (safelink bit)
-  std::uint64_t malformed = 0;   // ack payloads that were not CRTP
+  std::uint64_t downlink = 0;          // accepted downlink packets with data
+  std::uint64_t null_acks = 0;         // accepted empty acks
+  std::uint64_t duplicates = 0;        // downlink repeats discarded (safelink bit)
+  std::uint64_t malformed = 0;         // ack payloads that were not CRTP
   std::uint64_t downlink_dropped = 0;  // downlink queue full: oldest dropped
   std::uint64_t setpoints_sent = 0;    // transmissions, retransmissions included
   std::uint64_t setpoints_acked = 0;
@@ -210,8 +210,8 @@ class CrazyflieLink {
     RequestOptions options;
     Nanos created{0};
     int attempts = 0;
-    bool sent = false;        // in flight: at least one transmission
-    bool needs_send = true;   // a (new) attempt is due
+    bool sent = false;       // in flight: at least one transmission
+    bool needs_send = true;  // a (new) attempt is due
     Nanos attempt_started{0};
   };
   // One slot's packet, before its sequence bits are set.
@@ -235,6 +235,8 @@ class CrazyflieLink {
                    std::vector<LinkEvent>& events);
   void tick(Nanos now, std::vector<LinkEvent>& events);
   void on_dongle_fault(std::string reason, Nanos now, std::vector<LinkEvent>& events);
+  // LOST until an ack, with this reason (a target the dongle refuses).
+  void force_lost(std::string reason, Nanos now, std::vector<LinkEvent>& events);
   void fail_all(RequestError error, Nanos now);
   int consecutive_failures() const;
   std::optional<Nanos> last_attempt() const;

@@ -146,8 +146,7 @@ WindowRates window_rates(const ExchangeCounts& c, Nanos covered) {
   r.ack_rate = c.sent ? static_cast<double>(c.acked) / static_cast<double>(c.sent) : 1.0;
   r.null_fraction = c.sent ? static_cast<double>(c.nulls) / static_cast<double>(c.sent) : 0.0;
   r.congestion = c.sent ? 1.0 - r.null_fraction : 0.0;
-  r.mean_retries =
-      c.acked ? static_cast<double>(c.retries) / static_cast<double>(c.acked) : 0.0;
+  r.mean_retries = c.acked ? static_cast<double>(c.retries) / static_cast<double>(c.acked) : 0.0;
   return r;
 }
 

@@ -27,7 +27,7 @@ std::string_view to_string(LinkHealth h);
 
 struct HealthThresholds {
   Nanos degraded = std::chrono::milliseconds(100);  // no ack for this long: DEGRADED
-  Nanos lost = std::chrono::milliseconds(500);     // no ack for this long: LOST
+  Nanos lost = std::chrono::milliseconds(500);      // no ack for this long: LOST
   bool operator==(const HealthThresholds&) const = default;
 };
 
@@ -99,12 +99,12 @@ class LatencyWindow {
 
 // Counts per exchange, summed over the last kBuckets x kBucket of time.
 struct ExchangeCounts {
-  std::uint64_t sent = 0;      // unicast packets put on air (each USB exchange)
+  std::uint64_t sent = 0;  // unicast packets put on air (each USB exchange)
   std::uint64_t acked = 0;
-  std::uint64_t nulls = 0;     // of the sent, null packets (polls)
-  std::uint64_t downlink = 0;  // accepted downlink packets that carried data
+  std::uint64_t nulls = 0;      // of the sent, null packets (polls)
+  std::uint64_t downlink = 0;   // accepted downlink packets that carried data
   std::uint64_t setpoints = 0;  // acked setpoints
-  std::uint64_t retries = 0;   // radio retransmissions (status byte)
+  std::uint64_t retries = 0;    // radio retransmissions (status byte)
   ExchangeCounts& operator+=(const ExchangeCounts& o);
 };
 

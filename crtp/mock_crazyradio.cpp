@@ -21,7 +21,6 @@ namespace {
 
 using namespace std::chrono_literals;
 
-
 constexpr std::size_t kMaxRadioPacket = 32;
 constexpr std::size_t kUsbPacket = 64;  // bulk max packet size: one firmware OUT
 constexpr std::size_t kInlineHeader = 8;

@@ -30,6 +30,17 @@ std::string firmware_text(const RadioFirmware& f, bool inline_mode) {
   return buf;
 }
 
+// Why this dongle cannot serve the link, or empty.
+std::string refusal(const RadioFirmware& f, const LinkConfig& c) {
+  if (c.target.channel > f.max_channel) {
+    return "channel " + std::to_string(c.target.channel) + " is above this dongle's " +
+           std::to_string(f.max_channel);
+  }
+  if (c.target.rate == DataRate::rate_250k && !f.rate_250k)
+    return "this dongle cannot send at 250K";
+  return {};
+}
+
 auto group_key(const LinkConfig& c) {
   return std::make_tuple(static_cast<int>(c.target.rate), c.target.channel);
 }
@@ -113,17 +124,14 @@ Result<std::shared_ptr<CrazyflieLink>> RadioScheduler::add_link(LinkConfig confi
   if (const std::string e = validate(config); !e.empty()) return unexpected(config.name + ": " + e);
   std::lock_guard lock(mutex_);
   if (firmware_) {
-    if (config.target.channel > firmware_->max_channel) {
-      return unexpected(config.name + ": channel " + std::to_string(config.target.channel) +
-                        " is above this dongle's " + std::to_string(firmware_->max_channel));
-    }
-    if (config.target.rate == DataRate::rate_250k && !firmware_->rate_250k) {
-      return unexpected(config.name + ": this dongle cannot send at 250K");
+    if (const std::string r = refusal(*firmware_, config); !r.empty()) {
+      return unexpected(config.name + ": " + r);
     }
   }
   for (const auto& l : links_) {
     if (l->config().target == config.target) {
-      return unexpected(config.name + ": " + l->name() + " already uses this channel, rate and address");
+      return unexpected(config.name + ": " + l->name() +
+                        " already uses this channel, rate and address");
     }
   }
   auto wake = wake_;
@@ -131,9 +139,10 @@ Result<std::shared_ptr<CrazyflieLink>> RadioScheduler::add_link(LinkConfig confi
                                               [wake] { wake->notify(); });
   // Keep links of one rate and channel together: fewer retunes per round.
   const auto key = group_key(link->config());
-  const auto pos = std::upper_bound(
-      links_.begin(), links_.end(), key,
-      [](const auto& k, const std::shared_ptr<CrazyflieLink>& l) { return k < group_key(l->config()); });
+  const auto pos = std::upper_bound(links_.begin(), links_.end(), key,
+                                    [](const auto& k, const std::shared_ptr<CrazyflieLink>& l) {
+                                      return k < group_key(l->config());
+                                    });
   const auto index = static_cast<std::size_t>(pos - links_.begin());
   links_.insert(pos, link);
   if (index < cursor_) ++cursor_;
@@ -145,8 +154,8 @@ void RadioScheduler::remove_link(LinkId id) {
   std::shared_ptr<CrazyflieLink> removed;
   {
     std::lock_guard lock(mutex_);
-    const auto it = std::find_if(links_.begin(), links_.end(),
-                                 [id](const auto& l) { return l->id() == id; });
+    const auto it =
+        std::find_if(links_.begin(), links_.end(), [id](const auto& l) { return l->id() == id; });
     if (it == links_.end()) return;
     const auto index = static_cast<std::size_t>(it - links_.begin());
     removed = *it;
@@ -306,14 +315,15 @@ void RadioScheduler::fault_locked(Nanos now, const std::string& reason,
   ++stats_.faults;
   stats_.driver = {};
   set_state_locked(now, DongleState::recovering, reason);
-  reopen_delay_ = config_.reopen_initial;
-  reopen_at_ = now + reopen_delay_;
-  const std::string why = "dongle " + (serial_.empty() ? std::string("?") : serial_) + ": " + reason;
+  reopen_at_ = now + config_.reopen_initial;
+  reopen_delay_ = std::min(config_.reopen_initial * 2, config_.reopen_max);
+  const std::string why =
+      "dongle " + (serial_.empty() ? std::string("?") : serial_) + ": " + reason;
   for (const auto& l : links_) l->on_dongle_fault(why, now, events);
   push_link_events_locked(events);
 }
 
-StepResult RadioScheduler::open_dongle(Nanos now) {
+StepResult RadioScheduler::open_dongle() {
   std::string serial;
   {
     std::lock_guard lock(mutex_);
@@ -364,18 +374,26 @@ StepResult RadioScheduler::open_dongle(Nanos now) {
     reopen_delay_ = config_.reopen_initial;
     set_state_locked(end, DongleState::running,
                      "opened: " + firmware_text(*firmware_, radio_->inline_active()));
+    // Links added before the firmware was known: the driver would refuse every packet.
+    std::vector<LinkEvent> events;
+    for (const auto& l : links_) {
+      if (const std::string r = refusal(*firmware_, l->config()); !r.empty()) {
+        l->force_lost("refused by dongle " + serial_ + ": " + r, end, events);
+      }
+    }
+    push_link_events_locked(events);
   } else {
     std::vector<LinkEvent> events;
     if (state_ != DongleState::recovering) {
       set_state_locked(end, DongleState::recovering, failure);
-      const std::string why = "dongle " + (serial_.empty() ? std::string("?") : serial_) + ": " + failure;
+      const std::string why =
+          "dongle " + (serial_.empty() ? std::string("?") : serial_) + ": " + failure;
       for (const auto& l : links_) l->on_dongle_fault(why, end, events);
       push_link_events_locked(events);
     }
     reopen_at_ = end + reopen_delay_;
     reopen_delay_ = std::min(reopen_delay_ * 2, config_.reopen_max);
   }
-  (void)now;
   return StepResult{StepResult::Kind::open, end};
 }
 
@@ -386,14 +404,16 @@ void RadioScheduler::capture(const CaptureRecord& r) {
 StepResult RadioScheduler::send_broadcast(Nanos now) {
   Broadcast first, second;
   bool paired = false;
+  bool is_emergency = false;
   {
     std::lock_guard lock(mutex_);
-    auto& queue = !emergency_.empty() && emergency_.front().due <= now ? emergency_ : broadcasts_;
+    is_emergency = !emergency_.empty() && emergency_.front().due <= now;
+    auto& queue = is_emergency ? emergency_ : broadcasts_;
     first = std::move(queue.front());
     queue.pop_front();
     // Two equal packets in one transfer, where the firmware splits it (legacy mode only).
-    const bool can_pair = firmware_ && firmware_->broadcast_two_per_transfer && radio_ &&
-                          !radio_->inline_active();
+    const bool can_pair =
+        firmware_ && firmware_->broadcast_two_per_transfer && radio_ && !radio_->inline_active();
     if (can_pair && !queue.empty() && queue.front().due <= now &&
         queue.front().target == first.target &&
         queue.front().packet.size() == first.packet.size() &&
@@ -434,6 +454,13 @@ StepResult RadioScheduler::send_broadcast(Nanos now) {
     } else {
       ++stats_.usb_errors;
       fault_locked(end, "usb error: " + rec.error, events);
+    }
+    if (is_emergency) {
+      // An emergency stop must still get out: first again once the dongle is back.
+      emergency_.push_front(std::move(first));
+      if (paired) emergency_.insert(emergency_.begin() + 1, std::move(second));
+    } else {
+      stats_.broadcasts_failed += paired ? 2 : 1;
     }
   } else {
     ++stats_.broadcast_transfers;
@@ -508,9 +535,10 @@ StepResult RadioScheduler::exchange(const std::shared_ptr<CrazyflieLink>& link, 
     fault_locked(end, "usb error: " + rec.error, events);
   } else if (radio_ && radio_->stats().consecutive_in_timeouts >= config_.hang_after_in_timeouts) {
     // Every link silent with IN timeouts (not the 0x00 of a missing ack): the dongle hangs.
-    fault_locked(end, "usb error: timeout (no answer to " +
-                          std::to_string(radio_->stats().consecutive_in_timeouts) +
-                          " exchanges in a row)",
+    fault_locked(end,
+                 "usb error: timeout (no answer to " +
+                     std::to_string(radio_->stats().consecutive_in_timeouts) +
+                     " exchanges in a row)",
                  events);
   }
   if (radio_) stats_.driver = radio_->stats();
@@ -538,7 +566,7 @@ StepResult RadioScheduler::step() {
     if (state_ != DongleState::running) {
       if (now < reopen_at_) return StepResult{StepResult::Kind::idle, next_due_locked(now)};
       lock.unlock();
-      return open_dongle(now);
+      return open_dongle();
     }
     if (!broadcast_due_locked(now)) {
       refill_probe_budget_locked(now);
@@ -551,6 +579,7 @@ StepResult RadioScheduler::step() {
 }
 
 void RadioScheduler::run_until(Nanos t) {
+  if (started()) return;  // the worker steps; two steppers would share the driver
   while (clock_.now() < t) {
     const StepResult r = step();
     if (r.kind != StepResult::Kind::idle) continue;

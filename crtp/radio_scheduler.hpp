@@ -68,12 +68,12 @@ struct DongleEvent {
 };
 
 struct RadioSchedulerConfig {
-  std::string serial;   // the dongle's USB serial; empty: the first Crazyradio listed
-  int radio_index = 0;  // "radio" in captures
+  std::string serial;          // the dongle's USB serial; empty: the first Crazyradio listed
+  int radio_index = 0;         // "radio" in captures
   int unresponsive_after = 3;  // unacked exchanges in a row before a link is rationed
   Nanos probe_interval = std::chrono::milliseconds(20);  // per rationed link
-  double probe_share = 0.05;                              // of air time, all rationed links
-  Nanos probe_burst = std::chrono::milliseconds(10);      // air time a quiet budget saves up
+  double probe_share = 0.05;                             // of air time, all rationed links
+  Nanos probe_burst = std::chrono::milliseconds(10);     // air time a quiet budget saves up
   Nanos reopen_initial = std::chrono::milliseconds(100);
   Nanos reopen_max = std::chrono::seconds(2);
   std::uint64_t hang_after_in_timeouts = 20;  // unanswered exchanges in a row: a hung dongle
@@ -107,6 +107,7 @@ struct DongleStats {
   std::uint64_t broadcast_transfers = 0;
   std::uint64_t broadcasts_expired = 0;  // older than broadcast_max_age when their turn came
   std::uint64_t broadcasts_dropped = 0;  // queue full
+  std::uint64_t broadcasts_failed = 0;   // lost to a dongle fault (emergency ones are kept)
   std::uint64_t rejected = 0;            // packets the driver refused (bad target)
   std::uint64_t usb_errors = 0;
   std::uint64_t faults = 0;
@@ -148,14 +149,15 @@ class RadioScheduler {
 
   // ---- Broadcasts (address FFE7E7E7E7, no ack, no safelink bits) ----
   void broadcast(const CrtpPacket& packet, const BroadcastOptions& options = {});
-  // Served before anything else and never expired.
+  // Served before anything else, never expired, and sent again after a dongle fault.
   void emergency_broadcast(const CrtpPacket& packet, const BroadcastOptions& options = {});
 
   // ---- Running ----
   // One action: open the dongle, one broadcast transfer or one link exchange; or nothing.
   // Not while the worker runs.
   StepResult step();
-  // Steps until the clock reaches t, sleeping on the clock while idle.
+  // Steps until the clock reaches t, sleeping on the clock while idle. Does nothing while
+  // the worker runs.
   void run_until(Nanos t);
   void run_for(Nanos d) { run_until(clock_.now() + d); }
   void start();
@@ -188,7 +190,7 @@ class RadioScheduler {
     void notify();
   };
 
-  StepResult open_dongle(Nanos now);
+  StepResult open_dongle();
   StepResult send_broadcast(Nanos now);
   StepResult exchange(const std::shared_ptr<CrazyflieLink>& link, bool rationed, Nanos now);
   // Under the lock.
@@ -216,7 +218,7 @@ class RadioScheduler {
   std::unique_ptr<Crazyradio> radio_;
   std::atomic<bool> stepping_{false};
 
-  mutable std::mutex mutex_;  // everything below
+  mutable std::mutex mutex_;                           // everything below
   std::vector<std::shared_ptr<CrazyflieLink>> links_;  // round-robin order
   std::size_t cursor_ = 0;
   LinkId next_link_id_ = 1;

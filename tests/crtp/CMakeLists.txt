@@ -24,7 +24,10 @@ set(radio_test_sources
   test_libusb_umockdev.cpp)
 # Links, scheduler and capture tests (on the mock radio, simulated clock).
 set(link_test_sources
-  test_link.cpp)
+  test_link.cpp
+  test_radio_scheduler.cpp
+  test_capture.cpp
+  test_swarm_end_to_end.cpp)
 # Mock Crazyradio, simulated Crazyflie and dynamics tests.
 set(sim_test_sources
   test_sim_dynamics.cpp

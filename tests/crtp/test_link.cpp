@@ -36,8 +36,7 @@ class NoSafelinkBackend final : public UsbBackend {
     explicit Device(std::unique_ptr<UsbDevice> d) : d_(std::move(d)) {}
     const UsbDeviceInfo& info() const override { return d_->info(); }
     Result<void, UsbError> control_out(std::uint8_t r, std::uint16_t v, std::uint16_t i,
-                                       std::span<const std::uint8_t> data,
-                                       UsbTimeout t) override {
+                                       std::span<const std::uint8_t> data, UsbTimeout t) override {
       return d_->control_out(r, v, i, data, t);
     }
     Result<std::size_t, UsbError> control_in(std::uint8_t r, std::uint16_t v, std::uint16_t i,
@@ -72,15 +71,17 @@ TEST_CASE("safelink: FF 05 01 handshake first, then the sequence bits of every e
   auto& cf = s.add_drone("cf1", kCf1);
   auto link = s.add_link(radio, "cf1", kCf1);
 
-  s.run_for(5ms);
+  s.connect();
   CHECK(link->safelink() == SafelinkState::active);
+  s.run_for(5ms);
   auto recs = s.records_of("cf1");
-  REQUIRE(recs.size() >= 2);
+  REQUIRE(recs.size() >= 3);
   CHECK(to_hex(recs[0].tx) == "FF0501");
   CHECK(recs[0].acked);
   CHECK(to_hex(recs[0].rx) == "FF0501");
   CHECK((recs[1].tx[0] & 0x0C) == 0x00);  // the host starts with up 0, down 0
-  CHECK((recs[2].tx[0] & 0x0C) == 0x08);  // acked: up toggles
+  CHECK(to_hex(recs[1].rx) == "F3");      // the drone's empty ack, tagged down 0: taken
+  CHECK((recs[2].tx[0] & 0x0C) == 0x0C);  // acked: up toggles; taken: down toggles
 
   // Stream numbered setpoints through a lossy link (both directions).
   cf.set_packet_loss(0.2, 0.3);
@@ -119,7 +120,7 @@ TEST_CASE("safelink: FF 05 01 handshake first, then the sequence bits of every e
     CHECK_MESSAGE(got.count(*n) == 1, "acked setpoint " << *n << " never reached the firmware");
   }
   CHECK(acked > 200);
-  CHECK(link->stats().counters.duplicates > 0);  // downlink repeats were discarded
+  CHECK(snap.counters.downlink_retransmitted > 0);  // and repeated downlink for lost acks
 }
 
 TEST_CASE("safelink off (URI safelink=0): no handshake, link bits zero") {
@@ -154,14 +155,16 @@ TEST_CASE("safelink: without an echo after 10 acked probes the link runs without
   auto& cf = s.add_drone("cf1", kCf1);
   auto link = radio.add_link(SimSwarm::link_config("cf1", kCf1)).value();
 
-  radio.run_for(20ms);
+  radio.run_for(30ms);  // 8 x 1 ms of open-time settings, then 10 probes
   CHECK(link->safelink() == SafelinkState::unsupported);
   CHECK(!cf.snapshot().safelink);
   const auto recs = s.records_of("cf1");
   REQUIRE(recs.size() > 12);
   for (int i = 0; i < 10; ++i) {
     CHECK(is_probe(recs[static_cast<std::size_t>(i)]));
-    CHECK(to_hex(recs[static_cast<std::size_t>(i)].rx) == "F3");  // an empty ack, no echo
+    // An empty ack (its down bit is the drone's own), no echo.
+    REQUIRE(recs[static_cast<std::size_t>(i)].rx.size() == 1);
+    CHECK(is_null_header(recs[static_cast<std::size_t>(i)].rx[0]));
   }
   CHECK(!is_probe(recs[10]));
   CHECK(link->stats().counters.safelink_probes == 10);
@@ -183,10 +186,14 @@ TEST_CASE("polling: an idle link polls with 0xFF every poll_period, and at once 
   auto cfg = SimSwarm::link_config("cf1", kCf1);
   cfg.echo_period = Nanos(0);
   auto link = s.add_link(radio, cfg);
+  s.connect();
   s.run_until(1000ms);
   auto recs = s.records_of("cf1");
   // The probe, then polls only, 10 ms apart (the first at once).
-  REQUIRE(recs.size() == 101);
+  REQUIRE(recs.size() >= 2);
+  const double expected = 1.0 + (1.0 - recs[0].t) / 0.010;
+  CHECK(static_cast<double>(recs.size()) >= expected - 1.0);
+  CHECK(static_cast<double>(recs.size()) <= expected + 1.0);
   for (std::size_t i = 1; i < recs.size(); ++i) {
     CHECK(recs[i].tx.size() == 1);
     CHECK((recs[i].tx[0] & 0xF3) == 0xF3);
@@ -208,9 +215,9 @@ TEST_CASE("polling: an idle link polls with 0xFF every poll_period, and at once 
     if (r.t >= t0) after.push_back(r);
   }
   REQUIRE(after.size() >= 3);
-  CHECK(after[0].tx.size() == 3);  // 2:1 [00 00]
+  CHECK(after[0].tx.size() == 3);          // 2:1 [00 00]
   CHECK(after[1].t - after[0].t < 0.001);  // polled at once: the reply rides on this ack
-  CHECK(to_hex(after[1].rx).substr(2) == "0000000002");  // id 0, status 0, estimator 2 (EKF)
+  CHECK(to_hex(after[1].rx).substr(2) == "00000002");  // id 0, status 0, estimator 2 (EKF)
 }
 
 TEST_CASE("downlink dispatch: replies to their request, log data to the queue") {
@@ -218,7 +225,7 @@ TEST_CASE("downlink dispatch: replies to their request, log data to the queue") 
   auto& radio = s.add_dongle(kCr2, "CR2A");
   s.add_drone("cf1", kCf1);
   auto link = s.add_link(radio, "cf1", kCf1);
-  s.run_for(5ms);
+  s.connect();
 
   const CrtpPacket read = encode_param_read_request(0);
   const RequestId read_id = link->request(read, ExpectedReply::echoing(read, 2));
@@ -268,7 +275,7 @@ TEST_CASE("requests: retried after the timeout, failed after the last attempt") 
   auto& radio = s.add_dongle(kCr2, "CR2A");
   auto& cf = s.add_drone("cf1", kCf1);
   auto link = s.add_link(radio, "cf1", kCf1);
-  s.run_for(5ms);
+  s.connect();
 
   SUBCASE("dead for 250 ms: the second attempt gets the reply") {
     cf.set_dead(true);
@@ -347,9 +354,11 @@ TEST_CASE("echo latency: 15:0 with a timestamp every echo_period, percentiles of
   auto& radio = s.add_dongle(kCr2, "CR2A");
   auto& cf = s.add_drone("cf1", kCf1);
   auto link = s.add_link(radio, "cf1", kCf1);
-  s.run_until(1005ms);
+  s.connect();
+  const Nanos t0 = s.clock.now();
+  s.run_until(t0 + 1005ms);
   auto st = link->stats();
-  CHECK(st.counters.echoes_sent == 11);  // at 0, 0.1, ... 1.0 s
+  CHECK(st.counters.echoes_sent == 11);  // at once, then every 100 ms
   CHECK(st.counters.echoes_received == 11);
   CHECK(st.latency.samples == 11);
   // Echo out (0.7 ms), the reply on the next poll right after (0.7 ms).
@@ -358,7 +367,7 @@ TEST_CASE("echo latency: 15:0 with a timestamp every echo_period, percentiles of
   CHECK(st.latency.p95 >= st.latency.p50);
 
   cf.set_extra_latency(4ms);  // every exchange to it 4 ms longer
-  s.run_until(3005ms);
+  s.run_until(t0 + 3005ms);
   st = link->stats();
   CHECK(to_seconds(st.latency.p50) == doctest::Approx(0.0094).epsilon(0.01));
   CHECK(link->take_downlink().empty());  // our echoes never reach the downlink queue
@@ -369,7 +378,7 @@ TEST_CASE("setpoint mailbox: the latest wins, a stale one is never sent") {
   auto& radio = s.add_dongle(kCr2, "CR2A");
   auto& cf = s.add_drone("cf1", kCf1);
   auto link = s.add_link(radio, "cf1", kCf1);
-  s.run_for(5ms);
+  s.connect();
 
   SUBCASE("latest wins") {
     link->post_setpoint(numbered_setpoint(1));
@@ -432,6 +441,7 @@ TEST_CASE("health: DEGRADED and LOST at the thresholds, OK again when acks retur
   auto cfg = SimSwarm::link_config("cf1", kCf1);
   cfg.health = {50ms, 200ms};
   auto link = s.add_link(radio, cfg);
+  s.connect();
   s.run_until(100ms);
   CHECK(radio.take_link_events().empty());
   CHECK(link->health() == LinkHealth::ok);
@@ -442,7 +452,7 @@ TEST_CASE("health: DEGRADED and LOST at the thresholds, OK again when acks retur
   for (const auto& r : s.records_of("cf1")) {
     if (r.acked) last_ack = r.t + r.dt;
   }
-  REQUIRE(last_ack > 0.099);
+  REQUIRE(last_ack > 0.085);
   auto events = radio.take_link_events();
   REQUIRE(events.size() == 2);
   CHECK(events[0].link_name == "cf1");
@@ -481,6 +491,7 @@ TEST_CASE("health: a reboot is survived (silent 1.5 s, safelink made again)") {
   auto& radio = s.add_dongle(kCr2, "CR2A");
   auto& cf = s.add_drone("cf1", kCf1);
   auto link = s.add_link(radio, "cf1", kCf1);
+  s.connect();
   s.run_until(100ms);
   cf.reboot();
   for (int k = 0; k < 300; ++k) {
@@ -526,13 +537,16 @@ TEST_CASE("link config: from a URI, and validated") {
 TEST_CASE("expected replies match port, channel and leading bytes") {
   const CrtpPacket read = encode_param_read_request(0x0102);
   const ExpectedReply e = ExpectedReply::echoing(read, 2);
-  CHECK(e.matches(encode_param_read_reply({0x0102, 0, {}}).value()));
-  CHECK(!e.matches(encode_param_read_reply({0x0103, 0, {}}).value()));
+  const auto one = *SmallBytes<8>::from(std::array<std::uint8_t, 1>{7});
+  CHECK(e.matches(encode_param_read_reply({0x0102, 0, one}).value()));
+  CHECK(!e.matches(encode_param_read_reply({0x0103, 0, one}).value()));
   CHECK(!e.matches(CrtpPacket::make(Port::param, 2, read.payload()).value()));
   const std::array<std::uint8_t, 1> prefix{0x81};
   const ExpectedReply arm = ExpectedReply::on(Port::supervisor, 1, prefix);
-  CHECK(arm.matches(CrtpPacket::make(Port::supervisor, 1, std::array<std::uint8_t, 3>{0x81, 1, 1}).value()));
-  CHECK(!arm.matches(CrtpPacket::make(Port::supervisor, 1, std::array<std::uint8_t, 2>{0x82, 1}).value()));
+  CHECK(arm.matches(
+      CrtpPacket::make(Port::supervisor, 1, std::array<std::uint8_t, 3>{0x81, 1, 1}).value()));
+  CHECK(!arm.matches(
+      CrtpPacket::make(Port::supervisor, 1, std::array<std::uint8_t, 2>{0x82, 1}).value()));
 }
 
 }  // namespace

@@ -110,6 +110,23 @@ class SimSwarm {
   }
   void run_for(Nanos d) { run_until(clock.now() + d); }
 
+  // Until every dongle is open and every link past its safelink handshake (the open-time
+  // settings alone take 9 x 2.5 ms on a Crazyradio 2.0).
+  void connect() {
+    for (int i = 0; i < 200; ++i) {
+      bool done = true;
+      for (auto& r : radios) {
+        if (r->state() != DongleState::running) done = false;
+        for (auto& l : r->links()) {
+          if (l->safelink() == SafelinkState::pending) done = false;
+        }
+      }
+      if (done) return;
+      run_for(1ms);
+    }
+    FAIL("the swarm did not connect within 200 ms");
+  }
+
   std::vector<CaptureRecord> records() const {
     std::vector<CaptureRecord> out;
     std::istringstream in(capture_text.str());
@@ -168,9 +185,9 @@ inline BitCheck check_safelink_bits(const std::vector<CaptureRecord>& records) {
     const int bits = r.tx[0] & 0x0C;
     if (bits != ((up << 3) | (down << 2))) {
       if (c.wrong++ == 0) {
-        c.first_error = "record " + std::to_string(i) + " at t=" + std::to_string(r.t) +
-                        ": bits " + std::to_string(bits >> 2) + ", expected up " +
-                        std::to_string(up) + " down " + std::to_string(down);
+        c.first_error = "record " + std::to_string(i) + " at t=" + std::to_string(r.t) + ": bits " +
+                        std::to_string(bits >> 2) + ", expected up " + std::to_string(up) +
+                        " down " + std::to_string(down);
       }
     }
     if (!r.acked) continue;

@@ -1,0 +1,464 @@
+// RadioScheduler on the mock radio (SimulatedClock, real driver): fairness, dead-link
+// containment, broadcast priority, settings changed only when needed, dongle faults and
+// recovery, and the real-time worker.
+
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <map>
+#include <numeric>
+
+#include "crtp/localization_codec.hpp"
+#include "crtp/supervisor_codec.hpp"
+#include "test_link_support.hpp"
+
+namespace flockd::crtp::test {
+namespace {
+
+constexpr std::uint64_t address_of(int i) {
+  return 0xE7E7E7E700 + static_cast<std::uint64_t>(i);
+}
+
+// Links that always want a slot: polls in every free slot, no echo.
+LinkConfig busy_link(int i, int channel = 80) {
+  LinkConfig c = SimSwarm::link_config("cf" + std::to_string(i), address_of(i), channel);
+  c.poll_period = Nanos(0);
+  c.echo_period = Nanos(0);
+  return c;
+}
+
+std::map<std::string, int> exchanges_by_link(const std::vector<CaptureRecord>& recs, double from,
+                                             double to) {
+  std::map<std::string, int> n;
+  for (const auto& r : recs) {
+    if (r.t >= from && r.t < to && r.ack) ++n[r.link];
+  }
+  return n;
+}
+
+TEST_CASE("fairness: links that all want every slot get equal shares") {
+  for (const std::uint16_t bcd : {kCr2, kPa}) {
+    CAPTURE(bcd);
+    SimSwarm s;
+    auto& radio = s.add_dongle(bcd, "D1");
+    std::vector<std::shared_ptr<CrazyflieLink>> links;
+    for (int i = 1; i <= 5; ++i) {
+      s.add_drone("cf" + std::to_string(i), address_of(i));
+      links.push_back(s.add_link(radio, busy_link(i)));
+    }
+    s.connect();
+    const double t0 = to_seconds(s.clock.now());
+    s.run_for(1s);
+    const auto n = exchanges_by_link(s.records(), t0, t0 + 1.0);
+    REQUIRE(n.size() == 5);
+    int lo = 1 << 30, hi = 0, total = 0;
+    for (const auto& [name, count] : n) {
+      lo = std::min(lo, count);
+      hi = std::max(hi, count);
+      total += count;
+    }
+    CHECK(hi - lo <= 1);  // round robin: within one exchange
+    // The timing model's limit: OUT + IN (0.7 ms), plus the address switch (a control
+    // transfer) per exchange in legacy mode.
+    const double per_exchange = bcd == kCr2 ? 0.0007 : 0.0017;
+    CHECK(total == doctest::Approx(1.0 / per_exchange).epsilon(0.01));
+  }
+}
+
+TEST_CASE("dead-link containment: one dead drone, the others keep their rate") {
+  for (const std::uint16_t bcd : {kCr2, kPa}) {
+    CAPTURE(bcd);
+    SimSwarm s;
+    auto& radio = s.add_dongle(bcd, "D1");
+    std::vector<SimulatedCrazyflie*> cfs;
+    for (int i = 1; i <= 5; ++i) {
+      cfs.push_back(&s.add_drone("cf" + std::to_string(i), address_of(i)));
+      s.add_link(radio, busy_link(i));
+    }
+    s.connect();
+    const double t0 = to_seconds(s.clock.now());
+    s.run_for(1s);
+    cfs[2]->set_dead(true);
+    s.run_for(200ms);  // rationed after 3 misses; LOST after 0.5 s, still probed
+    const double t1 = to_seconds(s.clock.now());
+    const auto probes_before = radio.stats().probe_airtime;
+    s.run_for(1s);
+    const auto before = exchanges_by_link(s.records(), t0, t0 + 1.0);
+    const auto after = exchanges_by_link(s.records(), t1, t1 + 1.0);
+    for (const auto& entry : before) {
+      const std::string& name = entry.first;
+      if (name == "cf3") continue;
+      CAPTURE(name);
+      CHECK(after.at(name) >= 0.9 * entry.second);
+    }
+    // The dead one: probed at most every 20 ms, within 5 % of the air time (+ the burst).
+    CHECK(after.at("cf3") >= 10);
+    CHECK(after.at("cf3") <= 50);
+    const double share = to_seconds(radio.stats().probe_airtime - probes_before) / 1.0;
+    CHECK(share <= 0.05 + 0.01);
+    CHECK(share > 0.02);
+  }
+}
+
+TEST_CASE("broadcasts: before the links, the emergency lane first, on FFE7E7E7E7") {
+  SimSwarm s;
+  auto& radio = s.add_dongle(kCr2, "D1");
+  for (int i = 1; i <= 3; ++i) {
+    s.add_drone("cf" + std::to_string(i), address_of(i));
+    s.add_link(radio, busy_link(i));
+  }
+  s.connect();
+  s.run_for(10ms);
+  const std::array<PackedPosition, 1> items{PackedPosition{1, {0.5f, 0.25f, 1.0f}}};
+  const CrtpPacket packed = encode_packed_positions(items).value();
+  const CrtpPacket estop = encode_emergency_stop(12);
+  const std::size_t before = s.records().size();
+  radio.broadcast(packed);
+  radio.emergency_broadcast(estop);
+  s.run_for(5ms);
+  const auto recs = s.records();
+  REQUIRE(recs.size() > before + 3);
+  const CaptureRecord& first = recs[before];
+  const CaptureRecord& second = recs[before + 1];
+  CHECK(first.link == "broadcast");
+  CHECK(first.address == kBroadcastAddress);
+  CHECK(!first.ack);
+  CHECK(first.tx == hex_bytes(to_hex(estop.to_wire().span())));
+  CHECK(second.address == kBroadcastAddress);
+  CHECK(second.tx == hex_bytes(to_hex(packed.to_wire().span())));
+  CHECK(recs[before + 2].link != "broadcast");  // then the links again
+  CHECK(radio.stats().broadcast_packets == 2);
+
+  // The drones heard them (never acked, no safelink bits).
+  for (std::size_t i = 0; i < s.medium.size(); ++i) {
+    CHECK(s.medium.at(i).snapshot().counters.broadcasts_heard == 2);
+    CHECK(s.medium.at(i).snapshot().emergency_stopped);
+  }
+}
+
+TEST_CASE("broadcasts: repeats with spacing; expired ones dropped; two per transfer on the PA") {
+  SimSwarm s;
+  auto& radio = s.add_dongle(kPa, "PA1");
+  s.add_drone("cf1", address_of(1));
+  s.add_link(radio, busy_link(1));
+  s.connect();
+  const std::size_t before = s.records().size();
+
+  SUBCASE("repeats") {
+    BroadcastOptions o;
+    o.repeats = 3;
+    o.spacing = 2ms;
+    radio.broadcast(encode_notify_setpoints_stop(), o);
+    s.run_for(10ms);
+    std::vector<double> times;
+    for (const auto& r : s.records()) {
+      if (r.link == "broadcast") times.push_back(r.t);
+    }
+    REQUIRE(times.size() == 3);
+    CHECK(times[1] - times[0] >= 0.002 - 1e-9);
+    CHECK(times[2] - times[1] >= 0.002 - 1e-9);
+    CHECK(times[2] - times[0] < 0.008);
+  }
+
+  SUBCASE("two equal packets longer than 16 bytes go in one transfer") {
+    std::array<PackedPosition, 4> items{};
+    for (std::uint8_t i = 0; i < 4; ++i) items[i] = PackedPosition{i, {0.1f * i, 0.0f, 1.0f}};
+    const CrtpPacket a = encode_packed_positions(items).value();
+    items[0].position.x = 2.0f;
+    const CrtpPacket b = encode_packed_positions(items).value();
+    radio.broadcast(a);
+    radio.broadcast(b);
+    s.run_for(5ms);
+    const auto recs = s.records();
+    REQUIRE(recs.size() > before);
+    const auto it =
+        std::find_if(recs.begin(), recs.end(), [](const auto& r) { return r.link == "broadcast"; });
+    REQUIRE(it != recs.end());
+    CHECK(to_hex(it->tx) == to_hex(a.to_wire().span()));
+    CHECK(to_hex(it->tx2) == to_hex(b.to_wire().span()));
+    CHECK(radio.stats().broadcast_transfers == 1);
+    CHECK(radio.stats().broadcast_packets == 2);
+    CHECK(s.medium.at(0).snapshot().counters.broadcasts_heard == 2);
+  }
+
+  SUBCASE("lost to a fault, or older than broadcast_max_age: dropped; an emergency one kept") {
+    auto& dongle = *s.dongles[0];
+    dongle.set_stalled(true);
+    radio.broadcast(encode_notify_setpoints_stop());  // tried: the transfer times out
+    s.run_for(500ms);
+    CHECK(radio.state() == DongleState::recovering);
+    CHECK(radio.stats().broadcasts_failed == 1);
+    radio.broadcast(encode_notify_setpoints_stop());  // waits while the dongle is away
+    radio.emergency_broadcast(encode_emergency_stop(12));
+    s.run_for(1000ms);
+    dongle.set_stalled(false);
+    s.run_for(3s);
+    CHECK(radio.state() == DongleState::running);
+    CHECK(radio.stats().broadcasts_expired == 1);
+    CHECK(radio.stats().broadcast_packets == 1);  // the emergency stop, after recovery
+    CHECK(s.medium.at(0).snapshot().emergency_stopped);
+  }
+}
+
+TEST_CASE("settings: changed only when needed") {
+  SUBCASE("Crazyradio 2.0 inline: no control transfer after the open") {
+    SimSwarm s;
+    auto& radio = s.add_dongle(kCr2, "D1");
+    for (int i = 1; i <= 3; ++i) {
+      s.add_drone("cf" + std::to_string(i), address_of(i), 80 + i);  // even other channels
+      s.add_link(radio, busy_link(i, 80 + i));
+    }
+    s.connect();
+    const auto after_open = s.dongles[0]->counters().control_transfers;
+    CHECK(after_open == 9);  // the 8 open-time settings and SET_INLINE_MODE
+    s.run_for(500ms);
+    CHECK(s.dongles[0]->counters().control_transfers == after_open);
+    CHECK(radio.stats().inline_mode);
+  }
+  SUBCASE("PA, one link: none after the first retune") {
+    SimSwarm s;
+    auto& radio = s.add_dongle(kPa, "PA1");
+    s.add_drone("cf1", address_of(1));
+    s.add_link(radio, busy_link(1));
+    s.connect();
+    const auto c0 = s.dongles[0]->counters().control_transfers;
+    CHECK(c0 == 8 + 2);  // open-time settings, then channel 80 and the link's address
+    s.run_for(500ms);
+    CHECK(s.dongles[0]->counters().control_transfers == c0);
+    CHECK(radio.stats().exchanges > 500);
+  }
+  SUBCASE("PA, two channels: grouped, so a round retunes the channel twice") {
+    SimSwarm s;
+    auto& radio = s.add_dongle(kPa, "PA1");
+    // Added interleaved; served grouped by channel: cf1 cf3 | cf2 cf4.
+    for (int i = 1; i <= 4; ++i) {
+      const int ch = i % 2 ? 80 : 90;
+      s.add_drone("cf" + std::to_string(i), address_of(i), ch);
+      s.add_link(radio, busy_link(i, ch));
+    }
+    s.connect();
+    s.run_for(100ms);
+    const auto recs = s.records();
+    std::vector<std::string> order;
+    for (std::size_t i = recs.size() - 8; i < recs.size(); ++i) order.push_back(recs[i].link);
+    const auto pos = std::find(order.begin(), order.end(), "cf1") - order.begin();
+    REQUIRE(pos + 4 <= 8);
+    CHECK(std::vector<std::string>(order.begin() + pos, order.begin() + pos + 4) ==
+          std::vector<std::string>{"cf1", "cf3", "cf2", "cf4"});
+    // Per round of 4: 4 address switches and 2 channel switches.
+    const auto c0 = s.dongles[0]->counters().control_transfers;
+    const auto e0 = radio.stats().exchanges;
+    s.run_for(400ms);
+    const double per_exchange =
+        static_cast<double>(s.dongles[0]->counters().control_transfers - c0) /
+        static_cast<double>(radio.stats().exchanges - e0);
+    CHECK(per_exchange == doctest::Approx(1.5).epsilon(0.01));
+  }
+}
+
+TEST_CASE("dongle unplug: links LOST with the reason, back-off, replug, settings re-applied") {
+  SimSwarm s;
+  auto& a = s.add_dongle(kCr2, "CR2A");
+  auto& b = s.add_dongle(kPa, "PAB");
+  s.add_drone("cf1", address_of(1));
+  s.add_drone("cf2", address_of(2));
+  s.add_drone("cf9", address_of(9), 90);
+  auto l1 = s.add_link(a, "cf1", address_of(1));
+  auto l2 = s.add_link(a, "cf2", address_of(2));
+  auto l9 = s.add_link(b, "cf9", address_of(9), 90);
+  s.connect();
+  s.run_for(100ms);
+  CHECK(a.take_dongle_events().size() == 1);  // opened
+  b.take_dongle_events();
+  CHECK(a.take_link_events().empty());
+
+  const Nanos t_unplug = s.clock.now();
+  s.backend.unplug("CR2A");
+  s.run_for(1s);
+  const Nanos t_replug = s.clock.now();
+  s.backend.replug("CR2A");
+  s.run_for(2s);
+
+  auto devents = a.take_dongle_events();
+  REQUIRE(devents.size() == 2);
+  CHECK(devents[0].to == DongleState::recovering);
+  CHECK(devents[0].reason == "usb error: no_device");
+  CHECK(devents[0].t - t_unplug < 2ms);
+  CHECK(devents[1].to == DongleState::running);
+  CHECK(devents[1].reason == "opened: crazyradio2 5.4, inline");
+  // Attempts 100, 300, 700, 1500 ms after the fault: the one after the replug succeeds.
+  CHECK(devents[1].t - devents[0].t >= 1500ms);
+  CHECK(devents[1].t - devents[0].t < 1530ms);
+  CHECK(devents[1].t > t_replug);
+  CHECK(a.stats().open_attempts == 1 + 4);
+  CHECK(a.stats().faults == 1);
+
+  auto levents = a.take_link_events();
+  std::map<std::string, std::vector<LinkEvent>> by_link;
+  for (auto& e : levents) by_link[e.link_name].push_back(e);
+  for (const char* name : {"cf1", "cf2"}) {
+    CAPTURE(name);
+    const auto& ev = by_link[name];
+    REQUIRE(ev.size() == 2);
+    CHECK(ev[0].to == LinkHealth::lost);
+    CHECK(ev[0].reason == "dongle CR2A: usb error: no_device");
+    CHECK(ev[1].to == LinkHealth::ok);
+    CHECK(ev[1].t > devents[1].t);
+  }
+  CHECK(l1->health() == LinkHealth::ok);
+  CHECK(l2->safelink() == SafelinkState::active);
+  // The replug reset the dongle to its power-on settings; the reopen re-applied them.
+  const auto settings = s.dongles[0]->settings();
+  CHECK(settings.inline_mode == 1);
+  CHECK(settings.arc == 3);
+  CHECK(settings.power == 3);
+
+  // The other dongle did not notice.
+  CHECK(b.take_dongle_events().empty());
+  CHECK(b.take_link_events().empty());
+  CHECK(l9->health() == LinkHealth::ok);
+  CHECK(b.stats().faults == 0);
+}
+
+TEST_CASE("dongle faults: stall (timeouts) and pipe errors are recovered; reconnect_now") {
+  SimSwarm s;
+  auto& radio = s.add_dongle(kCr2, "CR2A");
+  s.add_drone("cf1", address_of(1));
+  auto link = s.add_link(radio, "cf1", address_of(1));
+  s.connect();
+  s.run_for(50ms);
+  radio.take_dongle_events();
+
+  SUBCASE("stall") {
+    s.dongles[0]->set_stalled(true);
+    s.run_for(3s);
+    CHECK(radio.state() == DongleState::recovering);
+    CHECK(link->health() == LinkHealth::lost);
+    s.dongles[0]->set_stalled(false);
+    s.run_for(3s);
+    CHECK(radio.state() == DongleState::running);
+    CHECK(link->health() == LinkHealth::ok);
+    const auto ev = radio.take_dongle_events();
+    REQUIRE(ev.size() == 2);
+    CHECK(ev[0].reason == "usb error: timeout");
+    CHECK(ev[1].to == DongleState::running);
+    const auto lev = radio.take_link_events();
+    REQUIRE(lev.size() == 2);
+    CHECK(lev[0].reason == "dongle CR2A: usb error: timeout");
+  }
+
+  SUBCASE("one pipe error") {
+    s.dongles[0]->fail_next_with_pipe(1);
+    const Nanos t0 = s.clock.now();
+    s.run_for(300ms);
+    const auto ev = radio.take_dongle_events();
+    REQUIRE(ev.size() == 2);
+    CHECK(ev[0].reason == "usb error: pipe");
+    CHECK(ev[1].t - t0 < 100ms + 30ms);  // one back-off, then the open-time settings
+    CHECK(link->health() == LinkHealth::ok);
+  }
+
+  SUBCASE("unplugged: reconnect_now skips the back-off") {
+    s.backend.unplug("CR2A");
+    s.run_for(3s);  // back-off now at 2 s
+    s.backend.replug("CR2A");
+    s.run_for(10ms);
+    radio.reconnect_now();
+    const Nanos t0 = s.clock.now();
+    s.run_for(50ms);
+    const auto ev = radio.take_dongle_events();
+    REQUIRE(ev.size() == 2);
+    CHECK(ev[1].to == DongleState::running);
+    CHECK(ev[1].t - t0 < 30ms);
+  }
+}
+
+TEST_CASE("a dongle that is absent at start: recovering, links LOST, then found") {
+  SimSwarm s;
+  auto& radio = s.add_dongle(kCr2, "CR2A");
+  s.backend.unplug("CR2A");
+  s.add_drone("cf1", address_of(1));
+  auto link = s.add_link(radio, "cf1", address_of(1));
+  s.run_for(500ms);
+  CHECK(radio.state() == DongleState::recovering);
+  auto ev = radio.take_dongle_events();
+  REQUIRE(ev.size() == 1);
+  CHECK(ev[0].from == DongleState::closed);
+  CHECK(ev[0].reason == "not present");
+  CHECK(link->health() == LinkHealth::lost);
+  s.backend.replug("CR2A");
+  s.run_for(2s);
+  CHECK(radio.state() == DongleState::running);
+  CHECK(link->health() == LinkHealth::ok);
+}
+
+TEST_CASE("add_link refuses what the dongle cannot do") {
+  SimSwarm s;
+  auto& radio = s.add_dongle(kCr2, "CR2A");
+  s.add_link(radio, "cf1", address_of(1));
+  auto dup = radio.add_link(SimSwarm::link_config("cf1b", address_of(1)));
+  REQUIRE(!dup);
+  CHECK(dup.error() == "cf1b: cf1 already uses this channel, rate and address");
+  s.run_for(30ms);  // open: the firmware is known now
+  auto high = radio.add_link(SimSwarm::link_config("cf2", address_of(2), 110));
+  REQUIRE(!high);
+  CHECK(high.error() == "cf2: channel 110 is above this dongle's 100");
+  auto slow = SimSwarm::link_config("cf3", address_of(3));
+  slow.target.rate = DataRate::rate_250k;
+  CHECK(radio.add_link(slow).error() == "cf3: this dongle cannot send at 250K");
+  // Added before the open: LOST at the open, with the reason.
+  SimSwarm s2;
+  auto& radio2 = s2.add_dongle(kCr2, "CR2B");
+  auto early = s2.add_link(radio2, "cf4", address_of(4), 110);
+  s2.run_for(50ms);
+  const auto ev = radio2.take_link_events();
+  REQUIRE(ev.size() == 1);
+  CHECK(ev[0].to == LinkHealth::lost);
+  CHECK(ev[0].reason == "refused by dongle CR2B: channel 110 is above this dongle's 100");
+  CHECK(early->health() == LinkHealth::lost);
+  CHECK(radio2.stats().rejected >= 1);  // the driver refuses its packets; no air time used
+  RadioSchedulerConfig bad;
+  bad.probe_share = 0.0;
+  CHECK_THROWS_AS(RadioScheduler(s.backend, s.clock, bad), std::invalid_argument);
+}
+
+TEST_CASE("real time: the worker thread waits when idle and serves new work at once") {
+  SteadyClock clock;
+  RadioMedium medium(clock);
+  MockUsbBackend backend;
+  auto dongle = std::make_shared<MockCrazyradio>(kCr2, "RT1", &medium, clock);
+  backend.add(dongle);
+  SimulatedCrazyflieConfig c;
+  c.name = "cf1";
+  c.address = address_of(1);
+  auto& cf = medium.add(c);
+  RadioSchedulerConfig cfg;
+  cfg.serial = "RT1";
+  RadioScheduler radio(backend, clock, cfg);
+  LinkConfig lc = SimSwarm::link_config("cf1", address_of(1));
+  lc.echo_period = Nanos(0);
+  lc.poll_period = 20ms;
+  auto link = radio.add_link(lc).value();
+
+  const auto wall0 = std::chrono::steady_clock::now();
+  radio.start();
+  CHECK(radio.started());
+  std::this_thread::sleep_for(300ms);
+  const auto idle_exchanges = radio.stats().exchanges;
+  const auto elapsed = std::chrono::steady_clock::now() - wall0;
+  // Polls every 20 ms after the ~25 ms open: about 14 in 300 ms. A busy loop would make
+  // hundreds (each exchange costs 0.7 ms of mock time, slept for real).
+  CHECK(idle_exchanges >= 3);
+  CHECK(static_cast<double>(idle_exchanges) <= to_seconds(elapsed) / 0.020 + 3);
+  link->post_setpoint(numbered_setpoint(42));
+  std::this_thread::sleep_for(30ms);
+  radio.stop();
+  CHECK(!radio.started());
+  CHECK(link->stats().counters.setpoints_acked == 1);
+  bool got = false;
+  for (const auto& p : cf.received()) got = got || setpoint_number(p.bytes.span()) == 42.0;
+  CHECK(got);
+}
+
+}  // namespace
+}  // namespace flockd::crtp::test
