@@ -27,6 +27,11 @@ if(FLOCKD_SANITIZE)
                       -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
+if(FLOCKD_FUZZ)
+  # Coverage hooks everywhere, so the fuzz harnesses link the same libraries as the tests
+  # instead of instrumented copies (half the sanitizer build's time).
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)

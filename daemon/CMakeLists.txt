@@ -5,4 +5,8 @@ target_link_libraries(flockd_daemon PUBLIC flockd_config flockd_formation)
 
 add_executable(flockd main.cpp)
 target_link_libraries(flockd PRIVATE flockd_daemon CLI11::CLI11)
-install(TARGETS flockd RUNTIME DESTINATION bin)
+# Pretty-prints a radio capture (docs/capture.md).
+add_executable(flockd-capture capture_tool.cpp)
+target_link_libraries(flockd-capture PRIVATE flockd_crtp)
+
+install(TARGETS flockd flockd-capture RUNTIME DESTINATION bin)

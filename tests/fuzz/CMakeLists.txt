@@ -17,27 +17,10 @@ endif()
 set(FLOCKD_FUZZ_SANITIZERS address,undefined)
 set(FLOCKD_FUZZ_TIME_S 20)
 
-# A copy of <lib> compiled with libFuzzer coverage (the regular target is not instrumented
-# unless FLOCKD_SANITIZE is on, and even then lacks the coverage hooks).
+# With FLOCKD_FUZZ the whole tree is compiled with libFuzzer's coverage hooks (root
+# CMakeLists.txt), so a harness links the regular library; <lib>_fuzz names it.
 function(flockd_fuzz_library lib)
-  get_target_property(sources ${lib} SOURCES)
-  get_target_property(source_dir ${lib} SOURCE_DIR)
-  get_target_property(deps ${lib} LINK_LIBRARIES)
-  set(absolute)
-  foreach(src IN LISTS sources)
-    if(IS_ABSOLUTE "${src}")
-      list(APPEND absolute "${src}")
-    else()
-      list(APPEND absolute "${source_dir}/${src}")
-    endif()
-  endforeach()
-  add_library(${lib}_fuzz STATIC ${absolute})
-  target_compile_options(${lib}_fuzz PRIVATE
-    -fsanitize=fuzzer-no-link,${FLOCKD_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined
-    -fno-omit-frame-pointer)
-  if(deps)
-    target_link_libraries(${lib}_fuzz PUBLIC ${deps})
-  endif()
+  add_library(${lib}_fuzz ALIAS ${lib})
 endfunction()
 
 # flockd_fuzz_target(<name> SOURCES <files...> LIBS <targets...> [INCLUDES <dirs...>])
