@@ -33,7 +33,9 @@ struct TransitionLimits {
 struct KeepOut {
   Vec3 center = Vec3::Zero();                              // world frame
   double radius = 0.5;                                     // m
-  double until = std::numeric_limits<double>::infinity();  // absolute time it stops mattering
+  // Absolute time it stops mattering; while finite, it is also checked after the
+  // transition ends. Infinite: checked during the transition only.
+  double until = std::numeric_limits<double>::infinity();
 };
 
 // The VC at an absolute time (the trajectory, or a frozen pose during assembly).

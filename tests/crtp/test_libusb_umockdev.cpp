@@ -7,7 +7,7 @@
 // The test re-runs this binary under `umockdev-run` (it needs its LD_PRELOAD library); the
 // child part is the "libusb child" case (one linear case: each dongle's capture is replayed
 // once, so no SUBCASE re-runs), which does nothing unless FLOCKD_UMOCKDEV_DIR is set. Without
-// umockdev-run installed (Debian: umockdev) the parent case only warns.
+// umockdev-run installed (Debian: umockdev) the parent case fails.
 
 #include <doctest/doctest.h>
 #include <spawn.h>
@@ -304,10 +304,9 @@ std::optional<std::string> find_in_path(const std::string& name) {
 TEST_CASE("libusb path on emulated Crazyradios (umockdev)") {
   if (std::getenv(kChildDirVar)) return;  // we are the child
   const auto runner = find_in_path("umockdev-run");
-  if (!runner) {
-    WARN_MESSAGE(false, "umockdev-run not installed (Debian: umockdev): libusb path not run");
-    return;
-  }
+  // scripts/install-deps installs it: without it this test must not pass silently.
+  REQUIRE_MESSAGE(runner.has_value(),
+                  "umockdev-run not installed (Debian: umockdev; scripts/install-deps)");
 
   const fs::path dir = fs::temp_directory_path() / ("flockd-umockdev-" + std::to_string(getpid()));
   fs::create_directories(dir);
