@@ -6,6 +6,7 @@
 
 #include "config/config_loader.hpp"
 #include "daemon/flight_planner.hpp"
+#include "daemon/sim_flight.hpp"
 
 namespace {
 
@@ -20,7 +21,7 @@ int main(int argc, char** argv) {
   CLI::App app{"flockd: flies a Crazyflie swarm as one formation around a virtual centroid"};
   std::string config_path;
   std::vector<std::string> sets;
-  bool check = false, print = false, dry_run = false;
+  bool check = false, print = false, dry_run = false, simulate = false;
   std::string out_path;
   app.add_option("-c,--config", config_path, "flight and station config (YAML)")->required();
   app.add_option("--set", sets, "override a config key: --set trajectory.max_speed=1.0")
@@ -30,6 +31,8 @@ int main(int argc, char** argv) {
   app.add_flag("--dry-run", dry_run, "plan the flight, print its figures, fly nothing");
   app.add_option("--out", out_path, "with --dry-run: write the references as CSV")
       ->type_name("FILE");
+  app.add_flag("--simulate", simulate,
+               "with --dry-run: fly the plan on the mock radio and print the Reynolds metrics");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -88,6 +91,14 @@ int main(int argc, char** argv) {
       return kIoExit;
     }
     std::cout << "wrote " << rows << " rows to " << out_path << '\n';
+  }
+  if (simulate) {
+    auto flown = daemon::fly_on_mock(cfg, flight->plan);
+    if (!flown) {
+      std::cerr << "flockd: simulation failed: " << flown.error() << '\n';
+      return kInfeasibleExit;
+    }
+    daemon::print_metrics_table(std::cout, cfg, *flown);
   }
   return flight->report.feasible ? 0 : kInfeasibleExit;
 }

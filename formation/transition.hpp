@@ -31,8 +31,8 @@ struct TransitionLimits {
 };
 
 struct KeepOut {
-  Vec3 center = Vec3::Zero();                              // world frame
-  double radius = 0.5;                                     // m
+  Vec3 center = Vec3::Zero();  // world frame
+  double radius = 0.5;         // m
   // Absolute time it stops mattering; while finite, it is also checked after the
   // transition ends. Infinite: checked during the transition only.
   double until = std::numeric_limits<double>::infinity();

@@ -1,5 +1,5 @@
 flockd_unit_test(test_daemon
-  SOURCES test_flight_planner.cpp test_flockd_cli.cpp
+  SOURCES test_flight_planner.cpp test_flockd_cli.cpp test_sim_flight.cpp
   LIBS flockd_daemon)
 add_dependencies(test_daemon flockd)
 target_compile_definitions(test_daemon PRIVATE FLOCKD_EXE="$<TARGET_FILE:flockd>")

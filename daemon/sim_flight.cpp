@@ -1,0 +1,189 @@
+#include "daemon/sim_flight.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <memory>
+
+#include "base/clock.hpp"
+#include "crtp/link.hpp"
+#include "crtp/mock_crazyradio.hpp"
+#include "crtp/radio_medium.hpp"
+#include "crtp/radio_scheduler.hpp"
+#include "crtp/setpoint_codec.hpp"
+#include "crtp/simulated_crazyflie.hpp"
+#include "crtp/uri.hpp"
+
+namespace flockd::daemon {
+
+using namespace std::chrono_literals;
+
+namespace {
+
+constexpr std::uint16_t kCrazyradio2Bcd = 0x0504;  // firmware 5.4: inline mode
+// Metrics start this long after the flight phase begins, as the paper prunes transients.
+constexpr double kSettle_s = 1.0;
+
+crtp::Vec3f to_f(const formation::Vec3& v) {
+  return {static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())};
+}
+
+Result<crtp::CrtpPacket> encode(const formation::Reference& r, config::SetpointKind kind) {
+  if (kind == config::SetpointKind::position) {
+    return crtp::encode_position_setpoint(
+        {to_f(r.position), static_cast<float>(formation::rad2deg(r.yaw))});
+  }
+  const formation::Quat q(Eigen::AngleAxisd(r.yaw, formation::Vec3::UnitZ()));
+  crtp::FullStateSetpoint sp;
+  sp.position = to_f(r.position);
+  sp.velocity = to_f(r.velocity);
+  sp.acceleration = to_f(r.acceleration);
+  sp.attitude = {static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z()),
+                 static_cast<float>(q.w())};
+  sp.angular_rate = {0.0f, 0.0f, static_cast<float>(r.yaw_rate)};
+  return crtp::encode_full_state_setpoint(sp);
+}
+
+std::string fmt(const char* f, double a, double b) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, a, b);
+  return buf;
+}
+
+}  // namespace
+
+Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
+                                    const formation::FlightPlan& plan) {
+  SimulatedClock clock;
+  crtp::RadioMedium medium(clock);
+  crtp::MockUsbBackend backend;
+  std::map<int, std::unique_ptr<crtp::RadioScheduler>> radios;
+  std::vector<std::shared_ptr<crtp::MockCrazyradio>> dongles;
+  for (const auto& r : cfg.radios) {
+    const std::string serial = "MOCK" + std::to_string(r.id);
+    auto dongle = std::make_shared<crtp::MockCrazyradio>(kCrazyradio2Bcd, serial, &medium, clock);
+    backend.add(dongle);
+    dongles.push_back(dongle);
+    crtp::RadioSchedulerConfig rc;
+    rc.serial = serial;
+    rc.radio_index = r.id;
+    radios[r.id] = std::make_unique<crtp::RadioScheduler>(backend, clock, rc, nullptr);
+  }
+
+  const std::size_t n = cfg.drones.size();
+  std::vector<crtp::SimulatedCrazyflie*> cfs;
+  std::vector<std::shared_ptr<crtp::CrazyflieLink>> links;
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto& d = cfg.drones[i];
+    auto uri = crtp::parse_uri(d.uri);
+    if (!uri) return unexpected(d.name + ": " + uri.error());
+    const int* index = std::get_if<int>(&uri->dongle);
+    if (!index || radios.count(*index) == 0) {
+      return unexpected(d.name + ": the simulation needs a dongle index declared in radios");
+    }
+    crtp::SimulatedCrazyflieConfig c;
+    c.name = d.name;
+    c.address = uri->address;
+    c.channel = uri->channel;
+    c.rate = uri->rate;
+    c.seed = cfg.simulation.seed * 1000 + i;
+    c.initial_position = d.initial_position;
+    c.initial_yaw = d.initial_yaw;
+    c.dynamics.position_noise_std = cfg.simulation.position_noise_m;
+    cfs.push_back(&medium.add(c));
+    auto link = radios[*index]->add_link(crtp::link_config_from_uri(*uri, d.name));
+    if (!link) return unexpected(d.name + ": " + link.error());
+    links.push_back(*link);
+  }
+
+  std::vector<crtp::RadioScheduler*> all;
+  for (auto& [id, r] : radios) all.push_back(r.get());
+  // Open the dongles and finish every safelink handshake before the first setpoint.
+  const Nanos connect_deadline = clock.now() + 1s;
+  for (bool ready = false; !ready && clock.now() < connect_deadline;) {
+    crtp::run_until(all, clock.now() + 1ms);
+    ready = true;
+    for (auto& l : links) ready = ready && l->safelink() != crtp::SafelinkState::pending;
+  }
+
+  SimFlightResult out;
+  out.metrics_from = plan.t_fly() + kSettle_s;
+  out.metrics_to = plan.t_land();
+  formation::ReynoldsMetrics metrics(n, {out.metrics_from, out.metrics_to});
+  std::vector<formation::Reference> refs(n);
+  std::vector<formation::DroneSample> samples(n);
+  const double dt = 1.0 / cfg.stream.rate_hz;
+  const Nanos t0 = clock.now();
+  const auto ticks = static_cast<std::size_t>(std::ceil(plan.duration() / dt));
+  for (std::size_t k = 0; k <= ticks; ++k) {
+    const double t = std::min(plan.duration(), static_cast<double>(k) * dt);
+    crtp::run_until(all, t0 + from_seconds(t));
+    plan.sample(t, refs);
+    for (std::size_t i = 0; i < n; ++i) {
+      auto packet = encode(refs[i], cfg.stream.setpoint);
+      if (!packet) return unexpected(cfg.drones[i].name + ": " + packet.error());
+      links[i]->post_setpoint(*packet, clock.now());
+      const auto snap = cfs[i]->snapshot();
+      samples[i] = {snap.vehicle.position, snap.vehicle.velocity, refs[i].position, true};
+      if (t >= plan.t_assemble()) {
+        out.max_reference_error =
+            std::max(out.max_reference_error, (snap.vehicle.position - refs[i].position).norm());
+      }
+    }
+    metrics.add(t, plan.vc_at(t), samples);
+  }
+  for (auto& l : links) l->post_setpoint(crtp::encode_stop_setpoint(), clock.now());
+  crtp::run_until(all, clock.now() + 100ms);
+
+  out.metrics = metrics.summary();
+  out.simulated_s = to_seconds(clock.now() - t0);
+  for (auto& l : links) {
+    const auto c = l->stats().counters;
+    out.ack_rate.push_back(c.sent > 0 ? static_cast<double>(c.acked) / static_cast<double>(c.sent)
+                                      : 0.0);
+    out.setpoints_sent.push_back(c.setpoints_acked);
+  }
+  return out;
+}
+
+void print_metrics_table(std::ostream& out, const config::FlightConfig& cfg,
+                         const SimFlightResult& r) {
+  const auto& m = r.metrics;
+  const std::size_t n = cfg.drones.size();
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                "simulated flight on the mock radio (%s setpoints, steady state %.1f-%.1f s):\n",
+                std::string(config::to_string(cfg.stream.setpoint)).c_str(), r.metrics_from,
+                r.metrics_to);
+  out << buf;
+  std::snprintf(buf, sizeof buf, "  %-8s %-16s %-16s %-16s %s\n", "drone", "cohesion [m]",
+                "ref. error [m]", "alignment [m/s]", "separation [m]");
+  out << buf;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::string sep;
+    for (std::size_t j = 0; j < n; ++j) {
+      if (j == i) continue;
+      sep += " " + cfg.drones[j].name + " " +
+             fmt("%.3f ± %.3f", m.separation[i][j].mean(), m.separation[i][j].stddev());
+    }
+    std::snprintf(
+        buf, sizeof buf, "  %-8s %-16s %-16s %-16s%s\n", cfg.drones[i].name.c_str(),
+        fmt("%.3f ± %.3f", m.cohesion[i].mean(), m.cohesion[i].stddev()).c_str(),
+        fmt("%.3f ± %.3f", m.reference_error[i].mean(), m.reference_error[i].stddev()).c_str(),
+        fmt("%.3f ± %.3f", m.alignment[i].mean(), m.alignment[i].stddev()).c_str(), sep.c_str());
+    out << buf;
+  }
+  std::snprintf(buf, sizeof buf,
+                "  minimum separation over the flight %.3f m; largest reference error %.3f m\n",
+                m.min_separation, r.max_reference_error);
+  out << buf;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::snprintf(buf, sizeof buf, "  %-8s ack rate %.3f, %llu setpoints on air\n",
+                  cfg.drones[i].name.c_str(), r.ack_rate[i],
+                  static_cast<unsigned long long>(r.setpoints_sent[i]));
+    out << buf;
+  }
+}
+
+}  // namespace flockd::daemon
