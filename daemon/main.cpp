@@ -32,7 +32,7 @@ int main(int argc, char** argv) {
   app.add_option("--out", out_path, "with --dry-run: write the references as CSV")
       ->type_name("FILE");
   app.add_flag("--simulate", simulate,
-               "with --dry-run: fly the plan on the mock radio and print the Reynolds metrics");
+               "plan, then fly the plan on the mock radio and print the Reynolds metrics");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
     std::cout << config_path << ": ok (" << cfg.drones.size() << " drones)\n";
     return 0;
   }
-  if (!dry_run) {
+  if (!dry_run && !simulate) {
     std::cerr << "flockd: the live station (streaming to the radios) is not built yet; "
                  "use --dry-run to plan the flight\n";
     return kUsageExit;

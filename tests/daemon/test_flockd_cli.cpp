@@ -93,6 +93,20 @@ TEST_SUITE("flockd_cli") {
     CHECK(r.output.find("no feasible plan") != std::string::npos);
   }
 
+  TEST_CASE("--simulate flies the plan on the mock radio and prints the metrics") {
+    const auto r = run("--config " + kDemo + " --simulate");
+    CHECK(r.status == 0);
+    CHECK(r.output.find("feasible: yes") != std::string::npos);
+    CHECK(r.output.find("simulated flight on the mock radio") != std::string::npos);
+    CHECK(r.output.find("ref. error") != std::string::npos);
+  }
+
+  TEST_CASE("without --dry-run or --simulate flockd says the live station is not built") {
+    const auto r = run("--config " + kDemo);
+    CHECK(r.status == 64);
+    CHECK(r.output.find("not built yet") != std::string::npos);
+  }
+
   TEST_CASE("a malformed --set is a usage error") {
     const auto r = run("--config " + kDemo + " --dry-run --set nonsense");
     CHECK(r.status == 64);
