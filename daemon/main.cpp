@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
   std::string config_path;
   std::vector<std::string> sets;
   bool check = false, print = false, dry_run = false, simulate = false;
-  std::string out_path;
+  std::string out_path, capture_path;
   app.add_option("-c,--config", config_path, "flight and station config (YAML)")->required();
   app.add_option("--set", sets, "override a config key: --set trajectory.max_speed=1.0")
       ->type_name("KEY=VALUE");
@@ -30,6 +30,9 @@ int main(int argc, char** argv) {
   app.add_flag("--print-config", print, "print the merged, defaulted config and exit");
   app.add_flag("--dry-run", dry_run, "plan the flight, print its figures, fly nothing");
   app.add_option("--out", out_path, "with --dry-run: write the references as CSV")
+      ->type_name("FILE");
+  app.add_option("--capture", capture_path,
+                 "with --simulate: write every radio exchange as JSON lines (docs/capture.md)")
       ->type_name("FILE");
   app.add_flag("--simulate", simulate,
                "plan, then fly the plan on the mock radio and print the Reynolds metrics");
@@ -93,12 +96,19 @@ int main(int argc, char** argv) {
     std::cout << "wrote " << rows << " rows to " << out_path << '\n';
   }
   if (simulate) {
-    auto flown = daemon::fly_on_mock(cfg, flight->plan);
+    auto flown = daemon::fly_on_mock(cfg, flight->plan, capture_path);
     if (!flown) {
       std::cerr << "flockd: simulation failed: " << flown.error() << '\n';
       return kInfeasibleExit;
     }
     daemon::print_metrics_table(std::cout, cfg, *flown);
+    if (!capture_path.empty()) {
+      std::cout << "wrote " << flown->capture_lines << " radio exchanges to " << capture_path
+                << " (flockd-capture prints them)\n";
+    }
+  } else if (!capture_path.empty()) {
+    std::cerr << "flockd: --capture needs --simulate (the live station is not built yet)\n";
+    return kUsageExit;
   }
   return flight->report.feasible ? 0 : kInfeasibleExit;
 }

@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "base/clock.hpp"
+#include "crtp/capture.hpp"
 #include "crtp/link.hpp"
 #include "crtp/mock_crazyradio.hpp"
 #include "crtp/radio_medium.hpp"
@@ -54,8 +55,15 @@ std::string fmt(const char* f, double a, double b) {
 }  // namespace
 
 Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
-                                    const formation::FlightPlan& plan) {
+                                    const formation::FlightPlan& plan,
+                                    const std::string& capture_path) {
   SimulatedClock clock;
+  std::unique_ptr<crtp::CaptureWriter> capture;
+  if (!capture_path.empty()) {
+    auto opened = crtp::CaptureWriter::open(capture_path, clock.now());
+    if (!opened) return unexpected("capture: " + opened.error());
+    capture = std::move(*opened);
+  }
   crtp::RadioMedium medium(clock);
   crtp::MockUsbBackend backend;
   std::map<int, std::unique_ptr<crtp::RadioScheduler>> radios;
@@ -68,7 +76,7 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
     crtp::RadioSchedulerConfig rc;
     rc.serial = serial;
     rc.radio_index = r.id;
-    radios[r.id] = std::make_unique<crtp::RadioScheduler>(backend, clock, rc, nullptr);
+    radios[r.id] = std::make_unique<crtp::RadioScheduler>(backend, clock, rc, capture.get());
   }
 
   const std::size_t n = cfg.drones.size();
@@ -137,6 +145,11 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
   crtp::run_until(all, clock.now() + 100ms);
 
   out.metrics = metrics.summary();
+  if (capture) {
+    capture->flush();
+    if (capture->write_errors() > 0) return unexpected("capture: write errors in " + capture_path);
+    out.capture_lines = capture->lines();
+  }
   out.simulated_s = to_seconds(clock.now() - t0);
   for (auto& l : links) {
     const auto c = l->stats().counters;

@@ -23,12 +23,15 @@ struct SimFlightResult {
   std::vector<double> ack_rate;                 // per drone, over the flight
   std::vector<std::uint64_t> setpoints_sent;    // per drone, acked
   double simulated_s = 0.0;
+  std::uint64_t capture_lines = 0;  // 0 without a capture
 };
 
 // Every radio of the config is simulated (a Crazyradio 2.0), every drone a simulated
-// Crazyflie at its initial position.
+// Crazyflie at its initial position. With `capture_path`, every USB exchange is written
+// there as JSON lines (docs/capture.md).
 Result<SimFlightResult> fly_on_mock(const config::FlightConfig& config,
-                                    const formation::FlightPlan& plan);
+                                    const formation::FlightPlan& plan,
+                                    const std::string& capture_path = {});
 
 // The paper's table: per drone cohesion, reference error, separation to each other drone,
 // alignment, as mean ± std.

@@ -1,7 +1,7 @@
 flockd_unit_test(test_daemon
   SOURCES test_flight_planner.cpp test_flockd_cli.cpp test_sim_flight.cpp
   LIBS flockd_daemon)
-add_dependencies(test_daemon flockd)
+add_dependencies(test_daemon flockd flockd-capture)
 target_compile_definitions(test_daemon PRIVATE FLOCKD_EXE="$<TARGET_FILE:flockd>")
 
 # flockd-capture on a capture written by the real scheduler's format.

@@ -101,6 +101,32 @@ TEST_SUITE("flockd_cli") {
     CHECK(r.output.find("ref. error") != std::string::npos);
   }
 
+  TEST_CASE("--capture writes every radio exchange, and flockd-capture reads them all") {
+    const auto dir = std::filesystem::temp_directory_path() / "flockd-cli-test";
+    std::filesystem::create_directories(dir);
+    const auto cap = dir / "flight.jsonl";
+    std::filesystem::remove(cap);
+    const auto r = run("--config " + kDemo + " --simulate --capture " + cap.string());
+    CHECK(r.status == 0);
+    CHECK(r.output.find("radio exchanges to") != std::string::npos);
+    std::ifstream in(cap);
+    std::string line;
+    std::size_t lines = 0, setpoints = 0;
+    while (std::getline(in, line)) {
+      ++lines;
+      // Full-state setpoints: port 7 channel 0, type 6, with the safelink bits anywhere.
+      if (line.find("\"tx\":\"7") != std::string::npos) ++setpoints;
+    }
+    CHECK(lines > 10000);  // 3 drones x 100 Hz x 48 s, plus polls and the handshake
+    CHECK(setpoints > 3 * 4000);
+    const std::string tool = std::filesystem::path(FLOCKD_EXE).parent_path() / "flockd-capture";
+    FILE* p = popen((tool + " " + cap.string() + " > /dev/null 2>&1").c_str(), "r");
+    REQUIRE(p != nullptr);
+    const int st = pclose(p);
+    CHECK(WIFEXITED(st));
+    CHECK(WEXITSTATUS(st) == 0);  // every line is a capture record
+  }
+
   TEST_CASE("without --dry-run or --simulate flockd says the live station is not built") {
     const auto r = run("--config " + kDemo);
     CHECK(r.status == 64);
