@@ -29,7 +29,7 @@ namespace {
 
 // A rest-to-rest vertical move of `height` whose peak speed is `speed`.
 double vertical_duration(double height, double speed) {
-  return std::max(0.5, 1.875 * std::abs(height) / speed);
+  return std::max(0.5, kQuinticPeakSpeed * std::abs(height) / speed);
 }
 
 void vertical(double t, double duration, double z0, double z1, double& z, double& vz, double& az) {
@@ -90,6 +90,7 @@ Result<FlightPlan> FlightPlan::build(const FlightPlanSpec& spec) {
   if (!assembly) return unexpected("assembly: " + assembly.error());
   plan.assembly_ = std::move(*assembly);
   plan.slots_ = plan.assembly_.targets();
+  for (const auto& slot : plan.slots_) plan.slot_states_.push_back(SlotState::at_rest(slot));
 
   plan.t_fly_ = plan.assembly_.t_end();
   plan.t_land_ = plan.t_fly_ + plan.trajectory_.duration();
@@ -137,7 +138,8 @@ void FlightPlan::sample(double t, std::span<Reference> out) const {
     }
     case FlightPhase::fly: {
       const VcState vc = vc_at(t);
-      for (std::size_t i = 0; i < n; ++i) out[i] = reference_for(vc, SlotState::at_rest(slots_[i]));
+      // The flight phase is the one that runs every tick: the VC's rotation once per tick.
+      compute_references(vc, slot_states_, out);
       return;
     }
     case FlightPhase::land:

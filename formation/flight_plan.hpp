@@ -60,6 +60,7 @@ class FlightPlan {
   VcTrajectory trajectory_ = VcTrajectory::stationary(Vec3::Zero(), 0.0);
   Transition assembly_;
   std::vector<Slot> slots_;
+  std::vector<SlotState> slot_states_;  // slots_ at rest, for compute_references
   std::vector<Reference> landing_from_;
 };
 

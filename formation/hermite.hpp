@@ -4,6 +4,12 @@
 
 namespace flockd::formation {
 
+// Peaks of the rest-to-rest quintic over a distance d in a time T: speed 15/8 d/T,
+// acceleration 10/sqrt(3) d/T^2. Durations that respect a speed or an acceleration
+// limit follow from them.
+inline constexpr double kQuinticPeakSpeed = 1.875;
+inline constexpr double kQuinticPeakAccel = 5.773502691896258;
+
 class Hermite5 {
  public:
   // u in [0, 1] across an interval of length h.

@@ -71,9 +71,8 @@ double stage_duration(const std::vector<SlotState>& from, const std::vector<Slot
     dmax = std::max(dmax, (to[i].offset - from[i].offset).norm());
     moving_start = moving_start || !at_rest(from[i]);
   }
-  // Peaks of the rest-to-rest quintic: 15/8 d/T in speed, 10/sqrt(3) d/T^2 in acceleration.
-  double T = std::max({lim.min_duration, 1.875 * dmax / lim.max_relative_speed,
-                       std::sqrt(5.773502691896258 * dmax / lim.max_relative_accel)});
+  double T = std::max({lim.min_duration, kQuinticPeakSpeed * dmax / lim.max_relative_speed,
+                       std::sqrt(kQuinticPeakAccel * dmax / lim.max_relative_accel)});
   if (!moving_start) return T;
   for (; T < lim.max_duration; T *= 1.05) {
     bool ok = true;
