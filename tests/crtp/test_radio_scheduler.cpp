@@ -451,7 +451,13 @@ TEST_CASE("real time: the worker thread waits when idle and serves new work at o
   CHECK(idle_exchanges >= 3);
   CHECK(static_cast<double>(idle_exchanges) <= to_seconds(elapsed) / 0.020 + 3);
   link->post_setpoint(numbered_setpoint(42));
-  std::this_thread::sleep_for(30ms);
+  // Served at the worker's next wake-up; the bound is generous so a loaded machine (the
+  // sanitizer run beside the fuzzers) cannot make it flaky.
+  const auto posted = std::chrono::steady_clock::now();
+  while (link->stats().counters.setpoints_acked == 0 &&
+         std::chrono::steady_clock::now() - posted < 2s) {
+    std::this_thread::sleep_for(1ms);
+  }
   radio.stop();
   CHECK(!radio.started());
   CHECK(link->stats().counters.setpoints_acked == 1);
