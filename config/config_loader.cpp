@@ -40,9 +40,9 @@ std::string to_string(const std::vector<Diagnostic>& diagnostics) {
 
 namespace {
 
-const std::vector<std::string> kSections = {"stream",     "radios",    "drones", "formation",
-                                            "trajectory", "mission",   "health", "control",
-                                            "recording",  "simulation"};
+const std::vector<std::string> kSections = {"stream",     "radios",    "drones",    "formation",
+                                            "trajectory", "mission",   "health",    "telemetry",
+                                            "control",    "recording", "simulation"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock};
@@ -53,6 +53,13 @@ constexpr std::array kLayerShapes{ShapeKind::polygon, ShapeKind::line, ShapeKind
                                   ShapeKind::wedge};
 constexpr std::array kLineAxes{LineAxis::lateral, LineAxis::longitudinal, LineAxis::vertical};
 constexpr std::array kYawModes{YawMode::path_facing, YawMode::fixed, YawMode::waypoints};
+constexpr std::array kScriptActions{
+    ScriptAction::takeoff, ScriptAction::assemble,  ScriptAction::go,     ScriptAction::pause,
+    ScriptAction::resume,  ScriptAction::formation, ScriptAction::detach, ScriptAction::attach,
+    ScriptAction::land,    ScriptAction::estop,     ScriptAction::wait,   ScriptAction::fault};
+constexpr std::array kSimFaults{SimFault::dead,    SimFault::alive,  SimFault::loss,
+                                SimFault::latency, SimFault::reboot, SimFault::unplug,
+                                SimFault::replug,  SimFault::stall};
 
 // The brief's default: a polygon whose radius is d_max, as in the paper.
 constexpr double kDefaultDMax = 1.414;
@@ -77,6 +84,67 @@ std::vector<std::string> shape_keys(ShapeKind k) {
       return {"offsets"};
   }
   return {};
+}
+
+// Why a key of another shape is not read here: "does not apply to shape polygon (it is a key
+// of line, grid, wedge)"; nullopt for a key no shape has.
+std::optional<std::string> other_shape_key(ShapeKind kind, std::string_view key) {
+  std::string users;
+  for (ShapeKind k : kShapeKinds) {
+    const auto keys = shape_keys(k);
+    if (std::find(keys.begin(), keys.end(), key) != keys.end()) {
+      users += (users.empty() ? "" : ", ") + std::string(to_string(k));
+    }
+  }
+  if (users.empty()) return std::nullopt;
+  return "does not apply to shape " + std::string(to_string(kind)) + " (it is a key of " + users +
+         ")";
+}
+
+// The keys a script step takes besides `do`; for a fault, the ones of its kind.
+std::vector<std::string> step_keys(ScriptAction a) {
+  switch (a) {
+    case ScriptAction::formation:
+      return {"after_s", "shape"};
+    case ScriptAction::detach:
+    case ScriptAction::attach:
+    case ScriptAction::land:
+    case ScriptAction::estop:
+      return {"after_s", "drone"};
+    case ScriptAction::wait:
+      return {"after_s", "duration_s"};
+    case ScriptAction::fault:
+      return {"after_s", "fault", "drone", "radio", "value"};
+    case ScriptAction::takeoff:
+    case ScriptAction::assemble:
+    case ScriptAction::go:
+    case ScriptAction::pause:
+    case ScriptAction::resume:
+      break;
+  }
+  return {"after_s"};
+}
+
+std::vector<std::string> fault_keys(SimFault f) {
+  if (is_dongle_fault(f)) return {"after_s", "fault", "radio"};
+  if (f == SimFault::loss || f == SimFault::latency) return {"after_s", "fault", "drone", "value"};
+  return {"after_s", "fault", "drone"};
+}
+
+// Every key of any step.
+const std::vector<std::string> kStepKeys = {"after_s", "duration_s", "drone", "radio",
+                                            "fault",   "value",      "shape"};
+
+// Actions that need the swarm in the air.
+bool is_airborne(ScriptAction a) {
+  return a == ScriptAction::assemble || a == ScriptAction::go || a == ScriptAction::formation ||
+         a == ScriptAction::pause || a == ScriptAction::resume;
+}
+
+// A step written as a bare action name cannot give the keys these need.
+bool needs_keys(ScriptAction a) {
+  return a == ScriptAction::formation || a == ScriptAction::detach || a == ScriptAction::attach ||
+         a == ScriptAction::wait || a == ScriptAction::fault;
 }
 
 std::string join(const std::vector<std::string>& words) {
@@ -149,14 +217,27 @@ class ConfigReader {
   void check_drone_radios(const std::vector<RadioConfig>& radios);
   void read_formation(const std::optional<Field>& f, FormationConfig& fc);
   void read_shape_keys(MapReader& m, ShapeKind kind, formation::ShapeSpec& s);
+  // The cross-key rules and the slots for the number of drones; errors at `field`'s key.
+  bool check_feasible(const Field& field, const formation::ShapeSpec& shape,
+                      const formation::FormationLimits& limits);
   void read_trajectory(const Field& f, formation::TrajectorySpec& t);
   std::optional<formation::WaypointsSegment> read_waypoints(const Field& f,
                                                             std::optional<bool> with_yaw);
   std::optional<formation::WaypointsSegment> read_waypoints_file(const Field& f,
                                                                  std::optional<bool> with_yaw);
   std::optional<formation::SegmentSpec> read_segment(const Field& f, std::optional<bool> with_yaw);
-  void read_mission(const std::optional<Field>& f, MissionConfig& m, std::size_t drone_count);
+  void read_mission(const std::optional<Field>& f, FlightConfig& cfg);
+  void read_script(const Field& f, const FlightConfig& cfg, std::vector<ScriptStep>& script);
+  std::optional<ScriptStep> read_step(const Field& item, const FlightConfig& cfg);
+  std::optional<formation::ShapeSpec> read_step_shape(const Field& f,
+                                                      const formation::FormationLimits& limits);
+  // A step's drone: a declared name. Its index in cfg.drones, or nullopt (reported).
+  std::optional<std::size_t> read_drone_name(const Field& f, const FlightConfig& cfg,
+                                             std::string& out);
+  // A simulated fault on a drone or a radio needs driver: mock.
+  void check_mock_drone(const Field& f, const FlightConfig& cfg, std::size_t drone);
   void read_health(const std::optional<Field>& f, HealthConfig& h, double rate_hz);
+  void read_telemetry(const Field& f, TelemetryConfig& t);
   void read_control(const Field& f, ControlConfig& c);
   void read_recording(const Field& f, RecordingConfig& r);
   void read_simulation(const Field& f, SimulationConfig& s);
@@ -171,6 +252,7 @@ class ConfigReader {
   Field root_field_;
   bool radios_declared_ = false;
   bool radios_ok_ = true;
+  bool formation_ok_ = false;  // the formation section read without errors
   std::vector<SeenDrone> seen_drones_;
 };
 
@@ -210,8 +292,9 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
   check_drone_radios(cfg.radios);
   read_formation(top.get("formation"), cfg.formation);
   if (auto f = top.require("trajectory")) read_trajectory(*f, cfg.trajectory);
-  read_mission(top.get("mission"), cfg.mission, cfg.drones.size());
+  read_mission(top.get("mission"), cfg);
   read_health(top.get("health"), cfg.health, cfg.stream.rate_hz);
+  if (auto f = top.get("telemetry")) read_telemetry(*f, cfg.telemetry);
   if (auto f = top.get("control")) read_control(*f, cfg.control);
   if (auto f = top.get("recording")) read_recording(*f, cfg.recording);
   if (auto f = top.get("simulation")) read_simulation(*f, cfg.simulation);
@@ -224,6 +307,8 @@ void ConfigReader::read_stream(const Field& f, StreamConfig& s) {
   m.number("rate_hz", s.rate_hz, Range::positive(1000));
   m.enumeration("setpoint", s.setpoint, kSetpointKinds);
   m.number("lookahead_s", s.lookahead_s, Range::closed(0, 1));
+  m.integer("priority", s.priority, 0, 99);
+  m.boolean("lock_memory", s.lock_memory);
   m.finish();
 }
 
@@ -437,35 +522,33 @@ void ConfigReader::read_formation(const std::optional<Field>& f, FormationConfig
     }
   }
   const ShapeKind kind = fc.shape.kind;
-  m.finish([&](std::string_view key) -> std::optional<std::string> {
-    std::string users;
-    for (ShapeKind k : kShapeKinds) {
-      const auto keys = shape_keys(k);
-      if (std::find(keys.begin(), keys.end(), key) != keys.end()) {
-        users += (users.empty() ? "" : ", ") + std::string(to_string(k));
-      }
-    }
-    if (users.empty()) return std::nullopt;
-    return "does not apply to shape " + std::string(to_string(kind)) + " (it is a key of " + users +
-           ")";
-  });
+  m.finish([&](std::string_view key) { return other_shape_key(kind, key); });
 
   if (!m.valid() || sink_.count() != errors_before) return;
+  formation_ok_ = true;
+  check_feasible(field, fc.shape, fc.limits);
+}
+
+bool ConfigReader::check_feasible(const Field& field, const formation::ShapeSpec& shape,
+                                  const formation::FormationLimits& limits) {
+  const ShapeKind kind = shape.kind;
   const bool polygon = kind == ShapeKind::polygon ||
-                       (kind == ShapeKind::layers && fc.shape.layer_shape == ShapeKind::polygon);
-  if (polygon && fc.shape.radius == 0.0 && fc.shape.side == 0.0 && !fc.limits.d_max) {
+                       (kind == ShapeKind::layers && shape.layer_shape == ShapeKind::polygon);
+  if (polygon && shape.radius == 0.0 && shape.side == 0.0 && !limits.d_max) {
     sink_.section_error(field.path, field.key_mark,
                         "a polygon needs radius or side when d_max is null (its radius is d_max)");
-    return;
+    return false;
   }
-  if (seen_drones_.empty()) return;
-  const formation::FormationShape shape(fc.shape, fc.limits);
-  auto slots = shape.slots(seen_drones_.size());
+  if (seen_drones_.empty()) return true;
+  const formation::FormationShape geometry(shape, limits);
+  auto slots = geometry.slots(seen_drones_.size());
   if (!slots) {
     sink_.section_error(field.path, field.key_mark,
                         "infeasible for " + std::to_string(seen_drones_.size()) +
                             " drones: " + slots.error().message);
+    return false;
   }
+  return true;
 }
 
 std::optional<formation::WaypointsSegment> ConfigReader::read_waypoints(
@@ -697,9 +780,10 @@ void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t)
   if (!built) sink_.section_error(f.path, f.key_mark, built.error());
 }
 
-void ConfigReader::read_mission(const std::optional<Field>& f, MissionConfig& mc,
-                                std::size_t drone_count) {
+void ConfigReader::read_mission(const std::optional<Field>& f, FlightConfig& cfg) {
   if (!f) return;
+  MissionConfig& mc = cfg.mission;
+  const std::size_t drone_count = cfg.drones.size();
   MapReader m(sink_, *f);
   m.number("takeoff_height", mc.takeoff_height, Range::positive(10));
   m.number("takeoff_speed", mc.takeoff_speed, Range::positive(2));
@@ -715,6 +799,7 @@ void ConfigReader::read_mission(const std::optional<Field>& f, MissionConfig& mc
     }
   }
   m.number("keep_out_radius", mc.keep_out_radius, Range::positive(10));
+  m.number("connect_timeout_s", mc.connect_timeout_s, Range::positive(60));
   if (auto tf = m.get("transition")) {
     MapReader t(sink_, *tf);
     auto& tl = mc.transition;
@@ -730,7 +815,244 @@ void ConfigReader::read_mission(const std::optional<Field>& f, MissionConfig& mc
     }
     t.finish();
   }
+  if (auto sf = m.get("script")) read_script(*sf, cfg, mc.script);
   m.finish();
+}
+
+void ConfigReader::read_script(const Field& f, const FlightConfig& cfg,
+                               std::vector<ScriptStep>& script) {
+  script.clear();
+  if (f.node.IsNull()) return;  // `script:` with nothing: no script
+  auto items = read_sequence(sink_, f);
+  if (!items) return;
+  bool took_off = false;
+  bool reported_order = false;
+  for (const Field& item : *items) {
+    auto step = read_step(item, cfg);
+    if (!step) continue;
+    if (step->action == ScriptAction::takeoff) {
+      took_off = true;
+    } else if (is_airborne(step->action) && !took_off && !reported_order) {
+      sink_.error(item.path, item.mark(),
+                  "'" + std::string(to_string(step->action)) +
+                      "' needs the drones in the air, but no takeoff comes before it: takeoff "
+                      "first");
+      reported_order = true;
+    }
+    script.push_back(std::move(*step));
+  }
+}
+
+std::optional<ScriptStep> ConfigReader::read_step(const Field& item, const FlightConfig& cfg) {
+  std::vector<std::string> names;
+  for (ScriptAction a : kScriptActions) names.emplace_back(to_string(a));
+  const auto action_of = [&](const Field& f) -> std::optional<ScriptAction> {
+    if (!f.node.IsScalar()) {
+      sink_.error(f.path, f.mark(),
+                  "expected an action (" + join(names) + "), got " + describe(f.node));
+      return std::nullopt;
+    }
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      if (f.node.Scalar() == names[i]) return kScriptActions[i];
+    }
+    sink_.error(f.path, f.mark(),
+                "unknown action " + describe(f.node) + suggestion_for(f.node.Scalar(), names));
+    return std::nullopt;
+  };
+
+  ScriptStep step;
+  const YAML::Mark at = item.mark();
+  // A step given with --set has no line in the file.
+  step.line = sink_.override_for(item.path) == nullptr && at.line >= 0 ? at.line + 1 : 0;
+
+  if (item.node.IsScalar()) {  // - takeoff
+    auto action = action_of(item);
+    if (!action) return std::nullopt;
+    step.action = *action;
+    if (needs_keys(*action)) {
+      const std::string name(to_string(*action));
+      const std::string keys =
+          *action == ScriptAction::fault ? "fault, drone or radio" : step_keys(*action)[1];
+      sink_.error(item.path, at,
+                  "'" + name + "' needs " + keys + ": write the step as a map, {do: " + name +
+                      ", " +
+                      (*action == ScriptAction::fault ? std::string("fault: ..., drone: ...")
+                                                      : keys + ": ...") +
+                      "}");
+      return std::nullopt;
+    }
+    return step;
+  }
+  if (!item.node.IsMap()) {
+    sink_.error(item.path, at,
+                "expected a step: an action name or a map with do: and the step's keys, got " +
+                    describe(item.node));
+    return std::nullopt;
+  }
+
+  const std::size_t errors_before = sink_.count();
+  MapReader m(sink_, item);
+  std::optional<ScriptAction> action;
+  if (auto d = m.require("do")) action = action_of(*d);
+  if (!action) {
+    for (const auto& k : kStepKeys) m.ignore(k);
+    m.finish();
+    return std::nullopt;
+  }
+  step.action = *action;
+  if (auto a = m.get("after_s")) {
+    if (auto v = read_number(sink_, *a, Range::at_least(0))) step.after_s = *v;
+  }
+  std::optional<SimFault> fault;
+  switch (*action) {
+    case ScriptAction::wait:
+      if (auto v = required_number(m, "duration_s", Range::positive())) step.duration_s = *v;
+      break;
+    case ScriptAction::detach:
+    case ScriptAction::attach:
+      if (auto d = m.require("drone")) read_drone_name(*d, cfg, step.drone);
+      break;
+    case ScriptAction::land:
+    case ScriptAction::estop:
+      if (auto d = m.get("drone")) read_drone_name(*d, cfg, step.drone);
+      break;
+    case ScriptAction::formation:
+      if (auto s = m.require("shape")) step.shape = read_step_shape(*s, cfg.formation.limits);
+      break;
+    case ScriptAction::fault: {
+      if (auto ff = m.require("fault")) fault = read_enum<SimFault>(sink_, *ff, kSimFaults);
+      if (!fault) {
+        for (const auto& k : fault_keys(SimFault::dead)) m.ignore(k);
+        m.ignore("radio");
+        m.ignore("value");
+        break;
+      }
+      step.fault = *fault;
+      if (is_dongle_fault(*fault)) {
+        auto r = m.require("radio");
+        if (!r) break;
+        auto id = read_integer(sink_, *r, 0, kMaxRadioId);
+        if (!id) break;
+        step.radio = static_cast<int>(*id);
+        if (!radios_ok_) break;
+        const auto radio = std::find_if(cfg.radios.begin(), cfg.radios.end(),
+                                        [&](const RadioConfig& rc) { return rc.id == *id; });
+        if (radio == cfg.radios.end()) {
+          std::string declared;
+          for (const auto& rc : cfg.radios) {
+            declared += (declared.empty() ? "" : ", ") + std::to_string(rc.id);
+          }
+          sink_.error(r->path, r->mark(),
+                      "radio " + std::to_string(*id) + " is not declared in radios (" +
+                          (radios_declared_ ? "declared: " + declared
+                                            : std::string("radios is left out, so there is "
+                                                          "only one crazyradio with id 0")) +
+                          ")");
+        } else if (radio->driver != RadioDriver::mock) {
+          sink_.error(r->path, r->mark(),
+                      "simulated faults need the mock radio, but radio " + std::to_string(*id) +
+                          " is driver: " + std::string(to_string(radio->driver)));
+        }
+      } else {
+        if (auto d = m.require("drone")) {
+          if (auto index = read_drone_name(*d, cfg, step.drone)) check_mock_drone(*d, cfg, *index);
+        }
+        if (*fault == SimFault::loss || *fault == SimFault::latency) {
+          if (auto v = required_number(m, "value", Range::closed(0, 1))) step.value = *v;
+        }
+      }
+      break;
+    }
+    case ScriptAction::takeoff:
+    case ScriptAction::assemble:
+    case ScriptAction::go:
+    case ScriptAction::pause:
+    case ScriptAction::resume:
+      break;
+  }
+  const std::string name(to_string(*action));
+  m.finish([&](std::string_view key) -> std::optional<std::string> {
+    if (std::find(kStepKeys.begin(), kStepKeys.end(), key) == kStepKeys.end()) return std::nullopt;
+    if (fault) {
+      return "not used by the '" + std::string(to_string(*fault)) + "' fault (it takes " +
+             join(fault_keys(*fault)) + ")";
+    }
+    return "not used by '" + name + "' (it takes " + join(step_keys(*action)) + ")";
+  });
+  if (sink_.count() != errors_before) return std::nullopt;
+  return step;
+}
+
+std::optional<std::size_t> ConfigReader::read_drone_name(const Field& f, const FlightConfig& cfg,
+                                                         std::string& out) {
+  auto v = read_string(sink_, f);
+  if (!v) return std::nullopt;
+  out = *v;
+  std::vector<std::string> names;
+  for (std::size_t i = 0; i < cfg.drones.size(); ++i) {
+    if (cfg.drones[i].name == *v) return i;
+    names.push_back(cfg.drones[i].name);
+  }
+  if (!cfg.drones.empty()) {
+    sink_.error(f.path, f.mark(),
+                "no drone is named " + describe(f.node) + suggestion_for(*v, names));
+  }
+  return std::nullopt;
+}
+
+void ConfigReader::check_mock_drone(const Field& f, const FlightConfig& cfg, std::size_t drone) {
+  if (!radios_ok_ || drone >= seen_drones_.size() || !seen_drones_[drone].uri) return;
+  const auto& dongle = seen_drones_[drone].uri->dongle;
+  const auto radio = std::find_if(cfg.radios.begin(), cfg.radios.end(), [&](const RadioConfig& r) {
+    if (const int* index = std::get_if<int>(&dongle)) return r.id == *index;
+    return r.serial == std::get<std::string>(dongle);
+  });
+  if (radio == cfg.radios.end() || radio->driver == RadioDriver::mock) return;  // reported
+  sink_.error(f.path, f.mark(),
+              "simulated faults need the mock radio, but " + cfg.drones[drone].name +
+                  " is on radio " + std::to_string(radio->id) +
+                  ", which is driver: " + std::string(to_string(radio->driver)));
+}
+
+std::optional<formation::ShapeSpec> ConfigReader::read_step_shape(
+    const Field& f, const formation::FormationLimits& limits) {
+  const std::size_t errors_before = sink_.count();
+  MapReader m(sink_, f);
+  if (!m.valid()) return std::nullopt;
+  if (f.node.IsNull()) {
+    sink_.error(f.path, f.mark(), "expected a map: the shape's type and keys, {type: line, ...}");
+    return std::nullopt;
+  }
+  formation::ShapeSpec s;
+  bool type_ok = false;
+  if (auto t = m.require("type")) {
+    if (auto k = read_enum<ShapeKind>(sink_, *t, kShapeKinds)) {
+      s.kind = *k;
+      type_ok = true;
+    }
+  }
+  m.angle("phase", s.phase, Range::closed(-360, 360));
+  if (type_ok) {
+    read_shape_keys(m, s.kind, s);
+  } else {
+    for (ShapeKind k : kShapeKinds) {
+      for (const auto& key : shape_keys(k)) m.ignore(key);
+    }
+  }
+  const ShapeKind kind = s.kind;
+  m.finish([&](std::string_view key) -> std::optional<std::string> {
+    if (key == "d_min" || key == "d_max") {
+      return std::string(
+          "formation.d_min and formation.d_max hold for every shape of the "
+          "flight; set them in formation");
+    }
+    if (key == "shape") return std::string("a step's shape is named by type: here");
+    return other_shape_key(kind, key);
+  });
+  if (!type_ok || sink_.count() != errors_before) return std::nullopt;
+  // The formation's limits are checked with formation; wrong ones would say nothing here.
+  if (formation_ok_ && !check_feasible(f, s, limits)) return std::nullopt;
+  return s;
 }
 
 void ConfigReader::read_health(const std::optional<Field>& f, HealthConfig& h, double rate_hz) {
@@ -742,6 +1064,7 @@ void ConfigReader::read_health(const std::optional<Field>& f, HealthConfig& h, d
   // motors after 2 s: a loss noticed later than that is noticed too late.
   m.number("lost_after_s", h.lost_after_s, Range::positive(2));
   m.enumeration("on_link_back", h.on_link_back, kLostPolicies);
+  m.boolean("estop_watchdog", h.estop_watchdog);
   m.finish();
   if (sink_.count() != errors_before) return;
   const auto at = [&](std::string_view key) {
@@ -759,6 +1082,23 @@ void ConfigReader::read_health(const std::optional<Field>& f, HealthConfig& h, d
                 "must be longer than one setpoint period (1 / stream.rate_hz = " +
                     format_number(1.0 / rate_hz) + " s), got " + format_number(h.degraded_after_s));
   }
+}
+
+void ConfigReader::read_telemetry(const Field& f, TelemetryConfig& t) {
+  MapReader m(sink_, f);
+  if (auto p = m.get("period_s")) {
+    const Range range = Range::closed(0.01, 1);
+    if (auto v = read_number(sink_, *p)) {
+      if (*v == 0.0 || range.contains(*v)) {
+        t.period_s = *v;
+      } else {
+        sink_.error(
+            p->path, p->mark(),
+            "must be 0 (no telemetry) or in " + range.to_string() + ", got " + format_number(*v));
+      }
+    }
+  }
+  m.finish();
 }
 
 void ConfigReader::read_control(const Field& f, ControlConfig& c) {

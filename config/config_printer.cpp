@@ -111,44 +111,89 @@ class Writer {
   std::string out_;
 };
 
-void shape_keys(Writer& w, formation::ShapeKind kind, const formation::ShapeSpec& s) {
+// The keys of one shape, at `indent` (formation: 2; a script step's shape: 8).
+void shape_keys(Writer& w, formation::ShapeKind kind, const formation::ShapeSpec& s, int indent) {
   using formation::ShapeKind;
   switch (kind) {
     case ShapeKind::polygon:
-      w.key(2, "radius", number(s.radius));
-      w.key(2, "side", number(s.side));
+      w.key(indent, "radius", number(s.radius));
+      w.key(indent, "side", number(s.side));
       break;
     case ShapeKind::line:
-      w.key(2, "spacing", number(s.spacing));
-      w.key(2, "axis", to_string(s.axis));
+      w.key(indent, "spacing", number(s.spacing));
+      w.key(indent, "axis", to_string(s.axis));
       break;
     case ShapeKind::grid:
-      w.key(2, "spacing", number(s.spacing));
-      w.key(2, "columns", std::to_string(s.columns));
+      w.key(indent, "spacing", number(s.spacing));
+      w.key(indent, "columns", std::to_string(s.columns));
       break;
     case ShapeKind::wedge:
-      w.key(2, "spacing", number(s.spacing));
-      w.key(2, "angle", degrees(s.wedge_angle));
+      w.key(indent, "spacing", number(s.spacing));
+      w.key(indent, "angle", degrees(s.wedge_angle));
       break;
     case ShapeKind::layers:
-      w.key(2, "layers", std::to_string(s.layer_count));
-      w.key(2, "layer_spacing", number(s.layer_spacing));
-      w.key(2, "layer_shape", to_string(s.layer_shape));
+      w.key(indent, "layers", std::to_string(s.layer_count));
+      w.key(indent, "layer_spacing", number(s.layer_spacing));
+      w.key(indent, "layer_shape", to_string(s.layer_shape));
       // A layer shape is never layers or offsets (the loader refuses them).
       if (s.layer_shape != ShapeKind::layers && s.layer_shape != ShapeKind::offsets) {
-        shape_keys(w, s.layer_shape, s);
+        shape_keys(w, s.layer_shape, s, indent);
       }
       break;
     case ShapeKind::offsets: {
-      w.open(2, "offsets");
+      w.open(indent, "offsets");
       for (const auto& slot : s.offsets) {
         std::string row = "[" + number(slot.offset.x()) + ", " + number(slot.offset.y()) + ", " +
                           number(slot.offset.z());
         if (slot.yaw != 0.0) row += ", " + degrees(slot.yaw);
-        w.raw("    - " + row + "]\n");
+        w.raw(std::string(indent + 2, ' ') + "- " + row + "]\n");
       }
       break;
     }
+  }
+}
+
+// One step of mission.script, as a map with only the keys its action takes.
+void script_step(Writer& w, const ScriptStep& s) {
+  w.item(4, "do", to_string(s.action));
+  if (s.after_s) w.key(6, "after_s", number(*s.after_s));
+  switch (s.action) {
+    case ScriptAction::wait:
+      w.key(6, "duration_s", number(s.duration_s));
+      break;
+    case ScriptAction::detach:
+    case ScriptAction::attach:
+      w.key(6, "drone", quoted(s.drone));
+      break;
+    case ScriptAction::land:
+    case ScriptAction::estop:
+      if (!s.drone.empty()) w.key(6, "drone", quoted(s.drone));
+      break;
+    case ScriptAction::formation:
+      if (s.shape) {
+        w.open(6, "shape");
+        w.key(8, "type", to_string(s.shape->kind));
+        w.key(8, "phase", degrees(s.shape->phase));
+        shape_keys(w, s.shape->kind, *s.shape, 8);
+      }
+      break;
+    case ScriptAction::fault:
+      w.key(6, "fault", to_string(s.fault));
+      if (is_dongle_fault(s.fault)) {
+        w.key(6, "radio", std::to_string(s.radio.value_or(0)));
+      } else {
+        w.key(6, "drone", quoted(s.drone));
+        if (s.fault == SimFault::loss || s.fault == SimFault::latency) {
+          w.key(6, "value", number(s.value));
+        }
+      }
+      break;
+    case ScriptAction::takeoff:
+    case ScriptAction::assemble:
+    case ScriptAction::go:
+    case ScriptAction::pause:
+    case ScriptAction::resume:
+      break;
   }
 }
 
@@ -201,6 +246,8 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "rate_hz", number(c.stream.rate_hz));
   w.key(2, "setpoint", to_string(c.stream.setpoint));
   w.key(2, "lookahead_s", number(c.stream.lookahead_s));
+  w.key(2, "priority", std::to_string(c.stream.priority));
+  w.key(2, "lock_memory", boolean(c.stream.lock_memory));
 
   w.section("radios");
   for (const auto& r : c.radios) {
@@ -223,7 +270,7 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "d_max", f.limits.d_max ? number(*f.limits.d_max) : "null");
   w.key(2, "d_min", number(f.limits.d_min));
   w.key(2, "phase", degrees(f.shape.phase));
-  shape_keys(w, f.shape.kind, f.shape);
+  shape_keys(w, f.shape.kind, f.shape, 2);
 
   const auto& t = c.trajectory;
   w.section("trajectory");
@@ -245,16 +292,27 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "land_speed", number(m.land_speed));
   w.key(2, "min_drones", std::to_string(m.min_drones));
   w.key(2, "keep_out_radius", number(m.keep_out_radius));
+  w.key(2, "connect_timeout_s", number(m.connect_timeout_s));
   w.open(2, "transition");
   w.key(4, "max_relative_speed", number(m.transition.max_relative_speed));
   w.key(4, "max_relative_accel", number(m.transition.max_relative_accel));
   w.key(4, "min_duration", number(m.transition.min_duration));
   w.key(4, "max_duration", number(m.transition.max_duration));
+  if (m.script.empty()) {
+    w.key(2, "script", "[]");
+  } else {
+    w.open(2, "script");
+    for (const auto& step : m.script) script_step(w, step);
+  }
 
   w.section("health");
   w.key(2, "degraded_after_s", number(c.health.degraded_after_s));
   w.key(2, "lost_after_s", number(c.health.lost_after_s));
   w.key(2, "on_link_back", to_string(c.health.on_link_back));
+  w.key(2, "estop_watchdog", boolean(c.health.estop_watchdog));
+
+  w.section("telemetry");
+  w.key(2, "period_s", number(c.telemetry.period_s));
 
   char mode[16];
   std::snprintf(mode, sizeof mode, "\"%04o\"", static_cast<unsigned>(c.control.mode));

@@ -32,4 +32,60 @@ std::string_view to_string(LostPolicy p) {
   return "?";
 }
 
+std::string_view to_string(ScriptAction a) {
+  switch (a) {
+    case ScriptAction::takeoff:
+      return "takeoff";
+    case ScriptAction::assemble:
+      return "assemble";
+    case ScriptAction::go:
+      return "go";
+    case ScriptAction::pause:
+      return "pause";
+    case ScriptAction::resume:
+      return "resume";
+    case ScriptAction::formation:
+      return "formation";
+    case ScriptAction::detach:
+      return "detach";
+    case ScriptAction::attach:
+      return "attach";
+    case ScriptAction::land:
+      return "land";
+    case ScriptAction::estop:
+      return "estop";
+    case ScriptAction::wait:
+      return "wait";
+    case ScriptAction::fault:
+      return "fault";
+  }
+  return "?";
+}
+
+std::string_view to_string(SimFault f) {
+  switch (f) {
+    case SimFault::dead:
+      return "dead";
+    case SimFault::alive:
+      return "alive";
+    case SimFault::loss:
+      return "loss";
+    case SimFault::latency:
+      return "latency";
+    case SimFault::reboot:
+      return "reboot";
+    case SimFault::unplug:
+      return "unplug";
+    case SimFault::replug:
+      return "replug";
+    case SimFault::stall:
+      return "stall";
+  }
+  return "?";
+}
+
+bool is_dongle_fault(SimFault f) {
+  return f == SimFault::unplug || f == SimFault::replug || f == SimFault::stall;
+}
+
 }  // namespace flockd::config

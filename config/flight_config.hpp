@@ -29,6 +29,8 @@ struct StreamConfig {
   double rate_hz = 100.0;  // setpoints per drone per second
   SetpointKind setpoint = SetpointKind::full_state;
   double lookahead_s = 0.0;  // sample references this far ahead of the tick
+  int priority = 0;          // SCHED_FIFO priority of the streaming loop; 0: normal scheduling
+  bool lock_memory = false;  // mlockall at start-up
 };
 
 struct RadioConfig {
@@ -49,6 +51,47 @@ struct FormationConfig {
   formation::FormationLimits limits;
 };
 
+// One step of a scripted mission (mission.script); docs/configuration.md, "Scripted missions".
+enum class ScriptAction {
+  takeoff,
+  assemble,
+  go,
+  pause,
+  resume,
+  formation,
+  detach,
+  attach,
+  land,
+  estop,
+  wait,
+  fault
+};
+std::string_view to_string(ScriptAction a);
+
+// Simulated faults (mock radio only). Drone faults: dead alive loss latency reboot; dongle
+// faults: unplug replug stall.
+enum class SimFault { dead, alive, loss, latency, reboot, unplug, replug, stall };
+std::string_view to_string(SimFault f);
+bool is_dongle_fault(SimFault f);
+
+struct ScriptStep {
+  ScriptAction action = ScriptAction::wait;
+  // Start this long after the previous step started; absent: when the mission has settled
+  // after the previous step.
+  std::optional<double> after_s;
+  double duration_s = 0.0;  // wait: how long (required for wait, > 0)
+  // detach/attach (required), land/estop (optional: one drone), fault (drone faults: required)
+  std::string drone;
+  std::optional<int> radio;         // fault (dongle faults: required, a declared radio id)
+  SimFault fault = SimFault::dead;  // fault (required)
+  // fault loss: probability in [0, 1] (required for loss); latency: seconds in [0, 1]
+  // (required for latency)
+  double value = 0.0;
+  // formation (required): same keys and validation as formation.shape
+  std::optional<formation::ShapeSpec> shape;
+  int line = 0;  // 1-based source line of the step (for logs and errors at run time)
+};
+
 struct MissionConfig {
   double takeoff_height = 1.0;             // m above each drone's initial position
   double takeoff_speed = 0.5;              // m/s
@@ -56,12 +99,19 @@ struct MissionConfig {
   int min_drones = 1;                      // fewer attached drones than this: do not fly / land
   formation::TransitionLimits transition;  // assembly and reshape limits
   double keep_out_radius = 0.6;            // around a lost drone's last position (m)
+  double connect_timeout_s = 3.0;          // start-up waits this long for the drones to answer
+  std::vector<ScriptStep> script;          // empty: commands come from the control socket
 };
 
 struct HealthConfig {
   double degraded_after_s = 0.1;  // no ack for this long: DEGRADED
   double lost_after_s = 0.5;      // no ack for this long: LOST
   LostPolicy on_link_back = LostPolicy::land;
+  bool estop_watchdog = false;  // arm the firmware supervisor's emergency-stop watchdog
+};
+
+struct TelemetryConfig {
+  double period_s = 0.02;  // 0 or in [0.01, 1]; 0: no telemetry log block
 };
 
 struct ControlConfig {
@@ -91,6 +141,7 @@ struct FlightConfig {
   formation::TrajectorySpec trajectory;
   MissionConfig mission;
   HealthConfig health;
+  TelemetryConfig telemetry;
   ControlConfig control;
   RecordingConfig recording;
   SimulationConfig simulation;

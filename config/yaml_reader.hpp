@@ -94,6 +94,9 @@ struct Range {
     return {0.0, hi, true, false};  // (0, hi]
   }
   static Range closed(double lo, double hi) { return {lo, hi, false, false}; }
+  static Range at_least(double lo) {  // [lo, inf)
+    return {lo, std::numeric_limits<double>::infinity(), false, false};
+  }
   static Range open(double lo, double hi) { return {lo, hi, true, true}; }
 
   bool contains(double v) const;

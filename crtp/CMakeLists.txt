@@ -25,7 +25,8 @@ set(crtp_link_sources
   link_health.cpp
   link.cpp
   radio_scheduler.cpp
-  capture.cpp)
+  capture.cpp
+  telemetry.cpp)
 
 # Mock Crazyradio, simulated Crazyflies and their dynamics.
 set(crtp_sim_sources

@@ -1,12 +1,40 @@
-# flockd: the station. For now the flight planner (--dry-run) and the config tools; the
-# streaming loop, mission, control socket and flockctl build on this layer.
-add_library(flockd_daemon STATIC flight_planner.cpp sim_flight.cpp)
-target_link_libraries(flockd_daemon PUBLIC flockd_config flockd_formation flockd_crtp)
+# flockd, the station: the flight planner (--dry-run), the mission state machine, the
+# station (radios, links, telemetry, streaming tick), its event loop, the control socket,
+# the flight recorder and report, sd_notify. flockctl, the client.
+find_package(Boost 1.74 REQUIRED)
+pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+
+add_library(flockd_daemon STATIC
+  flight_planner.cpp
+  sim_flight.cpp
+  # the mission state machine and the VC's time scaling
+  vc_clock.cpp
+  mission.cpp
+  # the station: radios, links, telemetry, the tick; recording and lateness
+  station.cpp
+  reference_setpoint.cpp
+  recorder.cpp
+  tick_stats.cpp
+  # the loop that drives it, and the mission script
+  station_loop.cpp
+  mission_script.cpp
+  report.cpp
+  # the control socket (docs/control-protocol.md)
+  control_server.cpp
+  # systemd's notify protocol (READY, STATUS, WATCHDOG)
+  service_notify.cpp)
+target_link_libraries(flockd_daemon
+  PUBLIC flockd_config flockd_formation flockd_crtp nlohmann_json::nlohmann_json Boost::headers
+         spdlog::spdlog
+  PRIVATE PkgConfig::LIBSYSTEMD)
 
 add_executable(flockd main.cpp)
 target_link_libraries(flockd PRIVATE flockd_daemon CLI11::CLI11)
 # Pretty-prints a radio capture (docs/capture.md).
 add_executable(flockd-capture capture_tool.cpp)
 target_link_libraries(flockd-capture PRIVATE flockd_crtp)
+# The control socket's client.
+add_executable(flockctl flockctl.cpp)
+target_link_libraries(flockctl PRIVATE flockd_base nlohmann_json::nlohmann_json CLI11::CLI11)
 
-install(TARGETS flockd flockd-capture RUNTIME DESTINATION bin)
+install(TARGETS flockd flockd-capture flockctl RUNTIME DESTINATION bin)

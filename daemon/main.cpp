@@ -1,41 +1,285 @@
 // flockd: ground station for a Crazyflie swarm flown as one formation.
 
+#include <sched.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+#include <sys/mman.h>
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
+#include <boost/asio.hpp>
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 
 #include "config/config_loader.hpp"
+#include "daemon/control_server.hpp"
 #include "daemon/flight_planner.hpp"
+#include "daemon/mission_script.hpp"
+#include "daemon/report.hpp"
+#include "daemon/service_notify.hpp"
 #include "daemon/sim_flight.hpp"
+#include "daemon/station.hpp"
+#include "daemon/station_loop.hpp"
 
 namespace {
 
+using namespace flockd;
+using nlohmann::json;
+
 constexpr int kUsageExit = 64;  // sysexits.h EX_USAGE
-constexpr int kInfeasibleExit = 1;
-constexpr int kIoExit = 74;  // EX_IOERR
+constexpr int kFailureExit = 1;
+constexpr int kUnavailableExit = 69;  // EX_UNAVAILABLE: a radio or the socket cannot be opened
+constexpr int kIoExit = 74;           // EX_IOERR
+
+struct Options {
+  std::string config_path;
+  std::vector<std::string> sets;
+  bool check = false, print = false, dry_run = false, simulate = false;
+  std::string out_path, capture_path, report_path;
+  bool exit_when_done = false;
+  int runs = 1;
+  std::optional<std::uint64_t> seed;
+  int verbosity = 0;
+  bool quiet = false;
+};
+
+bool all_mock(const config::FlightConfig& cfg) {
+  for (const auto& r : cfg.radios) {
+    if (r.driver != config::RadioDriver::mock) return false;
+  }
+  return true;
+}
+
+void setup_logging(const Options& o, bool simulated_clock) {
+  auto logger = spdlog::stderr_color_mt("flockd");
+  spdlog::set_default_logger(logger);
+  // Under systemd the journal stamps every line; simulated runs have no meaningful wall time.
+  if (std::getenv("JOURNAL_STREAM") || simulated_clock) {
+    spdlog::set_pattern("%^%l%$ %v");
+  } else {
+    spdlog::set_pattern("[%H:%M:%S.%e] %^%l%$ %v");
+  }
+  spdlog::set_level(o.quiet           ? spdlog::level::warn
+                    : o.verbosity > 0 ? spdlog::level::debug
+                                      : spdlog::level::info);
+}
+
+void apply_realtime(const config::FlightConfig& cfg) {
+  if (cfg.stream.lock_memory) {
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+      spdlog::warn(
+          "flockd: stream.lock_memory: mlockall not permitted ({}); running unlocked "
+          "(needs CAP_IPC_LOCK or LimitMEMLOCK)",
+          std::strerror(errno));
+    } else {
+      spdlog::info("flockd: memory locked");
+    }
+  }
+  if (cfg.stream.priority > 0) {
+    sched_param p{};
+    p.sched_priority = cfg.stream.priority;
+    if (sched_setscheduler(0, SCHED_FIFO, &p) != 0) {
+      spdlog::warn(
+          "flockd: stream.priority {}: SCHED_FIFO not permitted ({}); normal scheduling "
+          "(needs CAP_SYS_NICE or LimitRTPRIO)",
+          cfg.stream.priority, std::strerror(errno));
+    } else {
+      spdlog::info("flockd: SCHED_FIFO priority {}", cfg.stream.priority);
+    }
+  }
+}
+
+bool write_json(const std::string& path, const json& j) {
+  std::ofstream f(path);
+  f << j.dump(2) << '\n';
+  f.close();
+  return static_cast<bool>(f);
+}
+
+int plan_only(const Options& o, const config::FlightConfig& cfg) {
+  auto flight = daemon::plan_flight(cfg);
+  if (!flight) {
+    std::cerr << "flockd: no feasible plan: " << flight.error() << '\n';
+    return kFailureExit;
+  }
+  daemon::print_summary(std::cout, cfg, *flight);
+  if (!o.out_path.empty()) {
+    std::ofstream out(o.out_path);
+    if (!out) {
+      std::cerr << "flockd: cannot write " << o.out_path << '\n';
+      return kIoExit;
+    }
+    const auto rows = daemon::write_csv(out, cfg, flight->plan);
+    out.close();
+    if (!out) {
+      std::cerr << "flockd: error writing " << o.out_path << '\n';
+      return kIoExit;
+    }
+    std::cout << "wrote " << rows << " rows to " << o.out_path << '\n';
+  }
+  if (o.simulate) {
+    auto flown = daemon::fly_on_mock(cfg, flight->plan, o.capture_path);
+    if (!flown) {
+      std::cerr << "flockd: simulation failed: " << flown.error() << '\n';
+      return kFailureExit;
+    }
+    daemon::print_metrics_table(std::cout, cfg, *flown);
+    if (!o.capture_path.empty()) {
+      std::cout << "wrote " << flown->capture_lines << " radio exchanges to " << o.capture_path
+                << " (flockd-capture prints them)\n";
+    }
+  }
+  return flight->report.feasible ? 0 : kFailureExit;
+}
+
+// Simulated clock, no socket: the script flown `runs` times with seeds seed, seed+1, ...
+int run_batch(const Options& o, const config::FlightConfig& base) {
+  std::vector<json> reports;
+  int failures = 0;
+  for (int k = 0; k < o.runs; ++k) {
+    config::FlightConfig cfg = base;
+    cfg.simulation.seed = base.simulation.seed + static_cast<std::uint64_t>(k);
+    daemon::StationOptions so;
+    so.simulated_clock = true;
+    if (k == 0) so.capture_path = o.capture_path;
+    if (!cfg.recording.path.empty() && o.runs > 1) {
+      so.recording_path = cfg.recording.path + ".run" + std::to_string(k);
+    }
+    auto station = daemon::Station::create(cfg, so);
+    if (!station) {
+      spdlog::error("flockd: {}", station.error());
+      return kUnavailableExit;
+    }
+    daemon::MissionScript script(cfg.mission.script);
+    boost::asio::io_context io;
+    daemon::LoopOptions lo;
+    lo.exit_when_done = true;
+    daemon::StationLoop loop(**station, io, &script, lo);
+    const int code = loop.run();
+    failures += code != 0;
+    reports.push_back((*station)->report());
+    if (o.runs > 1) {
+      spdlog::info("flockd: run {}/{} (seed {}): {}", k + 1, o.runs, cfg.simulation.seed,
+                   code == 0 ? "completed" : "NOT completed");
+    }
+  }
+  const json report = o.runs == 1 ? reports.front() : daemon::aggregate_reports(reports);
+  daemon::print_report_table(std::cout, report);
+  if (!o.report_path.empty()) {
+    if (!write_json(o.report_path, report)) {
+      std::cerr << "flockd: cannot write " << o.report_path << '\n';
+      return kIoExit;
+    }
+    std::cout << "report: " << o.report_path << '\n';
+  }
+  return failures == 0 ? 0 : kFailureExit;
+}
+
+// Real time: the event loop with the control socket, systemd notification and signals.
+int run_station(const Options& o, const config::FlightConfig& cfg) {
+  apply_realtime(cfg);
+  daemon::StationOptions so;
+  so.simulated_clock = false;
+  so.capture_path = o.capture_path;
+  auto created = daemon::Station::create(cfg, so);
+  if (!created) {
+    spdlog::error("flockd: {}", created.error());
+    return kUnavailableExit;
+  }
+  daemon::Station& station = **created;
+  boost::asio::io_context io;
+
+  daemon::ControlServerConfig cc;
+  cc.socket_path = cfg.control.socket_path;
+  cc.group = cfg.control.group;
+  cc.mode = cfg.control.mode;
+  cc.max_clients = cfg.control.max_clients;
+  json hello{{"server", "flockd"},
+             {"version", "0.1.0"},
+             {"pid", ::getpid()},
+             {"drones", cfg.drones.size()},
+             {"simulated", all_mock(cfg)}};
+  auto server = daemon::ControlServer::open(
+      io, cc,
+      [&station](const daemon::ControlRequest& req) -> Result<json, daemon::ControlError> {
+        daemon::CommandOrigin origin{"uid " + std::to_string(req.peer.uid) + " pid " +
+                                     std::to_string(req.peer.pid)};
+        auto r = station.command(req.cmd, req.body, origin);
+        if (!r) return unexpected(daemon::ControlError{r.error().code, r.error().message});
+        return std::move(*r);
+      },
+      hello);
+  if (!server) {
+    spdlog::error("ctl: {}: {}", cfg.control.socket_path, server.error());
+    return kUnavailableExit;
+  }
+  station.set_event_sink([&server](const json& e) { (*server)->publish_event(e); });
+
+  auto notifier = daemon::ServiceNotifier::from_environment();
+  daemon::MissionScript script(cfg.mission.script);
+  daemon::LoopOptions lo;
+  lo.exit_when_done = o.exit_when_done;
+  Nanos last_status{0};
+  lo.after_tick = [&notifier, &last_status](const daemon::Station& s, Nanos now) {
+    if (s.healthy_tick()) notifier.watchdog_if_due(now);
+    if (now - last_status >= std::chrono::seconds(1)) {
+      last_status = now;
+      std::size_t ok = 0, n = s.mission().drones();
+      for (std::size_t i = 0; i < n; ++i) ok += s.mission().link(i) == crtp::LinkHealth::ok;
+      char buf[160];
+      std::snprintf(
+          buf, sizeof buf, "%s, %zu/%zu links ok, %zu in formation, tick p99 %.2f ms",
+          std::string(daemon::to_string(s.mission().state())).c_str(), ok, n,
+          s.mission().members().size(),
+          std::chrono::duration<double, std::milli>(s.lateness().percentile(0.99)).count());
+      notifier.status(buf);
+    }
+  };
+  daemon::StationLoop loop(station, io, script.empty() ? nullptr : &script, lo);
+  notifier.ready("connecting to " + std::to_string(cfg.drones.size()) + " drones");
+  const int code = loop.run();
+  notifier.stopping("stopping");
+  if (!o.report_path.empty()) {
+    const json report = station.report();
+    daemon::print_report_table(std::cout, report);
+    if (!write_json(o.report_path, report)) {
+      std::cerr << "flockd: cannot write " << o.report_path << '\n';
+      return kIoExit;
+    }
+  }
+  return code;
+}
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  using namespace flockd;
   CLI::App app{"flockd: flies a Crazyflie swarm as one formation around a virtual centroid"};
-  std::string config_path;
-  std::vector<std::string> sets;
-  bool check = false, print = false, dry_run = false, simulate = false;
-  std::string out_path, capture_path;
-  app.add_option("-c,--config", config_path, "flight and station config (YAML)")->required();
-  app.add_option("--set", sets, "override a config key: --set trajectory.max_speed=1.0")
+  Options o;
+  app.add_option("-c,--config", o.config_path, "flight and station config (YAML)")->required();
+  app.add_option("--set", o.sets, "override a config key: --set trajectory.max_speed=1.0")
       ->type_name("KEY=VALUE");
-  app.add_flag("--check-config", check, "validate the config and exit (78 on errors)");
-  app.add_flag("--print-config", print, "print the merged, defaulted config and exit");
-  app.add_flag("--dry-run", dry_run, "plan the flight, print its figures, fly nothing");
-  app.add_option("--out", out_path, "with --dry-run: write the references as CSV")
+  app.add_flag("--check-config", o.check, "validate the config and exit (78 on errors)");
+  app.add_flag("--print-config", o.print, "print the merged, defaulted config and exit");
+  app.add_flag("--dry-run", o.dry_run, "plan the flight, print its figures, fly nothing");
+  app.add_option("--out", o.out_path, "with --dry-run: write the references as CSV")
       ->type_name("FILE");
-  app.add_option("--capture", capture_path,
-                 "with --simulate: write every radio exchange as JSON lines (docs/capture.md)")
+  app.add_flag(
+      "--simulate", o.simulate,
+      "plan (as --dry-run), then fly the plan on the mock radio and print the Reynolds metrics");
+  app.add_option("--capture", o.capture_path,
+                 "write every radio exchange as JSON lines (docs/capture.md)")
       ->type_name("FILE");
-  app.add_flag("--simulate", simulate,
-               "plan, then fly the plan on the mock radio and print the Reynolds metrics");
+  app.add_flag("--exit-when-done", o.exit_when_done,
+               "run mission.script, then exit: 0 when the flight completed");
+  app.add_option("--report", o.report_path, "at the end, write the run's report as JSON")
+      ->type_name("FILE");
+  app.add_option("--runs", o.runs, "mock radio, simulated clock: fly the mission N times")
+      ->check(CLI::Range(1, 1000));
+  app.add_option("--seed", o.seed, "simulation seed of the first run (then seed+1, ...)");
+  app.add_flag("-v,--verbose", o.verbosity, "debug logs");
+  app.add_flag("-q,--quiet", o.quiet, "warnings and errors only");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -44,71 +288,55 @@ int main(int argc, char** argv) {
   }
 
   std::vector<config::Override> overrides;
-  for (const auto& s : sets) {
-    auto o = config::parse_override(s);
-    if (!o) {
-      std::cerr << "flockd: --set " << s << ": " << o.error() << '\n';
+  for (const auto& s : o.sets) {
+    auto ov = config::parse_override(s);
+    if (!ov) {
+      std::cerr << "flockd: --set " << s << ": " << ov.error() << '\n';
       return kUsageExit;
     }
-    overrides.push_back(std::move(*o));
+    overrides.push_back(std::move(*ov));
   }
-
-  auto loaded = config::load_config(config_path, overrides);
+  auto loaded = config::load_config(o.config_path, overrides);
   if (!loaded) {
     std::cerr << config::to_string(loaded.error());
     std::cerr << "flockd: " << loaded.error().size() << " error"
-              << (loaded.error().size() == 1 ? "" : "s") << " in " << config_path << '\n';
+              << (loaded.error().size() == 1 ? "" : "s") << " in " << o.config_path << '\n';
     return config::kConfigErrorExit;
   }
-  const config::FlightConfig& cfg = *loaded;
-  if (print) {
+  config::FlightConfig cfg = *loaded;
+  if (o.seed) cfg.simulation.seed = *o.seed;
+  if (o.print) {
     std::cout << config::print_config(cfg);
     return 0;
   }
-  if (check) {
-    std::cout << config_path << ": ok (" << cfg.drones.size() << " drones)\n";
+  if (o.check) {
+    std::cout << o.config_path << ": ok (" << cfg.drones.size() << " drones)\n";
     return 0;
   }
-  if (!dry_run && !simulate) {
-    std::cerr << "flockd: the live station (streaming to the radios) is not built yet; "
-                 "use --dry-run to plan the flight\n";
-    return kUsageExit;
+  if (o.dry_run || o.simulate) {
+    return plan_only(o, cfg);
   }
 
-  auto flight = daemon::plan_flight(cfg);
-  if (!flight) {
-    std::cerr << "flockd: no feasible plan: " << flight.error() << '\n';
-    return kInfeasibleExit;
-  }
-  daemon::print_summary(std::cout, cfg, *flight);
-  if (!out_path.empty()) {
-    std::ofstream out(out_path);
-    if (!out) {
-      std::cerr << "flockd: cannot write " << out_path << '\n';
-      return kIoExit;
-    }
-    const auto rows = daemon::write_csv(out, cfg, flight->plan);
-    out.close();
-    if (!out) {
-      std::cerr << "flockd: error writing " << out_path << '\n';
-      return kIoExit;
-    }
-    std::cout << "wrote " << rows << " rows to " << out_path << '\n';
-  }
-  if (simulate) {
-    auto flown = daemon::fly_on_mock(cfg, flight->plan, capture_path);
-    if (!flown) {
-      std::cerr << "flockd: simulation failed: " << flown.error() << '\n';
-      return kInfeasibleExit;
-    }
-    daemon::print_metrics_table(std::cout, cfg, *flown);
-    if (!capture_path.empty()) {
-      std::cout << "wrote " << flown->capture_lines << " radio exchanges to " << capture_path
-                << " (flockd-capture prints them)\n";
-    }
-  } else if (!capture_path.empty()) {
-    std::cerr << "flockd: --capture needs --simulate (the live station is not built yet)\n";
+  const bool simulated_clock = all_mock(cfg) && !cfg.simulation.realtime;
+  setup_logging(o, simulated_clock);
+  if (o.exit_when_done && cfg.mission.script.empty()) {
+    std::cerr << "flockd: --exit-when-done needs a mission.script in the config\n";
     return kUsageExit;
   }
-  return flight->report.feasible ? 0 : kInfeasibleExit;
+  if (o.runs > 1 && !simulated_clock) {
+    std::cerr << "flockd: --runs needs every radio on the mock driver and simulation.realtime: "
+                 "false\n";
+    return kUsageExit;
+  }
+  if (simulated_clock) {
+    if (cfg.mission.script.empty() || !o.exit_when_done) {
+      std::cerr << "flockd: with only mock radios and simulation.realtime: false the mission runs "
+                   "on a simulated clock, faster than real time: it needs mission.script and "
+                   "--exit-when-done (set simulation.realtime: true to drive it from the control "
+                   "socket)\n";
+      return kUsageExit;
+    }
+    return run_batch(o, cfg);
+  }
+  return run_station(o, cfg);
 }

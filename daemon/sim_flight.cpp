@@ -15,6 +15,7 @@
 #include "crtp/setpoint_codec.hpp"
 #include "crtp/simulated_crazyflie.hpp"
 #include "crtp/uri.hpp"
+#include "daemon/reference_setpoint.hpp"
 
 namespace flockd::daemon {
 
@@ -25,26 +26,6 @@ namespace {
 constexpr std::uint16_t kCrazyradio2Bcd = 0x0504;  // firmware 5.4: inline mode
 // Metrics start this long after the flight phase begins, as the paper prunes transients.
 constexpr double kSettle_s = 1.0;
-
-crtp::Vec3f to_f(const formation::Vec3& v) {
-  return {static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())};
-}
-
-Result<crtp::CrtpPacket> encode(const formation::Reference& r, config::SetpointKind kind) {
-  if (kind == config::SetpointKind::position) {
-    return crtp::encode_position_setpoint(
-        {to_f(r.position), static_cast<float>(formation::rad2deg(r.yaw))});
-  }
-  const formation::Quat q(Eigen::AngleAxisd(r.yaw, formation::Vec3::UnitZ()));
-  crtp::FullStateSetpoint sp;
-  sp.position = to_f(r.position);
-  sp.velocity = to_f(r.velocity);
-  sp.acceleration = to_f(r.acceleration);
-  sp.attitude = {static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z()),
-                 static_cast<float>(q.w())};
-  sp.angular_rate = {0.0f, 0.0f, static_cast<float>(r.yaw_rate)};
-  return crtp::encode_full_state_setpoint(sp);
-}
 
 std::string fmt(const char* f, double a, double b) {
   char buf[64];
@@ -129,7 +110,7 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
     crtp::run_until(all, t0 + from_seconds(t));
     plan.sample(t, refs);
     for (std::size_t i = 0; i < n; ++i) {
-      auto packet = encode(refs[i], cfg.stream.setpoint);
+      auto packet = encode_reference(refs[i], cfg.stream.setpoint);
       if (!packet) return unexpected(cfg.drones[i].name + ": " + packet.error());
       links[i]->post_setpoint(*packet, clock.now());
       const auto snap = cfs[i]->snapshot();

@@ -1,7 +1,10 @@
-# flockd demo: three Crazyflies on the mock radio fly a triangle around a 17 m loop.
+# flockd demo: three Crazyflies on the mock radio fly a triangle around a 17 m loop. The
+# script flies it unattended: 40 % of the way round cf2 goes dead, and cf1 and cf3 reshape
+# and finish the loop.
 #
 #   flockd --config config/examples/demo.yaml --check-config
-#   flockd --config config/examples/demo.yaml
+#   flockd --config config/examples/demo.yaml --dry-run     # the planned durations
+#   flockd --config config/examples/demo.yaml --exit-when-done
 #
 # Every key left out keeps its default; config/examples/reference.yaml lists them all.
 
@@ -28,6 +31,18 @@ trajectory:
     - [6, 5, 1.0]
     - [3, 6, 1.0]
     - [0, 4, 1.0]
+
+mission:
+  min_drones: 2                       # one drone may be lost; with a second, the others land
+  script:
+    - takeoff
+    - assemble
+    - go                              # the trajectory takes 36.1 s (flockd --dry-run)
+    - do: fault                       # 14.4 s into it (40 %): cf2 is heard no more, its link
+      after_s: 14.4                   # goes LOST and the other two reshape; 21.7 s remain
+      drone: cf2
+      fault: dead
+    - land                            # when the trajectory is finished
 
 simulation:
   seed: 1

@@ -16,6 +16,10 @@ stream:
                           # default full_state
   lookahead_s: 0.0        # sample each reference this far ahead of the tick, to make up for
                           # radio latency; [0, 1] s; default 0
+  priority: 0             # SCHED_FIFO priority of the streaming loop; [0, 99]; 0 = normal
+                          # scheduling; default 0
+  lock_memory: false      # mlockall at start-up, so the streaming loop never waits for pages;
+                          # default false
 
 # ---- Crazyradio dongles ---------------------------------------------------------------
 # Left out: one crazyradio with id 0. Every radio a drone URI names must be declared here.
@@ -130,6 +134,8 @@ mission:
                           # drones]; default 1
   keep_out_radius: 0.6    # sphere the others avoid around a lost drone's last position, m;
                           # (0, 10]; default 0.6
+  connect_timeout_s: 3.0  # how long start-up waits for the drones to answer before leaving out
+                          # those that did not, s; (0, 60]; default 3
   transition:             # assembly (from the ground to the slots) and reshapes (N changes)
     max_relative_speed: 2.0   # peak speed of a slot in the VC frame, m/s; (0, 10]; default 2
     max_relative_accel: 4.0   # peak acceleration of a slot in the VC frame, m/s^2; (0, 50];
@@ -137,6 +143,37 @@ mission:
     min_duration: 0.3         # s; [0, 600], <= max_duration; default 0.3
     max_duration: 30          # s; (0, 600]; a transition that needs longer is refused;
                               # default 30
+  script: []              # an unattended mission, run step by step; [] = commands come from the
+                          # control socket; default []. docs/configuration.md, "Scripted
+                          # missions", has the whole story. A step is an action name, or a map
+                          # with do: and that action's keys (any other key is an error):
+  # script:
+  #   - takeoff           # hover at takeoff_height; must come before assemble, go, formation,
+  #                       # pause and resume
+  #   - assemble          # into the formation at trajectory.start
+  #   - go                # fly the trajectory
+  #   - do: pause         # every step takes after_s: start this long after the previous step
+  #     after_s: 4.0      # started, s, >= 0; left out: when the mission has settled (takeoff:
+  #                       # hovering, assemble: formed, go: trajectory finished, land: landed,
+  #                       # wait: its duration elapsed, the others at once)
+  #   - resume
+  #   - do: formation     # reshape; shape: type (a formation shape), phase and that shape's
+  #     shape: {type: line, spacing: 1.0, axis: lateral}
+  #                       # keys, as in formation, within formation.d_min and d_max
+  #   - do: detach        # take a drone out of the formation (the others reshape); attach:
+  #     drone: cf3        # back in; drone: a name from drones
+  #   - do: attach
+  #     drone: cf3
+  #   - do: wait          # do nothing for duration_s, s; > 0; required
+  #     duration_s: 2.0
+  #   - do: fault         # a simulated fault: ONLY WITH driver: mock (the drone's radio, or
+  #     after_s: 5.0      # radio). fault: dead | alive | loss | latency | reboot (these need
+  #     drone: cf2        # drone) | unplug | replug | stall (these need radio: a radios id)
+  #     fault: loss       # loss and latency need value: loss a probability, latency
+  #     value: 0.2        # seconds; [0, 1]
+  #   - do: land          # land every drone; drone: only that one (estop: the same, motors
+  #     drone: cf1        # off at once)
+  #   - land
 
 # ---- link health ------------------------------------------------------------------------
 health:
@@ -147,6 +184,13 @@ health:
                           # default 0.5
   on_link_back: land      # what a lost drone whose link comes back is told: land | stop
                           # (motors off); default land
+  estop_watchdog: false   # arm the firmware supervisor's emergency-stop watchdog: a drone that
+                          # stops hearing the station stops its motors; default false
+
+# ---- telemetry --------------------------------------------------------------------------
+telemetry:
+  period_s: 0.02          # period of each drone's telemetry log block, s; 0 or [0.01, 1];
+                          # 0 = no telemetry log block; default 0.02
 
 # ---- control socket ---------------------------------------------------------------------
 control:

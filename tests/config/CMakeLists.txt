@@ -6,4 +6,5 @@ flockd_unit_test(test_config
     test_config_overrides.cpp
     test_config_print.cpp
     test_config_files.cpp
+    test_config_script.cpp
   LIBS flockd_config)

@@ -104,28 +104,7 @@ inline std::string read_source_file(const std::string& relative) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-// Exact equality of everything but `source`.
-inline void check_same(const FlightConfig& a, const FlightConfig& b) {
-  CHECK(a.stream.rate_hz == b.stream.rate_hz);
-  CHECK(a.stream.setpoint == b.stream.setpoint);
-  CHECK(a.stream.lookahead_s == b.stream.lookahead_s);
-
-  REQUIRE(a.radios.size() == b.radios.size());
-  for (std::size_t i = 0; i < a.radios.size(); ++i) {
-    CHECK(a.radios[i].id == b.radios[i].id);
-    CHECK(a.radios[i].driver == b.radios[i].driver);
-    CHECK(a.radios[i].serial == b.radios[i].serial);
-  }
-  REQUIRE(a.drones.size() == b.drones.size());
-  for (std::size_t i = 0; i < a.drones.size(); ++i) {
-    CHECK(a.drones[i].name == b.drones[i].name);
-    CHECK(a.drones[i].uri == b.drones[i].uri);
-    CHECK(a.drones[i].initial_position == b.drones[i].initial_position);
-    CHECK(a.drones[i].initial_yaw == b.drones[i].initial_yaw);
-  }
-
-  const auto& fa = a.formation.shape;
-  const auto& fb = b.formation.shape;
+inline void check_same_shape(const formation::ShapeSpec& fa, const formation::ShapeSpec& fb) {
   CHECK(fa.kind == fb.kind);
   CHECK(fa.radius == fb.radius);
   CHECK(fa.side == fb.side);
@@ -142,6 +121,32 @@ inline void check_same(const FlightConfig& a, const FlightConfig& b) {
     CHECK(fa.offsets[i].offset == fb.offsets[i].offset);
     CHECK(fa.offsets[i].yaw == fb.offsets[i].yaw);
   }
+}
+
+// Exact equality of everything but `source` and the script steps' `line` (both say where
+// the config was read from).
+inline void check_same(const FlightConfig& a, const FlightConfig& b) {
+  CHECK(a.stream.rate_hz == b.stream.rate_hz);
+  CHECK(a.stream.setpoint == b.stream.setpoint);
+  CHECK(a.stream.lookahead_s == b.stream.lookahead_s);
+  CHECK(a.stream.priority == b.stream.priority);
+  CHECK(a.stream.lock_memory == b.stream.lock_memory);
+
+  REQUIRE(a.radios.size() == b.radios.size());
+  for (std::size_t i = 0; i < a.radios.size(); ++i) {
+    CHECK(a.radios[i].id == b.radios[i].id);
+    CHECK(a.radios[i].driver == b.radios[i].driver);
+    CHECK(a.radios[i].serial == b.radios[i].serial);
+  }
+  REQUIRE(a.drones.size() == b.drones.size());
+  for (std::size_t i = 0; i < a.drones.size(); ++i) {
+    CHECK(a.drones[i].name == b.drones[i].name);
+    CHECK(a.drones[i].uri == b.drones[i].uri);
+    CHECK(a.drones[i].initial_position == b.drones[i].initial_position);
+    CHECK(a.drones[i].initial_yaw == b.drones[i].initial_yaw);
+  }
+
+  check_same_shape(a.formation.shape, b.formation.shape);
   CHECK(a.formation.limits.d_min == b.formation.limits.d_min);
   CHECK(a.formation.limits.d_max == b.formation.limits.d_max);
 
@@ -197,10 +202,28 @@ inline void check_same(const FlightConfig& a, const FlightConfig& b) {
   CHECK(ma.transition.min_duration == mb.transition.min_duration);
   CHECK(ma.transition.max_duration == mb.transition.max_duration);
   CHECK(ma.transition.check_step == mb.transition.check_step);
+  CHECK(ma.connect_timeout_s == mb.connect_timeout_s);
+  REQUIRE(ma.script.size() == mb.script.size());
+  for (std::size_t i = 0; i < ma.script.size(); ++i) {
+    CAPTURE(i);
+    const ScriptStep& sa = ma.script[i];
+    const ScriptStep& sb = mb.script[i];
+    CHECK(sa.action == sb.action);
+    CHECK(sa.after_s == sb.after_s);
+    CHECK(sa.duration_s == sb.duration_s);
+    CHECK(sa.drone == sb.drone);
+    CHECK(sa.radio == sb.radio);
+    CHECK(sa.fault == sb.fault);
+    CHECK(sa.value == sb.value);
+    REQUIRE(sa.shape.has_value() == sb.shape.has_value());
+    if (sa.shape) check_same_shape(*sa.shape, *sb.shape);
+  }
 
   CHECK(a.health.degraded_after_s == b.health.degraded_after_s);
   CHECK(a.health.lost_after_s == b.health.lost_after_s);
   CHECK(a.health.on_link_back == b.health.on_link_back);
+  CHECK(a.health.estop_watchdog == b.health.estop_watchdog);
+  CHECK(a.telemetry.period_s == b.telemetry.period_s);
   CHECK(a.control.socket_path == b.control.socket_path);
   CHECK(a.control.group == b.control.group);
   CHECK(a.control.mode == b.control.mode);

@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <charconv>
 #include <map>
 #include <optional>
@@ -163,6 +164,31 @@ TEST_CASE("demo.yaml: three drones on the mock radio, a triangle, a 12-20 m path
   CHECK(length <= 20.0);
 }
 
+TEST_CASE("demo.yaml: its script kills one drone 40 % into the trajectory and lands the rest") {
+  auto r = load_config(kDemo);
+  INFO(all(r));
+  REQUIRE(r.has_value());
+  const auto& s = r->mission.script;
+  REQUIRE(s.size() == 5);
+  CHECK(s[0].action == ScriptAction::takeoff);
+  CHECK(s[1].action == ScriptAction::assemble);
+  CHECK(s[2].action == ScriptAction::go);
+  CHECK(s[3].action == ScriptAction::fault);
+  CHECK(s[3].fault == SimFault::dead);
+  CHECK(s[4].action == ScriptAction::land);
+  CHECK(s[4].drone.empty());
+  for (std::size_t i = 0; i < 5; ++i) CHECK(s[i].after_s.has_value() == (i == 3));
+  // The fault comes about 40 % into the trajectory, and at least 8 s of flight follow it.
+  auto traj = formation::VcTrajectory::build(r->trajectory);
+  REQUIRE(traj.has_value());
+  const double duration = traj->duration();
+  CHECK(*s[3].after_s == doctest::Approx(0.4 * duration).epsilon(0.05));
+  CHECK(duration - *s[3].after_s >= 8.0);
+  // The two that are left are enough to fly on.
+  CHECK(r->mission.min_drones <= 2);
+  CHECK(r->radios[0].driver == RadioDriver::mock);
+}
+
 // ---- docs/configuration.md and reference.yaml against the printer ------------------------
 
 // Leaf key paths of a printed config: drones[].uri, trajectory.segments[].arc.radius, ...
@@ -192,6 +218,19 @@ std::vector<FlightConfig> printer_variants() {
       sets({"trajectory.segments=[{line: {to: [2, 0, 1]}}, {line: {length: 1}}, "
             "{arc: {radius: 2, angle: 90}}, {figure8: {length: 3, width: 1.5}}, {rotate: 45}, "
             "{hold: 1}]"}),
+      // A script with every action, every kind of fault key and every shape.
+      sets({"radios=[{id: 0, driver: mock}]",
+            "mission.script=[takeoff, assemble, go, pause, resume, "
+            "{do: formation, after_s: 1, shape: {type: polygon, radius: 1}}, "
+            "{do: formation, shape: {type: line, spacing: 1}}, "
+            "{do: formation, shape: {type: grid, spacing: 1, columns: 2}}, "
+            "{do: formation, shape: {type: wedge, spacing: 1, angle: 90}}, "
+            "{do: formation, shape: {type: layers, layers: 2, layer_spacing: 0.8, "
+            "layer_shape: line, spacing: 0.8}}, "
+            "{do: formation, shape: {type: offsets, offsets: [[0, 0, 0], [1, 0, 0], [0, 1, 0]]}}, "
+            "{do: detach, drone: cf3}, {do: attach, drone: cf3}, {do: wait, duration_s: 1}, "
+            "{do: fault, drone: cf1, fault: latency, value: 0.1}, "
+            "{do: fault, radio: 0, fault: stall}, {do: land, drone: cf2}, estop]"}),
   };
   std::vector<FlightConfig> out;
   for (const auto& o : variants) {
@@ -409,6 +448,25 @@ TEST_CASE("the ranges in docs/configuration.md are the code's ranges") {
     ++checked;
   }
   CHECK(checked > 30);
+}
+
+TEST_CASE("docs: telemetry.period_s is 0 or in [0.01, 1], as documented") {
+  const auto rows = doc_rows(read_source_file("docs/configuration.md"));
+  const auto row = std::find_if(rows.begin(), rows.end(),
+                                [](const DocRow& r) { return r.key == "telemetry.period_s"; });
+  REQUIRE(row != rows.end());
+  CHECK(row->range == "0 or [0.01, 1]");
+  for (const char* v : {"0", "0.01", "0.5", "1"}) {
+    CAPTURE(v);
+    CHECK(load(kMinimal, {Override{"telemetry.period_s", v}}).has_value());
+  }
+  for (const char* v : {"-0.01", "0.001", "0.0099", "1.01"}) {
+    CAPTURE(v);
+    auto r = load(kMinimal, {Override{"telemetry.period_s", v}});
+    REQUIRE(!r.has_value());
+    CHECK(r.error()[0].reason.find("must be 0 (no telemetry) or in [0.01, 1]") !=
+          std::string::npos);
+  }
 }
 
 }  // namespace

@@ -5,6 +5,9 @@
 
 #include <cmath>
 #include <limits>
+#include <set>
+#include <tuple>
+#include <utility>
 
 #include "config_test_support.hpp"
 
@@ -74,6 +77,79 @@ TEST_CASE("a minimal config gets every default") {
   CHECK(c.simulation.realtime == false);
 }
 
+TEST_CASE("the real-time, watchdog, telemetry and start-up keys: defaults and values") {
+  SUBCASE("left out, every one has its default, as in the structs") {
+    const FlightConfig c = load_ok(kMinimal);
+    CHECK(c.stream.priority == 0);
+    CHECK(c.stream.lock_memory == false);
+    CHECK(c.health.estop_watchdog == false);
+    CHECK(c.telemetry.period_s == 0.02);
+    CHECK(c.mission.connect_timeout_s == 3.0);
+    CHECK(c.mission.script.empty());
+    const FlightConfig d;
+    CHECK(d.stream.priority == 0);
+    CHECK(d.stream.lock_memory == false);
+    CHECK(d.health.estop_watchdog == false);
+    CHECK(d.telemetry.period_s == 0.02);
+    CHECK(d.mission.connect_timeout_s == 3.0);
+    CHECK(d.mission.script.empty());
+  }
+  SUBCASE("given") {
+    const FlightConfig c =
+        load_ok(kMinimal,
+                sets({"stream.priority=99", "stream.lock_memory=true", "health.estop_watchdog=true",
+                      "telemetry.period_s=0.01", "mission.connect_timeout_s=60"}));
+    CHECK(c.stream.priority == 99);
+    CHECK(c.stream.lock_memory == true);
+    CHECK(c.health.estop_watchdog == true);
+    CHECK(c.telemetry.period_s == 0.01);
+    CHECK(c.mission.connect_timeout_s == 60.0);
+  }
+  SUBCASE("telemetry.period_s: 0 turns the log block off; 1 is the longest period") {
+    CHECK(load_ok(kMinimal, sets({"telemetry.period_s=0"})).telemetry.period_s == 0.0);
+    CHECK(load_ok(kMinimal, sets({"telemetry.period_s=1"})).telemetry.period_s == 1.0);
+    CHECK(load_ok(kMinimal, sets({"mission.script=[]"})).mission.script.empty());
+    CHECK(load_ok(kMinimal, sets({"mission.script=null"})).mission.script.empty());
+  }
+}
+
+TEST_CASE("range and type errors of the new keys") {
+  struct Case {
+    const char* set;
+    const char* key;
+    const char* reason;
+  };
+  const Case cases[] = {
+      {"stream.priority=-1", "stream.priority", "must be in [0, 99], got -1"},
+      {"stream.priority=100", "stream.priority", "must be in [0, 99], got 100"},
+      {"stream.priority=1.5", "stream.priority", "expected an integer, got \"1.5\""},
+      {"stream.lock_memory=1", "stream.lock_memory", "expected true or false, got \"1\""},
+      {"health.estop_watchdog=on", "health.estop_watchdog", "expected true or false"},
+      {"telemetry.period_s=0.005", "telemetry.period_s",
+       "must be 0 (no telemetry) or in [0.01, 1], got 0.005"},
+      {"telemetry.period_s=-0.02", "telemetry.period_s",
+       "must be 0 (no telemetry) or in [0.01, 1], got -0.02"},
+      {"telemetry.period_s=1.5", "telemetry.period_s",
+       "must be 0 (no telemetry) or in [0.01, 1], got 1.5"},
+      {"telemetry.period=1", "telemetry.period", "unknown key (did you mean \"period_s\"?)"},
+      {"mission.connect_timeout_s=0", "mission.connect_timeout_s", "must be in (0, 60], got 0"},
+      {"mission.connect_timeout_s=61", "mission.connect_timeout_s", "must be in (0, 60], got 61"},
+      {"mission.script=takeoff", "mission.script", "expected a sequence, got \"takeoff\""},
+  };
+  for (const auto& c : cases) {
+    CAPTURE(c.set);
+    const auto errors = load_errors(kMinimal, sets({c.set}));
+    INFO(to_string(errors));
+    CHECK(has_diagnostic(errors, std::string("--set ") + c.set, 1, 1, c.key, c.reason));
+  }
+  // In a file, at the value.
+  const auto errors = load_errors("telemetry:\n  period_s: 2\n" + std::string(kMinimal));
+  CHECK(has_diagnostic(errors, "test.yaml", 2, 13, "telemetry.period_s", "or in [0.01, 1]"));
+  const auto section = load_errors("telemetri:\n  period_s: 2\n" + std::string(kMinimal));
+  CHECK(has_diagnostic(section, "test.yaml", 1, 1, "telemetri",
+                       "unknown key (did you mean \"telemetry\"?)"));
+}
+
 TEST_CASE("start and start_yaw default to the first waypoint") {
   SUBCASE("the first waypoint, with its yaw") {
     const auto c = load_ok(
@@ -128,6 +204,23 @@ TEST_CASE("enum names") {
   CHECK(to_string(RadioDriver::mock) == "mock");
   CHECK(to_string(LostPolicy::land) == "land");
   CHECK(to_string(LostPolicy::stop) == "stop");
+  const std::pair<ScriptAction, const char*> actions[] = {
+      {ScriptAction::takeoff, "takeoff"}, {ScriptAction::assemble, "assemble"},
+      {ScriptAction::go, "go"},           {ScriptAction::pause, "pause"},
+      {ScriptAction::resume, "resume"},   {ScriptAction::formation, "formation"},
+      {ScriptAction::detach, "detach"},   {ScriptAction::attach, "attach"},
+      {ScriptAction::land, "land"},       {ScriptAction::estop, "estop"},
+      {ScriptAction::wait, "wait"},       {ScriptAction::fault, "fault"}};
+  for (const auto& [a, name] : actions) CHECK(to_string(a) == name);
+  const std::tuple<SimFault, const char*, bool> faults[] = {
+      {SimFault::dead, "dead", false},     {SimFault::alive, "alive", false},
+      {SimFault::loss, "loss", false},     {SimFault::latency, "latency", false},
+      {SimFault::reboot, "reboot", false}, {SimFault::unplug, "unplug", true},
+      {SimFault::replug, "replug", true},  {SimFault::stall, "stall", true}};
+  for (const auto& [f, name, dongle] : faults) {
+    CHECK(to_string(f) == name);
+    CHECK(is_dongle_fault(f) == dongle);
+  }
 }
 
 TEST_CASE("print_config round trip") {
@@ -135,7 +228,8 @@ TEST_CASE("print_config round trip") {
     check_round_trip(load_ok(kMinimal));
   }
   SUBCASE("every section set away from its default") {
-    const std::string yaml = R"(stream: {rate_hz: 250, setpoint: position, lookahead_s: 0.015}
+    const std::string yaml =
+        R"(stream: {rate_hz: 250, setpoint: position, lookahead_s: 0.015, priority: 42, lock_memory: true}
 radios:
   - {id: 0, driver: mock, serial: "A1B2 \"x\" \\ y"}
   - {id: 3, driver: crazyradio, serial: "0123"}
@@ -159,8 +253,11 @@ trajectory:
     - {rotate: -33}
     - {hold: 0.75}
 mission: {takeoff_height: 0.8, takeoff_speed: 0.3, land_speed: 0.25, min_drones: 2, keep_out_radius: 0.9,
-          transition: {max_relative_speed: 1.2, max_relative_accel: 3, min_duration: 0.5, max_duration: 20}}
-health: {degraded_after_s: 0.15, lost_after_s: 0.7, on_link_back: stop}
+          connect_timeout_s: 7.5,
+          transition: {max_relative_speed: 1.2, max_relative_accel: 3, min_duration: 0.5, max_duration: 20},
+          script: [takeoff, {do: assemble, after_s: 0}, go, {do: fault, after_s: 2.5, drone: "true", fault: dead}, land]}
+health: {degraded_after_s: 0.15, lost_after_s: 0.7, on_link_back: stop, estop_watchdog: true}
+telemetry: {period_s: 0.05}
 control: {socket: /tmp/flockd test/ctl.sock, group: flockd, mode: 0640, max_clients: 4}
 recording: {path: "/var/lib/flockd/a b.rec", flush_interval_s: 1.25}
 simulation: {seed: 18446744073709551615, realtime: true, position_noise_m: 0.01}
@@ -186,6 +283,58 @@ simulation: {seed: 18446744073709551615, realtime: true, position_noise_m: 0.01}
                         "{helix: {radius: 1, turns: -1, climb: 0.5}}, {figure8: {length: 3, "
                         "width: 1.5, climb: 0.3}}, {line: {to: [0, 0, 1.2]}}]}"})));
   }
+  SUBCASE("a script with every action and every fault") {
+    const std::string yaml = std::string(R"(radios:
+  - {id: 0, driver: mock}
+  - {id: 1, driver: mock}
+drones:
+  - {name: cf1, uri: radio://0/80/2M/E7E7E7E701}
+  - {name: cf2, uri: radio://0/80/2M/E7E7E7E702}
+  - {name: "0660", uri: radio://1/80/2M/E7E7E7E703}
+trajectory:
+  waypoints: [[0, 0, 1], [5, 0, 1]]
+mission:
+  script:
+    - takeoff
+    - {do: assemble, after_s: 1.25}
+    - go
+    - pause
+    - {do: resume, after_s: 0.1}
+    - do: formation
+      shape: {type: line, spacing: 0.9, axis: vertical, phase: 12.5}
+    - {do: formation, shape: {type: polygon, side: 1.2}}
+    - {do: formation, shape: {type: grid, spacing: 1, columns: 2}}
+    - {do: formation, after_s: 3, shape: {type: wedge, spacing: 0.8, angle: 70}}
+    - {do: formation, shape: {type: layers, layers: 2, layer_spacing: 0.8, layer_shape: line, spacing: 0.8}}
+    - {do: formation, shape: {type: offsets, offsets: [[0, 0, 0], [1, 0, 0, 90], [0, 1, 0.5, -45.5]]}}
+    - {do: detach, drone: cf2}
+    - {do: attach, drone: cf2, after_s: 0}
+    - {do: wait, duration_s: 0.75}
+    - {do: fault, drone: cf1, fault: dead}
+    - {do: fault, drone: cf1, fault: alive}
+    - {do: fault, drone: "0660", fault: loss, value: 0.35}
+    - {do: fault, drone: cf2, fault: latency, value: 0.02}
+    - {do: fault, drone: cf2, fault: reboot}
+    - {do: fault, radio: 1, fault: unplug}
+    - {do: fault, radio: 1, fault: replug, after_s: 0.5}
+    - {do: fault, radio: 0, fault: stall}
+    - {do: land, drone: cf1}
+    - {do: estop, drone: "0660"}
+    - estop
+    - land
+)");
+    const FlightConfig c = load_ok(yaml);
+    REQUIRE(c.mission.script.size() == 26);
+    std::set<ScriptAction> actions;
+    std::set<SimFault> faults;
+    for (const auto& step : c.mission.script) {
+      actions.insert(step.action);
+      if (step.action == ScriptAction::fault) faults.insert(step.fault);
+    }
+    CHECK(actions.size() == 12);
+    CHECK(faults.size() == 8);
+    check_round_trip(c);
+  }
   SUBCASE("a config built in code, with awkward angles") {
     // Not every double is deg2rad(d) of some double d: such an angle comes back within an
     // ulp. Angles read from YAML always are, so they come back exactly (above).
@@ -209,14 +358,28 @@ simulation: {seed: 18446744073709551615, realtime: true, position_noise_m: 0.01}
 
 TEST_CASE("print_config emits every section with its keys") {
   const std::string printed = print_config(load_ok(kMinimal));
-  for (const char* line :
-       {"stream:\n  rate_hz: 100\n  setpoint: full_state\n", "radios:\n  - id: 0\n",
-        "    driver: crazyradio\n", "drones:\n  - name: \"cf1\"\n",
-        "    uri: \"radio://0/80/2M/E7E7E7E701\"\n", "formation:\n  shape: polygon\n",
-        "  d_max: 1.414\n", "trajectory:\n  start: [0, 0, 1]\n", "  max_yaw_rate: 90\n",
-        "  segments:\n    - waypoints: [[0, 0, 1], [5, 0, 1]]\n", "  mode: \"0660\"\n",
-        "mission:\n", "  transition:\n    max_relative_speed: ", "health:\n", "control:\n",
-        "recording:\n", "simulation:\n  seed: 1\n"}) {
+  for (const char* line : {"stream:\n  rate_hz: 100\n  setpoint: full_state\n",
+                           "radios:\n  - id: 0\n",
+                           "    driver: crazyradio\n",
+                           "drones:\n  - name: \"cf1\"\n",
+                           "    uri: \"radio://0/80/2M/E7E7E7E701\"\n",
+                           "formation:\n  shape: polygon\n",
+                           "  d_max: 1.414\n",
+                           "trajectory:\n  start: [0, 0, 1]\n",
+                           "  max_yaw_rate: 90\n",
+                           "  segments:\n    - waypoints: [[0, 0, 1], [5, 0, 1]]\n",
+                           "  mode: \"0660\"\n",
+                           "mission:\n",
+                           "  transition:\n    max_relative_speed: ",
+                           "health:\n",
+                           "control:\n",
+                           "recording:\n",
+                           "simulation:\n  seed: 1\n",
+                           "  priority: 0\n  lock_memory: false\n",
+                           "  connect_timeout_s: 3\n",
+                           "    max_duration: 30\n  script: []\n",
+                           "  estop_watchdog: false\n",
+                           "telemetry:\n  period_s: 0.02\n"}) {
     CAPTURE(line);
     CHECK(printed.find(line) != std::string::npos);
   }

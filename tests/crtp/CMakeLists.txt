@@ -27,7 +27,8 @@ set(link_test_sources
   test_link.cpp
   test_radio_scheduler.cpp
   test_capture.cpp
-  test_swarm_end_to_end.cpp)
+  test_swarm_end_to_end.cpp
+  test_telemetry.cpp)
 # Mock Crazyradio, simulated Crazyflie and dynamics tests.
 set(sim_test_sources
   test_sim_dynamics.cpp

@@ -127,10 +127,24 @@ TEST_SUITE("flockd_cli") {
     CHECK(WEXITSTATUS(st) == 0);  // every line is a capture record
   }
 
-  TEST_CASE("without --dry-run or --simulate flockd says the live station is not built") {
+  TEST_CASE("a simulated-clock mission without --exit-when-done is a usage error") {
+    // Only mock radios and simulation.realtime false: nobody could steer it from the socket.
     const auto r = run("--config " + kDemo);
     CHECK(r.status == 64);
-    CHECK(r.output.find("not built yet") != std::string::npos);
+    CHECK(r.output.find("--exit-when-done") != std::string::npos);
+  }
+
+  TEST_CASE("the demo mission flies, loses a drone, reshapes, lands, and exits 0") {
+    const auto r = run("--config " + kDemo + " --exit-when-done -q");
+    CHECK(r.status == 0);
+    CHECK(r.output.find("flight completed") != std::string::npos);
+    CHECK(r.output.find("formation reshaped") != std::string::npos);
+  }
+
+  TEST_CASE("--exit-when-done without a script is a usage error") {
+    const auto r = run("--config " + kDemo + " --exit-when-done --set mission.script=[]");
+    CHECK(r.status == 64);
+    CHECK(r.output.find("mission.script") != std::string::npos);
   }
 
   TEST_CASE("a malformed --set is a usage error") {

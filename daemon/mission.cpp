@@ -1,0 +1,841 @@
+#include "daemon/mission.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "formation/hermite.hpp"
+
+namespace flockd::daemon {
+
+using formation::Reference;
+using formation::SlotState;
+using formation::VcState;
+using formation::Vec3;
+
+std::string_view to_string(MissionState s) {
+  switch (s) {
+    case MissionState::idle:
+      return "idle";
+    case MissionState::connecting:
+      return "connecting";
+    case MissionState::ready:
+      return "ready";
+    case MissionState::taking_off:
+      return "taking_off";
+    case MissionState::hovering:
+      return "hovering";
+    case MissionState::assembling:
+      return "assembling";
+    case MissionState::holding:
+      return "holding";
+    case MissionState::flying:
+      return "flying";
+    case MissionState::landing:
+      return "landing";
+    case MissionState::landed:
+      return "landed";
+    case MissionState::emergency:
+      return "emergency";
+  }
+  return "?";
+}
+
+bool is_airborne(MissionState s) {
+  switch (s) {
+    case MissionState::taking_off:
+    case MissionState::hovering:
+    case MissionState::assembling:
+    case MissionState::holding:
+    case MissionState::flying:
+    case MissionState::landing:
+      return true;
+    default:
+      return false;
+  }
+}
+
+std::string_view to_string(DroneRole r) {
+  switch (r) {
+    case DroneRole::absent:
+      return "absent";
+    case DroneRole::ground:
+      return "ground";
+    case DroneRole::member:
+      return "member";
+    case DroneRole::solo:
+      return "solo";
+    case DroneRole::lost:
+      return "lost";
+    case DroneRole::stopping:
+      return "stopping";
+    case DroneRole::estopped:
+      return "estopped";
+  }
+  return "?";
+}
+
+std::string_view to_string(DroneOutput::Kind k) {
+  switch (k) {
+    case DroneOutput::Kind::none:
+      return "none";
+    case DroneOutput::Kind::setpoint:
+      return "setpoint";
+    case DroneOutput::Kind::stop:
+      return "stop";
+    case DroneOutput::Kind::estop:
+      return "estop";
+  }
+  return "?";
+}
+
+namespace {
+
+// Stop setpoints sent after a landing before the drone counts as on the ground.
+constexpr int kStopTicks = 10;
+// A lost drone's firmware levels it 0.5 s after its last setpoint and stops its motors at
+// 2 s; it was declared lost lost_after_s after its last ack. Its neighbourhood is avoided
+// until it has surely stopped and fallen.
+constexpr double kLostKeepOut_s = 2.0;
+// Rotations of a polygon tried when reshaping around a keep-out.
+constexpr int kPhaseCandidates = 12;
+
+double vertical_duration(double height, double speed) {
+  return std::max(0.5, formation::kQuinticPeakSpeed * std::abs(height) / speed);
+}
+
+// The inverse of reference_for: a world reference as a slot state in the VC frame.
+SlotState slot_state_from_world(const VcState& vc, const Reference& r) {
+  const formation::Quat q(Eigen::AngleAxisd(vc.yaw, Vec3::UnitZ()));
+  const Eigen::Matrix3d rt = q.toRotationMatrix().transpose();
+  const Vec3 w = vc.angular_velocity(), al = vc.angular_acceleration();
+  const Vec3 d = r.position - vc.position;
+  SlotState s;
+  s.offset = rt * d;
+  const Vec3 rel_v = r.velocity - vc.velocity - w.cross(d);  // = R r'
+  s.velocity = rt * rel_v;
+  s.acceleration = rt * (r.acceleration - vc.acceleration - al.cross(d) - w.cross(w.cross(d)) -
+                         2.0 * w.cross(rel_v));
+  s.yaw = formation::wrap_angle(r.yaw - vc.yaw);
+  s.yaw_rate = r.yaw_rate - vc.yaw_rate;
+  return s;
+}
+
+Reference at_rest(const Vec3& p, double yaw) {
+  Reference r;
+  r.position = p;
+  r.yaw = yaw;
+  return r;
+}
+
+}  // namespace
+
+Mission::Mission(const config::FlightConfig& config) : config_(config) {
+  auto traj = formation::VcTrajectory::build(config.trajectory);
+  if (!traj) throw std::invalid_argument("trajectory: " + traj.error());
+  configured_trajectory_ = std::move(*traj);
+  clock_ = VcClock(configured_trajectory_, 0.0);
+  shape_ = config.formation.shape;
+  for (const auto& dc : config.drones) {
+    Drone d;
+    d.name = dc.name;
+    d.initial = dc.initial_position;
+    d.initial_yaw = dc.initial_yaw;
+    d.ground = dc.initial_position;
+    d.reference = at_rest(dc.initial_position, dc.initial_yaw);
+    d.solo.reserve(4);
+    drones_.push_back(std::move(d));
+  }
+  members_.reserve(drones_.size());
+  slots_.reserve(drones_.size());
+  scratch_slots_.reserve(drones_.size());
+  scratch_refs_.reserve(drones_.size());
+}
+
+std::optional<std::size_t> Mission::find(std::string_view name) const {
+  for (std::size_t i = 0; i < drones_.size(); ++i) {
+    if (drones_[i].name == name) return i;
+  }
+  return std::nullopt;
+}
+
+VcState Mission::vc(double t) const {
+  return clock_.state(t);
+}
+
+double Mission::trajectory_progress(double t) const {
+  const double d = clock_.trajectory().duration();
+  return d > 0.0 ? clock_.tau(t) / d : 1.0;
+}
+
+void Mission::set_state(double t, MissionState s, std::string detail) {
+  if (s == state_) return;
+  MissionEvent e;
+  e.t = t;
+  e.kind = "state";
+  e.from = std::string(to_string(state_));
+  e.to = std::string(to_string(s));
+  e.detail = std::move(detail);
+  events_.push_back(std::move(e));
+  state_ = s;
+  state_since_ = t;
+}
+
+void Mission::event(double t, std::string kind, std::string drone, std::string detail,
+                    double value) {
+  MissionEvent e;
+  e.t = t;
+  e.kind = std::move(kind);
+  e.drone = std::move(drone);
+  e.detail = std::move(detail);
+  e.value = value;
+  events_.push_back(std::move(e));
+}
+
+std::vector<MissionEvent> Mission::take_events() {
+  std::vector<MissionEvent> out;
+  out.swap(events_);
+  return out;
+}
+
+bool Mission::formation_phase() const {
+  return state_ == MissionState::assembling || state_ == MissionState::holding ||
+         state_ == MissionState::flying || (state_ == MissionState::landing && !descending_);
+}
+
+std::size_t Mission::airborne_count() const {
+  std::size_t n = 0;
+  for (const auto& d : drones_) {
+    n += d.role == DroneRole::member || d.role == DroneRole::solo;
+  }
+  return n;
+}
+
+SlotState Mission::member_slot(std::size_t k, double t) const {
+  if (transition_active_) return transition_.sample(k, t);
+  return slots_[k];
+}
+
+// ---- Start-up ----
+
+void Mission::begin_connecting(double t) {
+  if (state_ == MissionState::idle) set_state(t, MissionState::connecting);
+}
+
+void Mission::connected(double t, const std::vector<bool>& present) {
+  std::size_t answered = 0;
+  for (std::size_t i = 0; i < drones_.size() && i < present.size(); ++i) {
+    Drone& d = drones_[i];
+    d.present = present[i];
+    d.role = d.present ? DroneRole::ground : DroneRole::absent;
+    if (!d.present) {
+      d.attached = false;
+      event(t, "absent", d.name, "did not answer at start-up; left out");
+    }
+    answered += d.present;
+  }
+  set_state(t, MissionState::ready,
+            std::to_string(answered) + " of " + std::to_string(drones_.size()) + " drones answer");
+}
+
+// ---- Commands ----
+
+namespace {
+CommandError invalid_state(MissionState s, std::string_view what) {
+  return {"invalid_state", std::string(what) + " (mission is " + std::string(to_string(s)) + ")"};
+}
+}  // namespace
+
+CommandResult Mission::takeoff(double t) {
+  if (state_ != MissionState::ready && state_ != MissionState::landed) {
+    return unexpected(invalid_state(state_, "take off only when ready or landed"));
+  }
+  std::vector<std::size_t> flyers;
+  for (std::size_t i = 0; i < drones_.size(); ++i) {
+    const Drone& d = drones_[i];
+    if (d.present && d.attached && d.link != crtp::LinkHealth::lost &&
+        (d.role == DroneRole::ground)) {
+      flyers.push_back(i);
+    }
+  }
+  if (static_cast<int>(flyers.size()) < config_.mission.min_drones) {
+    return unexpected(CommandError{
+        "invalid_state", std::to_string(flyers.size()) + " drones can fly; mission.min_drones is " +
+                             std::to_string(config_.mission.min_drones)});
+  }
+  if (state_ == MissionState::landed) clock_ = VcClock(configured_trajectory_, t);
+  members_ = flyers;
+  transition_active_ = false;
+  slots_.clear();
+  descending_ = false;
+  for (std::size_t i : members_) {
+    Drone& d = drones_[i];
+    d.role = DroneRole::member;
+    d.ground = d.position.value_or(d.initial);
+    d.solo.clear();
+  }
+  takeoff_t0_ = t;
+  takeoff_duration_ =
+      vertical_duration(config_.mission.takeoff_height, config_.mission.takeoff_speed);
+  set_state(t, MissionState::taking_off);
+  return std::to_string(members_.size()) + " drones taking off";
+}
+
+CommandResult Mission::assemble(double t) {
+  if (state_ != MissionState::hovering) {
+    return unexpected(invalid_state(state_, "assemble after take-off, while hovering"));
+  }
+  if (members_.empty()) return unexpected(CommandError{"invalid_state", "no drone to assemble"});
+  set_state(t, MissionState::assembling);
+  std::string error;
+  if (!reshape(t, members_, shape_, {}, "assemble", &error)) {
+    set_state(t, MissionState::hovering, "assembly failed");
+    return unexpected(CommandError{"infeasible", "assembly: " + error});
+  }
+  return "assembling " + std::to_string(members_.size()) + " drones in " +
+         std::to_string(transition_.duration()).substr(0, 4) + " s";
+}
+
+CommandResult Mission::go(double t, std::optional<formation::VcTrajectory> trajectory) {
+  if (state_ == MissionState::hovering) {
+    return unexpected(invalid_state(state_, "assemble first"));
+  }
+  if (state_ == MissionState::flying && !trajectory) return std::string("already flying");
+  if (state_ != MissionState::holding && state_ != MissionState::flying) {
+    return unexpected(invalid_state(state_, "go only in formation"));
+  }
+  if (trajectory) {
+    if (!clock_.at_rest(t)) {
+      return unexpected(invalid_state(state_, "a new trajectory only while the VC is at rest"));
+    }
+    clock_ = VcClock(std::move(*trajectory), t);
+    clock_.run(t);
+    set_state(t, MissionState::flying, "new trajectory");
+    return "flying a new trajectory of " + std::to_string(clock_.trajectory().duration()) + " s";
+  }
+  if (clock_.finished(t)) {
+    return unexpected(invalid_state(state_, "the trajectory is finished; give a new one"));
+  }
+  if (clock_.tau(t) <= 0.0 && clock_.at_rest(t)) {
+    clock_.run(t);
+  } else {
+    clock_.ramp_to(t, 1.0);
+  }
+  set_state(t, MissionState::flying);
+  return std::string("flying");
+}
+
+CommandResult Mission::pause(double t) {
+  if (state_ != MissionState::flying) return unexpected(invalid_state(state_, "pause only flying"));
+  clock_.ramp_to(t, 0.0);
+  set_state(t, MissionState::holding, "paused");
+  return "pausing over " + std::to_string(clock_.ramp_duration()).substr(0, 4) + " s";
+}
+
+CommandResult Mission::resume(double t) {
+  if (state_ != MissionState::holding) {
+    return unexpected(invalid_state(state_, "resume only when holding"));
+  }
+  if (clock_.finished(t)) {
+    return unexpected(invalid_state(state_, "the trajectory is finished; give a new one"));
+  }
+  if (clock_.tau(t) <= 0.0) return go(t);
+  clock_.ramp_to(t, 1.0);
+  set_state(t, MissionState::flying, "resumed");
+  return std::string("resuming");
+}
+
+CommandResult Mission::change_formation(double t, const formation::ShapeSpec& shape) {
+  if (state_ == MissionState::landing || state_ == MissionState::emergency) {
+    return unexpected(invalid_state(state_, "no formation change now"));
+  }
+  std::size_t n = members_.size();
+  if (!formation_phase() && state_ != MissionState::taking_off &&
+      state_ != MissionState::hovering) {
+    n = 0;
+    for (const auto& d : drones_) n += d.present && d.attached;
+  }
+  const formation::FormationShape fs(shape, config_.formation.limits);
+  if (n > 0) {
+    auto slots = fs.slots(n);
+    if (!slots) return unexpected(CommandError{"infeasible", slots.error().message});
+  }
+  if (formation_phase()) {
+    std::string error;
+    if (!reshape(t, members_, shape, {}, "formation", &error)) {
+      return unexpected(CommandError{"infeasible", error});
+    }
+    shape_ = shape;
+    return "reshaping in " + std::to_string(transition_.duration()).substr(0, 4) + " s";
+  }
+  shape_ = shape;
+  return std::string("formation set");
+}
+
+CommandResult Mission::attach(double t, std::string_view name) {
+  const auto i = find(name);
+  if (!i) return unexpected(CommandError{"not_found", "no drone " + std::string(name)});
+  Drone& d = drones_[*i];
+  if (d.role == DroneRole::member) return std::string("already in the formation");
+  if (!is_airborne(state_) && state_ != MissionState::emergency) {
+    if (!d.present) {
+      return unexpected(CommandError{"invalid_state", d.name + " did not answer at start-up"});
+    }
+    d.attached = true;
+    event(t, "attach", d.name, "will fly");
+    return d.name + " attached";
+  }
+  if (!formation_phase() || state_ == MissionState::landing) {
+    return unexpected(invalid_state(state_, "attach in flight only in formation"));
+  }
+  if (d.role != DroneRole::solo || d.link == crtp::LinkHealth::lost) {
+    return unexpected(CommandError{
+        "invalid_state", d.name + " is " + std::string(to_string(d.role)) +
+                             ": only a drone hovering outside the formation can join it"});
+  }
+  auto members = members_;
+  members.push_back(*i);
+  std::string error;
+  // Its current motion, then a member.
+  d.reference = solo_reference(d, t);
+  d.solo.clear();
+  d.role = DroneRole::member;
+  if (!reshape(t, members, shape_, {}, "attach " + d.name, &error)) {
+    d.role = DroneRole::solo;
+    start_solo_brake(t, *i);
+    return unexpected(CommandError{"infeasible", error});
+  }
+  d.attached = true;
+  event(t, "attach", d.name, "joins the formation");
+  return d.name + " joins the formation";
+}
+
+CommandResult Mission::detach(double t, std::string_view name, std::string_view reason) {
+  const auto i = find(name);
+  if (!i) return unexpected(CommandError{"not_found", "no drone " + std::string(name)});
+  Drone& d = drones_[*i];
+  if (!is_airborne(state_)) {
+    d.attached = false;
+    event(t, "detach", d.name, std::string(reason));
+    return d.name + " will not fly";
+  }
+  if (d.role != DroneRole::member) {
+    return unexpected(CommandError{"invalid_state", d.name + " is not in the formation"});
+  }
+  start_solo_brake(t, *i);
+  d.attached = false;
+  const Vec3 hover = d.solo.back().to.position;
+  remove_member(t, *i, formation::KeepOut{hover, config_.mission.keep_out_radius, t + 5.0}, reason);
+  return d.name + " leaves the formation and hovers";
+}
+
+CommandResult Mission::land(double t, std::optional<std::string_view> name) {
+  if (name) {
+    const auto i = find(*name);
+    if (!i) return unexpected(CommandError{"not_found", "no drone " + std::string(*name)});
+    Drone& d = drones_[*i];
+    if (d.role != DroneRole::member && d.role != DroneRole::solo) {
+      return unexpected(CommandError{
+          "invalid_state", d.name + " is not flying (" + std::string(to_string(d.role)) + ")"});
+    }
+    const bool was_member = d.role == DroneRole::member;
+    start_solo_descent(t, *i, true);
+    d.attached = false;
+    if (was_member) {
+      remove_member(t, *i,
+                    formation::KeepOut{d.reference.position, config_.mission.keep_out_radius,
+                                       d.solo.back().t0 + d.solo.back().duration},
+                    "landing alone");
+    }
+    event(t, "land", d.name, "landing alone");
+    return d.name + " landing";
+  }
+  if (!is_airborne(state_)) return unexpected(invalid_state(state_, "nothing is flying"));
+  if (state_ == MissionState::landing) return std::string("already landing");
+  start_landing(t, "commanded");
+  return std::string("landing");
+}
+
+CommandResult Mission::estop(double t, std::optional<std::string_view> name) {
+  if (name) {
+    const auto i = find(*name);
+    if (!i) return unexpected(CommandError{"not_found", "no drone " + std::string(*name)});
+    Drone& d = drones_[*i];
+    const bool was_member = d.role == DroneRole::member;
+    const Vec3 where = d.position.value_or(d.reference.position);
+    d.role = DroneRole::estopped;
+    d.solo.clear();
+    d.attached = false;
+    event(t, "estop", d.name, "emergency stop");
+    if (was_member) {
+      remove_member(t, *i, formation::KeepOut{where, config_.mission.keep_out_radius, t + 1.0},
+                    "emergency stop");
+    }
+    return d.name + " stopped";
+  }
+  for (auto& d : drones_) {
+    if (d.present) d.role = DroneRole::estopped;
+    d.solo.clear();
+  }
+  members_.clear();
+  transition_active_ = false;
+  event(t, "estop", "", "emergency stop: all drones");
+  set_state(t, MissionState::emergency, "emergency stop");
+  return std::string("all drones stopped");
+}
+
+// ---- Health ----
+
+void Mission::on_position(std::size_t i, const Vec3& p) {
+  drones_[i].position = p;
+}
+
+void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
+                      std::optional<Vec3> last_position) {
+  Drone& d = drones_[i];
+  const crtp::LinkHealth before = d.link;
+  d.link = health;
+  if (last_position) d.position = last_position;
+  if (health == crtp::LinkHealth::lost && before != crtp::LinkHealth::lost) {
+    const Vec3 where = d.position.value_or(d.reference.position);
+    if (d.role == DroneRole::member) {
+      d.role = DroneRole::lost;
+      event(t, "lost", d.name, "link lost in flight");
+      remove_member(t, i,
+                    formation::KeepOut{where, config_.mission.keep_out_radius, t + kLostKeepOut_s},
+                    "link lost");
+    } else if (d.role == DroneRole::solo) {
+      d.role = DroneRole::lost;
+      d.solo.clear();
+      event(t, "lost", d.name, "link lost outside the formation");
+    } else if (d.role == DroneRole::stopping) {
+      d.role = DroneRole::ground;
+    }
+    return;
+  }
+  if (health != crtp::LinkHealth::lost && before == crtp::LinkHealth::lost &&
+      d.role == DroneRole::lost) {
+    if (config_.health.on_link_back == config::LostPolicy::land) {
+      d.role = DroneRole::solo;
+      d.reference = at_rest(d.position.value_or(d.reference.position), d.reference.yaw);
+      start_solo_descent(t, i, false);
+      event(t, "link_back", d.name, "link back: landing it (not rejoining the formation)");
+    } else {
+      d.role = DroneRole::stopping;
+      d.stop_ticks = 0;
+      event(t, "link_back", d.name, "link back: stopping its motors");
+    }
+  }
+}
+
+// ---- Formation ----
+
+bool Mission::reshape(double t, std::vector<std::size_t> members, const formation::ShapeSpec& shape,
+                      std::vector<formation::KeepOut> keep_outs, std::string_view why,
+                      std::string* error) {
+  if (!formation_phase()) {
+    members_ = std::move(members);
+    return true;
+  }
+  if (members.empty()) {
+    members_.clear();
+    transition_active_ = false;
+    slots_.clear();
+    return true;
+  }
+  const VcState vc = clock_.state(t);
+  formation::TransitionRequest req;
+  req.d_min = config_.formation.limits.d_min;
+  req.t_start = t;
+  req.keep_outs = std::move(keep_outs);
+  for (std::size_t i : members) {
+    const auto k = std::find(members_.begin(), members_.end(), i);
+    if (k != members_.end() && (transition_active_ || !slots_.empty())) {
+      req.from.push_back(member_slot(static_cast<std::size_t>(k - members_.begin()), t));
+    } else {
+      req.from.push_back(slot_state_from_world(vc, drones_[i].reference));
+    }
+  }
+  if (!req.keep_outs.empty()) {
+    req.vc_at = [c = clock_](double tt) { return c.state(tt); };
+  }
+  formation::TransitionLimits limits = config_.mission.transition;
+  if (why == "assemble") {
+    // The setup phase is not urgent: no faster than the VC itself may move.
+    limits.max_relative_speed =
+        std::min(limits.max_relative_speed, config_.trajectory.limits.max_speed);
+    limits.max_relative_accel =
+        std::min(limits.max_relative_accel, config_.trajectory.limits.max_accel);
+  }
+  // A polygon may come out rotated: around a keep-out, the rotation whose transition is
+  // shortest (often one that keeps the survivors clear of the lost drone without a detour)
+  // beats the fixed orientation with a lengthened plan. Other shapes keep their orientation
+  // to the path (a line abreast must not become a column).
+  std::vector<double> phases{0.0};
+  if (shape.kind == formation::ShapeKind::polygon && !req.keep_outs.empty() && members.size() > 1) {
+    const double sector = 2.0 * formation::kPi / static_cast<double>(members.size());
+    const int candidates = members.size() <= 16 ? kPhaseCandidates : 4;
+    for (int k = 1; k < candidates; ++k) phases.push_back(sector * k / candidates);
+  }
+  std::optional<formation::Transition> best;
+  std::string last_error;
+  for (const double phase : phases) {
+    formation::ShapeSpec spec = shape;
+    spec.phase += phase;
+    const formation::FormationShape fs(spec, config_.formation.limits);
+    auto slots = fs.slots(members.size());
+    if (!slots) {
+      last_error = slots.error().message;
+      continue;
+    }
+    req.to = std::move(*slots);
+    auto planned = formation::plan_transition(req, limits);
+    if (!planned) {
+      last_error = planned.error();
+      continue;
+    }
+    // Prefer the unrotated shape unless a rotation is clearly faster.
+    if (!best || planned->duration() < best->duration() - 0.05) best = std::move(*planned);
+  }
+  if (!best) {
+    if (error) *error = last_error;
+    event(t, "reshape_failed", "", std::string(why) + ": " + last_error);
+    return false;
+  }
+  auto planned = std::move(best);
+  transition_ = std::move(*planned);
+  transition_active_ = true;
+  members_ = std::move(members);
+  slots_.clear();
+  for (const auto& s : transition_.targets()) slots_.push_back(SlotState::at_rest(s));
+  event(t, "reshape_started", "",
+        std::string(why) + ": " + std::to_string(members_.size()) + " drones, " +
+            std::string(formation::to_string(transition_.strategy())),
+        transition_.duration());
+  return true;
+}
+
+void Mission::remove_member(double t, std::size_t drone, std::optional<formation::KeepOut> keep_out,
+                            std::string_view why) {
+  const auto k = std::find(members_.begin(), members_.end(), drone);
+  if (k == members_.end()) return;
+  auto members = members_;
+  members.erase(members.begin() + (k - members_.begin()));
+  event(t, "detach", drones_[drone].name, std::string(why));
+  std::vector<formation::KeepOut> kos;
+  if (keep_out) kos.push_back(*keep_out);
+  std::string error;
+  if (!formation_phase()) {
+    members_ = std::move(members);
+  } else if (!reshape(t, members, shape_, kos, why, &error)) {
+    // No safe plan for the others: they are still clear of each other on their slots;
+    // land them rather than fly on with a hole that nobody planned.
+    members_ = std::move(members);
+    slots_.clear();
+    transition_active_ = false;
+    start_landing(t, "no reshape: " + error);
+    return;
+  }
+  check_min_drones(t);
+}
+
+void Mission::check_min_drones(double t) {
+  if (!is_airborne(state_) || state_ == MissionState::landing) return;
+  if (static_cast<int>(members_.size()) < config_.mission.min_drones) {
+    start_landing(t, std::to_string(members_.size()) + " drones left, mission.min_drones is " +
+                         std::to_string(config_.mission.min_drones));
+  }
+}
+
+// ---- Solo motions ----
+
+Reference Mission::solo_reference(const Drone& d, double t) const {
+  if (d.solo.empty()) return d.reference;
+  const SoloMotion* m = &d.solo.front();
+  for (const auto& s : d.solo) {
+    if (t >= s.t0) m = &s;
+  }
+  const double u = std::clamp((t - m->t0) / m->duration, 0.0, 1.0);
+  const formation::Hermite5 h(u);
+  Reference r;
+  const Vec3 zero = Vec3::Zero();
+  h.eval(m->from.position, m->from.velocity, m->from.acceleration, m->to.position, zero, zero,
+         m->duration, r.position, r.velocity, r.acceleration);
+  const double yaw1 = m->from.yaw + formation::wrap_angle(m->to.yaw - m->from.yaw);
+  double yaw_accel = 0.0;
+  h.eval(m->from.yaw, m->from.yaw_rate, 0.0, yaw1, 0.0, 0.0, m->duration, r.yaw, r.yaw_rate,
+         yaw_accel);
+  return r;
+}
+
+// The reference the drone follows now, whatever its role (for a handover).
+void Mission::start_solo_brake(double t, std::size_t i) {
+  Drone& d = drones_[i];
+  Reference from = d.role == DroneRole::solo ? solo_reference(d, t) : d.reference;
+  if (d.role == DroneRole::member && formation_phase()) {
+    const auto k = std::find(members_.begin(), members_.end(), i);
+    if (k != members_.end()) {
+      from = formation::reference_for(
+          clock_.state(t), member_slot(static_cast<std::size_t>(k - members_.begin()), t));
+    }
+  }
+  d.role = DroneRole::solo;
+  d.solo.clear();
+  const double v = from.velocity.norm();
+  // Brake at half the reshape acceleration: the drone leaves its neighbours gently.
+  const double a = std::max(0.5, config_.mission.transition.max_relative_accel / 2.0);
+  const double duration = std::max(0.5, 3.0 * v / a);
+  SoloMotion m;
+  m.t0 = t;
+  m.duration = duration;
+  m.from = from;
+  m.to = at_rest(from.position + from.velocity * (duration / 2.0),
+                 from.yaw + from.yaw_rate * (duration / 2.0));
+  d.solo.push_back(m);
+  d.reference = from;
+}
+
+void Mission::start_solo_descent(double t, std::size_t i, bool from_current) {
+  Drone& d = drones_[i];
+  if (from_current) start_solo_brake(t, i);
+  d.role = DroneRole::solo;
+  const double t0 = d.solo.empty() ? t : d.solo.back().t0 + d.solo.back().duration;
+  const Reference top = d.solo.empty() ? d.reference : d.solo.back().to;
+  SoloMotion m;
+  m.t0 = t0;
+  const double drop = top.position.z() - d.ground.z();
+  m.duration = vertical_duration(drop, config_.mission.land_speed);
+  m.from = top;
+  m.to = at_rest({top.position.x(), top.position.y(), d.ground.z()}, top.yaw);
+  d.solo.push_back(m);
+}
+
+void Mission::start_landing(double t, std::string_view why) {
+  if (state_ == MissionState::landing) return;
+  const bool in_formation = formation_phase();
+  set_state(t, MissionState::landing, std::string(why));
+  for (std::size_t i = 0; i < drones_.size(); ++i) {
+    if (drones_[i].role == DroneRole::solo) start_solo_descent(t, i, true);
+  }
+  if (in_formation) {
+    // The formation brakes rigidly along the VC's path first, then every drone descends.
+    descending_ = false;
+    clock_.ramp_to(t, 0.0);
+  } else {
+    begin_descent_of_members(t);
+  }
+}
+
+void Mission::begin_descent_of_members(double t) {
+  const auto members = members_;
+  for (std::size_t k = 0; k < members.size(); ++k) {
+    Drone& d = drones_[members[k]];
+    if (state_ == MissionState::landing && !descending_ &&
+        (transition_active_ || !slots_.empty())) {
+      d.reference = formation::reference_for(clock_.state(t), member_slot(k, t));
+    }
+    d.role = DroneRole::solo;
+    d.solo.clear();
+    start_solo_descent(t, members[k], d.reference.velocity.norm() > 1e-3);
+  }
+  members_.clear();
+  transition_active_ = false;
+  slots_.clear();
+  descending_ = true;
+}
+
+// ---- The tick ----
+
+void Mission::tick(double t, std::span<DroneOutput> out) {
+  // Phases that end by time.
+  if (transition_active_ && t >= transition_.t_end()) {
+    transition_active_ = false;
+    event(t, "reshape_completed", "", std::to_string(members_.size()) + " drones in formation",
+          transition_.duration());
+    if (state_ == MissionState::assembling) set_state(t, MissionState::holding, "assembled");
+  }
+  switch (state_) {
+    case MissionState::taking_off:
+      if (t >= takeoff_t0_ + takeoff_duration_) set_state(t, MissionState::hovering);
+      break;
+    case MissionState::flying:
+      if (clock_.finished(t)) {
+        event(t, "trajectory_done", "", "the VC reached the end of its trajectory");
+        set_state(t, MissionState::holding, "trajectory finished");
+      }
+      break;
+    case MissionState::landing:
+      if (!descending_ && clock_.at_rest(t) && !reshaping(t)) begin_descent_of_members(t);
+      break;
+    default:
+      break;
+  }
+
+  // Formation members' references, the VC's rotation once per tick.
+  if (formation_phase() && !members_.empty()) {
+    const VcState vc = clock_.state(t);
+    scratch_slots_.resize(members_.size());
+    scratch_refs_.resize(members_.size());
+    for (std::size_t k = 0; k < members_.size(); ++k) scratch_slots_[k] = member_slot(k, t);
+    formation::compute_references(vc, scratch_slots_, scratch_refs_);
+    for (std::size_t k = 0; k < members_.size(); ++k)
+      drones_[members_[k]].reference = scratch_refs_[k];
+  } else if ((state_ == MissionState::taking_off || state_ == MissionState::hovering)) {
+    const double h = config_.mission.takeoff_height;
+    for (std::size_t i : members_) {
+      Drone& d = drones_[i];
+      Reference r = at_rest(d.ground, d.initial_yaw);
+      const double u = std::clamp((t - takeoff_t0_) / takeoff_duration_, 0.0, 1.0);
+      double z = 0.0, vz = 0.0, az = 0.0;
+      formation::Hermite5(u).eval(d.ground.z(), 0.0, 0.0, d.ground.z() + h, 0.0, 0.0,
+                                  takeoff_duration_, z, vz, az);
+      r.position.z() = z;
+      r.velocity.z() = vz;
+      r.acceleration.z() = az;
+      d.reference = r;
+    }
+  }
+
+  for (std::size_t i = 0; i < drones_.size(); ++i) {
+    Drone& d = drones_[i];
+    DroneOutput& o = out[i];
+    o.kind = DroneOutput::Kind::none;
+    switch (d.role) {
+      case DroneRole::member:
+        o.kind = DroneOutput::Kind::setpoint;
+        o.reference = d.reference;
+        break;
+      case DroneRole::solo: {
+        d.reference = solo_reference(d, t);
+        o.kind = DroneOutput::Kind::setpoint;
+        o.reference = d.reference;
+        if (!d.solo.empty()) {
+          const SoloMotion& last = d.solo.back();
+          const bool on_ground = last.to.position.z() <= d.ground.z() + 1e-9;
+          if (on_ground && t >= last.t0 + last.duration) {
+            d.role = DroneRole::stopping;
+            d.stop_ticks = 0;
+            d.solo.clear();
+            event(t, "landed", d.name);
+          }
+        }
+        break;
+      }
+      case DroneRole::stopping:
+        o.kind = DroneOutput::Kind::stop;
+        if (++d.stop_ticks >= kStopTicks) d.role = DroneRole::ground;
+        break;
+      case DroneRole::estopped:
+        o.kind = DroneOutput::Kind::estop;
+        break;
+      default:
+        break;
+    }
+  }
+
+  if (state_ == MissionState::landing && descending_ && airborne_count() == 0) {
+    set_state(t, MissionState::landed);
+  }
+}
+
+}  // namespace flockd::daemon

@@ -1,0 +1,198 @@
+#pragma once
+// The mission: what every drone should do at every tick, as a state machine driven by
+// time, commands and link health. Pure logic: no radio, no clock, no I/O; the Station
+// feeds it and turns its outputs into setpoints.
+//
+//   idle -> connecting -> ready -> taking_off -> hovering -> assembling -> holding
+//        holding -> flying (go / resume) -> holding (pause, or the trajectory ended)
+//        any airborne state -> landing -> landed;  any state -> emergency
+//
+// Formation phases (assembling, flying, holding, and landing's braking) compute every
+// member's reference as P_i(t) = sigma_VC(t) * G_i(t): the VC from a VcClock, G_i from the
+// current slot transition (assembly or reshape) or the static slots. A member whose link
+// goes LOST leaves the formation at once and the others reshape from where they are, with a
+// keep-out around the lost drone, while the VC keeps moving.
+
+#include <cstddef>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "base/result.hpp"
+#include "config/flight_config.hpp"
+#include "crtp/link_health.hpp"
+#include "daemon/vc_clock.hpp"
+#include "formation/formation_shape.hpp"
+#include "formation/references.hpp"
+#include "formation/transition.hpp"
+
+namespace flockd::daemon {
+
+enum class MissionState {
+  idle,
+  connecting,
+  ready,
+  taking_off,
+  hovering,  // climbed, not yet in formation
+  assembling,
+  holding,  // in formation, VC at rest (assembled, paused or the trajectory finished)
+  flying,
+  landing,
+  landed,
+  emergency,
+};
+std::string_view to_string(MissionState s);
+bool is_airborne(MissionState s);
+
+// One drone's part in the mission.
+enum class DroneRole {
+  absent,    // did not answer at start-up: left out
+  ground,    // on the ground, nothing streamed
+  member,    // in the formation (or climbing / landing with it)
+  solo,      // airborne outside the formation: braking, hovering or landing on its own
+  lost,      // link LOST while airborne: nothing streamed until it answers again
+  stopping,  // sending stop setpoints (motors off), then ground
+  estopped,  // emergency stop
+};
+std::string_view to_string(DroneRole r);
+
+struct DroneOutput {
+  enum class Kind { none, setpoint, stop, estop };
+  Kind kind = Kind::none;
+  formation::Reference reference;  // Kind::setpoint
+};
+std::string_view to_string(DroneOutput::Kind k);
+
+struct MissionEvent {
+  double t = 0.0;
+  std::string kind;  // state, detach, attach, lost, link_back, reshape_started, ...
+  std::string drone;
+  std::string from, to;
+  std::string detail;
+  double value = 0.0;  // duration (reshape), ...
+};
+
+// Why a command was refused; codes are the control protocol's.
+struct CommandError {
+  std::string code;  // invalid_state, not_found, bad_request, infeasible
+  std::string message;
+};
+using CommandResult = Result<std::string, CommandError>;  // a one-line summary
+
+class Mission {
+ public:
+  // Throws std::invalid_argument if the config's trajectory does not build (the config
+  // loader has validated it already).
+  explicit Mission(const config::FlightConfig& config);
+
+  MissionState state() const { return state_; }
+  std::size_t drones() const { return drones_.size(); }
+  const std::string& name(std::size_t i) const { return drones_[i].name; }
+  DroneRole role(std::size_t i) const { return drones_[i].role; }
+  bool attached(std::size_t i) const { return drones_[i].attached; }
+  crtp::LinkHealth link(std::size_t i) const { return drones_[i].link; }
+  std::optional<std::size_t> find(std::string_view name) const;
+  const std::vector<std::size_t>& members() const { return members_; }
+  const formation::ShapeSpec& shape() const { return shape_; }
+  bool reshaping(double t) const { return transition_active_ && t < transition_.t_end(); }
+  formation::VcState vc(double t) const;
+  double trajectory_progress(double t) const;  // tau / duration
+
+  // ---- Start-up ----
+  void begin_connecting(double t);
+  // present[i]: drone i answered. Leaves the others out.
+  void connected(double t, const std::vector<bool>& present);
+
+  // ---- Commands (between ticks) ----
+  CommandResult takeoff(double t);
+  CommandResult assemble(double t);
+  // Fly the trajectory (from its start, or on from a pause). With `trajectory`: a new one,
+  // which must start where the VC is (the caller builds it from the VC's pose).
+  CommandResult go(double t, std::optional<formation::VcTrajectory> trajectory = std::nullopt);
+  CommandResult pause(double t);
+  CommandResult resume(double t);
+  CommandResult change_formation(double t, const formation::ShapeSpec& shape);
+  CommandResult attach(double t, std::string_view drone);
+  CommandResult detach(double t, std::string_view drone, std::string_view reason = "operator");
+  CommandResult land(double t, std::optional<std::string_view> drone = std::nullopt);
+  CommandResult estop(double t, std::optional<std::string_view> drone = std::nullopt);
+
+  // ---- Inputs ----
+  // A health change of drone i's link; `last_position` its last known position, if any.
+  void on_link(double t, std::size_t drone, crtp::LinkHealth health,
+               std::optional<formation::Vec3> last_position);
+  // The drone's latest position estimate (telemetry), for take-off and keep-outs.
+  void on_position(std::size_t drone, const formation::Vec3& position);
+
+  // ---- Every tick ----
+  // Advances phases by time, then writes every drone's output. out.size() == drones().
+  // Allocates nothing in steady flight.
+  void tick(double t, std::span<DroneOutput> out);
+  std::vector<MissionEvent> take_events();
+
+  // The time of the current state's start; the VC time scaling.
+  double state_since() const { return state_since_; }
+  const VcClock& vc_clock() const { return clock_; }
+
+ private:
+  // A rest-or-moving start to a rest end, as one quintic per axis; then holds the end.
+  struct SoloMotion {
+    double t0 = 0.0, duration = 0.0;
+    formation::Reference from, to;  // to: at rest
+  };
+  struct Drone {
+    std::string name;
+    formation::Vec3 initial = formation::Vec3::Zero();
+    double initial_yaw = 0.0;
+    bool present = false;
+    bool attached = true;
+    crtp::LinkHealth link = crtp::LinkHealth::ok;
+    DroneRole role = DroneRole::ground;
+    formation::Vec3 ground = formation::Vec3::Zero();  // where it took off
+    std::optional<formation::Vec3> position;           // last known (telemetry)
+    formation::Reference reference;                    // last output
+    std::vector<SoloMotion> solo;                      // queue: brake, hover, descend
+    int stop_ticks = 0;
+  };
+
+  void set_state(double t, MissionState s, std::string detail = {});
+  void event(double t, std::string kind, std::string drone = {}, std::string detail = {},
+             double value = 0.0);
+  formation::SlotState member_slot(std::size_t k, double t) const;
+  // Plans the formation for `members` from their current references (t), with keep-outs.
+  bool reshape(double t, std::vector<std::size_t> members, const formation::ShapeSpec& shape,
+               std::vector<formation::KeepOut> keep_outs, std::string_view why,
+               std::string* error = nullptr);
+  void remove_member(double t, std::size_t drone, std::optional<formation::KeepOut> keep_out,
+                     std::string_view why);
+  void start_solo_brake(double t, std::size_t drone);
+  void start_solo_descent(double t, std::size_t drone, bool from_current);
+  void start_landing(double t, std::string_view why);
+  void begin_descent_of_members(double t);
+  void check_min_drones(double t);
+  bool formation_phase() const;
+  formation::Reference solo_reference(const Drone& d, double t) const;
+  std::size_t airborne_count() const;
+
+  const config::FlightConfig config_;
+  formation::VcTrajectory configured_trajectory_;
+  std::vector<Drone> drones_;
+  MissionState state_ = MissionState::idle;
+  double state_since_ = 0.0;
+  formation::ShapeSpec shape_;
+  VcClock clock_;
+  // Formation members in slot order; the transition's drone k is members_[k].
+  std::vector<std::size_t> members_;
+  formation::Transition transition_;
+  bool transition_active_ = false;
+  std::vector<formation::SlotState> slots_;  // per member, at rest: the transition's targets
+  std::vector<formation::SlotState> scratch_slots_;
+  std::vector<formation::Reference> scratch_refs_;
+  double takeoff_t0_ = 0.0, takeoff_duration_ = 0.0;
+  bool descending_ = false;  // landing: members left the formation and descend
+  std::vector<MissionEvent> events_;
+};
+
+}  // namespace flockd::daemon

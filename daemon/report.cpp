@@ -1,0 +1,172 @@
+#include "daemon/report.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <string>
+
+namespace flockd::daemon {
+
+using nlohmann::json;
+
+namespace {
+
+struct Acc {
+  double sum_mean = 0, sum_sq_mean = 0, sum_std = 0;
+  int n = 0;
+  void add(const json& s) {
+    if (!s.is_object()) return;
+    const double m = s.value("mean", 0.0);
+    sum_mean += m;
+    sum_sq_mean += m * m;
+    sum_std += s.value("std", 0.0);
+    ++n;
+  }
+  json result() const {
+    if (n == 0) return nullptr;
+    const double mean = sum_mean / n;
+    const double var = std::max(0.0, sum_sq_mean / n - mean * mean);
+    return {{"mean", mean}, {"std", sum_std / n}, {"std_of_means", std::sqrt(var)}, {"runs", n}};
+  }
+};
+
+std::string pm(const json& s) {
+  if (!s.is_object()) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.3f ± %.3f", s.value("mean", 0.0), s.value("std", 0.0));
+  return buf;
+}
+
+}  // namespace
+
+json aggregate_reports(const std::vector<json>& runs) {
+  json out;
+  out["runs"] = runs.size();
+  json seeds = json::array();
+  int completed = 0;
+  std::vector<std::string> names;
+  std::map<std::string, Acc> coh, err, ali;
+  std::map<std::string, std::map<std::string, Acc>> sep;
+  double min_sep = INFINITY;
+  json min_pair = nullptr;
+  json reshapes = json::array();
+  double worst_p99 = 0, worst_max = 0;
+  double max_ref_err = 0;
+  for (const auto& r : runs) {
+    seeds.push_back(r.value("seed", 0));
+    completed += r.value("completed", false) ? 1 : 0;
+    const json& m = r["metrics"];
+    for (const auto& d : m["drones"]) {
+      const std::string name = d["name"];
+      if (std::find(names.begin(), names.end(), name) == names.end()) names.push_back(name);
+      coh[name].add(d["cohesion"]);
+      err[name].add(d["reference_error"]);
+      ali[name].add(d["alignment"]);
+      for (const auto& [other, s] : d["separation"].items()) sep[name][other].add(s);
+    }
+    if (m["min_separation"].is_object() &&
+        m["min_separation"]["distance"].get<double>() < min_sep) {
+      min_sep = m["min_separation"]["distance"];
+      min_pair = m["min_separation"];
+      min_pair["seed"] = r.value("seed", 0);
+    }
+    max_ref_err = std::max(max_ref_err, m.value("max_reference_error", 0.0));
+    for (auto rs : r["reshapes"]) {
+      rs["seed"] = r.value("seed", 0);
+      reshapes.push_back(rs);
+    }
+    worst_p99 = std::max(worst_p99, r["stream"]["lateness_ms"].value("p99", 0.0));
+    worst_max = std::max(worst_max, r["stream"]["lateness_ms"].value("max", 0.0));
+  }
+  out["seeds"] = seeds;
+  out["completed"] = completed;
+  json drones = json::array();
+  for (const auto& n : names) {
+    json s = json::object();
+    for (const auto& [other, acc] : sep[n]) s[other] = acc.result();
+    drones.push_back({{"name", n},
+                      {"cohesion", coh[n].result()},
+                      {"reference_error", err[n].result()},
+                      {"alignment", ali[n].result()},
+                      {"separation", s}});
+  }
+  out["metrics"] = {
+      {"drones", drones}, {"min_separation", min_pair}, {"max_reference_error", max_ref_err}};
+  out["reshapes"] = reshapes;
+  out["stream"] = {{"lateness_ms", {{"p99", worst_p99}, {"max", worst_max}}}};
+  if (!runs.empty()) {
+    out["config"] = runs.front().value("config", "");
+    out["setpoint"] = runs.front().value("setpoint", "");
+    out["d_min"] = runs.front().value("d_min", 0.0);
+  }
+  out["per_run"] = runs;
+  return out;
+}
+
+void print_report_table(std::ostream& out, const json& r) {
+  char buf[512];
+  const bool aggregate = r.contains("per_run");
+  if (aggregate) {
+    std::snprintf(buf, sizeof buf,
+                  "%s: %d runs, %d completed, %s setpoints (mean ± std within a flight)\n",
+                  r.value("config", "").c_str(), r.value("runs", 0), r.value("completed", 0),
+                  r.value("setpoint", "").c_str());
+  } else {
+    std::snprintf(buf, sizeof buf, "%s: seed %llu, %s, %s setpoints, %.1f s\n",
+                  r.value("config", "").c_str(),
+                  static_cast<unsigned long long>(r.value("seed", 0ull)),
+                  r.value("completed", false) ? "flight completed" : "flight NOT completed",
+                  r.value("setpoint", "").c_str(), r.value("duration_s", 0.0));
+  }
+  out << buf;
+  const json& m = r["metrics"];
+  std::snprintf(buf, sizeof buf, "  %-8s %-16s %-16s %-16s %s\n", "drone", "cohesion [m]",
+                "ref. error [m]", "alignment [m/s]", "separation [m]");
+  out << buf;
+  for (const auto& d : m["drones"]) {
+    std::string sep;
+    for (const auto& [other, s] : d["separation"].items()) sep += " " + other + " " + pm(s);
+    std::snprintf(buf, sizeof buf, "  %-8s %-16s %-16s %-16s%s\n",
+                  d["name"].get<std::string>().c_str(), pm(d["cohesion"]).c_str(),
+                  pm(d["reference_error"]).c_str(), pm(d["alignment"]).c_str(), sep.c_str());
+    out << buf;
+  }
+  if (m["min_separation"].is_object()) {
+    const auto& ms = m["min_separation"];
+    std::snprintf(buf, sizeof buf,
+                  "  minimum separation %.3f m (%s-%s at t = %.2f s; d_min %.2f m); largest "
+                  "reference error %.3f m\n",
+                  ms.value("distance", 0.0), ms["pair"][0].get<std::string>().c_str(),
+                  ms["pair"][1].get<std::string>().c_str(), ms.value("t", 0.0),
+                  r.value("d_min", 0.0), m.value("max_reference_error", 0.0));
+    out << buf;
+  }
+  for (const auto& rs : r["reshapes"]) {
+    if (rs["completed_t"].is_null()) {
+      std::snprintf(buf, sizeof buf, "  reshape after losing %s: not completed\n",
+                    rs.value("drone", "").c_str());
+    } else if (!rs["fault_t"].is_null()) {
+      std::snprintf(buf, sizeof buf,
+                    "  %s failed at t = %.2f s, detected after %.2f s, formation reshaped %.2f s "
+                    "after the fault\n",
+                    rs.value("drone", "").c_str(), rs.value("fault_t", 0.0),
+                    rs.value("detection_s", 0.0), rs.value("since_fault_s", 0.0));
+    } else {
+      std::snprintf(buf, sizeof buf, "  %s lost at t = %.2f s, formation reshaped %.2f s later\n",
+                    rs.value("drone", "").c_str(), rs.value("detected_t", 0.0),
+                    rs.value("since_fault_s", 0.0));
+    }
+    out << buf;
+  }
+  const auto& st = r["stream"];
+  if (st.is_object() && st.contains("lateness_ms")) {
+    // On the simulated clock, lateness is how far the radios' last exchange ran past the
+    // deadline: a property of the simulation, not of this machine.
+    std::snprintf(buf, sizeof buf, "  streaming: tick lateness p99 %.3f ms, max %.3f ms%s\n",
+                  st["lateness_ms"].value("p99", 0.0), st["lateness_ms"].value("max", 0.0),
+                  r.value("simulated_clock", false) ? " (simulated clock)" : "");
+    out << buf;
+  }
+}
+
+}  // namespace flockd::daemon

@@ -1,0 +1,778 @@
+#include "daemon/station.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "config/config_loader.hpp"
+#include "crtp/libusb_backend.hpp"
+#include "crtp/mock_crazyradio.hpp"
+#include "crtp/radio_medium.hpp"
+#include "crtp/setpoint_codec.hpp"
+#include "crtp/simulated_crazyflie.hpp"
+#include "crtp/supervisor_codec.hpp"
+#include "crtp/telemetry.hpp"
+#include "crtp/uri.hpp"
+#include "daemon/reference_setpoint.hpp"
+
+namespace flockd::daemon {
+
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+namespace {
+
+constexpr std::uint16_t kCrazyradio2Bcd = 0x0504;  // firmware 5.4: inline mode
+// Metrics start this long after the flight phase begins, as the paper prunes transients.
+constexpr double kSettle_s = 1.0;
+constexpr std::size_t kMaxReportEvents = 10000;
+constexpr int kStopSetpoints = 10;
+// Both forms of the emergency stop: protocol >= 12 (supervisor) and older (localization).
+constexpr int kModernProtocol = 12;
+constexpr int kLegacyProtocol = 11;
+
+double ms(Nanos n) {
+  return std::chrono::duration<double, std::milli>(n).count();
+}
+double round4(double x) {
+  return std::round(x * 1e4) / 1e4;
+}
+json rvec(const formation::Vec3& v) {
+  return json::array({round4(v.x()), round4(v.y()), round4(v.z())});
+}
+
+json stat_json(const formation::RunningStat& s) {
+  if (s.count() == 0) return nullptr;
+  return {{"mean", s.mean()}, {"std", s.stddev()}, {"n", s.count()}};
+}
+
+CommandError bad_request(std::string m) {
+  return {"bad_request", std::move(m)};
+}
+
+}  // namespace
+
+struct Station::Sim {
+  explicit Sim(Clock& clock) : medium(clock) {}
+  crtp::RadioMedium medium;
+  crtp::MockUsbBackend backend;
+  std::map<int, std::shared_ptr<crtp::MockCrazyradio>> dongles;  // radio id -> dongle
+};
+
+Station::Station(const config::FlightConfig& config, StationOptions options)
+    : config_(config),
+      options_(std::move(options)),
+      mission_(config),
+      steady_(config.drones.size(), {}),
+      airborne_(config.drones.size(), {}) {
+  if (options_.simulated_clock) {
+    clock_ = std::make_unique<SimulatedClock>();
+  } else {
+    clock_ = std::make_unique<SteadyClock>();
+  }
+  outputs_.resize(config.drones.size());
+  samples_.resize(config.drones.size());
+}
+
+Station::~Station() {
+  shutdown();
+}
+
+Clock& Station::clock() {
+  return *clock_;
+}
+
+Result<std::unique_ptr<Station>> Station::create(const config::FlightConfig& config,
+                                                 StationOptions options) {
+  std::unique_ptr<Station> s(new Station(config, std::move(options)));
+  auto built = s->build();
+  if (!built) return unexpected(built.error());
+  return s;
+}
+
+Result<void> Station::build() {
+  if (!options_.capture_path.empty()) {
+    auto opened = crtp::CaptureWriter::open(options_.capture_path, clock_->now());
+    if (!opened) return unexpected("capture: " + opened.error());
+    capture_ = std::move(*opened);
+  }
+  const std::string recording =
+      options_.recording_path.empty() ? config_.recording.path : options_.recording_path;
+  if (!recording.empty()) {
+    auto r = Recorder::open(recording, std::min(config_.recording.flush_interval_s, 1.0));
+    if (!r) return unexpected("recording: " + r.error());
+    recorder_ = std::move(*r);
+  }
+  for (const auto& rc : config_.radios) {
+    crtp::UsbBackend* backend = nullptr;
+    crtp::RadioSchedulerConfig sc;
+    sc.radio_index = rc.id;
+    if (rc.driver == config::RadioDriver::mock) {
+      if (!sim_) sim_ = std::make_unique<Sim>(*clock_);
+      sc.serial = rc.serial.empty() ? "MOCK" + std::to_string(rc.id) : rc.serial;
+      auto dongle = std::make_shared<crtp::MockCrazyradio>(kCrazyradio2Bcd, sc.serial,
+                                                           &sim_->medium, *clock_);
+      sim_->backend.add(dongle);
+      sim_->dongles[rc.id] = dongle;
+      backend = &sim_->backend;
+    } else {
+      if (!usb_) {
+        auto created = crtp::LibusbBackend::create();
+        if (!created) {
+          return unexpected("libusb: " + std::string(crtp::to_string(created.error())));
+        }
+        usb_ = std::move(*created);
+      }
+      sc.serial = rc.serial;
+      backend = usb_.get();
+    }
+    radios_[rc.id] = std::make_unique<crtp::RadioScheduler>(*backend, *clock_, sc, capture_.get());
+    radio_list_.push_back(radios_[rc.id].get());
+  }
+  toc_cache_ = std::make_unique<crtp::TocCache>();
+  for (std::size_t i = 0; i < config_.drones.size(); ++i) {
+    const auto& d = config_.drones[i];
+    auto uri = crtp::parse_uri(d.uri);
+    if (!uri) return unexpected(d.name + ": " + uri.error());
+    int radio = -1;
+    if (const int* index = std::get_if<int>(&uri->dongle)) {
+      radio = *index;
+    } else {
+      const auto& serial = std::get<std::string>(uri->dongle);
+      for (const auto& rc : config_.radios) {
+        if (rc.serial == serial) radio = rc.id;
+      }
+    }
+    if (radios_.count(radio) == 0) return unexpected(d.name + ": no radio for " + d.uri);
+    DroneLink dl;
+    dl.name = d.name;
+    dl.radio = radio;
+    if (sim_ && sim_->dongles.count(radio)) {
+      crtp::SimulatedCrazyflieConfig c;
+      c.name = d.name;
+      c.address = uri->address;
+      c.channel = uri->channel;
+      c.rate = uri->rate;
+      c.seed = config_.simulation.seed * 1000 + i;
+      c.initial_position = d.initial_position;
+      c.initial_yaw = d.initial_yaw;
+      c.dynamics.position_noise_std = config_.simulation.position_noise_m;
+      dl.sim = &sim_->medium.add(c);
+    }
+    auto lc = crtp::link_config_from_uri(*uri, d.name);
+    lc.health.degraded = from_seconds(config_.health.degraded_after_s);
+    lc.health.lost = from_seconds(config_.health.lost_after_s);
+    auto link = radios_[radio]->add_link(lc);
+    if (!link) return unexpected(d.name + ": " + link.error());
+    dl.link = *link;
+    if (config_.telemetry.period_s > 0.0) {
+      crtp::TelemetryConfig tc;
+      tc.period = from_seconds(config_.telemetry.period_s);
+      dl.telemetry = std::make_unique<crtp::TelemetrySession>(dl.link, tc, *toc_cache_);
+    }
+    links_.push_back(std::move(dl));
+  }
+  return {};
+}
+
+void Station::start() {
+  if (started_) return;
+  started_ = true;
+  epoch_ = clock_->now();
+  mission_.begin_connecting(0.0);
+  connect_deadline_ = config_.mission.connect_timeout_s;
+  if (!options_.simulated_clock) {
+    for (auto* r : radio_list_) r->start();
+  }
+  for (auto& dl : links_) {
+    if (dl.telemetry) dl.telemetry->start(clock_->now());
+  }
+  handle_mission_events(0.0);
+}
+
+void Station::advance_to(Nanos t) {
+  if (options_.simulated_clock) crtp::run_until(radio_list_, t);
+}
+
+void Station::shutdown() {
+  if (!started_) return;
+  started_ = false;
+  for (auto& dl : links_) dl.link->clear_setpoint();
+  for (auto* r : radio_list_) r->stop();
+  if (recorder_) recorder_->flush();
+  if (capture_) capture_->flush();
+}
+
+void Station::emit(json e) {
+  if (events_.size() < kMaxReportEvents) {
+    events_.push_back(e);
+  } else {
+    ++events_dropped_;
+  }
+  if (sink_) sink_(e);
+}
+
+std::optional<formation::Vec3> Station::known_position(std::size_t i) const {
+  const auto& dl = links_[i];
+  if (dl.telemetry) {
+    if (auto s = dl.telemetry->latest()) return s->position;
+  }
+  return std::nullopt;
+}
+
+void Station::poll_radios(double t) {
+  for (auto& [id, radio] : radios_) {
+    for (auto& e : radio->take_dongle_events()) {
+      if (e.to == crtp::DongleState::recovering) {
+        spdlog::warn("radio[{}]: {} -> {}: {}", id, crtp::to_string(e.from), crtp::to_string(e.to),
+                     e.reason);
+      } else {
+        spdlog::info("radio[{}]: {} -> {}: {}", id, crtp::to_string(e.from), crtp::to_string(e.to),
+                     e.reason);
+      }
+      emit({{"t", t},
+            {"kind", "radio"},
+            {"radio", id},
+            {"serial", e.serial},
+            {"from", crtp::to_string(e.from)},
+            {"to", crtp::to_string(e.to)},
+            {"reason", e.reason}});
+    }
+    for (auto& e : radio->take_link_events()) {
+      const auto it = std::find_if(links_.begin(), links_.end(),
+                                   [&](const DroneLink& d) { return d.link->id() == e.link; });
+      if (it == links_.end()) continue;
+      const auto i = static_cast<std::size_t>(it - links_.begin());
+      if (e.to == crtp::LinkHealth::lost) {
+        spdlog::warn("{}: link {} -> {}: {}", it->name, crtp::to_string(e.from),
+                     crtp::to_string(e.to), e.reason);
+      } else {
+        spdlog::info("{}: link {} -> {}: {}", it->name, crtp::to_string(e.from),
+                     crtp::to_string(e.to), e.reason);
+      }
+      emit({{"t", t},
+            {"kind", "link"},
+            {"drone", it->name},
+            {"from", crtp::to_string(e.from)},
+            {"to", crtp::to_string(e.to)},
+            {"reason", e.reason}});
+      if (e.to == crtp::LinkHealth::lost && is_airborne(mission_.state()) &&
+          mission_.role(i) == DroneRole::member) {
+        ReshapeRecord rec;
+        rec.drone = it->name;
+        rec.detected_t = t;
+        const auto f = fault_t_.find(it->name);
+        rec.fault_t = f == fault_t_.end() ? -1.0 : f->second;
+        reshapes_.push_back(rec);
+        lost_seen_ = true;
+      }
+      if (e.from == crtp::LinkHealth::lost && it->telemetry) {
+        it->telemetry->start(clock_->now());  // the drone may have rebooted
+      }
+      mission_.on_link(t, i, e.to, known_position(i));
+    }
+  }
+  const Nanos now = clock_->now();
+  for (std::size_t i = 0; i < links_.size(); ++i) {
+    auto& dl = links_[i];
+    if (!dl.connected && dl.link->stats().counters.acked > 0) dl.connected = true;
+    if (!dl.telemetry) {
+      dl.link->take_results();
+      dl.link->take_downlink();
+      continue;
+    }
+    for (const auto& r : dl.link->take_results()) dl.telemetry->on_result(r, now);
+    for (const auto& p : dl.link->take_downlink()) dl.telemetry->on_downlink(p);
+    dl.telemetry->tick(now);
+    if (auto s = dl.telemetry->latest()) mission_.on_position(i, s->position);
+  }
+}
+
+void Station::handle_mission_events(double t) {
+  for (auto& e : mission_.take_events()) {
+    json j{{"t", e.t}, {"kind", e.kind}};
+    if (!e.drone.empty()) j["drone"] = e.drone;
+    if (!e.from.empty()) j["from"] = e.from;
+    if (!e.to.empty()) j["to"] = e.to;
+    if (!e.detail.empty()) j["detail"] = e.detail;
+    if (e.kind == "reshape_started" || e.kind == "reshape_completed") j["duration"] = e.value;
+    if (e.kind == "state") {
+      spdlog::info("mission: {} -> {}{}{}", e.from, e.to, e.detail.empty() ? "" : ": ", e.detail);
+      if (e.to == "flying" && flying_since_ < 0.0) flying_since_ = e.t;
+      if (e.to == "emergency") emergency_seen_ = true;
+    } else if (e.kind == "reshape_failed" || e.kind == "lost") {
+      spdlog::warn("mission: {} {}: {}", e.kind, e.drone, e.detail);
+    } else {
+      spdlog::info("mission: {} {}{}{}", e.kind, e.drone, e.detail.empty() ? "" : ": ", e.detail);
+    }
+    if (e.kind == "reshape_started") {
+      for (auto& r : reshapes_) {
+        if (r.completed_t < 0.0 && r.planned_s == 0.0) r.planned_s = e.value;
+      }
+    }
+    if (e.kind == "reshape_completed") {
+      for (auto& r : reshapes_) {
+        if (r.completed_t < 0.0) r.completed_t = e.t;
+      }
+    }
+    emit(std::move(j));
+  }
+  (void)t;
+}
+
+void Station::tick(Nanos deadline, Nanos now) {
+  const double t = mission_time(deadline);
+  const Nanos late = now - deadline;
+  lateness_.add(late);
+  ++ticks_;
+  const Nanos period = from_seconds(period_s());
+  if (late > period) ++late_ticks_;
+  healthy_ = late < 2 * period;
+
+  poll_radios(t);
+  if (mission_.state() == MissionState::connecting) {
+    bool all = true;
+    for (const auto& dl : links_) all = all && dl.connected;
+    if (all || t >= connect_deadline_) {
+      std::vector<bool> present;
+      for (const auto& dl : links_) present.push_back(dl.connected);
+      mission_.connected(t, present);
+    }
+  }
+  const double ts = t + config_.stream.lookahead_s;
+  mission_.tick(ts, outputs_);
+  stream(t, now);
+  handle_mission_events(t);
+  sample_metrics(t);
+}
+
+void Station::stream(double t, Nanos now) {
+  (void)t;
+  for (std::size_t i = 0; i < links_.size(); ++i) {
+    auto& dl = links_[i];
+    const DroneOutput& o = outputs_[i];
+    switch (o.kind) {
+      case DroneOutput::Kind::setpoint: {
+        dl.stop_sent = 0;
+        auto packet = encode_reference(o.reference, config_.stream.setpoint);
+        if (packet) dl.link->post_setpoint(*packet, now);
+        break;
+      }
+      case DroneOutput::Kind::stop:
+        dl.link->post_setpoint(crtp::encode_stop_setpoint(), now);
+        break;
+      case DroneOutput::Kind::estop:
+        if (!dl.estop_sent) {
+          dl.estop_sent = true;
+          dl.link->clear_setpoint();
+          dl.link->command(crtp::encode_emergency_stop(kModernProtocol));
+          dl.link->command(crtp::encode_emergency_stop(kLegacyProtocol));
+          spdlog::warn("{}: emergency stop", dl.name);
+        }
+        dl.link->post_setpoint(crtp::encode_stop_setpoint(), now);
+        break;
+      case DroneOutput::Kind::none:
+        if (dl.stop_sent < kStopSetpoints) {
+          ++dl.stop_sent;
+          if (dl.stop_sent == 1) dl.link->clear_setpoint();
+        }
+        break;
+    }
+  }
+}
+
+void Station::sample_metrics(double t) {
+  const MissionState st = mission_.state();
+  const formation::VcState vc = mission_.vc(t);
+  bool any_airborne = false;
+  for (std::size_t i = 0; i < links_.size(); ++i) {
+    const auto& dl = links_[i];
+    formation::DroneSample& s = samples_[i];
+    const DroneRole role = mission_.role(i);
+    s.attached = role == DroneRole::member;
+    any_airborne = any_airborne || role == DroneRole::member || role == DroneRole::solo;
+    if (dl.sim) {
+      // The simulator's truth, as the paper's Gazebo runs measured it.
+      const auto snap = dl.sim->snapshot();
+      s.position = snap.vehicle.position;
+      s.velocity = snap.vehicle.velocity;
+    } else if (auto p = known_position(i)) {
+      s.position = *p;
+      s.velocity = dl.telemetry->latest()->velocity;
+    } else {
+      s.attached = false;
+    }
+    s.ref_position = outputs_[i].reference.position;
+    if (s.attached && st != MissionState::taking_off) {
+      max_reference_error_ = std::max(max_reference_error_, (s.position - s.ref_position).norm());
+    }
+  }
+  if (any_airborne) airborne_.add(t, vc, samples_);
+  const bool steady = st == MissionState::flying && flying_since_ >= 0.0 &&
+                      t >= flying_since_ + kSettle_s && !mission_.reshaping(t);
+  if (steady) {
+    steady_.add(t, vc, samples_);
+    if (steady_from_ < 0.0) steady_from_ = t;
+    steady_to_ = t;
+  }
+  if (recorder_) {
+    recorder_->vc(t, to_string(st), vc);
+    for (std::size_t i = 0; i < links_.size(); ++i) {
+      std::optional<formation::Vec3> p, v;
+      if (links_[i].sim) {
+        p = samples_[i].position;
+        v = samples_[i].velocity;
+      } else if (auto kp = known_position(i)) {
+        p = kp;
+        v = links_[i].telemetry->latest()->velocity;
+      }
+      recorder_->drone(t, links_[i].name, to_string(mission_.role(i)),
+                       crtp::to_string(mission_.link(i)), outputs_[i].reference, p, v);
+    }
+    recorder_->end_tick(t);
+  }
+}
+
+bool Station::flight_completed() const {
+  return mission_.state() == MissionState::landed && !emergency_seen_;
+}
+
+// ---- Commands ----
+
+Result<formation::ShapeSpec, CommandError> Station::parse_shape(const json& shape) const {
+  // {"type": "line", "spacing": 1.0} is the config's formation section with `shape` for
+  // `type`; it goes through the config loader so a socket command is checked exactly as the
+  // file is. The limits (d_min, d_max) are the flight's and do not change in flight.
+  if (!shape.is_object()) return unexpected(bad_request("shape must be an object"));
+  if (!shape.contains("type") || !shape["type"].is_string()) {
+    return unexpected(bad_request("shape.type: a shape name is required (polygon, line, ...)"));
+  }
+  json section = json::object();
+  for (const auto& [k, v] : shape.items()) {
+    if (k == "d_min" || k == "d_max") {
+      return unexpected(bad_request("shape." + k + ": the limits do not change in flight"));
+    }
+    section[k == "type" ? "shape" : k] = v;
+  }
+  section["d_min"] = config_.formation.limits.d_min;
+  if (config_.formation.limits.d_max) section["d_max"] = *config_.formation.limits.d_max;
+  auto loaded = config::load_config_from_string(config::print_config(config_), "<formation>",
+                                                {config::Override{"formation", section.dump()}});
+  if (!loaded) {
+    std::string m;
+    for (const auto& d : loaded.error()) m += (m.empty() ? "" : "; ") + d.key + ": " + d.reason;
+    return unexpected(CommandError{"bad_request", m});
+  }
+  return loaded->formation.shape;
+}
+
+Result<formation::VcTrajectory, CommandError> Station::parse_trajectory(const json& traj,
+                                                                        double t) const {
+  if (!traj.is_object()) return unexpected(bad_request("trajectory must be an object"));
+  auto loaded = config::load_config_from_string(config::print_config(config_), "<trajectory>",
+                                                {config::Override{"trajectory", traj.dump()}});
+  if (!loaded) {
+    std::string m;
+    for (const auto& d : loaded.error()) m += (m.empty() ? "" : "; ") + d.key + ": " + d.reason;
+    return unexpected(CommandError{"bad_request", m});
+  }
+  // A new trajectory starts where the VC is.
+  formation::TrajectorySpec spec = loaded->trajectory;
+  const formation::VcState vc = mission_.vc(t);
+  spec.start = vc.position;
+  spec.start_yaw = vc.yaw;
+  auto built = formation::VcTrajectory::build(spec);
+  if (!built) return unexpected(CommandError{"bad_request", "trajectory: " + built.error()});
+  return std::move(*built);
+}
+
+Result<json, CommandError> Station::sim_fault(const json& body, double t) {
+  if (!sim_) return unexpected(CommandError{"invalid_state", "sim.fault needs the mock radio"});
+  if (!body.contains("fault") || !body["fault"].is_string()) {
+    return unexpected(bad_request("fault: a string is required"));
+  }
+  const std::string fault = body["fault"];
+  double value = 0.0;
+  if (body.contains("value")) {
+    if (!body["value"].is_number()) return unexpected(bad_request("value must be a number"));
+    value = body["value"];
+  }
+  if (body.contains("radio")) {
+    if (!body["radio"].is_number_integer()) return unexpected(bad_request("radio: an integer id"));
+    const int id = body["radio"];
+    const auto it = sim_->dongles.find(id);
+    if (it == sim_->dongles.end()) {
+      return unexpected(CommandError{"not_found", "no mock radio " + std::to_string(id)});
+    }
+    const std::string serial = it->second->info().serial;
+    if (fault == "unplug") {
+      sim_->backend.unplug(serial);
+    } else if (fault == "replug") {
+      sim_->backend.replug(serial);
+    } else if (fault == "stall") {
+      it->second->set_stalled(value == 0.0 || value > 0.0);
+    } else if (fault == "unstall") {
+      it->second->set_stalled(false);
+    } else {
+      return unexpected(bad_request("dongle faults: unplug, replug, stall, unstall; got " + fault));
+    }
+    for (const auto& dl : links_) {
+      if (dl.radio == id && !fault_t_.count(dl.name)) fault_t_[dl.name] = t;
+    }
+    spdlog::warn("radio[{}]: simulated fault {}", id, fault);
+    emit({{"t", t}, {"kind", "fault"}, {"radio", id}, {"fault", fault}});
+    return json{{"radio", id}, {"fault", fault}};
+  }
+  if (!body.contains("drone") || !body["drone"].is_string()) {
+    return unexpected(bad_request("drone (a name) or radio (an id) is required"));
+  }
+  const std::string name = body["drone"];
+  const auto i = mission_.find(name);
+  if (!i) return unexpected(CommandError{"not_found", "no drone " + name});
+  crtp::SimulatedCrazyflie* cf = links_[*i].sim;
+  if (!cf) return unexpected(CommandError{"invalid_state", name + " is not on a mock radio"});
+  if (fault == "dead") {
+    cf->set_dead(true);
+  } else if (fault == "alive") {
+    cf->set_dead(false);
+  } else if (fault == "loss") {
+    if (value < 0.0 || value > 1.0) return unexpected(bad_request("loss: value in [0, 1]"));
+    cf->set_packet_loss(value, value);
+  } else if (fault == "latency") {
+    if (value < 0.0 || value > 1.0) return unexpected(bad_request("latency: value in [0, 1] s"));
+    cf->set_extra_latency(from_seconds(value));
+  } else if (fault == "reboot") {
+    cf->reboot();
+  } else {
+    return unexpected(
+        bad_request("drone faults: dead, alive, loss, latency, reboot; got " + fault));
+  }
+  if (fault != "alive") fault_t_[name] = t;
+  spdlog::warn("{}: simulated fault {}", name, fault);
+  emit({{"t", t}, {"kind", "fault"}, {"drone", name}, {"fault", fault}, {"value", value}});
+  return json{{"drone", name}, {"fault", fault}};
+}
+
+Result<json, CommandError> Station::command(const std::string& cmd, const json& body,
+                                            const CommandOrigin& origin) {
+  const double t = mission_time(clock_->now());
+  auto drone_arg = [&]() -> Result<std::optional<std::string>, CommandError> {
+    if (!body.contains("drone") || body["drone"].is_null()) return std::optional<std::string>{};
+    if (!body["drone"].is_string()) return unexpected(bad_request("drone must be a name"));
+    return std::optional<std::string>(body["drone"].get<std::string>());
+  };
+  auto done = [&](CommandResult r) -> Result<json, CommandError> {
+    handle_mission_events(t);
+    if (!r) return unexpected(r.error());
+    spdlog::info("ctl: {} by {}: {}", cmd, origin.who, *r);
+    return json{{"message", *r}, {"state", to_string(mission_.state())}};
+  };
+  if (cmd == "status") return status();
+  if (cmd == "metrics") return metrics();
+  if (cmd == "takeoff") return done(mission_.takeoff(t));
+  if (cmd == "assemble") return done(mission_.assemble(t));
+  if (cmd == "pause") return done(mission_.pause(t));
+  if (cmd == "resume") return done(mission_.resume(t));
+  if (cmd == "go") {
+    if (body.contains("trajectory")) {
+      auto traj = parse_trajectory(body["trajectory"], t);
+      if (!traj) return unexpected(traj.error());
+      return done(mission_.go(t, std::move(*traj)));
+    }
+    return done(mission_.go(t));
+  }
+  if (cmd == "formation") {
+    if (!body.contains("shape")) return unexpected(bad_request("shape is required"));
+    auto shape = parse_shape(body["shape"]);
+    if (!shape) return unexpected(shape.error());
+    return done(mission_.change_formation(t, *shape));
+  }
+  if (cmd == "attach" || cmd == "detach") {
+    auto d = drone_arg();
+    if (!d) return unexpected(d.error());
+    if (!*d) return unexpected(bad_request("drone is required"));
+    return done(cmd == "attach" ? mission_.attach(t, **d) : mission_.detach(t, **d));
+  }
+  if (cmd == "land" || cmd == "estop") {
+    auto d = drone_arg();
+    if (!d) return unexpected(d.error());
+    std::optional<std::string_view> name;
+    if (*d) name = **d;
+    if (cmd == "estop") {
+      auto r = mission_.estop(t, name);
+      if (r && !name) {
+        // Every dongle's emergency lane, before anything else goes on air.
+        for (auto* radio : radio_list_) {
+          crtp::BroadcastOptions bo;
+          bo.repeats = 5;
+          radio->emergency_broadcast(crtp::encode_emergency_stop(kModernProtocol), bo);
+          radio->emergency_broadcast(crtp::encode_emergency_stop(kLegacyProtocol), bo);
+        }
+      }
+      mission_.tick(t, outputs_);
+      stream(t, clock_->now());
+      return done(std::move(r));
+    }
+    return done(mission_.land(t, name));
+  }
+  if (cmd == "sim.fault") {
+    auto r = sim_fault(body, t);
+    handle_mission_events(t);
+    return r;
+  }
+  return unexpected(CommandError{"unknown_command", "unknown command: " + cmd});
+}
+
+Result<json, CommandError> Station::change_formation_to(const formation::ShapeSpec& shape,
+                                                        const CommandOrigin& origin) {
+  const double t = mission_time(clock_->now());
+  auto r = mission_.change_formation(t, shape);
+  handle_mission_events(t);
+  if (!r) return unexpected(r.error());
+  spdlog::info("ctl: formation by {}: {}", origin.who, *r);
+  return json{{"message", *r}, {"state", to_string(mission_.state())}};
+}
+
+// ---- Status, metrics, report ----
+
+json Station::stream_json() const {
+  return {{"rate_hz", config_.stream.rate_hz},
+          {"setpoint", config::to_string(config_.stream.setpoint)},
+          {"ticks", ticks_},
+          {"late_ticks", late_ticks_},
+          {"lateness_ms",
+           {{"p50", ms(lateness_.percentile(0.5))},
+            {"p99", ms(lateness_.percentile(0.99))},
+            {"max", ms(lateness_.max())}}}};
+}
+
+json Station::status() const {
+  const double t = mission_time(clock_->now());
+  const auto vcs = mission_.vc(t);
+  json s;
+  s["state"] = to_string(mission_.state());
+  s["t"] = round4(t);
+  s["simulated"] = sim_ != nullptr;
+  s["vc"] = {{"position", rvec(vcs.position)},
+             {"yaw_deg", round4(formation::rad2deg(vcs.yaw))},
+             {"velocity", rvec(vcs.velocity)},
+             {"progress", round4(mission_.trajectory_progress(t))}};
+  s["formation"] = {{"shape", formation::to_string(mission_.shape().kind)},
+                    {"slots", mission_.members().size()},
+                    {"reshaping", mission_.reshaping(t)}};
+  s["stream"] = stream_json();
+  json drones = json::array();
+  for (std::size_t i = 0; i < links_.size(); ++i) {
+    const auto& dl = links_[i];
+    const auto st = dl.link->stats();
+    json d{{"name", dl.name},
+           {"link", crtp::to_string(st.health)},
+           {"attached", mission_.role(i) == DroneRole::member},
+           {"role", to_string(mission_.role(i))},
+           {"radio", dl.radio},
+           {"reference", rvec(outputs_[i].reference.position)},
+           {"ack_rate", round4(st.window.ack_rate)},
+           {"latency_ms", st.latency.samples ? json(round4(ms(st.latency.p50))) : json(nullptr)}};
+    if (auto p = known_position(i)) {
+      d["position"] = rvec(*p);
+    } else {
+      d["position"] = nullptr;
+    }
+    if (dl.telemetry) d["telemetry"] = crtp::to_string(dl.telemetry->state());
+    drones.push_back(std::move(d));
+  }
+  s["drones"] = std::move(drones);
+  json radios = json::array();
+  for (const auto& [id, r] : radios_) {
+    const auto st = r->stats();
+    radios.push_back({{"id", id},
+                      {"state", crtp::to_string(st.state)},
+                      {"serial", r->config().serial},
+                      {"exchanges", st.exchanges},
+                      {"faults", st.faults}});
+  }
+  s["radios"] = std::move(radios);
+  return s;
+}
+
+json Station::metrics() const {
+  const auto& m = steady_.summary();
+  json drones = json::array();
+  for (std::size_t i = 0; i < links_.size(); ++i) {
+    json sep = json::object();
+    for (std::size_t j = 0; j < links_.size(); ++j) {
+      if (j != i && m.separation[i][j].count() > 0)
+        sep[links_[j].name] = stat_json(m.separation[i][j]);
+    }
+    drones.push_back({{"name", links_[i].name},
+                      {"cohesion", stat_json(m.cohesion[i])},
+                      {"reference_error", stat_json(m.reference_error[i])},
+                      {"alignment", stat_json(m.alignment[i])},
+                      {"separation", sep}});
+  }
+  const auto& a = airborne_.summary();
+  json out{{"window", {{"from", steady_from_}, {"to", steady_to_}}},
+           {"drones", drones},
+           {"max_reference_error", max_reference_error_}};
+  if (a.min_pair_i >= 0) {
+    out["min_separation"] = {{"distance", a.min_separation},
+                             {"t", a.min_separation_t},
+                             {"pair",
+                              {links_[static_cast<std::size_t>(a.min_pair_i)].name,
+                               links_[static_cast<std::size_t>(a.min_pair_j)].name}}};
+  } else {
+    out["min_separation"] = nullptr;
+  }
+  return out;
+}
+
+json Station::report() const {
+  json r;
+  r["config"] = config_.source;
+  r["seed"] = config_.simulation.seed;
+  r["simulated"] = sim_ != nullptr;
+  r["simulated_clock"] = options_.simulated_clock;
+  r["setpoint"] = config::to_string(config_.stream.setpoint);
+  r["d_min"] = config_.formation.limits.d_min;
+  r["completed"] = flight_completed();
+  r["final_state"] = to_string(mission_.state());
+  r["duration_s"] = mission_time(clock_->now());
+  r["metrics"] = metrics();
+  json reshapes = json::array();
+  for (const auto& rs : reshapes_) {
+    json j{{"drone", rs.drone}, {"detected_t", rs.detected_t}, {"planned_s", rs.planned_s}};
+    j["fault_t"] = rs.fault_t >= 0.0 ? json(rs.fault_t) : json(nullptr);
+    j["completed_t"] = rs.completed_t >= 0.0 ? json(rs.completed_t) : json(nullptr);
+    if (rs.completed_t >= 0.0) {
+      j["detection_s"] = rs.fault_t >= 0.0 ? json(rs.detected_t - rs.fault_t) : json(nullptr);
+      j["since_fault_s"] = rs.fault_t >= 0.0 ? json(rs.completed_t - rs.fault_t)
+                                             : json(rs.completed_t - rs.detected_t);
+    }
+    reshapes.push_back(std::move(j));
+  }
+  r["reshapes"] = std::move(reshapes);
+  r["stream"] = stream_json();
+  json links = json::array();
+  for (const auto& dl : links_) {
+    const auto st = dl.link->stats();
+    const auto& c = st.counters;
+    links.push_back(
+        {{"drone", dl.name},
+         {"sent", c.sent},
+         {"acked", c.acked},
+         {"ack_rate", c.sent ? static_cast<double>(c.acked) / static_cast<double>(c.sent) : 0.0},
+         {"setpoints_acked", c.setpoints_acked},
+         {"setpoints_stale", c.setpoints_stale},
+         {"latency_p50_ms", ms(st.latency.p50)},
+         {"latency_p95_ms", ms(st.latency.p95)},
+         {"dongle_faults", c.dongle_faults}});
+  }
+  r["links"] = std::move(links);
+  r["events"] = events_;
+  r["events_dropped"] = events_dropped_;
+  if (recorder_) r["recording"] = {{"path", recorder_->path()}, {"rows", recorder_->rows()}};
+  return r;
+}
+
+}  // namespace flockd::daemon

@@ -1,0 +1,181 @@
+#pragma once
+// The station: the radios and links of a config, the mission, and the tick that joins them.
+//
+// One tick (at its absolute deadline, from the event loop or the simulated-time driver):
+//   link and dongle events -> mission (LOST -> detach -> reshape), telemetry -> positions,
+//   the mission's outputs -> setpoint codec -> each drone's mailbox (never blocks),
+//   metrics, recording, events to subscribers.
+// Commands from the control socket or the mission script go through command(), between
+// ticks, on the same thread.
+//
+// Radios whose driver is `mock` are simulated in-process: a mock Crazyradio 2.0 speaking
+// the real USB protocol, and a simulated Crazyflie for every drone on it, so the daemon's
+// whole radio stack runs as it would on hardware.
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "base/clock.hpp"
+#include "base/result.hpp"
+#include "config/flight_config.hpp"
+#include "crtp/capture.hpp"
+#include "crtp/link.hpp"
+#include "crtp/radio_scheduler.hpp"
+#include "daemon/mission.hpp"
+#include "daemon/recorder.hpp"
+#include "daemon/tick_stats.hpp"
+#include "formation/reynolds_metrics.hpp"
+
+namespace flockd::crtp {
+class RadioMedium;
+class MockUsbBackend;
+class MockCrazyradio;
+class SimulatedCrazyflie;
+class UsbBackend;
+class TocCache;
+class TelemetrySession;
+}  // namespace flockd::crtp
+
+namespace flockd::daemon {
+
+struct StationOptions {
+  // true: a SimulatedClock the caller moves with advance_to(); false: the steady clock and
+  // one worker thread per dongle.
+  bool simulated_clock = false;
+  std::string capture_path;    // every radio exchange, JSON lines (docs/capture.md)
+  std::string recording_path;  // overrides recording.path
+};
+
+// Who asked (the control socket's peer), for the log of commands that move drones.
+struct CommandOrigin {
+  std::string who = "script";  // "uid 1000 pid 4242", "script", "signal"
+};
+
+struct ReshapeRecord {
+  double fault_t = -1.0;      // when the fault was injected (simulation), else -1
+  double detected_t = 0.0;    // link LOST
+  double completed_t = -1.0;  // reshape complete (-1: not yet, or none planned)
+  std::string drone;
+  double planned_s = 0.0;
+};
+
+class Station {
+ public:
+  static Result<std::unique_ptr<Station>> create(const config::FlightConfig& config,
+                                                 StationOptions options);
+  ~Station();
+  Station(const Station&) = delete;
+  Station& operator=(const Station&) = delete;
+
+  Clock& clock();
+  Mission& mission() { return mission_; }
+  const Mission& mission() const { return mission_; }
+  const config::FlightConfig& config() const { return config_; }
+  double period_s() const { return 1.0 / config_.stream.rate_hz; }
+  // Mission time (s) of a clock time.
+  double mission_time(Nanos t) const { return to_seconds(t - epoch_); }
+  Nanos epoch() const { return epoch_; }
+
+  // Opens the dongles (workers start in real time) and begins the connect phase.
+  void start();
+  // Simulated clock only: runs the radios until t.
+  void advance_to(Nanos t);
+  // One tick. `deadline` is its absolute time; `now` when it actually runs.
+  void tick(Nanos deadline, Nanos now);
+  // Stops streaming and the radios (after sending stop setpoints where flying).
+  void shutdown();
+
+  // A command: {"cmd": ..., fields...}. The result object, or an error with a protocol
+  // code (bad_request, unknown_command, invalid_state, not_found, infeasible).
+  Result<nlohmann::json, CommandError> command(const std::string& cmd, const nlohmann::json& body,
+                                               const CommandOrigin& origin);
+
+  // The formation command with a shape already validated (the mission script's).
+  Result<nlohmann::json, CommandError> change_formation_to(const formation::ShapeSpec& shape,
+                                                           const CommandOrigin& origin);
+
+  nlohmann::json status() const;
+  nlohmann::json stream_json() const;
+  nlohmann::json metrics() const;
+  nlohmann::json report() const;
+  // Called with every event (state changes, link changes, detach, reshape, faults...).
+  void set_event_sink(std::function<void(const nlohmann::json&)> sink) { sink_ = std::move(sink); }
+
+  bool healthy_tick() const { return healthy_; }
+  const LatenessHistogram& lateness() const { return lateness_; }
+  std::uint64_t ticks() const { return ticks_; }
+  bool simulated() const { return sim_ != nullptr; }  // some radios are mock
+  bool simulated_clock() const { return options_.simulated_clock; }
+  // The flight ended as planned: landed, no emergency, no drone lost.
+  bool flight_completed() const;
+  const std::vector<ReshapeRecord>& reshapes() const { return reshapes_; }
+
+ private:
+  struct Sim;  // the simulated radios and Crazyflies
+  struct DroneLink {
+    std::string name;
+    int radio = 0;
+    std::shared_ptr<crtp::CrazyflieLink> link;
+    crtp::SimulatedCrazyflie* sim = nullptr;  // when on a mock radio
+    std::unique_ptr<crtp::TelemetrySession> telemetry;
+    bool connected = false;  // answered at least once
+    int stop_sent = 0;
+    bool estop_sent = false;
+  };
+
+  Station(const config::FlightConfig& config, StationOptions options);
+  Result<void> build();
+  void emit(nlohmann::json event);
+  void handle_mission_events(double t);
+  void poll_radios(double t);
+  void stream(double t, Nanos now);
+  void sample_metrics(double t);
+  Result<nlohmann::json, CommandError> sim_fault(const nlohmann::json& body, double t);
+  Result<formation::ShapeSpec, CommandError> parse_shape(const nlohmann::json& shape) const;
+  Result<formation::VcTrajectory, CommandError> parse_trajectory(const nlohmann::json& traj,
+                                                                 double t) const;
+  std::optional<formation::Vec3> known_position(std::size_t i) const;
+
+  const config::FlightConfig config_;
+  const StationOptions options_;
+  std::unique_ptr<Clock> clock_;
+  Nanos epoch_{0};
+  std::unique_ptr<crtp::CaptureWriter> capture_;
+  std::unique_ptr<Sim> sim_;
+  std::unique_ptr<crtp::UsbBackend> usb_;  // libusb, when a radio is real
+  std::map<int, std::unique_ptr<crtp::RadioScheduler>> radios_;
+  std::vector<crtp::RadioScheduler*> radio_list_;
+  std::unique_ptr<crtp::TocCache> toc_cache_;
+  std::vector<DroneLink> links_;
+  Mission mission_;
+  std::unique_ptr<Recorder> recorder_;
+  std::function<void(const nlohmann::json&)> sink_;
+
+  bool started_ = false;
+  double connect_deadline_ = 0.0;
+  std::vector<DroneOutput> outputs_;
+  std::vector<formation::DroneSample> samples_;
+  formation::ReynoldsMetrics steady_;    // the flight phase, after it settled
+  formation::ReynoldsMetrics airborne_;  // every airborne tick: the minimum separation
+  double flying_since_ = -1.0;
+  double steady_from_ = -1.0, steady_to_ = -1.0;
+  double max_reference_error_ = 0.0;
+  LatenessHistogram lateness_;
+  std::uint64_t ticks_ = 0, late_ticks_ = 0;
+  bool healthy_ = true;
+  std::vector<nlohmann::json> events_;  // every event, for the report (bounded)
+  std::uint64_t events_dropped_ = 0;
+  std::vector<ReshapeRecord> reshapes_;
+  std::map<std::string, double> fault_t_;  // drone -> injected fault time
+  bool emergency_seen_ = false;
+  bool lost_seen_ = false;
+};
+
+}  // namespace flockd::daemon
