@@ -1,0 +1,841 @@
+// The mission state machine driven with plain times (no radio, no clock): start-up,
+// take-off, assembly, flight, pause and resume, refused commands, a lost drone and the
+// reshape of the others around it, detach and attach, landing and emergency stops.
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "config/config_loader.hpp"
+#include "daemon/mission.hpp"
+
+using namespace flockd;
+using daemon::DroneOutput;
+using daemon::DroneRole;
+using daemon::MissionState;
+using formation::Vec3;
+
+namespace {
+
+constexpr double kDt = 0.01;  // the tick, s
+
+// Four drones on the ground 1 m apart; a square of side 2 m (d_min 0.5) flying 12 m
+// straight along +x at 0.5 m/s.
+constexpr const char* kSquare = R"(
+drones:
+  - { name: cf1, uri: radio://0/80/2M/E7E7E7E701, initial_position: [0, -1.5, 0] }
+  - { name: cf2, uri: radio://0/80/2M/E7E7E7E702, initial_position: [0, -0.5, 0] }
+  - { name: cf3, uri: radio://0/80/2M/E7E7E7E703, initial_position: [0, 0.5, 0] }
+  - { name: cf4, uri: radio://0/80/2M/E7E7E7E704, initial_position: [0, 1.5, 0] }
+formation: { shape: polygon, side: 2.0, d_max: 2.0, d_min: 0.5 }
+trajectory:
+  max_speed: 0.5
+  waypoints: [[0, 0, 1], [12, 0, 1]]
+mission:
+  min_drones: 2
+)";
+
+config::FlightConfig load(const std::string& yaml, const std::vector<config::Override>& o = {}) {
+  auto c = config::load_config_from_string(yaml, "test_mission.yaml", o);
+  REQUIRE_MESSAGE(c.has_value(), (c ? std::string() : config::to_string(c.error())));
+  return std::move(*c);
+}
+
+double min_pair_distance(const std::vector<Vec3>& p) {
+  double d = 1e9;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    for (std::size_t j = i + 1; j < p.size(); ++j) d = std::min(d, (p[i] - p[j]).norm());
+  }
+  return d;
+}
+
+// A mission ticked every 10 ms; commands are given at the time of the last tick.
+struct Flight {
+  explicit Flight(const config::FlightConfig& c)
+      : cfg(c), m(cfg), out(c.drones.size()), prev(c.drones.size()) {}
+
+  config::FlightConfig cfg;
+  daemon::Mission m;
+  std::vector<DroneOutput> out, prev;
+  std::vector<daemon::MissionEvent> events;
+  long k = 0;
+  // Largest jump between two ticks of any drone streaming setpoints in both.
+  double max_dp = 0.0, max_dv = 0.0;
+  std::vector<bool> continuity;  // which drones the jumps are measured on (all by default)
+
+  double t() const { return static_cast<double>(k) * kDt; }
+  std::size_t n() const { return out.size(); }
+
+  void tick() {
+    prev = out;
+    ++k;
+    m.tick(t(), out);
+    collect();
+    for (std::size_t i = 0; i < n(); ++i) {
+      if (!continuity.empty() && !continuity[i]) continue;
+      if (prev[i].kind != DroneOutput::Kind::setpoint || out[i].kind != DroneOutput::Kind::setpoint)
+        continue;
+      max_dp = std::max(max_dp, (out[i].reference.position - prev[i].reference.position).norm());
+      max_dv = std::max(max_dv, (out[i].reference.velocity - prev[i].reference.velocity).norm());
+    }
+  }
+  void collect() {
+    for (auto& e : m.take_events()) events.push_back(std::move(e));
+  }
+  // Ticks until done() (true) or max_s have passed (false); each() after every tick.
+  bool run_until(const std::function<bool()>& done, double max_s,
+                 const std::function<void()>& each = {}) {
+    const double end = t() + max_s;
+    while (t() < end - 1e-9) {
+      tick();
+      if (each) each();
+      if (done()) return true;
+    }
+    return false;
+  }
+  void run_for(double s, const std::function<void()>& each = {}) {
+    run_until([] { return false; }, s, each);
+  }
+  bool run_until_state(MissionState s, double max_s, const std::function<void()>& each = {}) {
+    return run_until([&] { return m.state() == s; }, max_s, each);
+  }
+
+  void connect(const std::vector<bool>& present) {
+    m.begin_connecting(t());
+    tick();
+    collect();
+    m.connected(t(), present);
+    collect();
+    tick();
+  }
+  void connect_all() { connect(std::vector<bool>(n(), true)); }
+
+  void to_hovering() {
+    REQUIRE(m.takeoff(t()));
+    REQUIRE(run_until_state(MissionState::hovering, 10.0));
+  }
+  void to_holding() {
+    to_hovering();
+    REQUIRE(m.assemble(t()));
+    collect();
+    REQUIRE(m.state() == MissionState::assembling);
+    REQUIRE(run_until_state(MissionState::holding, 30.0));
+  }
+  void to_flying() {
+    to_holding();
+    REQUIRE(m.go(t()));
+    collect();
+    REQUIRE(m.state() == MissionState::flying);
+  }
+
+  std::vector<Vec3> positions(const std::vector<std::size_t>& which) const {
+    std::vector<Vec3> p;
+    for (std::size_t i : which) p.push_back(out[i].reference.position);
+    return p;
+  }
+  std::vector<std::size_t> streaming() const {
+    std::vector<std::size_t> s;
+    for (std::size_t i = 0; i < n(); ++i) {
+      if (out[i].kind == DroneOutput::Kind::setpoint) s.push_back(i);
+    }
+    return s;
+  }
+
+  std::size_t count(const std::string& kind, const std::string& drone = {}) const {
+    return static_cast<std::size_t>(
+        std::count_if(events.begin(), events.end(), [&](const daemon::MissionEvent& e) {
+          return e.kind == kind && (drone.empty() || e.drone == drone);
+        }));
+  }
+  const daemon::MissionEvent* last(const std::string& kind) const {
+    for (auto it = events.rbegin(); it != events.rend(); ++it) {
+      if (it->kind == kind) return &*it;
+    }
+    return nullptr;
+  }
+  std::vector<std::string> states() const {
+    std::vector<std::string> s;
+    for (const auto& e : events) {
+      if (e.kind == "state") s.push_back(e.to);
+    }
+    return s;
+  }
+};
+
+std::string code(const daemon::CommandResult& r) { return r ? std::string("ok") : r.error().code; }
+
+bool is_member(const daemon::Mission& m, std::size_t i) {
+  const auto& mem = m.members();
+  return std::find(mem.begin(), mem.end(), i) != mem.end();
+}
+
+}  // namespace
+
+TEST_SUITE("mission") {
+  TEST_CASE("connect: every drone answers -> ready") {
+    Flight f(load(kSquare));
+    CHECK(f.m.state() == MissionState::idle);
+    f.m.begin_connecting(0.0);
+    CHECK(f.m.state() == MissionState::connecting);
+    f.m.connected(0.5, {true, true, true, true});
+    CHECK(f.m.state() == MissionState::ready);
+    for (std::size_t i = 0; i < 4; ++i) {
+      CHECK(f.m.role(i) == DroneRole::ground);
+      CHECK(f.m.attached(i));
+    }
+    f.collect();
+    CHECK(f.count("absent") == 0);
+    CHECK(f.states() == std::vector<std::string>{"connecting", "ready"});
+  }
+
+  TEST_CASE("connect: an absent drone is reported and left out") {
+    Flight f(load(kSquare));
+    f.connect({true, false, true, true});
+    CHECK(f.m.state() == MissionState::ready);
+    CHECK(f.m.role(1) == DroneRole::absent);
+    CHECK_FALSE(f.m.attached(1));
+    REQUIRE(f.count("absent", "cf2") == 1);
+    CHECK(f.count("absent") == 1);
+    f.to_holding();
+    CHECK(f.m.members() == std::vector<std::size_t>{0, 2, 3});
+    CHECK(f.m.role(1) == DroneRole::absent);
+    CHECK(f.out[1].kind == DroneOutput::Kind::none);
+    // Three on a triangle of side 2.
+    const auto p = f.positions({0, 2, 3});
+    CHECK(min_pair_distance(p) == doctest::Approx(2.0).epsilon(1e-6));
+    // It cannot be attached to the flight either.
+    CHECK(code(f.m.attach(f.t(), "cf2")) == "invalid_state");
+  }
+
+  TEST_CASE("connect: a min_drones that cannot be met refuses take-off") {
+    Flight f(load(kSquare, {{"mission.min_drones", "4"}}));
+    f.connect({true, true, false, true});
+    REQUIRE(f.m.state() == MissionState::ready);
+    const auto r = f.m.takeoff(f.t());
+    REQUIRE_FALSE(r);
+    CHECK(r.error().code == "invalid_state");
+    CHECK(f.m.state() == MissionState::ready);
+    f.run_for(1.0);
+    for (std::size_t i = 0; i < 4; ++i) CHECK(f.out[i].kind == DroneOutput::Kind::none);
+    // With min_drones met it flies.
+    Flight g(load(kSquare, {{"mission.min_drones", "3"}}));
+    g.connect({true, true, false, true});
+    CHECK(g.m.takeoff(g.t()));
+  }
+
+  TEST_CASE("take-off: from the ground to takeoff_height, at rest at both ends, then hovering") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    for (std::size_t i = 0; i < 4; ++i) CHECK(f.out[i].kind == DroneOutput::Kind::none);
+    const double t0 = f.t();
+    REQUIRE(f.m.takeoff(t0));
+    CHECK(f.m.state() == MissionState::taking_off);
+    std::vector<double> last_z(4, 0.0);
+    double max_vz = 0.0;
+    bool first = true;
+    REQUIRE(f.run_until_state(MissionState::hovering, 10.0, [&] {
+      for (std::size_t i = 0; i < 4; ++i) {
+        REQUIRE(f.out[i].kind == DroneOutput::Kind::setpoint);
+        const auto& r = f.out[i].reference;
+        CHECK(r.position.x() == doctest::Approx(f.cfg.drones[i].initial_position.x()));
+        CHECK(r.position.y() == doctest::Approx(f.cfg.drones[i].initial_position.y()));
+        CHECK(r.position.z() >= last_z[i] - 1e-12);
+        CHECK(r.position.z() <= 1.0 + 1e-12);
+        if (first) {
+          CHECK(r.position.z() < 1e-3);  // starts on the ground ...
+          CHECK(r.velocity.norm() < 0.01);  // ... at rest
+        }
+        last_z[i] = r.position.z();
+        max_vz = std::max(max_vz, r.velocity.z());
+      }
+      first = false;
+    }));
+    // 1 m at 0.5 m/s with a quintic: 1.875 * 1 / 0.5 = 3.75 s.
+    CHECK(f.t() - t0 == doctest::Approx(3.75).epsilon(0.01));
+    CHECK(max_vz == doctest::Approx(0.5).epsilon(0.02));
+    for (std::size_t i = 0; i < 4; ++i) {
+      CHECK(f.out[i].reference.position.z() == doctest::Approx(1.0));
+      CHECK(f.out[i].reference.velocity.norm() < 1e-9);
+      CHECK(f.out[i].reference.acceleration.norm() < 1e-9);
+    }
+    f.run_for(1.0);  // hovering stays put
+    CHECK(f.m.state() == MissionState::hovering);
+    for (std::size_t i = 0; i < 4; ++i) {
+      CHECK(f.out[i].reference.position.z() == doctest::Approx(1.0));
+      CHECK(f.out[i].reference.velocity.norm() < 1e-9);
+    }
+    CHECK(f.states() == std::vector<std::string>{"connecting", "ready", "taking_off", "hovering"});
+  }
+
+  TEST_CASE("assemble -> holding in formation; go -> flying -> holding at the trajectory's end") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_hovering();
+    REQUIRE(f.m.assemble(f.t()));
+    f.collect();
+    CHECK(f.m.state() == MissionState::assembling);
+    CHECK(f.count("reshape_started") == 1);
+    double dmin = 1e9;
+    auto each = [&] { dmin = std::min(dmin, min_pair_distance(f.positions({0, 1, 2, 3}))); };
+    REQUIRE(f.run_until_state(MissionState::holding, 30.0, each));
+    CHECK(f.count("reshape_completed") == 1);
+    // The square around the trajectory's start, at rest.
+    const auto vc = f.m.vc(f.t());
+    CHECK((vc.position - Vec3(0, 0, 1)).norm() < 1e-9);
+    for (std::size_t i = 0; i < 4; ++i) {
+      CHECK((f.out[i].reference.position - vc.position).norm() ==
+            doctest::Approx(std::sqrt(2.0)).epsilon(1e-6));
+      CHECK(f.out[i].reference.velocity.norm() < 1e-9);
+    }
+    f.run_for(0.5, each);
+    CHECK(f.m.state() == MissionState::holding);
+
+    REQUIRE(f.m.go(f.t()));
+    CHECK(f.m.state() == MissionState::flying);
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0, each));
+    CHECK(f.count("trajectory_done") == 1);
+    CHECK(f.m.vc_clock().finished(f.t()));
+    CHECK(f.m.trajectory_progress(f.t()) == doctest::Approx(1.0));
+    CHECK((f.m.vc(f.t()).position - Vec3(12, 0, 1)).norm() < 1e-6);
+    for (std::size_t i = 0; i < 4; ++i) {
+      CHECK((f.out[i].reference.position - Vec3(12, 0, 1)).norm() ==
+            doctest::Approx(std::sqrt(2.0)).epsilon(1e-6));
+      CHECK(f.out[i].reference.velocity.norm() < 1e-6);
+    }
+    CHECK(dmin >= 0.5);
+    CHECK(f.max_dp < 0.03);
+    CHECK(f.max_dv < 0.05);
+    CHECK(f.states() == std::vector<std::string>{"connecting", "ready", "taking_off", "hovering",
+                                                 "assembling", "holding", "flying", "holding"});
+  }
+
+  TEST_CASE("pause stops the VC on its path; resume flies on") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(6.0);
+    const double tp = f.t();
+    REQUIRE(f.m.pause(tp));
+    CHECK(f.m.state() == MissionState::holding);
+    const double ramp = f.m.vc_clock().ramp_duration();
+    f.run_for(ramp + 0.1);
+    const auto held = f.m.vc(f.t());
+    CHECK(held.velocity.norm() < 1e-9);
+    CHECK(std::abs(held.position.y()) < 1e-6);  // on the line
+    CHECK(held.position.x() > 2.0);
+    CHECK(held.position.x() < 10.0);
+    f.run_for(2.0);
+    CHECK((f.m.vc(f.t()).position - held.position).norm() < 1e-12);
+    for (std::size_t i = 0; i < 4; ++i) CHECK(f.out[i].reference.velocity.norm() < 1e-9);
+    REQUIRE(f.m.resume(f.t()));
+    CHECK(f.m.state() == MissionState::flying);
+    f.run_for(ramp + 0.5);
+    CHECK(f.m.vc(f.t()).velocity.norm() == doctest::Approx(0.5).epsilon(0.01));
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+    CHECK((f.m.vc(f.t()).position - Vec3(12, 0, 1)).norm() < 1e-6);
+    CHECK(f.max_dp < 0.03);
+    CHECK(f.max_dv < 0.05);
+  }
+
+  TEST_CASE("every command in a wrong state is refused with invalid_state") {
+    Flight f(load(kSquare));
+    const double t = 0.0;
+    // idle
+    CHECK(code(f.m.takeoff(t)) == "invalid_state");
+    CHECK(code(f.m.assemble(t)) == "invalid_state");
+    CHECK(code(f.m.go(t)) == "invalid_state");
+    CHECK(code(f.m.pause(t)) == "invalid_state");
+    CHECK(code(f.m.resume(t)) == "invalid_state");
+    CHECK(code(f.m.land(t)) == "invalid_state");
+    CHECK(code(f.m.land(t, "cf1")) == "invalid_state");
+    f.connect_all();
+    // ready
+    CHECK(code(f.m.assemble(f.t())) == "invalid_state");
+    CHECK(code(f.m.go(f.t())) == "invalid_state");
+    CHECK(code(f.m.pause(f.t())) == "invalid_state");
+    CHECK(code(f.m.resume(f.t())) == "invalid_state");
+    CHECK(code(f.m.land(f.t())) == "invalid_state");
+    CHECK(code(f.m.land(f.t(), "cf2")) == "invalid_state");
+    // taking off
+    REQUIRE(f.m.takeoff(f.t()));
+    f.run_for(0.5);
+    CHECK(code(f.m.takeoff(f.t())) == "invalid_state");
+    CHECK(code(f.m.assemble(f.t())) == "invalid_state");
+    CHECK(code(f.m.go(f.t())) == "invalid_state");
+    CHECK(code(f.m.pause(f.t())) == "invalid_state");
+    CHECK(code(f.m.resume(f.t())) == "invalid_state");
+    REQUIRE(f.run_until_state(MissionState::hovering, 10.0));
+    // hovering
+    CHECK(code(f.m.takeoff(f.t())) == "invalid_state");
+    CHECK(code(f.m.go(f.t())) == "invalid_state");
+    CHECK(code(f.m.pause(f.t())) == "invalid_state");
+    CHECK(code(f.m.resume(f.t())) == "invalid_state");
+    REQUIRE(f.m.assemble(f.t()));
+    // assembling
+    CHECK(code(f.m.takeoff(f.t())) == "invalid_state");
+    CHECK(code(f.m.assemble(f.t())) == "invalid_state");
+    CHECK(code(f.m.go(f.t())) == "invalid_state");
+    CHECK(code(f.m.pause(f.t())) == "invalid_state");
+    CHECK(code(f.m.resume(f.t())) == "invalid_state");
+    REQUIRE(f.run_until_state(MissionState::holding, 30.0));
+    // holding (assembled)
+    CHECK(code(f.m.takeoff(f.t())) == "invalid_state");
+    CHECK(code(f.m.assemble(f.t())) == "invalid_state");
+    CHECK(code(f.m.pause(f.t())) == "invalid_state");
+    REQUIRE(f.m.go(f.t()));
+    f.run_for(1.0);
+    // flying
+    CHECK(code(f.m.takeoff(f.t())) == "invalid_state");
+    CHECK(code(f.m.assemble(f.t())) == "invalid_state");
+    CHECK(code(f.m.resume(f.t())) == "invalid_state");
+    CHECK(code(f.m.go(f.t())) == "ok");  // "already flying"
+    CHECK(f.m.state() == MissionState::flying);
+    // A new trajectory only while the VC is at rest.
+    CHECK(code(f.m.go(f.t(), formation::VcTrajectory::stationary(Vec3(1, 0, 1), 0.0))) ==
+          "invalid_state");
+    // Detach, land or estop of a drone that is not flying in the formation.
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+    // holding (finished)
+    CHECK(code(f.m.go(f.t())) == "invalid_state");
+    CHECK(code(f.m.resume(f.t())) == "invalid_state");
+    CHECK(code(f.m.pause(f.t())) == "invalid_state");
+    REQUIRE(f.m.land(f.t()));
+    // landing
+    CHECK(f.m.state() == MissionState::landing);
+    CHECK(code(f.m.takeoff(f.t())) == "invalid_state");
+    CHECK(code(f.m.assemble(f.t())) == "invalid_state");
+    CHECK(code(f.m.go(f.t())) == "invalid_state");
+    CHECK(code(f.m.pause(f.t())) == "invalid_state");
+    CHECK(code(f.m.resume(f.t())) == "invalid_state");
+    CHECK(code(f.m.change_formation(f.t(), f.cfg.formation.shape)) == "invalid_state");
+    CHECK(code(f.m.land(f.t())) == "ok");  // "already landing"
+    REQUIRE(f.run_until_state(MissionState::landed, 30.0));
+    // landed
+    CHECK(code(f.m.assemble(f.t())) == "invalid_state");
+    CHECK(code(f.m.go(f.t())) == "invalid_state");
+    CHECK(code(f.m.pause(f.t())) == "invalid_state");
+    CHECK(code(f.m.resume(f.t())) == "invalid_state");
+    CHECK(code(f.m.land(f.t())) == "invalid_state");
+    f.run_for(0.5);
+    CHECK(code(f.m.land(f.t(), "cf1")) == "invalid_state");
+    CHECK(code(f.m.detach(f.t(), "cf1")) == "ok");  // on the ground: "will not fly"
+    CHECK_FALSE(f.m.attached(0));
+    // emergency
+    REQUIRE(f.m.estop(f.t()));
+    CHECK(f.m.state() == MissionState::emergency);
+    CHECK(code(f.m.takeoff(f.t())) == "invalid_state");
+    CHECK(code(f.m.assemble(f.t())) == "invalid_state");
+    CHECK(code(f.m.go(f.t())) == "invalid_state");
+    CHECK(code(f.m.pause(f.t())) == "invalid_state");
+    CHECK(code(f.m.resume(f.t())) == "invalid_state");
+    CHECK(code(f.m.land(f.t())) == "invalid_state");
+    CHECK(code(f.m.change_formation(f.t(), f.cfg.formation.shape)) == "invalid_state");
+  }
+
+  TEST_CASE("drone commands in a wrong state: a drone that is not in the formation") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(2.0);
+    REQUIRE(f.m.detach(f.t(), "cf2"));
+    f.run_for(0.5);
+    CHECK(code(f.m.detach(f.t(), "cf2")) == "invalid_state");  // already out
+    CHECK(code(f.m.attach(f.t(), "cf1")) == "ok");            // "already in the formation"
+    REQUIRE(f.m.estop(f.t(), "cf3"));
+    CHECK(code(f.m.land(f.t(), "cf3")) == "invalid_state");    // estopped
+    CHECK(code(f.m.attach(f.t(), "cf3")) == "invalid_state");  // estopped: cannot join
+    CHECK(code(f.m.detach(f.t(), "cf3")) == "invalid_state");
+    REQUIRE(f.m.land(f.t()));
+    CHECK(code(f.m.attach(f.t(), "cf2")) == "invalid_state");  // landing: no joining
+  }
+
+  TEST_CASE("an unknown drone is not_found") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    CHECK(code(f.m.attach(f.t(), "nope")) == "not_found");
+    CHECK(code(f.m.detach(f.t(), "nope")) == "not_found");
+    CHECK(code(f.m.land(f.t(), "nope")) == "not_found");
+    CHECK(code(f.m.estop(f.t(), "nope")) == "not_found");
+    CHECK_FALSE(f.m.find("nope"));
+    f.to_flying();
+    CHECK(code(f.m.attach(f.t(), "nope")) == "not_found");
+    CHECK(code(f.m.detach(f.t(), "nope")) == "not_found");
+    CHECK(code(f.m.land(f.t(), "nope")) == "not_found");
+    CHECK(code(f.m.estop(f.t(), "nope")) == "not_found");
+    CHECK(f.m.state() == MissionState::flying);
+    CHECK(f.m.members().size() == 4);
+  }
+
+  TEST_CASE("a member's link LOST while flying: the others reshape around it, continuously") {
+    for (std::size_t lost = 0; lost < 4; ++lost) {
+      CAPTURE(lost);
+      Flight f(load(kSquare));
+      f.connect_all();
+      f.to_flying();
+      f.run_for(6.0);  // cruising at 0.5 m/s
+      REQUIRE(f.m.vc(f.t()).velocity.norm() == doctest::Approx(0.5).epsilon(0.01));
+      const double t_lost = f.t();
+      const Vec3 where = f.out[lost].reference.position;
+      const std::size_t events_before = f.events.size();
+      f.m.on_link(t_lost, lost, crtp::LinkHealth::degraded, where);
+      f.m.on_link(t_lost, lost, crtp::LinkHealth::lost, where);
+      f.collect();
+      CHECK(f.m.role(lost) == DroneRole::lost);
+      CHECK_FALSE(is_member(f.m, lost));
+      CHECK(f.m.members().size() == 3);
+      CHECK(f.m.state() == MissionState::flying);
+      CHECK(f.count("lost", f.cfg.drones[lost].name) == 1);
+      CHECK(f.count("detach", f.cfg.drones[lost].name) == 1);
+      const auto* started = f.last("reshape_started");
+      REQUIRE(started != nullptr);
+      CHECK(started->t == t_lost);
+      CHECK(f.events.size() > events_before);
+      CHECK(f.m.reshaping(t_lost));
+
+      std::vector<std::size_t> rest;
+      for (std::size_t i = 0; i < 4; ++i) {
+        if (i != lost) rest.push_back(i);
+      }
+      f.continuity.assign(4, true);
+      f.continuity[lost] = false;
+      f.max_dp = f.max_dv = 0.0;
+      double dmin = 1e9, clearance = 1e9;
+      double completed_t = -1.0;
+      f.run_for(4.0, [&] {
+        CHECK(f.out[lost].kind == DroneOutput::Kind::none);
+        for (std::size_t i : rest) REQUIRE(f.out[i].kind == DroneOutput::Kind::setpoint);
+        const auto p = f.positions(rest);
+        dmin = std::min(dmin, min_pair_distance(p));
+        if (f.t() <= t_lost + 2.0) {  // the keep-out is active for 2 s
+          for (const auto& q : p) clearance = std::min(clearance, (q - where).norm());
+        }
+        if (completed_t < 0.0 && f.count("reshape_completed") == 2) completed_t = f.t();
+      });
+      CHECK(f.m.state() == MissionState::flying);
+      CHECK(dmin >= 0.5);
+      CHECK(clearance >= f.cfg.mission.keep_out_radius);
+      REQUIRE(completed_t > 0.0);  // the second reshape_completed (the first: the assembly)
+      CHECK(completed_t - t_lost <= 1.5);
+      CHECK_FALSE(f.m.reshaping(f.t()));
+      CHECK(f.max_dp < 0.04);
+      CHECK(f.max_dv < 0.06);
+      // A triangle of side 2 (the side is kept as N changes).
+      CHECK(min_pair_distance(f.positions(rest)) == doctest::Approx(2.0).epsilon(1e-3));
+      REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+      CHECK(f.out[lost].kind == DroneOutput::Kind::none);
+    }
+  }
+
+  TEST_CASE("link back after LOST (on_link_back: land): a solo descent, then stop; no rejoining") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(5.0);
+    const Vec3 where = f.out[1].reference.position;
+    f.m.on_link(f.t(), 1, crtp::LinkHealth::lost, where);
+    f.run_for(1.0);
+    CHECK(f.out[1].kind == DroneOutput::Kind::none);
+    // It is heard again: it fell a little meanwhile.
+    const Vec3 now_at = where - Vec3(0, 0, 0.3);
+    f.m.on_link(f.t(), 1, crtp::LinkHealth::ok, now_at);
+    f.collect();
+    CHECK(f.count("link_back", "cf2") == 1);
+    CHECK(f.m.role(1) == DroneRole::solo);
+    CHECK_FALSE(is_member(f.m, 1));
+    CHECK(f.m.members().size() == 3);
+    bool first = true;
+    double last_z = 1e9;
+    int stops = 0;
+    bool rejoined = false;
+    f.run_until(
+        [&] { return f.m.role(1) == DroneRole::ground; }, 10.0, [&] {
+          rejoined = rejoined || is_member(f.m, 1);
+          if (f.out[1].kind == DroneOutput::Kind::setpoint) {
+            const auto& r = f.out[1].reference;
+            if (first) {
+              CHECK((r.position - now_at).norm() < 0.01);
+              CHECK(r.velocity.norm() < 0.01);
+              first = false;
+            }
+            CHECK(r.position.x() == doctest::Approx(now_at.x()));  // vertical
+            CHECK(r.position.y() == doctest::Approx(now_at.y()));
+            CHECK(r.position.z() <= last_z + 1e-12);
+            last_z = r.position.z();
+          } else {
+            CHECK(f.out[1].kind == DroneOutput::Kind::stop);
+            ++stops;
+          }
+        });
+    CHECK_FALSE(first);
+    CHECK(last_z == doctest::Approx(0.0).epsilon(1e-9));  // its ground z
+    CHECK(stops >= 1);
+    CHECK(f.count("landed", "cf2") == 1);
+    CHECK(f.m.role(1) == DroneRole::ground);
+    CHECK_FALSE(rejoined);
+    f.run_for(0.5);
+    CHECK(f.out[1].kind == DroneOutput::Kind::none);
+    CHECK_FALSE(is_member(f.m, 1));
+    CHECK(f.m.state() == MissionState::flying);
+    CHECK(f.m.members().size() == 3);
+  }
+
+  TEST_CASE("link back after LOST with on_link_back: stop -> stop setpoints, then ground") {
+    Flight f(load(kSquare, {{"health.on_link_back", "stop"}}));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(5.0);
+    f.m.on_link(f.t(), 2, crtp::LinkHealth::lost, f.out[2].reference.position);
+    f.run_for(1.0);
+    f.m.on_link(f.t(), 2, crtp::LinkHealth::ok, std::nullopt);
+    CHECK(f.m.role(2) == DroneRole::stopping);
+    f.tick();
+    CHECK(f.out[2].kind == DroneOutput::Kind::stop);
+    f.run_for(0.5);
+    CHECK(f.m.role(2) == DroneRole::ground);
+    CHECK(f.out[2].kind == DroneOutput::Kind::none);
+    CHECK_FALSE(is_member(f.m, 2));
+  }
+
+  TEST_CASE("detach by the operator: the drone brakes and hovers, the others reshape") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(5.0);
+    const std::size_t completed_before = f.count("reshape_completed");
+    REQUIRE(f.m.detach(f.t(), "cf3"));
+    f.collect();
+    CHECK(f.m.role(2) == DroneRole::solo);
+    CHECK_FALSE(f.m.attached(2));
+    CHECK(f.m.members().size() == 3);
+    CHECK(f.count("detach", "cf3") == 1);
+    CHECK(f.last("reshape_started") != nullptr);
+    CHECK(f.last("reshape_started")->t == f.t());
+    double dmin = 1e9;
+    f.run_for(3.0, [&] { dmin = std::min(dmin, min_pair_distance(f.positions({0, 1, 2, 3}))); });
+    CHECK(f.count("reshape_completed") == completed_before + 1);
+    CHECK(dmin >= 0.5);
+    CHECK(f.max_dp < 0.04);
+    CHECK(f.max_dv < 0.06);
+    // Hovering: at rest where it braked, while the formation flies on.
+    REQUIRE(f.out[2].kind == DroneOutput::Kind::setpoint);
+    const Vec3 hover = f.out[2].reference.position;
+    CHECK(f.out[2].reference.velocity.norm() < 1e-9);
+    f.run_for(1.0);
+    CHECK((f.out[2].reference.position - hover).norm() < 1e-12);
+    CHECK(f.m.role(2) == DroneRole::solo);
+    CHECK(f.m.state() == MissionState::flying);
+  }
+
+  TEST_CASE("attach of a hovering solo drone: it rejoins the formation") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_holding();
+    REQUIRE(f.m.detach(f.t(), "cf2"));
+    f.run_for(3.0);
+    REQUIRE(f.m.role(1) == DroneRole::solo);
+    REQUIRE_FALSE(f.m.reshaping(f.t()));
+    CHECK(f.m.members().size() == 3);
+    REQUIRE(f.m.attach(f.t(), "cf2"));
+    f.collect();
+    CHECK(f.m.role(1) == DroneRole::member);
+    CHECK(f.m.attached(1));
+    CHECK(is_member(f.m, 1));
+    CHECK(f.m.members().size() == 4);
+    CHECK(f.count("attach", "cf2") == 1);
+    CHECK(f.m.reshaping(f.t()));
+    double dmin = 1e9;
+    REQUIRE(f.run_until([&] { return !f.m.reshaping(f.t()); }, 10.0,
+                        [&] { dmin = std::min(dmin, min_pair_distance(f.positions({0, 1, 2, 3}))); }));
+    f.tick();
+    CHECK(dmin >= 0.5);
+    CHECK(f.max_dp < 0.04);
+    CHECK(f.max_dv < 0.06);
+    const auto vc = f.m.vc(f.t());
+    for (std::size_t i = 0; i < 4; ++i) {
+      CHECK((f.out[i].reference.position - vc.position).norm() ==
+            doctest::Approx(std::sqrt(2.0)).epsilon(1e-6));
+    }
+    // And flies the trajectory with the others.
+    REQUIRE(f.m.go(f.t()));
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+    CHECK(f.m.members().size() == 4);
+  }
+
+  TEST_CASE("land all while flying: the VC brakes, every drone descends vertically, then stop") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(6.0);
+    const double tl = f.t();
+    REQUIRE(f.m.land(tl));
+    CHECK(f.m.state() == MissionState::landing);
+    const double ramp = f.m.vc_clock().ramp_duration();
+    // Braking: the formation stays rigid around the VC, which slows down along its path.
+    double last_speed = 1e9;
+    f.run_until([&] { return f.m.vc_clock().at_rest(f.t()); }, ramp + 1.0, [&] {
+      const auto vc = f.m.vc(f.t());
+      CHECK(vc.velocity.norm() <= last_speed + 1e-12);
+      last_speed = vc.velocity.norm();
+      CHECK(std::abs(vc.position.y()) < 1e-9);
+      for (std::size_t i = 0; i < 4; ++i) {
+        CHECK((f.out[i].reference.position - vc.position).norm() ==
+              doctest::Approx(std::sqrt(2.0)).epsilon(1e-6));
+      }
+    });
+    CHECK(f.t() - tl == doctest::Approx(ramp).epsilon(0.02));
+    // Descending: from where each hovers, straight down to its ground z (0).
+    f.tick();
+    std::vector<Vec3> top(4);
+    for (std::size_t i = 0; i < 4; ++i) {
+      REQUIRE(f.out[i].kind == DroneOutput::Kind::setpoint);
+      top[i] = f.out[i].reference.position;
+      CHECK(top[i].z() == doctest::Approx(1.0).epsilon(1e-3));
+    }
+    std::vector<double> last_z(4, 1e9);
+    std::vector<int> stops(4, 0);
+    std::vector<bool> was_stopped(4, false);
+    REQUIRE(f.run_until_state(MissionState::landed, 20.0, [&] {
+      for (std::size_t i = 0; i < 4; ++i) {
+        const auto& o = f.out[i];
+        if (o.kind == DroneOutput::Kind::setpoint) {
+          CHECK_FALSE(was_stopped[i]);
+          CHECK(o.reference.position.x() == doctest::Approx(top[i].x()).epsilon(1e-9));
+          CHECK(o.reference.position.y() == doctest::Approx(top[i].y()).epsilon(1e-9));
+          CHECK(o.reference.position.z() <= last_z[i] + 1e-12);
+          last_z[i] = o.reference.position.z();
+        } else {
+          CHECK(o.kind == DroneOutput::Kind::stop);
+          was_stopped[i] = true;
+          ++stops[i];
+        }
+      }
+    }));
+    for (std::size_t i = 0; i < 4; ++i) CHECK(last_z[i] == doctest::Approx(0.0));
+    f.run_for(0.5, [&] {
+      for (std::size_t i = 0; i < 4; ++i) {
+        if (f.out[i].kind == DroneOutput::Kind::stop) ++stops[i];
+      }
+    });
+    for (std::size_t i = 0; i < 4; ++i) {
+      CHECK(stops[i] == 10);
+      CHECK(f.out[i].kind == DroneOutput::Kind::none);
+      CHECK(f.m.role(i) == DroneRole::ground);
+    }
+    CHECK(f.m.state() == MissionState::landed);
+    CHECK(f.count("landed") == 4);
+    CHECK(f.max_dp < 0.03);
+    CHECK(f.max_dv < 0.05);
+    // And may take off again.
+    CHECK(f.m.takeoff(f.t()));
+  }
+
+  TEST_CASE("estop all: every output is estop, state emergency") {
+    Flight f(load(kSquare));
+    f.connect({true, true, true, false});
+    f.to_flying();
+    f.run_for(3.0);
+    REQUIRE(f.m.estop(f.t()));
+    CHECK(f.m.state() == MissionState::emergency);
+    CHECK(f.m.members().empty());
+    f.run_for(1.0, [&] {
+      for (std::size_t i = 0; i < 3; ++i) CHECK(f.out[i].kind == DroneOutput::Kind::estop);
+      CHECK(f.out[3].kind == DroneOutput::Kind::none);  // absent
+    });
+    for (std::size_t i = 0; i < 3; ++i) CHECK(f.m.role(i) == DroneRole::estopped);
+    CHECK(f.m.state() == MissionState::emergency);
+  }
+
+  TEST_CASE("estop one: it stops, the others reshape") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(5.0);
+    const std::size_t started = f.count("reshape_started");
+    REQUIRE(f.m.estop(f.t(), "cf1"));
+    f.collect();
+    CHECK(f.m.role(0) == DroneRole::estopped);
+    CHECK(f.count("reshape_started") == started + 1);
+    CHECK(f.m.members().size() == 3);
+    CHECK(f.m.state() == MissionState::flying);
+    f.continuity = {false, true, true, true};
+    double dmin = 1e9;
+    f.run_for(3.0, [&] {
+      CHECK(f.out[0].kind == DroneOutput::Kind::estop);
+      dmin = std::min(dmin, min_pair_distance(f.positions({1, 2, 3})));
+    });
+    CHECK(f.count("reshape_completed") == 2);
+    CHECK(dmin >= 0.5);
+    CHECK(f.max_dp < 0.04);
+    CHECK(f.max_dv < 0.06);
+    CHECK(f.m.state() == MissionState::flying);
+  }
+
+  TEST_CASE("fewer members than min_drones while flying: landing") {
+    Flight f(load(kSquare, {{"mission.min_drones", "3"}}));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(5.0);
+    f.m.on_link(f.t(), 0, crtp::LinkHealth::lost, f.out[0].reference.position);
+    f.run_for(2.0);
+    CHECK(f.m.state() == MissionState::flying);  // 3 left: enough
+    f.m.on_link(f.t(), 3, crtp::LinkHealth::lost, f.out[3].reference.position);
+    f.collect();
+    CHECK(f.m.state() == MissionState::landing);
+    f.continuity = {false, true, true, false};
+    REQUIRE(f.run_until_state(MissionState::landed, 30.0, [&] {
+      CHECK(f.out[0].kind == DroneOutput::Kind::none);
+      CHECK(f.out[3].kind == DroneOutput::Kind::none);
+    }));
+    CHECK(f.count("landed", "cf2") == 1);
+    CHECK(f.count("landed", "cf3") == 1);
+    CHECK(f.max_dp < 0.04);
+    CHECK(f.max_dv < 0.06);
+  }
+
+  TEST_CASE("a formation change while holding reshapes to the new shape") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_holding();
+    formation::ShapeSpec line;
+    line.kind = formation::ShapeKind::line;
+    line.spacing = 1.0;
+    REQUIRE(f.m.change_formation(f.t(), line));
+    CHECK(f.m.shape().kind == formation::ShapeKind::line);
+    REQUIRE(f.run_until([&] { return !f.m.reshaping(f.t()); }, 10.0));
+    f.tick();
+    std::vector<double> ys;
+    for (std::size_t i = 0; i < 4; ++i) {
+      CHECK(f.out[i].reference.position.x() == doctest::Approx(0.0).epsilon(1e-9));
+      ys.push_back(f.out[i].reference.position.y());
+    }
+    std::sort(ys.begin(), ys.end());
+    for (std::size_t i = 1; i < 4; ++i) CHECK(ys[i] - ys[i - 1] == doctest::Approx(1.0));
+    // An infeasible shape is refused.
+    line.spacing = 0.2;  // below d_min
+    CHECK(code(f.m.change_formation(f.t(), line)) == "infeasible");
+  }
+
+  TEST_CASE("the references during a whole flight keep d_min and are continuous") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    double dmin = 1e9;
+    auto each = [&] {
+      const auto s = f.streaming();
+      if (s.size() == 4) dmin = std::min(dmin, min_pair_distance(f.positions(s)));
+    };
+    REQUIRE(f.m.takeoff(f.t()));
+    REQUIRE(f.run_until_state(MissionState::hovering, 10.0, each));
+    REQUIRE(f.m.assemble(f.t()));
+    REQUIRE(f.run_until_state(MissionState::holding, 30.0, each));
+    REQUIRE(f.m.go(f.t()));
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0, each));
+    REQUIRE(f.m.land(f.t()));
+    REQUIRE(f.run_until_state(MissionState::landed, 30.0, each));
+    CHECK(dmin >= 0.5);
+    CHECK(f.max_dp < 0.03);
+    CHECK(f.max_dv < 0.05);
+  }
+}

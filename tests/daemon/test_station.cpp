@@ -1,0 +1,469 @@
+// The station on the mock radio (simulated Crazyradios and Crazyflies, simulated clock):
+// scripted flights through StationLoop, faults, the command interface and status.
+#include <doctest/doctest.h>
+
+#include <utility>  // before Asio: Boost 1.74's awaitable.hpp needs std::exchange
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <boost/asio.hpp>
+#include <nlohmann/json.hpp>
+
+#include "config/config_loader.hpp"
+#include "daemon/mission_script.hpp"
+#include "daemon/station.hpp"
+#include "daemon/station_loop.hpp"
+
+using namespace flockd;
+using daemon::DroneRole;
+using daemon::MissionState;
+using nlohmann::json;
+
+namespace {
+
+// Three drones on one mock radio; a triangle of radius 1 flying 4 m along +x.
+constexpr const char* kThree = R"(
+radios:
+  - { id: 0, driver: mock }
+drones:
+  - { name: cf1, uri: radio://0/80/2M/E7E7E7E701, initial_position: [0, -1, 0] }
+  - { name: cf2, uri: radio://0/80/2M/E7E7E7E702, initial_position: [0, 0, 0] }
+  - { name: cf3, uri: radio://0/80/2M/E7E7E7E703, initial_position: [0, 1, 0] }
+formation: { shape: polygon, d_max: 1.0, d_min: 0.5 }
+trajectory:
+  max_speed: 0.5
+  waypoints: [[0, 0, 1], [4, 0, 1]]
+mission:
+  min_drones: 2
+  script: [takeoff, assemble, go, land]
+)";
+
+// Four drones, two on each of two mock radios; a square of side 1.5 flying 6 m.
+constexpr const char* kTwoRadios = R"(
+radios:
+  - { id: 0, driver: mock }
+  - { id: 1, driver: mock }
+drones:
+  - { name: cf1, uri: radio://0/80/2M/E7E7E7E701, initial_position: [0, -1.5, 0] }
+  - { name: cf2, uri: radio://0/80/2M/E7E7E7E702, initial_position: [0, -0.5, 0] }
+  - { name: cf3, uri: radio://1/90/2M/E7E7E7E703, initial_position: [0, 0.5, 0] }
+  - { name: cf4, uri: radio://1/90/2M/E7E7E7E704, initial_position: [0, 1.5, 0] }
+formation: { shape: polygon, side: 1.5, d_max: 1.5, d_min: 0.5 }
+trajectory:
+  max_speed: 0.5
+  waypoints: [[0, 0, 1], [6, 0, 1]]
+mission:
+  min_drones: 2
+)";
+
+config::FlightConfig load(const std::string& yaml, const std::vector<config::Override>& o = {}) {
+  auto c = config::load_config_from_string(yaml, "test_station.yaml", o);
+  REQUIRE_MESSAGE(c.has_value(), (c ? std::string() : config::to_string(c.error())));
+  return std::move(*c);
+}
+
+std::unique_ptr<daemon::Station> make_station(const config::FlightConfig& cfg) {
+  daemon::StationOptions so;
+  so.simulated_clock = true;
+  auto s = daemon::Station::create(cfg, so);
+  REQUIRE_MESSAGE(s.has_value(), (s ? std::string() : s.error()));
+  return std::move(*s);
+}
+
+// The scripted flight through StationLoop, as `flockd --exit-when-done` flies it.
+struct ScriptedRun {
+  std::unique_ptr<daemon::Station> station;
+  int code = -1;
+  json report;
+  bool script_failed = false;
+  std::string script_error;
+};
+
+ScriptedRun fly_script(const config::FlightConfig& cfg,
+                       const std::function<void(daemon::Station&)>& before_start = {}) {
+  ScriptedRun r;
+  r.station = make_station(cfg);
+  if (before_start) before_start(*r.station);
+  daemon::MissionScript script(cfg.mission.script);
+  boost::asio::io_context io;
+  daemon::LoopOptions lo;
+  lo.exit_when_done = true;
+  lo.max_simulated_s = 120.0;
+  daemon::StationLoop loop(*r.station, io, &script, lo);
+  r.code = loop.run();
+  r.report = r.station->report();
+  r.script_failed = script.failed();
+  r.script_error = script.error();
+  return r;
+}
+
+// Link health as the events and status spell it, case aside (see the skipped test below).
+std::string lower(const json& j) {
+  std::string s = j.is_string() ? j.get<std::string>() : std::string();
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+  return s;
+}
+
+std::vector<std::string> state_path(const json& events) {
+  std::vector<std::string> s;
+  for (const auto& e : events) {
+    if (e["kind"] == "state") {
+      if (s.empty()) s.push_back(e["from"]);
+      s.push_back(e["to"]);
+    }
+  }
+  return s;
+}
+
+std::size_t count_events(const json& events, const std::string& kind,
+                         const std::function<bool(const json&)>& also = {}) {
+  return static_cast<std::size_t>(std::count_if(events.begin(), events.end(), [&](const json& e) {
+    return e["kind"] == kind && (!also || also(e));
+  }));
+}
+
+// Drives a station tick by tick as StationLoop does on the simulated clock; commands go in
+// between ticks.
+struct Driver {
+  explicit Driver(const config::FlightConfig& c) : cfg(c), st(make_station(cfg)) {
+    st->set_event_sink([this](const json& e) { events.push_back(e); });
+    st->start();
+  }
+  config::FlightConfig cfg;
+  std::unique_ptr<daemon::Station> st;
+  std::vector<json> events;
+  std::int64_t k = 0;
+
+  double t() const { return st->mission_time(st->clock().now()); }
+  void tick() {
+    const Nanos deadline = st->epoch() + from_seconds(st->period_s()) * k;
+    st->advance_to(deadline);
+    st->tick(deadline, deadline);
+    ++k;
+  }
+  bool run_until(const std::function<bool()>& done, double max_s,
+                 const std::function<void()>& each = {}) {
+    const double end = t() + max_s;
+    while (t() < end) {
+      tick();
+      if (each) each();
+      if (done()) return true;
+    }
+    return false;
+  }
+  void run_for(double s) {
+    run_until([] { return false; }, s);
+  }
+  bool run_until_state(MissionState s, double max_s) {
+    return run_until([&] { return st->mission().state() == s; }, max_s);
+  }
+  bool settled() const {
+    return !st->mission().reshaping(t());
+  }
+
+  Result<json, daemon::CommandError> cmd(const std::string& name, const json& body = json::object()) {
+    return st->command(name, body, daemon::CommandOrigin{"test"});
+  }
+  std::string code(const std::string& name, const json& body = json::object()) {
+    auto r = cmd(name, body);
+    return r ? std::string("ok") : r.error().code;
+  }
+
+  void to_state(const std::string& c, MissionState s, double max_s) {
+    auto r = cmd(c);
+    REQUIRE_MESSAGE(r.has_value(), (r ? std::string() : r.error().message));
+    REQUIRE(run_until_state(s, max_s));
+  }
+  void to_flying() {
+    REQUIRE(run_until_state(MissionState::ready, 5.0));
+    to_state("takeoff", MissionState::hovering, 10.0);
+    to_state("assemble", MissionState::holding, 20.0);
+    auto r = cmd("go");
+    REQUIRE(r.has_value());
+    REQUIRE(st->mission().state() == MissionState::flying);
+  }
+
+  std::size_t count(const std::string& kind, const std::function<bool(const json&)>& also = {}) const {
+    return count_events(json(events), kind, also);
+  }
+  formation::Vec3 reference(std::size_t i) const {
+    const json s = st->status();
+    const auto& r = s["drones"][i]["reference"];
+    return {r[0].get<double>(), r[1].get<double>(), r[2].get<double>()};
+  }
+};
+
+}  // namespace
+
+TEST_SUITE("station") {
+  TEST_CASE("a scripted flight on the mock radio completes") {
+    const auto cfg = load(kThree);
+    const auto r = fly_script(cfg);
+    CHECK(r.code == 0);
+    CHECK_FALSE(r.script_failed);
+    CHECK(r.station->flight_completed());
+    CHECK(r.station->mission().state() == MissionState::landed);
+    const json& rep = r.report;
+    CHECK(rep["completed"] == true);
+    CHECK(rep["final_state"] == "landed");
+    CHECK(rep["setpoint"] == "full_state");
+    REQUIRE(rep["metrics"]["drones"].size() == 3);
+    for (const auto& d : rep["metrics"]["drones"]) {
+      CAPTURE(d.dump());
+      REQUIRE(d["reference_error"].is_object());
+      CHECK(d["reference_error"]["n"].get<int>() > 100);
+      CHECK(d["reference_error"]["mean"].get<double>() < 0.05);
+      CHECK(d["cohesion"]["mean"].get<double>() == doctest::Approx(1.0).epsilon(0.05));
+    }
+    REQUIRE(rep["metrics"]["min_separation"].is_object());
+    CHECK(rep["metrics"]["min_separation"]["distance"].get<double>() >= cfg.formation.limits.d_min);
+    CHECK(state_path(rep["events"]) ==
+          std::vector<std::string>{"idle", "connecting", "ready", "taking_off", "hovering",
+                                   "assembling", "holding", "flying", "holding", "landing",
+                                   "landed"});
+    CHECK(rep["reshapes"].empty());
+    CHECK(count_events(rep["events"], "landed") == 3);
+    for (const auto& l : rep["links"]) {
+      CAPTURE(l.dump());
+      CHECK(l["ack_rate"].get<double>() > 0.99);
+    }
+  }
+
+  TEST_CASE("a drone going dead mid-flight: a reshape record, and the others finish") {
+    auto cfg = load(kThree, {{"mission.script",
+                              "[takeoff, assemble, go, {do: fault, after_s: 3.0, drone: cf2, "
+                              "fault: dead}, land]"}});
+    const auto r = fly_script(cfg);
+    CHECK(r.code == 0);
+    CHECK_FALSE(r.script_failed);
+    CHECK(r.station->flight_completed());
+    const json& rep = r.report;
+    REQUIRE(rep["reshapes"].size() == 1);
+    const json& rs = rep["reshapes"][0];
+    CAPTURE(rs.dump());
+    CHECK(rs["drone"] == "cf2");
+    REQUIRE(rs["fault_t"].is_number());
+    REQUIRE(rs["completed_t"].is_number());
+    const double fault_t = rs["fault_t"], detected_t = rs["detected_t"],
+                 completed_t = rs["completed_t"];
+    CHECK(detected_t - fault_t == doctest::Approx(cfg.health.lost_after_s).epsilon(0.1));
+    CHECK(std::abs(detected_t - fault_t - cfg.health.lost_after_s) <= 0.05);
+    CHECK(completed_t - fault_t <= 2.0);
+    CHECK(completed_t > detected_t);
+    CHECK(rs["planned_s"].get<double>() > 0.0);
+    CHECK(rep["metrics"]["min_separation"]["distance"].get<double>() >= cfg.formation.limits.d_min);
+    // cf1 and cf3 landed; cf2 was lost and never came back.
+    CHECK(count_events(rep["events"], "landed") == 2);
+    CHECK(count_events(rep["events"], "lost", [](const json& e) { return e["drone"] == "cf2"; }) ==
+          1);
+    CHECK(r.station->mission().role(1) == DroneRole::lost);
+    const auto path = state_path(rep["events"]);
+    CHECK(path.back() == "landed");
+  }
+
+  TEST_CASE("a drone that never answers at start-up is left out; the others fly") {
+    auto cfg = load(kThree, {{"mission.connect_timeout_s", "1.0"}});
+    const auto r = fly_script(cfg, [](daemon::Station& s) {
+      auto f = s.command("sim.fault", {{"drone", "cf3"}, {"fault", "dead"}},
+                         daemon::CommandOrigin{"test"});
+      REQUIRE(f.has_value());
+    });
+    CHECK(r.code == 0);
+    CHECK(r.station->flight_completed());
+    CHECK(r.station->mission().role(2) == DroneRole::absent);
+    const json& ev = r.report["events"];
+    CHECK(count_events(ev, "absent", [](const json& e) { return e["drone"] == "cf3"; }) == 1);
+    CHECK(count_events(ev, "landed") == 2);
+    CHECK(r.report["reshapes"].empty());
+    // Connecting took the whole timeout.
+    for (const auto& e : ev) {
+      if (e["kind"] == "state" && e["to"] == "ready") {
+        CHECK(e["t"].get<double>() == doctest::Approx(1.0).epsilon(0.02));
+      }
+    }
+  }
+
+  TEST_CASE("command(): refused commands and their codes") {
+    Driver d(load(kThree));
+    REQUIRE(d.run_until_state(MissionState::ready, 5.0));
+    CHECK(d.code("nonsense") == "unknown_command");
+    CHECK(d.code("assemble") == "invalid_state");
+    CHECK(d.code("go") == "invalid_state");
+    CHECK(d.code("takeoff") == "ok");
+    CHECK(d.code("takeoff") == "invalid_state");
+    CHECK(d.code("attach", json::object()) == "bad_request");
+    CHECK(d.code("detach", {{"drone", 5}}) == "bad_request");
+    CHECK(d.code("detach", {{"drone", "nope"}}) == "not_found");
+    CHECK(d.code("land", {{"drone", "nope"}}) == "not_found");
+    CHECK(d.code("estop", {{"drone", "nope"}}) == "not_found");
+    CHECK(d.code("land", {{"drone", true}}) == "bad_request");
+    CHECK(d.code("formation", json::object()) == "bad_request");
+    CHECK(d.code("formation", {{"shape", 3}}) == "bad_request");
+    CHECK(d.code("formation", {{"shape", {{"spacing", 1.0}}}}) == "bad_request");
+    CHECK(d.code("formation", {{"shape", {{"type", "blob"}}}}) == "bad_request");
+    CHECK(d.code("formation", {{"shape", {{"type", "line"}, {"d_min", 0.1}}}}) == "bad_request");
+    CHECK(d.code("formation", {{"shape", {{"type", "line"}, {"spacing", "wide"}}}}) ==
+          "bad_request");
+    // Below d_min: refused, by the shape's check (bad_request) or the mission's (infeasible).
+    const std::string too_close =
+        d.code("formation", {{"shape", {{"type", "line"}, {"spacing", 0.2}}}});
+    CHECK((too_close == "bad_request" || too_close == "infeasible"));
+    CHECK(d.code("sim.fault", {{"drone", "nope"}, {"fault", "dead"}}) == "not_found");
+    CHECK(d.code("sim.fault", {{"fault", "xyz"}, {"drone", "cf1"}}) == "bad_request");
+    CHECK(d.code("sim.fault", {{"drone", "cf1"}}) == "bad_request");
+    CHECK(d.code("sim.fault", {{"fault", "dead"}}) == "bad_request");
+    CHECK(d.code("sim.fault", {{"fault", "loss"}, {"drone", "cf1"}, {"value", 2.0}}) ==
+          "bad_request");
+    CHECK(d.code("sim.fault", {{"fault", "loss"}, {"drone", "cf1"}, {"value", "x"}}) ==
+          "bad_request");
+    CHECK(d.code("sim.fault", {{"radio", 7}, {"fault", "unplug"}}) == "not_found");
+    CHECK(d.code("sim.fault", {{"radio", "0"}, {"fault", "unplug"}}) == "bad_request");
+    CHECK(d.code("sim.fault", {{"radio", 0}, {"fault", "dead"}}) == "bad_request");
+    CHECK(d.code("go", {{"trajectory", 5}}) == "bad_request");
+    // None of them did anything: the take-off goes on.
+    CHECK(d.st->mission().state() == MissionState::taking_off);
+    REQUIRE(d.run_until_state(MissionState::hovering, 10.0));
+    CHECK(d.code("go") == "invalid_state");  // assemble first
+    const auto ok = d.cmd("assemble");
+    REQUIRE(ok.has_value());
+    CHECK((*ok)["state"] == "assembling");
+    CHECK((*ok)["message"].is_string());
+    CHECK(d.count("fault") == 0);
+  }
+
+  TEST_CASE("status() has the state, the VC, the stream and every drone") {
+    Driver d(load(kThree));
+    d.to_flying();
+    d.run_for(2.0);
+    const json s = d.st->status();
+    CAPTURE(s.dump());
+    CHECK(s["state"] == "flying");
+    REQUIRE(s["vc"].is_object());
+    CHECK(s["vc"]["position"].size() == 3);
+    CHECK(s["vc"]["velocity"].size() == 3);
+    CHECK(s["vc"]["progress"].get<double>() > 0.0);
+    CHECK(s["vc"]["progress"].get<double>() < 1.0);
+    REQUIRE(s["stream"]["lateness_ms"].is_object());
+    CHECK(s["stream"]["lateness_ms"]["p50"].is_number());
+    CHECK(s["stream"]["lateness_ms"]["p99"].is_number());
+    CHECK(s["stream"]["lateness_ms"]["max"].is_number());
+    CHECK(s["stream"]["ticks"].get<std::uint64_t>() == d.st->ticks());
+    REQUIRE(s["drones"].size() == 3);
+    const char* names[] = {"cf1", "cf2", "cf3"};
+    for (std::size_t i = 0; i < 3; ++i) {
+      const auto& dr = s["drones"][i];
+      CHECK(dr["name"] == names[i]);
+      CHECK(lower(dr["link"]) == "ok");
+      CHECK(dr["attached"] == true);
+      CHECK(dr["role"] == "member");
+      REQUIRE(dr["reference"].size() == 3);
+      CHECK(dr["reference"][2].get<double>() == doctest::Approx(1.0).epsilon(0.01));
+      CHECK(dr["ack_rate"].get<double>() > 0.95);
+      CHECK(dr["position"].is_array());
+    }
+    // status as a command is the same object.
+    auto viacmd = d.cmd("status");
+    REQUIRE(viacmd.has_value());
+    CHECK((*viacmd)["state"] == "flying");
+    CHECK((*viacmd)["drones"].size() == 3);
+  }
+
+  TEST_CASE("a formation command in flight: the drones end up in a line 1 m apart") {
+    Driver d(load(kThree, {{"trajectory.waypoints", "[[0, 0, 1], [8, 0, 1]]"}}));
+    d.to_flying();
+    d.run_for(2.0);
+    const auto r = d.cmd("formation", {{"shape", {{"type", "line"}, {"spacing", 1.0}}}});
+    REQUIRE_MESSAGE(r.has_value(), (r ? std::string() : r.error().message));
+    CHECK(d.st->mission().shape().kind == formation::ShapeKind::line);
+    CHECK(d.st->mission().reshaping(d.t()));
+    REQUIRE(d.run_until([&] { return d.settled(); }, 10.0));
+    d.run_for(0.5);
+    REQUIRE(d.st->mission().state() == MissionState::flying);
+    std::vector<formation::Vec3> p;
+    for (std::size_t i = 0; i < 3; ++i) p.push_back(d.reference(i));
+    // All at the same x (across the heading, +x), y 1 m apart, same height.
+    std::sort(p.begin(), p.end(), [](const auto& a, const auto& b) { return a.y() < b.y(); });
+    for (std::size_t i = 0; i < 3; ++i) {
+      CHECK(p[i].x() == doctest::Approx(p[0].x()).epsilon(1e-3));
+      CHECK(p[i].z() == doctest::Approx(1.0).epsilon(1e-3));
+    }
+    CHECK(p[1].y() - p[0].y() == doctest::Approx(1.0).epsilon(1e-3));
+    CHECK(p[2].y() - p[1].y() == doctest::Approx(1.0).epsilon(1e-3));
+    CHECK((p[2] - p[0]).norm() == doctest::Approx(2.0).epsilon(1e-3));
+    REQUIRE(d.run_until_state(MissionState::holding, 30.0));
+    d.to_state("land", MissionState::landed, 20.0);
+    CHECK(d.st->flight_completed());
+  }
+
+  TEST_CASE("a dongle unplugged in flight: its drones are lost, the others fly on; replugged, "
+            "they are landed, not rejoined") {
+    Driver d(load(kTwoRadios));
+    d.to_flying();
+    d.run_for(2.0);
+    REQUIRE(d.st->mission().members().size() == 4);
+    const auto u = d.cmd("sim.fault", {{"radio", 0}, {"fault", "unplug"}});
+    REQUIRE_MESSAGE(u.has_value(), (u ? std::string() : u.error().message));
+    const double t_unplug = d.t();
+    REQUIRE(d.run_until(
+        [&] {
+          return d.st->mission().role(0) == DroneRole::lost &&
+                 d.st->mission().role(1) == DroneRole::lost;
+        },
+        2.0));
+    CHECK(d.t() - t_unplug <= d.cfg.health.lost_after_s + 0.1);
+    CHECK(d.st->mission().state() == MissionState::flying);
+    CHECK(d.st->mission().members() == std::vector<std::size_t>{2, 3});
+    CHECK(d.count("radio", [](const json& e) { return e["radio"] == 0; }) >= 1);
+    REQUIRE(d.st->reshapes().size() == 2);
+    CHECK(d.st->reshapes()[0].fault_t == doctest::Approx(t_unplug));
+    REQUIRE(d.run_until([&] { return d.settled(); }, 5.0));
+    // The two left keep flying the path.
+    CHECK(d.st->mission().members() == std::vector<std::size_t>{2, 3});
+    CHECK(d.st->mission().state() == MissionState::flying);
+
+    const std::size_t radio_events = d.count("radio");
+    const auto p = d.cmd("sim.fault", {{"radio", 0}, {"fault", "replug"}});
+    REQUIRE_MESSAGE(p.has_value(), (p ? std::string() : p.error().message));
+    bool rejoined = false;
+    std::vector<bool> solo(2, false);
+    REQUIRE(d.run_until(
+        [&] {
+          return d.st->mission().role(0) == DroneRole::ground &&
+                 d.st->mission().role(1) == DroneRole::ground;
+        },
+        15.0, [&] {
+          for (std::size_t i = 0; i < 2; ++i) {
+            const auto role = d.st->mission().role(i);
+            rejoined = rejoined || role == DroneRole::member;
+            solo[i] = solo[i] || role == DroneRole::solo;
+          }
+        }));
+    CHECK_FALSE(rejoined);
+    CHECK(solo[0]);
+    CHECK(solo[1]);
+    CHECK(d.count("radio") > radio_events);
+    for (const std::string name : {"cf1", "cf2"}) {
+      CAPTURE(name);
+      CHECK(d.count("link", [&](const json& e) {
+        return e["drone"] == name && lower(e["from"]) == "lost";
+      }) >= 1);
+      CHECK(d.count("link_back", [&](const json& e) { return e["drone"] == name; }) == 1);
+      CHECK(d.count("landed", [&](const json& e) { return e["drone"] == name; }) == 1);
+    }
+    CHECK(d.st->mission().members() == std::vector<std::size_t>{2, 3});
+    // The others finish the path and land normally.
+    REQUIRE(d.run_until_state(MissionState::holding, 30.0));
+    d.to_state("land", MissionState::landed, 20.0);
+    CHECK(d.count("landed", [](const json& e) { return e["drone"] == "cf3"; }) == 1);
+    CHECK(d.count("landed", [](const json& e) { return e["drone"] == "cf4"; }) == 1);
+    CHECK(d.st->flight_completed());
+    const json rep = d.st->report();
+    CHECK(rep["metrics"]["min_separation"]["distance"].get<double>() >= 0.5);
+  }
+}
