@@ -37,4 +37,5 @@ target_link_libraries(flockd-capture PRIVATE flockd_crtp)
 add_executable(flockctl flockctl.cpp)
 target_link_libraries(flockctl PRIVATE flockd_base nlohmann_json::nlohmann_json CLI11::CLI11)
 
-install(TARGETS flockd flockd-capture flockctl RUNTIME DESTINATION bin)
+include(GNUInstallDirs)
+install(TARGETS flockd flockd-capture flockctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -237,10 +237,13 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
       notifier.status(buf);
     }
   };
+  lo.on_stop_request = [&notifier](const std::string& why) {
+    notifier.stopping(why + ": landing every flying drone, then exiting");
+  };
   daemon::StationLoop loop(station, io, script.empty() ? nullptr : &script, lo);
   notifier.ready("connecting to " + std::to_string(cfg.drones.size()) + " drones");
   const int code = loop.run();
-  notifier.stopping("stopping");
+  notifier.stopping("stopped");
   if (!o.report_path.empty()) {
     const json report = station.report();
     daemon::print_report_table(std::cout, report);

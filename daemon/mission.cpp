@@ -800,6 +800,7 @@ void Mission::tick(double t, std::span<DroneOutput> out) {
     Drone& d = drones_[i];
     DroneOutput& o = out[i];
     o.kind = DroneOutput::Kind::none;
+    o.reference = d.reference;  // where it should be, for the record even when nothing is sent
     switch (d.role) {
       case DroneRole::member:
         o.kind = DroneOutput::Kind::setpoint;

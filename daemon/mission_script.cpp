@@ -82,7 +82,10 @@ void MissionScript::tick(double t, Station& station) {
       } else {
         body["drone"] = step.drone;
       }
-      if (step.value != 0.0) body["value"] = step.value;
+      if (step.fault == config::SimFault::loss || step.fault == config::SimFault::latency ||
+          step.value != 0.0) {
+        body["value"] = step.value;
+      }
       break;
   }
   Result<json, CommandError> r = unexpected(CommandError{"internal", "not run"});

@@ -31,6 +31,7 @@ constexpr int kStopSetpoints = 10;
 // Both forms of the emergency stop: protocol >= 12 (supervisor) and older (localization).
 constexpr int kModernProtocol = 12;
 constexpr int kLegacyProtocol = 11;
+constexpr double kEstopWatchdogPeriod_s = 0.25;
 
 double ms(Nanos n) {
   return std::chrono::duration<double, std::milli>(n).count();
@@ -254,8 +255,8 @@ void Station::poll_radios(double t) {
       emit({{"t", t},
             {"kind", "link"},
             {"drone", it->name},
-            {"from", crtp::to_string(e.from)},
-            {"to", crtp::to_string(e.to)},
+            {"from", link_health_name(e.from)},
+            {"to", link_health_name(e.to)},
             {"reason", e.reason}});
       if (e.to == crtp::LinkHealth::lost && is_airborne(mission_.state()) &&
           mission_.role(i) == DroneRole::member) {
@@ -308,7 +309,7 @@ void Station::handle_mission_events(double t) {
     }
     if (e.kind == "reshape_started") {
       for (auto& r : reshapes_) {
-        if (r.completed_t < 0.0 && r.planned_s == 0.0) r.planned_s = e.value;
+        if (r.completed_t < 0.0) r.planned_s = e.value;  // the plan that runs now
       }
     }
     if (e.kind == "reshape_completed") {
@@ -338,6 +339,18 @@ void Station::tick(Nanos deadline, Nanos now) {
       std::vector<bool> present;
       for (const auto& dl : links_) present.push_back(dl.connected);
       mission_.connected(t, present);
+    }
+  }
+  if (config_.health.estop_watchdog && t >= next_estop_watchdog_ &&
+      mission_.state() != MissionState::emergency) {
+    // The firmware stops the motors of a drone that has not heard this for a second
+    // (flockd crashed, or its radio went away): fed four times a second, on every dongle.
+    next_estop_watchdog_ = t + kEstopWatchdogPeriod_s;
+    crtp::BroadcastOptions bo;
+    bo.repeats = 2;
+    for (auto* radio : radio_list_) {
+      radio->broadcast(crtp::encode_emergency_stop_watchdog(kModernProtocol), bo);
+      radio->broadcast(crtp::encode_emergency_stop_watchdog(kLegacyProtocol), bo);
     }
   }
   const double ts = t + config_.stream.lookahead_s;
@@ -428,7 +441,7 @@ void Station::sample_metrics(double t) {
         v = links_[i].telemetry->latest()->velocity;
       }
       recorder_->drone(t, links_[i].name, to_string(mission_.role(i)),
-                       crtp::to_string(mission_.link(i)), outputs_[i].reference, p, v);
+                       link_health_name(mission_.link(i)), outputs_[i].reference, p, v);
     }
     recorder_->end_tick(t);
   }
@@ -457,8 +470,25 @@ Result<formation::ShapeSpec, CommandError> Station::parse_shape(const json& shap
   }
   section["d_min"] = config_.formation.limits.d_min;
   if (config_.formation.limits.d_max) section["d_max"] = *config_.formation.limits.d_max;
-  auto loaded = config::load_config_from_string(config::print_config(config_), "<formation>",
-                                                {config::Override{"formation", section.dump()}});
+  // Checked for the drones that fly now (or would take off), not the configured number.
+  json drones = json::array();
+  const auto& members = mission_.members();
+  for (std::size_t i = 0; i < config_.drones.size(); ++i) {
+    const bool counts = members.empty()
+                            ? mission_.attached(i) && mission_.role(i) != DroneRole::absent
+                            : std::find(members.begin(), members.end(), i) != members.end();
+    if (!counts) continue;
+    const auto& d = config_.drones[i];
+    drones.push_back({{"name", d.name},
+                      {"uri", d.uri},
+                      {"initial_position",
+                       {d.initial_position.x(), d.initial_position.y(), d.initial_position.z()}}});
+  }
+  if (drones.empty()) return unexpected(CommandError{"invalid_state", "no drone to form"});
+  auto loaded = config::load_config_from_string(
+      config::print_config(config_), "<formation>",
+      {config::Override{"drones", drones.dump()}, config::Override{"mission.min_drones", "1"},
+       config::Override{"mission.script", "[]"}, config::Override{"formation", section.dump()}});
   if (!loaded) {
     std::string m;
     for (const auto& d : loaded.error()) m += (m.empty() ? "" : "; ") + d.key + ": " + d.reason;
@@ -667,7 +697,7 @@ json Station::status() const {
     const auto& dl = links_[i];
     const auto st = dl.link->stats();
     json d{{"name", dl.name},
-           {"link", crtp::to_string(st.health)},
+           {"link", link_health_name(st.health)},
            {"attached", mission_.role(i) == DroneRole::member},
            {"role", to_string(mission_.role(i))},
            {"radio", dl.radio},
@@ -773,6 +803,18 @@ json Station::report() const {
   r["events_dropped"] = events_dropped_;
   if (recorder_) r["recording"] = {{"path", recorder_->path()}, {"rows", recorder_->rows()}};
   return r;
+}
+
+const char* link_health_name(crtp::LinkHealth h) {
+  switch (h) {
+    case crtp::LinkHealth::ok:
+      return "ok";
+    case crtp::LinkHealth::degraded:
+      return "degraded";
+    case crtp::LinkHealth::lost:
+      return "lost";
+  }
+  return "?";
 }
 
 }  // namespace flockd::daemon

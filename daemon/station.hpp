@@ -45,6 +45,10 @@ class TelemetrySession;
 
 namespace flockd::daemon {
 
+// Link health as the control protocol and the recording spell it ("ok", "degraded", "lost");
+// logs keep crtp's upper case.
+const char* link_health_name(crtp::LinkHealth h);
+
 struct StationOptions {
   // true: a SimulatedClock the caller moves with advance_to(); false: the steady clock and
   // one worker thread per dongle.
@@ -176,6 +180,7 @@ class Station {
   std::map<std::string, double> fault_t_;  // drone -> injected fault time
   bool emergency_seen_ = false;
   bool lost_seen_ = false;
+  double next_estop_watchdog_ = 0.0;
 };
 
 }  // namespace flockd::daemon

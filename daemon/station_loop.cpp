@@ -43,6 +43,7 @@ void StationLoop::request_stop(const std::string& why) {
   if (stopping_) return;
   stopping_ = true;
   stop_requested_t_ = station_.mission_time(station_.clock().now());
+  if (options_.on_stop_request) options_.on_stop_request(why);
   const MissionState s = station_.mission().state();
   if (is_airborne(s) && s != MissionState::landing) {
     spdlog::warn("flockd: {}: landing every flying drone before exiting", why);

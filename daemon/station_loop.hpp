@@ -30,6 +30,8 @@ struct LoopOptions {
   double max_simulated_s = 3600;  // simulated clock: give up after this much mission time
   // Called after every tick (sd_notify watchdog and status).
   std::function<void(const Station&, Nanos now)> after_tick;
+  // Called once when a stop is requested (SIGTERM): systemd's STOPPING while drones land.
+  std::function<void(const std::string& why)> on_stop_request;
 };
 
 class StationLoop {

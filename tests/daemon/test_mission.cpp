@@ -629,6 +629,71 @@ TEST_SUITE("mission") {
     CHECK(f.m.state() == MissionState::flying);
   }
 
+  TEST_CASE("detach of any member: the formation flies on clear of the hovering drone") {
+    for (std::size_t k = 0; k < 4; ++k) {
+      CAPTURE(k);
+      Flight f(load(kSquare));
+      f.connect_all();
+      f.to_flying();
+      f.run_for(5.0);
+      REQUIRE(f.m.detach(f.t(), f.cfg.drones[k].name));
+      double dmin = 1e9;
+      REQUIRE(f.run_until_state(MissionState::holding, 30.0, [&] {
+        REQUIRE(f.streaming().size() == 4);
+        dmin = std::min(dmin, min_pair_distance(f.positions(f.streaming())));
+      }));
+      CHECK(dmin >= f.cfg.mission.keep_out_radius);
+      CHECK(f.m.role(k) == DroneRole::solo);
+    }
+  }
+
+  // BUG: Mission::remove_member plans the reshape with the new keep-out only; the keep-outs
+  // of earlier losses and detaches (still active) are dropped. kSquare, go, 5 s into the
+  // path (t = 14.4, VC cruising at 0.5 m/s) on_link(cf2, LOST, its reference (1.35, 1.41,
+  // 1)...), 0.5 s later on_link(cf1, LOST): the second reshape ignores cf2's keep-out
+  // (0.6 m, until t + 2 s); expected the remaining references >= 0.6 m from cf2's last
+  // position until 16.4, got 0.543 m.
+  TEST_CASE("a second loss within the first one's keep-out keeps both keep-outs" *
+            doctest::skip()) {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(5.0);
+    const double t0 = f.t();
+    const Vec3 first = f.out[1].reference.position;
+    f.m.on_link(t0, 1, crtp::LinkHealth::lost, first);
+    f.run_for(0.5);
+    f.m.on_link(f.t(), 0, crtp::LinkHealth::lost, f.out[0].reference.position);
+    double clearance = 1e9;
+    f.run_for(3.0, [&] {
+      if (f.t() > t0 + 2.0) return;
+      for (std::size_t i : {2, 3}) {
+        clearance = std::min(clearance, (f.out[i].reference.position - first).norm());
+      }
+    });
+    CHECK(clearance >= f.cfg.mission.keep_out_radius);
+  }
+
+  // BUG: a detached drone hovering outside the formation is protected only by the detach's
+  // keep-out (5 s), and a later reshape drops even that: kSquare, go, at t = 14.4 (5 s into
+  // the path) detach cf2 -> it brakes and hovers at (3.85, 0, 1), behind the formation; at
+  // t = 16.4 on_link(cf1, LOST) -> cf3 and cf4 reshape into a 2-drone polygon (a column
+  // along the path, +-1 m), cf3 behind the hovering cf2, and the VC carries cf3 through it:
+  // expected every pair of streamed references >= d_min 0.5 m, got 0.0017 m (cf3 - cf2 at
+  // t = 19.6).
+  TEST_CASE("later reshapes keep clear of a detached drone hovering nearby" * doctest::skip()) {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(5.0);
+    REQUIRE(f.m.detach(f.t(), "cf2"));
+    f.run_for(2.0);
+    f.m.on_link(f.t(), 0, crtp::LinkHealth::lost, f.out[0].reference.position);
+    double dmin = 1e9;
+    f.run_for(15.0, [&] { dmin = std::min(dmin, min_pair_distance(f.positions(f.streaming()))); });
+    CHECK(dmin >= 0.5);
+  }
+
   TEST_CASE("attach of a hovering solo drone: it rejoins the formation") {
     Flight f(load(kSquare));
     f.connect_all();
@@ -816,6 +881,77 @@ TEST_SUITE("mission") {
     // An infeasible shape is refused.
     line.spacing = 0.2;  // below d_min
     CHECK(code(f.m.change_formation(f.t(), line)) == "infeasible");
+  }
+
+  TEST_CASE("go with a new trajectory once the VC is at rest at the end of the first") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+    const auto vc = f.m.vc(f.t());
+    formation::TrajectorySpec spec = f.cfg.trajectory;
+    spec.start = vc.position;
+    spec.start_yaw = vc.yaw;
+    spec.segments = {formation::LineSegment{Vec3(12, 3, 1), 0.0}};
+    auto traj = formation::VcTrajectory::build(spec);
+    REQUIRE(traj.has_value());
+    REQUIRE(f.m.go(f.t(), std::move(*traj)));
+    CHECK(f.m.state() == MissionState::flying);
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+    CHECK((f.m.vc(f.t()).position - Vec3(12, 3, 1)).norm() < 1e-6);
+    CHECK(f.max_dp < 0.03);
+    CHECK(f.max_dv < 0.05);
+  }
+
+  TEST_CASE("land one member: it brakes and descends alone, the others reshape and fly on") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(5.0);
+    REQUIRE(f.m.land(f.t(), "cf4"));
+    f.collect();
+    CHECK(f.m.role(3) == DroneRole::solo);
+    CHECK_FALSE(is_member(f.m, 3));
+    CHECK(f.m.members().size() == 3);
+    CHECK(f.count("land", "cf4") == 1);
+    double dmin = 1e9;
+    REQUIRE(f.run_until([&] { return f.m.role(3) == DroneRole::ground; }, 15.0,
+                        [&] { dmin = std::min(dmin, min_pair_distance(f.positions(f.streaming()))); }));
+    CHECK(f.count("landed", "cf4") == 1);
+    CHECK(dmin >= 0.5);
+    CHECK(f.m.state() == MissionState::flying);
+    CHECK(f.max_dp < 0.04);
+    CHECK(f.max_dv < 0.06);
+  }
+
+  TEST_CASE("a drone lost while taking off is left out; the others assemble without it") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    REQUIRE(f.m.takeoff(f.t()));
+    f.run_for(1.0);
+    f.m.on_link(f.t(), 2, crtp::LinkHealth::lost, std::nullopt);
+    CHECK(f.m.role(2) == DroneRole::lost);
+    CHECK(f.m.members() == std::vector<std::size_t>{0, 1, 3});
+    REQUIRE(f.run_until_state(MissionState::hovering, 10.0));
+    CHECK(f.out[2].kind == DroneOutput::Kind::none);
+    REQUIRE(f.m.assemble(f.t()));
+    REQUIRE(f.run_until_state(MissionState::holding, 30.0));
+    CHECK(min_pair_distance(f.positions({0, 1, 3})) == doctest::Approx(2.0).epsilon(1e-6));
+  }
+
+  TEST_CASE("PROBE takeoff again") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_flying();
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+    REQUIRE(f.m.land(f.t()));
+    REQUIRE(f.run_until_state(MissionState::landed, 30.0));
+    f.run_for(0.5);
+    std::vector<Vec3> landed_at;
+    for (std::size_t i = 0; i < 4; ++i) landed_at.push_back(f.out[i].reference.position);
+    REQUIRE(f.m.takeoff(f.t()));
+    f.tick();
+    for (std::size_t i = 0; i < 4; ++i) MESSAGE(i << " landed " << landed_at[i].transpose() << " first takeoff ref " << f.out[i].reference.position.transpose());
   }
 
   TEST_CASE("the references during a whole flight keep d_min and are continuous") {

@@ -5,7 +5,6 @@
 #include <utility>  // before Asio: Boost 1.74's awaitable.hpp needs std::exchange
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <functional>
 #include <memory>
@@ -101,13 +100,6 @@ ScriptedRun fly_script(const config::FlightConfig& cfg,
   r.script_failed = script.failed();
   r.script_error = script.error();
   return r;
-}
-
-// Link health as the events and status spell it, case aside (see the skipped test below).
-std::string lower(const json& j) {
-  std::string s = j.is_string() ? j.get<std::string>() : std::string();
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
 }
 
 std::vector<std::string> state_path(const json& events) {
@@ -359,7 +351,7 @@ TEST_SUITE("station") {
     for (std::size_t i = 0; i < 3; ++i) {
       const auto& dr = s["drones"][i];
       CHECK(dr["name"] == names[i]);
-      CHECK(lower(dr["link"]) == "ok");
+      CHECK(dr["link"] == "ok");
       CHECK(dr["attached"] == true);
       CHECK(dr["role"] == "member");
       REQUIRE(dr["reference"].size() == 3);
@@ -399,6 +391,101 @@ TEST_SUITE("station") {
     REQUIRE(d.run_until_state(MissionState::holding, 30.0));
     d.to_state("land", MissionState::landed, 20.0);
     CHECK(d.st->flight_completed());
+  }
+
+  TEST_CASE("go with a new trajectory from where the VC stopped") {
+    Driver d(load(kThree));
+    d.to_flying();
+    CHECK(d.code("go", {{"trajectory", {{"waypoints", json::array({json::array({4, 0, 1}),
+                                                                    json::array({4, 2, 1})})}}}}) ==
+          "invalid_state");  // the VC is moving
+    REQUIRE(d.run_until_state(MissionState::holding, 30.0));
+    CHECK(d.code("go") == "invalid_state");  // finished: a new one is needed
+    CHECK(d.code("go", {{"trajectory", {{"waypoints", "nowhere"}}}}) == "bad_request");
+    const auto r = d.cmd("go", {{"trajectory", {{"waypoints", json::array({json::array({4, 0, 1}),
+                                                                          json::array({4, 2, 1})})}}}});
+    REQUIRE_MESSAGE(r.has_value(), (r ? std::string() : r.error().message));
+    CHECK(d.st->mission().state() == MissionState::flying);
+    REQUIRE(d.run_until_state(MissionState::holding, 30.0));
+    const json s = d.st->status();
+    CHECK(s["vc"]["position"][0].get<double>() == doctest::Approx(4.0).epsilon(1e-3));
+    CHECK(s["vc"]["position"][1].get<double>() == doctest::Approx(2.0).epsilon(1e-3));
+    d.to_state("land", MissionState::landed, 20.0);
+    CHECK(d.st->flight_completed());
+  }
+
+  TEST_CASE("estop of every drone in flight: emergency, the flight did not complete") {
+    Driver d(load(kThree));
+    d.to_flying();
+    d.run_for(1.0);
+    const auto r = d.cmd("estop");
+    REQUIRE(r.has_value());
+    CHECK((*r)["state"] == "emergency");
+    d.run_for(0.5);
+    CHECK(d.st->mission().state() == MissionState::emergency);
+    for (std::size_t i = 0; i < 3; ++i) CHECK(d.st->mission().role(i) == DroneRole::estopped);
+    CHECK_FALSE(d.st->flight_completed());
+    CHECK(d.count("estop") >= 1);
+    CHECK(d.code("takeoff") == "invalid_state");
+    CHECK(d.st->report()["completed"] == false);
+  }
+
+  TEST_CASE("a refused script step ends the script: what flies lands, the run fails") {
+    // go before assemble: refused at run time (assemble first).
+    auto cfg = load(kThree, {{"mission.script", "[takeoff, go, assemble]"}});
+    const auto r = fly_script(cfg);
+    CHECK(r.code != 0);
+    CHECK(r.script_failed);
+    CHECK(r.script_error.find("invalid_state") != std::string::npos);
+    CHECK(r.station->mission().state() == MissionState::landed);
+    const auto path = state_path(r.report["events"]);
+    CHECK(std::find(path.begin(), path.end(), "assembling") == path.end());
+    CHECK(path.back() == "landed");
+  }
+
+  // Was a bug: status() and "link" events spelled the health "OK" / "LOST" (crtp's log
+  // spelling); docs/control-protocol.md has "ok", "degraded", "lost".
+  TEST_CASE("link health is spelled as the control protocol documents") {
+    Driver d(load(kThree));
+    d.to_flying();
+    d.run_for(1.0);
+    CHECK(d.st->status()["drones"][0]["link"] == "ok");
+    REQUIRE(d.cmd("sim.fault", {{"drone", "cf2"}, {"fault", "dead"}}).has_value());
+    d.run_for(1.0);
+    CHECK(d.count("link", [](const json& e) { return e["drone"] == "cf2" && e["to"] == "lost"; }) ==
+          1);
+  }
+
+  // Was a bug: the shape was checked for the configured number of drones (3), so a 1.5 m
+  // line, feasible for the 2 that fly on (+-0.75 m within d_max 1.0), was a bad_request.
+  TEST_CASE("a formation command is checked for the drones that fly, not the configured number") {
+    Driver d(load(kThree, {{"trajectory.waypoints", "[[0, 0, 1], [8, 0, 1]]"}}));
+    d.to_flying();
+    d.run_for(1.0);
+    REQUIRE(d.cmd("sim.fault", {{"drone", "cf2"}, {"fault", "dead"}}).has_value());
+    REQUIRE(d.run_until([&] { return d.st->mission().members().size() == 2 && d.settled(); }, 5.0));
+    const auto r = d.cmd("formation", {{"shape", {{"type", "line"}, {"spacing", 1.5}}}});
+    REQUIRE_MESSAGE(r.has_value(), (r ? std::string() : r.error().code + ": " + r.error().message));
+    REQUIRE(d.run_until([&] { return d.settled(); }, 10.0));
+    d.tick();
+    CHECK((d.reference(0) - d.reference(2)).norm() == doctest::Approx(1.5).epsilon(1e-3));
+  }
+
+  // Was a bug: two members lost in one tick (a dongle unplugged under cf1 and cf2) left both
+  // records with the first plan's duration (3 drones, 0.877 s), which the second (2 drones,
+  // 1.168 s) replaced at once.
+  TEST_CASE("reshape records carry the duration of the reshape that ran") {
+    Driver d(load(kTwoRadios));
+    d.to_flying();
+    d.run_for(2.0);
+    REQUIRE(d.cmd("sim.fault", {{"radio", 0}, {"fault", "unplug"}}).has_value());
+    REQUIRE(d.run_until([&] { return d.st->reshapes().size() == 2 && d.settled(); }, 5.0));
+    d.tick();
+    for (const auto& rec : d.st->reshapes()) {
+      CAPTURE(rec.drone);
+      REQUIRE(rec.completed_t > 0.0);
+      CHECK(rec.planned_s == doctest::Approx(rec.completed_t - rec.detected_t).epsilon(0.02));
+    }
   }
 
   TEST_CASE("a dongle unplugged in flight: its drones are lost, the others fly on; replugged, "
@@ -451,7 +538,7 @@ TEST_SUITE("station") {
     for (const std::string name : {"cf1", "cf2"}) {
       CAPTURE(name);
       CHECK(d.count("link", [&](const json& e) {
-        return e["drone"] == name && lower(e["from"]) == "lost";
+        return e["drone"] == name && e["from"] == "lost";
       }) >= 1);
       CHECK(d.count("link_back", [&](const json& e) { return e["drone"] == name; }) == 1);
       CHECK(d.count("landed", [&](const json& e) { return e["drone"] == name; }) == 1);
