@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 #include "formation/hermite.hpp"
@@ -99,6 +100,12 @@ constexpr int kStopTicks = 10;
 constexpr double kLostKeepOut_s = 2.0;
 // Rotations of a polygon tried when reshaping around a keep-out.
 constexpr int kPhaseCandidates = 12;
+
+std::string seconds(double s) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f", s);
+  return buf;
+}
 
 double vertical_duration(double height, double speed) {
   return std::max(0.5, formation::kQuinticPeakSpeed * std::abs(height) / speed);
@@ -293,7 +300,7 @@ CommandResult Mission::assemble(double t) {
     return unexpected(CommandError{"infeasible", "assembly: " + error});
   }
   return "assembling " + std::to_string(members_.size()) + " drones in " +
-         std::to_string(transition_.duration()).substr(0, 4) + " s";
+         seconds(transition_.duration()) + " s";
 }
 
 CommandResult Mission::go(double t, std::optional<formation::VcTrajectory> trajectory) {
@@ -311,7 +318,7 @@ CommandResult Mission::go(double t, std::optional<formation::VcTrajectory> traje
     clock_ = VcClock(std::move(*trajectory), t);
     clock_.run(t);
     set_state(t, MissionState::flying, "new trajectory");
-    return "flying a new trajectory of " + std::to_string(clock_.trajectory().duration()) + " s";
+    return "flying a new trajectory of " + seconds(clock_.trajectory().duration()) + " s";
   }
   if (clock_.finished(t)) {
     return unexpected(invalid_state(state_, "the trajectory is finished; give a new one"));
@@ -329,7 +336,7 @@ CommandResult Mission::pause(double t) {
   if (state_ != MissionState::flying) return unexpected(invalid_state(state_, "pause only flying"));
   clock_.ramp_to(t, 0.0);
   set_state(t, MissionState::holding, "paused");
-  return "pausing over " + std::to_string(clock_.ramp_duration()).substr(0, 4) + " s";
+  return "pausing over " + seconds(clock_.ramp_duration()) + " s";
 }
 
 CommandResult Mission::resume(double t) {
@@ -366,7 +373,7 @@ CommandResult Mission::change_formation(double t, const formation::ShapeSpec& sh
       return unexpected(CommandError{"infeasible", error});
     }
     shape_ = shape;
-    return "reshaping in " + std::to_string(transition_.duration()).substr(0, 4) + " s";
+    return "reshaping in " + seconds(transition_.duration()) + " s";
   }
   shape_ = shape;
   return std::string("formation set");
