@@ -212,7 +212,7 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
       },
       hello);
   if (!server) {
-    spdlog::error("ctl: {}: {}", cfg.control.socket_path, server.error());
+    spdlog::error("ctl: {}", server.error());
     return kUnavailableExit;
   }
   station.set_event_sink([&server](const json& e) { (*server)->publish_event(e); });

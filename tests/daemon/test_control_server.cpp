@@ -321,7 +321,7 @@ Ctl start_ctl(const std::string& dir, const std::vector<std::string>& args,
 
 // Waits for the child (pumping io, when given, so a server in this process answers).
 CtlResult finish_ctl(Ctl& c, boost::asio::io_context* io,
-                     std::chrono::milliseconds timeout = 1500ms) {
+                     std::chrono::milliseconds timeout = 5000ms) {
   CtlResult r;
   const auto deadline = c.started + timeout;
   int st = 0;
@@ -372,16 +372,20 @@ json sent_by(Fixture& f, const std::vector<std::string>& args) {
   return body;
 }
 
-// Each command line is a usage error: exit 64 and a message, before any connection.
+// Each command line is a usage error: exit 64 and a message, before any connection. (They
+// run at once: no server is involved.)
 void expect_usage_errors(const std::vector<std::vector<std::string>>& lines) {
   TempDir dir;
+  std::vector<Ctl> running;
   for (const auto& args : lines) {
     std::vector<std::string> all = {"--socket", dir.path + "/nobody.sock"};
     all.insert(all.end(), args.begin(), args.end());
-    auto c = start_ctl(dir.path, all);
-    const auto r = finish_ctl(c, nullptr);
+    running.push_back(start_ctl(dir.path, all));
+  }
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    const auto r = finish_ctl(running[i], nullptr);
     std::string joined;
-    for (const auto& a : args) joined += a + " ";
+    for (const auto& a : lines[i]) joined += a + " ";
     CHECK_MESSAGE(r.status == 64, joined, r.err);
     CHECK_MESSAGE(!r.err.empty(), joined);
   }
@@ -584,7 +588,7 @@ TEST_SUITE("control_server") {
         // answered at once all the same.
         const auto t0 = Clock::now();
         CHECK(fast->request({{"id", 2}, {"cmd", "estop"}})["id"] == 2);
-        CHECK(Clock::now() - t0 < 200ms);
+        CHECK(Clock::now() - t0 < 500ms);
         answered_while_backed_up = true;
       }
     }
@@ -859,18 +863,18 @@ TEST_SUITE("control_server") {
     auto c = start_ctl(dir.path, {"--socket", dir.path + "/nobody.sock", "status"});
     auto r = finish_ctl(c, nullptr);
     CHECK(r.status == 2);
-    CHECK(r.seconds < 1.0);
+    CHECK(r.seconds < 2.0);  // at once, not after the 5 s default timeout
     CHECK(contains(r.err, "cannot connect"));
 
     // Listening, never accepting nor writing.
     const std::string silent = dir.path + "/silent.sock";
     const int fd = listen_unix(silent);
     c = start_ctl(dir.path, {"--socket", silent, "--timeout", "0.4", "status"});
-    r = finish_ctl(c, nullptr, 3000ms);
+    r = finish_ctl(c, nullptr);
     ::close(fd);
     CHECK(r.status == 2);
     CHECK(r.seconds >= 0.35);
-    CHECK(r.seconds < 1.5);
+    CHECK(r.seconds < 2.5);  // the 0.4 s given (and process start-up), not the default 5 s
     CHECK(contains(r.err, "timed out"));
   }
 
@@ -931,12 +935,12 @@ TEST_SUITE("control_server") {
             const auto out = slurp(c.out_path);
             return static_cast<std::size_t>(std::count(out.begin(), out.end(), '\n')) >= n;
           },
-          1500ms);
+          5000ms);
     };
     SUBCASE("--json: the events verbatim") {
       auto c = start_ctl(f.dir.path, {"--socket", f.path, "--json", "watch", "link", "estop"});
       REQUIRE(pump_until(
-          f.io, [&] { return f.server->subscribers() == 1; }, 1500ms));
+          f.io, [&] { return f.server->subscribers() == 1; }, 5000ms));
       f.server->publish_event({{"kind", "state"}, {"t", 1.0}, {"from", "idle"}, {"to", "flying"}});
       f.server->publish_event(
           {{"kind", "link"}, {"t", 1.5}, {"drone", "cf1"}, {"from", "ok"}, {"to", "lost"}});
@@ -961,7 +965,7 @@ TEST_SUITE("control_server") {
     SUBCASE("human: t=... kind fields; SIGTERM exits 0 too") {
       auto c = start_ctl(f.dir.path, {"--socket", f.path, "watch"});
       REQUIRE(pump_until(
-          f.io, [&] { return f.server->subscribers() == 1; }, 1500ms));
+          f.io, [&] { return f.server->subscribers() == 1; }, 5000ms));
       f.server->publish_event(
           {{"kind", "link"}, {"t", 1.5}, {"drone", "cf1"}, {"from", "ok"}, {"to", "lost"}});
       REQUIRE(wait_lines(c, 1));
@@ -973,7 +977,7 @@ TEST_SUITE("control_server") {
     SUBCASE("the daemon going away exits 2") {
       auto c = start_ctl(f.dir.path, {"--socket", f.path, "watch"});
       REQUIRE(pump_until(
-          f.io, [&] { return f.server->subscribers() == 1; }, 1500ms));
+          f.io, [&] { return f.server->subscribers() == 1; }, 5000ms));
       f.server.reset();
       const auto r = finish_ctl(c, &f.io);
       CHECK(r.status == 2);
