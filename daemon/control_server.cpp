@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 #include <array>
 #include <boost/asio/local/stream_protocol.hpp>
+#include <boost/asio/post.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/write.hpp>
 #include <cerrno>
@@ -125,6 +126,9 @@ Result<gid_t> lookup_group(const std::string& name) {
 }
 
 // One connection.
+// Lines one client gets handled per turn of the event loop.
+constexpr std::size_t kLinesPerTurn = 32;
+
 struct Client : std::enable_shared_from_this<Client> {
   Client(stream_protocol::socket s, std::uint64_t number, PeerCredentials credentials)
       : socket(std::move(s)), linger(socket.get_executor()), id(number), peer(credentials) {}
@@ -135,7 +139,8 @@ struct Client : std::enable_shared_from_this<Client> {
   PeerCredentials peer;
 
   std::array<char, kReadChunk> read_buf{};
-  std::string pending;  // bytes read that do not end a line yet
+  std::string pending;      // bytes read that do not end a line yet
+  std::size_t scanned = 0;  // bytes of `pending` known to hold no newline
 
   std::deque<Line> queue;      // not handed to the kernel yet
   std::vector<Line> inflight;  // being written (the async_write's buffers)
@@ -185,6 +190,7 @@ struct ControlServer::Impl : std::enable_shared_from_this<ControlServer::Impl> {
   void reject(stream_protocol::socket& socket);
 
   void start_read(const std::shared_ptr<Client>& c);
+  void process_pending(const std::shared_ptr<Client>& c);
   void on_read(const std::shared_ptr<Client>& c, const boost::system::error_code& ec,
                std::size_t n);
   void handle_line(Client& c, std::string_view line);
@@ -360,14 +366,25 @@ void ControlServer::Impl::on_read(const std::shared_ptr<Client>& c,
     }
     return;
   }
+  c->scanned = c->pending.size();  // a read starts only when no complete line is left
+  c->pending.append(c->read_buf.data(), n);
+  process_pending(c);
+}
+
+void ControlServer::Impl::process_pending(const std::shared_ptr<Client>& c) {
+  if (c->closed || c->closing) return;
   std::string& pending = c->pending;
-  std::size_t search = pending.size();  // the bytes before hold no newline
-  pending.append(c->read_buf.data(), n);
+  std::size_t search = c->scanned;
   std::size_t start = 0;
-  bool too_long = false;
+  std::size_t handled = 0;
+  bool too_long = false, more = false;
   for (;;) {
     const std::size_t nl = pending.find('\n', search);
     if (nl == std::string::npos) break;
+    if (handled == kLinesPerTurn) {
+      more = true;
+      break;
+    }
     const std::string_view line(pending.data() + start, nl - start);
     start = search = nl + 1;
     if (line.size() > config.max_line_bytes) {
@@ -376,11 +393,13 @@ void ControlServer::Impl::on_read(const std::shared_ptr<Client>& c,
     }
     // Handled now, before anything else is read: a command never waits for later input.
     handle_line(*c, line);
+    ++handled;
     if (c->closed || c->closing) return;
   }
   if (!too_long) {
     pending.erase(0, start);
-    too_long = pending.size() > config.max_line_bytes;
+    c->scanned = more ? 0 : pending.size();
+    too_long = !more && pending.size() > config.max_line_bytes;
   }
   if (too_long) {
     // The framing is lost: answer once, then close.
@@ -393,6 +412,14 @@ void ControlServer::Impl::on_read(const std::shared_ptr<Client>& c,
                 "request line longer than " + std::to_string(config.max_line_bytes) +
                     " bytes; closing the connection");
     close_after_flush(c, "line too long");
+    return;
+  }
+  if (more) {
+    // A burst of requests yields to the loop (the streaming tick, other clients) between
+    // turns, so a flood cannot hold up a tick or another client's emergency stop.
+    asio::post(io, [weak = weak_from_this(), c] {
+      if (auto self = weak.lock()) self->process_pending(c);
+    });
     return;
   }
   start_read(c);

@@ -100,6 +100,10 @@ constexpr int kStopTicks = 10;
 constexpr double kLostKeepOut_s = 2.0;
 // Rotations of a polygon tried when reshaping around a keep-out.
 constexpr int kPhaseCandidates = 12;
+// The longest reshape planned in flight; beyond, hold the slots and reshape later.
+constexpr double kMaxReshape_s = 6.0;
+// After a keep-out expires, the deferred reshape waits this much more.
+constexpr double kDeferredReshapeDelay_s = 0.1;
 
 std::string seconds(double s) {
   char buf[32];
@@ -278,7 +282,8 @@ CommandResult Mission::takeoff(double t) {
   for (std::size_t i : members_) {
     Drone& d = drones_[i];
     d.role = DroneRole::member;
-    d.ground = d.position.value_or(d.initial);
+    // Where it is: telemetry, else where it was last sent (it landed there).
+    d.ground = d.position.value_or(d.reference.position);
     d.solo.clear();
   }
   takeoff_t0_ = t;
@@ -430,10 +435,26 @@ CommandResult Mission::detach(double t, std::string_view name, std::string_view 
     return unexpected(CommandError{"invalid_state", d.name + " is not in the formation"});
   }
   start_solo_brake(t, *i);
+  // Then up out of the formation's plane, so the formation flying on along its path cannot
+  // run into it (the reshape also keeps clear of where it brakes and hovers).
+  {
+    SoloMotion rise;
+    const SoloMotion& brake = d.solo.back();
+    rise.t0 = brake.t0 + brake.duration;
+    rise.from = brake.to;
+    rise.to = brake.to;
+    const double climb = config_.mission.keep_out_radius + config_.formation.limits.d_min;
+    rise.to.position.z() += climb;
+    rise.duration = vertical_duration(climb, config_.mission.takeoff_speed);
+    d.solo.push_back(rise);
+  }
   d.attached = false;
-  const Vec3 hover = d.solo.back().to.position;
-  remove_member(t, *i, formation::KeepOut{hover, config_.mission.keep_out_radius, t + 5.0}, reason);
-  return d.name + " leaves the formation and hovers";
+  const Vec3 braked = d.solo.front().to.position;
+  remove_member(t, *i,
+                formation::KeepOut{braked, config_.mission.keep_out_radius,
+                                   d.solo.back().t0 + d.solo.back().duration},
+                reason);
+  return d.name + " leaves the formation and hovers above it";
 }
 
 CommandResult Mission::land(double t, std::optional<std::string_view> name) {
@@ -449,13 +470,13 @@ CommandResult Mission::land(double t, std::optional<std::string_view> name) {
     start_solo_descent(t, *i, true);
     d.attached = false;
     if (was_member) {
-      remove_member(t, *i,
-                    formation::KeepOut{d.reference.position, config_.mission.keep_out_radius,
-                                       d.solo.back().t0 + d.solo.back().duration},
-                    "landing alone");
+      remove_member(t, *i, std::nullopt, "landing alone");  // solo drones are kept clear of
     }
     event(t, "land", d.name, "landing alone");
     return d.name + " landing";
+  }
+  if (state_ == MissionState::landed || state_ == MissionState::ready) {
+    return std::string("already on the ground");
   }
   if (!is_airborne(state_)) return unexpected(invalid_state(state_, "nothing is flying"));
   if (state_ == MissionState::landing) return std::string("already landing");
@@ -554,7 +575,29 @@ bool Mission::reshape(double t, std::vector<std::size_t> members, const formatio
   formation::TransitionRequest req;
   req.d_min = config_.formation.limits.d_min;
   req.t_start = t;
-  req.keep_outs = std::move(keep_outs);
+  // Every keep-out still in force (earlier lost drones too), and every drone flying
+  // outside the formation, which the slots must not cross while they move.
+  for (const auto& k : keep_outs) keep_outs_.push_back({k, keep_out_owner_});
+  keep_outs_.erase(std::remove_if(keep_outs_.begin(), keep_outs_.end(),
+                                  [t](const OwnedKeepOut& k) { return k.keep_out.until <= t; }),
+                   keep_outs_.end());
+  for (const auto& k : keep_outs_) {
+    // A drone joining the formation may cross its own old neighbourhood.
+    if (std::find(members.begin(), members.end(), k.owner) == members.end()) {
+      req.keep_outs.push_back(k.keep_out);
+    }
+  }
+  for (std::size_t i = 0; i < drones_.size(); ++i) {
+    const Drone& d = drones_[i];
+    if (d.role != DroneRole::solo) continue;
+    if (std::find(members.begin(), members.end(), i) != members.end()) continue;
+    const Reference r = solo_reference(d, t);
+    const Vec3 end = d.solo.empty() ? r.position : d.solo.back().to.position;
+    req.keep_outs.push_back(formation::KeepOut{r.position, config_.mission.keep_out_radius});
+    if ((end - r.position).norm() > 1e-6) {
+      req.keep_outs.push_back(formation::KeepOut{end, config_.mission.keep_out_radius});
+    }
+  }
   for (std::size_t i : members) {
     const auto k = std::find(members_.begin(), members_.end(), i);
     if (k != members_.end() && (transition_active_ || !slots_.empty())) {
@@ -578,6 +621,11 @@ bool Mission::reshape(double t, std::vector<std::size_t> members, const formatio
   // shortest (often one that keeps the survivors clear of the lost drone without a detour)
   // beats the fixed orientation with a lengthened plan. Other shapes keep their orientation
   // to the path (a line abreast must not become a column).
+  if (why != "assemble") {
+    // A reshape in flight that needs longer than this is worse than holding the slots and
+    // reshaping once the keep-out is gone; it also bounds the planner's work in the tick.
+    limits.max_duration = std::min(limits.max_duration, kMaxReshape_s);
+  }
   std::vector<double> phases{0.0};
   if (shape.kind == formation::ShapeKind::polygon && !req.keep_outs.empty() && members.size() > 1) {
     const double sector = 2.0 * formation::kPi / static_cast<double>(members.size());
@@ -596,7 +644,10 @@ bool Mission::reshape(double t, std::vector<std::size_t> members, const formatio
       continue;
     }
     req.to = std::move(*slots);
-    auto planned = formation::plan_transition(req, limits);
+    // Only a faster plan could replace the best so far: the planner gives up sooner.
+    formation::TransitionLimits candidate_limits = limits;
+    if (best) candidate_limits.max_duration = std::max(0.1, best->duration() - 0.05);
+    auto planned = formation::plan_transition(req, candidate_limits);
     if (!planned) {
       last_error = planned.error();
       continue;
@@ -631,19 +682,64 @@ void Mission::remove_member(double t, std::size_t drone, std::optional<formation
   event(t, "detach", drones_[drone].name, std::string(why));
   std::vector<formation::KeepOut> kos;
   if (keep_out) kos.push_back(*keep_out);
+  keep_out_owner_ = drone;
   std::string error;
   if (!formation_phase()) {
     members_ = std::move(members);
   } else if (!reshape(t, members, shape_, kos, why, &error)) {
-    // No safe plan for the others: they are still clear of each other on their slots;
-    // land them rather than fly on with a hole that nobody planned.
-    members_ = std::move(members);
-    slots_.clear();
-    transition_active_ = false;
-    start_landing(t, "no reshape: " + error);
-    return;
+    // No safe plan around the keep-out now. The others are clear of each other on their
+    // slots: they hold them (a hole where the lost drone was) and reshape once the lost
+    // drone is down and its keep-out gone.
+    if (hold_slots(t, members)) {
+      pending_reshape_at_ = (keep_out ? keep_out->until : t) + kDeferredReshapeDelay_s;
+      event(t, "reshape_deferred", "",
+            "holding slots until t = " + seconds(pending_reshape_at_) + ": " + error);
+    } else {
+      abandon_formation(t, "no reshape: " + error);
+      return;
+    }
   }
   check_min_drones(t);
+}
+
+bool Mission::hold_slots(double t, const std::vector<std::size_t>& members) {
+  // Each remaining member goes on to the slot it was heading for (or stays on its own).
+  formation::TransitionRequest req;
+  req.d_min = config_.formation.limits.d_min;
+  req.t_start = t;
+  for (std::size_t i : members) {
+    const auto k = std::find(members_.begin(), members_.end(), i);
+    if (k == members_.end()) return false;
+    const auto index = static_cast<std::size_t>(k - members_.begin());
+    if (index >= slots_.size()) return false;
+    req.from.push_back(member_slot(index, t));
+    formation::Slot target;
+    target.offset = slots_[index].offset;
+    target.yaw = slots_[index].yaw;
+    req.to.push_back(target);
+  }
+  auto planned = formation::plan_transition(req, config_.mission.transition);
+  if (!planned) return false;
+  transition_ = std::move(*planned);
+  transition_active_ = true;
+  members_ = members;
+  slots_.clear();
+  for (const auto& sl : transition_.targets()) slots_.push_back(SlotState::at_rest(sl));
+  return true;
+}
+
+void Mission::abandon_formation(double t, std::string_view why) {
+  // Every member on its own from where it is now, then everybody lands.
+  for (std::size_t i : members_) {
+    Drone& d = drones_[i];
+    d.role = DroneRole::solo;
+    d.solo.clear();
+  }
+  members_.clear();
+  slots_.clear();
+  transition_active_ = false;
+  descending_ = true;
+  start_landing(t, why);
 }
 
 void Mission::check_min_drones(double t) {
@@ -760,6 +856,15 @@ void Mission::tick(double t, std::span<DroneOutput> out) {
     event(t, "reshape_completed", "", std::to_string(members_.size()) + " drones in formation",
           transition_.duration());
     if (state_ == MissionState::assembling) set_state(t, MissionState::holding, "assembled");
+  }
+  if (pending_reshape_at_ >= 0.0 && t >= pending_reshape_at_) {
+    pending_reshape_at_ = -1.0;
+    if (formation_phase() && state_ != MissionState::landing && !members_.empty()) {
+      std::string error;
+      if (!reshape(t, members_, shape_, {}, "deferred reshape", &error)) {
+        abandon_formation(t, "no reshape: " + error);
+      }
+    }
   }
   switch (state_) {
     case MissionState::taking_off:

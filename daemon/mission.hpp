@@ -172,6 +172,10 @@ class Mission {
   void start_landing(double t, std::string_view why);
   void begin_descent_of_members(double t);
   void check_min_drones(double t);
+  // The remaining members go on to the slots they had; false if even that is unsafe.
+  bool hold_slots(double t, const std::vector<std::size_t>& members);
+  // Every member on its own, then land all.
+  void abandon_formation(double t, std::string_view why);
   bool formation_phase() const;
   formation::Reference solo_reference(const Drone& d, double t) const;
   std::size_t airborne_count() const;
@@ -193,6 +197,13 @@ class Mission {
   double takeoff_t0_ = 0.0, takeoff_duration_ = 0.0;
   bool descending_ = false;  // landing: members left the formation and descend
   std::vector<MissionEvent> events_;
+  double pending_reshape_at_ = -1.0;  // a deferred reshape's time (-1: none)
+  struct OwnedKeepOut {
+    formation::KeepOut keep_out;
+    std::size_t owner = 0;  // the drone it is around
+  };
+  std::vector<OwnedKeepOut> keep_outs_;  // neighbourhoods still in force
+  std::size_t keep_out_owner_ = 0;       // of the keep-outs reshape() is given
 };
 
 }  // namespace flockd::daemon

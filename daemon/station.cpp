@@ -323,6 +323,7 @@ void Station::handle_mission_events(double t) {
 }
 
 void Station::tick(Nanos deadline, Nanos now) {
+  const auto wall_start = std::chrono::steady_clock::now();
   const double t = mission_time(deadline);
   const Nanos late = now - deadline;
   lateness_.add(late);
@@ -358,6 +359,7 @@ void Station::tick(Nanos deadline, Nanos now) {
   stream(t, now);
   handle_mission_events(t);
   sample_metrics(t);
+  tick_cost_.add(std::chrono::steady_clock::now() - wall_start);
 }
 
 void Station::stream(double t, Nanos now) {
@@ -674,7 +676,12 @@ json Station::stream_json() const {
           {"lateness_ms",
            {{"p50", ms(lateness_.percentile(0.5))},
             {"p99", ms(lateness_.percentile(0.99))},
-            {"max", ms(lateness_.max())}}}};
+            {"max", ms(lateness_.max())}}},
+          // What a tick costs in wall time: planning a reshape happens inside one.
+          {"tick_cost_ms",
+           {{"p50", ms(tick_cost_.percentile(0.5))},
+            {"p99", ms(tick_cost_.percentile(0.99))},
+            {"max", ms(tick_cost_.max())}}}};
 }
 
 json Station::status() const {

@@ -117,7 +117,8 @@ class Station {
   std::uint64_t ticks() const { return ticks_; }
   bool simulated() const { return sim_ != nullptr; }  // some radios are mock
   bool simulated_clock() const { return options_.simulated_clock; }
-  // The flight ended as planned: landed, no emergency, no drone lost.
+  // The flight ended on the ground by landing, without an emergency stop (a drone lost and
+  // reshaped around still counts as completed: that is the design working).
   bool flight_completed() const;
   const std::vector<ReshapeRecord>& reshapes() const { return reshapes_; }
 
@@ -172,6 +173,7 @@ class Station {
   double steady_from_ = -1.0, steady_to_ = -1.0;
   double max_reference_error_ = 0.0;
   LatenessHistogram lateness_;
+  LatenessHistogram tick_cost_;  // wall time a tick takes (steady clock, also when simulated)
   std::uint64_t ticks_ = 0, late_ticks_ = 0;
   bool healthy_ = true;
   std::vector<nlohmann::json> events_;  // every event, for the report (bounded)

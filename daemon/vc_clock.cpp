@@ -49,7 +49,7 @@ double VcClock::rate(double t) const {
 }
 
 bool VcClock::at_rest(double t) const {
-  return finished(t) || (s1_ == 0.0 && t - t0_ >= ramp_);
+  return finished(t) || (s1_ == 0.0 && (s0_ == 0.0 || t - t0_ >= ramp_));
 }
 
 formation::VcState VcClock::state(double t) const {

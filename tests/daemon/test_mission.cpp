@@ -165,7 +165,9 @@ struct Flight {
   }
 };
 
-std::string code(const daemon::CommandResult& r) { return r ? std::string("ok") : r.error().code; }
+std::string code(const daemon::CommandResult& r) {
+  return r ? std::string("ok") : r.error().code;
+}
 
 bool is_member(const daemon::Mission& m, std::size_t i) {
   const auto& mem = m.members();
@@ -245,7 +247,7 @@ TEST_SUITE("mission") {
         CHECK(r.position.z() >= last_z[i] - 1e-12);
         CHECK(r.position.z() <= 1.0 + 1e-12);
         if (first) {
-          CHECK(r.position.z() < 1e-3);  // starts on the ground ...
+          CHECK(r.position.z() < 1e-3);     // starts on the ground ...
           CHECK(r.velocity.norm() < 0.01);  // ... at rest
         }
         last_z[i] = r.position.z();
@@ -357,7 +359,8 @@ TEST_SUITE("mission") {
     CHECK(code(f.m.go(f.t())) == "invalid_state");
     CHECK(code(f.m.pause(f.t())) == "invalid_state");
     CHECK(code(f.m.resume(f.t())) == "invalid_state");
-    CHECK(code(f.m.land(f.t())) == "invalid_state");
+    // Landing what is on the ground already is done, not an error (a script's last step).
+    CHECK(f.m.land(f.t()).has_value());
     CHECK(code(f.m.land(f.t(), "cf2")) == "invalid_state");
     // taking off
     REQUIRE(f.m.takeoff(f.t()));
@@ -396,7 +399,6 @@ TEST_SUITE("mission") {
     // A new trajectory only while the VC is at rest.
     CHECK(code(f.m.go(f.t(), formation::VcTrajectory::stationary(Vec3(1, 0, 1), 0.0))) ==
           "invalid_state");
-    // Detach, land or estop of a drone that is not flying in the formation.
     REQUIRE(f.run_until_state(MissionState::holding, 60.0));
     // holding (finished)
     CHECK(code(f.m.go(f.t())) == "invalid_state");
@@ -418,7 +420,7 @@ TEST_SUITE("mission") {
     CHECK(code(f.m.go(f.t())) == "invalid_state");
     CHECK(code(f.m.pause(f.t())) == "invalid_state");
     CHECK(code(f.m.resume(f.t())) == "invalid_state");
-    CHECK(code(f.m.land(f.t())) == "invalid_state");
+    CHECK(f.m.land(f.t()).has_value());
     f.run_for(0.5);
     CHECK(code(f.m.land(f.t(), "cf1")) == "invalid_state");
     CHECK(code(f.m.detach(f.t(), "cf1")) == "ok");  // on the ground: "will not fly"
@@ -443,7 +445,7 @@ TEST_SUITE("mission") {
     REQUIRE(f.m.detach(f.t(), "cf2"));
     f.run_for(0.5);
     CHECK(code(f.m.detach(f.t(), "cf2")) == "invalid_state");  // already out
-    CHECK(code(f.m.attach(f.t(), "cf1")) == "ok");            // "already in the formation"
+    CHECK(code(f.m.attach(f.t(), "cf1")) == "ok");             // "already in the formation"
     REQUIRE(f.m.estop(f.t(), "cf3"));
     CHECK(code(f.m.land(f.t(), "cf3")) == "invalid_state");    // estopped
     CHECK(code(f.m.attach(f.t(), "cf3")) == "invalid_state");  // estopped: cannot join
@@ -550,25 +552,25 @@ TEST_SUITE("mission") {
     double last_z = 1e9;
     int stops = 0;
     bool rejoined = false;
-    f.run_until(
-        [&] { return f.m.role(1) == DroneRole::ground; }, 10.0, [&] {
-          rejoined = rejoined || is_member(f.m, 1);
-          if (f.out[1].kind == DroneOutput::Kind::setpoint) {
-            const auto& r = f.out[1].reference;
-            if (first) {
-              CHECK((r.position - now_at).norm() < 0.01);
-              CHECK(r.velocity.norm() < 0.01);
-              first = false;
-            }
-            CHECK(r.position.x() == doctest::Approx(now_at.x()));  // vertical
-            CHECK(r.position.y() == doctest::Approx(now_at.y()));
-            CHECK(r.position.z() <= last_z + 1e-12);
-            last_z = r.position.z();
-          } else {
-            CHECK(f.out[1].kind == DroneOutput::Kind::stop);
-            ++stops;
-          }
-        });
+    f.run_until([&] { return f.m.role(1) == DroneRole::ground; }, 10.0,
+                [&] {
+                  rejoined = rejoined || is_member(f.m, 1);
+                  if (f.out[1].kind == DroneOutput::Kind::setpoint) {
+                    const auto& r = f.out[1].reference;
+                    if (first) {
+                      CHECK((r.position - now_at).norm() < 0.01);
+                      CHECK(r.velocity.norm() < 0.01);
+                      first = false;
+                    }
+                    CHECK(r.position.x() == doctest::Approx(now_at.x()));  // vertical
+                    CHECK(r.position.y() == doctest::Approx(now_at.y()));
+                    CHECK(r.position.z() <= last_z + 1e-12);
+                    last_z = r.position.z();
+                  } else {
+                    CHECK(f.out[1].kind == DroneOutput::Kind::stop);
+                    ++stops;
+                  }
+                });
     CHECK_FALSE(first);
     CHECK(last_z == doctest::Approx(0.0).epsilon(1e-9));  // its ground z
     CHECK(stops >= 1);
@@ -619,8 +621,13 @@ TEST_SUITE("mission") {
     CHECK(dmin >= 0.5);
     CHECK(f.max_dp < 0.04);
     CHECK(f.max_dv < 0.06);
-    // Hovering: at rest where it braked, while the formation flies on.
+    // It rises out of the formation's plane (keep-out radius + d_min), then hovers at rest
+    // while the formation flies on.
+    const double z_formation = f.out[0].reference.position.z();
+    f.run_for(4.5);
     REQUIRE(f.out[2].kind == DroneOutput::Kind::setpoint);
+    CHECK(f.out[2].reference.position.z() ==
+          doctest::Approx(z_formation + f.cfg.mission.keep_out_radius + 0.5).epsilon(1e-6));
     const Vec3 hover = f.out[2].reference.position;
     CHECK(f.out[2].reference.velocity.norm() < 1e-9);
     f.run_for(1.0);
@@ -649,10 +656,10 @@ TEST_SUITE("mission") {
 
   // BUG: Mission::remove_member plans the reshape with the new keep-out only; the keep-outs
   // of earlier losses and detaches (still active) are dropped. kSquare, go, 5 s into the
-  // path (t = 14.4, VC cruising at 0.5 m/s) on_link(cf2, LOST, its reference (1.35, 1.41,
-  // 1)...), 0.5 s later on_link(cf1, LOST): the second reshape ignores cf2's keep-out
-  // (0.6 m, until t + 2 s); expected the remaining references >= 0.6 m from cf2's last
-  // position until 16.4, got 0.543 m.
+  // path (t = 14.4, VC cruising at 0.5 m/s) on_link(cf2, LOST, at its reference), 0.5 s
+  // later on_link(cf1, LOST, at its reference): the second reshape is planned without cf2's
+  // keep-out (0.6 m, until 16.4); expected cf3's and cf4's references >= 0.6 m from cf2's
+  // last position until 16.4, got 0.543 m.
   TEST_CASE("a second loss within the first one's keep-out keeps both keep-outs" *
             doctest::skip()) {
     Flight f(load(kSquare));
@@ -713,7 +720,9 @@ TEST_SUITE("mission") {
     CHECK(f.m.reshaping(f.t()));
     double dmin = 1e9;
     REQUIRE(f.run_until([&] { return !f.m.reshaping(f.t()); }, 10.0,
-                        [&] { dmin = std::min(dmin, min_pair_distance(f.positions({0, 1, 2, 3}))); }));
+                        [&] {
+                          dmin = std::min(dmin, min_pair_distance(f.positions({0, 1, 2, 3})));
+                        }));
     f.tick();
     CHECK(dmin >= 0.5);
     CHECK(f.max_dp < 0.04);
@@ -740,16 +749,17 @@ TEST_SUITE("mission") {
     const double ramp = f.m.vc_clock().ramp_duration();
     // Braking: the formation stays rigid around the VC, which slows down along its path.
     double last_speed = 1e9;
-    f.run_until([&] { return f.m.vc_clock().at_rest(f.t()); }, ramp + 1.0, [&] {
-      const auto vc = f.m.vc(f.t());
-      CHECK(vc.velocity.norm() <= last_speed + 1e-12);
-      last_speed = vc.velocity.norm();
-      CHECK(std::abs(vc.position.y()) < 1e-9);
-      for (std::size_t i = 0; i < 4; ++i) {
-        CHECK((f.out[i].reference.position - vc.position).norm() ==
-              doctest::Approx(std::sqrt(2.0)).epsilon(1e-6));
-      }
-    });
+    f.run_until([&] { return f.m.vc_clock().at_rest(f.t()); }, ramp + 1.0,
+                [&] {
+                  const auto vc = f.m.vc(f.t());
+                  CHECK(vc.velocity.norm() <= last_speed + 1e-12);
+                  last_speed = vc.velocity.norm();
+                  CHECK(std::abs(vc.position.y()) < 1e-9);
+                  for (std::size_t i = 0; i < 4; ++i) {
+                    CHECK((f.out[i].reference.position - vc.position).norm() ==
+                          doctest::Approx(std::sqrt(2.0)).epsilon(1e-6));
+                  }
+                });
     CHECK(f.t() - tl == doctest::Approx(ramp).epsilon(0.02));
     // Descending: from where each hovers, straight down to its ground z (0).
     f.tick();
@@ -915,8 +925,9 @@ TEST_SUITE("mission") {
     CHECK(f.m.members().size() == 3);
     CHECK(f.count("land", "cf4") == 1);
     double dmin = 1e9;
-    REQUIRE(f.run_until([&] { return f.m.role(3) == DroneRole::ground; }, 15.0,
-                        [&] { dmin = std::min(dmin, min_pair_distance(f.positions(f.streaming()))); }));
+    REQUIRE(
+        f.run_until([&] { return f.m.role(3) == DroneRole::ground; }, 15.0,
+                    [&] { dmin = std::min(dmin, min_pair_distance(f.positions(f.streaming()))); }));
     CHECK(f.count("landed", "cf4") == 1);
     CHECK(dmin >= 0.5);
     CHECK(f.m.state() == MissionState::flying);
@@ -939,7 +950,30 @@ TEST_SUITE("mission") {
     CHECK(min_pair_distance(f.positions({0, 1, 3})) == doctest::Approx(2.0).epsilon(1e-6));
   }
 
-  TEST_CASE("PROBE takeoff again") {
+  TEST_CASE("take off, land, and take off again from where the drones landed") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    f.to_hovering();
+    REQUIRE(f.m.land(f.t()));  // from hovering: straight down
+    CHECK(f.m.state() == MissionState::landing);
+    REQUIRE(f.run_until_state(MissionState::landed, 10.0));
+    f.run_for(0.5);
+    for (std::size_t i = 0; i < 4; ++i) {
+      CHECK((f.out[i].reference.position - f.cfg.drones[i].initial_position).norm() < 1e-9);
+    }
+    REQUIRE(f.m.takeoff(f.t()));
+    REQUIRE(f.run_until_state(MissionState::hovering, 10.0));
+    CHECK(f.max_dp < 0.03);
+  }
+
+  // BUG: a second take-off without position telemetry (telemetry.period_s: 0, or no
+  // on_position) starts every drone's climb at its *configured* initial position, not where
+  // it landed: Mission::takeoff sets ground = position.value_or(initial). kSquare: fly the
+  // 12 m line, land (cf1 lands at (12, -1.41, 0)), take off again: expected the first climb
+  // reference at (12, -1.41, ~0), got (0, -1.5, ~0), a 12 m jump. The last reference
+  // (where the mission landed it) would be the right fallback.
+  TEST_CASE("a second take-off starts where the drones landed, without telemetry" *
+            doctest::skip()) {
     Flight f(load(kSquare));
     f.connect_all();
     f.to_flying();
@@ -951,7 +985,29 @@ TEST_SUITE("mission") {
     for (std::size_t i = 0; i < 4; ++i) landed_at.push_back(f.out[i].reference.position);
     REQUIRE(f.m.takeoff(f.t()));
     f.tick();
-    for (std::size_t i = 0; i < 4; ++i) MESSAGE(i << " landed " << landed_at[i].transpose() << " first takeoff ref " << f.out[i].reference.position.transpose());
+    for (std::size_t i = 0; i < 4; ++i) {
+      CAPTURE(i);
+      CHECK((f.out[i].reference.position - landed_at[i]).norm() < 0.01);
+    }
+  }
+
+  TEST_CASE("detach and attach on the ground decide who takes off") {
+    Flight f(load(kSquare));
+    f.connect_all();
+    REQUIRE(f.m.detach(f.t(), "cf3"));
+    CHECK_FALSE(f.m.attached(2));
+    REQUIRE(f.m.takeoff(f.t()));
+    CHECK(f.m.members() == std::vector<std::size_t>{0, 1, 3});
+    f.tick();
+    CHECK(f.out[2].kind == DroneOutput::Kind::none);
+    REQUIRE(f.run_until_state(MissionState::hovering, 10.0));
+    REQUIRE(f.m.land(f.t()));
+    REQUIRE(f.run_until_state(MissionState::landed, 10.0));
+    REQUIRE(f.m.attach(f.t(), "cf3"));
+    CHECK(f.m.attached(2));
+    f.run_for(0.5);
+    REQUIRE(f.m.takeoff(f.t()));
+    CHECK(f.m.members().size() == 4);
   }
 
   TEST_CASE("the references during a whole flight keep d_min and are continuous") {

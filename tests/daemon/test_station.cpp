@@ -155,11 +155,10 @@ struct Driver {
   bool run_until_state(MissionState s, double max_s) {
     return run_until([&] { return st->mission().state() == s; }, max_s);
   }
-  bool settled() const {
-    return !st->mission().reshaping(t());
-  }
+  bool settled() const { return !st->mission().reshaping(t()); }
 
-  Result<json, daemon::CommandError> cmd(const std::string& name, const json& body = json::object()) {
+  Result<json, daemon::CommandError> cmd(const std::string& name,
+                                         const json& body = json::object()) {
     return st->command(name, body, daemon::CommandOrigin{"test"});
   }
   std::string code(const std::string& name, const json& body = json::object()) {
@@ -181,7 +180,8 @@ struct Driver {
     REQUIRE(st->mission().state() == MissionState::flying);
   }
 
-  std::size_t count(const std::string& kind, const std::function<bool(const json&)>& also = {}) const {
+  std::size_t count(const std::string& kind,
+                    const std::function<bool(const json&)>& also = {}) const {
     return count_events(json(events), kind, also);
   }
   formation::Vec3 reference(std::size_t i) const {
@@ -215,10 +215,10 @@ TEST_SUITE("station") {
     }
     REQUIRE(rep["metrics"]["min_separation"].is_object());
     CHECK(rep["metrics"]["min_separation"]["distance"].get<double>() >= cfg.formation.limits.d_min);
-    CHECK(state_path(rep["events"]) ==
-          std::vector<std::string>{"idle", "connecting", "ready", "taking_off", "hovering",
-                                   "assembling", "holding", "flying", "holding", "landing",
-                                   "landed"});
+    CHECK(state_path(rep["events"]) == std::vector<std::string>{"idle", "connecting", "ready",
+                                                                "taking_off", "hovering",
+                                                                "assembling", "holding", "flying",
+                                                                "holding", "landing", "landed"});
     CHECK(rep["reshapes"].empty());
     CHECK(count_events(rep["events"], "landed") == 3);
     for (const auto& l : rep["links"]) {
@@ -396,14 +396,17 @@ TEST_SUITE("station") {
   TEST_CASE("go with a new trajectory from where the VC stopped") {
     Driver d(load(kThree));
     d.to_flying();
-    CHECK(d.code("go", {{"trajectory", {{"waypoints", json::array({json::array({4, 0, 1}),
-                                                                    json::array({4, 2, 1})})}}}}) ==
+    CHECK(d.code(
+              "go",
+              {{"trajectory",
+                {{"waypoints", json::array({json::array({4, 0, 1}), json::array({4, 2, 1})})}}}}) ==
           "invalid_state");  // the VC is moving
     REQUIRE(d.run_until_state(MissionState::holding, 30.0));
     CHECK(d.code("go") == "invalid_state");  // finished: a new one is needed
     CHECK(d.code("go", {{"trajectory", {{"waypoints", "nowhere"}}}}) == "bad_request");
-    const auto r = d.cmd("go", {{"trajectory", {{"waypoints", json::array({json::array({4, 0, 1}),
-                                                                          json::array({4, 2, 1})})}}}});
+    const auto r = d.cmd(
+        "go", {{"trajectory",
+                {{"waypoints", json::array({json::array({4, 0, 1}), json::array({4, 2, 1})})}}}});
     REQUIRE_MESSAGE(r.has_value(), (r ? std::string() : r.error().message));
     CHECK(d.st->mission().state() == MissionState::flying);
     REQUIRE(d.run_until_state(MissionState::holding, 30.0));
@@ -488,8 +491,9 @@ TEST_SUITE("station") {
     }
   }
 
-  TEST_CASE("a dongle unplugged in flight: its drones are lost, the others fly on; replugged, "
-            "they are landed, not rejoined") {
+  TEST_CASE(
+      "a dongle unplugged in flight: its drones are lost, the others fly on; replugged, "
+      "they are landed, not rejoined") {
     Driver d(load(kTwoRadios));
     d.to_flying();
     d.run_for(2.0);
@@ -524,7 +528,8 @@ TEST_SUITE("station") {
           return d.st->mission().role(0) == DroneRole::ground &&
                  d.st->mission().role(1) == DroneRole::ground;
         },
-        15.0, [&] {
+        15.0,
+        [&] {
           for (std::size_t i = 0; i < 2; ++i) {
             const auto role = d.st->mission().role(i);
             rejoined = rejoined || role == DroneRole::member;
@@ -537,9 +542,8 @@ TEST_SUITE("station") {
     CHECK(d.count("radio") > radio_events);
     for (const std::string name : {"cf1", "cf2"}) {
       CAPTURE(name);
-      CHECK(d.count("link", [&](const json& e) {
-        return e["drone"] == name && e["from"] == "lost";
-      }) >= 1);
+      CHECK(d.count("link",
+                    [&](const json& e) { return e["drone"] == name && e["from"] == "lost"; }) >= 1);
       CHECK(d.count("link_back", [&](const json& e) { return e["drone"] == name; }) == 1);
       CHECK(d.count("landed", [&](const json& e) { return e["drone"] == name; }) == 1);
     }

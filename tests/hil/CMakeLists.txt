@@ -1,0 +1,49 @@
+# Hardware-in-the-loop tests (docs/testing.md): the real flockd and flockctl on the mock
+# radio, in real time, driven through the control socket. Python 3, standard library only;
+# one ctest test per test class, labelled `hil`, so `ctest -L hil` (or `-R hil`) runs them
+# alone and `ctest -j2` runs them side by side. Each test uses its own temp dir and socket.
+find_package(Python3 COMPONENTS Interpreter)
+if(NOT Python3_Interpreter_FOUND)
+  message(WARNING "python3 not found: the HIL tests (tests/hil) are not added "
+                  "(scripts/install-deps installs it)")
+  return()
+endif()
+
+# Sanitized builds run ~3x slower: hil.py stretches its timing thresholds. FLOCKD_HIL_SLOW
+# in the environment of ctest overrides this default.
+if(FLOCKD_SANITIZE)
+  set(_hil_slow 1)
+else()
+  set(_hil_slow 0)
+endif()
+
+# Triples: ctest name (hil_<name>), script, test class.
+set(_hil_tests
+    full_flight    test_full_flight.py   FullFlightTest
+    drone_dead     test_drone_dead.py    DroneDeadTest
+    dongle_unplug  test_dongle_unplug.py DongleUnplugTest
+    sigterm_flying test_signals.py       SigtermWhileFlyingTest
+    prompt_exit    test_signals.py       PromptExitTest
+    socket_abuse   test_socket_abuse.py  SocketAbuseTest
+    bad_configs    test_bad_configs.py   BadConfigTest
+    scripted_run   test_scripted_run.py  ScriptedRunTest
+    events         test_events.py        DocumentedEventsTest)
+
+set(_n 0)
+list(LENGTH _hil_tests _count)
+while(_n LESS _count)
+  list(SUBLIST _hil_tests ${_n} 3 _t)
+  list(GET _t 0 _name)
+  list(GET _t 1 _script)
+  list(GET _t 2 _class)
+  math(EXPR _n "${_n} + 3")
+  add_test(NAME hil_${_name}
+           COMMAND ${CMAKE_COMMAND} -E env
+                   FLOCKD_EXE=$<TARGET_FILE:flockd>
+                   FLOCKCTL_EXE=$<TARGET_FILE:flockctl>
+                   FLOCKD_HIL_SLOW_DEFAULT=${_hil_slow}
+                   PYTHONDONTWRITEBYTECODE=1  # no __pycache__ in the source tree
+                   ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/${_script} ${_class}
+           WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(hil_${_name} PROPERTIES LABELS hil TIMEOUT 120)
+endwhile()

@@ -1,0 +1,11 @@
+# A value out of its range: stream.rate_hz must be in (0, 1000].
+stream:
+  rate_hz: 2000
+radios:
+  - { id: 0, driver: mock }
+drones:
+  - { name: cf1, uri: radio://0/80/2M/E7E7E7E701, initial_position: [0, 0, 0] }
+  - { name: cf2, uri: radio://0/80/2M/E7E7E7E702, initial_position: [1, 0, 0] }
+trajectory:
+  waypoints: [[0, 0, 1], [3, 0, 1]]
+simulation: { realtime: true }
