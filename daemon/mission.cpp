@@ -837,9 +837,36 @@ void Mission::begin_descent_of_members(double t) {
         (transition_active_ || !slots_.empty())) {
       d.reference = formation::reference_for(clock_.state(t), member_slot(k, t));
     }
+  }
+  // Lowest first: a drone above another (closer than d_min across) waits until that one is
+  // down, so stacked layers never descend into each other.
+  auto order = members;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return drones_[a].reference.position.z() < drones_[b].reference.position.z();
+  });
+  const double clearance = config_.formation.limits.d_min + 0.05;
+  std::vector<std::pair<std::size_t, double>> landed_at;  // drone, end of its descent
+  for (std::size_t i : order) {
+    Drone& d = drones_[i];
+    const bool moving = d.reference.velocity.norm() > 1e-3;
     d.role = DroneRole::solo;
     d.solo.clear();
-    start_solo_descent(t, members[k], d.reference.velocity.norm() > 1e-3);
+    double wait_until = t;
+    for (const auto& [j, end] : landed_at) {
+      const Vec3 dp = d.reference.position - drones_[j].reference.position;
+      if (dp.z() > 1e-6 && dp.head<2>().norm() < clearance) wait_until = std::max(wait_until, end);
+    }
+    if (moving) {
+      start_solo_brake(t, i);
+    } else if (wait_until > t) {
+      SoloMotion hold;
+      hold.t0 = t;
+      hold.duration = wait_until - t;
+      hold.from = hold.to = at_rest(d.reference.position, d.reference.yaw);
+      d.solo.push_back(hold);
+    }
+    start_solo_descent(t, i, false);
+    landed_at.emplace_back(i, d.solo.back().t0 + d.solo.back().duration);
   }
   members_.clear();
   transition_active_ = false;

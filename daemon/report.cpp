@@ -11,22 +11,33 @@ using nlohmann::json;
 
 namespace {
 
+// Every run's samples pooled (weighted by their count): the mean and standard deviation
+// over all ten flights, as the paper reports them; and the spread of the runs' means.
 struct Acc {
-  double sum_mean = 0, sum_sq_mean = 0, sum_std = 0;
-  int n = 0;
+  double n_total = 0, sum = 0, sum_sq = 0;  // sample count, sum of x, sum of x^2
+  double sum_mean = 0, sum_sq_mean = 0;
+  int runs = 0;
   void add(const json& s) {
     if (!s.is_object()) return;
-    const double m = s.value("mean", 0.0);
+    const double m = s.value("mean", 0.0), sd = s.value("std", 0.0);
+    const double n = std::max(1.0, s.value("n", 1.0));
+    n_total += n;
+    sum += n * m;
+    sum_sq += n * (sd * sd + m * m);
     sum_mean += m;
     sum_sq_mean += m * m;
-    sum_std += s.value("std", 0.0);
-    ++n;
+    ++runs;
   }
   json result() const {
-    if (n == 0) return nullptr;
-    const double mean = sum_mean / n;
-    const double var = std::max(0.0, sum_sq_mean / n - mean * mean);
-    return {{"mean", mean}, {"std", sum_std / n}, {"std_of_means", std::sqrt(var)}, {"runs", n}};
+    if (runs == 0) return nullptr;
+    const double mean = sum / n_total;
+    const double var = std::max(0.0, sum_sq / n_total - mean * mean);
+    const double mean_of_means = sum_mean / runs;
+    const double var_means = std::max(0.0, sum_sq_mean / runs - mean_of_means * mean_of_means);
+    return {{"mean", mean},
+            {"std", std::sqrt(var)},
+            {"std_of_means", std::sqrt(var_means)},
+            {"runs", runs}};
   }
 };
 

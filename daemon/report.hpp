@@ -11,8 +11,8 @@ namespace flockd::daemon {
 
 // {"runs": N, "seeds": [...], "completed": k, "drones": [{name, cohesion: {mean, std,
 // std_of_means}, ...}], "min_separation": worst over runs, "reshapes": every run's, ...}.
-// Means are the mean of the runs' means; std the mean of the runs' standard deviations (the
-// spread within a flight); std_of_means the spread between runs.
+// mean and std pool every run's samples (the paper's mean ± std over its runs);
+// std_of_means is the spread between the runs' means.
 nlohmann::json aggregate_reports(const std::vector<nlohmann::json>& runs);
 
 // Per drone: cohesion, reference error, alignment, separation to each other drone, as

@@ -74,6 +74,7 @@ Station::Station(const config::FlightConfig& config, StationOptions options)
   }
   outputs_.resize(config.drones.size());
   samples_.resize(config.drones.size());
+  airborne_samples_.resize(config.drones.size());
 }
 
 Station::~Station() {
@@ -423,7 +424,16 @@ void Station::sample_metrics(double t) {
       max_reference_error_ = std::max(max_reference_error_, (s.position - s.ref_position).norm());
     }
   }
-  if (any_airborne) airborne_.add(t, vc, samples_);
+  if (any_airborne) {
+    // The closest approach counts every drone in the air, in the formation or not.
+    airborne_samples_ = samples_;
+    for (std::size_t i = 0; i < links_.size(); ++i) {
+      const DroneRole role = mission_.role(i);
+      airborne_samples_[i].attached = (role == DroneRole::member || role == DroneRole::solo) &&
+                                      (links_[i].sim || known_position(i));
+    }
+    airborne_.add(t, vc, airborne_samples_);
+  }
   const bool steady = st == MissionState::flying && flying_since_ >= 0.0 &&
                       t >= flying_since_ + kSettle_s && !mission_.reshaping(t);
   if (steady) {

@@ -167,6 +167,7 @@ class Station {
   double connect_deadline_ = 0.0;
   std::vector<DroneOutput> outputs_;
   std::vector<formation::DroneSample> samples_;
+  std::vector<formation::DroneSample> airborne_samples_;
   formation::ReynoldsMetrics steady_;    // the flight phase, after it settled
   formation::ReynoldsMetrics airborne_;  // every airborne tick: the minimum separation
   double flying_since_ = -1.0;

@@ -1,0 +1,26 @@
+# The paper's scenarios held to their bands (README.md here): every
+# config/examples/paper-*.yaml, each variant its paper-*.bands.json names, flown with
+# --runs 2 --seed 1 on the mock radio and the simulated clock; fails when a metric leaves
+# its band. Python 3, standard library only; labelled `hil` and `results`.
+find_package(Python3 COMPONENTS Interpreter)
+if(NOT Python3_Interpreter_FOUND)
+  message(WARNING "python3 not found: the paper-results test (tests/hil_results) is not added")
+  return()
+endif()
+
+# All twenty variants take ~6 s in Release and ~55 s under ASan+UBSan (2 cores): the
+# sanitized build runs all of them too, with a longer timeout. FLOCKD_RESULTS_ONLY in the
+# environment (comma-separated scenario names) runs fewer (README.md).
+if(FLOCKD_SANITIZE)
+  set(_results_timeout 180)
+else()
+  set(_results_timeout 60)
+endif()
+
+add_test(NAME hil_paper_results
+         COMMAND ${CMAKE_COMMAND} -E env
+                 FLOCKD_EXE=$<TARGET_FILE:flockd>
+                 PYTHONDONTWRITEBYTECODE=1
+                 ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_paper_bands.py
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(hil_paper_results PROPERTIES LABELS "hil;results" TIMEOUT ${_results_timeout})
