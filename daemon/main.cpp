@@ -1,5 +1,6 @@
 // flockd: ground station for a Crazyflie swarm flown as one formation.
 
+#include <malloc.h>
 #include <sched.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
@@ -189,6 +190,9 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
     return kUnavailableExit;
   }
   daemon::Station& station = **created;
+  // Validating and building the trajectory freed megabytes of temporaries that glibc would
+  // otherwise keep for the whole flight.
+  malloc_trim(0);
   boost::asio::io_context io;
 
   daemon::ControlServerConfig cc;

@@ -144,7 +144,7 @@ Reference at_rest(const Vec3& p, double yaw) {
 Mission::Mission(const config::FlightConfig& config) : config_(config) {
   auto traj = formation::VcTrajectory::build(config.trajectory);
   if (!traj) throw std::invalid_argument("trajectory: " + traj.error());
-  configured_trajectory_ = std::move(*traj);
+  configured_trajectory_ = std::make_shared<const formation::VcTrajectory>(std::move(*traj));
   clock_ = VcClock(configured_trajectory_, 0.0);
   shape_ = config.formation.shape;
   for (const auto& dc : config.drones) {
@@ -320,7 +320,7 @@ CommandResult Mission::go(double t, std::optional<formation::VcTrajectory> traje
     if (!clock_.at_rest(t)) {
       return unexpected(invalid_state(state_, "a new trajectory only while the VC is at rest"));
     }
-    clock_ = VcClock(std::move(*trajectory), t);
+    clock_ = VcClock(std::make_shared<const formation::VcTrajectory>(std::move(*trajectory)), t);
     clock_.run(t);
     set_state(t, MissionState::flying, "new trajectory");
     return "flying a new trajectory of " + seconds(clock_.trajectory().duration()) + " s";

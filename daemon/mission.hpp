@@ -181,7 +181,7 @@ class Mission {
   std::size_t airborne_count() const;
 
   const config::FlightConfig config_;
-  formation::VcTrajectory configured_trajectory_;
+  std::shared_ptr<const formation::VcTrajectory> configured_trajectory_;
   std::vector<Drone> drones_;
   MissionState state_ = MissionState::idle;
   double state_since_ = 0.0;

@@ -7,12 +7,12 @@
 
 namespace flockd::daemon {
 
-VcClock::VcClock(formation::VcTrajectory trajectory, double t)
+VcClock::VcClock(std::shared_ptr<const formation::VcTrajectory> trajectory, double t)
     : trajectory_(std::move(trajectory)), t0_(t) {
   // The smoothstep ramp's peak rate of change is 1.875 / T: at the peak speed v the extra
   // deceleration is 1.875 v / T, kept under the trajectory's acceleration limit.
-  const double v = trajectory_.peak_speed();
-  const double a = std::max(trajectory_.peak_accel(), 0.2);
+  const double v = trajectory_->peak_speed();
+  const double a = std::max(trajectory_->peak_accel(), 0.2);
   ramp_ = std::clamp(formation::kQuinticPeakSpeed * v / a, 0.5, 10.0);
 }
 
@@ -39,11 +39,11 @@ double VcClock::tau(double t) const {
   } else {
     tau = tau0_ + s0_ * ramp_ + (s1_ - s0_) * ramp_ * 0.5 + s1_ * (dt - ramp_);
   }
-  return std::min(tau, trajectory_.duration());
+  return std::min(tau, trajectory_->duration());
 }
 
 double VcClock::rate(double t) const {
-  if (tau(t) >= trajectory_.duration()) return 0.0;
+  if (tau(t) >= trajectory_->duration()) return 0.0;
   const double u = std::clamp((t - t0_) / ramp_, 0.0, 1.0);
   return s0_ + (s1_ - s0_) * h(u);
 }
@@ -54,8 +54,8 @@ bool VcClock::at_rest(double t) const {
 
 formation::VcState VcClock::state(double t) const {
   const double ta = tau(t);
-  formation::VcState q = trajectory_.sample(ta);
-  if (ta >= trajectory_.duration()) return q;
+  formation::VcState q = trajectory_->sample(ta);
+  if (ta >= trajectory_->duration()) return q;
   const double u = std::clamp((t - t0_) / ramp_, 0.0, 1.0);
   const double s = s0_ + (s1_ - s0_) * h(u);
   const double ds = (u > 0.0 && u < 1.0) ? (s1_ - s0_) * dh(u) / ramp_ : 0.0;
