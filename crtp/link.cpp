@@ -170,6 +170,7 @@ void CrazyflieLink::post_setpoint(const CrtpPacket& setpoint, Nanos created) {
     std::lock_guard lock(mutex_);
     if (setpoint_) ++counters_.setpoints_superseded;
     setpoint_ = Setpoint{setpoint, created};
+    last_setpoint_posted_ = clock_.now();
   }
   notify();
 }
@@ -309,7 +310,14 @@ bool CrazyflieLink::awaiting_reply_locked() const {
 }
 
 bool CrazyflieLink::poll_due_locked(Nanos now) const {
-  if (awaiting_reply_locked() || more_downlink_) return true;
+  if (awaiting_reply_locked()) return true;
+  // More downlink may be queued: drain it at once, unless setpoints are streaming, whose
+  // next exchange (within a poll period) brings it anyway; the null packet would most
+  // often come back empty (telemetry acks every 20 ms would double the exchanges).
+  if (more_downlink_ &&
+      !(last_setpoint_posted_ && now - *last_setpoint_posted_ < config_.poll_period)) {
+    return true;
+  }
   if (!config_.autoping) return false;
   if (!last_attempt_ || config_.poll_period == Nanos(0)) return true;
   return now >= *last_attempt_ + config_.poll_period;

@@ -277,6 +277,7 @@ class CrazyflieLink {
   std::optional<Outgoing> pending_;      // sent, not acked: goes again first
   std::deque<DownlinkPacket> downlink_;
   bool more_downlink_ = false;  // the last ack carried data: poll again at once
+  std::optional<Nanos> last_setpoint_posted_;  // streaming: setpoints drain the downlink
   std::optional<Nanos> last_attempt_;
   int consecutive_failures_ = 0;
   HealthTracker health_;
