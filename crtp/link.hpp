@@ -276,7 +276,7 @@ class CrazyflieLink {
   std::optional<Nanos> echo_in_flight_;  // sent at
   std::optional<Outgoing> pending_;      // sent, not acked: goes again first
   std::deque<DownlinkPacket> downlink_;
-  bool more_downlink_ = false;  // the last ack carried data: poll again at once
+  bool more_downlink_ = false;                 // the last ack carried data: poll again at once
   std::optional<Nanos> last_setpoint_posted_;  // streaming: setpoints drain the downlink
   std::optional<Nanos> last_attempt_;
   int consecutive_failures_ = 0;
