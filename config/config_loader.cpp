@@ -127,7 +127,7 @@ std::vector<std::string> step_keys(ScriptAction a) {
 
 std::vector<std::string> fault_keys(SimFault f) {
   if (is_dongle_fault(f)) return {"after_s", "fault", "radio"};
-  if (f == SimFault::loss || f == SimFault::latency) return {"after_s", "fault", "drone", "value"};
+  if (fault_takes_value(f)) return {"after_s", "fault", "drone", "value"};
   return {"after_s", "fault", "drone"};
 }
 
@@ -957,7 +957,7 @@ std::optional<ScriptStep> ConfigReader::read_step(const Field& item, const Fligh
         if (auto d = m.require("drone")) {
           if (auto index = read_drone_name(*d, cfg, step.drone)) check_mock_drone(*d, cfg, *index);
         }
-        if (*fault == SimFault::loss || *fault == SimFault::latency) {
+        if (fault_takes_value(*fault)) {
           if (auto v = required_number(m, "value", Range::closed(0, 1))) step.value = *v;
         }
       }

@@ -183,7 +183,7 @@ void script_step(Writer& w, const ScriptStep& s) {
         w.key(6, "radio", std::to_string(s.radio.value_or(0)));
       } else {
         w.key(6, "drone", quoted(s.drone));
-        if (s.fault == SimFault::loss || s.fault == SimFault::latency) {
+        if (fault_takes_value(s.fault)) {
           w.key(6, "value", number(s.value));
         }
       }

@@ -88,4 +88,8 @@ bool is_dongle_fault(SimFault f) {
   return f == SimFault::unplug || f == SimFault::replug || f == SimFault::stall;
 }
 
+bool fault_takes_value(SimFault f) {
+  return f == SimFault::loss || f == SimFault::latency;
+}
+
 }  // namespace flockd::config

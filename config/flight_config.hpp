@@ -73,6 +73,8 @@ std::string_view to_string(ScriptAction a);
 enum class SimFault { dead, alive, loss, latency, reboot, unplug, replug, stall };
 std::string_view to_string(SimFault f);
 bool is_dongle_fault(SimFault f);
+// loss (a probability) and latency (seconds) take a value.
+bool fault_takes_value(SimFault f);
 
 struct ScriptStep {
   ScriptAction action = ScriptAction::wait;

@@ -13,6 +13,7 @@ add_library(flockd_daemon STATIC
   # the station: radios, links, telemetry, the tick; recording and lateness
   station.cpp
   reference_setpoint.cpp
+  mock_swarm.cpp
   recorder.cpp
   tick_stats.cpp
   # the loop that drives it, and the mission script
@@ -30,6 +31,7 @@ target_link_libraries(flockd_daemon
 
 add_executable(flockd main.cpp)
 target_link_libraries(flockd PRIVATE flockd_daemon CLI11::CLI11)
+target_compile_definitions(flockd PRIVATE FLOCKD_VERSION="${PROJECT_VERSION}")
 # Pretty-prints a radio capture (docs/capture.md).
 add_executable(flockd-capture capture_tool.cpp)
 target_link_libraries(flockd-capture PRIVATE flockd_crtp)

@@ -201,7 +201,7 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
   cc.mode = cfg.control.mode;
   cc.max_clients = cfg.control.max_clients;
   json hello{{"server", "flockd"},
-             {"version", "0.1.0"},
+             {"version", FLOCKD_VERSION},
              {"pid", ::getpid()},
              {"drones", cfg.drones.size()},
              {"simulated", all_mock(cfg)}};

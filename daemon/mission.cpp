@@ -300,7 +300,7 @@ CommandResult Mission::assemble(double t) {
   if (members_.empty()) return unexpected(CommandError{"invalid_state", "no drone to assemble"});
   set_state(t, MissionState::assembling);
   std::string error;
-  if (!reshape(t, members_, shape_, {}, "assemble", &error)) {
+  if (!reshape(t, members_, shape_, {}, "assemble", &error, ReshapeKind::assembly)) {
     set_state(t, MissionState::hovering, "assembly failed");
     return unexpected(CommandError{"infeasible", "assembly: " + error});
   }
@@ -560,7 +560,7 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
 
 bool Mission::reshape(double t, std::vector<std::size_t> members, const formation::ShapeSpec& shape,
                       std::vector<formation::KeepOut> keep_outs, std::string_view why,
-                      std::string* error) {
+                      std::string* error, ReshapeKind kind) {
   if (!formation_phase()) {
     members_ = std::move(members);
     return true;
@@ -610,7 +610,7 @@ bool Mission::reshape(double t, std::vector<std::size_t> members, const formatio
     req.vc_at = [c = clock_](double tt) { return c.state(tt); };
   }
   formation::TransitionLimits limits = config_.mission.transition;
-  if (why == "assemble") {
+  if (kind == ReshapeKind::assembly) {
     // The setup phase is not urgent: no faster than the VC itself may move.
     limits.max_relative_speed =
         std::min(limits.max_relative_speed, config_.trajectory.limits.max_speed);
@@ -621,7 +621,7 @@ bool Mission::reshape(double t, std::vector<std::size_t> members, const formatio
   // shortest (often one that keeps the survivors clear of the lost drone without a detour)
   // beats the fixed orientation with a lengthened plan. Other shapes keep their orientation
   // to the path (a line abreast must not become a column).
-  if (why != "assemble") {
+  if (kind == ReshapeKind::in_flight) {
     // A reshape in flight that needs longer than this is worse than holding the slots and
     // reshaping once the keep-out is gone; it also bounds the planner's work in the tick.
     limits.max_duration = std::min(limits.max_duration, kMaxReshape_s);

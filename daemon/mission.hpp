@@ -161,10 +161,13 @@ class Mission {
   void event(double t, std::string kind, std::string drone = {}, std::string detail = {},
              double value = 0.0);
   formation::SlotState member_slot(std::size_t k, double t) const;
+  // The setup phase moves no faster than the VC may; a reshape in flight is bounded in
+  // duration (beyond it, holding the slots is better).
+  enum class ReshapeKind { assembly, in_flight };
   // Plans the formation for `members` from their current references (t), with keep-outs.
   bool reshape(double t, std::vector<std::size_t> members, const formation::ShapeSpec& shape,
                std::vector<formation::KeepOut> keep_outs, std::string_view why,
-               std::string* error = nullptr);
+               std::string* error = nullptr, ReshapeKind kind = ReshapeKind::in_flight);
   void remove_member(double t, std::size_t drone, std::optional<formation::KeepOut> keep_out,
                      std::string_view why);
   void start_solo_brake(double t, std::size_t drone);

@@ -82,8 +82,7 @@ void MissionScript::tick(double t, Station& station) {
       } else {
         body["drone"] = step.drone;
       }
-      if (step.fault == config::SimFault::loss || step.fault == config::SimFault::latency ||
-          step.value != 0.0) {
+      if (config::fault_takes_value(step.fault) || step.value != 0.0) {
         body["value"] = step.value;
       }
       break;

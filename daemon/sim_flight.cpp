@@ -15,6 +15,7 @@
 #include "crtp/setpoint_codec.hpp"
 #include "crtp/simulated_crazyflie.hpp"
 #include "crtp/uri.hpp"
+#include "daemon/mock_swarm.hpp"
 #include "daemon/reference_setpoint.hpp"
 
 namespace flockd::daemon {
@@ -23,7 +24,6 @@ using namespace std::chrono_literals;
 
 namespace {
 
-constexpr std::uint16_t kCrazyradio2Bcd = 0x0504;  // firmware 5.4: inline mode
 // Metrics start this long after the flight phase begins, as the paper prunes transients.
 constexpr double kSettle_s = 1.0;
 
@@ -51,7 +51,8 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
   std::vector<std::shared_ptr<crtp::MockCrazyradio>> dongles;
   for (const auto& r : cfg.radios) {
     const std::string serial = "MOCK" + std::to_string(r.id);
-    auto dongle = std::make_shared<crtp::MockCrazyradio>(kCrazyradio2Bcd, serial, &medium, clock);
+    auto dongle =
+        std::make_shared<crtp::MockCrazyradio>(kMockCrazyradioBcd, serial, &medium, clock);
     backend.add(dongle);
     dongles.push_back(dongle);
     crtp::RadioSchedulerConfig rc;
@@ -71,16 +72,7 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
     if (!index || radios.count(*index) == 0) {
       return unexpected(d.name + ": the simulation needs a dongle index declared in radios");
     }
-    crtp::SimulatedCrazyflieConfig c;
-    c.name = d.name;
-    c.address = uri->address;
-    c.channel = uri->channel;
-    c.rate = uri->rate;
-    c.seed = cfg.simulation.seed * 1000 + i;
-    c.initial_position = d.initial_position;
-    c.initial_yaw = d.initial_yaw;
-    c.dynamics.position_noise_std = cfg.simulation.position_noise_m;
-    cfs.push_back(&medium.add(c));
+    cfs.push_back(&medium.add(simulated_crazyflie_config(cfg, i, *uri)));
     auto link = radios[*index]->add_link(crtp::link_config_from_uri(*uri, d.name));
     if (!link) return unexpected(d.name + ": " + link.error());
     links.push_back(*link);

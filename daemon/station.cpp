@@ -14,6 +14,7 @@
 #include "crtp/supervisor_codec.hpp"
 #include "crtp/telemetry.hpp"
 #include "crtp/uri.hpp"
+#include "daemon/mock_swarm.hpp"
 #include "daemon/reference_setpoint.hpp"
 
 namespace flockd::daemon {
@@ -23,11 +24,9 @@ using namespace std::chrono_literals;
 
 namespace {
 
-constexpr std::uint16_t kCrazyradio2Bcd = 0x0504;  // firmware 5.4: inline mode
 // Metrics start this long after the flight phase begins, as the paper prunes transients.
 constexpr double kSettle_s = 1.0;
 constexpr std::size_t kMaxReportEvents = 10000;
-constexpr int kStopSetpoints = 10;
 // Both forms of the emergency stop: protocol >= 12 (supervisor) and older (localization).
 constexpr int kModernProtocol = 12;
 constexpr int kLegacyProtocol = 11;
@@ -113,7 +112,7 @@ Result<void> Station::build() {
     if (rc.driver == config::RadioDriver::mock) {
       if (!sim_) sim_ = std::make_unique<Sim>(*clock_);
       sc.serial = rc.serial.empty() ? "MOCK" + std::to_string(rc.id) : rc.serial;
-      auto dongle = std::make_shared<crtp::MockCrazyradio>(kCrazyradio2Bcd, sc.serial,
+      auto dongle = std::make_shared<crtp::MockCrazyradio>(kMockCrazyradioBcd, sc.serial,
                                                            &sim_->medium, *clock_);
       sim_->backend.add(dongle);
       sim_->dongles[rc.id] = dongle;
@@ -151,16 +150,7 @@ Result<void> Station::build() {
     dl.name = d.name;
     dl.radio = radio;
     if (sim_ && sim_->dongles.count(radio)) {
-      crtp::SimulatedCrazyflieConfig c;
-      c.name = d.name;
-      c.address = uri->address;
-      c.channel = uri->channel;
-      c.rate = uri->rate;
-      c.seed = config_.simulation.seed * 1000 + i;
-      c.initial_position = d.initial_position;
-      c.initial_yaw = d.initial_yaw;
-      c.dynamics.position_noise_std = config_.simulation.position_noise_m;
-      dl.sim = &sim_->medium.add(c);
+      dl.sim = &sim_->medium.add(simulated_crazyflie_config(config_, i, *uri));
     }
     auto lc = crtp::link_config_from_uri(*uri, d.name);
     lc.health.degraded = from_seconds(config_.health.degraded_after_s);
@@ -190,7 +180,7 @@ void Station::start() {
   for (auto& dl : links_) {
     if (dl.telemetry) dl.telemetry->start(clock_->now());
   }
-  handle_mission_events(0.0);
+  handle_mission_events();
 }
 
 void Station::advance_to(Nanos t) {
@@ -291,7 +281,7 @@ void Station::poll_radios(double t) {
   }
 }
 
-void Station::handle_mission_events(double t) {
+void Station::handle_mission_events() {
   for (auto& e : mission_.take_events()) {
     json j{{"t", e.t}, {"kind", e.kind}};
     if (!e.drone.empty()) j["drone"] = e.drone;
@@ -320,7 +310,6 @@ void Station::handle_mission_events(double t) {
     }
     emit(std::move(j));
   }
-  (void)t;
 }
 
 void Station::tick(Nanos deadline, Nanos now) {
@@ -357,25 +346,25 @@ void Station::tick(Nanos deadline, Nanos now) {
   }
   const double ts = t + config_.stream.lookahead_s;
   mission_.tick(ts, outputs_);
-  stream(t, now);
-  handle_mission_events(t);
+  stream(now);
+  handle_mission_events();
   sample_metrics(t);
   tick_cost_.add(std::chrono::steady_clock::now() - wall_start);
 }
 
-void Station::stream(double t, Nanos now) {
-  (void)t;
+void Station::stream(Nanos now) {
   for (std::size_t i = 0; i < links_.size(); ++i) {
     auto& dl = links_[i];
     const DroneOutput& o = outputs_[i];
     switch (o.kind) {
       case DroneOutput::Kind::setpoint: {
-        dl.stop_sent = 0;
+        dl.mailbox_cleared = false;
         auto packet = encode_reference(o.reference, config_.stream.setpoint);
         if (packet) dl.link->post_setpoint(*packet, now);
         break;
       }
       case DroneOutput::Kind::stop:
+        dl.mailbox_cleared = false;
         dl.link->post_setpoint(crtp::encode_stop_setpoint(), now);
         break;
       case DroneOutput::Kind::estop:
@@ -389,9 +378,10 @@ void Station::stream(double t, Nanos now) {
         dl.link->post_setpoint(crtp::encode_stop_setpoint(), now);
         break;
       case DroneOutput::Kind::none:
-        if (dl.stop_sent < kStopSetpoints) {
-          ++dl.stop_sent;
-          if (dl.stop_sent == 1) dl.link->clear_setpoint();
+        // Nothing to stream: whatever still waits in the mailbox is withdrawn, once.
+        if (!dl.mailbox_cleared) {
+          dl.mailbox_cleared = true;
+          dl.link->clear_setpoint();
         }
         break;
     }
@@ -605,7 +595,7 @@ Result<json, CommandError> Station::command(const std::string& cmd, const json& 
     return std::optional<std::string>(body["drone"].get<std::string>());
   };
   auto done = [&](CommandResult r) -> Result<json, CommandError> {
-    handle_mission_events(t);
+    handle_mission_events();
     if (!r) return unexpected(r.error());
     spdlog::info("ctl: {} by {}: {}", cmd, origin.who, *r);
     return json{{"message", *r}, {"state", to_string(mission_.state())}};
@@ -653,14 +643,14 @@ Result<json, CommandError> Station::command(const std::string& cmd, const json& 
         }
       }
       mission_.tick(t, outputs_);
-      stream(t, clock_->now());
+      stream(clock_->now());
       return done(std::move(r));
     }
     return done(mission_.land(t, name));
   }
   if (cmd == "sim.fault") {
     auto r = sim_fault(body, t);
-    handle_mission_events(t);
+    handle_mission_events();
     return r;
   }
   return unexpected(CommandError{"unknown_command", "unknown command: " + cmd});
@@ -670,7 +660,7 @@ Result<json, CommandError> Station::change_formation_to(const formation::ShapeSp
                                                         const CommandOrigin& origin) {
   const double t = mission_time(clock_->now());
   auto r = mission_.change_formation(t, shape);
-  handle_mission_events(t);
+  handle_mission_events();
   if (!r) return unexpected(r.error());
   spdlog::info("ctl: formation by {}: {}", origin.who, *r);
   return json{{"message", *r}, {"state", to_string(mission_.state())}};

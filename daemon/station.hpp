@@ -130,17 +130,17 @@ class Station {
     std::shared_ptr<crtp::CrazyflieLink> link;
     crtp::SimulatedCrazyflie* sim = nullptr;  // when on a mock radio
     std::unique_ptr<crtp::TelemetrySession> telemetry;
-    bool connected = false;  // answered at least once
-    int stop_sent = 0;
+    bool connected = false;        // answered at least once
+    bool mailbox_cleared = false;  // nothing to stream, and the mailbox was emptied
     bool estop_sent = false;
   };
 
   Station(const config::FlightConfig& config, StationOptions options);
   Result<void> build();
   void emit(nlohmann::json event);
-  void handle_mission_events(double t);
+  void handle_mission_events();
   void poll_radios(double t);
-  void stream(double t, Nanos now);
+  void stream(Nanos now);
   void sample_metrics(double t);
   Result<nlohmann::json, CommandError> sim_fault(const nlohmann::json& body, double t);
   Result<formation::ShapeSpec, CommandError> parse_shape(const nlohmann::json& shape) const;

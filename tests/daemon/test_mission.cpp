@@ -11,8 +11,10 @@
 
 #include "config/config_loader.hpp"
 #include "daemon/mission.hpp"
+#include "tests/config/config_test_support.hpp"
 
 using namespace flockd;
+using config::test::load_ok;
 using daemon::DroneOutput;
 using daemon::DroneRole;
 using daemon::MissionState;
@@ -37,12 +39,6 @@ trajectory:
 mission:
   min_drones: 2
 )";
-
-config::FlightConfig load(const std::string& yaml, const std::vector<config::Override>& o = {}) {
-  auto c = config::load_config_from_string(yaml, "test_mission.yaml", o);
-  REQUIRE_MESSAGE(c.has_value(), (c ? std::string() : config::to_string(c.error())));
-  return std::move(*c);
-}
 
 double min_pair_distance(const std::vector<Vec3>& p) {
   double d = 1e9;
@@ -178,7 +174,7 @@ bool is_member(const daemon::Mission& m, std::size_t i) {
 
 TEST_SUITE("mission") {
   TEST_CASE("connect: every drone answers -> ready") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     CHECK(f.m.state() == MissionState::idle);
     f.m.begin_connecting(0.0);
     CHECK(f.m.state() == MissionState::connecting);
@@ -194,7 +190,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("connect: an absent drone is reported and left out") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect({true, false, true, true});
     CHECK(f.m.state() == MissionState::ready);
     CHECK(f.m.role(1) == DroneRole::absent);
@@ -213,7 +209,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("connect: a min_drones that cannot be met refuses take-off") {
-    Flight f(load(kSquare, {{"mission.min_drones", "4"}}));
+    Flight f(load_ok(kSquare, {{"mission.min_drones", "4"}}));
     f.connect({true, true, false, true});
     REQUIRE(f.m.state() == MissionState::ready);
     const auto r = f.m.takeoff(f.t());
@@ -223,13 +219,13 @@ TEST_SUITE("mission") {
     f.run_for(1.0);
     for (std::size_t i = 0; i < 4; ++i) CHECK(f.out[i].kind == DroneOutput::Kind::none);
     // With min_drones met it flies.
-    Flight g(load(kSquare, {{"mission.min_drones", "3"}}));
+    Flight g(load_ok(kSquare, {{"mission.min_drones", "3"}}));
     g.connect({true, true, false, true});
     CHECK(g.m.takeoff(g.t()));
   }
 
   TEST_CASE("take-off: from the ground to takeoff_height, at rest at both ends, then hovering") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     for (std::size_t i = 0; i < 4; ++i) CHECK(f.out[i].kind == DroneOutput::Kind::none);
     const double t0 = f.t();
@@ -273,7 +269,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("assemble -> holding in formation; go -> flying -> holding at the trajectory's end") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_hovering();
     REQUIRE(f.m.assemble(f.t()));
@@ -315,7 +311,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("pause stops the VC on its path; resume flies on") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     f.run_for(6.0);
@@ -343,7 +339,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("every command in a wrong state is refused with invalid_state") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     const double t = 0.0;
     // idle
     CHECK(code(f.m.takeoff(t)) == "invalid_state");
@@ -438,7 +434,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("drone commands in a wrong state: a drone that is not in the formation") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     f.run_for(2.0);
@@ -455,7 +451,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("an unknown drone is not_found") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     CHECK(code(f.m.attach(f.t(), "nope")) == "not_found");
     CHECK(code(f.m.detach(f.t(), "nope")) == "not_found");
@@ -474,7 +470,7 @@ TEST_SUITE("mission") {
   TEST_CASE("a member's link LOST while flying: the others reshape around it, continuously") {
     for (std::size_t lost = 0; lost < 4; ++lost) {
       CAPTURE(lost);
-      Flight f(load(kSquare));
+      Flight f(load_ok(kSquare));
       f.connect_all();
       f.to_flying();
       f.run_for(6.0);  // cruising at 0.5 m/s
@@ -532,7 +528,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("link back after LOST (on_link_back: land): a solo descent, then stop; no rejoining") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     f.run_for(5.0);
@@ -585,7 +581,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("link back after LOST with on_link_back: stop -> stop setpoints, then ground") {
-    Flight f(load(kSquare, {{"health.on_link_back", "stop"}}));
+    Flight f(load_ok(kSquare, {{"health.on_link_back", "stop"}}));
     f.connect_all();
     f.to_flying();
     f.run_for(5.0);
@@ -602,7 +598,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("detach by the operator: the drone brakes and hovers, the others reshape") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     f.run_for(5.0);
@@ -639,7 +635,7 @@ TEST_SUITE("mission") {
   TEST_CASE("detach of any member: the formation flies on clear of the hovering drone") {
     for (std::size_t k = 0; k < 4; ++k) {
       CAPTURE(k);
-      Flight f(load(kSquare));
+      Flight f(load_ok(kSquare));
       f.connect_all();
       f.to_flying();
       f.run_for(5.0);
@@ -662,7 +658,7 @@ TEST_SUITE("mission") {
   // last position until 16.4, got 0.543 m.
   TEST_CASE("a second loss within the first one's keep-out keeps both keep-outs" *
             doctest::skip()) {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     f.run_for(5.0);
@@ -689,7 +685,7 @@ TEST_SUITE("mission") {
   // expected every pair of streamed references >= d_min 0.5 m, got 0.0017 m (cf3 - cf2 at
   // t = 19.6).
   TEST_CASE("later reshapes keep clear of a detached drone hovering nearby" * doctest::skip()) {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     f.run_for(5.0);
@@ -702,7 +698,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("attach of a hovering solo drone: it rejoins the formation") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_holding();
     REQUIRE(f.m.detach(f.t(), "cf2"));
@@ -739,7 +735,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("land all while flying: the VC brakes, every drone descends vertically, then stop") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     f.run_for(6.0);
@@ -808,7 +804,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("estop all: every output is estop, state emergency") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect({true, true, true, false});
     f.to_flying();
     f.run_for(3.0);
@@ -824,7 +820,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("estop one: it stops, the others reshape") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     f.run_for(5.0);
@@ -849,7 +845,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("fewer members than min_drones while flying: landing") {
-    Flight f(load(kSquare, {{"mission.min_drones", "3"}}));
+    Flight f(load_ok(kSquare, {{"mission.min_drones", "3"}}));
     f.connect_all();
     f.to_flying();
     f.run_for(5.0);
@@ -871,7 +867,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("a formation change while holding reshapes to the new shape") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_holding();
     formation::ShapeSpec line;
@@ -894,7 +890,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("go with a new trajectory once the VC is at rest at the end of the first") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     REQUIRE(f.run_until_state(MissionState::holding, 60.0));
@@ -914,7 +910,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("land one member: it brakes and descends alone, the others reshape and fly on") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     f.run_for(5.0);
@@ -936,7 +932,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("a drone lost while taking off is left out; the others assemble without it") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     REQUIRE(f.m.takeoff(f.t()));
     f.run_for(1.0);
@@ -951,7 +947,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("take off, land, and take off again from where the drones landed") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_hovering();
     REQUIRE(f.m.land(f.t()));  // from hovering: straight down
@@ -974,7 +970,7 @@ TEST_SUITE("mission") {
   // (where the mission landed it) would be the right fallback.
   TEST_CASE("a second take-off starts where the drones landed, without telemetry" *
             doctest::skip()) {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
     REQUIRE(f.run_until_state(MissionState::holding, 60.0));
@@ -992,7 +988,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("detach and attach on the ground decide who takes off") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     REQUIRE(f.m.detach(f.t(), "cf3"));
     CHECK_FALSE(f.m.attached(2));
@@ -1011,7 +1007,7 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("the references during a whole flight keep d_min and are continuous") {
-    Flight f(load(kSquare));
+    Flight f(load_ok(kSquare));
     f.connect_all();
     double dmin = 1e9;
     auto each = [&] {

@@ -18,8 +18,10 @@
 #include "daemon/mission_script.hpp"
 #include "daemon/station.hpp"
 #include "daemon/station_loop.hpp"
+#include "tests/config/config_test_support.hpp"
 
 using namespace flockd;
+using config::test::load_ok;
 using daemon::DroneRole;
 using daemon::MissionState;
 using nlohmann::json;
@@ -60,12 +62,6 @@ trajectory:
 mission:
   min_drones: 2
 )";
-
-config::FlightConfig load(const std::string& yaml, const std::vector<config::Override>& o = {}) {
-  auto c = config::load_config_from_string(yaml, "test_station.yaml", o);
-  REQUIRE_MESSAGE(c.has_value(), (c ? std::string() : config::to_string(c.error())));
-  return std::move(*c);
-}
 
 std::unique_ptr<daemon::Station> make_station(const config::FlightConfig& cfg) {
   daemon::StationOptions so;
@@ -195,7 +191,7 @@ struct Driver {
 
 TEST_SUITE("station") {
   TEST_CASE("a scripted flight on the mock radio completes") {
-    const auto cfg = load(kThree);
+    const auto cfg = load_ok(kThree);
     const auto r = fly_script(cfg);
     CHECK(r.code == 0);
     CHECK_FALSE(r.script_failed);
@@ -228,9 +224,9 @@ TEST_SUITE("station") {
   }
 
   TEST_CASE("a drone going dead mid-flight: a reshape record, and the others finish") {
-    auto cfg = load(kThree, {{"mission.script",
-                              "[takeoff, assemble, go, {do: fault, after_s: 3.0, drone: cf2, "
-                              "fault: dead}, land]"}});
+    auto cfg = load_ok(kThree, {{"mission.script",
+                                 "[takeoff, assemble, go, {do: fault, after_s: 3.0, drone: cf2, "
+                                 "fault: dead}, land]"}});
     const auto r = fly_script(cfg);
     CHECK(r.code == 0);
     CHECK_FALSE(r.script_failed);
@@ -260,7 +256,7 @@ TEST_SUITE("station") {
   }
 
   TEST_CASE("a drone that never answers at start-up is left out; the others fly") {
-    auto cfg = load(kThree, {{"mission.connect_timeout_s", "1.0"}});
+    auto cfg = load_ok(kThree, {{"mission.connect_timeout_s", "1.0"}});
     const auto r = fly_script(cfg, [](daemon::Station& s) {
       auto f = s.command("sim.fault", {{"drone", "cf3"}, {"fault", "dead"}},
                          daemon::CommandOrigin{"test"});
@@ -282,7 +278,7 @@ TEST_SUITE("station") {
   }
 
   TEST_CASE("command(): refused commands and their codes") {
-    Driver d(load(kThree));
+    Driver d(load_ok(kThree));
     REQUIRE(d.run_until_state(MissionState::ready, 5.0));
     CHECK(d.code("nonsense") == "unknown_command");
     CHECK(d.code("assemble") == "invalid_state");
@@ -330,7 +326,7 @@ TEST_SUITE("station") {
   }
 
   TEST_CASE("status() has the state, the VC, the stream and every drone") {
-    Driver d(load(kThree));
+    Driver d(load_ok(kThree));
     d.to_flying();
     d.run_for(2.0);
     const json s = d.st->status();
@@ -367,7 +363,7 @@ TEST_SUITE("station") {
   }
 
   TEST_CASE("a formation command in flight: the drones end up in a line 1 m apart") {
-    Driver d(load(kThree, {{"trajectory.waypoints", "[[0, 0, 1], [8, 0, 1]]"}}));
+    Driver d(load_ok(kThree, {{"trajectory.waypoints", "[[0, 0, 1], [8, 0, 1]]"}}));
     d.to_flying();
     d.run_for(2.0);
     const auto r = d.cmd("formation", {{"shape", {{"type", "line"}, {"spacing", 1.0}}}});
@@ -394,7 +390,7 @@ TEST_SUITE("station") {
   }
 
   TEST_CASE("go with a new trajectory from where the VC stopped") {
-    Driver d(load(kThree));
+    Driver d(load_ok(kThree));
     d.to_flying();
     CHECK(d.code(
               "go",
@@ -418,7 +414,7 @@ TEST_SUITE("station") {
   }
 
   TEST_CASE("estop of every drone in flight: emergency, the flight did not complete") {
-    Driver d(load(kThree));
+    Driver d(load_ok(kThree));
     d.to_flying();
     d.run_for(1.0);
     const auto r = d.cmd("estop");
@@ -435,7 +431,7 @@ TEST_SUITE("station") {
 
   TEST_CASE("a refused script step ends the script: what flies lands, the run fails") {
     // go before assemble: refused at run time (assemble first).
-    auto cfg = load(kThree, {{"mission.script", "[takeoff, go, assemble]"}});
+    auto cfg = load_ok(kThree, {{"mission.script", "[takeoff, go, assemble]"}});
     const auto r = fly_script(cfg);
     CHECK(r.code != 0);
     CHECK(r.script_failed);
@@ -449,7 +445,7 @@ TEST_SUITE("station") {
   // Was a bug: status() and "link" events spelled the health "OK" / "LOST" (crtp's log
   // spelling); docs/control-protocol.md has "ok", "degraded", "lost".
   TEST_CASE("link health is spelled as the control protocol documents") {
-    Driver d(load(kThree));
+    Driver d(load_ok(kThree));
     d.to_flying();
     d.run_for(1.0);
     CHECK(d.st->status()["drones"][0]["link"] == "ok");
@@ -462,7 +458,7 @@ TEST_SUITE("station") {
   // Was a bug: the shape was checked for the configured number of drones (3), so a 1.5 m
   // line, feasible for the 2 that fly on (+-0.75 m within d_max 1.0), was a bad_request.
   TEST_CASE("a formation command is checked for the drones that fly, not the configured number") {
-    Driver d(load(kThree, {{"trajectory.waypoints", "[[0, 0, 1], [8, 0, 1]]"}}));
+    Driver d(load_ok(kThree, {{"trajectory.waypoints", "[[0, 0, 1], [8, 0, 1]]"}}));
     d.to_flying();
     d.run_for(1.0);
     REQUIRE(d.cmd("sim.fault", {{"drone", "cf2"}, {"fault", "dead"}}).has_value());
@@ -478,7 +474,7 @@ TEST_SUITE("station") {
   // records with the first plan's duration (3 drones, 0.877 s), which the second (2 drones,
   // 1.168 s) replaced at once.
   TEST_CASE("reshape records carry the duration of the reshape that ran") {
-    Driver d(load(kTwoRadios));
+    Driver d(load_ok(kTwoRadios));
     d.to_flying();
     d.run_for(2.0);
     REQUIRE(d.cmd("sim.fault", {{"radio", 0}, {"fault", "unplug"}}).has_value());
@@ -494,7 +490,7 @@ TEST_SUITE("station") {
   TEST_CASE(
       "a dongle unplugged in flight: its drones are lost, the others fly on; replugged, "
       "they are landed, not rejoined") {
-    Driver d(load(kTwoRadios));
+    Driver d(load_ok(kTwoRadios));
     d.to_flying();
     d.run_for(2.0);
     REQUIRE(d.st->mission().members().size() == 4);

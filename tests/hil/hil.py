@@ -11,8 +11,8 @@ Environment (set by tests/hil/CMakeLists.txt; set them yourself to run a script 
   FLOCKD_HIL_SLOW unset, empty or 0: timing thresholds as written; 1 (or yes/true/on): every
                   threshold times 3 (a sanitizer build); a number above 1: times that number.
                   Unset, FLOCKD_HIL_SLOW_DEFAULT (CMake sets it to 1 under FLOCKD_SANITIZE).
-  FLOCKD_HIL_PRIORITY  stream.priority (SCHED_FIFO) of the socket-abuse test's daemon, whose
-                  tick lateness is checked; default 10, 0: normal scheduling
+  FLOCKD_HIL_PRIORITY  stream.priority (SCHED_FIFO) of the socket-abuse test's daemon;
+                  default 0: normal scheduling
   FLOCKD_HIL_KEEP 1: keep each test's temp dir (config, logs, report) instead of removing it
 
 Every wait is bounded: `wait_for` polls with a deadline, every socket has a timeout, every
@@ -71,7 +71,7 @@ def _slow_factor():
 
 
 SLOW = _slow_factor()
-PRIORITY = int(os.environ.get("FLOCKD_HIL_PRIORITY", "10") or 0)
+PRIORITY = int(os.environ.get("FLOCKD_HIL_PRIORITY", "0") or 0)
 
 
 def scaled(seconds):

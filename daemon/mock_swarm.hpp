@@ -1,0 +1,23 @@
+#pragma once
+// How a config's drones become simulated Crazyflies behind mock Crazyradios: one place for
+// the dry-run flight (sim_flight) and the station.
+
+#include <cstddef>
+#include <cstdint>
+
+#include "config/flight_config.hpp"
+#include "crtp/simulated_crazyflie.hpp"
+#include "crtp/uri.hpp"
+
+namespace flockd::daemon {
+
+// A Crazyradio 2.0 with firmware 5.4 (inline mode), the dongle every mock radio is.
+inline constexpr std::uint16_t kMockCrazyradioBcd = 0x0504;
+
+// Drone `index` of the config, listening where its URI says, on the ground at its initial
+// pose, with the simulation's noise and a seed of its own.
+crtp::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightConfig& config,
+                                                          std::size_t index,
+                                                          const crtp::RadioUri& uri);
+
+}  // namespace flockd::daemon
