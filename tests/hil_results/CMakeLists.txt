@@ -8,19 +8,25 @@ if(NOT Python3_Interpreter_FOUND)
   return()
 endif()
 
-# All twenty variants take ~6 s in Release and ~55 s under ASan+UBSan (2 cores): the
-# sanitized build runs all of them too, with a longer timeout. FLOCKD_RESULTS_ONLY in the
-# environment (comma-separated scenario names) runs fewer (README.md).
+# All twenty variants take ~6 s in Release, where the bands are held. Under ASan+UBSan
+# (~55 s for all, the last test to finish) the point is memory safety of the same code, so
+# it flies the two scenarios that reach most of it: paper-dynamic (a fault, detection,
+# reshape around a keep-out) and paper-12 (two radios, layers, ordered landing).
+# FLOCKD_RESULTS_ONLY in the environment (comma-separated scenario names) runs fewer.
 if(FLOCKD_SANITIZE)
   set(_results_timeout 180)
+  set(_results_only FLOCKD_RESULTS_ONLY=paper-dynamic,paper-12)
 else()
   set(_results_timeout 60)
+  set(_results_only "")
 endif()
 
 add_test(NAME hil_paper_results
          COMMAND ${CMAKE_COMMAND} -E env
-                 FLOCKD_EXE=$<TARGET_FILE:flockd>
+                 FLOCKD_EXE=$<TARGET_FILE:flockd> ${_results_only}
                  PYTHONDONTWRITEBYTECODE=1
                  ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/test_paper_bands.py
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-set_tests_properties(hil_paper_results PROPERTIES LABELS "hil;results" TIMEOUT ${_results_timeout})
+# COST: started first, so the parallel run does not end waiting for it.
+set_tests_properties(hil_paper_results PROPERTIES LABELS "hil;results" TIMEOUT ${_results_timeout}
+                     COST 100)
