@@ -215,6 +215,12 @@ Nanos MockCrazyradio::effective(UsbTimeout t) const {
   return t.count() <= 0 ? Nanos(kUnlimitedTimeoutStandIn) : Nanos(t);
 }
 
+Nanos MockCrazyradio::take_debt_locked() {
+  const Nanos debt = std::max(Nanos(0), debt_until_ - clock_.now());
+  debt_until_ = Nanos(0);
+  return debt;
+}
+
 void MockCrazyradio::sleep(Nanos d) {
   if (d > Nanos(0)) clock_.sleep_for(d);
 }
@@ -300,6 +306,7 @@ Result<void, UsbError> MockCrazyradio::control_out(std::uint8_t request, std::ui
       accepted = vendor_request_locked(request, value, index, data, extra);
       if (!accepted) ++counters_.stalled_requests;
     }
+    extra += take_debt_locked();
   }
   if (g != Gate::ok) return unexpected(fail(g, timeout, timing_.control_transfer));
   sleep(timing_.control_transfer + extra);
@@ -314,6 +321,7 @@ Result<std::size_t, UsbError> MockCrazyradio::control_in(std::uint8_t request, s
   Gate g;
   std::size_t n = 0;
   bool accepted = false;
+  Nanos debt{0};
   {
     std::lock_guard lock(mutex_);
     g = gate_locked();
@@ -327,9 +335,10 @@ Result<std::size_t, UsbError> MockCrazyradio::control_in(std::uint8_t request, s
         ++counters_.stalled_requests;
       }
     }
+    debt = take_debt_locked();
   }
   if (g != Gate::ok) return unexpected(fail(g, timeout, timing_.control_transfer));
-  sleep(timing_.control_transfer);
+  sleep(debt + timing_.control_transfer);
   if (!accepted) return unexpected(UsbError::pipe);
   return n;
 }
@@ -471,12 +480,21 @@ Result<std::size_t, UsbError> MockCrazyradio::bulk_out(std::uint8_t endpoint,
       sleep(effective(timeout));
       return unexpected(UsbError::timeout);
     }
-    sleep(wait + timing_.bulk_out);
+    if (wait > Nanos(0)) sleep(wait);
     {
+      // The transfer's own time is not slept here but owed: the firmware handles the OUT
+      // as of its end (answers ready that much later) and the next transfer pays the debt
+      // in its own sleep. The host sees the same exchange time with one sleep instead of
+      // two (a wake-up per transfer was most of the mock's CPU), and the OUT returning
+      // early changes nothing for a host that reads the answer next, as every caller does.
       std::lock_guard lock(mutex_);
       if (!plugged_ || bootloader_) return unexpected(UsbError::no_device);
+      const Nanos now = clock_.now();
+      answer_delay_ = timing_.bulk_out;
       const Nanos air = process_out_locked(chunk);
-      radio_busy_until_ = clock_.now() + air;
+      answer_delay_ = Nanos(0);
+      radio_busy_until_ = now + timing_.bulk_out + air;
+      debt_until_ = now + timing_.bulk_out;
     }
     done += chunk.size();
   } while (done < data.size());
@@ -616,7 +634,7 @@ void MockCrazyradio::post_answer_locked(std::span<const std::uint8_t> bytes, Nan
   Answer a;
   a.size = std::min(bytes.size(), a.bytes.size());
   std::copy_n(bytes.begin(), a.size, a.bytes.begin());
-  a.ready = ready;
+  a.ready = ready + answer_delay_;
   answer_ = a;
 }
 
@@ -626,6 +644,7 @@ Result<std::size_t, UsbError> MockCrazyradio::bulk_in(std::uint8_t endpoint,
   if (endpoint != kCrazyradioBulkIn) return unexpected(UsbError::other);
   Gate g;
   std::optional<Nanos> wait;
+  Nanos debt{0};
   {
     std::lock_guard lock(mutex_);
     g = gate_locked();
@@ -633,16 +652,18 @@ Result<std::size_t, UsbError> MockCrazyradio::bulk_in(std::uint8_t endpoint,
       ++counters_.bulk_in;
       if (answer_) wait = answer_->ready - clock_.now();
     }
+    debt = take_debt_locked();
   }
   if (g != Gate::ok) return unexpected(fail(g, timeout, timing_.bulk_in));
+  // The IN starts when the OUT before it is over (its debt paid).
   const Nanos limit = effective(timeout);
-  if (!wait || *wait > limit) {
-    sleep(limit);
+  if (!wait || *wait - debt > limit) {
+    sleep(debt + limit);
     std::lock_guard lock(mutex_);
     ++counters_.in_timeouts;
     return unexpected(UsbError::timeout);
   }
-  sleep(std::max(*wait, timing_.bulk_in));
+  sleep(std::max(*wait, debt + timing_.bulk_in));
   std::lock_guard lock(mutex_);
   if (!plugged_ || bootloader_) return unexpected(UsbError::no_device);
   if (!answer_) {

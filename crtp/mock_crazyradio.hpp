@@ -8,7 +8,8 @@
 // Radio packets go to a RadioMedium.
 //
 // Timing: every transfer sleeps on the Clock (a SimulatedClock moves, a SteadyClock
-// sleeps): control transfers and the bulk OUT and IN halves cost fixed times, and each
+// sleeps): control transfers and the bulk OUT and IN halves cost fixed times (a bulk OUT's
+// time is paid by the next transfer, so an exchange is one sleep), and each
 // retransmission the retry delay (ARD) plus any latency the addressed Crazyflie injects.
 // An answer is ready only when its air time is over: an IN read that gives up earlier
 // times out, and the late answer waits for the next read.
@@ -206,6 +207,8 @@ class MockCrazyradio final : public UsbDevice {
   void power_on_locked();
   Nanos retry_delay_locked() const;
   Nanos effective(UsbTimeout t) const;
+  // The time a bulk OUT still owes (0 when it is over); clears it.
+  Nanos take_debt_locked();
   void sleep(Nanos d);
 
   const MockRadioFeatures features_;
@@ -220,6 +223,8 @@ class MockCrazyradio final : public UsbDevice {
   std::array<std::uint8_t, 5> ep0_{};  // PA: a short address write keeps the old tail
   std::optional<Answer> answer_;
   Nanos radio_busy_until_{0};
+  Nanos debt_until_{0};    // a bulk OUT's time, paid by the next transfer's sleep
+  Nanos answer_delay_{0};  // while an OUT is handled: its answer is ready this much later
   std::vector<std::uint8_t> scan_result_;
   bool plugged_ = true;
   bool bootloader_ = false;
