@@ -10,6 +10,7 @@ add_library(flockd_daemon STATIC
   # the mission state machine and the VC's time scaling
   vc_clock.cpp
   mission.cpp
+  reshape_planner.cpp
   # the station: radios, links, telemetry, the tick; recording and lateness
   station.cpp
   reference_setpoint.cpp

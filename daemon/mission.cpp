@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 
 #include "formation/hermite.hpp"
@@ -104,6 +105,10 @@ constexpr int kPhaseCandidates = 12;
 constexpr double kMaxReshape_s = 6.0;
 // After a keep-out expires, the deferred reshape waits this much more.
 constexpr double kDeferredReshapeDelay_s = 0.1;
+// A drone landing alone after its link came back: its motion checked against the others'
+// plans every this much, and the waits before its descent tried, shortest first.
+constexpr double kDescentSample_s = 0.05;
+constexpr double kDescentWaits_s[] = {0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0};
 
 std::string seconds(double s) {
   char buf[32];
@@ -223,8 +228,9 @@ std::size_t Mission::airborne_count() const {
 }
 
 SlotState Mission::member_slot(std::size_t k, double t) const {
-  if (transition_active_) return transition_.sample(k, t);
-  return slots_[k];
+  const std::size_t s = slot_of_[k];
+  if (transition_active_) return transition_.sample(s, t);
+  return slots_[s];
 }
 
 // ---- Start-up ----
@@ -275,7 +281,8 @@ CommandResult Mission::takeoff(double t) {
                              std::to_string(config_.mission.min_drones)});
   }
   if (state_ == MissionState::landed) clock_ = VcClock(configured_trajectory_, t);
-  members_ = flyers;
+  set_members(flyers);
+  pending_.reset();
   transition_active_ = false;
   slots_.clear();
   descending_ = false;
@@ -322,6 +329,7 @@ CommandResult Mission::go(double t, std::optional<formation::VcTrajectory> traje
     }
     clock_ = VcClock(std::make_shared<const formation::VcTrajectory>(std::move(*trajectory)), t);
     clock_.run(t);
+    refresh_pending(t);
     set_state(t, MissionState::flying, "new trajectory");
     return "flying a new trajectory of " + seconds(clock_.trajectory().duration()) + " s";
   }
@@ -333,6 +341,7 @@ CommandResult Mission::go(double t, std::optional<formation::VcTrajectory> traje
   } else {
     clock_.ramp_to(t, 1.0);
   }
+  refresh_pending(t);
   set_state(t, MissionState::flying);
   return std::string("flying");
 }
@@ -340,6 +349,7 @@ CommandResult Mission::go(double t, std::optional<formation::VcTrajectory> traje
 CommandResult Mission::pause(double t) {
   if (state_ != MissionState::flying) return unexpected(invalid_state(state_, "pause only flying"));
   clock_.ramp_to(t, 0.0);
+  refresh_pending(t);
   set_state(t, MissionState::holding, "paused");
   return "pausing over " + seconds(clock_.ramp_duration()) + " s";
 }
@@ -353,6 +363,7 @@ CommandResult Mission::resume(double t) {
   }
   if (clock_.tau(t) <= 0.0) return go(t);
   clock_.ramp_to(t, 1.0);
+  refresh_pending(t);
   set_state(t, MissionState::flying, "resumed");
   return std::string("resuming");
 }
@@ -505,7 +516,8 @@ CommandResult Mission::estop(double t, std::optional<std::string_view> name) {
     if (d.present) d.role = DroneRole::estopped;
     d.solo.clear();
   }
-  members_.clear();
+  set_members({});
+  pending_.reset();
   transition_active_ = false;
   event(t, "estop", "", "emergency stop: all drones");
   set_state(t, MissionState::emergency, "emergency stop");
@@ -546,8 +558,9 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
     if (config_.health.on_link_back == config::LostPolicy::land) {
       d.role = DroneRole::solo;
       d.reference = at_rest(d.position.value_or(d.reference.position), d.reference.yaw);
-      start_solo_descent(t, i, false);
+      d.solo.clear();
       event(t, "link_back", d.name, "link back: landing it (not rejoining the formation)");
+      start_clear_descent(t, i);
     } else {
       d.role = DroneRole::stopping;
       d.stop_ticks = 0;
@@ -562,19 +575,39 @@ bool Mission::reshape(double t, std::vector<std::size_t> members, const formatio
                       std::vector<formation::KeepOut> keep_outs, std::string_view why,
                       std::string* error, ReshapeKind kind) {
   if (!formation_phase()) {
-    members_ = std::move(members);
+    set_members(std::move(members));
     return true;
   }
   if (members.empty()) {
-    members_.clear();
+    set_members({});
     transition_active_ = false;
     slots_.clear();
+    pending_.reset();
     return true;
   }
+  const ReshapeJob job = make_job(t, members, shape, std::move(keep_outs), kind);
+  ReshapeOutcome outcome = plan_reshape(job);
+  if (!outcome.plan) {
+    if (error) *error = outcome.plan.error();
+    event(t, "reshape_failed", "", std::string(why) + ": " + outcome.plan.error());
+    return false;
+  }
+  // This plan starts from where the members are now: one still being planned is stale.
+  pending_.reset();
+  install(t, std::move(members), std::move(*outcome.plan), why, outcome.planning_s);
+  return true;
+}
+
+ReshapeJob Mission::make_job(double t_start, const std::vector<std::size_t>& members,
+                             const formation::ShapeSpec& shape,
+                             std::vector<formation::KeepOut> keep_outs, ReshapeKind kind) {
+  const double t = t_start;
   const VcState vc = clock_.state(t);
-  formation::TransitionRequest req;
+  ReshapeJob job;
+  formation::TransitionRequest& req = job.request;
   req.d_min = config_.formation.limits.d_min;
   req.t_start = t;
+  job.t_start = t;
   // Every keep-out still in force (earlier lost drones too), and every drone flying
   // outside the formation, which the slots must not cross while they move.
   for (const auto& k : keep_outs) keep_outs_.push_back({k, keep_out_owner_});
@@ -591,16 +624,21 @@ bool Mission::reshape(double t, std::vector<std::size_t> members, const formatio
     const Drone& d = drones_[i];
     if (d.role != DroneRole::solo) continue;
     if (std::find(members.begin(), members.end(), i) != members.end()) continue;
+    // Where it is and where it is going (a descent: the whole column, a sphere every
+    // keep-out radius along it).
     const Reference r = solo_reference(d, t);
     const Vec3 end = d.solo.empty() ? r.position : d.solo.back().to.position;
-    req.keep_outs.push_back(formation::KeepOut{r.position, config_.mission.keep_out_radius});
-    if ((end - r.position).norm() > 1e-6) {
-      req.keep_outs.push_back(formation::KeepOut{end, config_.mission.keep_out_radius});
+    const double radius = config_.mission.keep_out_radius;
+    const int steps = static_cast<int>(std::ceil((end - r.position).norm() / radius));
+    for (int k = 0; k <= steps; ++k) {
+      const double u = steps == 0 ? 0.0 : static_cast<double>(k) / steps;
+      req.keep_outs.push_back(formation::KeepOut{r.position + u * (end - r.position), radius});
     }
   }
   for (std::size_t i : members) {
     const auto k = std::find(members_.begin(), members_.end(), i);
     if (k != members_.end() && (transition_active_ || !slots_.empty())) {
+      // Where the plan it is on puts it at t_start (later than now for a plan off the tick).
       req.from.push_back(member_slot(static_cast<std::size_t>(k - members_.begin()), t));
     } else {
       req.from.push_back(slot_state_from_world(vc, drones_[i].reference));
@@ -609,123 +647,139 @@ bool Mission::reshape(double t, std::vector<std::size_t> members, const formatio
   if (!req.keep_outs.empty()) {
     req.vc_at = [c = clock_](double tt) { return c.state(tt); };
   }
-  formation::TransitionLimits limits = config_.mission.transition;
+  job.limits = config_.mission.transition;
   if (kind == ReshapeKind::assembly) {
     // The setup phase is not urgent: no faster than the VC itself may move.
-    limits.max_relative_speed =
-        std::min(limits.max_relative_speed, config_.trajectory.limits.max_speed);
-    limits.max_relative_accel =
-        std::min(limits.max_relative_accel, config_.trajectory.limits.max_accel);
+    job.limits.max_relative_speed =
+        std::min(job.limits.max_relative_speed, config_.trajectory.limits.max_speed);
+    job.limits.max_relative_accel =
+        std::min(job.limits.max_relative_accel, config_.trajectory.limits.max_accel);
   }
+  if (kind == ReshapeKind::in_flight) {
+    // A reshape in flight that needs longer than this is worse than holding the slots and
+    // reshaping once the keep-out is gone; it also bounds the planner's work.
+    job.limits.max_duration = std::min(job.limits.max_duration, kMaxReshape_s);
+  }
+  job.shape = shape;
+  job.formation_limits = config_.formation.limits;
   // A polygon may come out rotated: around a keep-out, the rotation whose transition is
   // shortest (often one that keeps the survivors clear of the lost drone without a detour)
   // beats the fixed orientation with a lengthened plan. Other shapes keep their orientation
   // to the path (a line abreast must not become a column).
-  if (kind == ReshapeKind::in_flight) {
-    // A reshape in flight that needs longer than this is worse than holding the slots and
-    // reshaping once the keep-out is gone; it also bounds the planner's work in the tick.
-    limits.max_duration = std::min(limits.max_duration, kMaxReshape_s);
-  }
-  std::vector<double> phases{0.0};
+  job.phases = {0.0};
   if (shape.kind == formation::ShapeKind::polygon && !req.keep_outs.empty() && members.size() > 1) {
     const double sector = 2.0 * formation::kPi / static_cast<double>(members.size());
     const int candidates = members.size() <= 16 ? kPhaseCandidates : 4;
-    for (int k = 1; k < candidates; ++k) phases.push_back(sector * k / candidates);
+    for (int k = 1; k < candidates; ++k) job.phases.push_back(sector * k / candidates);
   }
-  std::optional<formation::Transition> best;
-  std::string last_error;
-  for (const double phase : phases) {
-    formation::ShapeSpec spec = shape;
-    spec.phase += phase;
-    const formation::FormationShape fs(spec, config_.formation.limits);
-    auto slots = fs.slots(members.size());
-    if (!slots) {
-      last_error = slots.error().message;
-      continue;
-    }
-    req.to = std::move(*slots);
-    // Only a faster plan could replace the best so far: the planner gives up sooner.
-    formation::TransitionLimits candidate_limits = limits;
-    if (best) candidate_limits.max_duration = std::max(0.1, best->duration() - 0.05);
-    auto planned = formation::plan_transition(req, candidate_limits);
-    if (!planned) {
-      last_error = planned.error();
-      continue;
-    }
-    // Prefer the unrotated shape unless a rotation is clearly faster.
-    if (!best || planned->duration() < best->duration() - 0.05) best = std::move(*planned);
-  }
-  if (!best) {
-    if (error) *error = last_error;
-    event(t, "reshape_failed", "", std::string(why) + ": " + last_error);
-    return false;
-  }
-  auto planned = std::move(best);
-  transition_ = std::move(*planned);
+  return job;
+}
+
+void Mission::install(double t, std::vector<std::size_t> members, formation::Transition transition,
+                      std::string_view why, double planning_s) {
+  transition_ = std::move(transition);
   transition_active_ = true;
-  members_ = std::move(members);
+  set_members(std::move(members));
   slots_.clear();
-  for (const auto& s : transition_.targets()) slots_.push_back(SlotState::at_rest(s));
+  for (const auto& sl : transition_.targets()) slots_.push_back(SlotState::at_rest(sl));
+  char planned[48];
+  std::snprintf(planned, sizeof planned, ", planned in %.1f ms", planning_s * 1e3);
   event(t, "reshape_started", "",
         std::string(why) + ": " + std::to_string(members_.size()) + " drones, " +
-            std::string(formation::to_string(transition_.strategy())),
+            std::string(formation::to_string(transition_.strategy())) + planned,
         transition_.duration());
-  return true;
+}
+
+void Mission::set_members(std::vector<std::size_t> members) {
+  members_ = std::move(members);
+  slot_of_.resize(members_.size());
+  for (std::size_t k = 0; k < slot_of_.size(); ++k) slot_of_[k] = k;
+}
+
+void Mission::request_reshape(double t, std::vector<formation::KeepOut> keep_outs, std::string why,
+                              bool last_try, double retry_at, double ahead) {
+  PendingReshape p;
+  // Ticks may run ahead of the events' time (stream.lookahead_s): begin after both.
+  const double t_start = std::max(t, last_tick_t_) + ahead;
+  p.job = make_job(t_start, members_, shape_, std::move(keep_outs), ReshapeKind::in_flight);
+  p.job.id = next_job_id_++;
+  p.members = members_;
+  p.why = std::move(why);
+  p.last_try = last_try;
+  p.retry_at = retry_at;
+  pending_ = std::move(p);
+}
+
+void Mission::refresh_pending(double t) {
+  if (!pending_) return;
+  PendingReshape p = std::move(*pending_);
+  pending_.reset();
+  request_reshape(t, {}, std::move(p.why), p.last_try, p.retry_at);
+}
+
+std::optional<ReshapeJob> Mission::take_reshape_job() {
+  if (!pending_ || pending_->taken || pending_->outcome) return std::nullopt;
+  pending_->taken = true;
+  return pending_->job;
+}
+
+void Mission::reshape_planned(double t, ReshapeOutcome outcome) {
+  if (!pending_ || outcome.id != pending_->job.id) return;  // superseded
+  pending_->outcome = std::move(outcome);
+  if (t >= pending_->job.t_start) apply_pending(t);
+}
+
+void Mission::apply_pending(double t) {
+  PendingReshape p = std::move(*pending_);
+  pending_.reset();
+  if (!formation_phase() || descending_ || p.members != members_) return;
+  ReshapeOutcome& o = *p.outcome;
+  const double late = t - p.job.t_start;
+  if (!o.plan) {
+    event(t, "reshape_failed", "", p.why + ": " + o.plan.error());
+    if (p.last_try) {
+      abandon_formation(t, "no reshape: " + o.plan.error());
+      return;
+    }
+    // No safe plan around the keep-out now. The others are clear of each other on the
+    // plan they are on: they go on along it (a hole where the lost drone was) and reshape
+    // once the lost drone is down and its keep-out gone.
+    pending_reshape_at_ = std::max(p.retry_at, t);
+    event(t, "reshape_deferred", "",
+          "holding slots until t = " + seconds(pending_reshape_at_) + ": " + o.plan.error());
+    return;
+  }
+  if (late > kLatePlanAccept_s) {
+    // The members went on along their old plan meanwhile: plan again from where that puts
+    // them, further ahead by what this plan took.
+    event(t, "reshape_replanned", "",
+          p.why + ": the plan came " + seconds(late) + " s after its start (planning took " +
+              seconds(o.planning_s) + " s)");
+    request_reshape(t, {}, std::move(p.why), p.last_try, p.retry_at,
+                    std::max(kPlanAhead_s, 2.0 * o.planning_s));
+    return;
+  }
+  install(t, std::move(p.members), std::move(*o.plan), p.why, o.planning_s);
 }
 
 void Mission::remove_member(double t, std::size_t drone, std::optional<formation::KeepOut> keep_out,
                             std::string_view why) {
   const auto k = std::find(members_.begin(), members_.end(), drone);
   if (k == members_.end()) return;
-  auto members = members_;
-  members.erase(members.begin() + (k - members_.begin()));
+  // The others go on along the plan they are on (it keeps them clear of each other) until
+  // the reshape, planned off the tick, begins.
+  const auto index = k - members_.begin();
+  members_.erase(k);
+  slot_of_.erase(slot_of_.begin() + index);
   event(t, "detach", drones_[drone].name, std::string(why));
-  std::vector<formation::KeepOut> kos;
-  if (keep_out) kos.push_back(*keep_out);
   keep_out_owner_ = drone;
-  std::string error;
-  if (!formation_phase()) {
-    members_ = std::move(members);
-  } else if (!reshape(t, members, shape_, kos, why, &error)) {
-    // No safe plan around the keep-out now. The others are clear of each other on their
-    // slots: they hold them (a hole where the lost drone was) and reshape once the lost
-    // drone is down and its keep-out gone.
-    if (hold_slots(t, members)) {
-      pending_reshape_at_ = (keep_out ? keep_out->until : t) + kDeferredReshapeDelay_s;
-      event(t, "reshape_deferred", "",
-            "holding slots until t = " + seconds(pending_reshape_at_) + ": " + error);
-    } else {
-      abandon_formation(t, "no reshape: " + error);
-      return;
-    }
+  if (formation_phase() && !descending_ && !members_.empty()) {
+    std::vector<formation::KeepOut> kos;
+    if (keep_out) kos.push_back(*keep_out);
+    request_reshape(t, std::move(kos), std::string(why), false,
+                    (keep_out ? keep_out->until : t) + kDeferredReshapeDelay_s);
   }
   check_min_drones(t);
-}
-
-bool Mission::hold_slots(double t, const std::vector<std::size_t>& members) {
-  // Each remaining member goes on to the slot it was heading for (or stays on its own).
-  formation::TransitionRequest req;
-  req.d_min = config_.formation.limits.d_min;
-  req.t_start = t;
-  for (std::size_t i : members) {
-    const auto k = std::find(members_.begin(), members_.end(), i);
-    if (k == members_.end()) return false;
-    const auto index = static_cast<std::size_t>(k - members_.begin());
-    if (index >= slots_.size()) return false;
-    req.from.push_back(member_slot(index, t));
-    formation::Slot target;
-    target.offset = slots_[index].offset;
-    target.yaw = slots_[index].yaw;
-    req.to.push_back(target);
-  }
-  auto planned = formation::plan_transition(req, config_.mission.transition);
-  if (!planned) return false;
-  transition_ = std::move(*planned);
-  transition_active_ = true;
-  members_ = members;
-  slots_.clear();
-  for (const auto& sl : transition_.targets()) slots_.push_back(SlotState::at_rest(sl));
-  return true;
 }
 
 void Mission::abandon_formation(double t, std::string_view why) {
@@ -735,7 +789,8 @@ void Mission::abandon_formation(double t, std::string_view why) {
     d.role = DroneRole::solo;
     d.solo.clear();
   }
-  members_.clear();
+  set_members({});
+  pending_.reset();
   slots_.clear();
   transition_active_ = false;
   descending_ = true;
@@ -802,7 +857,8 @@ void Mission::start_solo_descent(double t, std::size_t i, bool from_current) {
   Drone& d = drones_[i];
   if (from_current) start_solo_brake(t, i);
   d.role = DroneRole::solo;
-  const double t0 = d.solo.empty() ? t : d.solo.back().t0 + d.solo.back().duration;
+  // After what it is doing, never in the past (a finished queue ends before t).
+  const double t0 = d.solo.empty() ? t : std::max(t, d.solo.back().t0 + d.solo.back().duration);
   const Reference top = d.solo.empty() ? d.reference : d.solo.back().to;
   SoloMotion m;
   m.t0 = t0;
@@ -813,12 +869,132 @@ void Mission::start_solo_descent(double t, std::size_t i, bool from_current) {
   d.solo.push_back(m);
 }
 
+std::optional<Vec3> Mission::predicted_position(std::size_t j, double t) const {
+  const Drone& d = drones_[j];
+  if (d.role == DroneRole::solo) return solo_reference(d, t).position;
+  if (d.role != DroneRole::member) return std::nullopt;
+  const auto k = std::find(members_.begin(), members_.end(), j);
+  if (k == members_.end() || !formation_phase() || (!transition_active_ && slots_.empty())) {
+    return d.reference.position;  // climbing or at rest: where it was last sent
+  }
+  return formation::reference_for(clock_.state(t),
+                                  member_slot(static_cast<std::size_t>(k - members_.begin()), t))
+      .position;
+}
+
+double Mission::closest_approach(std::size_t i, const std::vector<SoloMotion>& plan,
+                                 double t0) const {
+  Drone probe;
+  probe.solo = plan;
+  const double t1 = plan.back().t0 + plan.back().duration;
+  double closest = std::numeric_limits<double>::infinity();
+  // Sampled finer than anyone moves a tenth of the clearance (2 m/s for 25 ms: 5 cm).
+  for (double tt = t0; tt <= t1 + kDescentSample_s; tt += kDescentSample_s) {
+    const Vec3 p = solo_reference(probe, tt).position;
+    for (std::size_t j = 0; j < drones_.size(); ++j) {
+      if (j == i) continue;
+      if (const auto q = predicted_position(j, tt)) closest = std::min(closest, (*q - p).norm());
+    }
+  }
+  return closest;
+}
+
+void Mission::start_clear_descent(double t, std::size_t i) {
+  Drone& d = drones_[i];
+  const Reference now = solo_reference(d, t);
+  const Reference here = at_rest(now.position, now.yaw);
+  const double clearance =
+      std::max(config_.mission.keep_out_radius, config_.formation.limits.d_min);
+  // Up above everybody else (as a detached drone), for the plans that wait up there.
+  double top_z = here.position.z();
+  for (std::size_t j = 0; j < drones_.size(); ++j) {
+    if (j == i) continue;
+    if (const auto q = predicted_position(j, t)) top_z = std::max(top_z, q->z());
+  }
+  const double climb =
+      top_z - here.position.z() + config_.mission.keep_out_radius + config_.formation.limits.d_min;
+  const double rise_speed =
+      std::max(config_.mission.takeoff_speed, config_.mission.transition.max_relative_speed);
+  auto make_plan = [&](double up, double wait) {
+    std::vector<SoloMotion> plan;
+    Reference top = here;
+    double at = t;
+    if (up > 0.0) {
+      SoloMotion rise;
+      rise.t0 = at;
+      rise.from = top;
+      rise.to = top;
+      rise.to.position.z() += up;
+      rise.duration = vertical_duration(up, rise_speed);
+      plan.push_back(rise);
+      top = rise.to;
+      at += rise.duration;
+    }
+    if (wait > 0.0) {
+      SoloMotion hold;
+      hold.t0 = at;
+      hold.duration = wait;
+      hold.from = hold.to = top;
+      plan.push_back(hold);
+      at += wait;
+    }
+    SoloMotion down;
+    down.t0 = at;
+    down.from = top;
+    down.to = at_rest({top.position.x(), top.position.y(), d.ground.z()}, top.yaw);
+    down.duration = vertical_duration(top.position.z() - d.ground.z(), config_.mission.land_speed);
+    plan.push_back(down);
+    return plan;
+  };
+  // Straight down now, else after waiting where it is, else up out of the way first:
+  // the first whose whole motion keeps clear of every other drone on its plan.
+  std::vector<SoloMotion> chosen;
+  double chosen_closest = -1.0;
+  bool clear = false;
+  for (const double up : {0.0, climb}) {
+    for (const double wait : kDescentWaits_s) {
+      auto plan = make_plan(up, wait);
+      const double closest = closest_approach(i, plan, t);
+      if (closest > chosen_closest) {
+        chosen = std::move(plan);
+        chosen_closest = closest;
+      }
+      if (closest >= clearance) {
+        clear = true;
+        break;
+      }
+    }
+    if (clear) break;
+  }
+  d.solo = std::move(chosen);
+  d.reference = here;
+  if (d.solo.size() == 1) return;  // straight down
+  const double waited = d.solo.back().t0 - t;
+  const std::string how = (d.solo.front().to.position.z() > here.position.z() + 1e-9
+                               ? "up " + seconds(climb) + " m, then "
+                               : std::string()) +
+                          "down after " + seconds(waited) + " s";
+  if (clear) {
+    event(t, "descent_waiting", d.name, "the formation is in the way of its descent: " + how);
+  } else {
+    event(t, "descent_unsafe", d.name,
+          "no way down keeps " + seconds(clearance) + " m from the others; the best (" + how +
+              ") comes within " + seconds(chosen_closest) + " m");
+  }
+}
+
 void Mission::start_landing(double t, std::string_view why) {
   if (state_ == MissionState::landing) return;
   const bool in_formation = formation_phase();
+  // The formation brakes on the plan it is on; a reshape not yet begun is dropped.
+  pending_.reset();
   set_state(t, MissionState::landing, std::string(why));
   for (std::size_t i = 0; i < drones_.size(); ++i) {
-    if (drones_[i].role == DroneRole::solo) start_solo_descent(t, i, true);
+    // One already on its way down (planned clear of the formation) goes on with it.
+    const Drone& d = drones_[i];
+    const bool landing_already =
+        !d.solo.empty() && d.solo.back().to.position.z() <= d.ground.z() + 1e-9;
+    if (d.role == DroneRole::solo && !landing_already) start_solo_descent(t, i, true);
   }
   if (in_formation) {
     // The formation brakes rigidly along the VC's path first, then every drone descends.
@@ -868,7 +1044,8 @@ void Mission::begin_descent_of_members(double t) {
     start_solo_descent(t, i, false);
     landed_at.emplace_back(i, d.solo.back().t0 + d.solo.back().duration);
   }
-  members_.clear();
+  set_members({});
+  pending_.reset();
   transition_active_ = false;
   slots_.clear();
   descending_ = true;
@@ -877,6 +1054,7 @@ void Mission::begin_descent_of_members(double t) {
 // ---- The tick ----
 
 void Mission::tick(double t, std::span<DroneOutput> out) {
+  last_tick_t_ = std::max(last_tick_t_, t);
   // Phases that end by time.
   if (transition_active_ && t >= transition_.t_end()) {
     transition_active_ = false;
@@ -887,11 +1065,13 @@ void Mission::tick(double t, std::span<DroneOutput> out) {
   if (pending_reshape_at_ >= 0.0 && t >= pending_reshape_at_) {
     pending_reshape_at_ = -1.0;
     if (formation_phase() && state_ != MissionState::landing && !members_.empty()) {
-      std::string error;
-      if (!reshape(t, members_, shape_, {}, "deferred reshape", &error)) {
-        abandon_formation(t, "no reshape: " + error);
-      }
+      request_reshape(t, {}, "deferred reshape", true, -1.0);
     }
+  }
+  if (pending_ && t >= pending_->job.t_start) {
+    // Nobody took it to plan elsewhere: plan it now (simulated clock, tests).
+    if (!pending_->taken && !pending_->outcome) pending_->outcome = plan_reshape(pending_->job);
+    if (pending_->outcome) apply_pending(t);
   }
   switch (state_) {
     case MissionState::taking_off:

@@ -11,9 +11,12 @@
 // member's reference as P_i(t) = sigma_VC(t) * G_i(t): the VC from a VcClock, G_i from the
 // current slot transition (assembly or reshape) or the static slots. A member whose link
 // goes LOST leaves the formation at once and the others reshape from where they are, with a
-// keep-out around the lost drone, while the VC keeps moving.
+// keep-out around the lost drone, while the VC keeps moving. Such a reshape is planned off
+// the tick (reshape_planner.hpp): it begins kPlanAhead_s after the event, and until then
+// the others go on along the plan they had.
 
 #include <cstddef>
+#include <cstdint>
 #include <optional>
 #include <span>
 #include <string>
@@ -23,6 +26,7 @@
 #include "base/result.hpp"
 #include "config/flight_config.hpp"
 #include "crtp/link_health.hpp"
+#include "daemon/reshape_planner.hpp"
 #include "daemon/vc_clock.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/references.hpp"
@@ -96,7 +100,9 @@ class Mission {
   std::optional<std::size_t> find(std::string_view name) const;
   const std::vector<std::size_t>& members() const { return members_; }
   const formation::ShapeSpec& shape() const { return shape_; }
-  bool reshaping(double t) const { return transition_active_ && t < transition_.t_end(); }
+  bool reshaping(double t) const {
+    return pending_.has_value() || (transition_active_ && t < transition_.t_end());
+  }
   formation::VcState vc(double t) const;
   double trajectory_progress(double t) const;  // tau / duration
 
@@ -132,6 +138,18 @@ class Mission {
   void tick(double t, std::span<DroneOutput> out);
   std::vector<MissionEvent> take_events();
 
+  // ---- Reshapes planned off the tick ----
+  // How far after its event a reshape begins: the planner's time budget.
+  static constexpr double kPlanAhead_s = 0.05;
+  // A plan that arrives this much after its start is still taken (the members left the
+  // plan they were on at most ~a*t^2 ago, a centimetre); a later one is planned again.
+  static constexpr double kLatePlanAccept_s = 0.1;
+  // The reshape waiting to be planned, once (the caller plans it on a ReshapeWorker and
+  // gives the outcome to reshape_planned). One nobody takes is planned inline by the tick
+  // that reaches its start: deterministic on a simulated clock.
+  std::optional<ReshapeJob> take_reshape_job();
+  void reshape_planned(double t, ReshapeOutcome outcome);
+
   // The time of the current state's start; the VC time scaling.
   double state_since() const { return state_since_; }
   const VcClock& vc_clock() const { return clock_; }
@@ -164,19 +182,41 @@ class Mission {
   // The setup phase moves no faster than the VC may; a reshape in flight is bounded in
   // duration (beyond it, holding the slots is better).
   enum class ReshapeKind { assembly, in_flight };
-  // Plans the formation for `members` from their current references (t), with keep-outs.
+  // Plans the formation for `members` from their current references (t), with keep-outs,
+  // now (commands, whose reply says whether it can be done).
   bool reshape(double t, std::vector<std::size_t> members, const formation::ShapeSpec& shape,
                std::vector<formation::KeepOut> keep_outs, std::string_view why,
                std::string* error = nullptr, ReshapeKind kind = ReshapeKind::in_flight);
+  // Everything the planner needs for a reshape of `members` beginning at t_start, from the
+  // slot states they will have then. Records the new keep-outs.
+  ReshapeJob make_job(double t_start, const std::vector<std::size_t>& members,
+                      const formation::ShapeSpec& shape, std::vector<formation::KeepOut> keep_outs,
+                      ReshapeKind kind);
+  void install(double t, std::vector<std::size_t> members, formation::Transition transition,
+               std::string_view why, double planning_s);
+  // A reshape of the current members, planned off the tick, beginning `ahead` after t.
+  // Failing: reshape again at retry_at (or, if `last_try`, land everyone).
+  void request_reshape(double t, std::vector<formation::KeepOut> keep_outs, std::string why,
+                       bool last_try, double retry_at, double ahead = kPlanAhead_s);
+  void apply_pending(double t);
+  // The formation's commands changed what a pending plan assumed (the VC's motion).
+  void refresh_pending(double t);
+  void set_members(std::vector<std::size_t> members);
   void remove_member(double t, std::size_t drone, std::optional<formation::KeepOut> keep_out,
                      std::string_view why);
   void start_solo_brake(double t, std::size_t drone);
   void start_solo_descent(double t, std::size_t drone, bool from_current);
+  // A landing alone that crosses nobody: straight down if every other airborne drone (the
+  // formation on its plan, solo drones on theirs) stays clear of it; else after a wait where
+  // it is, or up out of the formation's way first (the first such plan that is clear).
+  void start_clear_descent(double t, std::size_t drone);
+  // The closest drone i on `plan` (from t0 to its end) comes to any other on its own plan.
+  double closest_approach(std::size_t i, const std::vector<SoloMotion>& plan, double t0) const;
+  // Where drone j will be at t, on the plan it is on now (members and solo drones).
+  std::optional<formation::Vec3> predicted_position(std::size_t j, double t) const;
   void start_landing(double t, std::string_view why);
   void begin_descent_of_members(double t);
   void check_min_drones(double t);
-  // The remaining members go on to the slots they had; false if even that is unsafe.
-  bool hold_slots(double t, const std::vector<std::size_t>& members);
   // Every member on its own, then land all.
   void abandon_formation(double t, std::string_view why);
   bool formation_phase() const;
@@ -190,8 +230,10 @@ class Mission {
   double state_since_ = 0.0;
   formation::ShapeSpec shape_;
   VcClock clock_;
-  // Formation members in slot order; the transition's drone k is members_[k].
+  // Formation members; members_[k] follows the transition's (or slots_') drone slot_of_[k]
+  // (the identity, until a member leaves and the others go on along the plan they had).
   std::vector<std::size_t> members_;
+  std::vector<std::size_t> slot_of_;
   formation::Transition transition_;
   bool transition_active_ = false;
   std::vector<formation::SlotState> slots_;  // per member, at rest: the transition's targets
@@ -207,6 +249,18 @@ class Mission {
   };
   std::vector<OwnedKeepOut> keep_outs_;  // neighbourhoods still in force
   std::size_t keep_out_owner_ = 0;       // of the keep-outs reshape() is given
+  struct PendingReshape {
+    ReshapeJob job;
+    std::vector<std::size_t> members;
+    std::string why;
+    bool last_try = false;
+    double retry_at = -1.0;
+    bool taken = false;
+    std::optional<ReshapeOutcome> outcome;
+  };
+  std::optional<PendingReshape> pending_;
+  std::uint64_t next_job_id_ = 1;
+  double last_tick_t_ = 0.0;
 };
 
 }  // namespace flockd::daemon

@@ -176,6 +176,7 @@ void Station::start() {
   connect_deadline_ = config_.mission.connect_timeout_s;
   if (!options_.simulated_clock) {
     for (auto* r : radio_list_) r->start();
+    planner_ = std::make_unique<ReshapeWorker>();
   }
   for (auto& dl : links_) {
     if (dl.telemetry) dl.telemetry->start(clock_->now());
@@ -312,6 +313,12 @@ void Station::handle_mission_events() {
   }
 }
 
+void Station::exchange_reshape_jobs(double t) {
+  if (!planner_) return;
+  while (auto outcome = planner_->poll()) mission_.reshape_planned(t, std::move(*outcome));
+  if (auto job = mission_.take_reshape_job()) planner_->submit(std::move(*job));
+}
+
 void Station::tick(Nanos deadline, Nanos now) {
   const auto wall_start = std::chrono::steady_clock::now();
   const double t = mission_time(deadline);
@@ -345,6 +352,7 @@ void Station::tick(Nanos deadline, Nanos now) {
     }
   }
   const double ts = t + config_.stream.lookahead_s;
+  exchange_reshape_jobs(ts);
   mission_.tick(ts, outputs_);
   stream(now);
   handle_mission_events();
@@ -677,7 +685,7 @@ json Station::stream_json() const {
            {{"p50", ms(lateness_.percentile(0.5))},
             {"p99", ms(lateness_.percentile(0.99))},
             {"max", ms(lateness_.max())}}},
-          // What a tick costs in wall time: planning a reshape happens inside one.
+          // What a tick costs in wall time (in real time reshapes are planned elsewhere).
           {"tick_cost_ms",
            {{"p50", ms(tick_cost_.percentile(0.5))},
             {"p99", ms(tick_cost_.percentile(0.99))},

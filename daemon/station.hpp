@@ -30,6 +30,7 @@
 #include "crtp/radio_scheduler.hpp"
 #include "daemon/mission.hpp"
 #include "daemon/recorder.hpp"
+#include "daemon/reshape_planner.hpp"
 #include "daemon/tick_stats.hpp"
 #include "formation/reynolds_metrics.hpp"
 
@@ -139,6 +140,8 @@ class Station {
   Result<void> build();
   void emit(nlohmann::json event);
   void handle_mission_events();
+  // Outcomes from the planner to the mission, and its new job to the planner.
+  void exchange_reshape_jobs(double t);
   void poll_radios(double t);
   void stream(Nanos now);
   void sample_metrics(double t);
@@ -160,6 +163,9 @@ class Station {
   std::unique_ptr<crtp::TocCache> toc_cache_;
   std::vector<DroneLink> links_;
   Mission mission_;
+  // Real time: reshapes are planned on this thread, never in a tick. Simulated clock: the
+  // mission plans them inline, so batch runs stay deterministic.
+  std::unique_ptr<ReshapeWorker> planner_;
   std::unique_ptr<Recorder> recorder_;
   std::function<void(const nlohmann::json&)> sink_;
 

@@ -108,6 +108,19 @@ struct Flight {
     tick();
   }
   void connect_all() { connect(std::vector<bool>(n(), true)); }
+  // Connected, in formation and `s` seconds along the path.
+  void cruise(double s) {
+    connect_all();
+    to_flying();
+    run_for(s);
+  }
+  // No jump between ticks in the drones measured (a reference a drone can follow).
+  void check_continuous() const {
+    CHECK(max_dp < 0.04);
+    CHECK(max_dv < 0.06);
+  }
+  // Drone i's link LOST now, at its reference.
+  void lose(std::size_t i) { m.on_link(t(), i, crtp::LinkHealth::lost, out[i].reference.position); }
 
   void to_hovering() {
     REQUIRE(m.takeoff(t()));
@@ -478,6 +491,7 @@ TEST_SUITE("mission") {
       const double t_lost = f.t();
       const Vec3 where = f.out[lost].reference.position;
       const std::size_t events_before = f.events.size();
+      const std::size_t started_before = f.count("reshape_started");
       f.m.on_link(t_lost, lost, crtp::LinkHealth::degraded, where);
       f.m.on_link(t_lost, lost, crtp::LinkHealth::lost, where);
       f.collect();
@@ -487,9 +501,8 @@ TEST_SUITE("mission") {
       CHECK(f.m.state() == MissionState::flying);
       CHECK(f.count("lost", f.cfg.drones[lost].name) == 1);
       CHECK(f.count("detach", f.cfg.drones[lost].name) == 1);
-      const auto* started = f.last("reshape_started");
-      REQUIRE(started != nullptr);
-      CHECK(started->t == t_lost);
+      // Planned off the tick: it begins kPlanAhead_s later, at the first tick from then.
+      CHECK(f.count("reshape_started") == started_before);
       CHECK(f.events.size() > events_before);
       CHECK(f.m.reshaping(t_lost));
 
@@ -515,6 +528,10 @@ TEST_SUITE("mission") {
       CHECK(f.m.state() == MissionState::flying);
       CHECK(dmin >= 0.5);
       CHECK(clearance >= f.cfg.mission.keep_out_radius);
+      REQUIRE(f.count("reshape_started") == started_before + 1);
+      const double begun = f.last("reshape_started")->t;
+      CHECK(begun >= t_lost + daemon::Mission::kPlanAhead_s - 1e-9);
+      CHECK(begun <= t_lost + daemon::Mission::kPlanAhead_s + kDt + 1e-9);
       REQUIRE(completed_t > 0.0);  // the second reshape_completed (the first: the assembly)
       CHECK(completed_t - t_lost <= 1.5);
       CHECK_FALSE(f.m.reshaping(f.t()));
@@ -524,6 +541,173 @@ TEST_SUITE("mission") {
       CHECK(min_pair_distance(f.positions(rest)) == doctest::Approx(2.0).epsilon(1e-3));
       REQUIRE(f.run_until_state(MissionState::holding, 60.0));
       CHECK(f.out[lost].kind == DroneOutput::Kind::none);
+    }
+  }
+
+  TEST_CASE("a reshape planned elsewhere begins at its start; until then the others fly on") {
+    using daemon::Mission;
+    Flight f(load_ok(kSquare));  // the job taken and planned "on a worker"
+    Flight g(load_ok(kSquare));  // no loss: what the old plan does
+    Flight h(load_ok(kSquare));  // the same loss, the job left to the tick (inline)
+    for (Flight* x : {&f, &g, &h}) {
+      x->connect_all();
+      x->to_flying();
+      x->run_for(6.0);
+    }
+    const double t_lost = f.t();
+    const Vec3 where = f.out[1].reference.position;
+    f.m.on_link(t_lost, 1, crtp::LinkHealth::lost, where);
+    h.m.on_link(t_lost, 1, crtp::LinkHealth::lost, where);
+    auto job = f.m.take_reshape_job();
+    REQUIRE(job);
+    CHECK_FALSE(f.m.take_reshape_job());  // handed out once
+    CHECK(job->t_start == doctest::Approx(t_lost + Mission::kPlanAhead_s));
+    CHECK(job->request.t_start == job->t_start);
+    CHECK(job->request.from.size() == 3);
+    REQUIRE(job->request.keep_outs.size() == 1);
+    CHECK((job->request.keep_outs[0].center - where).norm() < 1e-12);
+    CHECK(job->phases.size() == 12);  // a polygon around a keep-out: rotations tried
+    const daemon::ReshapeOutcome outcome = daemon::plan_reshape(*job);
+    REQUIRE(outcome.plan);
+    CHECK(outcome.id == job->id);
+    CHECK(outcome.planning_s >= 0.0);
+    f.m.reshape_planned(f.t(), outcome);  // early: kept until its start
+    f.collect();
+    const std::size_t started = f.count("reshape_started");
+    f.continuity = {true, false, true, true};
+    const std::vector<std::size_t> rest{0, 2, 3};
+    double begun = -1.0;
+    for (int k = 0; k < 300; ++k) {
+      f.tick();
+      g.tick();
+      h.tick();
+      if (f.t() < job->t_start - 1e-9) {
+        // The old plan, exactly: the same references as the flight without the loss.
+        for (std::size_t i : rest) {
+          CHECK((f.out[i].reference.position - g.out[i].reference.position).norm() < 1e-12);
+        }
+        CHECK(f.count("reshape_started") == started);
+      } else if (begun < 0.0) {
+        REQUIRE(f.count("reshape_started") == started + 1);
+        begun = f.last("reshape_started")->t;
+      }
+      // The plan is the same whoever made it.
+      for (std::size_t i : rest) {
+        CHECK((f.out[i].reference.position - h.out[i].reference.position).norm() < 1e-12);
+      }
+      CHECK(min_pair_distance(f.positions(rest)) >= 0.5);
+    }
+    CHECK(begun == doctest::Approx(job->t_start).epsilon(1e-9));
+    CHECK(f.count("reshape_completed") == 2);
+    f.check_continuous();
+  }
+
+  TEST_CASE("a plan that comes too late is planned again, from where the old plan put them") {
+    using daemon::Mission;
+    Flight f(load_ok(kSquare));
+    f.cruise(6.0);
+    f.continuity = {true, true, false, true};
+    f.max_dp = f.max_dv = 0.0;
+    f.lose(2);
+    auto job = f.m.take_reshape_job();
+    REQUIRE(job);
+    // The planner is slow: the members fly on along their old plan past the start.
+    f.run_for(Mission::kPlanAhead_s + Mission::kLatePlanAccept_s + 0.05);
+    CHECK(f.count("reshape_started") == 1);  // the assembly's
+    CHECK(f.m.reshaping(f.t()));
+    daemon::ReshapeOutcome late = daemon::plan_reshape(*job);
+    REQUIRE(late.plan);
+    late.planning_s = 0.2;  // as if it had taken that long
+    f.m.reshape_planned(f.t(), late);
+    f.collect();
+    CHECK(f.count("reshape_replanned") == 1);
+    CHECK(f.count("reshape_started") == 1);
+    auto again = f.m.take_reshape_job();
+    REQUIRE(again);
+    CHECK(again->id != job->id);
+    CHECK(again->t_start == doctest::Approx(f.t() + 2 * late.planning_s));
+    f.m.reshape_planned(f.t(), daemon::plan_reshape(*again));
+    REQUIRE(f.run_until([&] { return f.count("reshape_completed") == 2; }, 5.0));
+    CHECK(f.last("reshape_started")->t == doctest::Approx(again->t_start).epsilon(1e-9));
+    CHECK(min_pair_distance(f.positions({0, 1, 3})) >= 0.5);
+    f.check_continuous();
+  }
+
+  TEST_CASE("a plan overtaken by another loss or by pause is dropped, the newest runs") {
+    Flight f(load_ok(kSquare));
+    f.cruise(6.0);
+    f.lose(0);
+    auto first = f.m.take_reshape_job();
+    REQUIRE(first);
+    f.tick();
+    f.lose(3);
+    auto second = f.m.take_reshape_job();
+    REQUIRE(second);
+    CHECK(second->request.from.size() == 2);
+    CHECK(second->request.keep_outs.size() == 2);              // both lost drones' neighbourhoods
+    f.m.reshape_planned(f.t(), daemon::plan_reshape(*first));  // superseded: ignored
+    f.run_for(0.2);
+    CHECK(f.count("reshape_started") == 1);
+    CHECK(f.m.reshaping(f.t()));
+    // Pause changes the VC's motion the plan assumed: planned again.
+    REQUIRE(f.m.pause(f.t()));
+    auto third = f.m.take_reshape_job();
+    REQUIRE(third);
+    CHECK(third->id != second->id);
+    f.m.reshape_planned(f.t(), daemon::plan_reshape(*second));  // ignored
+    f.m.reshape_planned(f.t(), daemon::plan_reshape(*third));
+    REQUIRE(f.run_until([&] { return f.count("reshape_completed") == 2; }, 8.0));
+    CHECK(f.count("reshape_started") == 2);
+    CHECK(f.last("reshape_started")->detail.find("2 drones") != std::string::npos);
+    CHECK(min_pair_distance(f.positions({1, 2})) >= 0.5);
+  }
+
+  TEST_CASE("no safe plan around the keep-out: the others hold their slots, reshape after it") {
+    // A keep-out larger than the square: no plan keeps the survivors out of it.
+    Flight f(load_ok(kSquare, {{"mission.keep_out_radius", "3.0"}}));
+    f.cruise(6.0);
+    const double t_lost = f.t();
+    f.m.on_link(t_lost, 1, crtp::LinkHealth::lost, f.out[1].reference.position);
+    f.continuity = {true, false, true, true};
+    f.max_dp = f.max_dv = 0.0;
+    double dmin = 1e9;
+    REQUIRE(f.run_until([&] { return f.count("reshape_completed") == 2; }, 10.0,
+                        [&] {
+                          dmin = std::min(dmin, min_pair_distance(f.positions({0, 2, 3})));
+                        }));
+    CHECK(f.count("reshape_failed") == 1);
+    CHECK(f.count("reshape_deferred") == 1);
+    const auto* started = f.last("reshape_started");
+    REQUIRE(started != nullptr);
+    CHECK(started->detail.find("deferred reshape") != std::string::npos);
+    // After the lost drone's keep-out (2 s) and the deferral's delay, planned ahead.
+    CHECK(started->t >= t_lost + 2.0 + 0.1 + daemon::Mission::kPlanAhead_s - 1e-9);
+    CHECK(f.m.state() == MissionState::flying);
+    CHECK(dmin >= 0.5);
+    f.check_continuous();
+  }
+
+  TEST_CASE("ReshapeWorker: plans on its own thread, outcomes back by id") {
+    Flight f(load_ok(kSquare));
+    f.cruise(6.0);
+    f.lose(1);
+    auto job = f.m.take_reshape_job();
+    REQUIRE(job);
+    const auto inline_outcome = daemon::plan_reshape(*job);
+    REQUIRE(inline_outcome.plan);
+    {
+      daemon::ReshapeWorker worker;
+      CHECK_FALSE(worker.poll());
+      worker.submit(*job);
+      worker.wait_idle();
+      auto o = worker.poll();
+      REQUIRE(o);
+      CHECK(o->id == job->id);
+      REQUIRE(o->plan);
+      CHECK(o->plan->duration() == inline_outcome.plan->duration());
+      CHECK(o->plan->assignment() == inline_outcome.plan->assignment());
+      CHECK_FALSE(worker.poll());
+      worker.submit(*job);  // still queued or running when the worker goes: joined
     }
   }
 
@@ -580,6 +764,71 @@ TEST_SUITE("mission") {
     CHECK(f.m.members().size() == 3);
   }
 
+  TEST_CASE("link back: its landing alone never crosses the formation flying on") {
+    // The VC flies on along the line: behind a lost drone come the ones that followed it,
+    // so a straight descent from where it was can be run into. Every drone in turn, heard
+    // again at times before its firmware would stop the motors (2 s without setpoints).
+    for (std::size_t k = 0; k < 4; ++k) {
+      for (const double away : {0.3, 0.8, 1.3, 1.8}) {
+        CAPTURE(k);
+        CAPTURE(away);
+        Flight f(load_ok(kSquare));
+        f.connect_all();
+        f.to_flying();
+        f.run_for(4.0);
+        const Vec3 where = f.out[k].reference.position;
+        f.m.on_link(f.t(), k, crtp::LinkHealth::lost, where);
+        f.run_for(away);
+        f.m.on_link(f.t(), k, crtp::LinkHealth::ok, where - Vec3(0, 0, 0.1));
+        double closest = 1e9;
+        REQUIRE(f.run_until(
+            [&] { return f.m.role(k) == DroneRole::ground; }, 40.0,
+            [&] {
+              if (f.out[k].kind != DroneOutput::Kind::setpoint) return;
+              for (std::size_t j : f.streaming()) {
+                if (j == k) continue;
+                closest = std::min(
+                    closest, (f.out[k].reference.position - f.out[j].reference.position).norm());
+              }
+            }));
+        CHECK(closest >= f.cfg.mission.keep_out_radius);
+        CHECK(f.count("landed", f.cfg.drones[k].name) == 1);
+        CHECK(f.m.state() == MissionState::flying);
+        CHECK(f.count("descent_unsafe") == 0);
+      }
+    }
+  }
+
+  TEST_CASE("link back right in a member's path: it waits above, lands once the way is clear") {
+    Flight f(load_ok(kSquare));
+    f.connect_all();
+    f.to_flying();
+    f.run_for(4.0);
+    f.m.on_link(f.t(), 1, crtp::LinkHealth::lost, f.out[1].reference.position);
+    f.run_for(1.8);  // the others have reshaped and fly on at 0.5 m/s
+    // Heard again where a member will be in 1.5 s (it drifted ahead of the formation).
+    const Vec3 ahead = f.out[0].reference.position + 1.5 * f.out[0].reference.velocity;
+    f.m.on_link(f.t(), 1, crtp::LinkHealth::ok, ahead);
+    f.collect();
+    REQUIRE(f.count("descent_waiting", "cf2") == 1);
+    CHECK(f.count("descent_unsafe") == 0);
+    double closest = 1e9, highest = 0.0;
+    REQUIRE(f.run_until([&] { return f.m.role(1) == DroneRole::ground; }, 40.0,
+                        [&] {
+                          if (f.out[1].kind != DroneOutput::Kind::setpoint) return;
+                          highest = std::max(highest, f.out[1].reference.position.z());
+                          for (std::size_t j : {0, 2, 3}) {
+                            closest = std::min(
+                                closest,
+                                (f.out[1].reference.position - f.out[j].reference.position).norm());
+                          }
+                        }));
+    CHECK(closest >= f.cfg.mission.keep_out_radius);
+    CHECK(highest > ahead.z() + f.cfg.mission.keep_out_radius);  // it went up out of the way
+    CHECK(f.count("landed", "cf2") == 1);
+    CHECK(f.m.state() == MissionState::flying);
+  }
+
   TEST_CASE("link back after LOST with on_link_back: stop -> stop setpoints, then ground") {
     Flight f(load_ok(kSquare, {{"health.on_link_back", "stop"}}));
     f.connect_all();
@@ -609,11 +858,13 @@ TEST_SUITE("mission") {
     CHECK_FALSE(f.m.attached(2));
     CHECK(f.m.members().size() == 3);
     CHECK(f.count("detach", "cf3") == 1);
-    CHECK(f.last("reshape_started") != nullptr);
-    CHECK(f.last("reshape_started")->t == f.t());
+    const double t_detach = f.t();
     double dmin = 1e9;
     f.run_for(3.0, [&] { dmin = std::min(dmin, min_pair_distance(f.positions({0, 1, 2, 3}))); });
     CHECK(f.count("reshape_completed") == completed_before + 1);
+    REQUIRE(f.last("reshape_started") != nullptr);
+    CHECK(f.last("reshape_started")->t ==
+          doctest::Approx(t_detach + daemon::Mission::kPlanAhead_s).epsilon(1e-9));
     CHECK(dmin >= 0.5);
     CHECK(f.max_dp < 0.04);
     CHECK(f.max_dv < 0.06);
@@ -650,14 +901,14 @@ TEST_SUITE("mission") {
     }
   }
 
-  // BUG: Mission::remove_member plans the reshape with the new keep-out only; the keep-outs
-  // of earlier losses and detaches (still active) are dropped. kSquare, go, 5 s into the
+  // Was a bug (fixed by keeping every keep-out in force): Mission::remove_member planned the
+  // reshape with the new keep-out only; the keep-outs of earlier losses and detaches (still
+  // active) were dropped. kSquare, go, 5 s into the
   // path (t = 14.4, VC cruising at 0.5 m/s) on_link(cf2, LOST, at its reference), 0.5 s
   // later on_link(cf1, LOST, at its reference): the second reshape is planned without cf2's
   // keep-out (0.6 m, until 16.4); expected cf3's and cf4's references >= 0.6 m from cf2's
   // last position until 16.4, got 0.543 m.
-  TEST_CASE("a second loss within the first one's keep-out keeps both keep-outs" *
-            doctest::skip()) {
+  TEST_CASE("a second loss within the first one's keep-out keeps both keep-outs") {
     Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
@@ -677,14 +928,15 @@ TEST_SUITE("mission") {
     CHECK(clearance >= f.cfg.mission.keep_out_radius);
   }
 
-  // BUG: a detached drone hovering outside the formation is protected only by the detach's
-  // keep-out (5 s), and a later reshape drops even that: kSquare, go, at t = 14.4 (5 s into
-  // the path) detach cf2 -> it brakes and hovers at (3.85, 0, 1), behind the formation; at
-  // t = 16.4 on_link(cf1, LOST) -> cf3 and cf4 reshape into a 2-drone polygon (a column
-  // along the path, +-1 m), cf3 behind the hovering cf2, and the VC carries cf3 through it:
+  // Was a bug (fixed: solo drones are keep-outs of every reshape, and a detached drone rises
+  // out of the formation's plane): a detached drone hovering outside the formation was
+  // protected only by the detach's keep-out (5 s), and a later reshape dropped even that: kSquare,
+  // go, at t = 14.4 (5 s into the path) detach cf2 -> it brakes and hovers at (3.85, 0, 1), behind
+  // the formation; at t = 16.4 on_link(cf1, LOST) -> cf3 and cf4 reshape into a 2-drone polygon (a
+  // column along the path, +-1 m), cf3 behind the hovering cf2, and the VC carries cf3 through it:
   // expected every pair of streamed references >= d_min 0.5 m, got 0.0017 m (cf3 - cf2 at
   // t = 19.6).
-  TEST_CASE("later reshapes keep clear of a detached drone hovering nearby" * doctest::skip()) {
+  TEST_CASE("later reshapes keep clear of a detached drone hovering nearby") {
     Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();
@@ -828,7 +1080,7 @@ TEST_SUITE("mission") {
     REQUIRE(f.m.estop(f.t(), "cf1"));
     f.collect();
     CHECK(f.m.role(0) == DroneRole::estopped);
-    CHECK(f.count("reshape_started") == started + 1);
+    CHECK(f.m.reshaping(f.t()));
     CHECK(f.m.members().size() == 3);
     CHECK(f.m.state() == MissionState::flying);
     f.continuity = {false, true, true, true};
@@ -837,6 +1089,7 @@ TEST_SUITE("mission") {
       CHECK(f.out[0].kind == DroneOutput::Kind::estop);
       dmin = std::min(dmin, min_pair_distance(f.positions({1, 2, 3})));
     });
+    CHECK(f.count("reshape_started") == started + 1);
     CHECK(f.count("reshape_completed") == 2);
     CHECK(dmin >= 0.5);
     CHECK(f.max_dp < 0.04);
@@ -962,14 +1215,13 @@ TEST_SUITE("mission") {
     CHECK(f.max_dp < 0.03);
   }
 
-  // BUG: a second take-off without position telemetry (telemetry.period_s: 0, or no
-  // on_position) starts every drone's climb at its *configured* initial position, not where
-  // it landed: Mission::takeoff sets ground = position.value_or(initial). kSquare: fly the
+  // Was a bug (fixed: the last reference is the fallback): a second take-off without
+  // position telemetry (telemetry.period_s: 0, or no on_position) started every drone's
+  // climb at its *configured* initial position, not where it landed. kSquare: fly the
   // 12 m line, land (cf1 lands at (12, -1.41, 0)), take off again: expected the first climb
   // reference at (12, -1.41, ~0), got (0, -1.5, ~0), a 12 m jump. The last reference
   // (where the mission landed it) would be the right fallback.
-  TEST_CASE("a second take-off starts where the drones landed, without telemetry" *
-            doctest::skip()) {
+  TEST_CASE("a second take-off starts where the drones landed, without telemetry") {
     Flight f(load_ok(kSquare));
     f.connect_all();
     f.to_flying();

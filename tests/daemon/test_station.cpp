@@ -483,7 +483,9 @@ TEST_SUITE("station") {
     for (const auto& rec : d.st->reshapes()) {
       CAPTURE(rec.drone);
       REQUIRE(rec.completed_t > 0.0);
-      CHECK(rec.planned_s == doctest::Approx(rec.completed_t - rec.detected_t).epsilon(0.02));
+      // It begins kPlanAhead_s after the loss (planned meanwhile), at a tick.
+      CHECK(rec.planned_s + daemon::Mission::kPlanAhead_s ==
+            doctest::Approx(rec.completed_t - rec.detected_t).epsilon(0.02));
     }
   }
 

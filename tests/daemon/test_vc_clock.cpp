@@ -94,13 +94,9 @@ TEST_SUITE("vc_clock") {
     CHECK(c.at_rest(100.0));
   }
 
-  // BUG: VcClock(trajectory, t) starts with s0 = s1 = 0 (stopped, not ramping), but
-  // at_rest(t') is false for t' in [t, t + ramp_duration()), because at_rest() only tests
-  // "s1 == 0 && t' - t0 >= ramp". E.g. VcClock(straight 4 m line at 0.5 m/s, 2.0):
-  // expected at_rest(2.0) == true, got false (true only from 2.0 + ramp_duration()).
-  // Effect: Mission::go() on a clock built less than a ramp ago takes the ramp_to(1) path
-  // instead of run(), and go(t, new trajectory) right after a take-off from landed refuses.
-  TEST_CASE("at rest right after construction" * doctest::skip()) {
+  // Was a bug: at_rest(t') was false for a ramp's duration after construction (stopped,
+  // not ramping), so go() on a fresh clock ramped instead of running.
+  TEST_CASE("at rest right after construction") {
     const auto traj = straight_line();
     const daemon::VcClock c(traj, 2.0);
     CHECK(c.at_rest(2.0));

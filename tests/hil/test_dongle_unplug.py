@@ -105,13 +105,12 @@ class DongleUnplugTest(hil.HilTestCase):
         radio_events = [(e["from"], e["to"]) for e in r["events"]
                         if e["kind"] == "radio" and e["radio"] == 0]
         self.assertIn("running", [to for _, to in radio_events[1:]], radio_events)
-        # KNOWN LIMITATION (issue 4 note): the closest approach counts every airborne drone,
-        # and the replugged drones land alone, straight down from wherever they drifted while
-        # lost; that descent is not planned against the formation still flying, so under the
-        # sanitizers' slower timing it once came 0.47 m from a member (d_min 0.5). The
-        # formation's own reshape keeps d_min (hil_drone_dead, test_mission); here only "no
-        # collision" (two Crazyflies are 0.1 m across) is held.
-        self.assertGreater(r["metrics"]["min_separation"]["distance"], 0.2)
+        # The closest approach counts every airborne drone: the replugged drones land alone,
+        # their descents planned clear of the formation still flying (Mission's
+        # start_clear_descent), so d_min holds for them too.
+        ms = r["metrics"]["min_separation"]
+        print("min separation", json.dumps(ms))
+        self.assertGreaterEqual(ms["distance"], r["d_min"], json.dumps(ms))
 
 
 if __name__ == "__main__":
