@@ -882,18 +882,19 @@ std::optional<Vec3> Mission::predicted_position(std::size_t j, double t) const {
       .position;
 }
 
-double Mission::closest_approach(std::size_t i, const std::vector<SoloMotion>& plan,
-                                 double t0) const {
+double Mission::closest_approach(const std::vector<SoloMotion>& plan, double t0,
+                                 const std::vector<std::optional<Vec3>>& others) const {
   Drone probe;
   probe.solo = plan;
+  const std::size_t n = drones_.size();
   const double t1 = plan.back().t0 + plan.back().duration;
   double closest = std::numeric_limits<double>::infinity();
-  // Sampled finer than anyone moves a tenth of the clearance (2 m/s for 25 ms: 5 cm).
-  for (double tt = t0; tt <= t1 + kDescentSample_s; tt += kDescentSample_s) {
+  for (std::size_t k = 0; k * n < others.size(); ++k) {
+    const double tt = t0 + static_cast<double>(k) * kDescentSample_s;
+    if (tt > t1 + kDescentSample_s) break;
     const Vec3 p = solo_reference(probe, tt).position;
-    for (std::size_t j = 0; j < drones_.size(); ++j) {
-      if (j == i) continue;
-      if (const auto q = predicted_position(j, tt)) closest = std::min(closest, (*q - p).norm());
+    for (std::size_t j = 0; j < n; ++j) {
+      if (const auto& q = others[k * n + j]) closest = std::min(closest, (*q - p).norm());
     }
   }
   return closest;
@@ -948,23 +949,37 @@ void Mission::start_clear_descent(double t, std::size_t i) {
   };
   // Straight down now, else after waiting where it is, else up out of the way first:
   // the first whose whole motion keeps clear of every other drone on its plan.
+  std::vector<std::vector<SoloMotion>> candidates;
+  double horizon = 0.0;
+  for (const double up : {0.0, climb}) {
+    for (const double wait : kDescentWaits_s) {
+      candidates.push_back(make_plan(up, wait));
+      horizon = std::max(horizon, candidates.back().back().t0 + candidates.back().back().duration);
+    }
+  }
+  // Where everybody else will be, once, on the samples every candidate is checked at.
+  std::vector<std::optional<Vec3>> others;
+  const auto samples = static_cast<std::size_t>((horizon - t) / kDescentSample_s) + 2;
+  others.reserve(samples * drones_.size());
+  for (std::size_t k = 0; k < samples; ++k) {
+    const double tt = t + static_cast<double>(k) * kDescentSample_s;
+    for (std::size_t j = 0; j < drones_.size(); ++j) {
+      others.push_back(j == i ? std::nullopt : predicted_position(j, tt));
+    }
+  }
   std::vector<SoloMotion> chosen;
   double chosen_closest = -1.0;
   bool clear = false;
-  for (const double up : {0.0, climb}) {
-    for (const double wait : kDescentWaits_s) {
-      auto plan = make_plan(up, wait);
-      const double closest = closest_approach(i, plan, t);
-      if (closest > chosen_closest) {
-        chosen = std::move(plan);
-        chosen_closest = closest;
-      }
-      if (closest >= clearance) {
-        clear = true;
-        break;
-      }
+  for (auto& plan : candidates) {
+    const double closest = closest_approach(plan, t, others);
+    if (closest > chosen_closest) {
+      chosen = std::move(plan);
+      chosen_closest = closest;
     }
-    if (clear) break;
+    if (closest >= clearance) {
+      clear = true;
+      break;
+    }
   }
   d.solo = std::move(chosen);
   d.reference = here;

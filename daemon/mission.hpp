@@ -210,8 +210,11 @@ class Mission {
   // formation on its plan, solo drones on theirs) stays clear of it; else after a wait where
   // it is, or up out of the formation's way first (the first such plan that is clear).
   void start_clear_descent(double t, std::size_t drone);
-  // The closest drone i on `plan` (from t0 to its end) comes to any other on its own plan.
-  double closest_approach(std::size_t i, const std::vector<SoloMotion>& plan, double t0) const;
+  // The closest a drone on `plan` (from t0 to its end) comes to the others: `others` holds,
+  // for every kDescentSample_s from t0, every drone's predicted position (none: itself, or
+  // not flying).
+  double closest_approach(const std::vector<SoloMotion>& plan, double t0,
+                          const std::vector<std::optional<formation::Vec3>>& others) const;
   // Where drone j will be at t, on the plan it is on now (members and solo drones).
   std::optional<formation::Vec3> predicted_position(std::size_t j, double t) const;
   void start_landing(double t, std::string_view why);

@@ -1,6 +1,7 @@
 #include "daemon/station_loop.hpp"
 
 #include <spdlog/spdlog.h>
+#include <sys/prctl.h>
 
 #include <csignal>
 
@@ -133,6 +134,9 @@ int StationLoop::run() {
       ++k_;
     }
   } else {
+    // The kernel may fire a normal thread's timers up to 50 us late to batch wake-ups;
+    // the tick's timer is the one that must not be (1 ns: as exact as the hardware).
+    prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
     on_tick(station_.epoch());
     if (!done_) {
       schedule_next();

@@ -18,6 +18,12 @@
 //   BM_Daemon12Drones100HzSimClock   where the CPU goes: the same flight on a simulated
 //                                    clock, no waiting (compute of station and radio stack).
 //   BM_MockSwarm12Drones             the 12 simulated Crazyflies alone (mock radio only).
+//   BM_Mission12DronesFailureEvents  what a loss and a link back cost the loop thread, and
+//                                    what the reshape's planning costs the ReshapeWorker.
+//   BM_BareTimerLoop100Hz            what the machine gives: a bare 100 Hz loop on absolute
+//                                    deadlines (clock_nanosleep, nothing else), the same
+//                                    60 s, the same lateness histogram. Run next to the
+//                                    others, it tells the VM's stalls from flockd's.
 //
 // The flight: 12 drones on 2 mock Crazyradio 2.0 (6 per dongle, each on its own channel),
 // full-state setpoints at 100 Hz, telemetry log blocks every 20 ms, simulation.realtime:
@@ -57,6 +63,7 @@
 #include <signal.h>
 #include <spawn.h>
 #include <spdlog/spdlog.h>
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -87,6 +94,7 @@
 #include "daemon/mission_script.hpp"
 #include "daemon/station.hpp"
 #include "daemon/station_loop.hpp"
+#include "daemon/tick_stats.hpp"
 
 extern char** environ;
 
@@ -697,6 +705,109 @@ void BM_MockSwarm12Drones(benchmark::State& state) {
   state.counters["z_mean"] = z;
 }
 
+// What the loop thread pays for the events of a failure, 12 drones flying the circle
+// (the Mission alone, ticked 100 times a second): the tick in which a member's link goes
+// LOST (since reshapes are planned off the tick: detach and the job), the reshape's planning
+// itself (plan_reshape, now on the ReshapeWorker; the same job planned `kPlans` times), and
+// the tick in which a lost drone is heard again (its descent planned against the others).
+// Counters in ms, medians over the iterations.
+void BM_Mission12DronesFailureEvents(benchmark::State& state) {
+  const Setup s = make_setup(60.0);
+  auto cfg = config::load_config_from_string(flight_yaml(s), "bench_daemon.yaml");
+  if (!cfg) {
+    state.SkipWithError(config::to_string(cfg.error()).c_str());
+    return;
+  }
+  using Clock = std::chrono::steady_clock;
+  auto ms_since = [](Clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  };
+  std::vector<double> loss_tick, plan, back_tick;
+  for (auto _ : state) {
+    daemon::Mission m(*cfg);
+    std::vector<daemon::DroneOutput> out(m.drones());
+    double t = 0.0;
+    auto tick_for = [&](double seconds) {
+      for (const double end = t + seconds; t < end; t += 0.01) m.tick(t, out);
+    };
+    m.begin_connecting(t);
+    m.connected(t, std::vector<bool>(m.drones(), true));
+    (void)m.takeoff(t);
+    tick_for(5.0);
+    (void)m.assemble(t);
+    tick_for(15.0);
+    (void)m.go(t);
+    tick_for(20.0);
+    const auto lost = static_cast<std::size_t>(state.iterations() % m.drones());
+    const formation::Vec3 where = out[lost].reference.position;
+    auto t0 = Clock::now();
+    m.on_link(t, lost, crtp::LinkHealth::lost, where);
+    m.tick(t, out);
+    loss_tick.push_back(ms_since(t0));
+    auto job = m.take_reshape_job();
+    if (!job) {
+      state.SkipWithError("no reshape job after a loss");
+      return;
+    }
+    constexpr int kPlans = 3;
+    daemon::ReshapeOutcome outcome;
+    for (int k = 0; k < kPlans; ++k) {
+      t0 = Clock::now();
+      outcome = daemon::plan_reshape(*job);
+      plan.push_back(ms_since(t0));
+    }
+    m.reshape_planned(t, std::move(outcome));
+    tick_for(1.0);
+    t0 = Clock::now();
+    m.on_link(t, lost, crtp::LinkHealth::ok, where);
+    m.tick(t, out);
+    back_tick.push_back(ms_since(t0));
+    tick_for(1.0);
+  }
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? 0.0 : v[v.size() / 2];
+  };
+  auto max_of = [](const std::vector<double>& v) {
+    return v.empty() ? 0.0 : *std::max_element(v.begin(), v.end());
+  };
+  state.counters["loss_tick_ms"] = median(loss_tick);
+  state.counters["loss_tick_max_ms"] = max_of(loss_tick);
+  state.counters["plan_ms"] = median(plan);
+  state.counters["plan_max_ms"] = max_of(plan);
+  state.counters["link_back_tick_ms"] = median(back_tick);
+  state.counters["link_back_tick_max_ms"] = max_of(back_tick);
+}
+
+void BM_BareTimerLoop100Hz(benchmark::State& state) {
+  const double seconds = make_setup(60.0).seconds;
+  const std::int64_t period = 10'000'000;  // ns
+  daemon::LatenessHistogram lat;
+  std::uint64_t late = 0;
+  for (auto _ : state) {
+    prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);  // as flockd's loop thread
+    timespec now{};
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    std::int64_t next = now.tv_sec * 1'000'000'000LL + now.tv_nsec;
+    const auto ticks = static_cast<std::int64_t>(seconds * 100.0);
+    for (std::int64_t k = 0; k < ticks; ++k) {
+      next += period;
+      const timespec deadline{static_cast<time_t>(next / 1'000'000'000LL),
+                              static_cast<long>(next % 1'000'000'000LL)};
+      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &deadline, nullptr);
+      clock_gettime(CLOCK_MONOTONIC, &now);
+      const std::int64_t l = now.tv_sec * 1'000'000'000LL + now.tv_nsec - next;
+      lat.add(Nanos(l));
+      late += l > period;
+    }
+  }
+  state.counters["lat_p50_ms"] = to_seconds(lat.percentile(0.5)) * 1e3;
+  state.counters["lat_p99_ms"] = to_seconds(lat.percentile(0.99)) * 1e3;
+  state.counters["lat_max_ms"] = to_seconds(lat.max()) * 1e3;
+  state.counters["late_ticks"] = static_cast<double>(late);
+  state.counters["load_1m"] = load_1m();
+}
+
 void BM_Daemon12Drones100HzSimClock(benchmark::State& state) {
   run_simulated_clock(state, 60.0);
 }
@@ -722,6 +833,13 @@ int main(int argc, char** argv) {
       long_run = true;
     }
   }
+  benchmark::RegisterBenchmark("BM_Mission12DronesFailureEvents", BM_Mission12DronesFailureEvents)
+      ->Iterations(12)
+      ->Unit(benchmark::kMillisecond);
+  benchmark::RegisterBenchmark("BM_BareTimerLoop100Hz", BM_BareTimerLoop100Hz)
+      ->Iterations(1)
+      ->Unit(benchmark::kSecond)
+      ->UseRealTime();
   benchmark::RegisterBenchmark("BM_Daemon12Drones100Hz", BM_Daemon12Drones100Hz)
       ->Iterations(1)
       ->Unit(benchmark::kSecond)
