@@ -8,10 +8,11 @@ namespace flockd::formation {
 
 ProfileSamples plan_profile(double length, std::span<const double> speed_cap,
                             std::span<const double> curvature, const ProfileLimits& limits,
-                            double dt) {
+                            double dt, std::size_t keep_every) {
   ProfileSamples out;
   out.dt = dt;
   if (length <= 0.0) {
+    out.count = 1;
     out.s = {0.0};
     out.v = {0.0};
     out.a = {0.0};
@@ -45,44 +46,52 @@ ProfileSamples plan_profile(double length, std::span<const double> speed_cap,
   std::vector<double> t(n, 0.0);
   for (std::size_t k = 0; k + 1 < n; ++k) t[k + 1] = t[k] + 2.0 * ds / (v[k] + v[k + 1]);
 
-  // Resample the speed uniformly in time.
+  // Resample the speed uniformly in time, then a moving average of width 2 a / j: the
+  // acceleration (the average's derivative) becomes (v(t) - v(t - w)) / w, continuous, with
+  // |jerk| <= 2 a_max / w = j_max. One pass; only the average's window and every
+  // `keep_every`-th output are held (a 10-minute profile at 1 ms is 600,000 samples).
   const auto m_raw = static_cast<std::size_t>(std::ceil(t.back() / dt)) + 1;
-  std::vector<double> vt(m_raw, 0.0);
-  std::size_t cell = 0;
-  for (std::size_t j = 0; j < m_raw; ++j) {
-    const double tj = std::min(static_cast<double>(j) * dt, t.back());
-    while (cell + 2 < n && t[cell + 1] < tj) ++cell;
-    const double acc = (v[cell + 1] * v[cell + 1] - v[cell] * v[cell]) / (2.0 * ds);
-    vt[j] = std::max(0.0, v[cell] + acc * (tj - t[cell]));
-  }
-  vt.back() = 0.0;
-
-  // Moving average of width 2 a / j: the acceleration (the average's derivative) becomes
-  // (v(t) - v(t - w)) / w, continuous, with |jerk| <= 2 a_max / w = j_max.
   const double width = 2.0 * limits.max_accel / limits.max_jerk;
   const auto w = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(width / dt)));
   const std::size_t m = m_raw + w - 1;
-  out.v.assign(m, 0.0);
-  out.a.assign(m, 0.0);
-  out.s.assign(m, 0.0);
-  double window = 0.0;
+  const std::size_t every = std::max<std::size_t>(1, keep_every);
+  out.every = every;
+  out.count = m;
+  const std::size_t kept = (m - 1) / every + 1;
+  out.v.reserve(kept);
+  out.a.reserve(kept);
+  out.s.reserve(kept);
+  std::vector<double> recent(w, 0.0);  // the last w resampled speeds
+  std::size_t cell = 0;
+  double window = 0.0, s_now = 0.0, v_prev = 0.0;
   for (std::size_t j = 0; j < m; ++j) {
-    const double in = j < m_raw ? vt[j] : 0.0;
-    const double leaving = j >= w ? vt[j - w] : 0.0;
+    double in = 0.0;
+    if (j + 1 < m_raw) {
+      const double tj = std::min(static_cast<double>(j) * dt, t.back());
+      while (cell + 2 < n && t[cell + 1] < tj) ++cell;
+      const double acc = (v[cell + 1] * v[cell + 1] - v[cell] * v[cell]) / (2.0 * ds);
+      in = std::max(0.0, v[cell] + acc * (tj - t[cell]));
+    }  // the last resampled speed is 0: at rest at the end
+    const double leaving = j >= w ? recent[j % w] : 0.0;
+    if (j < m_raw) recent[j % w] = in;
     window += in - leaving;
-    out.v[j] = window / static_cast<double>(w);
-    out.a[j] = (in - leaving) / (static_cast<double>(w) * dt);
+    const bool last = j + 1 == m;
+    const double vj = last ? 0.0 : window / static_cast<double>(w);
+    const double aj = last ? 0.0 : (in - leaving) / (static_cast<double>(w) * dt);
+    if (j > 0) s_now += 0.5 * (v_prev + vj) * dt;
+    v_prev = vj;
+    if (j % every == 0) {
+      out.v.push_back(vj);
+      out.a.push_back(aj);
+      out.s.push_back(s_now);
+    }
   }
-  out.v.back() = 0.0;
-  out.a.back() = 0.0;
-  for (std::size_t j = 1; j < m; ++j)
-    out.s[j] = out.s[j - 1] + 0.5 * (out.v[j - 1] + out.v[j]) * dt;
   // Close the small integration error so the motion ends exactly at `length`.
-  const double scale = length / out.s.back();
-  for (std::size_t j = 0; j < m; ++j) {
-    out.s[j] *= scale;
-    out.v[j] *= scale;
-    out.a[j] *= scale;
+  const double scale = length / s_now;
+  for (std::size_t k = 0; k < out.s.size(); ++k) {
+    out.s[k] *= scale;
+    out.v[k] *= scale;
+    out.a[k] *= scale;
   }
   return out;
 }

@@ -5,6 +5,7 @@
 // average in time, which turns every acceleration step into a ramp. The result is
 // sampled uniformly in time: s, ds/dt and d2s/dt2 are continuous.
 
+#include <cstddef>
 #include <span>
 #include <vector>
 
@@ -18,14 +19,17 @@ struct ProfileLimits {
 
 struct ProfileSamples {
   double dt = 0.001;
+  std::size_t every = 1;  // s[k], v[k], a[k] are the profile's sample k * every
+  std::size_t count = 0;  // the profile's samples: the last at (count - 1) * dt, at rest
   std::vector<double> s, v, a;
-  double duration() const { return s.empty() ? 0.0 : dt * static_cast<double>(s.size() - 1); }
+  double duration() const { return count == 0 ? 0.0 : dt * static_cast<double>(count - 1); }
 };
 
 // speed_cap and curvature (normal acceleration per unit speed squared) are sampled on a
 // uniform grid of at least 3 points over [0, length]. A zero length gives one sample.
+// Only every keep_every-th sample is kept (from the first; the last is at rest anyway).
 ProfileSamples plan_profile(double length, std::span<const double> speed_cap,
                             std::span<const double> curvature, const ProfileLimits& limits,
-                            double dt);
+                            double dt, std::size_t keep_every = 1);
 
 }  // namespace flockd::formation

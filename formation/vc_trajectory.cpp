@@ -232,18 +232,20 @@ class TrajectoryBuilder {
       if (std::abs(ddpsi) > 1e-9) v = std::min(v, std::sqrt(0.5 * alpha / std::abs(ddpsi)));
       cap[k] = v;
     }
-    const auto profile =
-        plan_profile(length, cap, kappa, {vmax, amax, lim_.max_jerk * scale_ * scale_}, kFineDt);
+    const auto profile = plan_profile(
+        length, cap, kappa, {vmax, amax, lim_.max_jerk * scale_ * scale_}, kFineDt, kKnotStride);
 
     const double t0 = now();
     prev = yaw_;
-    const std::size_t m = profile.s.size();
+    const std::size_t m = profile.count;
     const std::size_t padded = round_up(m);
+    traj_.knots_.reserve(traj_.knots_.size() + padded / kKnotStride);
     for (std::size_t j = kKnotStride; j < padded; j += kKnotStride) {
       const bool rest = j >= m;
-      const double s = rest ? length : profile.s[j];
-      const double v = rest ? 0.0 : profile.v[j];
-      const double a = rest ? 0.0 : profile.a[j];
+      const std::size_t k = j / kKnotStride;
+      const double s = rest ? length : profile.s[k];
+      const double v = rest ? 0.0 : profile.v[k];
+      const double a = rest ? 0.0 : profile.a[k];
       const CurvePoint c = curve.at(s);
       double psi, dpsi, ddpsi;
       yaw_at(s, c, prev, psi, dpsi, ddpsi);
@@ -263,15 +265,16 @@ class TrajectoryBuilder {
     const auto n = static_cast<std::size_t>(std::clamp(std::abs(angle) / 0.002, 2.0, 20000.0)) + 1;
     const std::vector<double> cap(n, wmax), kappa(n, 0.0);
     const auto profile =
-        plan_profile(std::abs(angle), cap, kappa, {wmax, alpha, 4.0 * alpha}, kFineDt);
+        plan_profile(std::abs(angle), cap, kappa, {wmax, alpha, 4.0 * alpha}, kFineDt, kKnotStride);
     const double sgn = angle >= 0.0 ? 1.0 : -1.0;
     const double t0 = now(), yaw0 = yaw_;
-    const std::size_t m = profile.s.size();
+    const std::size_t m = profile.count;
     for (std::size_t j = kKnotStride; j < round_up(m); j += kKnotStride) {
       const bool rest = j >= m;
-      const double s = rest ? std::abs(angle) : profile.s[j];
-      push_knot({pos_, Vec3::Zero(), Vec3::Zero(), yaw0 + sgn * s, rest ? 0.0 : sgn * profile.v[j],
-                 rest ? 0.0 : sgn * profile.a[j]});
+      const std::size_t k = j / kKnotStride;
+      const double s = rest ? std::abs(angle) : profile.s[k];
+      push_knot({pos_, Vec3::Zero(), Vec3::Zero(), yaw0 + sgn * s, rest ? 0.0 : sgn * profile.v[k],
+                 rest ? 0.0 : sgn * profile.a[k]});
     }
     yaw_ = yaw0 + angle;
     traj_.knots_.back().yaw = yaw_;
