@@ -31,6 +31,8 @@ constexpr std::size_t kMaxReportEvents = 10000;
 constexpr int kModernProtocol = 12;
 constexpr int kLegacyProtocol = 11;
 constexpr double kEstopWatchdogPeriod_s = 0.25;
+// Late ticks are logged at most this often (with their count and the worst).
+constexpr double kLateReportInterval_s = 10.0;
 
 double ms(Nanos n) {
   return std::chrono::duration<double, std::milli>(n).count();
@@ -326,7 +328,22 @@ void Station::tick(Nanos deadline, Nanos now) {
   lateness_.add(late);
   ++ticks_;
   const Nanos period = from_seconds(period_s());
-  if (late > period) ++late_ticks_;
+  if (late > period) {
+    ++late_ticks_;
+    ++late_unreported_;
+    worst_unreported_ = std::max(worst_unreported_, late);
+  }
+  if (late_unreported_ > 0 &&
+      (last_late_report_ < 0.0 || t - last_late_report_ >= kLateReportInterval_s)) {
+    // The first at once, then at most one line per interval: a stalled machine must not
+    // flood the journal.
+    spdlog::warn("stream: {} tick{} later than one period ({:.1f} ms at worst){}", late_unreported_,
+                 late_unreported_ == 1 ? "" : "s", to_seconds(worst_unreported_) * 1e3,
+                 last_late_report_ < 0.0 ? "" : " since the last report");
+    last_late_report_ = t;
+    late_unreported_ = 0;
+    worst_unreported_ = Nanos(0);
+  }
   healthy_ = late < 2 * period;
 
   poll_radios(t);

@@ -182,6 +182,9 @@ class Station {
   LatenessHistogram lateness_;
   LatenessHistogram tick_cost_;  // wall time a tick takes (steady clock, also when simulated)
   std::uint64_t ticks_ = 0, late_ticks_ = 0;
+  std::uint64_t late_unreported_ = 0;  // late ticks not yet in the log
+  Nanos worst_unreported_{0};
+  double last_late_report_ = -1.0;
   bool healthy_ = true;
   std::vector<nlohmann::json> events_;  // every event, for the report (bounded)
   std::uint64_t events_dropped_ = 0;
