@@ -308,7 +308,8 @@ Result<void, UsbError> MockCrazyradio::control_out(std::uint8_t request, std::ui
     }
     extra += take_debt_locked();
   }
-  if (g != Gate::ok) return unexpected(fail(g, timeout, timing_.control_transfer));
+  // A failed transfer still waits for the OUT before it (the debt in `extra`).
+  if (g != Gate::ok) return unexpected(fail(g, timeout, timing_.control_transfer + extra));
   sleep(timing_.control_transfer + extra);
   if (!accepted) return unexpected(UsbError::pipe);
   return {};
@@ -337,7 +338,7 @@ Result<std::size_t, UsbError> MockCrazyradio::control_in(std::uint8_t request, s
     }
     debt = take_debt_locked();
   }
-  if (g != Gate::ok) return unexpected(fail(g, timeout, timing_.control_transfer));
+  if (g != Gate::ok) return unexpected(fail(g, timeout, timing_.control_transfer + debt));
   sleep(debt + timing_.control_transfer);
   if (!accepted) return unexpected(UsbError::pipe);
   return n;
@@ -482,11 +483,13 @@ Result<std::size_t, UsbError> MockCrazyradio::bulk_out(std::uint8_t endpoint,
     }
     if (wait > Nanos(0)) sleep(wait);
     {
-      // The transfer's own time is not slept here but owed: the firmware handles the OUT
-      // as of its end (answers ready that much later) and the next transfer pays the debt
-      // in its own sleep. The host sees the same exchange time with one sleep instead of
-      // two (a wake-up per transfer was most of the mock's CPU), and the OUT returning
-      // early changes nothing for a host that reads the answer next, as every caller does.
+      // The transfer's own time is not slept here but owed: its answer is ready that much
+      // later, and the next transfer pays the debt in its own sleep (a failed one too). The
+      // host sees the same exchange time with one sleep instead of two (a wake-up per
+      // transfer was most of the mock's CPU); the OUT returning early changes nothing for a
+      // host that reads the answer next, as every caller does. The packet goes on air at
+      // once: the simulated Crazyflie hears it up to one bulk_out (0.35 ms) early,
+      // immaterial next to its 10 ms setpoint period.
       std::lock_guard lock(mutex_);
       if (!plugged_ || bootloader_) return unexpected(UsbError::no_device);
       const Nanos now = clock_.now();
@@ -654,7 +657,7 @@ Result<std::size_t, UsbError> MockCrazyradio::bulk_in(std::uint8_t endpoint,
     }
     debt = take_debt_locked();
   }
-  if (g != Gate::ok) return unexpected(fail(g, timeout, timing_.bulk_in));
+  if (g != Gate::ok) return unexpected(fail(g, timeout, timing_.bulk_in + debt));
   // The IN starts when the OUT before it is over (its debt paid).
   const Nanos limit = effective(timeout);
   if (!wait || *wait - debt > limit) {

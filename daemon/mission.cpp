@@ -561,6 +561,7 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
       d.solo.clear();
       event(t, "link_back", d.name, "link back: landing it (not rejoining the formation)");
       start_clear_descent(t, i);
+      refresh_pending(t);  // a reshape on its way keeps clear of this descent too
     } else {
       d.role = DroneRole::stopping;
       d.stop_ticks = 0;
@@ -630,9 +631,15 @@ ReshapeJob Mission::make_job(double t_start, const std::vector<std::size_t>& mem
     const Vec3 end = d.solo.empty() ? r.position : d.solo.back().to.position;
     const double radius = config_.mission.keep_out_radius;
     const int steps = static_cast<int>(std::ceil((end - r.position).norm() / radius));
+    // A descent is avoided until it is over, also after the transition (finite until); a
+    // drone hovering above the formation only while the slots move.
+    const bool descending = !d.solo.empty() && end.z() <= d.ground.z() + 1e-9;
+    const double until = descending ? d.solo.back().t0 + d.solo.back().duration
+                                    : std::numeric_limits<double>::infinity();
     for (int k = 0; k <= steps; ++k) {
       const double u = steps == 0 ? 0.0 : static_cast<double>(k) / steps;
-      req.keep_outs.push_back(formation::KeepOut{r.position + u * (end - r.position), radius});
+      req.keep_outs.push_back(
+          formation::KeepOut{r.position + u * (end - r.position), radius, until});
     }
   }
   for (std::size_t i : members) {
@@ -688,6 +695,7 @@ void Mission::install(double t, std::vector<std::size_t> members, formation::Tra
         std::string(why) + ": " + std::to_string(members_.size()) + " drones, " +
             std::string(formation::to_string(transition_.strategy())) + planned,
         transition_.duration());
+  recheck_solo_descents(t);
 }
 
 void Mission::set_members(std::vector<std::size_t> members) {
@@ -778,6 +786,8 @@ void Mission::remove_member(double t, std::size_t drone, std::optional<formation
     if (keep_out) kos.push_back(*keep_out);
     request_reshape(t, std::move(kos), std::string(why), false,
                     (keep_out ? keep_out->until : t) + kDeferredReshapeDelay_s);
+  } else {
+    pending_.reset();  // nobody left to reshape
   }
   check_min_drones(t);
 }
@@ -839,6 +849,7 @@ void Mission::start_solo_brake(double t, std::size_t i) {
   }
   d.role = DroneRole::solo;
   d.solo.clear();
+  d.planned_descent = false;
   const double v = from.velocity.norm();
   // Brake at half the reshape acceleration: the drone leaves its neighbours gently.
   const double a = std::max(0.5, config_.mission.transition.max_relative_accel / 2.0);
@@ -883,7 +894,9 @@ std::optional<Vec3> Mission::predicted_position(std::size_t j, double t) const {
 }
 
 double Mission::closest_approach(const std::vector<SoloMotion>& plan, double t0,
-                                 const std::vector<std::optional<Vec3>>& others) const {
+                                 const std::vector<std::optional<Vec3>>& others,
+                                 const std::vector<formation::KeepOut>& keep_outs,
+                                 double clearance) const {
   Drone probe;
   probe.solo = plan;
   const std::size_t n = drones_.size();
@@ -896,14 +909,32 @@ double Mission::closest_approach(const std::vector<SoloMotion>& plan, double t0,
     for (std::size_t j = 0; j < n; ++j) {
       if (const auto& q = others[k * n + j]) closest = std::min(closest, (*q - p).norm());
     }
+    // Inside a keep-out counts as that much closer than the clearance.
+    for (const auto& ko : keep_outs) {
+      if (tt < ko.until) {
+        closest = std::min(closest, (ko.center - p).norm() - ko.radius + clearance);
+      }
+    }
   }
   return closest;
 }
 
 void Mission::start_clear_descent(double t, std::size_t i) {
   Drone& d = drones_[i];
+  d.planned_descent = true;
   const Reference now = solo_reference(d, t);
-  const Reference here = at_rest(now.position, now.yaw);
+  // A drone still moving (re-planned mid-descent) first comes to rest, as a brake does.
+  SoloMotion brake;
+  brake.t0 = t;
+  brake.from = now;
+  const double speed = now.velocity.norm();
+  brake.duration =
+      speed > 1e-6
+          ? std::max(0.5, 3.0 * speed /
+                              std::max(0.5, config_.mission.transition.max_relative_accel / 2.0))
+          : 0.0;
+  brake.to = at_rest(now.position + now.velocity * (brake.duration / 2.0), now.yaw);
+  const Reference here = brake.to;
   const double clearance =
       std::max(config_.mission.keep_out_radius, config_.formation.limits.d_min);
   // Up above everybody else (as a detached drone), for the plans that wait up there.
@@ -920,6 +951,10 @@ void Mission::start_clear_descent(double t, std::size_t i) {
     std::vector<SoloMotion> plan;
     Reference top = here;
     double at = t;
+    if (brake.duration > 0.0) {
+      plan.push_back(brake);
+      at += brake.duration;
+    }
     if (up > 0.0) {
       SoloMotion rise;
       rise.t0 = at;
@@ -967,11 +1002,16 @@ void Mission::start_clear_descent(double t, std::size_t i) {
       others.push_back(j == i ? std::nullopt : predicted_position(j, tt));
     }
   }
+  // Neighbourhoods still avoided (lost drones, falling or fallen), but not its own.
+  std::vector<formation::KeepOut> avoid;
+  for (const auto& k : keep_outs_) {
+    if (k.owner != i && k.keep_out.until > t) avoid.push_back(k.keep_out);
+  }
   std::vector<SoloMotion> chosen;
   double chosen_closest = -1.0;
   bool clear = false;
   for (auto& plan : candidates) {
-    const double closest = closest_approach(plan, t, others);
+    const double closest = closest_approach(plan, t, others, avoid, clearance);
     if (closest > chosen_closest) {
       chosen = std::move(plan);
       chosen_closest = closest;
@@ -982,8 +1022,9 @@ void Mission::start_clear_descent(double t, std::size_t i) {
     }
   }
   d.solo = std::move(chosen);
-  d.reference = here;
-  if (d.solo.size() == 1) return;  // straight down
+  d.reference = now;
+  const bool straight = d.solo.back().t0 <= t + brake.duration + 1e-9;
+  if (clear && straight) return;  // straight down (after coming to rest)
   const double waited = d.solo.back().t0 - t;
   const std::string how = (d.solo.front().to.position.z() > here.position.z() + 1e-9
                                ? "up " + seconds(climb) + " m, then "
@@ -1001,8 +1042,6 @@ void Mission::start_clear_descent(double t, std::size_t i) {
 void Mission::start_landing(double t, std::string_view why) {
   if (state_ == MissionState::landing) return;
   const bool in_formation = formation_phase();
-  // The formation brakes on the plan it is on; a reshape not yet begun is dropped.
-  pending_.reset();
   set_state(t, MissionState::landing, std::string(why));
   for (std::size_t i = 0; i < drones_.size(); ++i) {
     // One already on its way down (planned clear of the formation) goes on with it.
@@ -1013,10 +1052,40 @@ void Mission::start_landing(double t, std::string_view why) {
   }
   if (in_formation) {
     // The formation brakes rigidly along the VC's path first, then every drone descends.
+    // A reshape asked for (a loss just now, below min_drones) still runs, planned for the
+    // braking VC: the survivors keep clear of the lost drone while they stop.
     descending_ = false;
     clock_.ramp_to(t, 0.0);
+    refresh_pending(t);
   } else {
+    pending_.reset();
     begin_descent_of_members(t);
+  }
+  recheck_solo_descents(t);  // the others' motion changed under them
+}
+
+void Mission::recheck_solo_descents(double t) {
+  const double clearance =
+      std::max(config_.mission.keep_out_radius, config_.formation.limits.d_min);
+  for (std::size_t i = 0; i < drones_.size(); ++i) {
+    Drone& d = drones_[i];
+    if (d.role != DroneRole::solo || !d.planned_descent || d.solo.empty()) continue;
+    const SoloMotion& last = d.solo.back();
+    if (t >= last.t0 + last.duration) continue;
+    // Its remaining motion against the others' new plans, on the same grid as its choice.
+    std::vector<std::optional<Vec3>> others;
+    const auto samples =
+        static_cast<std::size_t>((last.t0 + last.duration - t) / kDescentSample_s) + 2;
+    others.reserve(samples * drones_.size());
+    for (std::size_t k = 0; k < samples; ++k) {
+      const double tt = t + static_cast<double>(k) * kDescentSample_s;
+      for (std::size_t j = 0; j < drones_.size(); ++j) {
+        others.push_back(j == i ? std::nullopt : predicted_position(j, tt));
+      }
+    }
+    if (closest_approach(d.solo, t, others, {}, clearance) < clearance) {
+      start_clear_descent(t, i);
+    }
   }
 }
 
@@ -1064,6 +1133,7 @@ void Mission::begin_descent_of_members(double t) {
   transition_active_ = false;
   slots_.clear();
   descending_ = true;
+  recheck_solo_descents(t);
 }
 
 // ---- The tick ----

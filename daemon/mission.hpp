@@ -173,6 +173,7 @@ class Mission {
     formation::Reference reference;                    // last output
     std::vector<SoloMotion> solo;                      // queue: brake, hover, descend
     int stop_ticks = 0;
+    bool planned_descent = false;  // solo: a descent chosen clear of the others' plans
   };
 
   void set_state(double t, MissionState s, std::string detail = {});
@@ -212,9 +213,13 @@ class Mission {
   void start_clear_descent(double t, std::size_t drone);
   // The closest a drone on `plan` (from t0 to its end) comes to the others: `others` holds,
   // for every kDescentSample_s from t0, every drone's predicted position (none: itself, or
-  // not flying).
+  // not flying); being inside a keep-out counts as closer than `clearance` by as much.
   double closest_approach(const std::vector<SoloMotion>& plan, double t0,
-                          const std::vector<std::optional<formation::Vec3>>& others) const;
+                          const std::vector<std::optional<formation::Vec3>>& others,
+                          const std::vector<formation::KeepOut>& keep_outs, double clearance) const;
+  // The others' plans changed (a reshape, the landing): a drone landing on a descent chosen
+  // against the old ones that would now come too close chooses again, from where it is.
+  void recheck_solo_descents(double t);
   // Where drone j will be at t, on the plan it is on now (members and solo drones).
   std::optional<formation::Vec3> predicted_position(std::size_t j, double t) const;
   void start_landing(double t, std::string_view why);

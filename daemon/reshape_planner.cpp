@@ -2,9 +2,12 @@
 
 #include <pthread.h>
 #include <sched.h>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cstring>
+#include <exception>
 #include <utility>
 
 namespace flockd::daemon {
@@ -84,7 +87,12 @@ void ReshapeWorker::run() {
   // A thread inherits its creator's policy: under stream.priority the planner would take
   // the core from the tick it exists to spare. Lowering is always permitted.
   sched_param normal{};
-  pthread_setschedparam(pthread_self(), SCHED_OTHER, &normal);
+  if (const int err = pthread_setschedparam(pthread_self(), SCHED_OTHER, &normal); err != 0) {
+    spdlog::warn(
+        "planner: could not leave the stream's priority ({}); reshapes are planned "
+        "at it",
+        std::strerror(err));
+  }
   std::unique_lock lock(mutex_);
   for (;;) {
     wake_.wait(lock, [this] { return stop_ || queued_.has_value(); });
@@ -93,7 +101,15 @@ void ReshapeWorker::run() {
     queued_.reset();
     busy_ = true;
     lock.unlock();
-    ReshapeOutcome out = plan_reshape(job);
+    ReshapeOutcome out;
+    try {
+      out = plan_reshape(job);
+    } catch (const std::exception& e) {
+      // A bug, but not one to take the station down with: the mission gets "no plan" and
+      // holds the slots.
+      out.id = job.id;
+      out.plan = unexpected(std::string("planner failed: ") + e.what());
+    }
     lock.lock();
     done_.push_back(std::move(out));
     busy_ = false;

@@ -193,6 +193,7 @@ void Station::advance_to(Nanos t) {
 void Station::shutdown() {
   if (!started_) return;
   started_ = false;
+  if (late_unreported_ > 0) report_late_ticks();
   for (auto& dl : links_) dl.link->clear_setpoint();
   for (auto* r : radio_list_) r->stop();
   if (recorder_) recorder_->flush();
@@ -315,6 +316,14 @@ void Station::handle_mission_events() {
   }
 }
 
+void Station::report_late_ticks() {
+  spdlog::warn("stream: {} tick{} later than one period ({:.1f} ms at worst){}", late_unreported_,
+               late_unreported_ == 1 ? "" : "s", to_seconds(worst_unreported_) * 1e3,
+               last_late_report_ < 0.0 ? "" : " since the last report");
+  late_unreported_ = 0;
+  worst_unreported_ = Nanos(0);
+}
+
 void Station::exchange_reshape_jobs(double t) {
   if (!planner_) return;
   while (auto outcome = planner_->poll()) mission_.reshape_planned(t, std::move(*outcome));
@@ -337,12 +346,8 @@ void Station::tick(Nanos deadline, Nanos now) {
       (last_late_report_ < 0.0 || t - last_late_report_ >= kLateReportInterval_s)) {
     // The first at once, then at most one line per interval: a stalled machine must not
     // flood the journal.
-    spdlog::warn("stream: {} tick{} later than one period ({:.1f} ms at worst){}", late_unreported_,
-                 late_unreported_ == 1 ? "" : "s", to_seconds(worst_unreported_) * 1e3,
-                 last_late_report_ < 0.0 ? "" : " since the last report");
+    report_late_ticks();
     last_late_report_ = t;
-    late_unreported_ = 0;
-    worst_unreported_ = Nanos(0);
   }
   healthy_ = late < 2 * period;
 

@@ -142,6 +142,8 @@ class Station {
   void handle_mission_events();
   // Outcomes from the planner to the mission, and its new job to the planner.
   void exchange_reshape_jobs(double t);
+  // Logs the late ticks not logged yet (count and worst), and clears them.
+  void report_late_ticks();
   void poll_radios(double t);
   void stream(Nanos now);
   void sample_metrics(double t);

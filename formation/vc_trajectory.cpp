@@ -239,7 +239,12 @@ class TrajectoryBuilder {
     prev = yaw_;
     const std::size_t m = profile.count;
     const std::size_t padded = round_up(m);
-    traj_.knots_.reserve(traj_.knots_.size() + padded / kKnotStride);
+    // Reserved, but growing geometrically: a path of many segments must not copy the
+    // table once per segment.
+    const std::size_t needed = traj_.knots_.size() + padded / kKnotStride;
+    if (needed > traj_.knots_.capacity()) {
+      traj_.knots_.reserve(std::max(needed, 2 * traj_.knots_.capacity()));
+    }
     for (std::size_t j = kKnotStride; j < padded; j += kKnotStride) {
       const bool rest = j >= m;
       const std::size_t k = j / kKnotStride;

@@ -40,6 +40,18 @@ mission:
   min_drones: 2
 )";
 
+// kSquare's drones in a column along the path, 0.8 m apart, at 1 m/s.
+std::string column_yaml() {
+  std::string y = kSquare;
+  const auto swap = [&y](std::string_view from, std::string_view to) {
+    y.replace(y.find(from), from.size(), to);
+  };
+  swap("shape: polygon, side: 2.0,", "shape: line, axis: longitudinal, spacing: 0.8,");
+  swap("max_speed: 0.5", "max_speed: 1.0");
+  swap("[12, 0, 1]", "[20, 0, 1]");
+  return y;
+}
+
 double min_pair_distance(const std::vector<Vec3>& p) {
   double d = 1e9;
   for (std::size_t i = 0; i < p.size(); ++i) {
@@ -827,6 +839,73 @@ TEST_SUITE("mission") {
     CHECK(highest > ahead.z() + f.cfg.mission.keep_out_radius);  // it went up out of the way
     CHECK(f.count("landed", "cf2") == 1);
     CHECK(f.m.state() == MissionState::flying);
+  }
+
+  // Landing after a loss: the reshape the loss asked for runs while the VC brakes.
+  void land_after_loss_keeps_clear(const std::string& yaml) {
+    for (std::size_t k = 0; k < 4; ++k) {
+      CAPTURE(k);
+      Flight f(load_ok(yaml, {{"mission.min_drones", "4"}}));
+      f.cruise(6.0);
+      const Vec3 where = f.out[k].reference.position;
+      const double t_lost = f.t();
+      f.lose(k);
+      f.collect();
+      CHECK(f.m.state() == MissionState::landing);
+      double clearance = 1e9, dmin = 1e9;
+      REQUIRE(f.run_until_state(MissionState::landed, 60.0, [&] {
+        std::vector<std::size_t> rest;
+        for (std::size_t j : f.streaming()) {
+          if (j != k) rest.push_back(j);
+        }
+        if (rest.size() > 1) dmin = std::min(dmin, min_pair_distance(f.positions(rest)));
+        if (f.t() > t_lost + 2.0) return;  // the keep-out's life
+        for (std::size_t j : rest) {
+          clearance = std::min(clearance, (f.out[j].reference.position - where).norm());
+        }
+      }));
+      CHECK(clearance >= f.cfg.mission.keep_out_radius);
+      CHECK(dmin >= 0.5);
+    }
+  }
+
+  TEST_CASE("a loss that leaves fewer than min_drones: they land, clear of the lost drone") {
+    land_after_loss_keeps_clear(kSquare);
+  }
+
+  // BUG (known limitation): a formation that flies along its own path (a column, line axis
+  // longitudinal) must pass where a lost drone was. column_yaml() (0.8 m apart, 1 m/s), the front
+  // drone lost: every reshape fails ("drone 0 would enter keep-out 0 (0.597 m inside)",
+  // even at 8 m/s^2), the others hold their slots, and the one behind runs through the
+  // lost drone's last position (0.002 m from it; expected >= keep_out_radius 0.6 m). What
+  // is missing: when no reshape exists and the plan the members are on enters the keep-out,
+  // brake the VC (or step the formation sideways or up) instead of holding the slots.
+  TEST_CASE("a column that loses a drone keeps clear of it" * doctest::skip()) {
+    land_after_loss_keeps_clear(column_yaml());
+  }
+
+  TEST_CASE("link back, then land all: the waiting drone comes down clear of the others") {
+    Flight f(load_ok(kSquare));
+    f.cruise(4.0);
+    f.lose(1);
+    f.run_for(1.8);
+    const Vec3 ahead = f.out[0].reference.position + 1.5 * f.out[0].reference.velocity;
+    f.m.on_link(f.t(), 1, crtp::LinkHealth::ok, ahead);
+    f.collect();
+    REQUIRE(f.count("descent_waiting", "cf2") == 1);
+    f.run_for(0.5);
+    REQUIRE(f.m.land(f.t()));  // the others brake and descend under it
+    double closest = 1e9;
+    REQUIRE(f.run_until_state(MissionState::landed, 60.0, [&] {
+      if (f.out[1].kind != DroneOutput::Kind::setpoint) return;
+      for (std::size_t j : f.streaming()) {
+        if (j == 1) continue;
+        closest =
+            std::min(closest, (f.out[1].reference.position - f.out[j].reference.position).norm());
+      }
+    }));
+    CHECK(closest >= f.cfg.mission.keep_out_radius);
+    CHECK(f.count("landed", "cf2") == 1);
   }
 
   TEST_CASE("link back after LOST with on_link_back: stop -> stop setpoints, then ground") {
