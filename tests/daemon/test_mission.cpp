@@ -877,9 +877,10 @@ TEST_SUITE("mission") {
   // longitudinal) must pass where a lost drone was. column_yaml() (0.8 m apart, 1 m/s), the front
   // drone lost: every reshape fails ("drone 0 would enter keep-out 0 (0.597 m inside)",
   // even at 8 m/s^2), the others hold their slots, and the one behind runs through the
-  // lost drone's last position (0.002 m from it; expected >= keep_out_radius 0.6 m). What
-  // is missing: when no reshape exists and the plan the members are on enters the keep-out,
-  // brake the VC (or step the formation sideways or up) instead of holding the slots.
+  // lost drone's last position (0.002 m from it; expected >= keep_out_radius 0.6 m). Tried:
+  // braking the VC and planning again for the braking VC; still no plan (the follower is
+  // 0.2 m from the keep-out's edge at 1 m/s). What is missing: an evasive step out of the
+  // column (sideways or up) that the transition planner does not make.
   TEST_CASE("a column that loses a drone keeps clear of it" * doctest::skip()) {
     land_after_loss_keeps_clear(column_yaml());
   }
