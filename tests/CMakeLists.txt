@@ -17,11 +17,6 @@ function(flockd_unit_test name)
   target_compile_definitions(${name} PRIVATE
     FLOCKD_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FLOCKD_BINARY_DIR="${PROJECT_BINARY_DIR}")
   add_test(NAME ${name} COMMAND ${name})
-  if(FLOCKD_SANITIZE)
-    # The sanitizer build's test files at -O0: they are glue around the code under test
-    # (which keeps -O1), and compile in a third less time.
-    target_compile_options(${name} PRIVATE -O0)
-  endif()
 endfunction()
 
 add_subdirectory(formation)
