@@ -850,10 +850,7 @@ void Mission::start_solo_brake(double t, std::size_t i) {
   d.role = DroneRole::solo;
   d.solo.clear();
   d.planned_descent = false;
-  const double v = from.velocity.norm();
-  // Brake at half the reshape acceleration: the drone leaves its neighbours gently.
-  const double a = std::max(0.5, config_.mission.transition.max_relative_accel / 2.0);
-  const double duration = std::max(0.5, 3.0 * v / a);
+  const double duration = brake_duration(from.velocity.norm());
   SoloMotion m;
   m.t0 = t;
   m.duration = duration;
@@ -893,6 +890,26 @@ std::optional<Vec3> Mission::predicted_position(std::size_t j, double t) const {
       .position;
 }
 
+double Mission::brake_duration(double speed) const {
+  // Brake at half the reshape acceleration: the drone leaves its neighbours gently.
+  const double a = std::max(0.5, config_.mission.transition.max_relative_accel / 2.0);
+  return std::max(0.5, 3.0 * speed / a);
+}
+
+std::vector<std::optional<Vec3>> Mission::predicted_grid(std::size_t i, double t,
+                                                         double until) const {
+  std::vector<std::optional<Vec3>> others;
+  const auto samples = static_cast<std::size_t>((until - t) / kDescentSample_s) + 2;
+  others.reserve(samples * drones_.size());
+  for (std::size_t k = 0; k < samples; ++k) {
+    const double tt = t + static_cast<double>(k) * kDescentSample_s;
+    for (std::size_t j = 0; j < drones_.size(); ++j) {
+      others.push_back(j == i ? std::nullopt : predicted_position(j, tt));
+    }
+  }
+  return others;
+}
+
 double Mission::closest_approach(const std::vector<SoloMotion>& plan, double t0,
                                  const std::vector<std::optional<Vec3>>& others,
                                  const std::vector<formation::KeepOut>& keep_outs,
@@ -928,11 +945,7 @@ void Mission::start_clear_descent(double t, std::size_t i) {
   brake.t0 = t;
   brake.from = now;
   const double speed = now.velocity.norm();
-  brake.duration =
-      speed > 1e-6
-          ? std::max(0.5, 3.0 * speed /
-                              std::max(0.5, config_.mission.transition.max_relative_accel / 2.0))
-          : 0.0;
+  brake.duration = speed > 1e-6 ? brake_duration(speed) : 0.0;
   brake.to = at_rest(now.position + now.velocity * (brake.duration / 2.0), now.yaw);
   const Reference here = brake.to;
   const double clearance =
@@ -993,15 +1006,7 @@ void Mission::start_clear_descent(double t, std::size_t i) {
     }
   }
   // Where everybody else will be, once, on the samples every candidate is checked at.
-  std::vector<std::optional<Vec3>> others;
-  const auto samples = static_cast<std::size_t>((horizon - t) / kDescentSample_s) + 2;
-  others.reserve(samples * drones_.size());
-  for (std::size_t k = 0; k < samples; ++k) {
-    const double tt = t + static_cast<double>(k) * kDescentSample_s;
-    for (std::size_t j = 0; j < drones_.size(); ++j) {
-      others.push_back(j == i ? std::nullopt : predicted_position(j, tt));
-    }
-  }
+  const auto others = predicted_grid(i, t, horizon);
   // Neighbourhoods still avoided (lost drones, falling or fallen), but not its own.
   std::vector<formation::KeepOut> avoid;
   for (const auto& k : keep_outs_) {
@@ -1073,16 +1078,7 @@ void Mission::recheck_solo_descents(double t) {
     const SoloMotion& last = d.solo.back();
     if (t >= last.t0 + last.duration) continue;
     // Its remaining motion against the others' new plans, on the same grid as its choice.
-    std::vector<std::optional<Vec3>> others;
-    const auto samples =
-        static_cast<std::size_t>((last.t0 + last.duration - t) / kDescentSample_s) + 2;
-    others.reserve(samples * drones_.size());
-    for (std::size_t k = 0; k < samples; ++k) {
-      const double tt = t + static_cast<double>(k) * kDescentSample_s;
-      for (std::size_t j = 0; j < drones_.size(); ++j) {
-        others.push_back(j == i ? std::nullopt : predicted_position(j, tt));
-      }
-    }
+    const auto others = predicted_grid(i, t, last.t0 + last.duration);
     if (closest_approach(d.solo, t, others, {}, clearance) < clearance) {
       start_clear_descent(t, i);
     }

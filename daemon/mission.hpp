@@ -217,6 +217,12 @@ class Mission {
   double closest_approach(const std::vector<SoloMotion>& plan, double t0,
                           const std::vector<std::optional<formation::Vec3>>& others,
                           const std::vector<formation::KeepOut>& keep_outs, double clearance) const;
+  // Every other drone's predicted position (none for drone i itself, or not flying) every
+  // kDescentSample_s from t to until, drone-major within a sample.
+  std::vector<std::optional<formation::Vec3>> predicted_grid(std::size_t i, double t,
+                                                             double until) const;
+  // How long a brake from `speed` to rest takes.
+  double brake_duration(double speed) const;
   // The others' plans changed (a reshape, the landing): a drone landing on a descent chosen
   // against the old ones that would now come too close chooses again, from where it is.
   void recheck_solo_descents(double t);
