@@ -34,6 +34,8 @@ struct HealthThresholds {
 using LinkId = std::uint32_t;
 
 // One health change of one link, queued for the owner (RadioScheduler::take_link_events).
+// A link is known by (radio, link): link ids are numbered per dongle, so two dongles each
+// have a link 0.
 struct LinkEvent {
   Nanos t{0};  // when the scheduler noticed it
   LinkId link = 0;
@@ -41,6 +43,7 @@ struct LinkEvent {
   LinkHealth from = LinkHealth::ok;
   LinkHealth to = LinkHealth::ok;
   std::string reason;  // "no ack for 0.500 s", "acks resumed", "dongle MOCK01: no_device"
+  int radio = 0;       // set by the scheduler: its RadioSchedulerConfig::radio_index
 };
 
 struct HealthChange {

@@ -301,6 +301,7 @@ void RadioScheduler::push_link_events_locked(std::vector<LinkEvent>& events) {
       link_events_.erase(link_events_.begin());
       ++stats_.events_dropped;
     }
+    e.radio = config_.radio_index;
     link_events_.push_back(std::move(e));
   }
   events.clear();

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <thread>
 
 #include "config/config_loader.hpp"
 #include "crtp/libusb_backend.hpp"
@@ -194,10 +195,79 @@ void Station::shutdown() {
   if (!started_) return;
   started_ = false;
   if (late_unreported_ > 0) report_late_ticks();
+  final_stop_ = put_motors_off();
   for (auto& dl : links_) dl.link->clear_setpoint();
   for (auto* r : radio_list_) r->stop();
   if (recorder_) recorder_->flush();
   if (capture_) capture_->flush();
+}
+
+FinalStop Station::put_motors_off() {
+  // A drone that last heard a setpoint flies on it: 0.5 s on its setpoint, then levelled
+  // and drifting until its watchdog stops the motors at 2 s (supervisor.c). So no exit
+  // leaves that to the watchdog: each drone that answered gets the stop setpoint (or the
+  // e-stop after an emergency) as a command, sent again until its radio acks it.
+  FinalStop fs;
+  const bool emergency = mission_.state() == MissionState::emergency;
+  fs.kind = emergency ? "estop" : "stop";
+  if (emergency) {
+    crtp::BroadcastOptions bo;
+    bo.repeats = 5;
+    for (auto* radio : radio_list_) {
+      radio->emergency_broadcast(crtp::encode_emergency_stop(kModernProtocol), bo);
+      radio->emergency_broadcast(crtp::encode_emergency_stop(kLegacyProtocol), bo);
+    }
+  }
+  crtp::RequestOptions ro;
+  ro.timeout = std::chrono::milliseconds(100);
+  ro.attempts = 3;
+  std::vector<std::pair<std::size_t, crtp::RequestId>> waiting;
+  for (std::size_t i = 0; i < links_.size(); ++i) {
+    auto& dl = links_[i];
+    if (!dl.connected) continue;
+    dl.link->clear_setpoint();
+    dl.link->take_results();  // what telemetry asked for is of no use now
+    if (emergency || mission_.role(i) == DroneRole::estopped) {
+      dl.link->command(crtp::encode_emergency_stop(kModernProtocol), ro);
+      waiting.emplace_back(i, dl.link->command(crtp::encode_emergency_stop(kLegacyProtocol), ro));
+    } else {
+      if (is_airborne(mission_.state()) && mission_.role(i) != DroneRole::ground &&
+          mission_.role(i) != DroneRole::absent) {
+        spdlog::warn("{}: motors off in the air: flockd exits while it flies", dl.name);
+      }
+      waiting.emplace_back(i, dl.link->command(crtp::encode_stop_setpoint(), ro));
+    }
+  }
+  const Nanos start = clock_->now();
+  const Nanos bound = from_seconds(kFinalStopWait_s);
+  const Nanos step = std::chrono::milliseconds(2);
+  while (!waiting.empty() && clock_->now() - start < bound) {
+    if (options_.simulated_clock) {
+      advance_to(clock_->now() + step);
+    } else {
+      std::this_thread::sleep_for(step);
+    }
+    std::erase_if(waiting, [&](const auto& w) {
+      for (const auto& r : links_[w.first].link->take_results()) {
+        if (r.id != w.second) continue;
+        (r.outcome ? fs.acked : fs.not_acked).push_back(links_[w.first].name);
+        return true;
+      }
+      return false;
+    });
+  }
+  for (const auto& w : waiting) fs.not_acked.push_back(links_[w.first].name);
+  fs.waited_s = to_seconds(clock_->now() - start);
+  if (!fs.not_acked.empty()) {
+    std::string names;
+    for (const auto& n : fs.not_acked) names += (names.empty() ? "" : ", ") + n;
+    spdlog::warn("flockd: no ack for the final {} from {} within {:.1f} s", fs.kind, names,
+                 kFinalStopWait_s);
+  } else {
+    spdlog::info("flockd: final {} acked by {} drone{} in {:.3f} s", fs.kind, fs.acked.size(),
+                 fs.acked.size() == 1 ? "" : "s", fs.waited_s);
+  }
+  return fs;
 }
 
 void Station::emit(json e) {
@@ -236,9 +306,14 @@ void Station::poll_radios(double t) {
             {"reason", e.reason}});
     }
     for (auto& e : radio->take_link_events()) {
-      const auto it = std::find_if(links_.begin(), links_.end(),
-                                   [&](const DroneLink& d) { return d.link->id() == e.link; });
-      if (it == links_.end()) continue;
+      // Link ids are per dongle: the drone is the one on this radio with this id.
+      const auto it = std::find_if(links_.begin(), links_.end(), [&](const DroneLink& d) {
+        return d.radio == e.radio && d.link->id() == e.link;
+      });
+      if (it == links_.end()) {
+        spdlog::error("radio[{}]: link event for unknown link {} ({})", id, e.link, e.link_name);
+        continue;
+      }
       const auto i = static_cast<std::size_t>(it - links_.begin());
       if (e.to == crtp::LinkHealth::lost) {
         spdlog::warn("{}: link {} -> {}: {}", it->name, crtp::to_string(e.from),
@@ -250,6 +325,7 @@ void Station::poll_radios(double t) {
       emit({{"t", t},
             {"kind", "link"},
             {"drone", it->name},
+            {"radio", it->radio},
             {"from", link_health_name(e.from)},
             {"to", link_health_name(e.to)},
             {"reason", e.reason}});
@@ -738,6 +814,7 @@ json Station::status() const {
            {"attached", mission_.role(i) == DroneRole::member},
            {"role", to_string(mission_.role(i))},
            {"radio", dl.radio},
+           {"link_id", dl.link->id()},
            {"reference", rvec(outputs_[i].reference.position)},
            {"ack_rate", round4(st.window.ack_rate)},
            {"latency_ms", st.latency.samples ? json(round4(ms(st.latency.p50))) : json(nullptr)}};
@@ -826,6 +903,8 @@ json Station::report() const {
     const auto& c = st.counters;
     links.push_back(
         {{"drone", dl.name},
+         {"radio", dl.radio},
+         {"link_id", dl.link->id()},
          {"sent", c.sent},
          {"acked", c.acked},
          {"ack_rate", c.sent ? static_cast<double>(c.acked) / static_cast<double>(c.sent) : 0.0},
@@ -839,6 +918,14 @@ json Station::report() const {
   r["events"] = events_;
   r["events_dropped"] = events_dropped_;
   if (recorder_) r["recording"] = {{"path", recorder_->path()}, {"rows", recorder_->rows()}};
+  if (final_stop_) {
+    r["final_stop"] = {{"kind", final_stop_->kind},
+                       {"acked", final_stop_->acked},
+                       {"not_acked", final_stop_->not_acked},
+                       {"waited_s", final_stop_->waited_s}};
+  } else {
+    r["final_stop"] = nullptr;
+  }
   return r;
 }
 

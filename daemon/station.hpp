@@ -63,6 +63,15 @@ struct CommandOrigin {
   std::string who = "script";  // "uid 1000 pid 4242", "script", "signal"
 };
 
+// What every way out put on the air before the radios stopped: the stop setpoint, or after
+// an emergency stop the e-stop broadcasts and unicasts, to every drone that had answered.
+struct FinalStop {
+  std::string kind;                    // "stop" or "estop"
+  std::vector<std::string> acked;      // the drones whose radio acked it
+  std::vector<std::string> not_acked;  // no ack within the bound (logged by name)
+  double waited_s = 0.0;               // how long the radios ran for it
+};
+
 struct ReshapeRecord {
   double fault_t = -1.0;      // when the fault was injected (simulation), else -1
   double detected_t = 0.0;    // link LOST
@@ -94,8 +103,13 @@ class Station {
   void advance_to(Nanos t);
   // One tick. `deadline` is its absolute time; `now` when it actually runs.
   void tick(Nanos deadline, Nanos now);
-  // Stops streaming and the radios (after sending stop setpoints where flying).
+  // Every way out ends here: puts the motors-off packets on the air and waits for their
+  // acks (at most kFinalStopWait_s), then stops streaming and the radios. Idempotent; the
+  // destructor calls it too.
   void shutdown();
+  static constexpr double kFinalStopWait_s = 0.3;
+  // Set by shutdown(); also in report().
+  const std::optional<FinalStop>& final_stop() const { return final_stop_; }
 
   // A command: {"cmd": ..., fields...}. The result object, or an error with a protocol
   // code (bad_request, unknown_command, invalid_state, not_found, infeasible).
@@ -145,6 +159,7 @@ class Station {
   // Logs the late ticks not logged yet (count and worst), and clears them.
   void report_late_ticks();
   void poll_radios(double t);
+  FinalStop put_motors_off();
   void stream(Nanos now);
   void sample_metrics(double t);
   Result<nlohmann::json, CommandError> sim_fault(const nlohmann::json& body, double t);
@@ -195,6 +210,7 @@ class Station {
   bool emergency_seen_ = false;
   bool lost_seen_ = false;
   double next_estop_watchdog_ = 0.0;
+  std::optional<FinalStop> final_stop_;
 };
 
 }  // namespace flockd::daemon

@@ -6,11 +6,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include <unistd.h>
 #include <boost/asio.hpp>
 #include <nlohmann/json.hpp>
 
@@ -554,5 +557,276 @@ TEST_SUITE("station") {
     CHECK(d.st->flight_completed());
     const json rep = d.st->report();
     CHECK(rep["metrics"]["min_separation"]["distance"].get<double>() >= 0.5);
+  }
+}
+
+namespace {
+
+// Six drones, two on each of three mock radios (their link ids are 0 and 1 on every
+// dongle), a hexagon of side 1.2 flying 12 m along +x.
+std::string three_radios(const std::string& channel_of_cf6 = "90") {
+  return R"(
+radios:
+  - { id: 0, driver: mock }
+  - { id: 1, driver: mock }
+  - { id: 2, driver: mock }
+drones:
+  - { name: cf1, uri: radio://0/80/2M/E7E7E7E701, initial_position: [0, -2.5, 0] }
+  - { name: cf2, uri: radio://0/80/2M/E7E7E7E702, initial_position: [0, -1.5, 0] }
+  - { name: cf3, uri: radio://1/85/2M/E7E7E7E703, initial_position: [0, -0.5, 0] }
+  - { name: cf4, uri: radio://1/85/2M/E7E7E7E704, initial_position: [0, 0.5, 0] }
+  - { name: cf5, uri: radio://2/90/2M/E7E7E7E705, initial_position: [0, 1.5, 0] }
+  - { name: cf6, uri: radio://2/)" +
+         channel_of_cf6 + R"(/2M/E7E7E7E706, initial_position: [0, 2.5, 0] }
+formation: { shape: polygon, side: 1.2, d_max: 1.5, d_min: 0.5 }
+trajectory:
+  max_speed: 0.5
+  waypoints: [[0, 0, 1], [12, 0, 1]]
+mission:
+  min_drones: 2
+)";
+}
+
+constexpr std::size_t kSix = 6;
+
+std::vector<double> setpoints_acked(const daemon::Station& st) {
+  std::vector<double> n;
+  const json report = st.report();
+  for (const auto& l : report["links"]) n.push_back(l["setpoints_acked"].get<double>());
+  return n;
+}
+
+// Runs `d` for `window` s and returns each drone's acked setpoint rate over it (Hz).
+std::vector<double> setpoint_rates(Driver& d, double window) {
+  const auto before = setpoints_acked(*d.st);
+  d.run_for(window);
+  const auto after = setpoints_acked(*d.st);
+  std::vector<double> rate;
+  for (std::size_t i = 0; i < before.size(); ++i) rate.push_back((after[i] - before[i]) / window);
+  return rate;
+}
+
+}  // namespace
+
+TEST_SUITE("station: identity is (dongle, link)") {
+  TEST_CASE("three dongles: a drone killed on each dongle in turn is the only one lost") {
+    // The victim is the second drone of its dongle (link id 1 there), so a lookup by link
+    // id alone would pin it on cf2 (radio 0's link 1).
+    for (const std::size_t victim : {std::size_t{1}, std::size_t{3}, std::size_t{5}}) {
+      const std::string name = "cf" + std::to_string(victim + 1);
+      CAPTURE(name);
+      Driver d(load_ok(three_radios()));
+      d.to_flying();
+      d.run_for(2.0);
+      REQUIRE(d.st->mission().members().size() == kSix);
+      REQUIRE(d.cmd("sim.fault", {{"drone", name}, {"fault", "dead"}}).has_value());
+      d.run_for(d.cfg.health.lost_after_s + 0.3);
+      const double rate_hz = d.cfg.stream.rate_hz;
+      const auto rates = setpoint_rates(d, 2.0);
+      for (std::size_t i = 0; i < kSix; ++i) {
+        CAPTURE(i);
+        if (i == victim) {
+          CHECK(d.st->mission().role(i) == DroneRole::lost);
+          CHECK(d.st->mission().link(i) == crtp::LinkHealth::lost);
+        } else {
+          CHECK(d.st->mission().role(i) == DroneRole::member);
+          CHECK(d.st->mission().link(i) == crtp::LinkHealth::ok);
+          CHECK(rates[i] >= 0.9 * rate_hz);
+        }
+      }
+      CHECK(d.count("link", [&](const json& e) { return e["to"] == "lost"; }) == 1);
+      CHECK(d.count("link", [&](const json& e) {
+        return e["to"] == "lost" && e["drone"] == name &&
+               e["radio"] == static_cast<int>(victim / 2);
+      }) == 1);
+      REQUIRE(d.st->reshapes().size() == 1);
+      CHECK(d.st->reshapes()[0].drone == name);
+      CHECK(d.st->mission().state() == MissionState::flying);
+    }
+  }
+
+  TEST_CASE("three dongles: each unplugged in turn loses only its own drones") {
+    for (int radio = 0; radio < 3; ++radio) {
+      CAPTURE(radio);
+      Driver d(load_ok(three_radios()));
+      d.to_flying();
+      d.run_for(2.0);
+      REQUIRE(d.cmd("sim.fault", {{"radio", radio}, {"fault", "unplug"}}).has_value());
+      d.run_for(d.cfg.health.lost_after_s + 0.3);
+      const auto rates = setpoint_rates(d, 2.0);
+      const auto mine = [&](std::size_t i) { return static_cast<int>(i / 2) == radio; };
+      for (std::size_t i = 0; i < kSix; ++i) {
+        CAPTURE(i);
+        CHECK(d.st->mission().role(i) == (mine(i) ? DroneRole::lost : DroneRole::member));
+        if (!mine(i)) CHECK(rates[i] >= 0.9 * d.cfg.stream.rate_hz);
+      }
+      CHECK(d.count("link",
+                    [&](const json& e) { return e["to"] == "lost" && e["radio"] != radio; }) == 0);
+      CHECK(d.st->mission().state() == MissionState::flying);
+    }
+  }
+
+  TEST_CASE("three dongles: a channel refused on one dongle leaves out only that drone") {
+    // Channel 110 is above the Crazyradio 2.0's 100: the dongle refuses it when it opens.
+    // Each dongle in turn: the refused drone is the last one of that dongle.
+    for (int radio = 0; radio < 3; ++radio) {
+      CAPTURE(radio);
+      std::string text = three_radios();
+      const std::string uri = "radio://" + std::to_string(radio) + "/";
+      const auto first = text.find(uri);
+      const auto second = text.find(uri, first + 1);
+      REQUIRE(second != std::string::npos);
+      const auto slash = second + uri.size();
+      text.replace(slash, text.find('/', slash) - slash, "110");
+      const std::size_t refused = static_cast<std::size_t>(2 * radio + 1);
+      Driver d(load_ok(text));
+      REQUIRE(d.run_until_state(MissionState::ready, 5.0));
+      for (std::size_t i = 0; i < kSix; ++i) {
+        CAPTURE(i);
+        CHECK(d.st->mission().link(i) ==
+              (i == refused ? crtp::LinkHealth::lost : crtp::LinkHealth::ok));
+      }
+      d.to_state("takeoff", MissionState::hovering, 10.0);
+      for (std::size_t i = 0; i < kSix; ++i) {
+        CAPTURE(i);
+        CHECK((d.st->mission().role(i) == DroneRole::absent) == (i == refused));
+      }
+    }
+  }
+}
+
+namespace {
+
+// A capture's lines addressed to one drone (unicast), in order.
+std::vector<json> capture_of(const std::string& path, const std::string& drone) {
+  std::ifstream in(path);
+  REQUIRE(in.good());
+  std::vector<json> out;
+  std::string line;
+  while (std::getline(in, line)) {
+    auto j = json::parse(line);
+    if (j.value("link", "") == drone) out.push_back(std::move(j));
+  }
+  return out;
+}
+
+std::vector<int> hex_bytes(const std::string& hex) {
+  std::vector<int> b;
+  for (std::size_t i = 0; i + 1 < hex.size(); i += 2)
+    b.push_back(std::stoi(hex.substr(i, 2), nullptr, 16));
+  return b;
+}
+
+// CRTP header: port in bits 7-4, safelink bits 3-2, channel in bits 1-0
+// (crazyflie-protocol.md §4). Written out here, not taken from the codecs under test.
+bool is_packet(const json& line, int port, int channel, std::vector<int> payload) {
+  const auto b = hex_bytes(line["tx"]);
+  if (b.empty() || (b[0] >> 4) != port || (b[0] & 3) != channel) return false;
+  return std::vector<int>(b.begin() + 1, b.end()) == payload;
+}
+bool is_stop_setpoint(const json& l) {
+  return is_packet(l, 7, 0, {0x00});
+}  // type 0: stop
+// Supervisor 9:1 command 3 (protocol >= 12), or the legacy localization 6:1 type 3.
+bool is_estop(const json& l) {
+  return is_packet(l, 9, 1, {0x03}) || is_packet(l, 6, 1, {0x03});
+}
+// A poll (0xFF null packet) or a link echo (port 15) carries nothing for the firmware.
+bool carries_data(const json& l) {
+  const auto b = hex_bytes(l["tx"]);
+  return !(b.size() == 1 && b[0] == 0xFF) && !b.empty() && (b[0] >> 4) != 15;
+}
+
+ScriptedRun fly_script_captured(const config::FlightConfig& cfg, const std::string& capture) {
+  ScriptedRun r;
+  daemon::StationOptions so;
+  so.simulated_clock = true;
+  so.capture_path = capture;
+  auto s = daemon::Station::create(cfg, so);
+  REQUIRE_MESSAGE(s.has_value(), (s ? std::string() : s.error()));
+  r.station = std::move(*s);
+  daemon::MissionScript script(cfg.mission.script);
+  boost::asio::io_context io;
+  daemon::LoopOptions lo;
+  lo.exit_when_done = true;
+  lo.max_simulated_s = 120.0;
+  daemon::StationLoop loop(*r.station, io, &script, lo);
+  r.code = loop.run();
+  r.report = r.station->report();
+  return r;
+}
+
+std::string temp_path(const std::string& name) {
+  return (std::filesystem::temp_directory_path() /
+          (name + "-" + std::to_string(::getpid()) + ".jsonl"))
+      .string();
+}
+
+}  // namespace
+
+TEST_SUITE("station: every way out stops the motors") {
+  TEST_CASE("the end of a script: the last packet every drone gets is an acked stop setpoint") {
+    // Two radios, and a drone lost on the second one: it gets the stop too, unacked.
+    auto cfg = load_ok(kTwoRadios, {{"mission.script",
+                                     "[takeoff, assemble, go, {do: fault, after_s: 2.0, drone: "
+                                     "cf4, fault: dead}, land]"}});
+    const std::string cap = temp_path("exit-stop");
+    const auto r = fly_script_captured(cfg, cap);
+    CHECK(r.code == 0);
+    REQUIRE(r.report["final_stop"].is_object());
+    CHECK(r.report["final_stop"]["kind"] == "stop");
+    CHECK(r.report["final_stop"]["acked"] == json({"cf1", "cf2", "cf3"}));
+    CHECK(r.report["final_stop"]["not_acked"] == json({"cf4"}));
+    CHECK(r.report["final_stop"]["waited_s"].get<double>() <=
+          daemon::Station::kFinalStopWait_s + 0.01);
+    for (const std::string name : {"cf1", "cf2", "cf3"}) {
+      CAPTURE(name);
+      const auto lines = capture_of(cap, name);
+      std::vector<json> data;
+      for (const auto& l : lines) {
+        if (carries_data(l)) data.push_back(l);
+      }
+      REQUIRE_FALSE(data.empty());
+      CHECK(is_stop_setpoint(data.back()));
+      CHECK(data.back()["acked"] == true);
+    }
+    // The lost drone is not heard: its link resends what it had in flight (safelink keeps
+    // one packet pending until acked), and the stop queued behind it is reported unacked.
+    std::filesystem::remove(cap);
+  }
+
+  TEST_CASE("a scripted estop: e-stop broadcasts and an acked unicast e-stop before exit") {
+    auto cfg = load_ok(kTwoRadios,
+                       {{"mission.script", "[takeoff, assemble, go, {do: estop, after_s: 1.5}]"}});
+    const std::string cap = temp_path("exit-estop");
+    const auto r = fly_script_captured(cfg, cap);
+    CHECK(r.code != 0);  // an emergency is no completed flight
+    REQUIRE(r.report["final_stop"].is_object());
+    CHECK(r.report["final_stop"]["kind"] == "estop");
+    CHECK(r.report["final_stop"]["acked"] == json({"cf1", "cf2", "cf3", "cf4"}));
+    for (const std::string name : {"cf1", "cf2", "cf3", "cf4"}) {
+      CAPTURE(name);
+      std::vector<json> data;
+      for (const auto& l : capture_of(cap, name)) {
+        if (carries_data(l)) data.push_back(l);
+      }
+      REQUIRE_FALSE(data.empty());
+      CHECK(is_estop(data.back()));
+      CHECK(data.back()["acked"] == true);
+    }
+    // Every dongle broadcast it too.
+    for (int radio : {0, 1}) {
+      CAPTURE(radio);
+      std::ifstream in(cap);
+      std::string line;
+      bool broadcast = false;
+      while (std::getline(in, line)) {
+        const auto j = json::parse(line);
+        broadcast =
+            broadcast || (j["radio"] == radio && j.value("link", "") == "broadcast" && is_estop(j));
+      }
+      CHECK(broadcast);
+    }
+    std::filesystem::remove(cap);
   }
 }
