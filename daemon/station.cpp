@@ -279,6 +279,17 @@ void Station::emit(json e) {
   if (sink_) sink_(e);
 }
 
+double Station::position_uncertainty(std::size_t i, double t) const {
+  const auto& dl = links_[i];
+  if (dl.sim || !dl.telemetry) return 0.0;
+  const auto s = dl.telemetry->latest();
+  if (!s || mission_.link(i) != crtp::LinkHealth::lost) return 0.0;
+  // Not heard since: it may have moved on at the speed it was last seen at.
+  const double since = std::max(0.0, t - mission_time(s->received));
+  const double speed = s->velocity.allFinite() ? s->velocity.norm() : 0.0;
+  return since * speed;
+}
+
 std::optional<formation::Vec3> Station::known_position(std::size_t i) const {
   const auto& dl = links_[i];
   if (dl.telemetry) {
@@ -521,14 +532,21 @@ void Station::sample_metrics(double t) {
     }
   }
   if (any_airborne) {
-    // The closest approach counts every drone in the air, in the formation or not.
+    // The closest approach counts every drone whose position is known, in the air or on
+    // the ground, whatever its role: a member passing a lost drone, or a drone landing on
+    // another, is the collision this figure is for. In simulation the truth; on hardware
+    // the last estimate, whose uncertainty for a drone not heard is reported beside it.
     airborne_samples_ = samples_;
     for (std::size_t i = 0; i < links_.size(); ++i) {
-      const DroneRole role = mission_.role(i);
-      airborne_samples_[i].attached = (role == DroneRole::member || role == DroneRole::solo) &&
-                                      (links_[i].sim || known_position(i));
+      airborne_samples_[i].attached = links_[i].sim || known_position(i).has_value();
     }
     airborne_.add(t, vc, airborne_samples_);
+    const auto& a = airborne_.summary();
+    if (a.min_pair_i >= 0 && a.min_separation_t == t) {
+      min_separation_uncertainty_ =
+          position_uncertainty(static_cast<std::size_t>(a.min_pair_i), t) +
+          position_uncertainty(static_cast<std::size_t>(a.min_pair_j), t);
+    }
   }
   const bool steady = st == MissionState::flying && flying_since_ >= 0.0 &&
                       t >= flying_since_ + kSettle_s && !mission_.reshaping(t);
@@ -837,7 +855,25 @@ json Station::status() const {
                       {"faults", st.faults}});
   }
   s["radios"] = std::move(radios);
+  s["min_separation"] = min_separation_json();
   return s;
+}
+
+json Station::min_separation_json() const {
+  const auto& a = airborne_.summary();
+  json out;
+  if (a.min_pair_i >= 0) {
+    out = {{"distance", a.min_separation},
+           {"t", a.min_separation_t},
+           {"uncertainty", min_separation_uncertainty_},
+           {"source", sim_ ? "simulated truth" : "estimate"},
+           {"pair",
+            {links_[static_cast<std::size_t>(a.min_pair_i)].name,
+             links_[static_cast<std::size_t>(a.min_pair_j)].name}}};
+  } else {
+    out = nullptr;
+  }
+  return out;
 }
 
 json Station::metrics() const {
@@ -855,19 +891,10 @@ json Station::metrics() const {
                       {"alignment", stat_json(m.alignment[i])},
                       {"separation", sep}});
   }
-  const auto& a = airborne_.summary();
   json out{{"window", {{"from", steady_from_}, {"to", steady_to_}}},
            {"drones", drones},
            {"max_reference_error", max_reference_error_}};
-  if (a.min_pair_i >= 0) {
-    out["min_separation"] = {{"distance", a.min_separation},
-                             {"t", a.min_separation_t},
-                             {"pair",
-                              {links_[static_cast<std::size_t>(a.min_pair_i)].name,
-                               links_[static_cast<std::size_t>(a.min_pair_j)].name}}};
-  } else {
-    out["min_separation"] = nullptr;
-  }
+  out["min_separation"] = min_separation_json();
   return out;
 }
 

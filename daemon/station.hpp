@@ -124,6 +124,9 @@ class Station {
   nlohmann::json stream_json() const;
   nlohmann::json metrics() const;
   nlohmann::json report() const;
+  // The closest two drones have been while any flew (null before): distance, when, the
+  // pair, and the uncertainty of the positions it was measured on.
+  nlohmann::json min_separation_json() const;
   // Called with every event (state changes, link changes, detach, reshape, faults...).
   void set_event_sink(std::function<void(const nlohmann::json&)> sink) { sink_ = std::move(sink); }
 
@@ -167,6 +170,10 @@ class Station {
   Result<formation::VcTrajectory, CommandError> parse_trajectory(const nlohmann::json& traj,
                                                                  double t) const;
   std::optional<formation::Vec3> known_position(std::size_t i) const;
+  // How far drone i may be from known_position(i) at t (m): 0 in simulation (the truth) and
+  // while its link is up; for a lost drone, the time since it was last heard times the speed
+  // it was last seen at.
+  double position_uncertainty(std::size_t i, double t) const;
 
   const config::FlightConfig config_;
   const StationOptions options_;
@@ -191,8 +198,11 @@ class Station {
   std::vector<DroneOutput> outputs_;
   std::vector<formation::DroneSample> samples_;
   std::vector<formation::DroneSample> airborne_samples_;
-  formation::ReynoldsMetrics steady_;    // the flight phase, after it settled
-  formation::ReynoldsMetrics airborne_;  // every airborne tick: the minimum separation
+  formation::ReynoldsMetrics steady_;  // the flight phase, after it settled
+  // Every tick with a drone in the air: the minimum separation over every drone whose
+  // position is known, airborne, landed or lost.
+  formation::ReynoldsMetrics airborne_;
+  double min_separation_uncertainty_ = 0.0;  // of the pair at the minimum (m)
   double flying_since_ = -1.0;
   double steady_from_ = -1.0, steady_to_ = -1.0;
   double max_reference_error_ = 0.0;

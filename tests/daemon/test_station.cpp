@@ -9,7 +9,9 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -556,6 +558,7 @@ TEST_SUITE("station") {
     CHECK(d.count("landed", [](const json& e) { return e["drone"] == "cf4"; }) == 1);
     CHECK(d.st->flight_completed());
     const json rep = d.st->report();
+    CAPTURE(rep["metrics"]["min_separation"].dump());
     CHECK(rep["metrics"]["min_separation"]["distance"].get<double>() >= 0.5);
   }
 }
@@ -828,5 +831,61 @@ TEST_SUITE("station: every way out stops the motors") {
       CHECK(broadcast);
     }
     std::filesystem::remove(cap);
+  }
+}
+
+TEST_SUITE("station: the minimum separation counts every drone") {
+  TEST_CASE("recomputed from the recording: every drone, lost and landed ones included") {
+    // cf3 (radio 1, not first) dies in flight and falls; the report's closest approach must
+    // be the closest any two drones came in the recorded truth while one flew, whatever
+    // their roles.
+    auto cfg = load_ok(kTwoRadios, {{"mission.script",
+                                     "[takeoff, assemble, go, {do: fault, after_s: 2.0, drone: "
+                                     "cf3, fault: dead}, land]"}});
+    const std::string rec = temp_path("separation");
+    cfg.recording.path = rec;
+    const auto r = fly_script(cfg);
+    REQUIRE(r.code == 0);
+    std::ifstream in(rec);
+    REQUIRE(in.good());
+    std::string line;
+    std::getline(in, line);  // header
+    struct Row {
+      std::string role;
+      formation::Vec3 p;
+    };
+    std::map<std::string, std::vector<Row>> ticks;  // t -> drones
+    while (std::getline(in, line)) {
+      std::vector<std::string> f;
+      std::stringstream ss(line);
+      std::string cell;
+      while (std::getline(ss, cell, ',')) f.push_back(cell);
+      if (f.size() < 15 || f[1] == "vc" || f[12].empty()) continue;
+      ticks[f[0]].push_back({f[3], {std::stod(f[12]), std::stod(f[13]), std::stod(f[14])}});
+    }
+    double expected = 1e9;
+    bool lost_pair_counted = false;
+    for (const auto& [t, drones] : ticks) {
+      const bool flying = std::any_of(drones.begin(), drones.end(), [](const Row& d) {
+        return d.role == "member" || d.role == "solo";
+      });
+      if (!flying) continue;
+      for (std::size_t i = 0; i < drones.size(); ++i) {
+        for (std::size_t j = i + 1; j < drones.size(); ++j) {
+          const double dist = (drones[i].p - drones[j].p).norm();
+          expected = std::min(expected, dist);
+          lost_pair_counted =
+              lost_pair_counted || drones[i].role == "lost" || drones[j].role == "lost";
+        }
+      }
+    }
+    REQUIRE(lost_pair_counted);
+    const json ms = r.report["metrics"]["min_separation"];
+    REQUIRE(ms.is_object());
+    // The recording keeps 4 decimals.
+    CHECK(std::abs(ms["distance"].get<double>() - expected) <= 2e-4);
+    CHECK(ms["source"] == "simulated truth");
+    CHECK(ms["uncertainty"].get<double>() == 0.0);
+    std::filesystem::remove(rec);
   }
 }
