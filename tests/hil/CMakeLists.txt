@@ -27,7 +27,8 @@ set(_hil_tests
     socket_abuse   test_socket_abuse.py  SocketAbuseTest
     bad_configs    test_bad_configs.py   BadConfigTest
     scripted_run   test_scripted_run.py  ScriptedRunTest
-    events         test_events.py        DocumentedEventsTest)
+    events         test_events.py        DocumentedEventsTest
+    three_dongles  test_three_dongles.py ThreeDonglesTest)
 
 set(_n 0)
 list(LENGTH _hil_tests _count)
