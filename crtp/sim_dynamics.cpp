@@ -106,6 +106,8 @@ std::string_view to_string(SimSetpoint::Kind k) {
       return "full_state";
     case SimSetpoint::Kind::velocity:
       return "velocity";
+    case SimSetpoint::Kind::level:
+      return "level";
   }
   return "unknown";
 }
@@ -214,15 +216,21 @@ void SimulatedDynamics::run_controller() {
   // floor would otherwise wind the integrators up for good).
   const bool integrating = !state_.on_ground;
 
+  // Level-out (supervisorOverrideSetpoint): x and y are modeDisable, so their position
+  // PIDs do not run and controller_pid.c replaces the velocity loop's roll and pitch by the
+  // setpoint's 0; z keeps the position mode of the setpoint it replaced.
+  const bool level = kind == Kind::level;
+  const int first_position_axis = level ? 2 : 0;
+
   // Position loop -> velocity command.
   Eigen::Vector3d velocity_command = Eigen::Vector3d::Zero();
-  if (kind == Kind::position || kind == Kind::full_state) {
+  if (kind == Kind::position || kind == Kind::full_state || level) {
     if (!position_mode_active_) {
       position_integral_.setZero();
       position_mode_active_ = true;
     }
     const Eigen::Vector3d error = setpoint_.position - pos;
-    for (int i = 0; i < 3; ++i) {
+    for (int i = first_position_axis; i < 3; ++i) {
       const SimPidGains& g = i < 2 ? p.position_xy : p.position_z;
       const double limit = i < 2 ? p.max_velocity_xy : p.max_velocity_z;
       const double unsaturated = g.kp * error[i] - g.kd * pos_rate[i];
@@ -235,9 +243,16 @@ void SimulatedDynamics::run_controller() {
     // Feed-forward after the limit, so a full-state trajectory may fly faster than 1 m/s.
     // (The stock PID controller ignores the full-state velocity; Mellinger and Lee use it.)
     if (kind == Kind::full_state) velocity_command += setpoint_.velocity;
+    if (level) {
+      // Yaw in velocity mode at rate 0: the firmware's desired yaw stays where it was, the
+      // last absolute yaw, or where the rate had taken it (about the current yaw).
+      if (!yaw_holds_target_) yaw_target_ = state_.yaw;
+      yaw_rate_command_ = 0.0;
+    } else {
+      yaw_target_ = wrap_angle(setpoint_.yaw);
+      yaw_rate_command_ = kind == Kind::full_state ? setpoint_.yaw_rate : 0.0;
+    }
     yaw_holds_target_ = true;
-    yaw_target_ = wrap_angle(setpoint_.yaw);
-    yaw_rate_command_ = kind == Kind::full_state ? setpoint_.yaw_rate : 0.0;
   } else {  // velocity
     position_mode_active_ = false;
     velocity_command = setpoint_.velocity;
@@ -251,6 +266,14 @@ void SimulatedDynamics::run_controller() {
   const Eigen::Vector3d integral_before = velocity_integral_;
   Eigen::Vector3d accel_command;
   for (int i = 0; i < 3; ++i) {
+    if (level && i < 2) {
+      // Roll and pitch commanded to 0: no horizontal force, so the tilt command below is 0.
+      // The xy integrators are held, so they neither act nor wind up. (The firmware's
+      // velocity x/y PIDs keep running on the setpoint's velocity and only their output is
+      // overwritten, so a real drone resumes with whatever they accumulated.)
+      accel_command[i] = 0.0;
+      continue;
+    }
     const SimPidGains& g = i < 2 ? p.velocity_xy : p.velocity_z;
     const double limit = i < 2 ? max_horizontal_accel : SimDynamicsParams::gravity;
     if (integrating) {

@@ -7,6 +7,16 @@
 // (0.25 m at 0.5 m/s), full-state setpoints with feed-forward track within centimetres,
 // and a stop or a kill drops the drone to the floor.
 //
+// The level setpoint models what the firmware's supervisor hands that controller when the
+// setpoints stop (src/modules/src/supervisor.c, supervisorOverrideSetpoint, state
+// WarningLevelOut): x and y modeDisable, roll and pitch absolute 0, yaw in velocity mode at
+// rate 0, z left as the last setpoint had it. src/modules/src/controller/controller_pid.c
+// then takes roll and pitch from the setpoint (0) instead of the velocity loop, freezes its
+// desired yaw (a rate of 0 adds nothing to it), and keeps the thrust of
+// position_controller_pid.c's z loops. So the drone levels, holds its height and yaw, and
+// coasts horizontally, slowed by drag alone. There the firmware's velocity x/y PIDs go on
+// integrating, unused; here their integrators are held.
+//
 // Not the firmware line by line: the velocity loop outputs an acceleration (the firmware's
 // degrees and PWM units converted at hover, see SimDynamicsParams), the attitude loop is a
 // first-order lag, the thrust is tilt-compensated, and the integrators have anti-windup
@@ -29,7 +39,11 @@ namespace flockd::crtp {
 // What the commander hands the controller.
 struct SimSetpoint {
   // none: no setpoint (or timed out); stop: the stop setpoint. Both cut the motors.
-  enum class Kind { none, stop, position, full_state, velocity };
+  // level: roll and pitch 0, yaw held (rate 0), z held at position.z() by the position-z
+  // and velocity-z loops exactly as for a position setpoint; x and y are not controlled
+  // (the supervisor's level-out, see above). Its velocity, acceleration, yaw and yaw_rate
+  // are not used.
+  enum class Kind { none, stop, position, full_state, velocity, level };
   Kind kind = Kind::none;
   Eigen::Vector3d position = Eigen::Vector3d::Zero();      // world, m
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();      // world, m/s

@@ -75,6 +75,8 @@ constexpr std::uint8_t kEbusy = 16;
 constexpr std::uint8_t kEexist = 17;
 constexpr std::uint8_t kEinval = 22;
 
+// supervisor.c, updateAndPopulateConditions: the setpoint age that raises the commander
+// watchdog's warning (-> WarningLevelOut) and timeout (-> ExceptFreeFall -> Locked).
 constexpr Nanos kWatchdogLevelOut = 500ms;    // COMMANDER_WDT_TIMEOUT_STABILIZE
 constexpr Nanos kWatchdogShutdown = 2000ms;   // COMMANDER_WDT_TIMEOUT_SHUTDOWN
 constexpr Nanos kEmergencyWatchdog = 1000ms;  // DEFAULT_EMERGENCY_STOP_WATCHDOG_TIMEOUT
@@ -458,8 +460,10 @@ struct SimulatedCrazyflie::Impl {
     fw_queue.clear();
     priority = CommanderPriority::disable;
     setpoint = SimSetpoint{};
+    hover_height.reset();
     setpoint_time = t;
     level_out = false;
+    level_height = 0.0;
     hl_state = HighLevelState::disabled;
     locked = false;
     emergency_stopped = false;
@@ -485,12 +489,18 @@ struct SimulatedCrazyflie::Impl {
 
     if (!locked) {
       run_high_level(t);
-      // The supervisor's setpoint watchdog, while flying.
+      // The supervisor's commander watchdog, while flying (supervisor.c,
+      // updateAndPopulateConditions, and the Flying / WarningLevelOut transitions of
+      // supervisor_state_machine.c): older than 2 s, ExceptFreeFall then Locked, motors
+      // off until reboot; older than 0.5 s, WarningLevelOut; fresh again, Flying.
+      // The priority is left alone: commander.c's commanderGetSetpoint in this firmware
+      // only reads the setpoint (older firmware dropped to disable here), so the last
+      // setpoint's CRTP priority still shuts the high-level planner out.
       const Nanos age = t - setpoint_time;
       if (s.motors_on && age > kWatchdogShutdown) {
         lock();
       } else if (s.motors_on && age > kWatchdogLevelOut) {
-        if (!level_out) priority = CommanderPriority::disable;
+        if (!level_out) level_height = level_out_height();
         level_out = true;
       } else if (age <= kWatchdogLevelOut) {
         level_out = false;
@@ -500,10 +510,13 @@ struct SimulatedCrazyflie::Impl {
       if (!can_fly() || param(ParamId::stop) != 0.0) {
         dynamics.command(SimSetpoint{SimSetpoint::Kind::stop});
       } else if (level_out) {
-        // The firmware levels the attitude and keeps z; the closest the controller takes
-        // is zero velocity.
+        // supervisor.c, supervisorOverrideSetpoint in WarningLevelOut: x and y disabled,
+        // roll and pitch 0, yaw rate 0, z as the last setpoint had it. The controller's
+        // level setpoint: levelled, height held, coasting horizontally on drag alone.
         SimSetpoint level;
-        level.kind = SimSetpoint::Kind::velocity;
+        level.kind = SimSetpoint::Kind::level;
+        level.position = setpoint.position;  // x and y unused, as in the firmware
+        level.position.z() = level_height;
         dynamics.command(level);
       } else {
         dynamics.command(setpoint);
@@ -515,6 +528,24 @@ struct SimulatedCrazyflie::Impl {
   // ---- Commander and high-level commander ----
 
   bool can_fly() const { return !locked && !halted && armed; }
+
+  // The height the level-out holds. supervisorOverrideSetpoint "keeps Z as it is": the
+  // last setpoint's z mode and z value stay. Position, full-state (including the
+  // high-level planner's) and hover setpoints are absolute in z (crtp_commander_generic.c:
+  // modeAbs), so the z PIDs go on holding that height. Velocity-world setpoints are
+  // modeVelocity in z: the firmware would keep flying their vz. The dynamics' level
+  // setpoint only holds a height, so here the height at the start of the level-out is
+  // held: the same as the firmware for vz = 0 (the usual case), while with vz != 0 a real
+  // drone would go on climbing or sinking at vz until the 2 s lock.
+  double level_out_height() const {
+    switch (setpoint.kind) {
+      case SimSetpoint::Kind::position:
+      case SimSetpoint::Kind::full_state:
+        return setpoint.position.z();
+      default:
+        return hover_height.value_or(dynamics.state().position.z());
+    }
+  }
 
   void lock() {
     locked = true;
@@ -528,12 +559,14 @@ struct SimulatedCrazyflie::Impl {
     lock();
   }
 
-  void accept_crtp_setpoint(const SimSetpoint& sp, Nanos t) {
+  void accept_crtp_setpoint(const SimSetpoint& sp, Nanos t,
+                            std::optional<double> hover_z = std::nullopt) {
     ++counters.setpoints;
     // CRTP is above HIGHLEVEL: always taken, and it disables the high-level planner.
     priority = CommanderPriority::crtp;
     hl_state = HighLevelState::disabled;
     setpoint = sp;
+    hover_height = hover_z;
     setpoint_time = t;
     level_out = false;
   }
@@ -848,6 +881,7 @@ struct SimulatedCrazyflie::Impl {
       out.velocity = {c * h->vx - sn * h->vy, sn * h->vx + c * h->vy,
                       std::clamp(2.0 * (h->z_distance - s.position.z()), -1.0, 1.0)};
       out.yaw_rate = h->yaw_rate_deg_s * kDeg;
+      return accept_crtp_setpoint(out, t, static_cast<double>(h->z_distance));
     } else if (const auto* f = std::get_if<FullStateSetpoint>(&*sp)) {
       out.kind = SimSetpoint::Kind::full_state;
       out.position = vec(f->position);
@@ -1290,8 +1324,10 @@ struct SimulatedCrazyflie::Impl {
   std::deque<CrtpPacket> fw_queue;
   CommanderPriority priority = CommanderPriority::disable;
   SimSetpoint setpoint;
+  std::optional<double> hover_height;  // z_distance when the last CRTP setpoint was a hover
   Nanos setpoint_time{0};
   bool level_out = false;
+  double level_height = 0.0;  // m, held during the level-out
   HighLevelState hl_state = HighLevelState::disabled;
   HlPlan hl_plan;
   Eigen::Vector3d hl_pos = Eigen::Vector3d::Zero();

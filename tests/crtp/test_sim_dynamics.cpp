@@ -94,6 +94,7 @@ TEST_CASE("sim dynamics: every setpoint kind has a name") {
   CHECK(to_string(Kind::position) == "position");
   CHECK(to_string(Kind::full_state) == "full_state");
   CHECK(to_string(Kind::velocity) == "velocity");
+  CHECK(to_string(Kind::level) == "level");
 }
 
 TEST_CASE("sim dynamics: defaults are the firmware's cf2 PID gains, converted") {
@@ -420,6 +421,106 @@ TEST_CASE("sim dynamics: velocity setpoints fly the commanded velocity and yaw r
   CHECK((d.state().position - p_before - sp.velocity).norm() < 0.01);
   CHECK(d.state().yaw_rate == doctest::Approx(0.5));
   CHECK(d.state().yaw - yaw_before == doctest::Approx(0.5).epsilon(1e-6));
+}
+
+// The firmware's level-out (supervisor.c, supervisorOverrideSetpoint, WarningLevelOut):
+// mode.x/y disabled, roll and pitch absolute 0, so controller_pid.c flies attitude 0 whatever
+// the velocity loop of position_controller_pid.c says, with the thrust of its z loops.
+// Horizontally only drag acts once the tilt has decayed.
+//
+// By hand: with the tilt decaying from theta0 as exp(-k t) (k = 1 / attitude_time_constant
+// = 6 /s) and the height held (thrust * cos(tilt) = m g), the horizontal acceleration is
+// g tan(theta) - d v (d = drag = 0.1 /s). Linearised in theta,
+//   v(t) = v0 e^(-d t) + A (e^(-k t) - e^(-d t)),   A = g theta0 / (d - k),
+//   x(T) = v0 (1 - e^(-d T)) / d + A ((1 - e^(-k T)) / k - (1 - e^(-d T)) / d).
+// The first term is the drag-only coast; the second is the attitude lag.
+double level_out_displacement(double v0, double theta0, double T) {
+  const double d = SimDynamicsParams{}.drag;
+  const double k = 1.0 / SimDynamicsParams{}.attitude_time_constant;
+  const double A = g * std::tan(theta0) / (d - k);
+  return v0 * (1.0 - std::exp(-d * T)) / d +
+         A * ((1.0 - std::exp(-k * T)) / k - (1.0 - std::exp(-d * T)) / d);
+}
+
+TEST_CASE("sim dynamics: level zeroes roll and pitch, holds z and coasts on drag alone") {
+  // Cruise at 1 m/s along x (a velocity setpoint, so nothing brakes before the switch).
+  // The velocity integrator takes tens of seconds (kp / ki = 25 s) to remove the last
+  // per cent of error, so v0 is a little under 1 m/s; in steady flight the tilt balances
+  // drag, tan(theta0) = d v0 / g (0.0102 at 1 m/s).
+  SimulatedDynamics d = hovering(V3(0, 0, 1));
+  SimSetpoint cruise;
+  cruise.kind = Kind::velocity;
+  cruise.velocity = V3(1.0, 0, 0);
+  d.command(cruise);
+  d.step(5.0);
+  const SimVehicleState before = d.state();
+  const double v0 = before.velocity.x();
+  REQUIRE(v0 == doctest::Approx(1.0).epsilon(0.03));
+  REQUIRE(std::tan(before.tilt.y()) == doctest::Approx(0.1 * v0 / g).epsilon(0.02));
+  REQUIRE(std::abs(before.position.z() - 1.0) < 0.01);
+
+  SimSetpoint level = kind_sp(Kind::level);
+  level.position = V3(-5.0, 7.0, 1.0);  // x and y are not controlled
+  level.velocity = V3(-1.0, 0, 0);      // not used either
+  level.yaw = 1.0;                      // nor this: the yaw is held
+  d.command(level);
+  double max_z_error = 0.0;
+  for (int i = 0; i < 1500; ++i) {
+    d.step(0.001);
+    max_z_error = std::max(max_z_error, std::abs(d.state().position.z() - 1.0));
+    REQUIRE(d.state().motors_on);
+  }
+  const SimVehicleState& st = d.state();
+  const double dx = st.position.x() - before.position.x();
+  const double expected = level_out_displacement(v0, before.tilt.y(), 1.5);
+  MESSAGE("level from ", v0, " m/s: dx ", dx, " m over 1.5 s, by hand ", expected, " (drag only ",
+          v0 * (1.0 - std::exp(-0.15)) / 0.1, ")");
+  // Per m/s of v0: 1.393 m drag only, + 0.021 m of attitude lag. What the formula leaves
+  // out (tan against the linearised tilt, the thrust not tilt-compensated while the tilt
+  // decays, Euler at 1 ms) is below a millimetre here: 5 mm is a generous bound.
+  CHECK(dx == doctest::Approx(expected).epsilon(0.0035));
+  CHECK(dx == doctest::Approx(1.414 * v0).epsilon(0.0035));
+  // Still coasting: per m/s of v0, e^(-0.15) + the lag term, 0.861 + 0.015 m/s.
+  CHECK(st.velocity.x() == doctest::Approx(0.875 * v0).epsilon(0.01));
+  // Levelled: theta0 e^(-9) = 1.3e-6 rad, and no velocity loop acts on the tilt.
+  CHECK(st.tilt.cwiseAbs().maxCoeff() < 1e-5);
+  CHECK(std::abs(st.position.y() - before.position.y()) < 1e-6);
+  CHECK(std::abs(st.yaw - before.yaw) < 1e-9);
+  CHECK(max_z_error < 0.01);  // the z loops hold the height (here a few mm at most)
+  CHECK(d.setpoint().kind == Kind::level);
+}
+
+TEST_CASE("sim dynamics: level holds the yaw the controller was holding") {
+  SUBCASE("after a position setpoint: its yaw, not the level setpoint's") {
+    SimulatedDynamics d({}, seed);
+    d.command(position_sp(V3(0, 0, 1), 0.5));
+    d.step(10.0);
+    REQUIRE(d.state().yaw == doctest::Approx(0.5).epsilon(1e-6));
+    SimSetpoint level = kind_sp(Kind::level);
+    level.position = V3(0, 0, 1);
+    d.command(level);
+    d.step(2.0);
+    CHECK(d.state().yaw == doctest::Approx(0.5).epsilon(1e-6));
+    CHECK(std::abs(d.state().position.z() - 1.0) < 0.01);
+  }
+  SUBCASE("after a yaw rate: rate 0 from the switch on") {
+    SimulatedDynamics d = hovering(V3(0, 0, 1));
+    SimSetpoint spin;
+    spin.kind = Kind::velocity;
+    spin.yaw_rate = 0.5;
+    d.command(spin);
+    d.step(1.0);
+    REQUIRE(d.state().yaw_rate == doctest::Approx(0.5));
+    SimSetpoint level = kind_sp(Kind::level);
+    level.position = V3(0, 0, 1);
+    level.yaw_rate = 0.5;  // not used: the supervisor sets the rate to 0
+    d.command(level);
+    d.step(0.001);  // the controller takes it at its next tick, which starts this step
+    const double yaw = d.state().yaw;
+    d.step(1.0);
+    CHECK(d.state().yaw_rate == 0.0);
+    CHECK(std::abs(d.state().yaw - yaw) < 1e-9);
+  }
 }
 
 TEST_CASE("sim dynamics: yaw takes the short way and respects its rate limit") {

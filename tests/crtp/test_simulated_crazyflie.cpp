@@ -4,6 +4,7 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -71,6 +72,14 @@ struct World {
 
 CrtpPacket position(float x, float y, float z) {
   return encode_position_setpoint({{x, y, z}, 0.0f}).value();
+}
+
+// What the daemon streams: a point on a straight line along x at vx, with feed-forward.
+CrtpPacket full_state_on_x(float x, float vx, float z) {
+  FullStateSetpoint f;
+  f.position = {x, 0.0f, z};
+  f.velocity = {vx, 0.0f, 0.0f};
+  return encode_full_state_setpoint(f).value();
 }
 
 }  // namespace
@@ -144,6 +153,10 @@ TEST_CASE("ESB retransmissions after lost acks are answered, not processed again
   CHECK(c.setpoints == 1);
 }
 
+// supervisor.c (updateAndPopulateConditions: COMMANDER_WDT_TIMEOUT_STABILIZE 500 ms and
+// _SHUTDOWN 2000 ms; supervisorOverrideSetpoint: WarningLevelOut keeps z), the transitions
+// Flying -> WarningLevelOut -> ExceptFreeFall -> Locked of supervisor_state_machine.c, and
+// commander.c (commanderGetSetpoint does not touch the priority).
 TEST_CASE("commander watchdog: level-out after 0.5 s, motors off and locked after 2 s") {
   World w;
   const auto sp = position(0.0f, 0.0f, 0.5f);
@@ -155,12 +168,15 @@ TEST_CASE("commander watchdog: level-out after 0.5 s, motors off and locked afte
   CHECK(std::abs(s.vehicle.position.z() - 0.5) < 0.05);
   s = w.at(last + 510ms);
   CHECK(s.flight_state == SimFlightState::warning_level_out);
-  CHECK(s.priority == CommanderPriority::disable);
-  CHECK(s.setpoint.kind == SimSetpoint::Kind::velocity);
+  CHECK(s.priority == CommanderPriority::crtp);  // unchanged by the watchdog
+  CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
+  CHECK(s.setpoint.position.z() == 0.5);  // the last setpoint's z (a float, 0.5 exactly)
   CHECK(s.vehicle.motors_on);
   s = w.at(last + 1990ms);
   CHECK(s.flight_state == SimFlightState::warning_level_out);
+  CHECK(s.priority == CommanderPriority::crtp);
   CHECK(s.vehicle.motors_on);
+  CHECK(std::abs(s.vehicle.position.z() - 0.5) < 0.03);
   s = w.at(last + 2010ms);
   CHECK(s.flight_state == SimFlightState::locked);
   CHECK_FALSE(s.vehicle.motors_on);
@@ -183,6 +199,125 @@ TEST_CASE("commander watchdog: a fresh setpoint during level-out resumes flight"
   CHECK(s.flight_state == SimFlightState::flying);
   CHECK(s.priority == CommanderPriority::crtp);
   CHECK(s.setpoint.kind == SimSetpoint::Kind::position);
+}
+
+// A drone lost at 1 m/s: what the firmware does, step by step.
+//   0 to 0.5 s: no override yet (supervisor.c, Flying), the PID flies the last setpoint,
+//     which brakes it towards that point (here to about half speed, tilted back).
+//   0.5 to 2 s: WarningLevelOut (supervisorOverrideSetpoint): x and y disabled, roll and
+//     pitch 0 (controller_pid.c takes them from the setpoint), z mode and z of the last
+//     setpoint kept, so position_controller_pid.c's z loops hold its height; the commander
+//     priority stays CRTP (commander.c, commanderGetSetpoint only reads the setpoint).
+//   after 2 s: WDT timeout -> ExceptFreeFall -> Locked (supervisor_state_machine.c), the
+//     null setpoint: motors off, it falls.
+// The coast, by hand (as in test_sim_dynamics.cpp): from v0 and the tilt theta0 at the
+// start of the window, the tilt decaying as exp(-6 t) and drag d = 0.1 /s,
+//   dx = v0 (1 - e^(-d T)) / d + A ((1 - e^(-6 T)) / 6 - (1 - e^(-d T)) / d),
+//   A = g tan(theta0) / (d - 6).
+// The window starts at 0.52 s, when the level setpoint has surely reached the controller
+// (first watchdog tick after 0.5 s at 0.502 s, next 10 ms controller tick), and ends at
+// 2.0 s, before the lock at 2.002 s: T = 1.48 s.
+TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height, then falls") {
+  World w;
+  w.stream(position(0.0f, 0.0f, 1.0f), 6s);
+  REQUIRE(std::abs(w.cf.snapshot().vehicle.position.z() - 1.0) < 0.02);
+  // Accelerate gently to 1 m/s (0.5 m/s^2), then cruise for 3 s.
+  double x = 0.0;
+  double v = 0.0;
+  for (int i = 0; i < 500; ++i) {
+    v = std::min(1.0, v + 0.005);
+    x += v * 0.01;
+    w.link.send(full_state_on_x(static_cast<float>(x), static_cast<float>(v), 1.0f));
+    w.clock.advance(10ms);
+  }
+  const Nanos last = w.clock.now() - 10ms;
+  auto s = w.cf.snapshot();
+  REQUIRE(s.vehicle.velocity.x() == doctest::Approx(1.0).epsilon(0.02));
+
+  s = w.at(last + 490ms);
+  CHECK(s.flight_state == SimFlightState::flying);
+  s = w.at(last + 520ms);
+  REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+  CHECK(s.priority == CommanderPriority::crtp);
+  CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
+  CHECK(s.setpoint.position.z() == 1.0);
+  const double x0 = s.vehicle.position.x();
+  const double v0 = s.vehicle.velocity.x();
+  const double theta0 = s.vehicle.tilt.y();  // pitch: towards +x (yaw 0)
+  CHECK(v0 > 0.3);                           // the first 0.5 s braked it, but not to rest
+
+  double max_z_error = 0.0;
+  for (Nanos t = last + 530ms; t <= last + 2000ms; t += 10ms) {
+    s = w.at(t);
+    REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+    REQUIRE(s.priority == CommanderPriority::crtp);
+    REQUIRE(s.vehicle.motors_on);
+    max_z_error = std::max(max_z_error, std::abs(s.vehicle.position.z() - 1.0));
+  }
+  const double T = 1.48;
+  const double dd = SimDynamicsParams{}.drag;
+  const double k = 1.0 / SimDynamicsParams{}.attitude_time_constant;
+  const double drag_only = v0 * (1.0 - std::exp(-dd * T)) / dd;
+  const double A = SimDynamicsParams::gravity * std::tan(theta0) / (dd - k);
+  const double expected = drag_only + A * ((1.0 - std::exp(-k * T)) / k - drag_only / v0);
+  const double dx = s.vehicle.position.x() - x0;
+  MESSAGE("lost at 1 m/s: at 0.52 s v0 ", v0, " m/s, pitch ", theta0, " rad; dx over 1.48 s ", dx,
+          " m, by hand ", expected, " (drag only ", drag_only, "), z within ", max_z_error);
+  // The braking of the first 0.5 s leaves it tilted back (about -9 degrees), and that
+  // tilt takes about g theta0 / 6 = 0.25 m/s off before it has decayed: the attitude term
+  // is not small (-0.3 m of the 0.76 m drag-only coast), so it is in the expectation.
+  // What is left out stays under 1 cm: the thrust is not tilt-compensated while the tilt
+  // decays, so the horizontal push is g sin(theta), not g tan(theta) (theta0^3 / 2
+  // terms, about 2 mm), the height loop's small correction of that, and Euler at 1 ms.
+  CHECK(std::abs(dx - expected) < 0.01);
+  CHECK(dx > 0.3);  // braking to rest would be a few cm
+  CHECK(std::abs(s.vehicle.position.y()) < 0.01);
+  CHECK(max_z_error < 0.03);            // the last setpoint's z, within cm
+  CHECK(s.vehicle.velocity.x() > 0.1);  // still moving when the motors stop
+
+  // Motors off at 2.002 s: locked, and it falls from 1 m, sqrt(2 / g) = 0.45 s.
+  s = w.at(last + 2010ms);
+  CHECK(s.flight_state == SimFlightState::locked);
+  CHECK_FALSE(s.vehicle.motors_on);
+  s = w.at(last + 2300ms);
+  CHECK_FALSE(s.vehicle.on_ground);  // 0.3 s of free fall: 0.5 g 0.3^2 = 0.44 m down
+  CHECK(s.vehicle.position.z() < 0.65);
+  s = w.at(last + 2600ms);
+  CHECK(s.vehicle.on_ground);
+  CHECK(s.vehicle.position.z() == 0.0);
+  CHECK(s.priority == CommanderPriority::crtp);
+}
+
+// Hover setpoints are modeAbs in z (crtp_commander_generic.c), so the level-out holds
+// their zDistance; velocity-world ones are modeVelocity in z, and the simulation holds the
+// height the level-out starts at (vz = 0 here: the firmware's vz loop does the same).
+TEST_CASE("commander watchdog: the height held after hover and velocity setpoints") {
+  World w;
+  w.stream(position(0.0f, 0.0f, 0.6f), 3s);
+  SUBCASE("hover: its z_distance") {
+    HoverSetpoint h;
+    h.z_distance = 0.75f;
+    w.stream(encode_hover_setpoint(h, 12).value(), 3s);
+    const Nanos last = w.clock.now() - 10ms;
+    auto s = w.at(last + 520ms);
+    REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+    CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
+    CHECK(s.setpoint.position.z() == 0.75);  // a float on the wire, 0.75 exactly
+    s = w.at(last + 1990ms);
+    CHECK(std::abs(s.vehicle.position.z() - 0.75) < 0.03);
+  }
+  SUBCASE("velocity-world: the height at the start of the level-out") {
+    w.stream(encode_velocity_world_setpoint({{0.0f, 0.0f, 0.0f}, 0.0f}, 12).value(), 1s);
+    const Nanos last = w.clock.now() - 10ms;
+    auto s = w.at(last + 520ms);
+    REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+    CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
+    CHECK(std::abs(s.setpoint.position.z() - 0.6) < 0.03);
+    const double held = s.setpoint.position.z();
+    s = w.at(last + 1990ms);
+    CHECK(s.setpoint.position.z() == held);
+    CHECK(std::abs(s.vehicle.position.z() - held) < 0.02);
+  }
 }
 
 TEST_CASE("high-level commander: takeoff, go_to and land, with 4-byte replies") {
