@@ -44,11 +44,15 @@ constexpr auto kAcceptRetry = std::chrono::milliseconds(100);
 
 using Line = std::shared_ptr<const std::string>;
 
-Line serialise(const json& j) {
+std::string serialise_text(const json& j) {
   // replace: a handler's string with invalid UTF-8 must not make the reply throw.
   auto s = j.dump(-1, ' ', false, json::error_handler_t::replace);
   s += '\n';
-  return std::make_shared<const std::string>(std::move(s));
+  return s;
+}
+
+Line serialise(const json& j) {
+  return std::make_shared<const std::string>(serialise_text(j));
 }
 
 std::string errno_text(int err) {
@@ -426,52 +430,27 @@ void ControlServer::Impl::process_pending(const std::shared_ptr<Client>& c) {
 }
 
 void ControlServer::Impl::handle_line(Client& c, std::string_view line) {
-  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-  if (blank(line)) return;
+  auto parsed = parse_request_line(line);
+  if (!parsed) return;  // blank
   ++stats.requests;
-  json request;
-  try {
-    request = json::parse(line);
-  } catch (const json::exception& e) {
-    reply_error(c, nullptr, "bad_request", "invalid JSON: " + json_error_text(e));
+  if (!parsed->has_value()) {
+    const RejectedRequest& r = parsed->error();
+    reply_error(c, r.id, r.error.code, r.error.message);
     return;
   }
-  if (!request.is_object()) {
-    reply_error(c, nullptr, "bad_request",
-                std::string("a request must be a JSON object, not ") + request.type_name());
-    return;
-  }
-  json id = nullptr;
-  if (const auto it = request.find("id"); it != request.end()) {
-    if (it->is_structured()) {
-      reply_error(c, nullptr, "bad_request", "\"id\" must be a string, number, boolean or null");
-      return;
-    }
-    id = *it;
-  }
-  const auto cmd = request.find("cmd");
-  if (cmd == request.end()) {
-    reply_error(c, id, "bad_request", "missing \"cmd\"");
-    return;
-  }
-  if (!cmd->is_string()) {
-    reply_error(c, id, "bad_request",
-                std::string("\"cmd\" must be a string, not ") + cmd->type_name());
-    return;
-  }
-  std::string name = cmd->get<std::string>();
+  ParsedRequest& request = parsed->value();
   if (spdlog::should_log(spdlog::level::debug)) {
-    spdlog::debug("ctl: client {} cmd {} id {}", c.id, name,
-                  id.dump(-1, ' ', false, json::error_handler_t::replace));
+    spdlog::debug("ctl: client {} cmd {} id {}", c.id, request.cmd,
+                  request.id.dump(-1, ' ', false, json::error_handler_t::replace));
   }
-  if (name == "subscribe") {
-    handle_subscribe(c, id, request);
-  } else if (name == "unsubscribe") {
+  if (request.cmd == "subscribe") {
+    handle_subscribe(c, request.id, request.body);
+  } else if (request.cmd == "unsubscribe") {
     c.subscribed = false;
     c.kinds.reset();
-    reply_ok(c, id, {{"subscribed", false}});
+    reply_ok(c, request.id, {{"subscribed", false}});
   } else {
-    dispatch(c, std::move(id), std::move(name), std::move(request));
+    dispatch(c, std::move(request.id), std::move(request.cmd), std::move(request.body));
   }
 }
 
@@ -527,19 +506,15 @@ void ControlServer::Impl::dispatch(Client& c, json id, std::string cmd, json req
 // --- writing ---------------------------------------------------------------------------------
 
 void ControlServer::Impl::reply_ok(Client& c, const json& id, json result) {
-  if (result.is_null()) result = json::object();
-  enqueue(c,
-          serialise({{"type", "reply"}, {"id", id}, {"ok", true}, {"result", std::move(result)}}));
+  enqueue(c, std::make_shared<const std::string>(reply_line(id, std::move(result))));
 }
 
 void ControlServer::Impl::reply_error(Client& c, const json& id, const std::string& code,
                                       const std::string& message) {
   ++stats.errors;
   spdlog::debug("ctl: client {} error {}: {}", c.id, code, message);
-  enqueue(c, serialise({{"type", "reply"},
-                        {"id", id},
-                        {"ok", false},
-                        {"error", {{"code", code}, {"message", message}}}}));
+  enqueue(c, std::make_shared<const std::string>(
+                 reply_line(id, unexpected(ControlError{code, message}))));
 }
 
 bool ControlServer::Impl::enqueue(Client& c, Line line) {
@@ -626,6 +601,57 @@ void ControlServer::Impl::close_client(Client& c, const std::string& reason) {
   c.socket.close(ec);
   clients.erase(c.id);  // may destroy c's last owner but one: callers hold a shared_ptr
   spdlog::info("ctl: client {} disconnected ({})", c.id, reason);
+}
+
+// --- one line, without a connection ---------------------------------------------------------
+
+std::optional<Result<ParsedRequest, RejectedRequest>> parse_request_line(std::string_view line) {
+  using Parsed = Result<ParsedRequest, RejectedRequest>;
+  auto reject = [](json id, std::string message) -> Parsed {
+    return unexpected(
+        RejectedRequest{std::move(id), ControlError{"bad_request", std::move(message)}});
+  };
+  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  if (blank(line)) return std::nullopt;
+  json request;
+  try {
+    request = json::parse(line);
+  } catch (const json::exception& e) {
+    return reject(nullptr, "invalid JSON: " + json_error_text(e));
+  }
+  if (!request.is_object()) {
+    return reject(nullptr,
+                  std::string("a request must be a JSON object, not ") + request.type_name());
+  }
+  json id = nullptr;
+  if (const auto it = request.find("id"); it != request.end()) {
+    if (it->is_structured()) {
+      return reject(nullptr, "\"id\" must be a string, number, boolean or null");
+    }
+    id = *it;
+  }
+  const auto cmd = request.find("cmd");
+  if (cmd == request.end()) return reject(std::move(id), "missing \"cmd\"");
+  if (!cmd->is_string()) {
+    return reject(std::move(id), std::string("\"cmd\" must be a string, not ") + cmd->type_name());
+  }
+  std::string name = cmd->get<std::string>();
+  return Parsed(ParsedRequest{std::move(id), std::move(name), std::move(request)});
+}
+
+std::string reply_line(const json& id, Result<json, ControlError> outcome) {
+  if (outcome.has_value()) {
+    json result = std::move(outcome).value();
+    if (result.is_null()) result = json::object();
+    return serialise_text(
+        {{"type", "reply"}, {"id", id}, {"ok", true}, {"result", std::move(result)}});
+  }
+  const ControlError& e = outcome.error();
+  return serialise_text(
+      {{"type", "reply"},
+       {"id", id},
+       {"ok", false},
+       {"error", {{"code", e.code.empty() ? "internal" : e.code}, {"message", e.message}}}});
 }
 
 // --- ControlServer ---------------------------------------------------------------------------

@@ -14,7 +14,9 @@
 #include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
+#include <string_view>
 
 #include "base/result.hpp"
 
@@ -66,6 +68,25 @@ struct ControlRequest {
 // a bug: the client gets "internal" and the server goes on. It may call publish_event.
 using ControlHandler =
     std::function<Result<nlohmann::json, ControlError>(const ControlRequest& request)>;
+
+// What the server does with one request line before and after the handler, without a
+// connection (the server's own path; also driven by tests/fuzz/fuzz_control.cpp).
+struct ParsedRequest {
+  nlohmann::json id;    // null when absent
+  std::string cmd;      // the "cmd" field
+  nlohmann::json body;  // the whole request object
+};
+struct RejectedRequest {
+  nlohmann::json id;   // the request's id when it could be read, else null
+  ControlError error;  // bad_request
+};
+// `line` without its '\n' (a trailing '\r' is dropped). nullopt: a blank line, ignored.
+std::optional<Result<ParsedRequest, RejectedRequest>> parse_request_line(std::string_view line);
+// The reply line, '\n' included, the server sends for a request's outcome:
+// {"type":"reply","id":...,"ok":true,"result":{...}} (a null result is sent as {}) or
+// {"type":"reply","id":...,"ok":false,"error":{"code":...,"message":...}} (an empty code is
+// sent as "internal"). Strings that are not UTF-8 are replaced, never thrown on.
+std::string reply_line(const nlohmann::json& id, Result<nlohmann::json, ControlError> outcome);
 
 class ControlServer {
  public:

@@ -9,3 +9,16 @@ add_executable(bench_daemon bench_daemon.cpp)
 target_link_libraries(bench_daemon PRIVATE flockd_daemon benchmark::benchmark)
 target_compile_definitions(bench_daemon PRIVATE FLOCKD_BINARY="$<TARGET_FILE:flockd>")
 add_dependencies(bench_daemon flockd)
+
+# scripts/bench builds and runs exactly the benchmarks listed here: every bench_* executable
+# of this directory, one "name<TAB>path" line each, written when the build is generated.
+# Keep this last, after every add_executable.
+get_directory_property(bench_targets BUILDSYSTEM_TARGETS)
+set(bench_manifest "")
+foreach(target IN LISTS bench_targets)
+  get_target_property(type ${target} TYPE)
+  if(type STREQUAL "EXECUTABLE" AND target MATCHES "^bench_")
+    string(APPEND bench_manifest "${target}\t$<TARGET_FILE:${target}>\n")
+  endif()
+endforeach()
+file(GENERATE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/benchmarks.txt" CONTENT "${bench_manifest}")

@@ -1,32 +1,65 @@
-// CRTP benchmarks: codecs, and the radio scheduler on the mock's timing model.
+// CRTP benchmarks: codecs, and what the drones get from the radio scheduler.
 //   EncodeFullState / DecodeFullState   one full-state setpoint (29 bytes).
-//   Scheduler/<model>/<drones>/<dead>    10 simulated seconds of a saturated dongle
-//       (model 0 = Crazyradio PA 99.55, legacy mode; 1 = Crazyradio 2.0 5.4, inline mode),
-//       every drone polled in every free slot and sent a fresh setpoint every 10 ms, real
-//       driver and RadioScheduler over the mock on a SimulatedClock. Counters:
-//         efficiency      achieved exchanges/s over the model's limit: 1 / (bulk OUT + IN),
-//                         plus one control transfer per exchange in legacy mode with more
-//                         than one drone (the address switch). Floor 0.95 (healthy runs).
-//         exchanges_s     achieved unicast exchanges per simulated second.
-//         sp_rate_mean    acked setpoints per second per live drone; sp_rate_min the lowest.
-//         spread          sp_rate_min / sp_rate_mean. Floor 0.90 with one dead drone.
-//         kept            (dead runs) live drones' mean rate over the healthy run's mean.
-//         dead_air        (dead runs) fraction of the air time spent probing the dead one.
+//   DroneSide/<scheduler>/loss_pct:<L>/dead:<D>
+//       12 simulated Crazyflies on one mock Crazyradio 2.0 (5.4, inline mode), on a
+//       simulated clock (deterministic): 1 s to connect, then 10 s measured. The ground
+//       computes a full-state setpoint for every drone every 10 ms (100 Hz) and posts it;
+//       every drone runs the telemetry log block the daemon creates (six floats every 20 ms,
+//       down on the acks), and the e-stop watchdog broadcasts go out every 250 ms (both
+//       encodings, twice each, as the daemon sends them with health.estop_watchdog). Every
+//       drone loses L % of the packets sent to it and L % of its acks (each radio attempt:
+//       the simulated Crazyflie's uplink/downlink loss). With dead:1 one drone hears nothing
+//       (the others are measured).
+//       <scheduler>: `round_robin`, a plain baseline written below (the links in turn, one
+//       exchange each, on the same Crazyradio driver and mock); `flockd`, the
+//       RadioScheduler and CrazyflieLinks the daemon runs; `flockd_no_echo`, the same
+//       without the links' latency echoes (not the daemon: it tells what they cost).
+//       Measured in the simulated Crazyflies, not at the ground:
+//         age_p50_ms, age_p99_ms, age_max_ms
+//                   age of the setpoint the firmware flies on, sampled at every firmware
+//                   tick (2 ms) of every live drone: the tick's time minus the time the
+//                   ground computed that setpoint's value. The value carries its own tick
+//                   number (x = k mm), and the firmware's record of the packets it took
+//                   says when each came, so the drone side knows which one it flies.
+//         rate_min, rate_median
+//                   new setpoints the firmware accepted per second (a value taken twice
+//                   counts once), lowest and median over the live drones.
+//       and at the ground: telemetry_min (distinct log samples received per second, lowest
+//       live drone) and exchanges_s (unicast exchanges the dongle carried per second).
+//       flockd also reports the baseline's figures of the same scenario (rr_*), the ratios
+//       (p99_vs_rr, rate_min_vs_rr) and beats_rr; the program exits 1, naming the scenarios,
+//       unless flockd's p99 age is below the baseline's and its lowest rate above it in
+//       every scenario run.
 // Wall time per iteration is the cost of simulating it (drones, dongle, scheduler).
 
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <deque>
 #include <map>
 #include <memory>
-#include <numeric>
+#include <optional>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <tuple>
 #include <vector>
 
 #include "base/clock.hpp"
+#include "crtp/crazyradio.hpp"
+#include "crtp/link.hpp"
 #include "crtp/mock_crazyradio.hpp"
+#include "crtp/param_log_codec.hpp"
+#include "crtp/platform_codec.hpp"
 #include "crtp/radio_medium.hpp"
 #include "crtp/radio_scheduler.hpp"
 #include "crtp/setpoint_codec.hpp"
+#include "crtp/simulated_crazyflie.hpp"
+#include "crtp/supervisor_codec.hpp"
+#include "crtp/uri.hpp"
 
 namespace {
 
@@ -63,119 +96,406 @@ void DecodeFullState(benchmark::State& state) {
 }
 BENCHMARK(DecodeFullState);
 
-struct RunResult {
-  double exchanges_per_s = 0;
-  std::vector<double> live_rates;  // acked setpoints per second
-  double dead_air = 0;
+// ---- The drone side ---------------------------------------------------------------------
+
+constexpr int kDrones = 12;
+constexpr std::uint16_t kCrazyradio2 = 0x0504;  // 5.4: inline mode
+constexpr int kChannel = 80;
+constexpr Nanos kTick = 10ms;  // the daemon's stream: 100 Hz
+constexpr Nanos kWarmUp = 1s;  // safelink handshakes, first setpoints
+constexpr Nanos kMeasured = 10s;
+constexpr Nanos kFirmwareTick = 2ms;      // SimulatedCrazyflieConfig::firmware_tick
+constexpr Nanos kWatchdogPeriod = 250ms;  // the daemon's e-stop watchdog broadcasts
+constexpr std::uint8_t kLogBlock = 1;
+
+std::uint64_t address_of(int i) {
+  return 0xE7E7E7E701ull + static_cast<std::uint64_t>(i);
+}
+
+// The tick number k rides in the value (x = k mm): the drone side reads which setpoint it
+// flies. The ground computed setpoint k at tick k's deadline.
+CrtpPacket setpoint_for(int drone, std::int64_t k) {
+  FullStateSetpoint sp;
+  sp.position = {static_cast<float>(k) / 1000.0f, 0.5f * static_cast<float>(drone), 1.0f};
+  return encode_full_state_setpoint(sp).value();
+}
+
+std::optional<std::int64_t> tick_of(const SimReceivedPacket& r) {
+  auto p = decode_packet(r.bytes.span());
+  if (!p || p->port() != Port::setpoint_generic || p->channel() != kSetpointChannel) {
+    return std::nullopt;
+  }
+  auto sp = decode_generic_setpoint(*p);
+  if (!sp) return std::nullopt;
+  const auto* fs = std::get_if<FullStateSetpoint>(&*sp);
+  if (!fs) return std::nullopt;
+  return std::llround(static_cast<double>(fs->position.x) * 1000.0);
+}
+
+// The air, the dongle and the drones, identical for both schedulers.
+struct World {
+  SimulatedClock clock;
+  RadioMedium medium{clock};
+  MockUsbBackend backend;
+  std::vector<SimulatedCrazyflie*> drones;
+  // Per drone: (firmware reception time, setpoint tick) of every setpoint it accepted.
+  std::vector<std::vector<std::pair<Nanos, std::int64_t>>> accepted;
+
+  World(double loss, bool one_dead) : accepted(kDrones) {
+    MockCrazyradioConfig dongle;
+    dongle.bcd_device = kCrazyradio2;
+    dongle.serial = "BENCH";
+    backend.add(std::make_shared<MockCrazyradio>(dongle, &medium, clock));
+    for (int i = 0; i < kDrones; ++i) {
+      SimulatedCrazyflieConfig c;
+      c.name = "cf" + std::to_string(i + 1);
+      c.address = address_of(i);
+      c.channel = kChannel;
+      c.seed = c.address;
+      c.initial_position = {0.0, 0.5 * i, 0.0};
+      SimulatedCrazyflie& cf = medium.add(c);
+      // The block the daemon's TelemetrySession sets up (stateEstimate x, y, z, vx, vy, vz,
+      // every 20 ms), put straight into the firmware so both schedulers carry the same
+      // downlink from the start.
+      std::vector<LogBlockEntry> entries;
+      for (std::uint16_t id = 0; id < 6; ++id)
+        entries.push_back({id, LogType::float32, LogType::float32});
+      for (const CrtpPacket& p :
+           {encode_log_reset(), encode_log_create_block(kLogBlock, entries).value(),
+            encode_log_start_block(kLogBlock, 2)}) {
+        (void)cf.receive_broadcast(p.to_wire().span(), clock.now());
+      }
+      cf.clear_received();
+      cf.set_packet_loss(loss, loss);
+      drones.push_back(&cf);
+    }
+    if (one_dead) drones[kDrones / 2]->set_dead(true);
+  }
+
+  // Moves what the firmwares accepted since the last call into `accepted`.
+  void collect() {
+    for (int i = 0; i < kDrones; ++i) {
+      for (const auto& r : drones[i]->received()) {
+        if (r.broadcast) continue;
+        if (auto k = tick_of(r)) accepted[static_cast<std::size_t>(i)].emplace_back(r.t, *k);
+      }
+      drones[i]->clear_received();
+    }
+  }
 };
 
-constexpr Nanos kRun = 10s;
+// The ground: posts setpoints and broadcasts, and runs the radio until a time.
+class Ground {
+ public:
+  Ground() : telemetry(kDrones) {}
+  virtual ~Ground() = default;
+  // Per drone: (ground reception time, firmware timestamp) of every log sample received.
+  std::vector<std::vector<std::pair<Nanos, std::uint32_t>>> telemetry;
 
-RunResult run_dongle(std::uint16_t bcd, int drones, bool one_dead) {
-  SimulatedClock clock;
-  RadioMedium medium(clock);
-  MockUsbBackend backend;
-  backend.add(std::make_shared<MockCrazyradio>(bcd, "BENCH", &medium, clock));
-  RadioSchedulerConfig config;
-  config.serial = "BENCH";
-  RadioScheduler radio(backend, clock, config);
-  std::vector<std::shared_ptr<CrazyflieLink>> links;
-  for (int i = 0; i < drones; ++i) {
-    SimulatedCrazyflieConfig c;
-    c.name = "cf" + std::to_string(i);
-    c.address = 0xE7E7E7E700 + static_cast<std::uint64_t>(i);
-    c.seed = c.address;
-    medium.add(c);
-    LinkConfig l;
-    l.name = c.name;
-    l.target.address = c.address;
-    l.poll_period = Nanos(0);  // saturate: every free slot is used
-    links.push_back(radio.add_link(l).value());
+  void on_downlink(int drone, const CrtpPacket& p, Nanos t) {
+    if (p.port() != Port::log || p.channel() != kLogDataChannel) return;
+    if (auto d = decode_log_data(p))
+      telemetry[static_cast<std::size_t>(drone)].emplace_back(t, d->timestamp_ms);
   }
-  const int dead = one_dead ? drones / 2 : -1;
-  radio.run_for(100ms);  // open and handshakes
-  if (dead >= 0) medium.at(static_cast<std::size_t>(dead)).set_dead(true);
-  radio.run_for(100ms);  // the dead one is rationed from its third miss
+  virtual void post_setpoint(int drone, const CrtpPacket& p, Nanos created) = 0;
+  virtual void broadcast(const CrtpPacket& p, int repeats) = 0;
+  virtual void run_until(Nanos t) = 0;
+  virtual void after_tick() {}
+};
 
-  const Nanos t0 = clock.now();
-  const auto s0 = radio.stats();
-  std::vector<std::uint64_t> acked0;
-  for (auto& l : links) acked0.push_back(l->stats().counters.setpoints_acked);
-  PositionSetpoint sp;
-  for (Nanos t = t0; t < t0 + kRun; t += 10ms) {
-    radio.run_until(t);
-    sp.position.x += 0.001f;
-    const CrtpPacket p = encode_position_setpoint(sp).value();
-    for (auto& l : links) l->post_setpoint(p);
+// flockd: one RadioScheduler for the dongle, a CrazyflieLink per drone from its URI, as the
+// station builds them.
+class FlockdGround final : public Ground {
+ public:
+  FlockdGround(World& w, bool echo) : radio_(w.backend, w.clock, config()) {
+    for (int i = 0; i < kDrones; ++i) {
+      char uri[64];
+      std::snprintf(uri, sizeof uri, "radio://0/%d/2M/%010llX", kChannel,
+                    static_cast<unsigned long long>(address_of(i)));
+      auto lc = link_config_from_uri(parse_uri(uri).value(), "cf" + std::to_string(i + 1));
+      if (!echo) lc.echo_period = Nanos(0);
+      links_.push_back(radio_.add_link(lc).value());
+    }
   }
-  radio.run_until(t0 + kRun);
-  const double seconds = to_seconds(clock.now() - t0);
-  const auto s1 = radio.stats();
+  void post_setpoint(int drone, const CrtpPacket& p, Nanos created) override {
+    links_[static_cast<std::size_t>(drone)]->post_setpoint(p, created);
+  }
+  void broadcast(const CrtpPacket& p, int repeats) override {
+    BroadcastOptions bo;
+    bo.repeats = repeats;
+    radio_.broadcast(p, bo);
+  }
+  void run_until(Nanos t) override { radio_.run_until(t); }
+  void after_tick() override {
+    // The station drains every link each tick (telemetry, request results).
+    for (std::size_t i = 0; i < links_.size(); ++i) {
+      for (const auto& d : links_[i]->take_downlink())
+        on_downlink(static_cast<int>(i), d.packet, d.t);
+      (void)links_[i]->take_results();
+    }
+    (void)radio_.take_link_events();
+    (void)radio_.take_dongle_events();
+  }
 
-  RunResult r;
-  r.exchanges_per_s = static_cast<double>(s1.exchanges - s0.exchanges) / seconds;
-  r.dead_air = to_seconds(s1.probe_airtime - s0.probe_airtime) / seconds;
-  for (int i = 0; i < drones; ++i) {
+ private:
+  static RadioSchedulerConfig config() {
+    RadioSchedulerConfig c;
+    c.serial = "BENCH";
+    return c;
+  }
+  RadioScheduler radio_;
+  std::vector<std::shared_ptr<CrazyflieLink>> links_;
+};
+
+// The baseline: a plain round robin over the same Crazyradio driver and mock dongle. The
+// links in turn, one exchange each, whatever it carries: the newest setpoint posted for that
+// drone while it is not acked (an unacked one goes again in the link's next turn, unless a
+// newer one replaced it), else a null packet (a poll, which brings the telemetry down).
+// Broadcasts due go out before the next exchange. No safelink, no mailbox priority, no
+// stale-setpoint drop, no rationing of links that stop answering.
+class RoundRobinGround final : public Ground {
+ public:
+  explicit RoundRobinGround(World& w) : clock_(w.clock), pending_(kDrones) {
+    const auto found = w.backend.list(kCrazyradioVendorId, kCrazyradioProductId);
+    radio_ = std::make_unique<Crazyradio>(w.backend.open(found.at(0)).value());
+    bool ok = radio_->init().has_value();
+    ok = ok && radio_->set_arc(3).has_value();
+    ok = ok && radio_->set_power(3).has_value();
+    if (!ok) throw std::runtime_error("round robin: the mock dongle did not initialise");
+    for (int i = 0; i < kDrones; ++i) {
+      RadioTarget t;
+      t.channel = kChannel;
+      t.address = address_of(i);
+      targets_.push_back(t);
+    }
+  }
+  void post_setpoint(int drone, const CrtpPacket& p, Nanos) override {
+    pending_[static_cast<std::size_t>(drone)] = p.to_wire();
+  }
+  void broadcast(const CrtpPacket& p, int repeats) override {
+    for (int k = 0; k < repeats; ++k) broadcasts_.push_back({clock_.now() + k * 1ms, p.to_wire()});
+    std::stable_sort(broadcasts_.begin(), broadcasts_.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+  }
+  void run_until(Nanos t) override {
+    while (clock_.now() < t) {
+      if (!broadcasts_.empty() && broadcasts_.front().first <= clock_.now()) {
+        RadioTarget to;
+        to.channel = kChannel;
+        to.address = kBroadcastAddress;
+        (void)radio_->broadcast(to, broadcasts_.front().second.span());
+        broadcasts_.pop_front();
+        continue;
+      }
+      const std::size_t i = cursor_;
+      cursor_ = (cursor_ + 1) % targets_.size();
+      const bool setpoint = pending_[i].has_value();
+      const WireBytes bytes = setpoint ? *pending_[i] : null_packet_wire();
+      auto r = radio_->send(targets_[i], bytes.span());
+      if (!r || !r->acked) continue;
+      if (setpoint) pending_[i].reset();
+      if (!r->payload.empty() && !is_null_header(r->payload[0])) {
+        if (auto p = decode_packet(r->payload.span()))
+          on_downlink(static_cast<int>(i), *p, clock_.now());
+      }
+    }
+  }
+
+ private:
+  SimulatedClock& clock_;
+  std::unique_ptr<Crazyradio> radio_;
+  std::vector<RadioTarget> targets_;
+  std::vector<std::optional<WireBytes>> pending_;
+  std::deque<std::pair<Nanos, WireBytes>> broadcasts_;
+  std::size_t cursor_ = 0;
+};
+
+struct DroneSideResult {
+  double age_p50_ms = 0, age_p99_ms = 0, age_max_ms = 0;
+  double rate_min = 0, rate_median = 0;
+  double telemetry_min = 0;  // distinct log samples the ground received per second, lowest
+  double exchanges_s = 0;    // unicast exchanges the dongle carried per second
+  bool consistent = true;    // the firmwares' own setpoint counters agree with what was read
+};
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  const auto n = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(n), v.end());
+  return v[n];
+}
+
+enum class Scheduler { round_robin, flockd, flockd_no_echo };
+
+DroneSideResult run_drone_side(Scheduler s, double loss, bool one_dead) {
+  World w(loss, one_dead);
+  std::unique_ptr<Ground> ground;
+  if (s != Scheduler::round_robin) {
+    ground = std::make_unique<FlockdGround>(w, s == Scheduler::flockd);
+  } else {
+    ground = std::make_unique<RoundRobinGround>(w);
+  }
+  const int dead = one_dead ? kDrones / 2 : -1;
+  const Nanos start = w.clock.now();
+  const Nanos measure_from = start + kWarmUp;
+  const Nanos end = measure_from + kMeasured;
+  // At the start and the end of the measured window: the firmwares' own setpoint counters
+  // and what had been read from them, taken at the same instants.
+  std::vector<std::uint64_t> counted_before(kDrones, 0);
+  std::vector<std::size_t> read_before(kDrones, 0);
+  Nanos window_start{0};
+  std::uint64_t mock_exchanges_before = 0;
+  auto dongle = w.backend.find("BENCH");
+  Nanos next_watchdog = start;
+  for (std::int64_t k = 0;; ++k) {
+    const Nanos deadline = start + kTick * k;
+    ground->run_until(deadline);
+    w.medium.advance_to(deadline);
+    w.collect();
+    if (deadline == measure_from) {
+      window_start = w.clock.now();
+      for (int i = 0; i < kDrones; ++i) {
+        counted_before[i] = w.drones[i]->snapshot().counters.setpoints;
+        read_before[i] = w.accepted[static_cast<std::size_t>(i)].size();
+      }
+      mock_exchanges_before = dongle->counters().acked + dongle->counters().not_acked;
+    }
+    if (deadline >= end) break;
+    // The station's tick at its deadline: the e-stop watchdog when due, then the setpoints.
+    if (deadline >= next_watchdog) {
+      next_watchdog = deadline + kWatchdogPeriod;
+      ground->broadcast(encode_emergency_stop_watchdog(12), 2);
+      ground->broadcast(encode_emergency_stop_watchdog(11), 2);
+    }
+    for (int i = 0; i < kDrones; ++i) ground->post_setpoint(i, setpoint_for(i, k), deadline);
+    ground->after_tick();
+  }
+  const double seconds = to_seconds(w.clock.now() - window_start);
+
+  const Nanos window_end = w.clock.now();
+  DroneSideResult r;
+  std::vector<double> ages_ms;
+  std::vector<double> rates;
+  std::vector<double> telemetry_rates;
+  for (int i = 0; i < kDrones; ++i) {
     if (i == dead) continue;
-    const auto acked = links[static_cast<std::size_t>(i)]->stats().counters.setpoints_acked;
-    r.live_rates.push_back(static_cast<double>(acked - acked0[static_cast<std::size_t>(i)]) /
-                           seconds);
+    const auto& acc = w.accepted[static_cast<std::size_t>(i)];
+    // Each firmware tick flies the setpoint accepted last before it.
+    std::size_t next = 0;
+    std::optional<std::int64_t> flying;
+    for (Nanos tau = measure_from; tau < end; tau += kFirmwareTick) {
+      while (next < acc.size() && acc[next].first < tau) flying = acc[next++].second;
+      if (!flying) continue;
+      ages_ms.push_back(1e3 * to_seconds(tau - (start + kTick * *flying)));
+    }
+    const std::size_t read = acc.size() - read_before[i];
+    // New values only: a setpoint the drone takes a second time (sent again after a lost
+    // ack, without safelink's duplicate filter) delivers nothing new.
+    std::size_t fresh = 0;
+    for (std::size_t j = read_before[i]; j < acc.size(); ++j) {
+      if (j == 0 || acc[j].second != acc[j - 1].second) ++fresh;
+    }
+    rates.push_back(static_cast<double>(fresh) / seconds);
+    std::set<std::uint32_t> samples;
+    for (const auto& [t, stamp] : ground->telemetry[static_cast<std::size_t>(i)]) {
+      if (t >= window_start && t < window_end) samples.insert(stamp);
+    }
+    telemetry_rates.push_back(static_cast<double>(samples.size()) / seconds);
+    if (w.drones[i]->snapshot().counters.setpoints - counted_before[i] != read) {
+      r.consistent = false;
+    }
   }
+  r.age_p50_ms = percentile(ages_ms, 0.50);
+  r.age_p99_ms = percentile(ages_ms, 0.99);
+  r.age_max_ms = ages_ms.empty() ? 0.0 : *std::max_element(ages_ms.begin(), ages_ms.end());
+  r.rate_min = rates.empty() ? 0.0 : *std::min_element(rates.begin(), rates.end());
+  r.rate_median = percentile(rates, 0.5);
+  r.telemetry_min = telemetry_rates.empty()
+                        ? 0.0
+                        : *std::min_element(telemetry_rates.begin(), telemetry_rates.end());
+  const auto c = dongle->counters();
+  r.exchanges_s = static_cast<double>(c.acked + c.not_acked - mock_exchanges_before) / seconds;
   return r;
 }
 
-double model_limit(std::uint16_t bcd, int drones) {
-  const MockRadioTiming t = default_mock_timing(bcd);
-  Nanos per = t.bulk_out + t.bulk_in;
-  const bool legacy = mock_radio_features(bcd).inline_max_mode == 0;
-  if (legacy && drones > 1) per += t.control_transfer;  // SET_RADIO_ADDRESS per exchange
-  return 1.0 / to_seconds(per);
+void report(benchmark::State& state, const DroneSideResult& r, const std::string& prefix = "") {
+  state.counters[prefix + "age_p50_ms"] = r.age_p50_ms;
+  state.counters[prefix + "age_p99_ms"] = r.age_p99_ms;
+  state.counters[prefix + "age_max_ms"] = r.age_max_ms;
+  state.counters[prefix + "rate_min"] = r.rate_min;
+  state.counters[prefix + "rate_median"] = r.rate_median;
+  if (prefix.empty()) {
+    state.counters["telemetry_min"] = r.telemetry_min;
+    state.counters["exchanges_s"] = r.exchanges_s;
+  }
 }
 
-double mean(const std::vector<double>& v) {
-  return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+// Scenarios where flockd did not beat the baseline; main() fails if there are any (the
+// counters stay in the report, which SkipWithError would drop).
+std::set<std::string>& failures() {
+  static std::set<std::string> f;  // once per scenario, whatever the repetitions
+  return f;
 }
 
-void Scheduler(benchmark::State& state) {
-  const std::uint16_t bcd = state.range(0) == 0 ? 0x9955 : 0x0504;
-  const int drones = static_cast<int>(state.range(1));
-  const bool dead = state.range(2) != 0;
-  static std::map<std::pair<std::uint16_t, int>, double> healthy_mean;
-
-  RunResult r;
+void DroneSide(benchmark::State& state, Scheduler s) {
+  const double loss = static_cast<double>(state.range(0)) / 100.0;
+  const bool dead = state.range(1) != 0;
+  DroneSideResult r;
   for (auto _ : state) {
-    r = run_dongle(bcd, drones, dead);
-    benchmark::DoNotOptimize(r.exchanges_per_s);
+    r = run_drone_side(s, loss, dead);
+    // Not DoNotOptimize(double&): with Google Benchmark 1.7.1 and g++ 12 it garbles doubles.
+    benchmark::ClobberMemory();
   }
-  const double limit = model_limit(bcd, drones);
-  const double m = mean(r.live_rates);
-  const double lo =
-      r.live_rates.empty() ? 0.0 : *std::min_element(r.live_rates.begin(), r.live_rates.end());
-  state.counters["efficiency"] = r.exchanges_per_s / limit;
-  state.counters["exchanges_s"] = r.exchanges_per_s;
-  state.counters["limit_s"] = limit;
-  state.counters["sp_rate_mean"] = m;
-  state.counters["sp_rate_min"] = lo;
-  state.counters["spread"] = m > 0 ? lo / m : 0.0;
-  const auto key = std::make_pair(bcd, drones);
-  if (!dead) {
-    healthy_mean[key] = m;
-    if (r.exchanges_per_s / limit < 0.95) state.SkipWithError("efficiency below the 0.95 floor");
-  } else {
-    if (!healthy_mean.count(key))
-      healthy_mean[key] = mean(run_dongle(bcd, drones, false).live_rates);
-    state.counters["kept"] = m / healthy_mean[key];
-    state.counters["dead_air"] = r.dead_air;
-    if (lo < 0.9 * m) state.SkipWithError("a live drone below 90 % of the mean rate");
+  report(state, r);
+  if (!r.consistent) {
+    state.SkipWithError("the firmwares' setpoint counters disagree with the setpoints read");
+    return;
+  }
+  if (s != Scheduler::flockd) return;
+  // The baseline of the same scenario (deterministic: computed once per scenario).
+  static std::map<std::tuple<std::int64_t, std::int64_t>, DroneSideResult> baseline;
+  const auto key = std::make_tuple(state.range(0), state.range(1));
+  if (!baseline.count(key)) baseline[key] = run_drone_side(Scheduler::round_robin, loss, dead);
+  const DroneSideResult& b = baseline[key];
+  report(state, b, "rr_");
+  state.counters["p99_vs_rr"] = b.age_p99_ms > 0 ? r.age_p99_ms / b.age_p99_ms : 0.0;
+  state.counters["rate_min_vs_rr"] = b.rate_min > 0 ? r.rate_min / b.rate_min : 0.0;
+  const bool beats = r.age_p99_ms < b.age_p99_ms && r.rate_min > b.rate_min;
+  state.counters["beats_rr"] = beats ? 1.0 : 0.0;
+  if (!beats) {
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "loss %lld %%, %s: age p99 %.1f ms (round robin %.1f), lowest rate %.1f/s "
+                  "(round robin %.1f)",
+                  static_cast<long long>(state.range(0)), dead ? "one drone dead" : "all alive",
+                  r.age_p99_ms, b.age_p99_ms, r.rate_min, b.rate_min);
+    failures().insert(line);
   }
 }
-BENCHMARK(Scheduler)
-    ->ArgNames({"model", "drones", "dead"})
-    ->ArgsProduct({{0, 1}, {1, 3, 10, 20}, {0}})
-    ->ArgsProduct({{0, 1}, {3, 10, 20}, {1}})
-    ->Iterations(1)
-    ->Unit(benchmark::kMillisecond);
+
+void drone_side_args(benchmark::internal::Benchmark* b) {
+  b->ArgNames({"loss_pct", "dead"});
+  for (int loss : {0, 10, 30}) b->Args({loss, 0});
+  b->Args({0, 1});
+  b->Iterations(1)->Unit(benchmark::kMillisecond);
+}
+BENCHMARK_CAPTURE(DroneSide, round_robin, Scheduler::round_robin)->Apply(drone_side_args);
+BENCHMARK_CAPTURE(DroneSide, flockd, Scheduler::flockd)->Apply(drone_side_args);
+// Not the daemon: flockd's scheduler and links without their latency probes (echo every
+// 100 ms per link), to tell what the probes cost from what the scheduling does.
+BENCHMARK_CAPTURE(DroneSide, flockd_no_echo, Scheduler::flockd_no_echo)->Apply(drone_side_args);
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  if (failures().empty()) return 0;
+  std::fprintf(stderr,
+               "FAILED: flockd does not beat the round-robin baseline (p99 setpoint age "
+               "below, lowest delivered rate above):\n");
+  for (const auto& f : failures()) std::fprintf(stderr, "FAILED:   %s\n", f.c_str());
+  return 1;
+}

@@ -64,3 +64,13 @@ flockd_fuzz_library(flockd_config)
 flockd_fuzz_target(fuzz_config
   SOURCES fuzz_config.cpp
   LIBS flockd_config_fuzz)
+
+flockd_fuzz_library(flockd_daemon)
+
+# The control protocol: the socket's line parser and reply writer and Station::command on a
+# simulated station (its flight: fuzz_control.yaml).
+flockd_fuzz_target(fuzz_control
+  SOURCES fuzz_control.cpp
+  LIBS flockd_daemon_fuzz)
+target_compile_definitions(fuzz_control PRIVATE
+  FLOCKD_FUZZ_CONTROL_CONFIG="${CMAKE_CURRENT_SOURCE_DIR}/fuzz_control.yaml")
