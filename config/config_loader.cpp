@@ -4,6 +4,7 @@
 #include <array>
 #include <cctype>
 #include <cerrno>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -47,6 +48,8 @@ const std::vector<std::string> kSections = {"stream",     "radios",    "drones",
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock};
 constexpr std::array kLostPolicies{LostPolicy::land, LostPolicy::stop};
+constexpr std::array kLandingModes{formation::LandingMode::home, formation::LandingMode::in_place,
+                                   formation::LandingMode::pads};
 constexpr std::array kShapeKinds{ShapeKind::polygon, ShapeKind::line,   ShapeKind::grid,
                                  ShapeKind::wedge,   ShapeKind::layers, ShapeKind::offsets};
 constexpr std::array kLayerShapes{ShapeKind::polygon, ShapeKind::line, ShapeKind::grid,
@@ -209,12 +212,17 @@ class ConfigReader {
   struct SeenDrone {
     Field uri_field;
     std::optional<crtp::RadioUri> uri;
+    Field item;                        // drones[i]
+    std::optional<Field> landing_pad;  // drones[i].landing_pad, when given
   };
 
   void read_stream(const Field& f, StreamConfig& s);
   void read_radios(const std::optional<Field>& f, std::vector<RadioConfig>& radios);
   void read_drones(const Field& f, std::vector<DroneConfig>& drones);
   void check_drone_radios(const std::vector<RadioConfig>& radios);
+  // drones[].landing_pad against mission.landing: given for every drone with pads (and only
+  // then), pairwise at least d_min apart horizontally.
+  void check_landing_pads(const FlightConfig& cfg, const std::optional<Field>& landing);
   void read_formation(const std::optional<Field>& f, FormationConfig& fc);
   void read_shape_keys(MapReader& m, ShapeKind kind, formation::ShapeSpec& s);
   // The cross-key rules and the slots for the number of drones; errors at `field`'s key.
@@ -252,7 +260,9 @@ class ConfigReader {
   Field root_field_;
   bool radios_declared_ = false;
   bool radios_ok_ = true;
-  bool formation_ok_ = false;  // the formation section read without errors
+  bool formation_ok_ = false;           // the formation section read without errors
+  std::optional<Field> landing_field_;  // mission.landing, when given
+  bool landing_ok_ = true;
   std::vector<SeenDrone> seen_drones_;
 };
 
@@ -293,6 +303,7 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
   read_formation(top.get("formation"), cfg.formation);
   if (auto f = top.require("trajectory")) read_trajectory(*f, cfg.trajectory);
   read_mission(top.get("mission"), cfg);
+  check_landing_pads(cfg, landing_field_);
   read_health(top.get("health"), cfg.health, cfg.stream.rate_hz);
   if (auto f = top.get("telemetry")) read_telemetry(*f, cfg.telemetry);
   if (auto f = top.get("control")) read_control(*f, cfg.control);
@@ -396,7 +407,8 @@ void ConfigReader::read_drones(const Field& f, std::vector<DroneConfig>& drones)
         if (!parsed) {
           sink_.error(uri->path, uri->mark(), parsed.error());  // names the URI and the part
         } else {
-          seen = SeenDrone{*uri, parsed.value()};
+          seen.uri_field = *uri;
+          seen.uri = parsed.value();
           if (auto [it, fresh] = links.emplace(link_of(parsed.value()), *uri); !fresh) {
             sink_.error(uri->path, uri->mark(),
                         "duplicate URI: " + it->second.path + " at " +
@@ -409,6 +421,11 @@ void ConfigReader::read_drones(const Field& f, std::vector<DroneConfig>& drones)
     }
     m.vec3("initial_position", d.initial_position);
     m.angle("initial_yaw", d.initial_yaw, Range::closed(-360, 360));
+    seen.item = item;
+    if (auto pad = m.get("landing_pad")) {
+      seen.landing_pad = *pad;
+      if (auto v = read_vec3(sink_, *pad)) d.landing_pad = *v;
+    }
     m.finish();
     drones.push_back(d);
     seen_drones_.push_back(seen);
@@ -439,6 +456,51 @@ void ConfigReader::check_drone_radios(const std::vector<RadioConfig>& radios) {
       if (!found) {
         sink_.error(d.uri_field.path, d.uri_field.mark(),
                     "no radio in radios has serial \"" + serial + "\"");
+      }
+    }
+  }
+}
+
+void ConfigReader::check_landing_pads(const FlightConfig& cfg,
+                                      const std::optional<Field>& landing) {
+  if (!landing_ok_) return;
+  const bool pads = cfg.mission.landing == formation::LandingMode::pads;
+  const std::string mode(to_string(cfg.mission.landing));
+  const std::string landing_at =
+      landing ? " (mission.landing at " + sink_.where(landing->path, landing->mark()) + ")"
+              : " (the default)";
+  const double d_min = cfg.formation.limits.d_min;
+  for (std::size_t i = 0; i < seen_drones_.size() && i < cfg.drones.size(); ++i) {
+    const SeenDrone& d = seen_drones_[i];
+    if (!pads) {
+      if (d.landing_pad) {
+        sink_.error(d.landing_pad->path, d.landing_pad->mark(),
+                    "only used with mission.landing: pads; mission.landing is " + mode +
+                        landing_at + ", so this drone lands " +
+                        (mode == "home" ? "at its initial_position" : "where it is"));
+      }
+      continue;
+    }
+    if (!d.landing_pad) {
+      sink_.error(d.item.path + ".landing_pad", d.item.mark(),
+                  "required with mission.landing: pads" + landing_at);
+      continue;
+    }
+    if (!cfg.drones[i].landing_pad) continue;  // given but not a point: reported already
+    const Vec3& p = *cfg.drones[i].landing_pad;
+    for (std::size_t j = 0; j < i; ++j) {
+      const SeenDrone& other = seen_drones_[j];
+      if (!other.landing_pad || !cfg.drones[j].landing_pad) continue;
+      const double apart = (p.head<2>() - cfg.drones[j].landing_pad->head<2>()).norm();
+      if (apart < d_min - 1e-9) {
+        char metres[32];
+        std::snprintf(metres, sizeof metres, "%.3f", apart);
+        sink_.error(d.landing_pad->path, d.landing_pad->mark(),
+                    std::string(metres) + " m from " + other.landing_pad->path + " (at " +
+                        sink_.where(other.landing_pad->path, other.landing_pad->mark()) +
+                        ") horizontally, below formation.d_min " + format_number(d_min) +
+                        ": the two drones would land on each other");
+        break;
       }
     }
   }
@@ -788,6 +850,14 @@ void ConfigReader::read_mission(const std::optional<Field>& f, FlightConfig& cfg
   m.number("takeoff_height", mc.takeoff_height, Range::positive(10));
   m.number("takeoff_speed", mc.takeoff_speed, Range::positive(2));
   m.number("land_speed", mc.land_speed, Range::positive(2));
+  landing_field_ = m.get("landing");
+  if (landing_field_) {
+    if (auto v = read_enum<formation::LandingMode>(sink_, *landing_field_, kLandingModes)) {
+      mc.landing = *v;
+    } else {
+      landing_ok_ = false;  // the pads are not checked against a mode that is not known
+    }
+  }
   if (auto md = m.get("min_drones")) {
     if (auto v = read_integer(sink_, *md, 1, 1000)) {
       mc.min_drones = static_cast<int>(*v);

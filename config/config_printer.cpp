@@ -262,6 +262,7 @@ std::string print_config(const FlightConfig& c) {
     w.key(4, "uri", quoted(d.uri));
     w.key(4, "initial_position", vec(d.initial_position));
     w.key(4, "initial_yaw", degrees(d.initial_yaw));
+    if (d.landing_pad) w.key(4, "landing_pad", vec(*d.landing_pad));
   }
 
   const auto& f = c.formation;
@@ -290,6 +291,7 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "takeoff_height", number(m.takeoff_height));
   w.key(2, "takeoff_speed", number(m.takeoff_speed));
   w.key(2, "land_speed", number(m.land_speed));
+  w.key(2, "landing", to_string(m.landing));
   w.key(2, "min_drones", std::to_string(m.min_drones));
   w.key(2, "keep_out_radius", number(m.keep_out_radius));
   w.key(2, "connect_timeout_s", number(m.connect_timeout_s));

@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "formation/flight_plan.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/transition.hpp"
 #include "formation/vc_trajectory.hpp"
@@ -44,6 +45,8 @@ struct DroneConfig {
   std::string uri;  // validated with crtp::parse_uri
   Vec3 initial_position = Vec3::Zero();
   double initial_yaw = 0.0;  // rad (degrees in YAML)
+  // Where it lands with mission.landing: pads (required then, and only then).
+  std::optional<Vec3> landing_pad;
 };
 
 struct FormationConfig {
@@ -103,6 +106,9 @@ struct MissionConfig {
   double keep_out_radius = 0.6;            // around a lost drone's last position (m)
   double connect_timeout_s = 3.0;          // start-up waits this long for the drones to answer
   std::vector<ScriptStep> script;          // empty: commands come from the control socket
+  // Where the drones land: home (initial positions), in_place (straight down, when every
+  // pair is d_min apart horizontally; else home), pads (drones[].landing_pad).
+  formation::LandingMode landing = formation::LandingMode::home;
 };
 
 struct HealthConfig {

@@ -21,6 +21,11 @@ formation::FlightPlanSpec plan_spec_from(const config::FlightConfig& c) {
   s.takeoff_height = c.mission.takeoff_height;
   s.takeoff_speed = c.mission.takeoff_speed;
   s.land_speed = c.mission.land_speed;
+  s.landing = c.mission.landing;
+  if (s.landing == formation::LandingMode::pads) {
+    for (const auto& d : c.drones)
+      s.landing_pads.push_back(d.landing_pad.value_or(d.initial_position));
+  }
   return s;
 }
 
@@ -59,7 +64,10 @@ void print_summary(std::ostream& out, const config::FlightConfig& c, const Plann
        std::string(to_string(p.assembly().strategy())).c_str(), p.assembly().duration());
   line(out, "  fly        %7.2f s  (VC trajectory %.2f s, %zu segments)", p.t_fly(),
        p.trajectory().duration(), p.trajectory().segments().size());
-  line(out, "  land       %7.2f s", p.t_land());
+  line(out, "  land       %7.2f s  (%s)", p.t_land(), p.landing_summary().c_str());
+  for (const auto& l : p.landings()) {
+    for (const auto& note : l.notes()) line(out, "    not %s", note.c_str());
+  }
   line(out, "  end        %7.2f s", p.duration());
   line(out, "duration %.2f s", p.duration());
   line(out, "  %-12s %12s %14s %s", "drone", "peak speed", "peak accel", "slot (VC frame)");

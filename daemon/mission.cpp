@@ -95,10 +95,35 @@ namespace {
 
 // Stop setpoints sent after a landing before the drone counts as on the ground.
 constexpr int kStopTicks = 10;
-// A lost drone's firmware levels it 0.5 s after its last setpoint and stops its motors at
-// 2 s; it was declared lost lost_after_s after its last ack. Its neighbourhood is avoided
-// until it has surely stopped and fallen.
-constexpr double kLostKeepOut_s = 2.0;
+// A drone whose setpoints stop (supervisor.c: COMMANDER_WDT_TIMEOUT_STABILIZE and _SHUTDOWN)
+// flies on its last setpoint for 0.5 s, is then levelled (roll and pitch 0, its last height
+// held, x and y uncontrolled: it drifts with its momentum) and its motors stop at 2 s; then
+// it falls. The drift keep-out is what it can reach meanwhile:
+constexpr double kWatchdogLevel_s = 0.5;
+constexpr double kWatchdogMotorsOff_s = 2.0;
+// - the fast end keeps the velocity last seen (no drag at all);
+// - the slow end slows as fast as it can: on its last setpoint the position loop brakes it
+//   towards that setpoint with PID_POS_XY_KP 2 /s (platform_defaults_cf2.h), so at the
+//   level-out it still has at least e^-1 = 0.37 of its speed (0.3 taken), and levelled
+//   only drag slows it (at most 0.5 /s taken; rotor drag of a Crazyflie is nearer 0.1-0.3);
+constexpr double kDriftSlowSpeedAtLevel = 0.3;
+constexpr double kDriftMaxDrag = 0.5;  // 1/s
+// - and the radius grows for what the last estimate does not say (its error, the tilt
+//   still decaying at the level-out, wind).
+constexpr double kDriftGrowth = 0.15;  // m/s
+// Reshapes around a drift may use the drone's own limits: the cf2 PID clamps each tilt
+// axis to 20 deg (PID_VEL_ROLL_MAX), g tan 20 = 3.6 m/s^2 per axis, and its thrust reaches
+// 1.7 g (4 x THRUST_MAX 0.1125 N over 27 g), 0.7 g up: 6.8 m/s^2. Taken: 4.8 m/s^2 (with
+// the VC's own 1 m/s^2, what a 100 Hz stream can change in a tick without a jump), 3 m/s.
+constexpr double kEvadeAccel = 4.8;
+constexpr double kEvadeSpeed = 3.0;
+// Once on the floor it stays there: avoided this much longer.
+constexpr double kDriftOnFloor_s = 1.0;
+// How far a lost drone's last speed may carry it before it lies on the ground (its motors
+// stop 2 s after its last setpoint, then about 0.5 s of fall), taken at that speed all the
+// way; an e-stopped one's, its fall. The landing keeps clear of all of it for good.
+constexpr double kLostDrift_s = 2.5;
+constexpr double kFallDrift_s = 0.5;
 // Rotations of a polygon tried when reshaping around a keep-out.
 constexpr int kPhaseCandidates = 12;
 // The longest reshape planned in flight; beyond, hold the slots and reshape later.
@@ -286,6 +311,7 @@ CommandResult Mission::takeoff(double t) {
   transition_active_ = false;
   slots_.clear();
   descending_ = false;
+  landing_plan_.reset();
   for (std::size_t i : members_) {
     Drone& d = drones_[i];
     d.role = DroneRole::member;
@@ -526,8 +552,36 @@ CommandResult Mission::estop(double t, std::optional<std::string_view> name) {
 
 // ---- Health ----
 
-void Mission::on_position(std::size_t i, const Vec3& p) {
+void Mission::on_position(std::size_t i, const Vec3& p, std::optional<Vec3> v) {
   drones_[i].position = p;
+  if (v && v->allFinite()) drones_[i].velocity = v;
+}
+
+formation::KeepOut Mission::drift_keep_out(double t, std::size_t i) const {
+  const Drone& d = drones_[i];
+  formation::KeepOut k;
+  // Declared lost lost_after_s after its last ack: the last setpoint it had is that old.
+  k.t0 = t - config_.health.lost_after_s;
+  k.center = d.position.value_or(d.reference.position);
+  k.velocity = d.velocity.value_or(d.reference.velocity);
+  k.velocity.z() = 0.0;
+  k.radius = config_.mission.keep_out_radius;
+  k.growth = kDriftGrowth;
+  k.fall_at = k.t0 + kWatchdogMotorsOff_s;
+  k.floor_z = d.ground.z();
+  k.slow = [](double dt) {
+    if (dt <= 0.0) return 0.0;
+    // Braking on the last setpoint, then levelled: the least distance at the least speed.
+    const double a = std::min(dt, kWatchdogLevel_s);
+    double covered = kDriftSlowSpeedAtLevel * a;
+    if (dt > kWatchdogLevel_s) {
+      covered += kDriftSlowSpeedAtLevel *
+                 (1.0 - std::exp(-kDriftMaxDrag * (dt - kWatchdogLevel_s))) / kDriftMaxDrag;
+    }
+    return covered / dt;
+  };
+  k.until = k.down_at() + kDriftOnFloor_s;
+  return k;
 }
 
 void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
@@ -537,17 +591,21 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
   d.link = health;
   if (last_position) d.position = last_position;
   if (health == crtp::LinkHealth::lost && before != crtp::LinkHealth::lost) {
-    const Vec3 where = d.position.value_or(d.reference.position);
     if (d.role == DroneRole::member) {
       d.role = DroneRole::lost;
       event(t, "lost", d.name, "link lost in flight");
-      remove_member(t, i,
-                    formation::KeepOut{where, config_.mission.keep_out_radius, t + kLostKeepOut_s},
-                    "link lost");
+      remove_member(t, i, drift_keep_out(t, i), "link lost");
     } else if (d.role == DroneRole::solo) {
       d.role = DroneRole::lost;
       d.solo.clear();
       event(t, "lost", d.name, "link lost outside the formation");
+      // The formation keeps clear of where it drifts, as of a member lost.
+      if (formation_phase() && !descending_ && !members_.empty()) {
+        keep_out_owner_ = i;
+        auto ko = drift_keep_out(t, i);
+        const double retry = ko.until + kDeferredReshapeDelay_s;
+        request_reshape(t, {std::move(ko)}, "link lost outside the formation", false, retry);
+      }
     } else if (d.role == DroneRole::stopping) {
       d.role = DroneRole::ground;
     }
@@ -666,6 +724,14 @@ ReshapeJob Mission::make_job(double t_start, const std::vector<std::size_t>& mem
     // A reshape in flight that needs longer than this is worse than holding the slots and
     // reshaping once the keep-out is gone; it also bounds the planner's work.
     job.limits.max_duration = std::min(job.limits.max_duration, kMaxReshape_s);
+    // Getting out of a lost drone's way is evasion, not comfort: the drone's own limits.
+    const bool evading = std::any_of(req.keep_outs.begin(), req.keep_outs.end(),
+                                     [](const formation::KeepOut& k) { return k.drifts(); });
+    if (evading) {
+      job.request.best_effort = true;
+      job.limits.max_relative_speed = std::max(job.limits.max_relative_speed, kEvadeSpeed);
+      job.limits.max_relative_accel = std::max(job.limits.max_relative_accel, kEvadeAccel);
+    }
   }
   job.shape = shape;
   job.formation_limits = config_.formation.limits;
@@ -686,6 +752,7 @@ void Mission::install(double t, std::vector<std::size_t> members, formation::Tra
                       std::string_view why, double planning_s) {
   transition_ = std::move(transition);
   transition_active_ = true;
+  landing_plan_.reset();  // a reshape replaced the landing's transfer: planned again after it
   set_members(std::move(members));
   slots_.clear();
   for (const auto& sl : transition_.targets()) slots_.push_back(SlotState::at_rest(sl));
@@ -695,6 +762,14 @@ void Mission::install(double t, std::vector<std::size_t> members, formation::Tra
         std::string(why) + ": " + std::to_string(members_.size()) + " drones, " +
             std::string(formation::to_string(transition_.strategy())) + planned,
         transition_.duration());
+  if (!transition_.keeps_clear()) {
+    // A drift reached the formation before any plan could begin: this one gets out of its
+    // way the fastest the drones can, but its worst case is inside it.
+    event(t, "reshape_evasive", "",
+          "no plan keeps clear of the lost drone's reach; the evasion comes within " +
+              seconds(-transition_.min_keep_out_clearance()) + " m of its worst case",
+          transition_.min_keep_out_clearance());
+  }
   recheck_solo_descents(t);
 }
 
@@ -793,17 +868,10 @@ void Mission::remove_member(double t, std::size_t drone, std::optional<formation
 }
 
 void Mission::abandon_formation(double t, std::string_view why) {
-  // Every member on its own from where it is now, then everybody lands.
-  for (std::size_t i : members_) {
-    Drone& d = drones_[i];
-    d.role = DroneRole::solo;
-    d.solo.clear();
-  }
-  set_members({});
+  // No reshape keeps the members clear of a keep-out: they stop on the plan they are on (the
+  // VC brakes) and land as planned, clear of the keep-outs and of each other. (Each on its
+  // own, straight down, would put stacked drones onto each other.)
   pending_.reset();
-  slots_.clear();
-  transition_active_ = false;
-  descending_ = true;
   start_landing(t, why);
 }
 
@@ -928,9 +996,7 @@ double Mission::closest_approach(const std::vector<SoloMotion>& plan, double t0,
     }
     // Inside a keep-out counts as that much closer than the clearance.
     for (const auto& ko : keep_outs) {
-      if (tt < ko.until) {
-        closest = std::min(closest, (ko.center - p).norm() - ko.radius + clearance);
-      }
+      if (tt < ko.until) closest = std::min(closest, ko.clearance(p, tt) + clearance);
     }
   }
   return closest;
@@ -1048,6 +1114,11 @@ void Mission::start_landing(double t, std::string_view why) {
   if (state_ == MissionState::landing) return;
   const bool in_formation = formation_phase();
   set_state(t, MissionState::landing, std::string(why));
+  landing_plan_.reset();
+  landing_mode_ = config_.mission.landing;
+  landing_group_.clear();
+  landing_retry_at_ = -1.0;
+  landing_unsafe_.clear();
   for (std::size_t i = 0; i < drones_.size(); ++i) {
     // One already on its way down (planned clear of the formation) goes on with it.
     const Drone& d = drones_[i];
@@ -1085,50 +1156,191 @@ void Mission::recheck_solo_descents(double t) {
   }
 }
 
+std::vector<formation::KeepOut> Mission::ground_keep_outs() const {
+  std::vector<formation::KeepOut> out;
+  const double d_min = config_.formation.limits.d_min;
+  const double radius = config_.mission.keep_out_radius;
+  for (const Drone& d : drones_) {
+    const Vec3 where = d.position.value_or(d.reference.position);
+    switch (d.role) {
+      case DroneRole::absent:  // not heard, but maybe on the ground where it was put
+      case DroneRole::ground:
+      case DroneRole::stopping:
+        // A drone on the ground: another may not land on it or pass within d_min of it.
+        out.push_back(formation::KeepOut{where, d_min, std::numeric_limits<double>::infinity()});
+        break;
+      case DroneRole::lost:
+      case DroneRole::estopped: {
+        // It has fallen, or falls, from where it was last known, drifting on the way: a
+        // lost drone's firmware flies its last setpoint for 0.5 s, levels it and stops the
+        // motors at 2 s (docs/mock-radio.md); an e-stopped one falls at once. Everywhere its
+        // last speed can carry it meanwhile, down to the ground, for good.
+        const Vec3 v(d.reference.velocity.x(), d.reference.velocity.y(), 0.0);
+        const Vec3 far = where + v * (d.role == DroneRole::lost ? kLostDrift_s : kFallDrift_s);
+        const double ground = std::min(where.z(), d.ground.z());
+        const int along = static_cast<int>(std::ceil((far - where).norm() / radius));
+        const int down = static_cast<int>(std::ceil((where.z() - ground) / radius));
+        for (int a = 0; a <= along; ++a) {
+          const double u = along == 0 ? 0.0 : static_cast<double>(a) / along;
+          for (int b = 0; b <= down; ++b) {
+            Vec3 c = where + u * (far - where);
+            c.z() += (down == 0 ? 0.0 : static_cast<double>(b) / down) * (ground - where.z());
+            out.push_back(formation::KeepOut{c, radius, std::numeric_limits<double>::infinity()});
+          }
+        }
+        break;
+      }
+      case DroneRole::member:
+      case DroneRole::solo:  // flying: the reshape's keep-outs cover its way (make_job)
+        break;
+    }
+  }
+  return out;
+}
+
+void Mission::plan_members_landing(double t) {
+  if (members_.empty()) {
+    begin_descent_of_members(t);
+    return;
+  }
+  // Where the members are and what they keep clear of, as for a reshape (lost drones' keep-
+  // outs, the ways of drones flying on their own), with the setup phase's gentle limits.
+  const ReshapeJob job = make_job(t, members_, shape_, {}, ReshapeKind::assembly);
+  formation::LandingRequest req;
+  req.vc = clock_.state(t);
+  req.from = job.request.from;
+  req.mode = landing_mode_;
+  for (std::size_t i : members_) {
+    const Drone& d = drones_[i];
+    const auto& pad = config_.drones[i].landing_pad;
+    req.pads.push_back(config_.mission.landing == formation::LandingMode::pads && pad ? *pad
+                                                                                      : d.initial);
+    req.ground_z.push_back(d.ground.z());
+  }
+  req.approach_height = config_.mission.takeoff_height;
+  req.land_speed = config_.mission.land_speed;
+  req.d_min = config_.formation.limits.d_min;
+  req.keep_outs = job.request.keep_outs;
+  for (const auto& k : ground_keep_outs()) req.keep_outs.push_back(k);
+  req.t_start = t;
+  req.limits = job.limits;
+  auto plan = formation::plan_landing(req);
+  // The planner counts the members 0, 1, ...: which drones those are.
+  std::string legend = " (";
+  for (std::size_t k = 0; k < members_.size(); ++k) {
+    legend += (k == 0 ? "drone " : ", ") + std::to_string(k) + ": " + drones_[members_[k]].name;
+  }
+  legend += ")";
+  if (!plan) {
+    // Holding where it is keeps them clear of each other; a keep-out may expire, a drone be
+    // landed by hand.
+    landing_retry_at_ = t + kLandingRetry_s;
+    if (plan.error() != landing_unsafe_) {
+      landing_unsafe_ = plan.error();
+      event(t, "landing_unsafe", "",
+            plan.error() + "; holding in formation, planning again every " +
+                seconds(kLandingRetry_s) + " s" + legend);
+    }
+    return;
+  }
+  landing_unsafe_.clear();
+  if (!plan->notes().empty()) {
+    std::string why;
+    for (const auto& note : plan->notes()) why += (why.empty() ? "" : "; ") + note;
+    event(t, "landing_fallback", "",
+          "landing " + std::string(formation::to_string(plan->mode())) + " instead: not " + why +
+              legend);
+  }
+  event(t, "landing_planned", "", std::to_string(members_.size()) + " drones, " + plan->summary(),
+        plan->duration());
+  landing_members_ = members_;
+  landing_mode_ = plan->mode();
+  landing_plan_ = std::move(*plan);
+  if (!landing_plan_->has_transfer()) {
+    begin_descent_of_members(t);
+    return;
+  }
+  // The transfer runs as the members' transition, the VC at rest; then begin_descent.
+  transition_ = landing_plan_->transfer();
+  transition_active_ = true;
+  set_members(std::vector<std::size_t>(members_));
+  slots_.clear();
+  for (const auto& sl : transition_.targets()) slots_.push_back(SlotState::at_rest(sl));
+  recheck_solo_descents(t);
+}
+
 void Mission::begin_descent_of_members(double t) {
   const auto members = members_;
-  for (std::size_t k = 0; k < members.size(); ++k) {
-    Drone& d = drones_[members[k]];
-    if (state_ == MissionState::landing && !descending_ &&
-        (transition_active_ || !slots_.empty())) {
+  const bool planned = landing_plan_.has_value() && state_ == MissionState::landing &&
+                       !descending_ && landing_members_ == members_;
+  std::vector<std::size_t> holding;  // members a later plan lands
+  std::vector<SlotState> holding_slots;
+  if (planned) {
+    // Above its pad (or where it is, in place): the plan's descent, every drone it lands at
+    // once; the pads are d_min apart horizontally, so no two descents come closer than that.
+    landing_group_.clear();
+    for (std::size_t k = 0; k < members.size(); ++k) {
+      Drone& d = drones_[members[k]];
+      const std::size_t index = slot_of_[k];
       d.reference = formation::reference_for(clock_.state(t), member_slot(k, t));
+      if (!landing_plan_->lands()[index]) {
+        holding.push_back(members[k]);
+        holding_slots.push_back(member_slot(k, t));
+        continue;
+      }
+      const formation::LandingDescent& plan = landing_plan_->descents()[index];
+      d.role = DroneRole::solo;
+      d.solo.clear();
+      d.planned_descent = false;
+      SoloMotion down;
+      down.t0 = t;
+      down.duration = plan.duration;
+      down.from = at_rest(d.reference.position, d.reference.yaw);
+      down.to = at_rest(plan.pad, d.reference.yaw);
+      d.solo.push_back(down);
+      d.ground = plan.pad;  // where it will be on the ground
+      landing_group_.push_back(members[k]);
+    }
+  } else {
+    // Not in formation (taking off, hovering): straight down where each took off, those
+    // still climbing after a brake; a drone above another waits until that one is down.
+    auto order = members;
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+      return drones_[a].reference.position.z() < drones_[b].reference.position.z();
+    });
+    const double clearance = config_.formation.limits.d_min + 0.05;
+    std::vector<std::pair<std::size_t, double>> landed_at;  // drone, end of its descent
+    for (std::size_t i : order) {
+      Drone& d = drones_[i];
+      const bool moving = d.reference.velocity.norm() > 1e-3;
+      d.role = DroneRole::solo;
+      d.solo.clear();
+      double wait_until = t;
+      for (const auto& [j, end] : landed_at) {
+        const Vec3 dp = d.reference.position - drones_[j].reference.position;
+        if (dp.z() > 1e-6 && dp.head<2>().norm() < clearance) {
+          wait_until = std::max(wait_until, end);
+        }
+      }
+      if (moving) {
+        start_solo_brake(t, i);
+      } else if (wait_until > t) {
+        SoloMotion hold;
+        hold.t0 = t;
+        hold.duration = wait_until - t;
+        hold.from = hold.to = at_rest(d.reference.position, d.reference.yaw);
+        d.solo.push_back(hold);
+      }
+      start_solo_descent(t, i, false);
+      landed_at.emplace_back(i, d.solo.back().t0 + d.solo.back().duration);
     }
   }
-  // Lowest first: a drone above another (closer than d_min across) waits until that one is
-  // down, so stacked layers never descend into each other.
-  auto order = members;
-  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    return drones_[a].reference.position.z() < drones_[b].reference.position.z();
-  });
-  const double clearance = config_.formation.limits.d_min + 0.05;
-  std::vector<std::pair<std::size_t, double>> landed_at;  // drone, end of its descent
-  for (std::size_t i : order) {
-    Drone& d = drones_[i];
-    const bool moving = d.reference.velocity.norm() > 1e-3;
-    d.role = DroneRole::solo;
-    d.solo.clear();
-    double wait_until = t;
-    for (const auto& [j, end] : landed_at) {
-      const Vec3 dp = d.reference.position - drones_[j].reference.position;
-      if (dp.z() > 1e-6 && dp.head<2>().norm() < clearance) wait_until = std::max(wait_until, end);
-    }
-    if (moving) {
-      start_solo_brake(t, i);
-    } else if (wait_until > t) {
-      SoloMotion hold;
-      hold.t0 = t;
-      hold.duration = wait_until - t;
-      hold.from = hold.to = at_rest(d.reference.position, d.reference.yaw);
-      d.solo.push_back(hold);
-    }
-    start_solo_descent(t, i, false);
-    landed_at.emplace_back(i, d.solo.back().t0 + d.solo.back().duration);
-  }
-  set_members({});
+  set_members(std::move(holding));
   pending_.reset();
   transition_active_ = false;
-  slots_.clear();
-  descending_ = true;
+  slots_ = std::move(holding_slots);
+  descending_ = members_.empty();
+  landing_plan_.reset();
   recheck_solo_descents(t);
 }
 
@@ -1139,8 +1351,10 @@ void Mission::tick(double t, std::span<DroneOutput> out) {
   // Phases that end by time.
   if (transition_active_ && t >= transition_.t_end()) {
     transition_active_ = false;
-    event(t, "reshape_completed", "", std::to_string(members_.size()) + " drones in formation",
-          transition_.duration());
+    if (!landing_plan_) {  // the landing's transfer is not a reshape
+      event(t, "reshape_completed", "", std::to_string(members_.size()) + " drones in formation",
+            transition_.duration());
+    }
     if (state_ == MissionState::assembling) set_state(t, MissionState::holding, "assembled");
   }
   if (pending_reshape_at_ >= 0.0 && t >= pending_reshape_at_) {
@@ -1165,7 +1379,20 @@ void Mission::tick(double t, std::span<DroneOutput> out) {
       }
       break;
     case MissionState::landing:
-      if (!descending_ && clock_.at_rest(t) && !reshaping(t)) begin_descent_of_members(t);
+      if (!descending_ && clock_.at_rest(t) && !reshaping(t)) {
+        const bool group_down =
+            std::none_of(landing_group_.begin(), landing_group_.end(),
+                         [&](std::size_t i) { return drones_[i].role == DroneRole::solo; });
+        if (landing_plan_ && landing_members_ == members_) {
+          begin_descent_of_members(t);  // the transfer is over: down
+        } else if (!group_down) {
+          // The last plan's drones still descend: the next plan counts them on the ground.
+        } else if (landing_plan_ || t >= landing_retry_at_) {
+          // Not planned yet, a member left during the transfer, or the last try found none.
+          landing_plan_.reset();
+          plan_members_landing(t);
+        }
+      }
       break;
     default:
       break;

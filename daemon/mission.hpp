@@ -7,6 +7,12 @@
 //        holding -> flying (go / resume) -> holding (pause, or the trajectory ended)
 //        any airborne state -> landing -> landed;  any state -> emergency
 //
+// Landing from the formation: the VC brakes along its path (the formation rigid), then
+// formation::plan_landing, the dry-run planner's landing: every member to the point above its
+// pad (mission.landing) on a transfer checked like a reshape, then straight down, all at once.
+// No safe plan: the formation holds where it is (landing_unsafe) and plans again every
+// kLandingRetry_s; it never descends two drones onto each other.
+//
 // Formation phases (assembling, flying, holding, and landing's braking) compute every
 // member's reference as P_i(t) = sigma_VC(t) * G_i(t): the VC from a VcClock, G_i from the
 // current slot transition (assembly or reshape) or the static slots. A member whose link
@@ -28,6 +34,7 @@
 #include "crtp/link_health.hpp"
 #include "daemon/reshape_planner.hpp"
 #include "daemon/vc_clock.hpp"
+#include "formation/flight_plan.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/references.hpp"
 #include "formation/transition.hpp"
@@ -129,8 +136,13 @@ class Mission {
   // A health change of drone i's link; `last_position` its last known position, if any.
   void on_link(double t, std::size_t drone, crtp::LinkHealth health,
                std::optional<formation::Vec3> last_position);
-  // The drone's latest position estimate (telemetry), for take-off and keep-outs.
-  void on_position(std::size_t drone, const formation::Vec3& position);
+  // The drone's latest position (and velocity, when logged) estimate (telemetry), for
+  // take-off and keep-outs.
+  void on_position(std::size_t drone, const formation::Vec3& position,
+                   std::optional<formation::Vec3> velocity = std::nullopt);
+  // Where a drone lost at t may be from then on under its firmware's watchdog (on its last
+  // setpoint, levelled and drifting, motors off, falling), from its last known state.
+  formation::KeepOut drift_keep_out(double t, std::size_t drone) const;
 
   // ---- Every tick ----
   // Advances phases by time, then writes every drone's output. out.size() == drones().
@@ -144,6 +156,8 @@ class Mission {
   // A plan that arrives this much after its start is still taken (the members left the
   // plan they were on at most ~a*t^2 ago, a centimetre); a later one is planned again.
   static constexpr double kLatePlanAccept_s = 0.1;
+  // No safe landing plan: the formation holds and plans again this much later.
+  static constexpr double kLandingRetry_s = 1.0;
   // The reshape waiting to be planned, once (the caller plans it on a ReshapeWorker and
   // gives the outcome to reshape_planned). One nobody takes is planned inline by the tick
   // that reaches its start: deterministic on a simulated clock.
@@ -170,6 +184,7 @@ class Mission {
     DroneRole role = DroneRole::ground;
     formation::Vec3 ground = formation::Vec3::Zero();  // where it took off
     std::optional<formation::Vec3> position;           // last known (telemetry)
+    std::optional<formation::Vec3> velocity;           // last known (telemetry)
     formation::Reference reference;                    // last output
     std::vector<SoloMotion> solo;                      // queue: brake, hover, descend
     int stop_ticks = 0;
@@ -229,6 +244,15 @@ class Mission {
   // Where drone j will be at t, on the plan it is on now (members and solo drones).
   std::optional<formation::Vec3> predicted_position(std::size_t j, double t) const;
   void start_landing(double t, std::string_view why);
+  // The braked formation's landing (formation::plan_landing): installs its transfer as the
+  // members' transition, or starts the descents at once (in place); none safe: holds.
+  void plan_members_landing(double t);
+  // Drones the landing must keep clear of besides those a reshape avoids (keep-outs, solo
+  // drones): every drone on the ground, and a lost or stopped one's fall below where it was.
+  std::vector<formation::KeepOut> ground_keep_outs() const;
+  // Members on the landing plan's descents (after its transfer; those it does not land hold
+  // where it left them, for the next plan), else (not in formation: taking off, hovering)
+  // straight down where they took off.
   void begin_descent_of_members(double t);
   void check_min_drones(double t);
   // Every member on its own, then land all.
@@ -255,6 +279,17 @@ class Mission {
   std::vector<formation::Reference> scratch_refs_;
   double takeoff_t0_ = 0.0, takeoff_duration_ = 0.0;
   bool descending_ = false;  // landing: members left the formation and descend
+  // The landing planned for landing_members_ (its transfer is transition_ while it runs).
+  std::optional<formation::LandingPlan> landing_plan_;
+  std::vector<std::size_t> landing_members_;
+  // The mode the next landing plan is asked for: the configured one, then the one the
+  // first plan flew (a fallback holds for the drones landed by the later plans too).
+  formation::LandingMode landing_mode_ = formation::LandingMode::home;
+  // The drones the last plan lands: the next plan (for those it left holding: the lowest
+  // layer first) waits until they are down.
+  std::vector<std::size_t> landing_group_;
+  double landing_retry_at_ = -1.0;  // no safe landing: when to plan again
+  std::string landing_unsafe_;      // the reason last reported
   std::vector<MissionEvent> events_;
   double pending_reshape_at_ = -1.0;  // a deferred reshape's time (-1: none)
   struct OwnedKeepOut {

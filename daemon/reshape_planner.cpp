@@ -32,14 +32,20 @@ ReshapeOutcome plan_reshape(const ReshapeJob& job) {
     req.to = std::move(*slots);
     // Only a faster plan could replace the best so far: the planner gives up sooner.
     formation::TransitionLimits limits = job.limits;
-    if (best) limits.max_duration = std::max(0.1, best->duration() - 0.05);
+    if (best && best->keeps_clear()) limits.max_duration = std::max(0.1, best->duration() - 0.05);
     auto planned = formation::plan_transition(req, limits);
     if (!planned) {
       last_error = planned.error();
       continue;
     }
-    // Prefer the unrotated shape unless a rotation is clearly faster.
-    if (!best || planned->duration() < best->duration() - 0.05) best = std::move(*planned);
+    // A plan clear of every keep-out before a best-effort one; then the unrotated shape
+    // unless a rotation is clearly faster (or, both best effort, goes less deep).
+    const bool better = !best || (planned->keeps_clear() && !best->keeps_clear()) ||
+                        (planned->keeps_clear() == best->keeps_clear() &&
+                         (planned->keeps_clear() ? planned->duration() < best->duration() - 0.05
+                                                 : planned->min_keep_out_clearance() >
+                                                       best->min_keep_out_clearance() + 1e-3));
+    if (better) best = std::move(*planned);
   }
   if (best) {
     out.plan = std::move(*best);

@@ -368,7 +368,7 @@ void Station::poll_radios(double t) {
     for (const auto& r : dl.link->take_results()) dl.telemetry->on_result(r, now);
     for (const auto& p : dl.link->take_downlink()) dl.telemetry->on_downlink(p);
     dl.telemetry->tick(now);
-    if (auto s = dl.telemetry->latest()) mission_.on_position(i, s->position);
+    if (auto s = dl.telemetry->latest()) mission_.on_position(i, s->position, s->velocity);
   }
 }
 
@@ -380,6 +380,7 @@ void Station::handle_mission_events() {
     if (!e.to.empty()) j["to"] = e.to;
     if (!e.detail.empty()) j["detail"] = e.detail;
     if (e.kind == "reshape_started" || e.kind == "reshape_completed") j["duration"] = e.value;
+    if (e.kind == "reshape_evasive") j["value"] = e.value;
     if (e.kind == "state") {
       spdlog::info("mission: {} -> {}{}{}", e.from, e.to, e.detail.empty() ? "" : ": ", e.detail);
       if (e.to == "flying" && flying_since_ < 0.0) flying_since_ = e.t;

@@ -1,9 +1,14 @@
 #pragma once
 // A whole flight planned ahead, as the dry-run planner flies it: take off vertically,
 // assemble into the formation around the VC's start pose (the paper's setup phase), fly the
-// VC trajectory with the formation rigid, land vertically. Every drone's reference with
-// feed-forward at any t.
+// VC trajectory with the formation rigid, land (plan_landing: every drone to a pad of its
+// own, d_min checked all the way down). Every drone's reference with feed-forward at any t.
+//
+// plan_landing is also the daemon's landing (daemon/mission.cpp): the dry run and the
+// mission land the same way.
 
+#include <algorithm>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -20,6 +25,102 @@ namespace flockd::formation {
 enum class FlightPhase { takeoff, assemble, fly, land, done };
 std::string_view to_string(FlightPhase p);
 
+// Where every drone lands (mission.landing).
+//   home      its initial position (the default)
+//   in_place  straight down from where it is, when every pair of drones is at least d_min
+//             apart horizontally; else home
+//   pads      a pad of its own, given per drone
+enum class LandingMode { home, in_place, pads };
+std::string_view to_string(LandingMode m);
+std::optional<LandingMode> landing_mode_from_string(std::string_view s);
+
+// Everything a landing is planned from. The VC is at rest (the formation has braked) and
+// stays where it is; the drones leave their slots for their pads.
+struct LandingRequest {
+  VcState vc;                   // at rest
+  std::vector<SlotState> from;  // per drone, its slot state at t_start (VC frame)
+  LandingMode mode = LandingMode::home;
+  // Per drone: its pad, for home and pads (in_place falls back to these); world frame.
+  std::vector<Vec3> pads;
+  // Per drone: the ground under it, for in_place (empty: the pads' z).
+  std::vector<double> ground_z;
+  double approach_height = 1.0;  // m above a pad, where a drone's vertical descent begins
+  double land_speed = 0.4;       // peak vertical speed of a descent (m/s)
+  double d_min = 0.5;
+  // World frame: drones on the ground, falling or flying on their own, which every landing
+  // drone keeps out of (their whole way: transfer and descent).
+  std::vector<KeepOut> keep_outs;
+  double t_start = 0.0;
+  TransitionLimits limits;  // the transfer's; max_duration is raised to what one drone at a
+                            // time would need, a landing has no better alternative
+};
+
+// One drone's vertical descent from above its pad to the pad, rest to rest.
+struct LandingDescent {
+  double t0 = 0.0, duration = 0.0;
+  Vec3 top = Vec3::Zero();  // where it begins: approach_height above the pad (in_place: where
+                            // the drone is)
+  Vec3 pad = Vec3::Zero();
+  double yaw = 0.0;
+};
+
+// A transfer (a transition in the VC frame, the VC at rest) from the slots to the points
+// above the pads, planned with the reshape's dense d_min and keep-out checks, then the
+// vertical descents, all at once: the pads are at least d_min apart horizontally, so two
+// descents never come closer than their pads are. The transfer, the first that is safe:
+//   at once     straight to approach_height above the pads (or the transition's vertically
+//               staged or one-at-a-time plans)
+//   level       each drone at its own height (layers stay apart; lifted as one over every
+//               keep-out first, if any), across to above its pad; down from there
+//   the lowest layer first: only its drones go (as "at once"), the others hold still; a
+//               later plan, from where they are, lands them (lands() says who lands)
+class LandingPlan {
+ public:
+  LandingMode mode() const { return mode_; }  // the one flown (after a fallback: not the asked)
+  // Why the mode asked for was not flown; empty when it was.
+  const std::vector<std::string>& notes() const { return notes_; }
+  bool has_transfer() const { return has_transfer_; }
+  // Per drone: it descends in this plan; the others hold where the transfer leaves them
+  // (the lowest layer first: a later plan, from there, lands them).
+  const std::vector<bool>& lands() const { return lands_; }
+  bool complete() const {
+    return std::all_of(lands_.begin(), lands_.end(), [](bool b) { return b; });
+  }
+  const Transition& transfer() const { return transfer_; }  // VC frame
+  const VcState& vc() const { return vc_; }
+  const std::vector<LandingDescent>& descents() const { return descents_; }  // per drone
+  double t_start() const { return t_start_; }
+  double t_descent() const { return t_descent_; }  // the transfer's end, the descents' start
+  double t_end() const { return t_end_; }
+  double duration() const { return t_end_ - t_start_; }
+  // The closest two drones come over the landing, on the ground included.
+  double min_separation() const { return min_separation_; }
+  // One line: mode, transfer strategy and durations.
+  std::string summary() const;
+
+  // Drone i's reference at t (clamped to the landing). Allocates nothing.
+  Reference sample(std::size_t drone, double t) const;
+
+ private:
+  friend Result<LandingPlan> plan_landing(const LandingRequest&);
+  LandingMode mode_ = LandingMode::home;
+  std::vector<std::string> notes_;
+  std::string how_;  // at once (empty), level, over the keep-outs, the lowest layer first
+  std::vector<bool> lands_;
+  bool has_transfer_ = false;
+  Transition transfer_;
+  VcState vc_;
+  std::vector<LandingDescent> descents_;
+  double t_start_ = 0.0, t_descent_ = 0.0, t_end_ = 0.0;
+  double min_separation_ = 0.0;
+};
+
+// The landing in the mode asked for, else the next safe one (in_place -> home; home or
+// pads -> in_place), the fallback's reason in notes(). The error says why none is safe
+// (the pair and the distance, or the keep-out). Plan again, from where it leaves the
+// others, while a plan is not complete().
+Result<LandingPlan> plan_landing(const LandingRequest& request);
+
 struct FlightPlanSpec {
   std::vector<Vec3> initial_positions;  // one per drone, on the ground
   std::vector<double> initial_yaws;     // rad, one per drone (empty: all 0)
@@ -30,6 +131,8 @@ struct FlightPlanSpec {
   double takeoff_height = 1.0;  // m above the initial position
   double takeoff_speed = 0.5;   // peak vertical speed (m/s)
   double land_speed = 0.4;      // peak vertical speed (m/s)
+  LandingMode landing = LandingMode::home;
+  std::vector<Vec3> landing_pads;  // per drone, for LandingMode::pads
 };
 
 class FlightPlan {
@@ -51,6 +154,10 @@ class FlightPlan {
   const VcTrajectory& trajectory() const { return trajectory_; }
   const Transition& assembly() const { return assembly_; }
   const std::vector<Slot>& slots() const { return slots_; }  // per drone, after assignment
+  // The landing: one plan, or several when one lands only some drones (the lowest layer
+  // first), each from where the last left the others.
+  const std::vector<LandingPlan>& landings() const { return landings_; }
+  std::string landing_summary() const;
 
  private:
   std::vector<Vec3> initial_;
@@ -61,7 +168,10 @@ class FlightPlan {
   Transition assembly_;
   std::vector<Slot> slots_;
   std::vector<SlotState> slot_states_;  // slots_ at rest, for compute_references
-  std::vector<Reference> landing_from_;
+  std::vector<LandingPlan> landings_;
+  std::vector<std::vector<int>> landing_index_;  // per plan: drone -> its index there, or -1
+  std::vector<Vec3> pad_;                        // per drone: where it landed
+  std::vector<double> pad_yaw_;
 };
 
 // Peak figures and the closest approach of a plan, sampled every `step` seconds.

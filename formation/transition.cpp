@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <optional>
 #include <set>
 
 #include "formation/assignment.hpp"
@@ -29,6 +30,7 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kTol = 1e-9;
+constexpr double kGravity = 9.81;  // m/s^2
 
 std::string format(const char* fmt, auto... args) {
   char buf[256];
@@ -169,6 +171,11 @@ double distance_to_segment(const Vec3& q, const Vec3& a, const Vec3& b) {
   return (q - a - h * ab).norm();
 }
 
+// Where drone i is at the start of the request, in the world.
+Vec3 start_point(const TransitionRequest& req, std::size_t i) {
+  return req.vc_at(req.t_start).pose() * req.from[i].offset;
+}
+
 void check_keep_outs(const TransitionStage& st, bool last, const TransitionRequest& req,
                      const TransitionLimits& lim, Safety& out) {
   if (req.keep_outs.empty()) return;
@@ -177,8 +184,17 @@ void check_keep_outs(const TransitionStage& st, bool last, const TransitionReque
     for (const auto& k : req.keep_outs)
       until = std::max(until, std::isfinite(k.until) ? k.until : st.t_end);
   }
+  // A drone that starts inside a keep-out (a drift that reached it before the plan could
+  // begin) may not go deeper: the plan is how it gets out. Elsewhere the bound is 0.
+  std::vector<double> bound(req.keep_outs.size() * st.from.size(), 0.0);
+  for (std::size_t k = 0; k < req.keep_outs.size(); ++k) {
+    for (std::size_t i = 0; i < st.from.size(); ++i) {
+      const double c0 = req.keep_outs[k].clearance(start_point(req, i), req.t_start);
+      bound[k * st.from.size() + i] = std::min(0.0, c0) - 1e-6;
+    }
+  }
   // From rest, a slot moves on the straight segment from its start to its target, so the
-  // distance from the keep-out to that segment (in the VC frame) bounds it from below:
+  // distance from a fixed keep-out to that segment (in the VC frame) bounds it from below:
   // only slots the bound cannot clear are sampled.
   const bool rest = std::all_of(st.from.begin(), st.from.end(), at_rest);
   for (double t = st.t_begin; t <= until + kTol; t += lim.check_step) {
@@ -188,20 +204,25 @@ void check_keep_outs(const TransitionStage& st, bool last, const TransitionReque
     for (std::size_t k = 0; k < req.keep_outs.size(); ++k) {
       const auto& ko = req.keep_outs[k];
       if (t > ko.until) continue;
+      const bool fixed = !ko.drifts();
       const Vec3 centre_vc = to_vc * ko.center;
       for (std::size_t i = 0; i < st.from.size(); ++i) {
-        if (rest) {
-          const double bound =
+        if (rest && fixed) {
+          const double lower =
               distance_to_segment(centre_vc, st.from[i].offset, st.to[i].offset) - ko.radius;
-          if (bound > 0.0 && bound >= out.min_clearance) continue;
+          if (lower > 0.0 && lower >= out.min_clearance) continue;
         }
         const Vec3 offset = stage_sample(st, i, std::min(t, st.t_end)).offset;
-        const double clearance = (offset - centre_vc).norm() - ko.radius;
+        const double clearance =
+            fixed ? (offset - centre_vc).norm() - ko.radius : ko.clearance(pose * offset, t);
         if (clearance < out.min_clearance) {
           out.min_clearance = clearance;
           out.worst_keep_out = {static_cast<int>(i), -1, static_cast<int>(k), clearance, t};
         }
-        if (clearance < 0.0) out.offenders.insert(i);
+        // Inside from the start: the radius's own growth is not the plan's doing.
+        const double b = bound[k * st.from.size() + i];
+        const double allowed = b < 0.0 ? b - ko.growth * std::max(0.0, t - req.t_start) : b;
+        if (clearance < allowed) out.offenders.insert(i);
       }
     }
   }
@@ -246,6 +267,47 @@ double total(const std::vector<TransitionStage>& s) {
 
 }  // namespace
 
+bool KeepOut::drifts() const {
+  return velocity.head<2>().squaredNorm() > 0.0 || growth > 0.0 || std::isfinite(fall_at);
+}
+
+double KeepOut::down_at() const {
+  if (!std::isfinite(fall_at)) return drifts() ? kInf : t0;
+  const double h = std::max(0.0, center.z() - floor_z);
+  return fall_at + std::sqrt(2.0 * h / kGravity);
+}
+
+double KeepOut::radius_at(double t) const {
+  const double dt = std::clamp(t, t0, std::max(t0, down_at())) - t0;
+  return radius + growth * (std::isfinite(dt) ? dt : 0.0);
+}
+
+std::pair<Vec3, Vec3> KeepOut::ends_at(double t) const {
+  if (!drifts()) return {center, center};
+  const double dt = std::clamp(t, t0, std::max(t0, down_at())) - t0;
+  Vec3 fast = center;
+  fast.head<2>() += velocity.head<2>() * dt;
+  Vec3 slowest = center;
+  if (slow) slowest.head<2>() += velocity.head<2>() * dt * std::clamp(slow(dt), 0.0, 1.0);
+  double z = center.z();
+  if (t > fall_at) {
+    const double f = t - fall_at;
+    z = std::max(floor_z, center.z() - 0.5 * kGravity * f * f);
+  }
+  fast.z() = slowest.z() = z;
+  return {slowest, fast};
+}
+
+double KeepOut::clearance(const Vec3& p, double t) const {
+  const auto [a, b] = ends_at(t);
+  return distance_to_segment(p, a, b) - radius_at(t);
+}
+
+double KeepOut::max_radius() const {
+  const double end = down_at();
+  return std::isfinite(end) ? radius_at(end) : radius + (growth > 0.0 ? kInf : 0.0);
+}
+
 SlotState Transition::sample(std::size_t drone, double t) const {
   if (stages_.empty()) return SlotState::at_rest(targets_[drone]);
   if (t <= stages_.front().t_begin) return stages_.front().from[drone];
@@ -257,6 +319,18 @@ SlotState Transition::sample(std::size_t drone, double t) const {
 
 void Transition::sample_all(double t, std::span<SlotState> out) const {
   for (std::size_t i = 0; i < out.size(); ++i) out[i] = sample(i, t);
+}
+
+Transition chain(Transition first, const Transition& second) {
+  if (first.stages_.empty()) return second;
+  for (const auto& st : second.stages_) first.stages_.push_back(st);
+  if (!second.stages_.empty()) first.targets_ = second.targets_;
+  // Drone i of `second` is drone i of `first`: its slot is the one `second` gave it.
+  if (!second.assignment_.empty()) first.assignment_ = second.assignment_;
+  first.strategy_ = std::max(first.strategy_, second.strategy_);
+  first.min_separation_ = std::min(first.min_separation_, second.min_separation_);
+  first.min_clearance_ = std::min(first.min_clearance_, second.min_clearance_);
+  return first;
 }
 
 Result<Transition> plan_transition(const TransitionRequest& req, const TransitionLimits& lim) {
@@ -274,7 +348,16 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
   std::vector<Vec3> from_pts(n), to_pts(req.to.size());
   for (std::size_t i = 0; i < n; ++i) from_pts[i] = req.from[i].offset;
   for (std::size_t j = 0; j < req.to.size(); ++j) to_pts[j] = req.to[j].offset;
-  plan.assignment_ = assign_min_cost(squared_distance_costs(from_pts, to_pts));
+  if (req.keep_assignment) {
+    if (req.to.size() != n) {
+      return unexpected(
+          format("%zu drones but %zu targets for a kept assignment", n, req.to.size()));
+    }
+    plan.assignment_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) plan.assignment_[i] = static_cast<int>(i);
+  } else {
+    plan.assignment_ = assign_min_cost(squared_distance_costs(from_pts, to_pts));
+  }
   plan.targets_.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     plan.targets_[i] = req.to[static_cast<std::size_t>(plan.assignment_[i])];
@@ -293,20 +376,44 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
     return plan;
   };
 
+  // Best effort: of the plans that keep every pair clear but not every keep-out, the one
+  // that stays farthest out of them (the least deep), for a request that prefers any way
+  // out of a drift to none.
+  std::optional<std::pair<std::vector<TransitionStage>, TransitionStrategy>> best;
+  Safety best_safety;
+  auto consider = [&](const std::vector<TransitionStage>& stages, TransitionStrategy strategy,
+                      const Safety& sf) {
+    if (!req.best_effort || sf.worst_pair.distance < req.d_min - 1e-6) return;
+    if (total(stages) > lim.max_duration + kTol) return;
+    if (!best || sf.min_clearance > best_safety.min_clearance) {
+      best.emplace(stages, strategy);
+      best_safety = sf;
+    }
+  };
+
   // 1. Direct: one blend, as short as the limits allow.
   std::vector<TransitionStage> direct;
   push_stage(direct, req, plan.targets_, lim);
   Safety s = check(direct, req, lim);
+  consider(direct, TransitionStrategy::direct, s);
   if (s.ok()) return accept(std::move(direct), TransitionStrategy::direct, s);
   const Safety first = s;
 
+  // Waiting (a longer blend, a hold) helps against keep-outs the VC flies away from, or that
+  // expire.
+  const bool waiting_helps =
+      !req.keep_outs.empty() &&
+      (!req.vc_at_rest || std::any_of(req.keep_outs.begin(), req.keep_outs.end(),
+                                      [](const KeepOut& k) { return std::isfinite(k.until); }));
+
   // 2. Lengthened: slower blends let a moving VC carry the slots past a keep-out.
-  if (!req.keep_outs.empty()) {
+  if (waiting_helps) {
     for (double scale : {1.25, 1.5, 1.75, 2.0, 2.5, 3.0, 4.0, 6.0}) {
       std::vector<TransitionStage> longer;
       push_stage(longer, req, plan.targets_, lim, scale);
       if (total(longer) > lim.max_duration) break;
       s = check(longer, req, lim);
+      consider(longer, TransitionStrategy::lengthened, s);
       if (s.ok()) return accept(std::move(longer), TransitionStrategy::lengthened, s);
     }
   }
@@ -315,7 +422,7 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
   // and come back to the plane, the return waiting until the keep-outs are clear.
   const double dz = [&] {
     double r = req.d_min;
-    for (const auto& k : req.keep_outs) r = std::max(r, k.radius);
+    for (const auto& k : req.keep_outs) r = std::max(r, k.max_radius());
     return r + 0.05;
   }();
   for (int widen = 0; widen < 2; ++widen) {
@@ -331,6 +438,11 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
     for (std::size_t i : lifted) {
       for (int k = 1;; ++k) {
         const int candidate = (k % 2 == 1) ? (k + 1) / 2 : -(k / 2);
+        const double sink = dz * candidate;
+        if (candidate < 0 && (req.from[i].offset.z() + sink < req.floor - kTol ||
+                              plan.targets_[i].offset.z() + sink < req.floor - kTol)) {
+          continue;  // below the floor: only the levels above it
+        }
         bool clash = false;
         for (std::size_t j : lifted) {
           if (j == i || level_of[j] != candidate) continue;
@@ -369,9 +481,9 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
       push_stage(staged, req, plan.targets_, lim);
       if (total(staged) > lim.max_duration) break;
       s = check(staged, req, lim);
+      consider(staged, TransitionStrategy::vertical_staged, s);
       if (s.ok()) return accept(std::move(staged), TransitionStrategy::vertical_staged, s);
-      // Waiting only helps against keep-outs that expire or that the VC flies away from.
-      if (req.keep_outs.empty()) break;
+      if (!waiting_helps) break;
     }
   }
 
@@ -386,9 +498,16 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
       push_stage(seq, req, current, lim);
     }
     s = check(seq, req, lim);
+    consider(seq, TransitionStrategy::sequential, s);
     if (s.ok() && total(seq) <= lim.max_duration) {
       return accept(std::move(seq), TransitionStrategy::sequential, s);
     }
+  }
+
+  if (best) {
+    auto r = accept(std::move(best->first), best->second, best_safety);
+    if (r) r->clear_ = false;
+    return r;
   }
 
   std::string why;

@@ -13,6 +13,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "base/result.hpp"
@@ -30,12 +31,39 @@ struct TransitionLimits {
   double check_step = 0.005;        // s between dense checks
 };
 
+// Somewhere to keep out of, in the world frame: a sphere, or the set a drone nobody
+// controls any more can reach (a drift). A drift starts at t0 at `center` with horizontal
+// `velocity`; at time t it is the capsule between where the drone is if it slowed as fast
+// as it can (`slow` of the way) and where it is if it kept its velocity, at the height of
+// `center` until `fall_at`, then falling freely to `floor_z`; its radius grows by `growth`
+// per second; once it is on the floor (down_at()) it moves no more.
 struct KeepOut {
   Vec3 center = Vec3::Zero();  // world frame
   double radius = 0.5;         // m
   // Absolute time it stops mattering; while finite, it is also checked after the
   // transition ends. Infinite: checked during the transition only.
   double until = std::numeric_limits<double>::infinity();
+
+  // Drift (all defaults: a fixed sphere).
+  Vec3 velocity = Vec3::Zero();  // m/s, world; only x and y are used
+  double t0 = 0.0;               // absolute time `center` and `velocity` hold
+  // The slow end's path as a fraction of the fast end's at each time since t0: f(dt) in
+  // [0, 1] (empty: 0, stopped at once). Pure, cheap: called at every check.
+  std::function<double(double)> slow = {};
+  double growth = 0.0;                                       // m/s
+  double fall_at = std::numeric_limits<double>::infinity();  // absolute; motors off
+  double floor_z = 0.0;
+
+  bool drifts() const;
+  // When a drift reaches the floor (t0 for a sphere).
+  double down_at() const;
+  double radius_at(double t) const;
+  // The capsule's two ends at t (both `center` for a sphere).
+  std::pair<Vec3, Vec3> ends_at(double t) const;
+  // Distance from p to the set at t, less its radius: negative inside.
+  double clearance(const Vec3& p, double t) const;
+  // The largest radius it reaches.
+  double max_radius() const;
 };
 
 // The VC at an absolute time (the trajectory, or a frozen pose during assembly).
@@ -48,6 +76,19 @@ struct TransitionRequest {
   std::vector<KeepOut> keep_outs;  // world frame
   double t_start = 0.0;            // absolute time the transition begins
   VcAt vc_at;                      // required when keep_outs is not empty
+  // No plan keeps clear of every keep-out: return the one that goes least deep into them
+  // (pairs still clear) rather than none. For drifts that reached the drones before any
+  // plan could begin; the result says so (Transition::keeps_clear()).
+  bool best_effort = false;
+  // Drone i goes to to[i] (to.size() == from.size()) instead of the slot the optimal
+  // assignment picks: a landing sends every drone to its own pad.
+  bool keep_assignment = false;
+  // The VC does not move during the transition (a landing): a lengthened or waiting plan
+  // can then only help against keep-outs that expire.
+  bool vc_at_rest = false;
+  // The lowest slot z (VC frame) a vertically staged plan may sink a drone to: with the VC at
+  // rest over the ground, staging climbs instead of sinking towards it. -inf: no floor.
+  double floor = -std::numeric_limits<double>::infinity();
 };
 
 enum class TransitionStrategy { direct, lengthened, vertical_staged, sequential };
@@ -70,6 +111,8 @@ class Transition {
   TransitionStrategy strategy() const { return strategy_; }
   double min_separation() const { return min_separation_; }         // over the whole transition
   double min_keep_out_clearance() const { return min_clearance_; }  // to the sphere surfaces
+  // False for a best-effort plan (TransitionRequest::best_effort) that enters a keep-out.
+  bool keeps_clear() const { return clear_; }
 
   // Slot of `drone` at absolute time t (clamped to the transition).
   SlotState sample(std::size_t drone, double t) const;
@@ -78,6 +121,7 @@ class Transition {
 
  private:
   friend Result<Transition> plan_transition(const TransitionRequest&, const TransitionLimits&);
+  friend Transition chain(Transition first, const Transition& second);
   double t_start_ = 0.0;
   std::vector<int> assignment_;
   std::vector<Slot> targets_;
@@ -85,6 +129,7 @@ class Transition {
   TransitionStrategy strategy_ = TransitionStrategy::direct;
   double min_separation_ = 0.0;
   double min_clearance_ = 0.0;
+  bool clear_ = true;
 };
 
 // Optimal assignment (sum of squared distances), then the shortest blend that respects the
@@ -92,5 +137,10 @@ class Transition {
 // plan. The error says why nothing was found.
 Result<Transition> plan_transition(const TransitionRequest& request,
                                    const TransitionLimits& limits);
+
+// `first`, then `second`, as one transition: `second` must be planned for the same drones
+// from where and when `first` ends (its targets, at rest, at first.t_end()). Its strategy is
+// the later of the two in TransitionStrategy's order; its closest approaches, the closer.
+Transition chain(Transition first, const Transition& second);
 
 }  // namespace flockd::formation

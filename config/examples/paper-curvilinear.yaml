@@ -48,6 +48,7 @@ trajectory:
     - arc: { radius: 8.0, angle: 143.239, climb: 0 }   # 20.0 m, turning left
 
 mission:
+  landing: in_place                   # a flat formation lands under its slots, as the paper's did
   min_drones: 3
   script:
     - takeoff

@@ -49,6 +49,7 @@ health:
   lost_after_s: 0.3                   # detect the failure in 0.3 s (default 0.5 s)
 
 mission:
+  landing: in_place                   # a flat formation lands under its slots, as the paper's did
   min_drones: 3                       # the triangle; with a second failure, land
   keep_out_radius: 0.6
   script:

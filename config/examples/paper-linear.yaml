@@ -47,6 +47,7 @@ trajectory:
   waypoints: [[0, 0, 1.0], [15, 0, 1.0]]
 
 mission:
+  landing: in_place                   # a flat formation lands under its slots, as the paper's did
   min_drones: 3
   script:
     - takeoff

@@ -42,6 +42,7 @@ trajectory:
   waypoints: [[0, 0, 1.0], [3, 0, 1.0]]
 
 mission:
+  landing: in_place                   # a flat formation lands under its slots, as the paper's did
   min_drones: 2
   script:
     - takeoff

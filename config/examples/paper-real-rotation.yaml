@@ -43,6 +43,7 @@ trajectory:
     - rotate: -90                     # clockwise
 
 mission:
+  landing: in_place                   # a flat formation lands under its slots, as the paper's did
   min_drones: 3
   script:
     - takeoff

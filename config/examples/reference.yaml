@@ -43,6 +43,10 @@ drones:
     initial_position: [0.0, -1.0, 0.0]
                           # [x, y, z] m where the drone sits before take-off; default [0, 0, 0]
     initial_yaw: 0        # deg, [-360, 360]; default 0
+    # landing_pad: [0.0, -1.0, 0.0]
+                          # [x, y, z] m where it lands with mission.landing: pads (required
+                          # for every drone then, refused otherwise); every two pads at least
+                          # formation.d_min apart horizontally; default: none
   - name: cf2
     uri: radio://0/80/2M/E7E7E7E702
     initial_position: [0.0, 0.0, 0.0]
@@ -130,6 +134,10 @@ mission:
   takeoff_height: 1.0     # m above each drone's initial position; (0, 10]; default 1
   takeoff_speed: 0.5      # m/s; (0, 2]; default 0.5
   land_speed: 0.4         # m/s; (0, 2]; default 0.4
+  landing: home           # where each drone lands: home (its initial_position) | in_place
+                          # (straight down, if every two are d_min apart horizontally; else
+                          # home) | pads (drones[].landing_pad); default home. The way there
+                          # keeps d_min, drones on the ground included (docs/formation.md)
   min_drones: 1           # fewer attached drones than this: do not fly, or land; [1, number of
                           # drones]; default 1
   keep_out_radius: 0.6    # sphere the others avoid around a lost drone's last position, m;

@@ -144,6 +144,10 @@ inline void check_same(const FlightConfig& a, const FlightConfig& b) {
     CHECK(a.drones[i].uri == b.drones[i].uri);
     CHECK(a.drones[i].initial_position == b.drones[i].initial_position);
     CHECK(a.drones[i].initial_yaw == b.drones[i].initial_yaw);
+    CHECK(a.drones[i].landing_pad.has_value() == b.drones[i].landing_pad.has_value());
+    if (a.drones[i].landing_pad && b.drones[i].landing_pad) {
+      CHECK((*a.drones[i].landing_pad - *b.drones[i].landing_pad).norm() == 0.0);
+    }
   }
 
   check_same_shape(a.formation.shape, b.formation.shape);
@@ -195,6 +199,7 @@ inline void check_same(const FlightConfig& a, const FlightConfig& b) {
   CHECK(ma.takeoff_height == mb.takeoff_height);
   CHECK(ma.takeoff_speed == mb.takeoff_speed);
   CHECK(ma.land_speed == mb.land_speed);
+  CHECK(ma.landing == mb.landing);
   CHECK(ma.min_drones == mb.min_drones);
   CHECK(ma.keep_out_radius == mb.keep_out_radius);
   CHECK(ma.transition.max_relative_speed == mb.transition.max_relative_speed);

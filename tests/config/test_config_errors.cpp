@@ -198,6 +198,71 @@ trajectory:
   }
 }
 
+// mission.landing and drones[].landing_pad: pads only with landing: pads, every drone one,
+// no two closer than d_min horizontally (two drones would land on each other).
+const std::string kPads = R"(drones:
+  - name: cf1
+    uri: radio://0/80/2M/E7E7E7E701
+    landing_pad: [0, 0, 0]
+  - name: cf2
+    uri: radio://0/80/2M/E7E7E7E702
+    landing_pad: [0.3, 0.1, 0.5]
+  - name: cf3
+    uri: radio://0/80/2M/E7E7E7E703
+trajectory:
+  waypoints: [[0, 0, 1], [5, 0, 1]]
+mission:
+  landing: pads
+)";
+
+TEST_CASE("landing pads: closer than d_min, missing, or given without landing: pads") {
+  SUBCASE("two pads 0.316 m apart horizontally (1 m in z does not help), one missing") {
+    const auto errors = load_errors(kPads);
+    CHECK(errors.size() == 2);
+    CHECK(has_diagnostic(errors, "test.yaml", 7, 18, "drones[1].landing_pad",
+                         "0.316 m from drones[0].landing_pad (at line 4) horizontally, below "
+                         "formation.d_min 0.5: the two drones would land on each other"));
+    CHECK(has_diagnostic(errors, "test.yaml", 8, 5, "drones[2].landing_pad",
+                         "required with mission.landing: pads (mission.landing at line 13)"));
+  }
+  SUBCASE("pads far enough apart load, in the drones' order") {
+    const auto c = load_ok(
+        kPads, sets({"drones[1].landing_pad=[0.5, 0, 0]", "drones[2].landing_pad=[0, -0.5, 0.2]"}));
+    CHECK(c.mission.landing == formation::LandingMode::pads);
+    REQUIRE(c.drones[2].landing_pad.has_value());
+    CHECK(*c.drones[2].landing_pad == formation::Vec3(0, -0.5, 0.2));
+    // The bound is the formation's d_min: with 0.3, 0.316 m apart is enough.
+    CHECK(load(kPads, sets({"formation.d_min=0.3", "drones[2].landing_pad=[3, 0, 0]"})));
+  }
+  SUBCASE("a pad without landing: pads is refused, whatever the mode") {
+    for (const char* mode : {"home", "in_place"}) {
+      CAPTURE(mode);
+      const auto errors = load_errors(kPads, sets({std::string("mission.landing=") + mode}));
+      CHECK(has_diagnostic(
+          errors, "test.yaml", 4, 18, "drones[0].landing_pad",
+          "only used with mission.landing: pads; mission.landing is " + std::string(mode)));
+    }
+    std::string no_mission = kPads.substr(0, kPads.find("mission:"));
+    const auto errors = load_errors(no_mission);
+    CHECK(has_diagnostic(errors, "test.yaml", 4, 18, "drones[0].landing_pad",
+                         "mission.landing is home (the default), so this drone lands at its "
+                         "initial_position"));
+  }
+  SUBCASE("an unknown mode, with a suggestion (the pads not judged against it)") {
+    const auto errors = load_errors(kPads, sets({"mission.landing=homes"}));
+    REQUIRE(errors.size() == 1);
+    CHECK(errors[0].key == "mission.landing");
+    CHECK(errors[0].reason.find("unknown value \"homes\" (did you mean \"home\"?)") !=
+          std::string::npos);
+  }
+  SUBCASE("a pad that is not a point") {
+    const auto errors = load_errors(kPads, sets({"drones[2].landing_pad=[1, 2]"}));
+    bool found = false;
+    for (const auto& d : errors) found = found || d.key == "drones[2].landing_pad";
+    CHECK(found);
+  }
+}
+
 TEST_CASE("diagnostics print as file:line:col: key: reason") {
   CHECK(Diagnostic{"a.yaml", 3, 7, "drones[1].uri", "bad"}.to_string() ==
         "a.yaml:3:7: drones[1].uri: bad");

@@ -56,6 +56,8 @@ TEST_CASE("a minimal config gets every default") {
   REQUIRE(c.drones.size() == 3);
   CHECK(c.drones[0].initial_position == formation::Vec3::Zero());
   CHECK(c.drones[0].initial_yaw == 0.0);
+  CHECK_FALSE(c.drones[0].landing_pad.has_value());
+  CHECK(c.mission.landing == formation::LandingMode::home);
   CHECK(c.formation.shape.kind == ShapeKind::polygon);
   CHECK(c.formation.limits.d_max == 1.414);
   CHECK(c.formation.limits.d_min == d.formation.limits.d_min);
@@ -204,6 +206,11 @@ TEST_CASE("enum names") {
   CHECK(to_string(RadioDriver::mock) == "mock");
   CHECK(to_string(LostPolicy::land) == "land");
   CHECK(to_string(LostPolicy::stop) == "stop");
+  CHECK(to_string(formation::LandingMode::home) == "home");
+  CHECK(to_string(formation::LandingMode::in_place) == "in_place");
+  CHECK(to_string(formation::LandingMode::pads) == "pads");
+  CHECK(formation::landing_mode_from_string("in_place") == formation::LandingMode::in_place);
+  CHECK_FALSE(formation::landing_mode_from_string("inplace").has_value());
   const std::pair<ScriptAction, const char*> actions[] = {
       {ScriptAction::takeoff, "takeoff"}, {ScriptAction::assemble, "assemble"},
       {ScriptAction::go, "go"},           {ScriptAction::pause, "pause"},
@@ -263,6 +270,13 @@ recording: {path: "/var/lib/flockd/a b.rec", flush_interval_s: 1.25}
 simulation: {seed: 18446744073709551615, realtime: true, position_noise_m: 0.01}
 )";
     check_round_trip(load_ok(yaml));
+  }
+  SUBCASE("landing on pads of their own") {
+    check_round_trip(load_ok(
+        kMinimal,
+        sets({"mission.landing=pads", "drones[0].landing_pad=[1, 2, 0]",
+              "drones[1].landing_pad=[1.5, 2, 0.25]", "drones[2].landing_pad=[-1e-3, 2, 0]"})));
+    check_round_trip(load_ok(kMinimal, sets({"mission.landing=in_place"})));
   }
   SUBCASE("every shape") {
     for (const char* shape :

@@ -86,11 +86,54 @@ TEST_SUITE("flight_planner") {
     }
   }
 
+  // Was a bug: "infeasible: drones 0 and 1 come 0.000 m apart": the dry run landed the two
+  // layers straight down, stacked drones on one spot.
+  TEST_CASE("paper-12's plan is feasible: every drone lands on its own pad, never below d_min") {
+    auto cfg = config::load_config(FLOCKD_SOURCE_DIR "/config/examples/paper-12.yaml");
+    REQUIRE_MESSAGE(cfg.has_value(), config::to_string(cfg.error()));
+    auto flight = daemon::plan_flight(*cfg);
+    REQUIRE_MESSAGE(flight.has_value(), (flight ? "" : flight.error()));
+    CAPTURE(flight->report.reason);
+    CHECK(flight->report.feasible);
+    CHECK(flight->report.min_separation >= cfg->formation.limits.d_min);
+    const auto& plan = flight->plan;
+    std::vector<formation::Reference> refs(plan.drones());
+    plan.sample(plan.duration(), refs);
+    for (std::size_t i = 0; i < refs.size(); ++i) {
+      CAPTURE(cfg->drones[i].name);
+      CHECK((refs[i].position - cfg->drones[i].initial_position).norm() < 1e-9);
+    }
+    std::stringstream out;
+    daemon::print_summary(out, *cfg, *flight);
+    CHECK(out.str().find("feasible: yes") != std::string::npos);
+    CHECK(out.str().find("(home: to the pads in ") != std::string::npos);
+  }
+
   TEST_CASE("a plan that cannot be made says why") {
     auto cfg = demo();
     cfg.mission.transition.max_duration = 0.5;  // assembly cannot fit
     auto flight = daemon::plan_flight(cfg);
     REQUIRE_FALSE(flight.has_value());
     CHECK(flight.error().find("assembly") != std::string::npos);
+  }
+
+  TEST_CASE("the dry run lands as configured: in place, or on the pads") {
+    auto cfg = demo();
+    cfg.mission.landing = formation::LandingMode::in_place;
+    auto flight = daemon::plan_flight(cfg);
+    REQUIRE(flight.has_value());
+    CHECK(flight->plan.landings().front().mode() == formation::LandingMode::in_place);
+    cfg.mission.landing = formation::LandingMode::pads;
+    for (std::size_t i = 0; i < cfg.drones.size(); ++i) {
+      cfg.drones[i].landing_pad = formation::Vec3(1.0, 3.0 + static_cast<double>(i), 0.0);
+    }
+    flight = daemon::plan_flight(cfg);
+    REQUIRE_MESSAGE(flight.has_value(), (flight ? "" : flight.error()));
+    CHECK(flight->report.feasible);
+    std::vector<formation::Reference> refs(flight->plan.drones());
+    flight->plan.sample(flight->plan.duration(), refs);
+    for (std::size_t i = 0; i < refs.size(); ++i) {
+      CHECK((refs[i].position - *cfg.drones[i].landing_pad).norm() < 1e-9);
+    }
   }
 }

@@ -52,6 +52,39 @@ std::string column_yaml() {
   return y;
 }
 
+// config/examples/paper-12.yaml's formation: two stacked hexagons (side 1.5 m, 1 m apart)
+// of twelve drones that start on the ground in two rows of six, flying one turn of a
+// climbing helix at 1 m/s.
+constexpr const char* kLayers12 = R"(
+radios:
+  - { id: 0, driver: mock }
+  - { id: 1, driver: mock }
+drones:
+  - { name: drone0, uri: radio://0/80/2M/E7E7E7E700, initial_position: [-4, -2.5, 0] }
+  - { name: drone1, uri: radio://0/80/2M/E7E7E7E701, initial_position: [-4, -1.5, 0] }
+  - { name: drone2, uri: radio://0/80/2M/E7E7E7E702, initial_position: [-4, -0.5, 0] }
+  - { name: drone3, uri: radio://0/80/2M/E7E7E7E703, initial_position: [-4, 0.5, 0] }
+  - { name: drone4, uri: radio://0/80/2M/E7E7E7E704, initial_position: [-4, 1.5, 0] }
+  - { name: drone5, uri: radio://0/80/2M/E7E7E7E705, initial_position: [-4, 2.5, 0] }
+  - { name: drone6, uri: radio://1/90/2M/E7E7E7E706, initial_position: [-5, -2.5, 0] }
+  - { name: drone7, uri: radio://1/90/2M/E7E7E7E707, initial_position: [-5, -1.5, 0] }
+  - { name: drone8, uri: radio://1/90/2M/E7E7E7E708, initial_position: [-5, -0.5, 0] }
+  - { name: drone9, uri: radio://1/90/2M/E7E7E7E709, initial_position: [-5, 0.5, 0] }
+  - { name: drone10, uri: radio://1/90/2M/E7E7E7E70A, initial_position: [-5, 1.5, 0] }
+  - { name: drone11, uri: radio://1/90/2M/E7E7E7E70B, initial_position: [-5, 2.5, 0] }
+formation:
+  { shape: layers, layers: 2, layer_spacing: 1.0, layer_shape: polygon, side: 1.5, d_max: 2.0,
+    d_min: 0.5 }
+trajectory:
+  yaw: path_facing
+  max_speed: 1.0
+  max_accel: 1.0
+  start: [0, 0, 1.5]
+  segments: [ { helix: { radius: 4.0, turns: 1, climb: 1.5 } } ]
+mission:
+  min_drones: 12
+)";
+
 double min_pair_distance(const std::vector<Vec3>& p) {
   double d = 1e9;
   for (std::size_t i = 0; i < p.size(); ++i) {
@@ -434,8 +467,8 @@ TEST_SUITE("mission") {
     CHECK(code(f.m.pause(f.t())) == "invalid_state");
     CHECK(code(f.m.resume(f.t())) == "invalid_state");
     CHECK(code(f.m.change_formation(f.t(), f.cfg.formation.shape)) == "invalid_state");
-    CHECK(code(f.m.land(f.t())) == "ok");  // "already landing"
-    REQUIRE(f.run_until_state(MissionState::landed, 30.0));
+    CHECK(code(f.m.land(f.t())) == "ok");                    // "already landing"
+    REQUIRE(f.run_until_state(MissionState::landed, 90.0));  // home from 12 m at 0.5 m/s
     // landed
     CHECK(code(f.m.assemble(f.t())) == "invalid_state");
     CHECK(code(f.m.go(f.t())) == "invalid_state");
@@ -674,26 +707,39 @@ TEST_SUITE("mission") {
     CHECK(min_pair_distance(f.positions({1, 2})) >= 0.5);
   }
 
-  TEST_CASE("no safe plan around the keep-out: the others hold their slots, reshape after it") {
-    // A keep-out larger than the square: no plan keeps the survivors out of it.
+  TEST_CASE("no plan clear of a lost drone's reach: the others evade it, not hold their slots") {
+    // A keep-out larger than the square: every survivor starts inside the lost drone's
+    // reach, so no plan keeps clear of it. They do not hold their slots (flying on into
+    // it, as before): the plan that goes least deep runs, said by a reshape_evasive event.
+    // Measured against holding the slots: the same offsets from the VC, on its straight
+    // path along +x (yaw 0), worked out here.
     Flight f(load_ok(kSquare, {{"mission.keep_out_radius", "3.0"}}));
     f.cruise(6.0);
     const double t_lost = f.t();
+    std::vector<Vec3> offset;
+    for (std::size_t j : {0, 2, 3})
+      offset.push_back(f.out[j].reference.position - f.m.vc(t_lost).position);
     f.m.on_link(t_lost, 1, crtp::LinkHealth::lost, f.out[1].reference.position);
+    const formation::KeepOut reach = f.m.drift_keep_out(t_lost, 1);
     f.continuity = {true, false, true, true};
     f.max_dp = f.max_dv = 0.0;
-    double dmin = 1e9;
-    REQUIRE(f.run_until([&] { return f.count("reshape_completed") == 2; }, 10.0,
-                        [&] {
-                          dmin = std::min(dmin, min_pair_distance(f.positions({0, 2, 3})));
-                        }));
-    CHECK(f.count("reshape_failed") == 1);
-    CHECK(f.count("reshape_deferred") == 1);
-    const auto* started = f.last("reshape_started");
-    REQUIRE(started != nullptr);
-    CHECK(started->detail.find("deferred reshape") != std::string::npos);
-    // After the lost drone's keep-out (2 s) and the deferral's delay, planned ahead.
-    CHECK(started->t >= t_lost + 2.0 + 0.1 + daemon::Mission::kPlanAhead_s - 1e-9);
+    double dmin = 1e9, flown = 1e9, held = 1e9;
+    REQUIRE(f.run_until(
+        [&] { return f.count("reshape_completed") == 2; }, 10.0,
+        [&] {
+          dmin = std::min(dmin, min_pair_distance(f.positions({0, 2, 3})));
+          if (f.t() > reach.until) return;
+          std::size_t k = 0;
+          for (std::size_t j : {0, 2, 3}) {
+            flown = std::min(flown, reach.clearance(f.out[j].reference.position, f.t()));
+            held = std::min(held, reach.clearance(f.m.vc(f.t()).position + offset[k++], f.t()));
+          }
+        }));
+    CAPTURE(flown);
+    CAPTURE(held);
+    CHECK(f.count("reshape_failed") == 0);
+    CHECK(f.count("reshape_evasive") == 1);
+    CHECK(flown > held + 0.1);
     CHECK(f.m.state() == MissionState::flying);
     CHECK(dmin >= 0.5);
     f.check_continuous();
@@ -1067,7 +1113,8 @@ TEST_SUITE("mission") {
   }
 
   TEST_CASE("land all while flying: the VC brakes, every drone descends vertically, then stop") {
-    Flight f(load_ok(kSquare));
+    // In place: the square's footprints are 2 m apart.
+    Flight f(load_ok(kSquare, {{"mission.landing", "in_place"}}));
     f.connect_all();
     f.to_flying();
     f.run_for(6.0);
@@ -1302,7 +1349,7 @@ TEST_SUITE("mission") {
   // reference at (12, -1.41, ~0), got (0, -1.5, ~0), a 12 m jump. The last reference
   // (where the mission landed it) would be the right fallback.
   TEST_CASE("a second take-off starts where the drones landed, without telemetry") {
-    Flight f(load_ok(kSquare));
+    Flight f(load_ok(kSquare, {{"mission.landing", "in_place"}}));  // not where they started
     f.connect_all();
     f.to_flying();
     REQUIRE(f.run_until_state(MissionState::holding, 60.0));
@@ -1353,9 +1400,202 @@ TEST_SUITE("mission") {
     REQUIRE(f.m.go(f.t()));
     REQUIRE(f.run_until_state(MissionState::holding, 60.0, each));
     REQUIRE(f.m.land(f.t()));
-    REQUIRE(f.run_until_state(MissionState::landed, 30.0, each));
+    REQUIRE(f.run_until_state(MissionState::landed, 90.0, each));  // home, 12 m at 0.5 m/s
     CHECK(dmin >= 0.5);
     CHECK(f.max_dp < 0.03);
     CHECK(f.max_dv < 0.05);
+  }
+
+  // ---- Landing on pads ----
+
+  // Every drone's reference (flying, stopping or on the ground: where it is), every tick.
+  struct Separation {
+    double closest = 1e9, t = 0.0;
+    std::size_t i = 0, j = 0;
+    void add(const Flight& f) {
+      for (std::size_t a = 0; a < f.n(); ++a) {
+        for (std::size_t b = a + 1; b < f.n(); ++b) {
+          const double d = (f.out[a].reference.position - f.out[b].reference.position).norm();
+          if (d < closest) *this = {d, f.t(), a, b};
+        }
+      }
+    }
+  };
+
+  // Landed: every drone on the ground on its own pad (expected: the config's), pairwise at
+  // least d_min apart.
+  void check_on_pads(Flight & f, const std::vector<Vec3>& pads) {
+    f.run_for(0.5);
+    for (std::size_t i = 0; i < f.n(); ++i) {
+      CAPTURE(f.cfg.drones[i].name);
+      CHECK(f.m.role(i) == DroneRole::ground);
+      CHECK(f.out[i].kind == DroneOutput::Kind::none);
+      CHECK((f.out[i].reference.position - pads[i]).norm() < 1e-6);
+      for (std::size_t j = i + 1; j < f.n(); ++j) {
+        CHECK((f.out[i].reference.position - f.out[j].reference.position).norm() >=
+              f.cfg.formation.limits.d_min);
+      }
+    }
+  }
+
+  std::vector<Vec3> initial_positions(const config::FlightConfig& c) {
+    std::vector<Vec3> p;
+    for (const auto& d : c.drones) p.push_back(d.initial_position);
+    return p;
+  }
+
+  // Was a bug (the safety issue, part 3): the landing went straight down from the slots, so
+  // stacked layers landed on each other (paper-12: drone0 and drone1 0.000 m apart at
+  // (0.75, -1.30, 0), drone2 and drone3 likewise, ...). Expected: every drone on its own
+  // pad (its initial_position, mission.landing's default), no pair ever below d_min.
+  TEST_CASE("paper-12's two layers land, each drone on its own pad, never closer than d_min") {
+    for (const bool early : {false, true}) {
+      CAPTURE(early);
+      Flight f(load_ok(kLayers12));
+      f.connect_all();
+      f.to_flying();
+      if (early) {
+        f.run_for(12.0);  // half way round the helix: the formation faces back
+      } else {
+        REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+      }
+      REQUIRE(f.m.land(f.t()));
+      f.collect();
+      Separation sep;
+      REQUIRE(f.run_until_state(MissionState::landed, 180.0, [&] { sep.add(f); }));
+      CAPTURE(sep.i);
+      CAPTURE(sep.j);
+      CAPTURE(sep.t);
+      CHECK(sep.closest >= f.cfg.formation.limits.d_min);
+      check_on_pads(f, initial_positions(f.cfg));
+      // Not only the first in the list: an upper-layer drone of the second dongle.
+      CHECK((f.out[7].reference.position - Vec3(-5, -1.5, 0)).norm() < 1e-6);
+      CHECK(f.count("landed") == 12);
+      CHECK(f.count("landing_planned") >= 1);
+      CHECK(f.count("landing_unsafe") == 0);
+      CHECK(f.max_dp < 0.03);
+      CHECK(f.max_dv < 0.05);
+    }
+  }
+
+  TEST_CASE("landing in place with stacked layers: home instead, and an event says why") {
+    Flight f(load_ok(kLayers12, {{"mission.landing", "in_place"}}));
+    f.connect_all();
+    f.to_flying();
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+    REQUIRE(f.m.land(f.t()));
+    Separation sep;
+    REQUIRE(f.run_until_state(MissionState::landed, 180.0, [&] { sep.add(f); }));
+    const auto* fallback = f.last("landing_fallback");
+    REQUIRE(fallback != nullptr);
+    CAPTURE(fallback->detail);
+    CHECK(fallback->detail.find("landing home instead: not in_place: the footprints of drones") !=
+          std::string::npos);
+    CHECK(fallback->detail.find("0.000 m apart horizontally, below d_min 0.500 m") !=
+          std::string::npos);
+    CHECK(sep.closest >= f.cfg.formation.limits.d_min);
+    check_on_pads(f, initial_positions(f.cfg));
+  }
+
+  TEST_CASE("landing on configured pads: each drone on its own, the order kept") {
+    std::string yaml = kSquare;
+    const auto pad = [&](const char* name, const char* p) {
+      const std::string key = std::string("name: ") + name + ",";
+      const auto at = yaml.find("}", yaml.find(key));
+      yaml.insert(at, std::string(", landing_pad: ") + p + " ");
+    };
+    // Ahead of the end of the line, in the reverse order of the start.
+    pad("cf1", "[13, 1.5, 0]");
+    pad("cf2", "[13, 0.5, 0]");
+    pad("cf3", "[13, -0.5, 0.2]");
+    pad("cf4", "[13, -1.5, 0]");
+    Flight f(load_ok(yaml, {{"mission.landing", "pads"}}));
+    f.connect_all();
+    f.to_flying();
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+    REQUIRE(f.m.land(f.t()));
+    Separation sep;
+    REQUIRE(f.run_until_state(MissionState::landed, 90.0, [&] { sep.add(f); }));
+    CHECK(sep.closest >= f.cfg.formation.limits.d_min);
+    check_on_pads(f, {Vec3(13, 1.5, 0), Vec3(13, 0.5, 0), Vec3(13, -0.5, 0.2), Vec3(13, -1.5, 0)});
+    CHECK(f.count("landing_fallback") == 0);
+  }
+
+  TEST_CASE("a drone on the ground counts: no landing on it, the next safe plan instead") {
+    std::string yaml = kSquare;
+    const auto pad = [&](const char* name, const char* p) {
+      const std::string key = std::string("name: ") + name + ",";
+      const auto at = yaml.find("}", yaml.find(key));
+      yaml.insert(at, std::string(", landing_pad: ") + p + " ");
+    };
+    // cf1's pad 0.2 m from where cf4 stays on the ground (its initial position).
+    pad("cf1", "[0.2, 1.5, 0]");
+    pad("cf2", "[0, -0.5, 0]");
+    pad("cf3", "[0, 0.5, 0]");
+    pad("cf4", "[0, 3, 0]");
+    Flight f(load_ok(
+        yaml, {{"mission.landing", "pads"}, {"trajectory.waypoints", "[[0, 0, 1], [3, 0, 1]]"}}));
+    f.connect_all();
+    REQUIRE(f.m.detach(f.t(), "cf4"));  // it does not fly
+    f.to_flying();
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+    REQUIRE(f.m.land(f.t()));
+    f.collect();
+    Separation sep;
+    REQUIRE(f.run_until_state(MissionState::landed, 90.0, [&] { sep.add(f); }));
+    CHECK(sep.closest >= f.cfg.formation.limits.d_min);
+    const auto* fallback = f.last("landing_fallback");
+    REQUIRE(fallback != nullptr);
+    CAPTURE(fallback->detail);
+    CHECK(fallback->detail.find("landing in_place instead: not pads: ") != std::string::npos);
+    CHECK(fallback->detail.find("drone 0 would descend") != std::string::npos);
+    f.run_for(0.5);
+    CHECK((f.out[3].reference.position - Vec3(0, 1.5, 0)).norm() < 1e-9);  // never moved
+    for (std::size_t i = 0; i < 3; ++i) {
+      CHECK(f.m.role(i) == DroneRole::ground);
+      CHECK((f.out[i].reference.position - f.out[3].reference.position).norm() >= 0.5);
+    }
+  }
+
+  TEST_CASE("no safe landing: the formation holds where it is and says why, none descends") {
+    // Two drones stacked (a vertical line) whose pads each have a drone on the ground 0.2 m
+    // from them: neither home nor in place is safe, one at a time neither.
+    std::string yaml = kSquare;
+    yaml.replace(yaml.find("[0, -1.5, 0]"), 12, "[0, -1.0, 0]");
+    yaml.replace(yaml.find("[0, -0.5, 0]"), 12, "[0, 1.0, 0]");
+    yaml.replace(yaml.find("[0, 0.5, 0]"), 11, "[0.2, -1.0, 0]");
+    yaml.replace(yaml.find("[0, 1.5, 0]"), 11, "[0.2, 1.0, 0]");
+    yaml.replace(yaml.find("shape: polygon, side: 2.0,"), 26,
+                 "shape: line, axis: vertical, spacing: 1.0,");
+    Flight f(load_ok(yaml, {{"trajectory.waypoints", "[[0, 0, 1.5], [2, 0, 1.5]]"}}));
+    f.connect_all();
+    REQUIRE(f.m.detach(f.t(), "cf3"));
+    REQUIRE(f.m.detach(f.t(), "cf4"));
+    f.to_flying();
+    REQUIRE(f.run_until_state(MissionState::holding, 60.0));
+    REQUIRE(f.m.land(f.t()));
+    f.run_for(1.0);  // the brake
+    std::vector<Vec3> held;
+    for (std::size_t i = 0; i < 2; ++i) held.push_back(f.out[i].reference.position);
+    f.run_for(5.0, [&] {
+      for (std::size_t i = 0; i < 2; ++i) {
+        CHECK(f.out[i].kind == DroneOutput::Kind::setpoint);
+        CHECK((f.out[i].reference.position - held[i]).norm() < 1e-9);
+      }
+    });
+    CHECK(f.m.state() == MissionState::landing);
+    CHECK(f.m.members().size() == 2);
+    CHECK(f.count("landed") == 0);
+    CHECK(f.count("landing_unsafe") == 1);  // said once; planned again every second
+    const auto* unsafe = f.last("landing_unsafe");
+    REQUIRE(unsafe != nullptr);
+    CAPTURE(unsafe->detail);
+    CHECK(unsafe->detail.find("no safe landing: home: the pad of drone ") != std::string::npos);
+    CHECK(unsafe->detail.find("m inside keep-out") != std::string::npos);
+    CHECK(unsafe->detail.find("in_place: the footprints of drones 0 and 1 are 0.000 m apart") !=
+          std::string::npos);
+    CHECK(unsafe->detail.find("holding in formation") != std::string::npos);
+    // The operator can still stop them.
+    REQUIRE(f.m.estop(f.t()));
   }
 }

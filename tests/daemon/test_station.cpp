@@ -390,7 +390,7 @@ TEST_SUITE("station") {
     CHECK(p[2].y() - p[1].y() == doctest::Approx(1.0).epsilon(1e-3));
     CHECK((p[2] - p[0]).norm() == doctest::Approx(2.0).epsilon(1e-3));
     REQUIRE(d.run_until_state(MissionState::holding, 30.0));
-    d.to_state("land", MissionState::landed, 20.0);
+    d.to_state("land", MissionState::landed, 90.0);  // home: back to the pads first
     CHECK(d.st->flight_completed());
   }
 
@@ -414,7 +414,7 @@ TEST_SUITE("station") {
     const json s = d.st->status();
     CHECK(s["vc"]["position"][0].get<double>() == doctest::Approx(4.0).epsilon(1e-3));
     CHECK(s["vc"]["position"][1].get<double>() == doctest::Approx(2.0).epsilon(1e-3));
-    d.to_state("land", MissionState::landed, 20.0);
+    d.to_state("land", MissionState::landed, 90.0);  // home: back to the pads first
     CHECK(d.st->flight_completed());
   }
 
@@ -553,7 +553,7 @@ TEST_SUITE("station") {
     CHECK(d.st->mission().members() == std::vector<std::size_t>{2, 3});
     // The others finish the path and land normally.
     REQUIRE(d.run_until_state(MissionState::holding, 30.0));
-    d.to_state("land", MissionState::landed, 20.0);
+    d.to_state("land", MissionState::landed, 90.0);  // home: back to the pads first
     CHECK(d.count("landed", [](const json& e) { return e["drone"] == "cf3"; }) == 1);
     CHECK(d.count("landed", [](const json& e) { return e["drone"] == "cf4"; }) == 1);
     CHECK(d.st->flight_completed());

@@ -12,14 +12,22 @@
 namespace {
 
 using flockd::formation::analyse;
+using flockd::formation::ArcSegment;
 using flockd::formation::FlightPhase;
 using flockd::formation::FlightPlan;
 using flockd::formation::FlightPlanSpec;
+using flockd::formation::KeepOut;
 using flockd::formation::kPi;
+using flockd::formation::LandingMode;
+using flockd::formation::LandingRequest;
+using flockd::formation::LineAxis;
 using flockd::formation::LineSegment;
+using flockd::formation::plan_landing;
 using flockd::formation::Reference;
 using flockd::formation::ShapeKind;
+using flockd::formation::ShapeSpec;
 using flockd::formation::Slot;
+using flockd::formation::SlotState;
 using flockd::formation::VcState;
 using flockd::formation::Vec3;
 using flockd::formation::wrap_angle;
@@ -60,6 +68,114 @@ std::vector<Reference> refs_at(const FlightPlan& p, double t) {
   return out;
 }
 
+// n drones on the ground in rows of four, 1 m apart, behind the VC's start.
+std::vector<Vec3> ground_rows(std::size_t n) {
+  std::vector<Vec3> out;
+  for (std::size_t i = 0; i < n; ++i) {
+    out.emplace_back(-4.0 - static_cast<double>(i / 4), -1.5 + static_cast<double>(i % 4), 0.0);
+  }
+  return out;
+}
+
+// The shapes formation_shape offers, each with a geometry feasible at d_min 0.5 for 3 to 12
+// drones, and layered ones of two and three layers.
+struct NamedShape {
+  std::string name;
+  ShapeSpec spec;
+};
+std::vector<NamedShape> every_shape() {
+  std::vector<NamedShape> out;
+  ShapeSpec s;
+  s.kind = ShapeKind::polygon;
+  s.side = 1.0;
+  out.push_back({"polygon", s});
+  s = {};
+  s.kind = ShapeKind::line;
+  s.spacing = 0.8;
+  out.push_back({"line lateral", s});
+  s.axis = LineAxis::longitudinal;
+  out.push_back({"line longitudinal", s});
+  s.axis = LineAxis::vertical;  // every drone above the next
+  s.spacing = 0.6;
+  out.push_back({"line vertical", s});
+  s = {};
+  s.kind = ShapeKind::grid;
+  s.spacing = 0.8;
+  out.push_back({"grid", s});
+  s.kind = ShapeKind::wedge;
+  out.push_back({"wedge", s});
+  s = {};
+  s.kind = ShapeKind::layers;
+  s.layer_count = 2;
+  s.layer_spacing = 1.0;
+  s.side = 1.0;
+  out.push_back({"layers: 2 of polygon", s});
+  s.layer_count = 3;
+  s.layer_spacing = 0.7;
+  s.layer_shape = ShapeKind::line;
+  s.spacing = 0.8;
+  out.push_back({"layers: 3 of line", s});
+  s.layer_count = 2;
+  s.layer_spacing = 0.6;
+  s.layer_shape = ShapeKind::grid;
+  out.push_back({"layers: 2 of grid", s});
+  s.layer_count = 4;
+  s.layer_spacing = 0.6;
+  s.layer_shape = ShapeKind::wedge;
+  out.push_back({"layers: 4 of wedge", s});
+  s = {};
+  s.kind = ShapeKind::offsets;  // pairs stacked 0.8 m apart on a hexagon
+  for (int k = 0; k < 6; ++k) {
+    const double th = 2.0 * kPi * k / 6.0;
+    for (double z : {-0.4, 0.4}) {
+      s.offsets.push_back(Slot{Vec3(std::cos(th), std::sin(th), z), 0.0});
+    }
+  }
+  out.push_back({"offsets: stacked pairs", s});
+  return out;
+}
+
+// The spec of a flight of `n` drones in `shape` along a line and a 120 deg turn, so that the
+// formation lands turned against the way it assembled.
+FlightPlanSpec shape_spec(const ShapeSpec& shape, std::size_t n) {
+  FlightPlanSpec spec;
+  spec.initial_positions = ground_rows(n);
+  spec.shape = shape;
+  spec.limits.d_min = 0.5;
+  spec.limits.d_max.reset();
+  spec.trajectory.start = Vec3(0, 0, 4);
+  spec.trajectory.yaw = YawMode::path_facing;
+  spec.trajectory.limits.max_speed = 1.0;
+  spec.trajectory.segments = {LineSegment{std::nullopt, 3.0},
+                              ArcSegment{2.0, 2.0 * kPi / 3.0, 0.0}};
+  spec.transition.max_duration = 60.0;
+  return spec;
+}
+
+struct LandingCheck {
+  double closest = std::numeric_limits<double>::infinity();
+  double closest_t = 0.0;
+  std::size_t closest_i = 0, closest_j = 0;
+};
+
+// Every pair, flying or landed, every 5 ms from the end of the flight to the end, and a
+// little after.
+LandingCheck check_landing(const FlightPlan& p) {
+  LandingCheck c;
+  const std::size_t n = p.drones();
+  std::vector<Reference> r(n);
+  for (double t = p.t_land(); t <= p.duration() + 0.5; t += 0.005) {
+    p.sample(t, r);
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::size_t j = i + 1; j < n; ++j) {
+        const double d = (r[i].position - r[j].position).norm();
+        if (d < c.closest) c = {d, t, i, j};
+      }
+    }
+  }
+  return c;
+}
+
 }  // namespace
 
 TEST_SUITE("flight_plan") {
@@ -72,7 +188,8 @@ TEST_SUITE("flight_plan") {
   }
 
   TEST_CASE("three-drone polygon: phases in order at the right times") {
-    const FlightPlanSpec spec = three_drone_spec();
+    FlightPlanSpec spec = three_drone_spec();
+    spec.landing = LandingMode::in_place;  // the triangle's footprints are 1.73 m apart
     const FlightPlan p = build_ok(spec);
     REQUIRE(p.drones() == 3);
     // Take-off: a rest-to-rest quintic of 1 m peaking at 0.5 m/s: 1.875 * 1 / 0.5.
@@ -106,6 +223,7 @@ TEST_SUITE("flight_plan") {
 
   TEST_CASE("three-drone polygon: references at the phase boundaries") {
     FlightPlanSpec spec = three_drone_spec();
+    spec.landing = LandingMode::in_place;
     spec.initial_yaws = {0.3, -0.2, 1.0};
     const FlightPlan p = build_ok(spec);
 
@@ -259,6 +377,7 @@ TEST_SUITE("flight_plan") {
 
   TEST_CASE("uneven ground and a turned start: every drone lands at its own height") {
     FlightPlanSpec spec = three_drone_spec();
+    spec.landing = LandingMode::in_place;
     spec.initial_positions = {Vec3(1, -2, 0.0), Vec3(0, -2, 0.3), Vec3(-1, -2, 0.0)};
     spec.trajectory.start_yaw = kPi / 2.0;
     spec.trajectory.segments = {LineSegment{Vec3(0, 3, 1), 0.0}};
@@ -331,6 +450,241 @@ TEST_SUITE("flight_plan") {
       auto p = FlightPlan::build(spec);
       REQUIRE_FALSE(p.has_value());
       CHECK(contains(p.error(), "only 2 slots"));
+    }
+  }
+
+  // Was a bug: the landing went straight down from the slots, so a layered formation put
+  // stacked drones on one spot (paper-12: drones 0 and 1 0.000 m apart at (0.75, -1.30, 0)).
+  // Now every drone lands on its own pad (its initial position by default), and no pair,
+  // flying or landed, comes closer than d_min on the way.
+  TEST_CASE("landing, every shape, 3 to 12 drones: each on its own pad, never below d_min") {
+    for (const auto& shape : every_shape()) {
+      for (const std::size_t n : {3u, 5u, 8u, 12u}) {
+        CAPTURE(shape.name);
+        CAPTURE(n);
+        const FlightPlanSpec spec = shape_spec(shape.spec, n);
+        auto built = FlightPlan::build(spec);
+        REQUIRE_MESSAGE(built.has_value(), (built ? "" : built.error()));
+        const FlightPlan& p = *built;
+        const LandingCheck c = check_landing(p);
+        CAPTURE(c.closest_i);
+        CAPTURE(c.closest_j);
+        CAPTURE(c.closest_t);
+        CHECK(c.closest >= spec.limits.d_min - 1e-6);
+        const auto end = refs_at(p, p.duration());
+        for (std::size_t i = 0; i < n; ++i) {
+          CAPTURE(i);
+          CHECK((end[i].position - spec.initial_positions[i]).norm() < 1e-9);
+          CHECK(end[i].velocity.norm() < 1e-9);
+          for (std::size_t j = i + 1; j < n; ++j) {
+            CHECK((end[i].position - end[j].position).norm() >= spec.limits.d_min);
+          }
+        }
+        const auto rep = analyse(p, spec.limits.d_min, 0.01);
+        CAPTURE(rep.reason);
+        CHECK(rep.feasible);
+      }
+    }
+  }
+
+  TEST_CASE("landing home: to the points above the pads, then straight down, all at once") {
+    ShapeSpec layers;
+    layers.kind = ShapeKind::layers;
+    layers.side = 1.0;
+    FlightPlanSpec spec = shape_spec(layers, 8);
+    spec.trajectory.segments = {LineSegment{std::nullopt, 3.0}};  // no turn: no crossing
+    const FlightPlan p = build_ok(spec);
+    REQUIRE(p.landings().size() == 1);
+    const auto& l = p.landings().front();
+    CHECK(l.mode() == LandingMode::home);
+    CHECK(l.notes().empty());
+    REQUIRE(l.has_transfer());
+    CHECK(l.t_start() == doctest::Approx(p.t_land()));
+    CHECK(l.t_descent() == doctest::Approx(l.transfer().t_end()));
+    CHECK(p.duration() == doctest::Approx(l.t_end()));
+    CHECK(p.phase_at(l.t_descent()) == FlightPhase::land);
+    // Every drone to its own pad, in the list's order (no re-assignment).
+    for (std::size_t i = 0; i < 8; ++i) CHECK(l.transfer().assignment()[i] == static_cast<int>(i));
+    // At the end of the transfer: takeoff_height above its pad, at rest; then down.
+    const auto top = refs_at(p, l.t_descent());
+    for (std::size_t i = 0; i < 8; ++i) {
+      CAPTURE(i);
+      CHECK((top[i].position - (spec.initial_positions[i] + Vec3(0, 0, 1))).norm() < 1e-6);
+      CHECK(top[i].velocity.norm() < 1e-6);
+      const auto& d = l.descents()[i];
+      CHECK(d.t0 == doctest::Approx(l.t_descent()));
+      CHECK(d.duration == doctest::Approx(1.875 / spec.land_speed));  // 1 m at 0.4 m/s
+      for (double u : {0.25, 0.5, 0.75}) {
+        const auto r = refs_at(p, d.t0 + u * d.duration);
+        CHECK(r[i].position.head<2>().isApprox(spec.initial_positions[i].head<2>(), 1e-9));
+        CHECK(r[i].velocity.z() < 0.0);
+      }
+    }
+    CHECK(l.min_separation() >= spec.limits.d_min);
+    // Continuous over the landing: speed within the setup phase's 1 m/s.
+    auto prev = refs_at(p, p.t_land());
+    for (double t = p.t_land() + 0.001; t <= p.duration(); t += 0.001) {
+      const auto r = refs_at(p, t);
+      for (std::size_t i = 0; i < 8; ++i)
+        CHECK((r[i].position - prev[i].position).norm() < 1.01e-3);
+      prev = r;
+    }
+  }
+
+  TEST_CASE("landing on pads of their own: each drone on its pad, d_min kept") {
+    ShapeSpec layers;
+    layers.kind = ShapeKind::layers;
+    layers.layer_count = 3;
+    layers.side = 1.2;
+    FlightPlanSpec spec = shape_spec(layers, 12);
+    spec.landing = LandingMode::pads;
+    for (std::size_t i = 0; i < 12; ++i) {  // a row ahead, 0.6 m apart, the last drone first
+      spec.landing_pads.emplace_back(6.0, 3.3 - 0.6 * static_cast<double>(i), 0.2);
+    }
+    const FlightPlan p = build_ok(spec);
+    CHECK(p.landings().front().mode() == LandingMode::pads);
+    const LandingCheck c = check_landing(p);
+    CAPTURE(c.closest_i);
+    CAPTURE(c.closest_j);
+    CHECK(c.closest >= spec.limits.d_min - 1e-6);
+    const auto end = refs_at(p, p.duration() + 1.0);
+    for (std::size_t i = 0; i < 12; ++i) {
+      CAPTURE(i);
+      CHECK((end[i].position - spec.landing_pads[i]).norm() < 1e-9);
+    }
+    CHECK(analyse(p, spec.limits.d_min, 0.01).feasible);
+    SUBCASE("a pad per drone is needed") {
+      spec.landing_pads.pop_back();
+      auto q = FlightPlan::build(spec);
+      REQUIRE_FALSE(q.has_value());
+      CHECK(contains(q.error(), "12 drones but 11 landing pads"));
+    }
+  }
+
+  TEST_CASE("landing in place: straight down when the footprints allow, else home") {
+    SUBCASE("a pentagon: straight down from its slots") {
+      ShapeSpec pentagon;
+      pentagon.kind = ShapeKind::polygon;
+      pentagon.side = 1.0;
+      FlightPlanSpec spec = shape_spec(pentagon, 5);
+      spec.landing = LandingMode::in_place;
+      const FlightPlan p = build_ok(spec);
+      CHECK(p.landings().front().mode() == LandingMode::in_place);
+      CHECK_FALSE(p.landings().front().has_transfer());
+      CHECK(p.landings().front().notes().empty());
+      const auto above = refs_at(p, p.t_land());
+      const auto end = refs_at(p, p.duration());
+      for (std::size_t i = 0; i < 5; ++i) {
+        CHECK(end[i].position.head<2>().isApprox(above[i].position.head<2>(), 1e-9));
+        CHECK(end[i].position.z() == doctest::Approx(0.0));
+      }
+      CHECK(p.duration() - p.t_land() == doctest::Approx(1.875 * 4.0 / spec.land_speed));
+      CHECK(analyse(p, spec.limits.d_min, 0.01).feasible);
+    }
+    SUBCASE("two layers: stacked footprints, so home, and says why") {
+      ShapeSpec layers;
+      layers.kind = ShapeKind::layers;
+      layers.side = 1.0;
+      FlightPlanSpec spec = shape_spec(layers, 6);
+      spec.landing = LandingMode::in_place;
+      const FlightPlan p = build_ok(spec);
+      CHECK(p.landings().front().mode() == LandingMode::home);
+      REQUIRE(p.landings().front().notes().size() == 1);
+      CAPTURE(p.landings().front().notes()[0]);
+      CHECK(contains(p.landings().front().notes()[0], "in_place: the footprints of drones"));
+      CHECK(contains(p.landings().front().notes()[0],
+                     "0.000 m apart horizontally, below d_min 0.500 m"));
+      const auto end = refs_at(p, p.duration());
+      for (std::size_t i = 0; i < 6; ++i) {
+        CHECK((end[i].position - spec.initial_positions[i]).norm() < 1e-9);
+      }
+      CHECK(check_landing(p).closest >= spec.limits.d_min - 1e-6);
+    }
+  }
+
+  TEST_CASE("no safe landing: the plan says why instead of landing drones on each other") {
+    ShapeSpec layers;
+    layers.kind = ShapeKind::layers;
+    layers.side = 1.0;
+    FlightPlanSpec spec = shape_spec(layers, 4);
+    spec.landing = LandingMode::pads;
+    spec.landing_pads = {Vec3(0, 0, 0), Vec3(0.3, 0, 0), Vec3(2, 0, 0), Vec3(3, 0, 0)};
+    auto p = FlightPlan::build(spec);
+    REQUIRE_FALSE(p.has_value());
+    CAPTURE(p.error());
+    CHECK(contains(p.error(),
+                   "landing: no safe landing: pads: the pads of drones 0 and 1 are "
+                   "0.300 m apart horizontally"));
+    CHECK(contains(p.error(), "in_place: the footprints of drones"));
+  }
+
+  TEST_CASE("plan_landing: drones on the ground count, and each drone keeps its own pad") {
+    // Two drones side by side whose pads are swapped: the optimal assignment would let each
+    // land on the other's pad; the landing sends each to its own, around the other.
+    LandingRequest req;
+    req.vc.position = Vec3(0, 0, 1);
+    req.from = {SlotState::at_rest(Slot{Vec3(0, -0.5, 0), 0.0}),
+                SlotState::at_rest(Slot{Vec3(0, 0.5, 0), 0.0})};
+    req.pads = {Vec3(0, 1.0, 0), Vec3(0, -1.0, 0)};
+    req.t_start = 10.0;
+    auto plan = plan_landing(req);
+    REQUIRE_MESSAGE(plan.has_value(), (plan ? "" : plan.error()));
+    CHECK(plan->mode() == LandingMode::home);
+    CHECK(plan->transfer().strategy() != flockd::formation::TransitionStrategy::direct);
+    double closest = 1e9;
+    for (double t = 10.0; t <= plan->t_end() + 0.5; t += 0.002) {
+      closest =
+          std::min(closest, (plan->sample(0, t).position - plan->sample(1, t).position).norm());
+    }
+    CHECK(closest >= req.d_min - 1e-6);
+    CHECK((plan->sample(0, plan->t_end()).position - req.pads[0]).norm() < 1e-9);
+    CHECK((plan->sample(1, plan->t_end()).position - req.pads[1]).norm() < 1e-9);
+    CHECK(plan->min_separation() >= req.d_min - 1e-6);
+
+    SUBCASE("a drone on the ground on a pad: no landing there, nor in place on top of it") {
+      req.pads = {Vec3(0, -1.0, 0), Vec3(0, 1.0, 0)};
+      req.keep_outs = {
+          KeepOut{Vec3(0.1, 1.0, 0.0), req.d_min, std::numeric_limits<double>::infinity()}};
+      req.from[1].offset = Vec3(0.1, 1.0, 0.0);  // right above it, in place too
+      // Drone 0 can land (alone: one at a time); drone 1 waits where it is.
+      auto p = plan_landing(req);
+      REQUIRE_MESSAGE(p.has_value(), (p ? "" : p.error()));
+      CHECK_FALSE(p->complete());
+      CHECK(p->lands()[0]);
+      CHECK_FALSE(p->lands()[1]);
+      CHECK((p->sample(1, p->t_end() + 1.0).position - Vec3(0.1, 1.0, 1.0)).norm() < 1e-9);
+      // Then drone 1 alone: nowhere to go down.
+      LandingRequest alone = req;
+      alone.from = {req.from[1]};
+      alone.pads = {req.pads[1]};
+      auto q = plan_landing(alone);
+      REQUIRE_FALSE(q.has_value());
+      CAPTURE(q.error());
+      CHECK(contains(q.error(), "home: the pad of drone 0 is taken: drone 0 would descend"));
+      CHECK(contains(q.error(), "inside keep-out 0 at (0.10, 1.00, 0.00)"));
+      CHECK(contains(q.error(), "in_place: drone 0 would descend"));
+    }
+    SUBCASE("a drone on the ground under the way: passed at d_min or more") {
+      req.pads = {Vec3(3, -0.5, 0), Vec3(3, 0.5, 0)};
+      // A lost drone's fall (a column of keep-outs to the ground) across drone 1's way.
+      for (double z = 0.0; z <= 0.61; z += 0.3) {
+        req.keep_outs.push_back(
+            KeepOut{Vec3(1.5, 0.5, z), 0.6, std::numeric_limits<double>::infinity()});
+      }
+      auto p = plan_landing(req);
+      REQUIRE_MESSAGE(p.has_value(), (p ? "" : p.error()));
+      CHECK(p->mode() == LandingMode::home);
+      double clearance = 1e9;
+      for (double t = 10.0; t <= p->t_end(); t += 0.002) {
+        for (std::size_t i = 0; i < 2; ++i) {
+          for (const auto& k : req.keep_outs) {
+            clearance =
+                std::min(clearance, (p->sample(i, t).position - k.center).norm() - k.radius);
+          }
+        }
+      }
+      CHECK(clearance >= -1e-6);
+      CHECK((p->sample(1, p->t_end()).position - req.pads[1]).norm() < 1e-9);
     }
   }
 }

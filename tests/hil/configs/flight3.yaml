@@ -28,6 +28,7 @@ trajectory:
     - line: { length: 3 }
 
 mission:
+  landing: in_place                   # flat formation: straight down from the slots
   takeoff_height: 0.5
   min_drones: 2
 

@@ -33,6 +33,7 @@ trajectory:
     - line: { length: 6 }
 
 mission:
+  landing: in_place                   # a flat hexagon: straight down from its slots
   takeoff_height: 0.6
   min_drones: 2
 

@@ -1,0 +1,171 @@
+// Safety as a property, measured on the simulated drones (the truth, every drone counted,
+// lost and landed ones included): random formations, drone counts, speeds, victims and
+// fault times; the whole scripted mission (take-off, assembly, flight, a drone going dead,
+// landing) on the mock radio, and no pair ever closer than d_min.
+#include <doctest/doctest.h>
+
+#include <utility>  // before Asio: Boost 1.74's awaitable.hpp needs std::exchange
+
+#include <boost/asio.hpp>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <string>
+
+#include "daemon/mission_script.hpp"
+#include "daemon/station.hpp"
+#include "daemon/station_loop.hpp"
+#include "tests/config/config_test_support.hpp"
+
+using namespace flockd;
+using nlohmann::json;
+
+namespace {
+
+struct Case {
+  std::string shape;  // the formation map's body
+  int drones = 3;
+  double speed = 0.5;
+  int victim = 0;
+  double fault_after_s = 2.0;
+};
+
+std::string yaml_of(const Case& c) {
+  std::ostringstream y;
+  y << "radios:\n  - { id: 0, driver: mock }\n  - { id: 1, driver: mock }\n";
+  y << "drones:\n";
+  for (int i = 0; i < c.drones; ++i) {
+    // Pads in a row 1 m apart, drones alternating between the two dongles.
+    char addr[32];
+    std::snprintf(addr, sizeof addr, "E7E7E7E7%02X", i + 1);
+    y << "  - { name: cf" << i + 1 << ", uri: radio://" << i % 2 << "/" << (i % 2 ? 90 : 80)
+      << "/2M/" << addr << ", initial_position: [" << -1.0 * (i / 4) << ", " << (i % 4) * 1.0 - 1.5
+      << ", 0] }\n";
+  }
+  y << "formation: { " << c.shape << ", d_min: 0.5 }\n";
+  y << "trajectory: { max_speed: " << c.speed << ", waypoints: [[0, 0, 1.2], [10, 0, 1.2]] }\n";
+  y << "mission:\n  min_drones: 2\n  script: [takeoff, assemble, go, {do: fault, after_s: "
+    << c.fault_after_s << ", drone: cf" << c.victim + 1 << ", fault: dead}, land]\n";
+  return y.str();
+}
+
+json fly(const config::FlightConfig& cfg, int& code) {
+  daemon::StationOptions so;
+  so.simulated_clock = true;
+  auto s = daemon::Station::create(cfg, so);
+  REQUIRE_MESSAGE(s.has_value(), (s ? std::string() : s.error()));
+  daemon::MissionScript script(cfg.mission.script);
+  boost::asio::io_context io;
+  daemon::LoopOptions lo;
+  lo.exit_when_done = true;
+  lo.max_simulated_s = 200.0;
+  daemon::StationLoop loop(**s, io, &script, lo);
+  code = loop.run();
+  return (*s)->report();
+}
+
+// The scripted mission of `yaml`: it lands, and no two drones (all of them, lost and landed
+// ones too) ever came closer than d_min in the simulated truth.
+void flies_clear(const std::string& yaml) {
+  const auto cfg = config::test::load_ok(yaml);
+  int code = -1;
+  const json r = fly(cfg, code);
+  const json ms = r["metrics"]["min_separation"];
+  CAPTURE(ms.dump());
+  REQUIRE(ms.is_object());
+  CHECK(ms["distance"].get<double>() >= cfg.formation.limits.d_min);
+  CHECK(r["final_state"] == "landed");
+}
+
+}  // namespace
+
+TEST_SUITE("safety property") {
+  TEST_CASE("random formations, victims and fault times: no pair below d_min, lost drones too") {
+    const char* shapes[] = {
+        "shape: polygon, side: 1.2, d_max: 2.0",
+        "shape: line, axis: lateral, spacing: 0.9, d_max: 4.0",
+        "shape: line, axis: longitudinal, spacing: 1.0, d_max: 4.0",
+        "shape: grid, spacing: 1.0, d_max: 3.0",
+        "shape: wedge, spacing: 1.0, d_max: 4.0",
+        "shape: layers, layer_shape: polygon, layer_spacing: 0.8, side: 1.2, d_max: 2.0",
+    };
+    std::mt19937 rng(20261219);
+    for (int k = 0; k < 12; ++k) {
+      Case c;
+      c.shape = shapes[k % 6];
+      c.drones = std::uniform_int_distribution<int>(3, 7)(rng);
+      c.speed = k % 3 == 2 ? 1.0 : 0.5;
+      c.victim = std::uniform_int_distribution<int>(0, c.drones - 1)(rng);
+      c.fault_after_s = std::uniform_real_distribution<double>(1.0, 6.0)(rng);
+      const std::string yaml = yaml_of(c);
+      CAPTURE(yaml);
+      const auto cfg = config::test::load_ok(yaml);
+      int code = -1;
+      const json r = fly(cfg, code);
+      const json ms = r["metrics"]["min_separation"];
+      CAPTURE(ms.dump());
+      std::string when;
+      for (const auto& e : r["events"]) {
+        const std::string kind = e["kind"];
+        if (kind == "fault" || kind == "lost" || (kind == "state" && e["to"] == "landing") ||
+            kind == "reshape_failed" || kind == "reshape_deferred" || kind == "landed") {
+          when += kind + " " + e.value("drone", std::string(e.value("to", ""))) + " " +
+                  std::to_string(e["t"].get<double>()) + "; ";
+        }
+      }
+      CAPTURE(when);
+      REQUIRE(ms.is_object());
+      CHECK(ms["distance"].get<double>() >= cfg.formation.limits.d_min);
+      CHECK(r["final_state"] == "landed");
+    }
+  }
+}
+
+TEST_SUITE("safety property") {
+  TEST_CASE("a column that loses its leader: the follower steps out of its way") {
+    // Four drones in a column along the path, 0.8 m apart, at 1 m/s: the drone behind a
+    // lost one would run into it (it coasts on, slower, then falls). Each drone lost in
+    // turn; measured on the simulated drones, every pair, the lost one included.
+    for (int victim = 0; victim < 4; ++victim) {
+      CAPTURE(victim);
+      std::ostringstream y;
+      y << R"(
+radios:
+  - { id: 0, driver: mock }
+drones:
+  - { name: cf1, uri: radio://0/80/2M/E7E7E7E701, initial_position: [0, -1.5, 0] }
+  - { name: cf2, uri: radio://0/80/2M/E7E7E7E702, initial_position: [0, -0.5, 0] }
+  - { name: cf3, uri: radio://0/80/2M/E7E7E7E703, initial_position: [0, 0.5, 0] }
+  - { name: cf4, uri: radio://0/80/2M/E7E7E7E704, initial_position: [0, 1.5, 0] }
+formation: { shape: line, axis: longitudinal, spacing: 0.8, d_max: 2.0, d_min: 0.5 }
+trajectory: { max_speed: 1.0, waypoints: [[0, 0, 1], [20, 0, 1]] }
+mission:
+  min_drones: 2
+  script: [takeoff, assemble, go, {do: fault, after_s: 6.0, drone: cf)"
+        << victim + 1 << ", fault: dead}, land]\n";
+      flies_clear(y.str());
+    }
+  }
+}
+
+TEST_SUITE("safety property") {
+  TEST_CASE("a 20-drone ring at 1 m/s loses one drone: nobody passes it closer than d_min") {
+    // The ring that found a member passing a lost drone at 0.27 m while the report said
+    // 0.64 m (radius 2.5 m, 1 m/s).
+    std::ostringstream y;
+    y << "radios:\n  - { id: 0, driver: mock }\n  - { id: 1, driver: mock }\n"
+         "  - { id: 2, driver: mock }\ndrones:\n";
+    for (int i = 0; i < 20; ++i) {
+      char addr[32];
+      std::snprintf(addr, sizeof addr, "E7E7E7E7%02X", i + 1);
+      y << "  - { name: cf" << i + 1 << ", uri: radio://" << i % 3 << "/" << 70 + 10 * (i % 3)
+        << "/2M/" << addr << ", initial_position: [" << (i / 5) * 1.0 - 6.0 << ", "
+        << (i % 5) * 1.0 - 2.0 << ", 0] }\n";
+    }
+    y << "formation: { shape: polygon, radius: 2.5, d_max: 3.0, d_min: 0.5 }\n"
+         "trajectory: { max_speed: 1.0, waypoints: [[0, 0, 1], [20, 0, 1]] }\n"
+         "mission:\n  min_drones: 2\n  script: [takeoff, assemble, go, {do: fault, after_s: "
+         "5.0, drone: cf8, fault: dead}, land]\n";
+    flies_clear(y.str());
+  }
+}
