@@ -729,6 +729,9 @@ ReshapeJob Mission::make_job(double t_start, const std::vector<std::size_t>& mem
                                      [](const formation::KeepOut& k) { return k.drifts(); });
     if (evading) {
       job.request.best_effort = true;
+      // Checked every 10 ms, not 5: at 3 m/s the slots move 3 cm between checks, within the
+      // keep-out's 0.1 m over d_min; the drift's checks cost most of the planning.
+      job.limits.check_step = std::max(job.limits.check_step, 0.01);
       job.limits.max_relative_speed = std::max(job.limits.max_relative_speed, kEvadeSpeed);
       job.limits.max_relative_accel = std::max(job.limits.max_relative_accel, kEvadeAccel);
     }
@@ -742,7 +745,10 @@ ReshapeJob Mission::make_job(double t_start, const std::vector<std::size_t>& mem
   job.phases = {0.0};
   if (shape.kind == formation::ShapeKind::polygon && !req.keep_outs.empty() && members.size() > 1) {
     const double sector = 2.0 * formation::kPi / static_cast<double>(members.size());
-    const int candidates = members.size() <= 16 ? kPhaseCandidates : 4;
+    // Around a drift the plan is needed fast (the drift moves on while it is made, and each
+    // rotation is checked against it densely): four rotations.
+    const bool drift = job.request.best_effort;
+    const int candidates = members.size() <= 16 && !drift ? kPhaseCandidates : 4;
     for (int k = 1; k < candidates; ++k) job.phases.push_back(sector * k / candidates);
   }
   return job;

@@ -49,7 +49,7 @@ struct KeepOut {
   double t0 = 0.0;               // absolute time `center` and `velocity` hold
   // The slow end's path as a fraction of the fast end's at each time since t0: f(dt) in
   // [0, 1] (empty: 0, stopped at once). Pure, cheap: called at every check.
-  std::function<double(double)> slow = {};
+  double (*slow)(double) = nullptr;
   double growth = 0.0;                                       // m/s
   double fall_at = std::numeric_limits<double>::infinity();  // absolute; motors off
   double floor_z = 0.0;
