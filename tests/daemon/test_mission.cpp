@@ -599,7 +599,10 @@ TEST_SUITE("mission") {
     CHECK(job->request.from.size() == 3);
     REQUIRE(job->request.keep_outs.size() == 1);
     CHECK((job->request.keep_outs[0].center - where).norm() < 1e-12);
-    CHECK(job->phases.size() == 12);  // a polygon around a keep-out: rotations tried
+    // A polygon around a lost drone's drift: four rotations tried (planned fast, best effort).
+    CHECK(job->phases.size() == 4);
+    CHECK(job->request.best_effort);
+    CHECK(job->request.keep_outs[0].drifts());
     const daemon::ReshapeOutcome outcome = daemon::plan_reshape(*job);
     REQUIRE(outcome.plan);
     CHECK(outcome.id == job->id);

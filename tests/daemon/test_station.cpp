@@ -68,9 +68,11 @@ mission:
   min_drones: 2
 )";
 
-std::unique_ptr<daemon::Station> make_station(const config::FlightConfig& cfg) {
+std::unique_ptr<daemon::Station> make_station(const config::FlightConfig& cfg,
+                                              const std::string& capture = {}) {
   daemon::StationOptions so;
   so.simulated_clock = true;
+  so.capture_path = capture;
   auto s = daemon::Station::create(cfg, so);
   REQUIRE_MESSAGE(s.has_value(), (s ? std::string() : s.error()));
   return std::move(*s);
@@ -86,9 +88,10 @@ struct ScriptedRun {
 };
 
 ScriptedRun fly_script(const config::FlightConfig& cfg,
-                       const std::function<void(daemon::Station&)>& before_start = {}) {
+                       const std::function<void(daemon::Station&)>& before_start = {},
+                       const std::string& capture = {}) {
   ScriptedRun r;
-  r.station = make_station(cfg);
+  r.station = make_station(cfg, capture);
   if (before_start) before_start(*r.station);
   daemon::MissionScript script(cfg.mission.script);
   boost::asio::io_context io;
@@ -740,25 +743,6 @@ bool carries_data(const json& l) {
   return !(b.size() == 1 && b[0] == 0xFF) && !b.empty() && (b[0] >> 4) != 15;
 }
 
-ScriptedRun fly_script_captured(const config::FlightConfig& cfg, const std::string& capture) {
-  ScriptedRun r;
-  daemon::StationOptions so;
-  so.simulated_clock = true;
-  so.capture_path = capture;
-  auto s = daemon::Station::create(cfg, so);
-  REQUIRE_MESSAGE(s.has_value(), (s ? std::string() : s.error()));
-  r.station = std::move(*s);
-  daemon::MissionScript script(cfg.mission.script);
-  boost::asio::io_context io;
-  daemon::LoopOptions lo;
-  lo.exit_when_done = true;
-  lo.max_simulated_s = 120.0;
-  daemon::StationLoop loop(*r.station, io, &script, lo);
-  r.code = loop.run();
-  r.report = r.station->report();
-  return r;
-}
-
 std::string temp_path(const std::string& name) {
   return (std::filesystem::temp_directory_path() /
           (name + "-" + std::to_string(::getpid()) + ".jsonl"))
@@ -774,7 +758,7 @@ TEST_SUITE("station: every way out stops the motors") {
                                      "[takeoff, assemble, go, {do: fault, after_s: 2.0, drone: "
                                      "cf4, fault: dead}, land]"}});
     const std::string cap = temp_path("exit-stop");
-    const auto r = fly_script_captured(cfg, cap);
+    const auto r = fly_script(cfg, {}, cap);
     CHECK(r.code == 0);
     REQUIRE(r.report["final_stop"].is_object());
     CHECK(r.report["final_stop"]["kind"] == "stop");
@@ -802,7 +786,7 @@ TEST_SUITE("station: every way out stops the motors") {
     auto cfg = load_ok(kTwoRadios,
                        {{"mission.script", "[takeoff, assemble, go, {do: estop, after_s: 1.5}]"}});
     const std::string cap = temp_path("exit-estop");
-    const auto r = fly_script_captured(cfg, cap);
+    const auto r = fly_script(cfg, {}, cap);
     CHECK(r.code != 0);  // an emergency is no completed flight
     REQUIRE(r.report["final_stop"].is_object());
     CHECK(r.report["final_stop"]["kind"] == "estop");
