@@ -110,7 +110,10 @@ std::string validate(const LinkConfig& c) {
   if (c.target.address == kBroadcastAddress) return "the broadcast address is not a link";
   if (c.poll_period < Nanos(0)) return "poll_period is negative";
   if (c.setpoint_max_age <= Nanos(0)) return "setpoint_max_age must be positive";
-  if (c.echo_period < Nanos(0)) return "echo_period is negative";
+  if (c.echo_period < Nanos(0) || c.echo_period_streaming < Nanos(0) ||
+      c.echo_background_for < Nanos(0)) {
+    return "echo periods must not be negative";
+  }
   if (c.health.degraded <= Nanos(0) || c.health.lost <= c.health.degraded) {
     return "health thresholds must satisfy 0 < degraded < lost";
   }
@@ -303,6 +306,16 @@ bool CrazyflieLink::echo_due_locked(Nanos now) const {
   return config_.echo_period > Nanos(0) && !echo_in_flight_ && now >= next_echo_;
 }
 
+bool CrazyflieLink::echo_overdue_locked(Nanos now) const {
+  return echo_due_locked(now) && now - next_echo_ >= config_.echo_background_for;
+}
+
+bool CrazyflieLink::other_waiting_locked(Nanos now) const {
+  // An echo is background work until overdue; then it takes a slot from a setpoint stream
+  // like a request does.
+  return request_ready_locked() || echo_overdue_locked(now);
+}
+
 bool CrazyflieLink::awaiting_reply_locked() const {
   if (echo_in_flight_) return true;
   return std::any_of(requests_.begin(), requests_.end(),
@@ -319,6 +332,8 @@ bool CrazyflieLink::poll_due_locked(Nanos now) const {
     return true;
   }
   if (!config_.autoping) return false;
+  // While setpoints stream, their acks are the keep-alive and bring the downlink.
+  if (streaming_locked(now)) return false;
   if (!last_attempt_ || config_.poll_period == Nanos(0)) return true;
   return now >= *last_attempt_ + config_.poll_period;
 }
@@ -335,12 +350,70 @@ bool CrazyflieLink::wants_slot(Nanos now) {
   return wants_slot_locked(now);
 }
 
+bool CrazyflieLink::streaming_locked(Nanos now) const {
+  return last_setpoint_posted_ && now - *last_setpoint_posted_ < config_.setpoint_max_age;
+}
+
+SlotClaim CrazyflieLink::claim(Nanos now) {
+  std::lock_guard lock(mutex_);
+  return claim_locked(now);
+}
+
+SlotClaim CrazyflieLink::claim_locked(Nanos now) {
+  drop_stale_locked(now);
+  // What next_packet() would send, and how long it has waited: the claim must be for the
+  // work the slot will carry, or a link would win slots with work it does not do.
+  SlotClaim c;
+  c.wants = true;
+  const Nanos last = last_attempt_.value_or(Nanos::min());  // never sent: waited forever
+  c.last_served = last;
+  // A drone that has flown none of ours yet is the most urgent.
+  const Nanos setpoint_since = flying_created_.value_or(Nanos::min());
+  if (safelink_ == SafelinkState::pending) {
+    c.since = last;
+  } else if (pending_) {
+    // Unacked: goes again (a setpoint, or its fresher replacement) at once.
+    c.since = pending_->kind == ExchangeKind::setpoint ? setpoint_since : last;
+  } else if (setpoint_ && (consecutive_setpoints_ < config_.max_consecutive_setpoints ||
+                           !other_waiting_locked(now))) {
+    c.since = setpoint_since;
+  } else if (request_ready_locked()) {
+    c.since = Nanos::max();
+    for (const Request& r : requests_) {
+      if (r.needs_send)
+        c.since = std::min(c.since, r.sent ? r.attempt_started + r.options.timeout : r.created);
+    }
+  } else if (echo_due_locked(now)) {
+    c.since = next_echo_;
+    c.background = !echo_overdue_locked(now);
+  } else if (setpoint_) {
+    c.since = setpoint_since;
+  } else if (poll_due_locked(now)) {
+    // Fetching a reply or more downlink is work; a keep-alive poll is not.
+    if (awaiting_reply_locked() || more_downlink_ || !last_attempt_) {
+      c.since = last;
+    } else {
+      c.since = last + config_.poll_period;
+      c.background = true;
+    }
+  } else {
+    c.wants = false;
+  }
+  // Whatever goes first holds the setpoint back: the link is as urgent as its setpoint.
+  if (setpoint_ && c.wants && !c.background) c.since = std::min(c.since, setpoint_since);
+  return c;
+}
+
 Nanos CrazyflieLink::next_slot(Nanos now) {
   std::lock_guard lock(mutex_);
   if (wants_slot_locked(now)) return now;
   Nanos t = kNever;
   if (config_.autoping && last_attempt_ && config_.poll_period > Nanos(0)) {
-    t = std::min(t, *last_attempt_ + config_.poll_period);
+    Nanos poll = *last_attempt_ + config_.poll_period;
+    // No keep-alive polls while setpoints stream: the next one is due when they stop.
+    if (streaming_locked(now))
+      poll = std::max(poll, *last_setpoint_posted_ + config_.setpoint_max_age);
+    t = std::min(t, poll);
   }
   if (config_.echo_period > Nanos(0) && !echo_in_flight_) t = std::min(t, next_echo_);
   return std::max(t, now);
@@ -401,7 +474,14 @@ CrazyflieLink::Outgoing CrazyflieLink::next_packet(Nanos now) {
     out = *pending_;
     switch (out.kind) {
       case ExchangeKind::setpoint:
-        if (setpoint_) {
+        if (setpoint_ && config_.setpoint_guess_heard && safelink_ == SafelinkState::active) {
+          // A fresher value as a new packet: right if the drone heard the unacked one (then
+          // a repeat would be dropped), one setpoint lost if it did not; either way the
+          // next ack puts both sides' bits in step again.
+          up_ ^= 1;
+          ++counters_.setpoint_guesses;
+          take_setpoint(out);
+        } else if (setpoint_) {
           take_setpoint(out);
         } else if (now - out.setpoint_created > config_.setpoint_max_age) {
           ++counters_.setpoints_stale;
@@ -423,7 +503,7 @@ CrazyflieLink::Outgoing CrazyflieLink::next_packet(Nanos now) {
         break;
     }
   } else {
-    const bool other_waiting = request_ready_locked() || echo_due_locked(now);
+    const bool other_waiting = other_waiting_locked(now);
     if (setpoint_ &&
         (consecutive_setpoints_ < config_.max_consecutive_setpoints || !other_waiting)) {
       take_setpoint(out);
@@ -442,7 +522,9 @@ CrazyflieLink::Outgoing CrazyflieLink::next_packet(Nanos now) {
       out.kind = ExchangeKind::echo;
       out.bytes = wire_of(echo_packet(now));
       echo_in_flight_ = now;
-      next_echo_ = now + config_.echo_period;
+      next_echo_ = now + (streaming_locked(now)
+                              ? std::max(config_.echo_period, config_.echo_period_streaming)
+                              : config_.echo_period);
       ++counters_.echoes_sent;
     } else if (setpoint_) {
       take_setpoint(out);
@@ -483,6 +565,7 @@ void CrazyflieLink::emit_locked(std::optional<HealthChange> change, Nanos t,
 }
 
 void CrazyflieLink::restart_safelink_locked() {
+  flying_created_.reset();  // the drone may have rebooted: it flies none of ours
   if (!config_.safelink) return;
   safelink_ = SafelinkState::pending;
   probe_acks_ = 0;
@@ -563,6 +646,7 @@ void CrazyflieLink::on_exchange(const Outgoing& out, const RadioAck& ack, Nanos 
   if (out.kind == ExchangeKind::setpoint) {
     ++counters_.setpoints_acked;
     c.setpoints = 1;
+    flying_created_ = std::max(flying_created_.value_or(Nanos::min()), out.setpoint_created);
   }
   if (out.kind == ExchangeKind::request) {
     auto it = std::find_if(requests_.begin(), requests_.end(),

@@ -15,9 +15,21 @@
 //     Commands that expect no reply complete when acked.
 //   - downlink dispatch: replies go to their request, echo replies to the latency
 //     statistics, everything else (console, log data, ...) to a bounded queue.
-//   - polling with the null packet 0xFF when there is nothing to send: every poll_period,
-//     and at once while a reply is awaited or the last ack carried data.
-//   - echo latency: 15:0 with a timestamp every echo_period.
+//   - polling with the null packet 0xFF when there is nothing to send: every poll_period
+//     (not while setpoints stream: their acks do it), and at once while a reply is awaited
+//     or the last ack carried data.
+//   - echo latency: 15:0 with a timestamp every echo_period, in air nothing else wants
+//     (an echo never displaces a setpoint or a request, and waits at most
+//     echo_background_for before it competes like other work).
+//   - setpoints are a latest-value stream, not commands: an unacked setpoint goes again at
+//     once with the same bits, but if a fresher one is already waiting, that one goes with
+//     the uplink bit toggled, on the guess that the drone heard the unacked one (with loss
+//     on both directions alike, a drone that got no ack through mostly heard one of the
+//     attempts: 88 % at 30 % loss and 3 retries); requests and commands keep the same
+//     bits, so each is taken exactly once.
+//   - a claim for the scheduler: how long the most urgent work has waited (for a
+//     setpoint, since the drone's current one was computed), so the drone flying the
+//     oldest setpoint is served first.
 //   - health by time since the last ack, and statistics (link_health.hpp).
 //
 // Thread-safe: the owner posts setpoints and requests and drains results from its thread
@@ -68,11 +80,18 @@ struct LinkConfig {
   Nanos poll_period = std::chrono::milliseconds(10);  // 0: poll in every free slot
   Nanos setpoint_max_age = std::chrono::milliseconds(100);
   Nanos echo_period = std::chrono::milliseconds(100);  // 0: no latency probes
+  // While setpoints stream (one posted within setpoint_max_age): echoes this far apart
+  // at most, in air no other work wants, or this late at most (then they compete).
+  Nanos echo_period_streaming = std::chrono::seconds(1);
+  Nanos echo_background_for = std::chrono::seconds(1);
   HealthThresholds health;
   int safelink_attempts = 10;  // acked FF 05 01 without the echo before giving up
   // While requests or echoes wait, at most this many setpoints in a row, so a saturated
   // setpoint stream cannot starve them.
   int max_consecutive_setpoints = 3;
+  // After an unacked setpoint, send the next one as new (uplink bit toggled) rather than
+  // as a repeat the drone drops if it heard the first (see above).
+  bool setpoint_guess_heard = true;
   std::size_t max_requests_in_flight = 4;
   std::size_t downlink_capacity = 256;  // oldest dropped beyond (counted)
   RequestOptions request;               // default for request() / command()
@@ -125,6 +144,18 @@ struct DownlinkPacket {
 enum class ExchangeKind { safelink_probe, setpoint, request, echo, poll };
 std::string_view to_string(ExchangeKind k);
 
+// What a link asks of its scheduler for the next slot.
+struct SlotClaim {
+  bool wants = false;
+  // How old the most urgent work is: for a setpoint, when the one the drone flies now (its
+  // last acked) was computed; for other work, since when it is due. Earlier goes first.
+  Nanos since{0};
+  // Only polls or echoes that can wait for air nothing else wants.
+  bool background = false;
+  // Among equal `since`: when the link last had an exchange (earlier goes first).
+  Nanos last_served = Nanos::min();
+};
+
 struct LinkCounters {
   std::uint64_t sent = 0;  // exchanges (unicast packets put on air)
   std::uint64_t acked = 0;
@@ -140,6 +171,7 @@ struct LinkCounters {
   std::uint64_t setpoints_acked = 0;
   std::uint64_t setpoints_superseded = 0;  // replaced in the mailbox before going out
   std::uint64_t setpoints_stale = 0;       // too old: dropped, never sent
+  std::uint64_t setpoint_guesses = 0;      // sent as new after an unacked setpoint
   std::uint64_t requests_sent = 0;         // transmissions, retransmissions included
   std::uint64_t request_retries = 0;       // attempts after the first
   std::uint64_t requests_completed = 0;
@@ -224,6 +256,7 @@ class CrazyflieLink {
 
   // ---- Scheduler side (the worker; each takes the lock) ----
   bool wants_slot(Nanos now);
+  SlotClaim claim(Nanos now);
   // When wants_slot() will next say yes (`now` if it does now), by the link's own timers.
   Nanos next_slot(Nanos now);
   // When tick() next has something to do: a health threshold, a request timeout.
@@ -243,9 +276,13 @@ class CrazyflieLink {
 
   // ---- Under the lock ----
   bool wants_slot_locked(Nanos now);
+  SlotClaim claim_locked(Nanos now);
+  bool streaming_locked(Nanos now) const;
   void drop_stale_locked(Nanos now);
   bool request_ready_locked() const;
   bool echo_due_locked(Nanos now) const;
+  bool echo_overdue_locked(Nanos now) const;
+  bool other_waiting_locked(Nanos now) const;
   bool poll_due_locked(Nanos now) const;
   bool awaiting_reply_locked() const;
   RequestId enqueue_locked(const CrtpPacket& packet, std::optional<ExpectedReply> expect,
@@ -278,6 +315,7 @@ class CrazyflieLink {
   std::deque<DownlinkPacket> downlink_;
   bool more_downlink_ = false;                 // the last ack carried data: poll again at once
   std::optional<Nanos> last_setpoint_posted_;  // streaming: setpoints drain the downlink
+  std::optional<Nanos> flying_created_;  // the last acked setpoint's value: what the drone flies
   std::optional<Nanos> last_attempt_;
   int consecutive_failures_ = 0;
   HealthTracker health_;

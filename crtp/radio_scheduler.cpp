@@ -224,13 +224,16 @@ void RadioScheduler::emergency_broadcast(const CrtpPacket& packet,
   wake_->notify();
 }
 
+bool RadioScheduler::emergency_due_locked(Nanos now) const {
+  return !emergency_.empty() && emergency_.front().due <= now;
+}
+
 bool RadioScheduler::broadcast_due_locked(Nanos now) {
   while (!broadcasts_.empty() && now - broadcasts_.front().created > config_.broadcast_max_age) {
     broadcasts_.pop_front();
     ++stats_.broadcasts_expired;
   }
-  return (!emergency_.empty() && emergency_.front().due <= now) ||
-         (!broadcasts_.empty() && broadcasts_.front().due <= now);
+  return !broadcasts_.empty() && broadcasts_.front().due <= now;
 }
 
 // ---- Stepping ----
@@ -256,19 +259,43 @@ Nanos RadioScheduler::probe_allowed_at_locked(CrazyflieLink& link, Nanos now) co
   return t;
 }
 
-std::shared_ptr<CrazyflieLink> RadioScheduler::pick_link_locked(Nanos now, bool& rationed) {
+std::shared_ptr<CrazyflieLink> RadioScheduler::pick_link_locked(
+    Nanos now, bool& rationed, std::optional<Nanos> broadcast_since) {
+  // The link whose work has waited longest goes first (for a setpoint: whose drone flies
+  // the oldest value), among equals the one served longest ago; background work
+  // (keep-alive polls, echoes) only in air nothing else wants. A broadcast due competes
+  // the same way (its due time against the links' claims, first among equals): it waits
+  // behind setpoints older than itself, so a burst of them delays the stream by a slot
+  // or two instead of making the last drones of a round miss their value.
   const std::size_t n = links_.size();
+  std::optional<std::size_t> best;
+  SlotClaim best_claim;
+  bool best_rationed = false;
   for (std::size_t i = 0; i < n; ++i) {
     const std::size_t index = (cursor_ + i) % n;
     CrazyflieLink& link = *links_[index];
-    if (!link.wants_slot(now)) continue;
+    const SlotClaim c = link.claim(now);
+    if (!c.wants) continue;
     const bool r = rationed_locked(link);
     if (r && probe_allowed_at_locked(link, now) > now) continue;
-    cursor_ = (index + 1) % n;
-    rationed = r;
-    return links_[index];
+    bool better = !best || (best_claim.background && !c.background);
+    if (!better && best_claim.background == c.background) {
+      better = c.since < best_claim.since ||
+               (c.since == best_claim.since && c.last_served < best_claim.last_served);
+    }
+    if (better) {
+      best = index;
+      best_claim = c;
+      best_rationed = r;
+    }
   }
-  return nullptr;
+  if (!best) return nullptr;
+  if (broadcast_since && (best_claim.background || *broadcast_since <= best_claim.since)) {
+    return nullptr;
+  }
+  cursor_ = (*best + 1) % n;
+  rationed = best_rationed;
+  return links_[*best];
 }
 
 Nanos RadioScheduler::next_due_locked(Nanos now) {
@@ -569,10 +596,12 @@ StepResult RadioScheduler::step() {
       lock.unlock();
       return open_dongle();
     }
-    if (!broadcast_due_locked(now)) {
+    if (!emergency_due_locked(now)) {
       refill_probe_budget_locked(now);
-      link = pick_link_locked(now, rationed);
-      if (!link) return StepResult{StepResult::Kind::idle, next_due_locked(now)};
+      const bool broadcast = broadcast_due_locked(now);
+      link = pick_link_locked(
+          now, rationed, broadcast ? std::optional<Nanos>(broadcasts_.front().due) : std::nullopt);
+      if (!link && !broadcast) return StepResult{StepResult::Kind::idle, next_due_locked(now)};
     }
   }
   if (!link) return send_broadcast(now);

@@ -2,10 +2,14 @@
 // One RadioScheduler per Crazyradio dongle (docs/radio.md): it owns the dongle's driver,
 // serves all of the dongle's links and its broadcasts, one USB exchange at a time:
 //
-//   1. the emergency lane (emergency_broadcast), then other broadcasts (oldest first,
-//      two equal packets per transfer where the firmware allows);
-//   2. otherwise the links in turn (round robin), each slot one exchange: a safelink
-//      probe, a retransmission, a setpoint, a request, an echo or a poll;
+//   1. the emergency lane (emergency_broadcast) before anything else;
+//   2. then the oldest work first, each slot one exchange: every link claims the slot for
+//      what it would send (a safelink probe, a retransmission, a setpoint, a request, an
+//      echo or a poll) with how long that has waited, a setpoint since the value its
+//      drone flies was computed (CrazyflieLink::claim); the oldest claim wins, among equal
+//      ones the link served longest ago. A broadcast due competes with its due time and
+//      wins ties (two equal packets per transfer where the firmware allows). Keep-alive
+//      polls and echoes only take air no other work wants (see link.hpp);
 //   3. a link that stopped acking (unresponsive_after unacked exchanges in a row) is
 //      probed at most every probe_interval and all such links together get at most
 //      probe_share of the air time, so a dead drone cannot starve the others; it is still
@@ -194,8 +198,12 @@ class RadioScheduler {
   StepResult send_broadcast(Nanos now);
   StepResult exchange(const std::shared_ptr<CrazyflieLink>& link, bool rationed, Nanos now);
   // Under the lock.
+  bool emergency_due_locked(Nanos now) const;
   bool broadcast_due_locked(Nanos now);
-  std::shared_ptr<CrazyflieLink> pick_link_locked(Nanos now, bool& rationed);
+  // The link to serve, or null: none wants a slot, or the broadcast due since
+  // `broadcast_since` goes first.
+  std::shared_ptr<CrazyflieLink> pick_link_locked(Nanos now, bool& rationed,
+                                                  std::optional<Nanos> broadcast_since);
   bool rationed_locked(CrazyflieLink& link) const;
   Nanos probe_allowed_at_locked(CrazyflieLink& link, Nanos now) const;
   void refill_probe_budget_locked(Nanos now);

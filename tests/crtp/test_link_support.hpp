@@ -5,6 +5,7 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <memory>
@@ -153,21 +154,34 @@ inline bool is_probe(const CaptureRecord& r) {
 
 // Replays crazyflie-protocol.md 4.2 over one link's records (host side, as cflib does it)
 // and counts the exchanges whose header bits differ from what the rules require. After a
-// failed exchange (USB error) the state is unknown until the next probe.
+// failed exchange (USB error) the state is unknown until the next probe. One exception,
+// flockd's (link.hpp): a generic setpoint (port 7) that replaces an unacked one with other
+// bytes goes with the uplink bit toggled, as if the unacked one had been heard; it is
+// counted in `guesses`, and any other packet after an unacked one must repeat its bits.
 struct BitCheck {
   int checked = 0;
   int wrong = 0;
   int probes = 0;
+  int guesses = 0;
   std::string first_error;
 };
 
-inline BitCheck check_safelink_bits(const std::vector<CaptureRecord>& records) {
+inline bool is_generic_setpoint(const std::vector<std::uint8_t>& tx) {
+  return !tx.empty() && (tx[0] >> 4) == 7 && (tx[0] & 0x03) == 0;
+}
+
+// fresher_as_new: the link ran with LinkConfig::setpoint_guess_heard.
+inline BitCheck check_safelink_bits(const std::vector<CaptureRecord>& records,
+                                    bool fresher_as_new = true) {
   BitCheck c;
   bool known = false;
   int up = 0, down = 0;
+  const CaptureRecord* unacked = nullptr;  // the last exchange, if it got no ack
   for (std::size_t i = 0; i < records.size(); ++i) {
     const CaptureRecord& r = records[i];
     if (!r.ack) continue;
+    const CaptureRecord* previous = unacked;
+    unacked = r.acked ? nullptr : &r;
     if (is_probe(r)) {
       ++c.probes;
       if (r.acked && r.rx == r.tx) {
@@ -183,6 +197,13 @@ inline BitCheck check_safelink_bits(const std::vector<CaptureRecord>& records) {
     if (!known) continue;
     ++c.checked;
     const int bits = r.tx[0] & 0x0C;
+    if (fresher_as_new && previous && is_generic_setpoint(previous->tx) &&
+        is_generic_setpoint(r.tx) &&
+        (previous->tx.size() != r.tx.size() ||
+         !std::equal(r.tx.begin() + 1, r.tx.end(), previous->tx.begin() + 1))) {
+      up ^= 1;  // a fresher setpoint as a new packet
+      ++c.guesses;
+    }
     if (bits != ((up << 3) | (down << 2))) {
       if (c.wrong++ == 0) {
         c.first_error = "record " + std::to_string(i) + " at t=" + std::to_string(r.t) + ": bits " +

@@ -7,6 +7,9 @@
 #include <algorithm>
 #include <map>
 #include <numeric>
+#include <set>
+#include <string>
+#include <vector>
 
 #include "crtp/localization_codec.hpp"
 #include "crtp/supervisor_codec.hpp"
@@ -467,4 +470,134 @@ TEST_CASE("real time: the worker thread waits when idle and serves new work at o
 }
 
 }  // namespace
+
+// ---- Oldest work first (radio_scheduler.hpp, link.hpp) ----
+
+namespace {
+
+// Streams numbered setpoints to every link at 100 Hz for `duration`.
+void stream(SimSwarm& s, const std::vector<std::shared_ptr<CrazyflieLink>>& links, Nanos duration,
+            int& tick) {
+  const Nanos end = s.clock.now() + duration;
+  while (s.clock.now() < end) {
+    const Nanos t = s.clock.now();
+    for (std::size_t i = 0; i < links.size(); ++i) {
+      links[i]->post_setpoint(numbered_setpoint(tick, static_cast<float>(i)), t);
+    }
+    ++tick;
+    s.run_until(t + 10ms);
+  }
+}
+
+}  // namespace
+
+TEST_CASE(
+    "streaming: no keep-alive polls, echoes at most once a second, none in a setpoint's slot") {
+  SimSwarm s;
+  auto& radio = s.add_dongle(kCr2, "D1");
+  std::vector<std::shared_ptr<CrazyflieLink>> links;
+  for (int i = 1; i <= 3; ++i) {
+    s.add_drone("cf" + std::to_string(i), address_of(i));
+    links.push_back(s.add_link(radio, SimSwarm::link_config("cf" + std::to_string(i),
+                                                            address_of(i))));  // defaults
+  }
+  s.connect();
+  int tick = 0;
+  stream(s, links, 200ms, tick);
+  const double t0 = to_seconds(s.clock.now());
+  const auto before = links[0]->stats().counters;
+  stream(s, links, 3s, tick);
+  for (const auto& link : links) {
+    CAPTURE(link->name());
+    int polls = 0, echoes = 0;
+    std::vector<double> echo_times;
+    for (const auto& r : s.records_of(link->name())) {
+      if (r.t < t0) continue;
+      if (r.tx.size() == 1 && (r.tx[0] & 0xF3) == 0xF3) ++polls;
+      if (!r.tx.empty() && (r.tx[0] >> 4) == 15 && (r.tx[0] & 0x03) == 0) {
+        echo_times.push_back(r.t);
+        ++echoes;
+      }
+    }
+    // The setpoints' acks are the keep-alive: the only null packets fetch an echo's reply.
+    CHECK(polls <= echoes);
+    // Three seconds, one a second at most (the default echo_period_streaming), and some.
+    CHECK(echoes >= 2);
+    CHECK(echoes <= 4);
+    for (std::size_t i = 1; i < echo_times.size(); ++i) {
+      CHECK(echo_times[i] - echo_times[i - 1] >= 1.0 - 1e-6);
+    }
+  }
+  // Every tick's setpoint was delivered: the echoes took free air, not a setpoint's slot.
+  const auto after = links[0]->stats().counters;
+  CHECK(after.setpoints_acked - before.setpoints_acked == 300);
+  CHECK(after.setpoints_superseded == before.setpoints_superseded);
+}
+
+TEST_CASE("order: the drone flying the oldest value first; a broadcast behind older values") {
+  SimSwarm s;
+  auto& radio = s.add_dongle(kCr2, "D1");
+  std::vector<std::shared_ptr<CrazyflieLink>> links;
+  for (int i = 1; i <= 4; ++i) {
+    s.add_drone("cf" + std::to_string(i), address_of(i));
+    links.push_back(s.add_link(radio, busy_link(i)));
+  }
+  s.connect();
+  int tick = 0;
+  stream(s, links, 100ms, tick);
+  // cf3 misses a tick: its drone flies a value 10 ms older than the others'.
+  const Nanos t1 = s.clock.now();
+  for (std::size_t i = 0; i < links.size(); ++i) {
+    if (i != 2) links[i]->post_setpoint(numbered_setpoint(tick, static_cast<float>(i)), t1);
+  }
+  ++tick;
+  s.run_until(t1 + 10ms);
+  // Next tick: everyone posts, and a broadcast is due at the same time.
+  const Nanos t2 = s.clock.now();
+  const std::size_t before = s.records().size();
+  for (std::size_t i = 0; i < links.size(); ++i) {
+    links[i]->post_setpoint(numbered_setpoint(tick, static_cast<float>(i)), t2);
+  }
+  radio.broadcast(encode_notify_setpoints_stop());
+  s.run_until(t2 + 10ms);
+  const auto recs = s.records();
+  REQUIRE(recs.size() >= before + 5);
+  // cf3 (its drone flies the value of two ticks ago) first, then the three whose drones fly
+  // last tick's, then the broadcast (due now: younger than all of those values).
+  CHECK(recs[before].link == "cf3");
+  std::set<std::string> rest;
+  for (std::size_t k = before + 1; k < before + 4; ++k) rest.insert(recs[k].link);
+  CHECK(rest == std::set<std::string>{"cf1", "cf2", "cf4"});
+  CHECK(recs[before + 4].link == "broadcast");
+}
+
+TEST_CASE("a fresher setpoint after an unacked one goes as new, and the drone takes it") {
+  // Acks lost only (the drone hears every packet): every unacked setpoint was heard, so a
+  // fresher one sent with the same bits would be dropped by the drone as a repeat.
+  auto run = [](bool guess) {
+    SimSwarm s;
+    auto& radio = s.add_dongle(kCr2, "D1");
+    s.add_drone("cf1", address_of(1));
+    LinkConfig lc = busy_link(1);
+    lc.setpoint_guess_heard = guess;
+    auto link = s.add_link(radio, lc);
+    s.connect();
+    s.medium.at(0).set_packet_loss(0.0, 0.85);
+    const auto taken_before = s.medium.at(0).snapshot().counters.setpoints;
+    int tick = 0;
+    stream(s, {link}, 3s, tick);
+    const BitCheck bits = check_safelink_bits(s.records_of("cf1"), guess);
+    CHECK_MESSAGE(bits.wrong == 0, bits.first_error);
+    CHECK(bits.guesses == static_cast<int>(link->stats().counters.setpoint_guesses));
+    return std::make_pair(s.medium.at(0).snapshot().counters.setpoints - taken_before,
+                          link->stats().counters.setpoint_guesses);
+  };
+  const auto [taken_guessing, guesses] = run(true);
+  const auto [taken_repeating, no_guesses] = run(false);
+  CHECK(guesses > 20);
+  CHECK(no_guesses == 0);
+  // Every guess here is right: each one delivers a value the repeat would have lost.
+  CHECK(taken_guessing > taken_repeating + guesses / 2);
+}
+
 }  // namespace flockd::crtp::test

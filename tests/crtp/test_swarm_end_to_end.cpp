@@ -124,7 +124,7 @@ TEST_CASE("end to end: a swarm on two dongles, from the capture") {
     CAPTURE(d.name);
     const BitCheck bits = check_safelink_bits(s.records_of(d.name));
     CHECK_MESSAGE(bits.wrong == 0, bits.first_error);
-    CHECK(bits.checked > 200);
+    CHECK(bits.checked > 140);  // cf2: 1.5 s of 100 Hz setpoints before it died, the others 3 s
     CHECK(bits.probes == 1);
   }
 
