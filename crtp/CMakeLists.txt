@@ -1,6 +1,7 @@
 # CRTP: link URIs and the pure packet codecs (no I/O, no threads, no clock); the Crazyradio
-# driver over the UsbDevice seam and its libusb backend; links and the radio scheduler; the
-# mock Crazyradio and the simulated Crazyflies behind the same seam.
+# driver over the UsbDevice seam and its libusb backend; links and the radio scheduler. The
+# mock Crazyradio and the simulated Crazyflies behind the same seam are the layer above
+# (sim/, flockd_sim): nothing here knows them.
 
 # Codecs and URIs.
 set(crtp_codec_sources
@@ -28,15 +29,8 @@ set(crtp_link_sources
   capture.cpp
   telemetry.cpp)
 
-# Mock Crazyradio, simulated Crazyflies and their dynamics.
-set(crtp_sim_sources
-  sim_dynamics.cpp
-  radio_medium.cpp
-  simulated_crazyflie.cpp
-  mock_crazyradio.cpp)
-
 add_library(flockd_crtp STATIC
-  ${crtp_codec_sources} ${crtp_driver_sources} ${crtp_link_sources} ${crtp_sim_sources})
+  ${crtp_codec_sources} ${crtp_driver_sources} ${crtp_link_sources})
 target_link_libraries(flockd_crtp PUBLIC flockd_base Eigen3::Eigen PRIVATE PkgConfig::LIBUSB)
 # The capture's JSON lines (crtp/capture.cpp only).
 target_link_libraries(flockd_crtp PRIVATE nlohmann_json::nlohmann_json)

@@ -1,7 +1,8 @@
 #pragma once
 // The UsbDevice seam: control and bulk transfers with timeouts and classified errors.
-// libusb in production (crtp/libusb_device.hpp), the mock Crazyradio in tests and the demo
-// (crtp/mock_crazyradio.hpp). The Crazyradio driver is the same code over both.
+// libusb in production (crtp/libusb_backend.hpp); the mock Crazyradio in tests and the demo
+// plugs in from the simulator layer above (sim/mock_crazyradio.hpp). The Crazyradio driver
+// is the same code over both.
 
 #include <chrono>
 #include <cstdint>

@@ -6,6 +6,9 @@ pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 
 add_library(flockd_daemon STATIC
   flight_planner.cpp
+  # the only sources that know the simulator (sim/): how a config becomes mock radios and
+  # simulated drones (the station's SimulatedSwarm), and the dry-run flight on them
+  mock_swarm.cpp
   sim_flight.cpp
   # the mission state machine and the VC's time scaling
   vc_clock.cpp
@@ -14,7 +17,6 @@ add_library(flockd_daemon STATIC
   # the station: radios, links, telemetry, the tick; recording and lateness
   station.cpp
   reference_setpoint.cpp
-  mock_swarm.cpp
   recorder.cpp
   tick_stats.cpp
   # the loop that drives it, and the mission script
@@ -28,7 +30,7 @@ add_library(flockd_daemon STATIC
 target_link_libraries(flockd_daemon
   PUBLIC flockd_config flockd_formation flockd_crtp nlohmann_json::nlohmann_json Boost::headers
          spdlog::spdlog
-  PRIVATE PkgConfig::LIBSYSTEMD)
+  PRIVATE flockd_sim PkgConfig::LIBSYSTEMD)
 
 add_executable(flockd main.cpp)
 target_link_libraries(flockd PRIVATE flockd_daemon CLI11::CLI11)

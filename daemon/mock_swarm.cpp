@@ -1,12 +1,20 @@
 #include "daemon/mock_swarm.hpp"
 
+#include <map>
+#include <memory>
+#include <string>
+
+#include "daemon/simulated_swarm.hpp"
+#include "sim/mock_crazyradio.hpp"
+#include "sim/radio_medium.hpp"
+
 namespace flockd::daemon {
 
-crtp::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightConfig& config,
-                                                          std::size_t index,
-                                                          const crtp::RadioUri& uri) {
+sim::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightConfig& config,
+                                                         std::size_t index,
+                                                         const crtp::RadioUri& uri) {
   const auto& d = config.drones[index];
-  crtp::SimulatedCrazyflieConfig c;
+  sim::SimulatedCrazyflieConfig c;
   c.name = d.name;
   c.address = uri.address;
   c.channel = uri.channel;
@@ -16,6 +24,59 @@ crtp::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightCo
   c.initial_yaw = d.initial_yaw;
   c.dynamics.position_noise_std = config.simulation.position_noise_m;
   return c;
+}
+
+namespace {
+
+class MockSwarm final : public SimulatedSwarm {
+ public:
+  MockSwarm(const config::FlightConfig& config, Clock& clock)
+      : config_(config), clock_(clock), medium_(clock) {}
+
+  crtp::UsbBackend& add_radio(int id, const std::string& serial) override {
+    auto dongle =
+        std::make_shared<sim::MockCrazyradio>(kMockCrazyradioBcd, serial, &medium_, clock_);
+    backend_.add(dongle);
+    dongles_[id] = dongle;
+    return backend_;
+  }
+  bool has_radio(int id) const override { return dongles_.count(id) != 0; }
+
+  void add_drone(std::size_t index, const crtp::RadioUri& uri) override {
+    drones_[index] = &medium_.add(simulated_crazyflie_config(config_, index, uri));
+  }
+
+  SimulatedTruth truth(std::size_t index) const override {
+    const auto snap = drones_.at(index)->snapshot();
+    return {snap.vehicle.position, snap.vehicle.velocity};
+  }
+
+  void unplug_radio(int id) override { backend_.unplug(dongles_.at(id)->info().serial); }
+  void replug_radio(int id) override { backend_.replug(dongles_.at(id)->info().serial); }
+  void set_radio_stalled(int id, bool stalled) override { dongles_.at(id)->set_stalled(stalled); }
+
+  void set_dead(std::size_t index, bool dead) override { drones_.at(index)->set_dead(dead); }
+  void set_packet_loss(std::size_t index, double uplink, double downlink) override {
+    drones_.at(index)->set_packet_loss(uplink, downlink);
+  }
+  void set_extra_latency(std::size_t index, Nanos latency) override {
+    drones_.at(index)->set_extra_latency(latency);
+  }
+  void reboot(std::size_t index) override { drones_.at(index)->reboot(); }
+
+ private:
+  const config::FlightConfig& config_;  // the station's, which outlives its swarm
+  Clock& clock_;
+  sim::RadioMedium medium_;
+  sim::MockUsbBackend backend_;
+  std::map<int, std::shared_ptr<sim::MockCrazyradio>> dongles_;  // radio id -> dongle
+  std::map<std::size_t, sim::SimulatedCrazyflie*> drones_;       // drone index -> on the air
+};
+
+}  // namespace
+
+std::unique_ptr<SimulatedSwarm> make_mock_swarm(const config::FlightConfig& config, Clock& clock) {
+  return std::make_unique<MockSwarm>(config, clock);
 }
 
 }  // namespace flockd::daemon

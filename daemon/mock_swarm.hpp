@@ -1,13 +1,14 @@
 #pragma once
 // How a config's drones become simulated Crazyflies behind mock Crazyradios: one place for
-// the dry-run flight (sim_flight) and the station.
+// the dry-run flight (sim_flight) and the station's SimulatedSwarm (make_mock_swarm). The
+// only part of the daemon, with sim_flight, that knows the simulator.
 
 #include <cstddef>
 #include <cstdint>
 
 #include "config/flight_config.hpp"
-#include "crtp/simulated_crazyflie.hpp"
 #include "crtp/uri.hpp"
+#include "sim/simulated_crazyflie.hpp"
 
 namespace flockd::daemon {
 
@@ -16,8 +17,8 @@ inline constexpr std::uint16_t kMockCrazyradioBcd = 0x0504;
 
 // Drone `index` of the config, listening where its URI says, on the ground at its initial
 // pose, with the simulation's noise and a seed of its own.
-crtp::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightConfig& config,
-                                                          std::size_t index,
-                                                          const crtp::RadioUri& uri);
+sim::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightConfig& config,
+                                                         std::size_t index,
+                                                         const crtp::RadioUri& uri);
 
 }  // namespace flockd::daemon

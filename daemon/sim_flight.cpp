@@ -9,14 +9,14 @@
 #include "base/clock.hpp"
 #include "crtp/capture.hpp"
 #include "crtp/link.hpp"
-#include "crtp/mock_crazyradio.hpp"
-#include "crtp/radio_medium.hpp"
 #include "crtp/radio_scheduler.hpp"
 #include "crtp/setpoint_codec.hpp"
-#include "crtp/simulated_crazyflie.hpp"
 #include "crtp/uri.hpp"
 #include "daemon/mock_swarm.hpp"
 #include "daemon/reference_setpoint.hpp"
+#include "sim/mock_crazyradio.hpp"
+#include "sim/radio_medium.hpp"
+#include "sim/simulated_crazyflie.hpp"
 
 namespace flockd::daemon {
 
@@ -45,14 +45,13 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
     if (!opened) return unexpected("capture: " + opened.error());
     capture = std::move(*opened);
   }
-  crtp::RadioMedium medium(clock);
-  crtp::MockUsbBackend backend;
+  sim::RadioMedium medium(clock);
+  sim::MockUsbBackend backend;
   std::map<int, std::unique_ptr<crtp::RadioScheduler>> radios;
-  std::vector<std::shared_ptr<crtp::MockCrazyradio>> dongles;
+  std::vector<std::shared_ptr<sim::MockCrazyradio>> dongles;
   for (const auto& r : cfg.radios) {
     const std::string serial = "MOCK" + std::to_string(r.id);
-    auto dongle =
-        std::make_shared<crtp::MockCrazyradio>(kMockCrazyradioBcd, serial, &medium, clock);
+    auto dongle = std::make_shared<sim::MockCrazyradio>(kMockCrazyradioBcd, serial, &medium, clock);
     backend.add(dongle);
     dongles.push_back(dongle);
     crtp::RadioSchedulerConfig rc;
@@ -62,7 +61,7 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
   }
 
   const std::size_t n = cfg.drones.size();
-  std::vector<crtp::SimulatedCrazyflie*> cfs;
+  std::vector<sim::SimulatedCrazyflie*> cfs;
   std::vector<std::shared_ptr<crtp::CrazyflieLink>> links;
   for (std::size_t i = 0; i < n; ++i) {
     const auto& d = cfg.drones[i];

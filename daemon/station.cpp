@@ -8,15 +8,12 @@
 
 #include "config/config_loader.hpp"
 #include "crtp/libusb_backend.hpp"
-#include "crtp/mock_crazyradio.hpp"
-#include "crtp/radio_medium.hpp"
 #include "crtp/setpoint_codec.hpp"
-#include "crtp/simulated_crazyflie.hpp"
 #include "crtp/supervisor_codec.hpp"
 #include "crtp/telemetry.hpp"
 #include "crtp/uri.hpp"
-#include "daemon/mock_swarm.hpp"
 #include "daemon/reference_setpoint.hpp"
+#include "daemon/simulated_swarm.hpp"
 
 namespace flockd::daemon {
 
@@ -55,13 +52,6 @@ CommandError bad_request(std::string m) {
 }
 
 }  // namespace
-
-struct Station::Sim {
-  explicit Sim(Clock& clock) : medium(clock) {}
-  crtp::RadioMedium medium;
-  crtp::MockUsbBackend backend;
-  std::map<int, std::shared_ptr<crtp::MockCrazyradio>> dongles;  // radio id -> dongle
-};
 
 Station::Station(const config::FlightConfig& config, StationOptions options)
     : config_(config),
@@ -113,13 +103,9 @@ Result<void> Station::build() {
     crtp::RadioSchedulerConfig sc;
     sc.radio_index = rc.id;
     if (rc.driver == config::RadioDriver::mock) {
-      if (!sim_) sim_ = std::make_unique<Sim>(*clock_);
+      if (!sim_) sim_ = make_mock_swarm(config_, *clock_);
       sc.serial = rc.serial.empty() ? "MOCK" + std::to_string(rc.id) : rc.serial;
-      auto dongle = std::make_shared<crtp::MockCrazyradio>(kMockCrazyradioBcd, sc.serial,
-                                                           &sim_->medium, *clock_);
-      sim_->backend.add(dongle);
-      sim_->dongles[rc.id] = dongle;
-      backend = &sim_->backend;
+      backend = &sim_->add_radio(rc.id, sc.serial);
     } else {
       if (!usb_) {
         auto created = crtp::LibusbBackend::create();
@@ -152,8 +138,9 @@ Result<void> Station::build() {
     DroneLink dl;
     dl.name = d.name;
     dl.radio = radio;
-    if (sim_ && sim_->dongles.count(radio)) {
-      dl.sim = &sim_->medium.add(simulated_crazyflie_config(config_, i, *uri));
+    if (sim_ && sim_->has_radio(radio)) {
+      sim_->add_drone(i, *uri);
+      dl.simulated = true;
     }
     auto lc = crtp::link_config_from_uri(*uri, d.name);
     lc.health.degraded = from_seconds(config_.health.degraded_after_s);
@@ -281,7 +268,7 @@ void Station::emit(json e) {
 
 double Station::position_uncertainty(std::size_t i, double t) const {
   const auto& dl = links_[i];
-  if (dl.sim || !dl.telemetry) return 0.0;
+  if (dl.simulated || !dl.telemetry) return 0.0;
   const auto s = dl.telemetry->latest();
   if (!s || mission_.link(i) != crtp::LinkHealth::lost) return 0.0;
   // Not heard since: it may have moved on at the speed it was last seen at.
@@ -516,11 +503,11 @@ void Station::sample_metrics(double t) {
     const DroneRole role = mission_.role(i);
     s.attached = role == DroneRole::member;
     any_airborne = any_airborne || role == DroneRole::member || role == DroneRole::solo;
-    if (dl.sim) {
+    if (dl.simulated) {
       // The simulator's truth, as the paper's Gazebo runs measured it.
-      const auto snap = dl.sim->snapshot();
-      s.position = snap.vehicle.position;
-      s.velocity = snap.vehicle.velocity;
+      const SimulatedTruth truth = sim_->truth(i);
+      s.position = truth.position;
+      s.velocity = truth.velocity;
     } else if (auto p = known_position(i)) {
       s.position = *p;
       s.velocity = dl.telemetry->latest()->velocity;
@@ -539,7 +526,7 @@ void Station::sample_metrics(double t) {
     // the last estimate, whose uncertainty for a drone not heard is reported beside it.
     airborne_samples_ = samples_;
     for (std::size_t i = 0; i < links_.size(); ++i) {
-      airborne_samples_[i].attached = links_[i].sim || known_position(i).has_value();
+      airborne_samples_[i].attached = links_[i].simulated || known_position(i).has_value();
     }
     airborne_.add(t, vc, airborne_samples_);
     const auto& a = airborne_.summary();
@@ -560,7 +547,7 @@ void Station::sample_metrics(double t) {
     recorder_->vc(t, to_string(st), vc);
     for (std::size_t i = 0; i < links_.size(); ++i) {
       std::optional<formation::Vec3> p, v;
-      if (links_[i].sim) {
+      if (links_[i].simulated) {
         p = samples_[i].position;
         v = samples_[i].velocity;
       } else if (auto kp = known_position(i)) {
@@ -658,19 +645,17 @@ Result<json, CommandError> Station::sim_fault(const json& body, double t) {
   if (body.contains("radio")) {
     if (!body["radio"].is_number_integer()) return unexpected(bad_request("radio: an integer id"));
     const int id = body["radio"];
-    const auto it = sim_->dongles.find(id);
-    if (it == sim_->dongles.end()) {
+    if (!sim_->has_radio(id)) {
       return unexpected(CommandError{"not_found", "no mock radio " + std::to_string(id)});
     }
-    const std::string serial = it->second->info().serial;
     if (fault == "unplug") {
-      sim_->backend.unplug(serial);
+      sim_->unplug_radio(id);
     } else if (fault == "replug") {
-      sim_->backend.replug(serial);
+      sim_->replug_radio(id);
     } else if (fault == "stall") {
-      it->second->set_stalled(value == 0.0 || value > 0.0);
+      sim_->set_radio_stalled(id, value == 0.0 || value > 0.0);
     } else if (fault == "unstall") {
-      it->second->set_stalled(false);
+      sim_->set_radio_stalled(id, false);
     } else {
       return unexpected(bad_request("dongle faults: unplug, replug, stall, unstall; got " + fault));
     }
@@ -687,20 +672,21 @@ Result<json, CommandError> Station::sim_fault(const json& body, double t) {
   const std::string name = body["drone"];
   const auto i = mission_.find(name);
   if (!i) return unexpected(CommandError{"not_found", "no drone " + name});
-  crtp::SimulatedCrazyflie* cf = links_[*i].sim;
-  if (!cf) return unexpected(CommandError{"invalid_state", name + " is not on a mock radio"});
+  if (!links_[*i].simulated) {
+    return unexpected(CommandError{"invalid_state", name + " is not on a mock radio"});
+  }
   if (fault == "dead") {
-    cf->set_dead(true);
+    sim_->set_dead(*i, true);
   } else if (fault == "alive") {
-    cf->set_dead(false);
+    sim_->set_dead(*i, false);
   } else if (fault == "loss") {
     if (value < 0.0 || value > 1.0) return unexpected(bad_request("loss: value in [0, 1]"));
-    cf->set_packet_loss(value, value);
+    sim_->set_packet_loss(*i, value, value);
   } else if (fault == "latency") {
     if (value < 0.0 || value > 1.0) return unexpected(bad_request("latency: value in [0, 1] s"));
-    cf->set_extra_latency(from_seconds(value));
+    sim_->set_extra_latency(*i, from_seconds(value));
   } else if (fault == "reboot") {
-    cf->reboot();
+    sim_->reboot(*i);
   } else {
     return unexpected(
         bad_request("drone faults: dead, alive, loss, latency, reboot; got " + fault));

@@ -35,16 +35,14 @@
 #include "formation/reynolds_metrics.hpp"
 
 namespace flockd::crtp {
-class RadioMedium;
-class MockUsbBackend;
-class MockCrazyradio;
-class SimulatedCrazyflie;
 class UsbBackend;
 class TocCache;
 class TelemetrySession;
 }  // namespace flockd::crtp
 
 namespace flockd::daemon {
+
+class SimulatedSwarm;  // daemon/simulated_swarm.hpp
 
 // Link health as the control protocol and the recording spell it ("ok", "degraded", "lost");
 // logs keep crtp's upper case.
@@ -141,12 +139,11 @@ class Station {
   const std::vector<ReshapeRecord>& reshapes() const { return reshapes_; }
 
  private:
-  struct Sim;  // the simulated radios and Crazyflies
   struct DroneLink {
     std::string name;
     int radio = 0;
     std::shared_ptr<crtp::CrazyflieLink> link;
-    crtp::SimulatedCrazyflie* sim = nullptr;  // when on a mock radio
+    bool simulated = false;  // on a mock radio: a drone of sim_
     std::unique_ptr<crtp::TelemetrySession> telemetry;
     bool connected = false;        // answered at least once
     bool mailbox_cleared = false;  // nothing to stream, and the mailbox was emptied
@@ -180,7 +177,7 @@ class Station {
   std::unique_ptr<Clock> clock_;
   Nanos epoch_{0};
   std::unique_ptr<crtp::CaptureWriter> capture_;
-  std::unique_ptr<Sim> sim_;
+  std::unique_ptr<SimulatedSwarm> sim_;    // the radios with driver: mock, and their drones
   std::unique_ptr<crtp::UsbBackend> usb_;  // libusb, when a radio is real
   std::map<int, std::unique_ptr<crtp::RadioScheduler>> radios_;
   std::vector<crtp::RadioScheduler*> radio_list_;

@@ -51,20 +51,21 @@
 #include "base/clock.hpp"
 #include "crtp/crazyradio.hpp"
 #include "crtp/link.hpp"
-#include "crtp/mock_crazyradio.hpp"
 #include "crtp/param_log_codec.hpp"
 #include "crtp/platform_codec.hpp"
-#include "crtp/radio_medium.hpp"
 #include "crtp/radio_scheduler.hpp"
 #include "crtp/setpoint_codec.hpp"
-#include "crtp/simulated_crazyflie.hpp"
 #include "crtp/supervisor_codec.hpp"
 #include "crtp/uri.hpp"
+#include "sim/mock_crazyradio.hpp"
+#include "sim/radio_medium.hpp"
+#include "sim/simulated_crazyflie.hpp"
 
 namespace {
 
 using namespace flockd;
 using namespace flockd::crtp;
+using namespace flockd::sim;
 using namespace std::chrono_literals;
 
 FullStateSetpoint sample_full_state() {

@@ -88,13 +88,13 @@
 #include <vector>
 
 #include "config/config_loader.hpp"
-#include "crtp/radio_medium.hpp"
 #include "crtp/setpoint_codec.hpp"
-#include "crtp/simulated_crazyflie.hpp"
 #include "daemon/mission_script.hpp"
 #include "daemon/station.hpp"
 #include "daemon/station_loop.hpp"
 #include "daemon/tick_stats.hpp"
+#include "sim/radio_medium.hpp"
+#include "sim/simulated_crazyflie.hpp"
 
 extern char** environ;
 
@@ -662,9 +662,9 @@ void BM_MockSwarm12Drones(benchmark::State& state) {
   double cpu = 0, z = 0;
   for (auto _ : state) {
     SimulatedClock clock;
-    crtp::RadioMedium medium(clock);
+    sim::RadioMedium medium(clock);
     for (int i = 0; i < kDrones; ++i) {
-      crtp::SimulatedCrazyflieConfig c;
+      sim::SimulatedCrazyflieConfig c;
       c.name = "cf" + std::to_string(i + 1);
       c.address = 0xE7E7E7E701ULL + static_cast<std::uint64_t>(i);
       c.seed = static_cast<std::uint64_t>(i + 1);
@@ -686,7 +686,7 @@ void BM_MockSwarm12Drones(benchmark::State& state) {
       if (clock.now() >= next_setpoint) {
         // One packet per exchange, round robin; every drone gets one every 10 ms or so.
         next_setpoint += std::chrono::milliseconds(10) / kDrones;
-        crtp::AirPacket p;
+        sim::AirPacket p;
         p.address = 0xE7E7E7E701ULL + turn;
         p.payload = wire[turn];
         (void)medium.transmit(p, nullptr);

@@ -22,25 +22,18 @@ set(radio_test_sources
   test_crazyradio.cpp
   test_libusb_backend.cpp
   test_libusb_umockdev.cpp)
-# Links, scheduler and capture tests (on the mock radio, simulated clock).
+# Links, scheduler and capture tests (on the mock radio, simulated clock: they fly the
+# simulated swarm of the layer above, so they link flockd_sim too).
 set(link_test_sources
   test_link.cpp
   test_radio_scheduler.cpp
   test_capture.cpp
   test_swarm_end_to_end.cpp
   test_telemetry.cpp)
-# Mock Crazyradio, simulated Crazyflie and dynamics tests.
-set(sim_test_sources
-  test_sim_dynamics.cpp
-  test_mock_crazyradio.cpp
-  test_simulated_crazyflie.cpp)
 
 if(radio_test_sources)
   flockd_unit_test(test_radio SOURCES ${radio_test_sources} LIBS flockd_crtp)
 endif()
 if(link_test_sources)
-  flockd_unit_test(test_link SOURCES ${link_test_sources} LIBS flockd_crtp)
-endif()
-if(sim_test_sources)
-  flockd_unit_test(test_sim SOURCES ${sim_test_sources} LIBS flockd_crtp)
+  flockd_unit_test(test_link SOURCES ${link_test_sources} LIBS flockd_crtp flockd_sim)
 endif()

@@ -15,16 +15,17 @@
 #include "base/clock.hpp"
 #include "crtp/capture.hpp"
 #include "crtp/link.hpp"
-#include "crtp/mock_crazyradio.hpp"
 #include "crtp/platform_codec.hpp"
-#include "crtp/radio_medium.hpp"
 #include "crtp/radio_scheduler.hpp"
 #include "crtp/setpoint_codec.hpp"
-#include "crtp/simulated_crazyflie.hpp"
+#include "sim/mock_crazyradio.hpp"
+#include "sim/radio_medium.hpp"
+#include "sim/simulated_crazyflie.hpp"
 
 namespace flockd::crtp::test {
 
 using namespace std::chrono_literals;
+using namespace flockd::sim;  // the simulated swarm these tests fly
 
 inline constexpr std::uint16_t kCr2 = 0x0504;  // Crazyradio 2.0, firmware 5.4: inline mode
 inline constexpr std::uint16_t kPa = 0x9955;   // Crazyradio PA, firmware 99.55: legacy mode

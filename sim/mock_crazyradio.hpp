@@ -32,11 +32,11 @@
 
 #include "base/clock.hpp"
 #include "base/result.hpp"
-#include "crtp/radio_medium.hpp"
-#include "crtp/sim_random.hpp"
 #include "crtp/usb_device.hpp"
+#include "sim/radio_medium.hpp"
+#include "sim/random.hpp"
 
-namespace flockd::crtp {
+namespace flockd::sim {
 
 enum class MockRadioFamily {
   crazyradio_pa,  // bcdDevice major 0x00 (0.5x) or 0x99 (99.55)
@@ -134,27 +134,28 @@ struct MockRadioCounters {
   bool operator==(const MockRadioCounters&) const = default;
 };
 
-class MockCrazyradio final : public UsbDevice {
+class MockCrazyradio final : public crtp::UsbDevice {
  public:
   // libusb's timeout 0 means "forever"; the mock gives up after this instead.
-  static constexpr UsbTimeout kUnlimitedTimeoutStandIn{5000};
+  static constexpr crtp::UsbTimeout kUnlimitedTimeoutStandIn{5000};
 
   // medium may be null: the air is empty, nothing is ever acked.
   MockCrazyradio(MockCrazyradioConfig config, RadioMedium* medium, Clock& clock);
   MockCrazyradio(std::uint16_t bcd_device, std::string serial, RadioMedium* medium, Clock& clock);
 
   // ---- UsbDevice ----
-  const UsbDeviceInfo& info() const override { return info_; }
-  Result<void, UsbError> control_out(std::uint8_t request, std::uint16_t value, std::uint16_t index,
-                                     std::span<const std::uint8_t> data,
-                                     UsbTimeout timeout) override;
-  Result<std::size_t, UsbError> control_in(std::uint8_t request, std::uint16_t value,
-                                           std::uint16_t index, std::span<std::uint8_t> data,
-                                           UsbTimeout timeout) override;
-  Result<std::size_t, UsbError> bulk_out(std::uint8_t endpoint, std::span<const std::uint8_t> data,
-                                         UsbTimeout timeout) override;
-  Result<std::size_t, UsbError> bulk_in(std::uint8_t endpoint, std::span<std::uint8_t> data,
-                                        UsbTimeout timeout) override;
+  const crtp::UsbDeviceInfo& info() const override { return info_; }
+  Result<void, crtp::UsbError> control_out(std::uint8_t request, std::uint16_t value,
+                                           std::uint16_t index, std::span<const std::uint8_t> data,
+                                           crtp::UsbTimeout timeout) override;
+  Result<std::size_t, crtp::UsbError> control_in(std::uint8_t request, std::uint16_t value,
+                                                 std::uint16_t index, std::span<std::uint8_t> data,
+                                                 crtp::UsbTimeout timeout) override;
+  Result<std::size_t, crtp::UsbError> bulk_out(std::uint8_t endpoint,
+                                               std::span<const std::uint8_t> data,
+                                               crtp::UsbTimeout timeout) override;
+  Result<std::size_t, crtp::UsbError> bulk_in(std::uint8_t endpoint, std::span<std::uint8_t> data,
+                                              crtp::UsbTimeout timeout) override;
 
   // ---- Faults ----
   void apply_fault(const DongleFault& fault);
@@ -191,7 +192,7 @@ class MockCrazyradio final : public UsbDevice {
   enum class Gate { ok, no_device, stalled, pipe };
 
   Gate gate_locked();
-  UsbError fail(Gate g, UsbTimeout timeout, Nanos base_cost);
+  crtp::UsbError fail(Gate g, crtp::UsbTimeout timeout, Nanos base_cost);
   void apply_locked(const DongleFault& fault);
   void apply_due_faults_locked();
   bool vendor_request_locked(std::uint8_t request, std::uint16_t value, std::uint16_t index,
@@ -206,14 +207,14 @@ class MockCrazyradio final : public UsbDevice {
   void post_answer_locked(std::span<const std::uint8_t> bytes, Nanos ready);
   void power_on_locked();
   Nanos retry_delay_locked() const;
-  Nanos effective(UsbTimeout t) const;
+  Nanos effective(crtp::UsbTimeout t) const;
   // The time a bulk OUT still owes (0 when it is over); clears it.
   Nanos take_debt_locked();
   void sleep(Nanos d);
 
   const MockRadioFeatures features_;
   const MockRadioTiming timing_;
-  const UsbDeviceInfo info_;
+  const crtp::UsbDeviceInfo info_;
   RadioMedium* const medium_;
   Clock& clock_;
 
@@ -241,7 +242,7 @@ class MockCrazyradio final : public UsbDevice {
 // libusb_init); later unplugs and replugs, direct or scheduled, are reported by
 // poll_hotplug. An opened handle dies with an unplug: after a replug the dongle must be
 // opened again. One open handle per dongle at a time (a second open is UsbError::busy).
-class MockUsbBackend final : public UsbBackend {
+class MockUsbBackend final : public crtp::UsbBackend {
  public:
   MockUsbBackend() = default;
 
@@ -250,9 +251,10 @@ class MockUsbBackend final : public UsbBackend {
   void unplug(std::string_view serial);
   void replug(std::string_view serial);
 
-  std::vector<UsbDeviceInfo> list(std::uint16_t vendor_id, std::uint16_t product_id) override;
-  Result<std::unique_ptr<UsbDevice>, UsbError> open(const UsbDeviceInfo& device) override;
-  std::vector<UsbHotplugEvent> poll_hotplug() override;
+  std::vector<crtp::UsbDeviceInfo> list(std::uint16_t vendor_id, std::uint16_t product_id) override;
+  Result<std::unique_ptr<crtp::UsbDevice>, crtp::UsbError> open(
+      const crtp::UsbDeviceInfo& device) override;
+  std::vector<crtp::UsbHotplugEvent> poll_hotplug() override;
 
  private:
   struct Entry {
@@ -264,4 +266,4 @@ class MockUsbBackend final : public UsbBackend {
   std::vector<Entry> dongles_;
 };
 
-}  // namespace flockd::crtp
+}  // namespace flockd::sim

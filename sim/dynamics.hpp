@@ -34,7 +34,7 @@
 #include <random>
 #include <string_view>
 
-namespace flockd::crtp {
+namespace flockd::sim {
 
 // What the commander hands the controller.
 struct SimSetpoint {
@@ -188,4 +188,4 @@ class SimulatedDynamics {
   std::int64_t ticks_per_control_ = 10;
 };
 
-}  // namespace flockd::crtp
+}  // namespace flockd::sim

@@ -1,11 +1,14 @@
-#include "crtp/mock_crazyradio.hpp"
+#include "sim/mock_crazyradio.hpp"
 
 #include "crtp/crazyradio.hpp"
 
 #include <algorithm>
 #include <utility>
 
-namespace flockd::crtp {
+namespace flockd::sim {
+
+// The codecs, packet types and USB seam of the layer below, whose other end this simulates.
+using namespace crtp;
 
 std::string_view to_string(MockRadioFamily f) {
   switch (f) {
@@ -807,4 +810,4 @@ std::vector<UsbHotplugEvent> MockUsbBackend::poll_hotplug() {
   return events;
 }
 
-}  // namespace flockd::crtp
+}  // namespace flockd::sim

@@ -5,11 +5,11 @@
 #include <stdexcept>
 #include <vector>
 
-#include "crtp/sim_dynamics.hpp"
+#include "sim/dynamics.hpp"
 
 namespace {
 
-using namespace flockd::crtp;
+using namespace flockd::sim;
 using Kind = SimSetpoint::Kind;
 using V3 = Eigen::Vector3d;
 

@@ -1,4 +1,4 @@
-#include "crtp/simulated_crazyflie.hpp"
+#include "sim/simulated_crazyflie.hpp"
 
 #include <algorithm>
 #include <array>
@@ -15,11 +15,14 @@
 #include "crtp/param_log_codec.hpp"
 #include "crtp/platform_codec.hpp"
 #include "crtp/setpoint_codec.hpp"
-#include "crtp/sim_random.hpp"
 #include "crtp/supervisor_codec.hpp"
 #include "crtp/wire.hpp"
+#include "sim/random.hpp"
 
-namespace flockd::crtp {
+namespace flockd::sim {
+
+// The codecs, packet types and USB seam of the layer below, whose other end this simulates.
+using namespace crtp;
 
 std::string_view to_string(CommanderPriority p) {
   switch (p) {
@@ -1412,4 +1415,4 @@ void SimulatedCrazyflie::clear_received() {
   impl_->received_log.clear();
 }
 
-}  // namespace flockd::crtp
+}  // namespace flockd::sim

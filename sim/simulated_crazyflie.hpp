@@ -29,13 +29,13 @@
 
 #include "base/clock.hpp"
 #include "crtp/packet.hpp"
-#include "crtp/sim_dynamics.hpp"
 #include "crtp/uri.hpp"
+#include "sim/dynamics.hpp"
 
-namespace flockd::crtp {
+namespace flockd::sim {
 
 // One radio payload as Enhanced ShockBurst carries it (up to 32 bytes).
-using RadioBytes = SmallBytes<32>;
+using RadioBytes = crtp::SmallBytes<32>;
 
 // Firmware commander priorities (commander.h): a setpoint is taken if its priority is at
 // least the current one.
@@ -83,10 +83,10 @@ struct ScheduledCrazyflieFault {
 
 struct SimulatedCrazyflieConfig {
   std::string name = "cf";
-  std::uint64_t address = kDefaultAddress;  // 40 bits
-  int channel = kDefaultChannel;
-  DataRate rate = DataRate::rate_2m;
-  std::uint64_t broadcast_address = kBroadcastAddress;  // nRF logical address 1
+  std::uint64_t address = crtp::kDefaultAddress;  // 40 bits
+  int channel = crtp::kDefaultChannel;
+  crtp::DataRate rate = crtp::DataRate::rate_2m;
+  std::uint64_t broadcast_address = crtp::kBroadcastAddress;  // nRF logical address 1
 
   Eigen::Vector3d initial_position = Eigen::Vector3d::Zero();  // m, on the floor
   double initial_yaw = 0.0;                                    // rad
@@ -186,7 +186,7 @@ class SimulatedCrazyflie {
 
   // Fixed at construction.
   const SimulatedCrazyflieConfig& config() const;
-  bool listens(int channel, DataRate rate) const;
+  bool listens(int channel, crtp::DataRate rate) const;
 
   // Runs firmware ticks and physics up to t (never backwards).
   void advance_to(Nanos t);
@@ -225,4 +225,4 @@ class SimulatedCrazyflie {
   std::unique_ptr<Impl> impl_;
 };
 
-}  // namespace flockd::crtp
+}  // namespace flockd::sim

@@ -10,16 +10,18 @@
 #include <optional>
 #include <string>
 
+#include "../crtp/test_helpers.hpp"
 #include "base/clock.hpp"
 #include "crtp/packet.hpp"
 #include "crtp/platform_codec.hpp"
-#include "crtp/radio_medium.hpp"
-#include "crtp/simulated_crazyflie.hpp"
-#include "test_helpers.hpp"
+#include "sim/radio_medium.hpp"
+#include "sim/simulated_crazyflie.hpp"
 
-namespace flockd::crtp::test {
+namespace flockd::sim::test {
 
 using namespace std::chrono_literals;
+using namespace flockd::crtp;
+using namespace flockd::crtp::test;  // the byte helpers
 
 inline SimulatedCrazyflieConfig cf_config(std::string name, std::uint64_t address, int channel = 80,
                                           DataRate rate = DataRate::rate_2m) {
@@ -136,4 +138,4 @@ class AirLink {
   int channel_;
 };
 
-}  // namespace flockd::crtp::test
+}  // namespace flockd::sim::test

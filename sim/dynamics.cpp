@@ -1,10 +1,10 @@
-#include "crtp/sim_dynamics.hpp"
+#include "sim/dynamics.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
-namespace flockd::crtp {
+namespace flockd::sim {
 
 namespace {
 
@@ -371,4 +371,4 @@ void SimulatedDynamics::integrate() {
   }
 }
 
-}  // namespace flockd::crtp
+}  // namespace flockd::sim

@@ -1,10 +1,10 @@
-#include "crtp/radio_medium.hpp"
+#include "sim/radio_medium.hpp"
 
 #include <algorithm>
 #include <cassert>
 #include <optional>
 
-namespace flockd::crtp {
+namespace flockd::sim {
 
 SimulatedCrazyflie& RadioMedium::add(SimulatedCrazyflieConfig config) {
   auto cf = std::make_unique<SimulatedCrazyflie>(std::move(config), clock_.now());
@@ -86,4 +86,4 @@ AirResult RadioMedium::transmit(const AirPacket& packet, SimRng* dongle_rng) {
   return r;
 }
 
-}  // namespace flockd::crtp
+}  // namespace flockd::sim

@@ -5,7 +5,7 @@
 
 #include <cstdint>
 
-namespace flockd::crtp {
+namespace flockd::sim {
 
 class SimRng {
  public:
@@ -31,4 +31,4 @@ class SimRng {
   std::uint64_t state_;
 };
 
-}  // namespace flockd::crtp
+}  // namespace flockd::sim

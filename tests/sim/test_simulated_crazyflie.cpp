@@ -19,7 +19,8 @@ namespace {
 
 using namespace flockd;
 using namespace flockd::crtp;
-using namespace flockd::crtp::test;
+using namespace flockd::sim;
+using namespace flockd::sim::test;
 
 constexpr std::uint64_t kCf1 = 0xE7E7E7E701;
 constexpr std::uint8_t kEnoent = 2;

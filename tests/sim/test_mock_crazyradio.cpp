@@ -12,16 +12,17 @@
 
 #include "crtp/crazyradio.hpp"
 #include "crtp/localization_codec.hpp"
-#include "crtp/mock_crazyradio.hpp"
 #include "crtp/platform_codec.hpp"
 #include "crtp/setpoint_codec.hpp"
+#include "sim/mock_crazyradio.hpp"
 #include "sim_test_support.hpp"
 
 namespace {
 
 using namespace flockd;
 using namespace flockd::crtp;
-using namespace flockd::crtp::test;
+using namespace flockd::sim;
+using namespace flockd::sim::test;
 
 constexpr std::uint16_t kPa = 0x9955;
 constexpr std::uint16_t kPaOld = 0x0053;

@@ -18,16 +18,16 @@
 #include <vector>
 
 #include "base/clock.hpp"
-#include "crtp/sim_random.hpp"
-#include "crtp/simulated_crazyflie.hpp"
 #include "crtp/uri.hpp"
+#include "sim/random.hpp"
+#include "sim/simulated_crazyflie.hpp"
 
-namespace flockd::crtp {
+namespace flockd::sim {
 
 struct AirPacket {
-  int channel = kDefaultChannel;
-  DataRate rate = DataRate::rate_2m;
-  std::uint64_t address = kDefaultAddress;
+  int channel = crtp::kDefaultChannel;
+  crtp::DataRate rate = crtp::DataRate::rate_2m;
+  std::uint64_t address = crtp::kDefaultAddress;
   bool ack = true;  // wait for an ack; retransmit up to arc times
   int arc = 3;      // retransmissions allowed (ack) or extra copies (see copies)
   int copies = 1;   // no-ack: times the packet goes on air (old Crazyradio 2.0: ARC+1)
@@ -80,4 +80,4 @@ class RadioMedium {
   std::vector<SimulatedCrazyflie*> broadcast_;
 };
 
-}  // namespace flockd::crtp
+}  // namespace flockd::sim

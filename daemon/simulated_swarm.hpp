@@ -1,0 +1,57 @@
+#pragma once
+// The station's view of its simulated radios and drones (radios with `driver: mock`): how
+// they are built, the simulator's truth it measures the paper's metrics on, and the faults
+// `sim.fault` injects. The mock swarm (daemon/mock_swarm.hpp) implements it on the
+// simulator (sim/); the station sees only this, so it needs none of the simulator's headers.
+
+#include <cstddef>
+#include <memory>
+#include <string>
+
+#include "base/clock.hpp"
+#include "config/flight_config.hpp"
+#include "crtp/uri.hpp"
+#include "formation/reynolds_metrics.hpp"
+
+namespace flockd::crtp {
+class UsbBackend;
+}  // namespace flockd::crtp
+
+namespace flockd::daemon {
+
+// Where a simulated drone really is, as the paper's Gazebo runs measured it (no estimate).
+struct SimulatedTruth {
+  formation::Vec3 position = formation::Vec3::Zero();  // world, m
+  formation::Vec3 velocity = formation::Vec3::Zero();  // world, m/s
+};
+
+// Radios are named by their config id, drones by their index in the config.
+class SimulatedSwarm {
+ public:
+  virtual ~SimulatedSwarm() = default;
+
+  // A mock Crazyradio for radio `id` on the swarm's air; returns the backend that lists and
+  // opens it (one backend for all of them, as libusb is one for the real ones).
+  virtual crtp::UsbBackend& add_radio(int id, const std::string& serial) = 0;
+  virtual bool has_radio(int id) const = 0;
+  // Drone `index` of the config as a simulated Crazyflie listening where `uri` says, booted
+  // at the clock's time. Throws std::invalid_argument on a bad config (a start-up error).
+  virtual void add_drone(std::size_t index, const crtp::RadioUri& uri) = 0;
+  // Drone `index` must have been added.
+  virtual SimulatedTruth truth(std::size_t index) const = 0;
+
+  // Dongle faults; radio `id` must have been added.
+  virtual void unplug_radio(int id) = 0;
+  virtual void replug_radio(int id) = 0;
+  virtual void set_radio_stalled(int id, bool stalled) = 0;
+  // Drone faults; drone `index` must have been added.
+  virtual void set_dead(std::size_t index, bool dead) = 0;
+  virtual void set_packet_loss(std::size_t index, double uplink, double downlink) = 0;
+  virtual void set_extra_latency(std::size_t index, Nanos latency) = 0;
+  virtual void reboot(std::size_t index) = 0;
+};
+
+// The swarm on the simulator, its air on `clock` (which must outlive it).
+std::unique_ptr<SimulatedSwarm> make_mock_swarm(const config::FlightConfig& config, Clock& clock);
+
+}  // namespace flockd::daemon
