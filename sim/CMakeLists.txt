@@ -2,11 +2,19 @@
 # chip and firmware modules answer the station as a real drone does (docs/mock-radio.md).
 # Above crtp: it speaks the codecs and packet types, and plugs into the UsbDevice seam.
 add_library(flockd_sim STATIC
-  # the flight: point mass and the current PID controller
-  dynamics.cpp
   # the air, and the dongle on it
   radio_medium.cpp
   mock_crazyradio.cpp
-  # the Crazyflie: its modules, and their composition
+  # the Crazyflie, one pair per firmware module (each names the sources it models) ...
+  radio_chip.cpp
+  crtp_services.cpp
+  commander.cpp
+  high_level_commander.cpp
+  supervisor.cpp
+  estimator.cpp
+  power.cpp
+  # ... the flight: point mass and the current PID controller ...
+  dynamics.cpp
+  # ... and their composition
   simulated_crazyflie.cpp)
 target_link_libraries(flockd_sim PUBLIC flockd_crtp flockd_base Eigen3::Eigen)

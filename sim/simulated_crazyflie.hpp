@@ -1,17 +1,25 @@
 #pragma once
 // A simulated Crazyflie, as far as a ground station can tell it from a real one through the
-// radio (docs/mock-radio.md):
-//   - the radio chip (nRF51 firmware, src/esb.c): own address and the broadcast address,
-//     safelink (FF 05 01 echo, uplink duplicate filter, downlink retransmission), the
-//     Enhanced ShockBurst retransmission filter, the ack payload queue and empty acks;
-//   - the firmware (STM32) where the station sees it: generic setpoints, commander
-//     priorities, the 0.5 s level-out / 2 s motors-off watchdog, notify-setpoints-stop, the
-//     high-level commander (takeoff/land/go_to/stop), supervisor arming and latching
-//     emergency stop with its keep-alive watchdog, a small param and log TOC (v2), platform
-//     version, link echo and source; one downlink packet released per unicast packet;
-//   - the flight: SimulatedDynamics stepped on the simulated time passed in advance_to();
-//   - faults: dead (no radio at all), packet loss per direction, extra latency, reboot,
-//     battery sag, now or at given times.
+// radio (docs/mock-radio.md). The composition of the firmware's modules, each in its own
+// file with the firmware sources it models:
+//   - radio_chip: the nRF51 (safelink, ESB retransmission filter, ack payload queue,
+//     empty acks);
+//   - transmit_queue: the STM32's CRTP transmit queue, one packet released per unicast
+//     packet received;
+//   - crtp_services: param and log TOC (v2), log blocks, platform version, link echo and
+//     source;
+//   - commander: generic setpoints, priorities, the 0.5 s level-out / 2 s motors-off
+//     watchdog, notify-setpoints-stop;
+//   - high_level_commander: takeoff, land, go_to, stop;
+//   - supervisor: arming, the latching emergency stop and its keep-alive watchdog, the
+//     flight state;
+//   - estimator: the state estimate (truth plus noise) and external positions;
+//   - power: the battery;
+//   - dynamics: the flight and its controller, stepped on the simulated time passed in
+//     advance_to().
+// Here: the firmware tick that runs them in order, the packet routing by port, and the
+// faults: dead (no radio at all), packet loss per direction, extra latency, reboot, battery
+// sag, now or at given times.
 //
 // Thread-safe: every public member locks the Crazyflie's own mutex. Time only moves when
 // advance_to() (or a reception, which advances first) is called with a later time.
@@ -30,32 +38,13 @@
 #include "base/clock.hpp"
 #include "crtp/packet.hpp"
 #include "crtp/uri.hpp"
+#include "sim/commander.hpp"
 #include "sim/dynamics.hpp"
+#include "sim/high_level_commander.hpp"
+#include "sim/radio_chip.hpp"
+#include "sim/supervisor.hpp"
 
 namespace flockd::sim {
-
-// One radio payload as Enhanced ShockBurst carries it (up to 32 bytes).
-using RadioBytes = crtp::SmallBytes<32>;
-
-// Firmware commander priorities (commander.h): a setpoint is taken if its priority is at
-// least the current one.
-enum class CommanderPriority : std::uint8_t { disable = 0, high_level = 1, crtp = 2 };
-std::string_view to_string(CommanderPriority p);
-
-// The high-level planner: disabled (no opinion: the last setpoint stands and ages), a
-// trajectory (takeoff, land, go_to) being flown or held at its end, or stopped (motors off).
-enum class HighLevelState { disabled, active, stopped };
-std::string_view to_string(HighLevelState s);
-
-// What the supervisor would say.
-enum class SimFlightState {
-  not_armed,          // arming required (brushless builds) and not armed
-  ready,              // can fly, motors off
-  flying,             // motors on, fresh setpoints
-  warning_level_out,  // no setpoint for 0.5 s: levelled, height kept
-  locked,             // no setpoint for 2 s while flying, or emergency stop: reboot needed
-};
-std::string_view to_string(SimFlightState s);
 
 // ---- Faults ----
 

@@ -211,7 +211,7 @@ TEST_CASE("commander watchdog: a fresh setpoint during level-out resumes flight"
 //     priority stays CRTP (commander.c, commanderGetSetpoint only reads the setpoint).
 //   after 2 s: WDT timeout -> ExceptFreeFall -> Locked (supervisor_state_machine.c), the
 //     null setpoint: motors off, it falls.
-// The coast, by hand (as in test_sim_dynamics.cpp): from v0 and the tilt theta0 at the
+// The coast, by hand (as in test_dynamics.cpp): from v0 and the tilt theta0 at the
 // start of the window, the tilt decaying as exp(-6 t) and drag d = 0.1 /s,
 //   dx = v0 (1 - e^(-d T)) / d + A ((1 - e^(-6 T)) / 6 - (1 - e^(-d T)) / d),
 //   A = g tan(theta0) / (d - 6).

@@ -1,0 +1,92 @@
+#pragma once
+// The simulated Crazyflie's commander: which setpoint the controller flies, by priority,
+// and how it ages. Models src/modules/src/commander.c (commanderSetSetpoint,
+// commanderRelaxPriority, commanderGetSetpoint), the generic setpoint decoders of
+// src/modules/src/crtp_commander_generic.c (crtpCommanderGenericDecodeSetpoint) and the
+// meta command of src/modules/src/crtp_commander.c (notifySetpointsStopDecoder), with the
+// commander watchdog that src/modules/src/supervisor.c applies to the setpoint age
+// (updateAndPopulateConditions: COMMANDER_WDT_TIMEOUT_STABILIZE 0.5 s, level out;
+// COMMANDER_WDT_TIMEOUT_SHUTDOWN 2 s, lock) and supervisorOverrideSetpoint's level-out.
+//
+// Simplified: no setpoint queue between tasks; attitude-level setpoints (rpyt, attitude
+// rates, cppm) are not modelled; a hover setpoint becomes a velocity setpoint whose z is
+// a proportional climb towards its height; the level-out holds the height it started at.
+
+#include <cstdint>
+#include <optional>
+#include <string_view>
+
+#include "base/clock.hpp"
+#include "crtp/packet.hpp"
+#include "sim/dynamics.hpp"
+
+namespace flockd::sim {
+
+// Firmware commander priorities (commander.h): a setpoint is taken if its priority is at
+// least the current one.
+enum class CommanderPriority : std::uint8_t { disable = 0, high_level = 1, crtp = 2 };
+std::string_view to_string(CommanderPriority p);
+
+// A generic setpoint packet as the firmware decodes it.
+struct DecodedSetpoint {
+  enum class Outcome {
+    accepted,     // setpoint (and hover_height) hold the setpoint
+    halt,         // a known type of the wrong length: the firmware ASSERTs and halts
+    unsupported,  // attitude-level setpoints: not modelled, ignored
+  };
+  Outcome outcome = Outcome::accepted;
+  SimSetpoint setpoint;
+  std::optional<double> hover_height;  // z_distance of a hover setpoint
+};
+std::string_view to_string(DecodedSetpoint::Outcome o);
+
+// `vehicle`: the true state, for the hover setpoint's body frame and height error.
+DecodedSetpoint decode_generic_setpoint(const crtp::CrtpPacket& p, const SimVehicleState& vehicle);
+
+// What the commander watchdog decided at a firmware tick.
+enum class WatchdogVerdict { fresh, level_out, shutdown };
+std::string_view to_string(WatchdogVerdict v);
+
+class Commander {
+ public:
+  // A fresh boot at t: no setpoint, disable priority.
+  void reset(Nanos t);
+
+  // A setpoint from CRTP: above the high-level planner's priority, always taken.
+  void set_crtp_setpoint(const SimSetpoint& sp, Nanos t, std::optional<double> hover_height);
+  // The high-level planner's setpoint (the caller checked the priority).
+  void set_high_level_setpoint(const SimSetpoint& sp, Nanos t);
+  // notify-setpoints-stop: down to the high-level planner's priority; the setpoint stays
+  // and goes on ageing.
+  void relax_priority() { priority_ = CommanderPriority::high_level; }
+
+  // The supervisor's commander watchdog while flying, at a firmware tick. level_out: the
+  // height to hold is taken from the last setpoint (or from `height_now` when it had
+  // none). The priority is left alone: commanderGetSetpoint in this firmware only reads
+  // the setpoint (older firmware dropped to disable here), so the last CRTP setpoint
+  // still shuts the high-level planner out.
+  WatchdogVerdict watch(Nanos t, bool motors_on, double height_now);
+  // Locked: no level-out any more.
+  void end_level_out() { level_out_ = false; }
+
+  // What the controller is handed: the stop setpoint when it may not fly, the level-out's
+  // setpoint, or the current one.
+  SimSetpoint controller_setpoint(bool may_fly) const;
+
+  CommanderPriority priority() const { return priority_; }
+  const SimSetpoint& setpoint() const { return setpoint_; }
+  Nanos setpoint_age(Nanos now) const { return now - setpoint_time_; }
+  bool level_out() const { return level_out_; }
+
+ private:
+  double level_out_height(double height_now) const;
+
+  CommanderPriority priority_ = CommanderPriority::disable;
+  SimSetpoint setpoint_;
+  std::optional<double> hover_height_;  // z_distance when the last CRTP setpoint was a hover
+  Nanos setpoint_time_{0};
+  bool level_out_ = false;
+  double level_height_ = 0.0;  // m, held during the level-out
+};
+
+}  // namespace flockd::sim

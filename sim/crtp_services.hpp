@@ -1,0 +1,127 @@
+#pragma once
+// The simulated Crazyflie's CRTP services: the parameter and log tables of contents and
+// their values, log blocks, the platform version queries, and the link port's echo and
+// source. Models src/modules/src/param_logic.c (paramTOCProcess, paramReadProcess,
+// paramWriteProcess, paramSetByName), src/modules/src/log.c (logTOCProcess,
+// logControlProcess, logRunBlock), src/modules/src/platformservice.c
+// (versionCommandProcess) and src/modules/src/crtpservice.c (crtpSrvTask: linkEcho,
+// linkSource, linkSink).
+//
+// Simplified: a small fixed TOC (the variables a ground station reads, v2 protocol only,
+// no extended types, persistence or defaults); parameter values are kept as doubles and
+// converted to their type on the wire; log blocks run at the firmware tick instead of their
+// own timers; the echo has no echoDelay.
+
+#include <array>
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "base/clock.hpp"
+#include "crtp/packet.hpp"
+#include "crtp/param_log_codec.hpp"
+#include "sim/packet_handling.hpp"
+#include "sim/transmit_queue.hpp"
+
+namespace flockd::sim {
+
+// The parameters in the TOC, in TOC order.
+enum class ParamId : std::uint16_t {
+  estimator,
+  controller,
+  stop,
+  en_high_level,
+  vtoff,
+  vland,
+  group_mask,
+  echo_delay,
+  ext_pos_std_dev,
+  revision0,
+  count,
+};
+std::string_view to_string(ParamId id);  // its name in the TOC (without the group)
+
+// The log variables in the TOC, in TOC order.
+enum class LogVar : std::uint16_t {
+  x,
+  y,
+  z,
+  vx,
+  vy,
+  vz,
+  yaw,
+  vbat,
+  pm_state,
+  supervisor_info,
+  rssi,
+  is_connected,
+  num_rx_bc,
+  num_rx_uc,
+  thrust,
+  count,
+};
+std::string_view to_string(LogVar v);  // its name in the TOC (without the group)
+
+// The parameter values, set back to their defaults at boot.
+class ParamService {
+ public:
+  ParamService() { reset(); }
+  void reset();
+  double value(ParamId id) const { return values_[static_cast<std::size_t>(id)]; }
+  // A packet on the param port; replies go to `out`.
+  Handling on_packet(const crtp::CrtpPacket& p, TransmitQueue& out);
+
+ private:
+  std::uint8_t set_by_name(const crtp::ParamSetByName& s);
+  std::vector<double> values_;
+};
+
+// The log blocks, cleared at boot.
+class LogService {
+ public:
+  // The value of a variable now.
+  using Values = std::function<double(LogVar)>;
+
+  void reset() { blocks_.clear(); }
+  // A packet on the log port; replies go to `out`.
+  Handling on_packet(const crtp::CrtpPacket& p, Nanos t, TransmitQueue& out);
+  // At a firmware tick: the data of every block that is due, into `out`; the number of
+  // log packets sent. `boot_time`: the timestamps count from it.
+  std::uint64_t run(Nanos t, Nanos boot_time, const Values& values, TransmitQueue& out);
+  std::size_t running() const;
+
+ private:
+  struct Block {
+    std::uint8_t id = 0;
+    std::vector<crtp::LogBlockEntry> entries;
+    bool running = false;
+    bool once = false;
+    Nanos period{0};
+    Nanos next{0};
+    std::size_t value_bytes() const;
+  };
+  std::size_t ops() const;
+  Block* find(std::uint8_t id);
+  std::uint8_t add_entries(Block& b, const std::vector<crtp::LogBlockEntry>& entries);
+  std::uint8_t control(const crtp::LogControlRequest& r, Nanos t);
+
+  std::vector<Block> blocks_;
+};
+
+// What the platform port reports (13:1).
+struct PlatformIdentity {
+  int protocol_version = 12;
+  std::string firmware_version;
+  std::string device_type;
+};
+Handling on_platform_version(const crtp::CrtpPacket& p, const PlatformIdentity& identity,
+                             TransmitQueue& out);
+
+// The link port: echo, source (a fixed text), sink.
+Handling on_link(const crtp::CrtpPacket& p, TransmitQueue& out);
+
+}  // namespace flockd::sim
