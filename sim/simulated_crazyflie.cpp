@@ -1,0 +1,512 @@
+#include "sim/simulated_crazyflie.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "crtp/high_level_codec.hpp"
+#include "crtp/localization_codec.hpp"
+#include "crtp/platform_codec.hpp"
+#include "crtp/setpoint_codec.hpp"
+#include "crtp/supervisor_codec.hpp"
+#include "sim/crtp_services.hpp"
+#include "sim/estimator.hpp"
+#include "sim/power.hpp"
+#include "sim/random.hpp"
+#include "sim/transmit_queue.hpp"
+
+namespace flockd::sim {
+
+using namespace crtp;
+
+namespace {
+
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+RadioChipConfig radio_chip_config(const SimulatedCrazyflieConfig& c) {
+  return {c.radio_queue_depth, c.rssi_dbm, c.rssi_in_empty_ack};
+}
+
+PowerConfig power_config(const SimulatedCrazyflieConfig& c) {
+  return {c.vbat_full, c.vbat_load_sag, c.vbat_drain_per_s, c.low_voltage};
+}
+
+void validate(const SimulatedCrazyflieConfig& c) {
+  auto fail = [&c](const std::string& what) {
+    throw std::invalid_argument("simulated crazyflie " + c.name + ": " + what);
+  };
+  if (c.address > 0xFFFFFFFFFFull) fail("address above 40 bits");
+  if (c.broadcast_address > 0xFFFFFFFFFFull) fail("broadcast address above 40 bits");
+  if (c.channel < 0 || c.channel > kMaxRadioChannel) fail("channel outside 0..125");
+  if (c.firmware_tick <= Nanos(0)) fail("firmware_tick must be > 0");
+  if (c.reboot_duration < Nanos(0)) fail("reboot_duration must be >= 0");
+  if (c.radio_queue_depth == 0 || c.firmware_queue_depth == 0) fail("queue depths must be >= 1");
+  if (c.firmware_version.size() > kMaxVersionText || c.device_type.size() > kMaxVersionText) {
+    fail("version texts are at most 29 characters");
+  }
+}
+
+}  // namespace
+
+struct SimulatedCrazyflie::Impl {
+  Impl(SimulatedCrazyflieConfig c, Nanos t)
+      : config(std::move(c)),
+        rng(config.seed ^ 0xA5A5F00DCAFEull),
+        dynamics(config.dynamics, config.seed),
+        radio(radio_chip_config(config)),
+        tx(config.firmware_queue_depth),
+        supervisor(config.requires_arming),
+        estimator(packed_id(config.address)),
+        battery(power_config(config)),
+        now(t),
+        next_tick(t),
+        uplink_loss(config.uplink_loss),
+        downlink_loss(config.downlink_loss),
+        extra_latency(config.extra_latency) {
+    for (const auto& f : config.faults) schedule(f.at, f.fault);
+    dynamics.reset(config.initial_position, config.initial_yaw);
+    boot(t);
+  }
+
+  // ---- Time ----
+
+  void advance(Nanos t) {
+    const double dt = to_seconds(config.firmware_tick);
+    while (next_tick <= t) {
+      tick(next_tick);
+      dynamics.step(dt);
+      next_tick += config.firmware_tick;
+    }
+    now = std::max(now, t);
+  }
+
+  // ---- Faults ----
+
+  void schedule(Nanos at, CrazyflieFault f) {
+    auto pos = std::upper_bound(scheduled.begin(), scheduled.end(), at,
+                                [](Nanos a, const ScheduledCrazyflieFault& s) { return a < s.at; });
+    scheduled.insert(pos, ScheduledCrazyflieFault{at, std::move(f)});
+  }
+
+  void apply_due_faults(Nanos t) {
+    while (!scheduled.empty() && scheduled.front().at <= t) {
+      const CrazyflieFault f = scheduled.front().fault;
+      scheduled.erase(scheduled.begin());
+      apply(f, t);
+    }
+  }
+
+  void apply(const CrazyflieFault& f, Nanos t) {
+    if (const auto* d = std::get_if<CrazyflieDead>(&f)) {
+      dead = d->dead;
+    } else if (const auto* l = std::get_if<CrazyfliePacketLoss>(&f)) {
+      uplink_loss = l->uplink;
+      downlink_loss = l->downlink;
+    } else if (const auto* e = std::get_if<CrazyflieExtraLatency>(&f)) {
+      extra_latency = e->latency;
+    } else if (std::holds_alternative<CrazyflieReboot>(f)) {
+      start_reboot(t);
+    } else if (const auto* b = std::get_if<CrazyflieBatterySag>(&f)) {
+      battery.set_injected_sag(b->volts);
+    }
+  }
+
+  void start_reboot(Nanos t) {
+    rebooting = true;
+    reboot_end = t + config.reboot_duration;
+    dynamics.kill();
+    radio.reset();
+  }
+
+  // A fresh firmware at t; the vehicle stays where it is (on the floor after a reboot).
+  void boot(Nanos t) {
+    if (rebooting || boots > 0) {
+      const auto& s = dynamics.state();
+      dynamics.reset(s.position, s.yaw);
+    }
+    rebooting = false;
+    halted = false;
+    ++boots;
+    boot_time = t;
+    radio.reset();
+    tx.clear();
+    commander.reset(t);
+    high_level.disable();
+    supervisor.reset();
+    params.reset();
+    log.reset();
+    estimator.reset();
+  }
+
+  // One firmware tick: the supervisor's watchdogs, the high-level planner, the commander's
+  // choice for the controller, then the log blocks.
+  void tick(Nanos t) {
+    apply_due_faults(t);
+    if (rebooting) {
+      if (t < reboot_end) return;
+      boot(t);
+    }
+    if (halted) return;
+    const auto& s = dynamics.state();
+    if (s.motors_on) battery.add_motor_time(to_seconds(config.firmware_tick));
+
+    if (supervisor.watchdog_expired(t)) emergency_stop();
+
+    if (!supervisor.locked()) {
+      high_level.run(t, commander, dynamics.estimate(), s.yaw);
+      if (commander.watch(t, s.motors_on, s.position.z()) == WatchdogVerdict::shutdown) lock();
+    }
+    if (!supervisor.locked()) {
+      dynamics.command(commander.controller_setpoint(supervisor.can_fly(halted) &&
+                                                     params.value(ParamId::stop) == 0.0));
+    }
+    counters.log_packets += log.run(
+        t, boot_time, [this](LogVar v) { return log_value(v); }, tx);
+  }
+
+  // The supervisor locks: motors off until reboot.
+  void lock() {
+    supervisor.lock();
+    commander.end_level_out();
+    high_level.disable();
+    dynamics.kill();
+  }
+
+  void emergency_stop() {
+    supervisor.emergency_stop();
+    lock();
+  }
+
+  SupervisorInputs supervisor_inputs() const {
+    return {halted, dynamics.state().motors_on, high_level.state(), high_level.finished(now),
+            commander.priority()};
+  }
+
+  // ---- Radio ----
+
+  UnicastReception unicast(std::uint64_t exchange_id, std::span<const std::uint8_t> packet,
+                           Nanos t) {
+    advance(t);
+    if (dead || rebooting) return {};
+    if (rng.chance(uplink_loss)) {
+      ++counters.uplink_lost;
+      return {};
+    }
+    ++counters.unicast_heard;
+    const RadioBytes bytes = radio_bytes(packet);
+    const RadioChipReception rx = radio.receive(exchange_id, bytes, t);
+    if (rx.forward) {
+      firmware_receive(bytes, t, false);
+      release_one_downlink();
+    }
+    UnicastReception r;
+    r.heard = true;
+    if (rng.chance(downlink_loss)) {
+      ++counters.downlink_lost;
+      return r;
+    }
+    r.ack = rx.ack;
+    return r;
+  }
+
+  bool broadcast(std::span<const std::uint8_t> packet, Nanos t) {
+    advance(t);
+    if (dead || rebooting) return false;
+    if (rng.chance(uplink_loss)) {
+      ++counters.uplink_lost;
+      return false;
+    }
+    ++counters.broadcasts_heard;
+    firmware_receive(radio_bytes(packet), t, true);
+    return true;
+  }
+
+  // The STM32 hands the radio chip one downlink packet per packet it receives from it.
+  void release_one_downlink() {
+    if (halted || tx.empty() || !radio.has_room()) return;
+    radio.enqueue(radio_bytes(tx.front().to_wire().span()));
+    tx.pop();
+  }
+
+  // ---- Firmware (STM32): packets by port ----
+
+  void firmware_receive(const RadioBytes& raw, Nanos t, bool broadcast) {
+    if (halted || raw.empty() || is_null_header(raw[0])) return;
+    received_log.push_back(SimReceivedPacket{t, broadcast, raw});
+    if (received_log.size() > kReceivedLogSize) received_log.pop_front();
+    auto decoded = decode_packet(raw.span());
+    if (!decoded) return;
+    if (route(*decoded, t) == Handling::unsupported) ++counters.unsupported;
+  }
+
+  Handling route(const CrtpPacket& p, Nanos t) {
+    switch (p.port()) {
+      case Port::setpoint_generic:
+        if (p.channel() == kSetpointChannel) return on_setpoint(p, t);
+        if (p.channel() == kMetaCommandChannel) return on_meta(p);
+        break;
+      case Port::setpoint_hl:
+        if (p.channel() == kHighLevelChannel) {
+          const auto mask = static_cast<std::uint8_t>(params.value(ParamId::group_mask));
+          return high_level.on_packet(p, t, supervisor.locked(), mask, tx);
+        }
+        break;
+      case Port::supervisor:
+        if (p.channel() == kSupervisorCommandChannel) return on_supervisor_request(p, t);
+        if (p.channel() == kSupervisorInfoChannel) {
+          return supervisor.on_info(p, supervisor_inputs(), tx);
+        }
+        break;
+      case Port::localization:
+        if (p.channel() == kLocalizationGenericChannel && decode_supervisor_request(p)) {
+          return on_supervisor_request(p, t);
+        }
+        return estimator.on_localization(p);
+      case Port::platform:
+        if (p.channel() == kPlatformCommandChannel && decode_supervisor_request(p)) {
+          return on_supervisor_request(p, t);
+        }
+        if (p.channel() == kPlatformVersionChannel) {
+          return on_platform_version(
+              p, {config.protocol_version, config.firmware_version, config.device_type}, tx);
+        }
+        break;
+      case Port::link:
+        return on_link(p, tx);
+      case Port::param:
+        return params.on_packet(p, tx);
+      case Port::log:
+        return log.on_packet(p, t, tx);
+      default:
+        break;
+    }
+    return Handling::unsupported;
+  }
+
+  Handling on_setpoint(const CrtpPacket& p, Nanos t) {
+    const DecodedSetpoint d = decode_generic_setpoint(p, dynamics.state());
+    switch (d.outcome) {
+      case DecodedSetpoint::Outcome::halt:
+        halted = true;
+        dynamics.kill();
+        return Handling::handled;
+      case DecodedSetpoint::Outcome::unsupported:
+        return Handling::unsupported;
+      case DecodedSetpoint::Outcome::accepted:
+        break;
+    }
+    ++counters.setpoints;
+    // CRTP is above HIGHLEVEL: always taken, and it disables the high-level planner.
+    commander.set_crtp_setpoint(d.setpoint, t, d.hover_height);
+    high_level.disable();
+    return Handling::handled;
+  }
+
+  // notify-setpoints-stop: relax to the lowest priority and tell the planner where we are;
+  // the planner stays disabled until a high-level command, so the last setpoint keeps
+  // ageing.
+  Handling on_meta(const CrtpPacket& p) {
+    if (!decode_meta_command(p)) return Handling::unsupported;
+    commander.relax_priority();
+    high_level.tell_state(dynamics.estimate(), dynamics.state().yaw);
+    return Handling::handled;
+  }
+
+  Handling on_supervisor_request(const CrtpPacket& p, Nanos t) {
+    SupervisorAction action = SupervisorAction::none;
+    const Handling h = supervisor.on_request(p, t, halted, action, tx);
+    if (action == SupervisorAction::emergency_stop) emergency_stop();
+    return h;
+  }
+
+  // ---- Observation ----
+
+  double log_value(LogVar v) const {
+    const auto& s = dynamics.state();
+    const StateEstimate e = estimator.estimate(dynamics);
+    switch (v) {
+      case LogVar::x:
+        return e.position.x();
+      case LogVar::y:
+        return e.position.y();
+      case LogVar::z:
+        return e.position.z();
+      case LogVar::vx:
+        return e.velocity.x();
+      case LogVar::vy:
+        return e.velocity.y();
+      case LogVar::vz:
+        return e.velocity.z();
+      case LogVar::yaw:
+        return e.yaw / kDeg;
+      case LogVar::vbat:
+        return battery.vbat(s.motors_on);
+      case LogVar::pm_state:
+        return static_cast<double>(battery.state(s.motors_on));
+      case LogVar::supervisor_info:
+        return supervisor.info_bits(supervisor_inputs());
+      case LogVar::rssi:
+        return -config.rssi_dbm;
+      case LogVar::is_connected:
+        return radio.is_connected(now);
+      case LogVar::num_rx_bc:
+        return static_cast<double>(counters.broadcasts_heard & 0xFFFF);
+      case LogVar::num_rx_uc:
+        return static_cast<double>(radio.counters().forwarded & 0xFFFF);
+      case LogVar::thrust: {
+        const auto& d = config.dynamics;
+        const double max_n = d.max_thrust_to_weight * d.mass * SimDynamicsParams::gravity;
+        return std::clamp(s.thrust / max_n, 0.0, 1.0) * 65535.0;
+      }
+      case LogVar::count:
+        break;
+    }
+    return 0.0;
+  }
+
+  SimCrazyflieCounters all_counters() const {
+    SimCrazyflieCounters c = counters;
+    const RadioChipCounters& r = radio.counters();
+    c.esb_retransmissions = r.esb_retransmissions;
+    c.duplicates_dropped = r.duplicates_dropped;
+    c.downlink_retransmitted = r.downlink_retransmitted;
+    c.forwarded = r.forwarded;
+    c.downlink_dropped = tx.dropped();
+    return c;
+  }
+
+  SimCrazyflieSnapshot snapshot() const {
+    const bool motors_on = dynamics.state().motors_on;
+    SimCrazyflieSnapshot s;
+    s.time = now;
+    s.uptime = now - boot_time;
+    s.boots = boots;
+    s.vehicle = dynamics.state();
+    s.estimate = estimator.estimate(dynamics).position;
+    s.setpoint = dynamics.setpoint();
+    s.flight_state = supervisor.flight_state(motors_on, commander.level_out());
+    s.priority = commander.priority();
+    s.high_level = high_level.state();
+    s.setpoint_age = commander.setpoint_age(now);
+    s.armed = supervisor.armed();
+    s.emergency_stopped = supervisor.emergency_stopped();
+    s.emergency_watchdog_running = supervisor.watchdog_running();
+    s.halted = halted;
+    s.rebooting = rebooting;
+    s.dead = dead;
+    s.safelink = radio.safelink();
+    s.vbat = battery.vbat(motors_on);
+    s.external_position = estimator.external_position();
+    s.radio_queue = radio.queued();
+    s.firmware_queue = tx.size();
+    s.log_blocks_running = log.running();
+    s.counters = all_counters();
+    return s;
+  }
+
+  const SimulatedCrazyflieConfig config;
+  mutable std::mutex mutex;
+  SimRng rng;  // the injected packet loss
+  SimulatedDynamics dynamics;
+
+  // The firmware's modules.
+  RadioChip radio;
+  TransmitQueue tx;
+  Commander commander;
+  HighLevelCommander high_level;
+  Supervisor supervisor;
+  Estimator estimator;
+  Battery battery;
+  ParamService params;
+  LogService log;
+
+  Nanos now{0};
+  Nanos next_tick{0};
+  Nanos boot_time{0};
+  std::uint32_t boots = 0;
+  std::vector<ScheduledCrazyflieFault> scheduled;
+
+  // Faults.
+  bool dead = false;
+  double uplink_loss = 0.0;
+  double downlink_loss = 0.0;
+  Nanos extra_latency{0};
+  bool rebooting = false;
+  Nanos reboot_end{0};
+  bool halted = false;  // firmware assertion: reboot needed
+
+  SimCrazyflieCounters counters;  // those of this composition; all_counters() adds the modules'
+  std::deque<SimReceivedPacket> received_log;
+};
+
+SimulatedCrazyflie::SimulatedCrazyflie(SimulatedCrazyflieConfig config, Nanos now) {
+  validate(config);
+  impl_ = std::make_unique<Impl>(std::move(config), now);
+}
+
+SimulatedCrazyflie::~SimulatedCrazyflie() = default;
+
+const SimulatedCrazyflieConfig& SimulatedCrazyflie::config() const {
+  return impl_->config;
+}
+
+bool SimulatedCrazyflie::listens(int channel, DataRate rate) const {
+  return impl_->config.channel == channel && impl_->config.rate == rate;
+}
+
+void SimulatedCrazyflie::advance_to(Nanos t) {
+  std::lock_guard lock(impl_->mutex);
+  impl_->advance(t);
+}
+
+UnicastReception SimulatedCrazyflie::receive_unicast(std::uint64_t exchange_id,
+                                                     std::span<const std::uint8_t> packet,
+                                                     Nanos t) {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->unicast(exchange_id, packet, t);
+}
+
+bool SimulatedCrazyflie::receive_broadcast(std::span<const std::uint8_t> packet, Nanos t) {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->broadcast(packet, t);
+}
+
+Nanos SimulatedCrazyflie::extra_latency() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->extra_latency;
+}
+
+int SimulatedCrazyflie::rssi_dbm() const {
+  return impl_->config.rssi_dbm;
+}
+
+void SimulatedCrazyflie::apply_fault(const CrazyflieFault& fault) {
+  std::lock_guard lock(impl_->mutex);
+  impl_->apply(fault, impl_->now);
+}
+
+void SimulatedCrazyflie::schedule_fault(Nanos at, CrazyflieFault fault) {
+  std::lock_guard lock(impl_->mutex);
+  impl_->schedule(at, std::move(fault));
+}
+
+SimCrazyflieSnapshot SimulatedCrazyflie::snapshot() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->snapshot();
+}
+
+std::vector<SimReceivedPacket> SimulatedCrazyflie::received() const {
+  std::lock_guard lock(impl_->mutex);
+  return {impl_->received_log.begin(), impl_->received_log.end()};
+}
+
+void SimulatedCrazyflie::clear_received() {
+  std::lock_guard lock(impl_->mutex);
+  impl_->received_log.clear();
+}
+
+}  // namespace flockd::sim
