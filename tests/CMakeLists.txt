@@ -21,6 +21,7 @@ endfunction()
 
 add_subdirectory(formation)
 add_subdirectory(crtp)
+add_subdirectory(sim/controller)
 add_subdirectory(config)
 add_subdirectory(daemon)
 add_subdirectory(hil)
