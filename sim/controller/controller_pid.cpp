@@ -1,6 +1,7 @@
 #include "sim/controller/controller_pid.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -27,10 +28,32 @@ PidConfig loop_config(const PidGains& gains, float dt, int rate_hz, bool filter,
   return c;
 }
 
-// A PID of the 100 Hz position or velocity loop: default integral and output limits (the
-// output limit is set before every use).
-PidAxis position_axis(const PidGains& gains, bool filter, float cutoff, float desired = 0.0f) {
-  return PidAxis(loop_config(gains, position_dt, position_rate, filter, cutoff), desired);
+using Axes = std::array<PidAxis, 3>;
+
+// The x, y and z PIDs of a 100 Hz loop: default integral limit (the output limit is set
+// before every use), starting from the given desired values.
+Axes hundred_hz_loop(const PidGains& x, const PidGains& y, const PidGains& z, bool xy_filter,
+                     float xy_cutoff, bool z_filter, float z_cutoff,
+                     const Eigen::Vector3f& desired) {
+  const auto axis = [&](const PidGains& g, bool filter, float cutoff, float d) {
+    return PidAxis(loop_config(g, position_dt, position_rate, filter, cutoff), d);
+  };
+  return {axis(x, xy_filter, xy_cutoff, desired.x()), axis(y, xy_filter, xy_cutoff, desired.y()),
+          axis(z, z_filter, z_cutoff, desired.z())};
+}
+
+Axes position_loop(const PidControllerParams& p, const Eigen::Vector3f& desired) {
+  return hundred_hz_loop(p.position_x, p.position_y, p.position_z, p.position_xy_filter,
+                         p.position_xy_cutoff, p.position_z_filter, p.position_z_cutoff, desired);
+}
+
+Axes velocity_loop(const PidControllerParams& p, const Eigen::Vector3f& desired) {
+  return hundred_hz_loop(p.velocity_x, p.velocity_y, p.velocity_z, p.velocity_xy_filter,
+                         p.velocity_xy_cutoff, p.velocity_z_filter, p.velocity_z_cutoff, desired);
+}
+
+Eigen::Vector3f desired_of(const Axes& axes) {
+  return {axes[0].desired(), axes[1].desired(), axes[2].desired()};
 }
 
 // A PID of the 500 Hz attitude or rate loop, with its integral limit.
@@ -50,14 +73,8 @@ float run_pid(PidAxis& pid, float measured, float setpoint) {
 
 ControllerPid::ControllerPid(const PidControllerParams& params)
     : params_(params),
-      position_{
-          position_axis(params.position_x, params.position_xy_filter, params.position_xy_cutoff),
-          position_axis(params.position_y, params.position_xy_filter, params.position_xy_cutoff),
-          position_axis(params.position_z, params.position_z_filter, params.position_z_cutoff)},
-      velocity_{
-          position_axis(params.velocity_x, params.velocity_xy_filter, params.velocity_xy_cutoff),
-          position_axis(params.velocity_y, params.velocity_xy_filter, params.velocity_xy_cutoff),
-          position_axis(params.velocity_z, params.velocity_z_filter, params.velocity_z_cutoff)},
+      position_(position_loop(params, Eigen::Vector3f::Zero())),
+      velocity_(velocity_loop(params, Eigen::Vector3f::Zero())),
       attitude_{attitude_axis(params.roll, params.roll_integration_limit, params.attitude_filter,
                               params.attitude_cutoff),
                 attitude_axis(params.pitch, params.pitch_integration_limit, params.attitude_filter,
@@ -72,24 +89,13 @@ ControllerPid::ControllerPid(const PidControllerParams& params)
                           params.yaw_rate_cutoff)} {}
 
 void ControllerPid::init() {
-  const PidControllerParams& p = params_;
   // pidInit keeps the last setpoint as the desired value; the rest starts afresh.
-  position_[0] = position_axis(p.position_x, p.position_xy_filter, p.position_xy_cutoff,
-                               position_[0].desired());
-  position_[1] = position_axis(p.position_y, p.position_xy_filter, p.position_xy_cutoff,
-                               position_[1].desired());
-  position_[2] =
-      position_axis(p.position_z, p.position_z_filter, p.position_z_cutoff, position_[2].desired());
-  velocity_[0] = position_axis(p.velocity_x, p.velocity_xy_filter, p.velocity_xy_cutoff,
-                               velocity_[0].desired());
-  velocity_[1] = position_axis(p.velocity_y, p.velocity_xy_filter, p.velocity_xy_cutoff,
-                               velocity_[1].desired());
-  velocity_[2] =
-      position_axis(p.velocity_z, p.velocity_z_filter, p.velocity_z_cutoff, velocity_[2].desired());
+  position_ = position_loop(params_, desired_of(position_));
+  velocity_ = velocity_loop(params_, desired_of(velocity_));
 }
 
 Eigen::Vector3f ControllerPid::velocity_target() const {
-  return {velocity_[0].desired(), velocity_[1].desired(), velocity_[2].desired()};
+  return desired_of(velocity_);
 }
 
 void ControllerPid::reset_all() {

@@ -35,6 +35,8 @@
 // at construction and init(). CONTROLLER_PID_IMPROVED_BARO_Z_HOLD (a Kconfig variant with
 // other z gains, off by default) is not modeled.
 
+#include <array>
+
 #include "sim/controller/firmware_types.hpp"
 #include "sim/controller/pid_axis.hpp"
 
@@ -122,10 +124,10 @@ class ControllerPid {
   const Control& control() const { return control_; }
 
   // The PIDs, for inspection.
-  const PidAxis& position_pid(int axis) const { return position_[axis]; }
-  const PidAxis& velocity_pid(int axis) const { return velocity_[axis]; }
-  const PidAxis& attitude_pid(int axis) const { return attitude_[axis]; }
-  const PidAxis& rate_pid(int axis) const { return rate_[axis]; }
+  const PidAxis& position_pid(std::size_t axis) const { return position_.at(axis); }
+  const PidAxis& velocity_pid(std::size_t axis) const { return velocity_.at(axis); }
+  const PidAxis& attitude_pid(std::size_t axis) const { return attitude_.at(axis); }
+  const PidAxis& rate_pid(std::size_t axis) const { return rate_.at(axis); }
 
  private:
   void position_controller(const Setpoint& sp, const State& state);
@@ -134,10 +136,10 @@ class ControllerPid {
 
   PidControllerParams params_;
   // Index 0, 1, 2: x, y, z (position, velocity) or roll, pitch, yaw (attitude, rate).
-  PidAxis position_[3];
-  PidAxis velocity_[3];
-  PidAxis attitude_[3];
-  PidAxis rate_[3];
+  std::array<PidAxis, 3> position_;
+  std::array<PidAxis, 3> velocity_;
+  std::array<PidAxis, 3> attitude_;
+  std::array<PidAxis, 3> rate_;
   Attitude attitude_desired_;
   Attitude rate_desired_;
   float actuator_thrust_ = 0.0f;

@@ -7,24 +7,28 @@
 
 namespace flockd::sim::test {
 
+// x, y and z in one mode, yaw in another; everything else as an empty setpoint_t.
+inline Setpoint setpoint_in_modes(StabMode xyz, StabMode yaw) {
+  Setpoint sp;
+  sp.mode.x = sp.mode.y = sp.mode.z = xyz;
+  sp.mode.yaw = yaw;
+  return sp;
+}
+
 // What cflib's position setpoint (and the high-level commander) hands the controller:
 // x, y, z and yaw absolute.
 inline Setpoint position_setpoint(const Eigen::Vector3f& position, float yaw_deg = 0.0f) {
-  Setpoint sp;
+  Setpoint sp = setpoint_in_modes(StabMode::absolute, StabMode::absolute);
   sp.position = position;
   sp.attitude.yaw = yaw_deg;
-  sp.mode.x = sp.mode.y = sp.mode.z = StabMode::absolute;
-  sp.mode.yaw = StabMode::absolute;
   return sp;
 }
 
 // cflib's velocity-world setpoint: x, y, z velocity, yaw rate.
 inline Setpoint velocity_setpoint(const Eigen::Vector3f& velocity, float yaw_rate_deg = 0.0f) {
-  Setpoint sp;
+  Setpoint sp = setpoint_in_modes(StabMode::velocity, StabMode::velocity);
   sp.velocity = velocity;
   sp.attitude_rate.yaw = yaw_rate_deg;
-  sp.mode.x = sp.mode.y = sp.mode.z = StabMode::velocity;
-  sp.mode.yaw = StabMode::velocity;
   return sp;
 }
 

@@ -161,28 +161,24 @@ TEST_CASE("pid: z velocity with x and y absolute (modes are per axis)") {
 }
 
 TEST_CASE("pid: thrust floor 20000 and ceiling 65535") {
+  ControllerPid pid;
+  const State at_1m = level_state(V3(0, 0, 1));
   SUBCASE("sinking: at least thrustMin") {
-    ControllerPid pid;
-    const Control c =
-        pid.update(position_setpoint(V3(0, 0, 0)), level_state(V3(0, 0, 1)), {}, both_loops);
     // z error -1: -2 - 0.005 -> -1.1 m/s; 25 * -1.1 + 15 * -0.011 = -27.665;
     // -27665 + 36000 = 8335 -> 20000
-    CHECK(c.thrust == Approx(20000.0f));
+    CHECK(pid.update(position_setpoint(V3(0, 0, 0)), at_1m, {}, both_loops).thrust ==
+          Approx(20000.0f));
   }
   SUBCASE("climbing hard: the vz PID's limit 32767 / 1000, then UINT16_MAX") {
-    ControllerPid pid;
-    const Control c =
-        pid.update(velocity_setpoint(V3(0, 0, 2)), level_state(V3(0, 0, 1)), {}, both_loops);
     // 25 * 2 + 15 * 0.02 = 50.3 -> 32.767; 32767 + 36000 = 68767 -> 65535
-    CHECK(c.thrust == Approx(65535.0f));
+    CHECK(pid.update(velocity_setpoint(V3(0, 0, 2)), at_1m, {}, both_loops).thrust ==
+          Approx(65535.0f));
     CHECK(pid.velocity_pid(2).integral() == Approx(0.02f));
   }
   SUBCASE("climbing from the position loop: 1.1 m/s is within range") {
-    ControllerPid pid;
-    const Control c =
-        pid.update(position_setpoint(V3(0, 0, 2)), level_state(V3(0, 0, 1)), {}, both_loops);
     // 1.1 m/s: 25 * 1.1 + 15 * 0.011 = 27.665 -> 27665 + 36000 = 63665
-    CHECK(c.thrust == Approx(63665.0f));
+    CHECK(pid.update(position_setpoint(V3(0, 0, 2)), at_1m, {}, both_loops).thrust ==
+          Approx(63665.0f));
   }
 }
 
