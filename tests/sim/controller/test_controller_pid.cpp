@@ -358,3 +358,32 @@ TEST_CASE("pid: init restarts the position and velocity PIDs, not the attitude o
   // roll error 10 for one step: 0.02
   CHECK(pid.attitude_pid(0).integral() == Approx(0.02f));
 }
+
+TEST_CASE("pid: a quaternion setpoint's yaw, when yaw itself is disabled") {
+  ControllerPid pid;
+  Setpoint sp = position_setpoint(V3(0, 0, 1));
+  sp.mode.yaw = StabMode::disable;
+  sp.mode.quat = StabMode::absolute;
+  sp.attitude_quaternion = Eigen::Quaternionf(Eigen::AngleAxisf(radians(30.0f), V3::UnitZ()));
+  pid.update(sp, level_state(V3(0, 0, 1)), {}, both_loops);
+  // q = (cos 15, 0, 0, sin 15): atan2(2 cos 15 sin 15, 1 - 2 sin^2 15) = atan2(sin 30, cos 30)
+  CHECK(pid.attitude_desired().yaw == Approx(30.0f));
+}
+
+TEST_CASE("firmware types: the estimator's legacy Euler angles and capAngle") {
+  // +10 degrees about y (right-handed: nose down) is a legacy pitch of -10:
+  // q = (cos 5, 0, sin 5, 0); asin(-2 (x z - w y)) = asin(2 cos 5 sin 5) = 10 -> -10
+  const State s = state_from_pose(
+      V3::Zero(), V3::Zero(), Eigen::Quaternionf(Eigen::AngleAxisf(radians(10.0f), V3::UnitY())));
+  CHECK(s.attitude.pitch == Approx(-10.0f));
+  CHECK(s.attitude.roll == Approx(0.0f));
+  // +10 about x (right side down) is a roll of +10, not inverted
+  const State r = state_from_pose(
+      V3::Zero(), V3::Zero(), Eigen::Quaternionf(Eigen::AngleAxisf(radians(10.0f), V3::UnitX())));
+  CHECK(r.attitude.roll == Approx(10.0f));
+  // whole turns off until within [-180, 180]; the ends stay
+  CHECK(cap_angle(540.0f) == Approx(180.0f));
+  CHECK(cap_angle(-540.0f) == Approx(-180.0f));
+  CHECK(cap_angle(190.0f) == Approx(-170.0f));
+  CHECK(cap_angle(1.0e7f) == Approx(-80.0f));  // 1e7 = 27777 * 360 + 280 -> 280 - 360
+}
