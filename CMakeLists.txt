@@ -50,6 +50,8 @@ add_subdirectory(base)
 add_subdirectory(formation)
 add_subdirectory(crtp)
 add_subdirectory(sim)
+# The firmware's controllers (docs/controllers.md); not flown by the simulator yet.
+add_subdirectory(sim/controller)
 add_subdirectory(config)
 add_subdirectory(daemon)
 add_subdirectory(systemd)

@@ -22,6 +22,8 @@ endfunction()
 add_subdirectory(formation)
 add_subdirectory(crtp)
 add_subdirectory(sim)
+# The firmware's controllers (docs/controllers.md); not flown by the simulator yet.
+add_subdirectory(sim/controller)
 add_subdirectory(config)
 add_subdirectory(daemon)
 add_subdirectory(hil)
