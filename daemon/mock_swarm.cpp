@@ -47,7 +47,11 @@ class MockSwarm final : public SimulatedSwarm {
   }
 
   SimulatedTruth truth(std::size_t index) const override {
-    const auto snap = drones_.at(index)->snapshot();
+    // As of now, not as of its last radio exchange (up to a round, ~8 ms, earlier): a
+    // metric sampled on a stale state measures the schedule, not the flight.
+    sim::SimulatedCrazyflie* cf = drones_.at(index);
+    cf->advance_to(clock_.now());
+    const auto snap = cf->snapshot();
     return {snap.vehicle.position, snap.vehicle.velocity};
   }
 

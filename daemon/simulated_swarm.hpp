@@ -37,7 +37,8 @@ class SimulatedSwarm {
   // Drone `index` of the config as a simulated Crazyflie listening where `uri` says, booted
   // at the clock's time. Throws std::invalid_argument on a bad config (a start-up error).
   virtual void add_drone(std::size_t index, const crtp::RadioUri& uri) = 0;
-  // Drone `index` must have been added.
+  // Drone `index` (must have been added) as of the clock's time: the simulated drone is
+  // advanced to it first.
   virtual SimulatedTruth truth(std::size_t index) const = 0;
 
   // Dongle faults; radio `id` must have been added.
