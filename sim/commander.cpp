@@ -139,10 +139,13 @@ void Commander::set_crtp_setpoint(const SimSetpoint& sp, Nanos t,
   level_out_ = false;
 }
 
-void Commander::set_high_level_setpoint(const SimSetpoint& sp, Nanos t) {
+bool Commander::set_high_level_setpoint(const SimSetpoint& sp, Nanos t) {
+  if (priority_ > CommanderPriority::high_level) return false;
   setpoint_ = sp;
+  hover_height_.reset();
   priority_ = CommanderPriority::high_level;
   setpoint_time_ = t;
+  return true;
 }
 
 WatchdogVerdict Commander::watch(Nanos t, bool motors_on, double height_now) {

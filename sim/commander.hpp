@@ -52,12 +52,15 @@ class Commander {
   // A fresh boot at t: no setpoint, disable priority.
   void reset(Nanos t);
 
-  // A setpoint from CRTP: above the high-level planner's priority, always taken.
+  // A setpoint from CRTP: above the high-level planner's priority, always taken (the
+  // caller stops the planner, as commanderSetSetpoint does for any priority above it).
   void set_crtp_setpoint(const SimSetpoint& sp, Nanos t, std::optional<double> hover_height);
-  // The high-level planner's setpoint (the caller checked the priority).
-  void set_high_level_setpoint(const SimSetpoint& sp, Nanos t);
-  // notify-setpoints-stop: down to the high-level planner's priority; the setpoint stays
-  // and goes on ageing.
+  // The high-level planner's setpoint, commanderSetSetpoint at COMMANDER_PRIORITY_HIGHLEVEL:
+  // taken (and timestamped) only if no higher priority holds; false when refused.
+  bool set_high_level_setpoint(const SimSetpoint& sp, Nanos t);
+  // notify-setpoints-stop (commanderRelaxPriority): down to COMMANDER_PRIORITY_LOWEST, the
+  // high-level planner's, so its next setpoint (the null setpoint while it is stopped) is
+  // taken. The caller tells the planner the current state.
   void relax_priority() { priority_ = CommanderPriority::high_level; }
 
   // The supervisor's commander watchdog while flying, at a firmware tick. level_out: the

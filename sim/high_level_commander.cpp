@@ -10,12 +10,14 @@ namespace flockd::sim {
 
 std::string_view to_string(HighLevelState s) {
   switch (s) {
-    case HighLevelState::disabled:
-      return "disabled";
-    case HighLevelState::active:
-      return "active";
     case HighLevelState::stopped:
       return "stopped";
+    case HighLevelState::flying:
+      return "flying";
+    case HighLevelState::landing:
+      return "landing";
+    case HighLevelState::disabled:
+      return "disabled";
   }
   return "?";
 }
@@ -49,6 +51,17 @@ HighLevelEval evaluate(const HighLevelPlan& p, Nanos t) {
           ds * dyaw,      tau >= 1.0};
 }
 
+void HighLevelCommander::reset() {
+  state_ = HighLevelState::stopped;
+  blocked_ = false;
+  have_plan_ = false;
+}
+
+void HighLevelCommander::block(bool blocked) {
+  if (blocked && !blocked_ && following_plan()) stop();
+  blocked_ = blocked;
+}
+
 void HighLevelCommander::tell_state(const Eigen::Vector3d& position, double yaw) {
   position_ = position;
   yaw_ = yaw;
@@ -56,21 +69,16 @@ void HighLevelCommander::tell_state(const Eigen::Vector3d& position, double yaw)
 
 void HighLevelCommander::run(Nanos t, Commander& commander, const Eigen::Vector3d& estimate,
                              double yaw) {
-  if (state_ != HighLevelState::active) {
-    // Not flying a plan: its initial conditions follow the state estimate.
-    tell_state(estimate, yaw);
-  }
-  if (state_ == HighLevelState::disabled || commander.priority() > CommanderPriority::high_level) {
-    return;
-  }
-  SimSetpoint sp = commander.setpoint();
-  if (state_ == HighLevelState::active) {
+  SimSetpoint sp{SimSetpoint::Kind::stop};  // the null setpoint: motors off
+  if (following_plan()) {
+    // plan_current_goal: a landing whose plan is over stops the planner, and the same
+    // call already hands out the null setpoint.
     const HighLevelEval ev = evaluate(plan_, t);
-    position_ = ev.pos;
-    yaw_ = ev.yaw;
-    if (plan_.landing && ev.finished) {
+    if (state_ == HighLevelState::landing && ev.finished) {
       state_ = HighLevelState::stopped;
     } else {
+      position_ = ev.pos;
+      yaw_ = ev.yaw;
       sp.kind = SimSetpoint::Kind::full_state;
       sp.position = ev.pos;
       sp.velocity = ev.vel;
@@ -79,26 +87,30 @@ void HighLevelCommander::run(Nanos t, Commander& commander, const Eigen::Vector3
       sp.yaw_rate = ev.yaw_rate;
     }
   }
-  if (state_ == HighLevelState::stopped) sp = SimSetpoint{SimSetpoint::Kind::stop};
-  commander.set_high_level_setpoint(sp, t);
+  if (!following_plan()) {
+    // Not flying a plan: its initial conditions follow the state estimate.
+    tell_state(estimate, yaw);
+    if (state_ == HighLevelState::disabled) return;  // leaves the setpoint alone
+  }
+  commander.set_high_level_setpoint(sp, t);  // taken only at or below high-level priority
 }
 
 bool HighLevelCommander::finished(Nanos now) const {
-  return state_ != HighLevelState::active || evaluate(plan_, now).finished;
+  return !have_plan_ || evaluate(plan_, now).finished;
 }
 
-Handling HighLevelCommander::on_packet(const crtp::CrtpPacket& p, Nanos t, bool locked,
-                                       std::uint8_t group_mask, TransmitQueue& out) {
+Handling HighLevelCommander::on_packet(const crtp::CrtpPacket& p, Nanos t, std::uint8_t group_mask,
+                                       TransmitQueue& out) {
   const auto pl = p.payload();
   crtp::HlReply reply{pl.empty() ? std::uint8_t{0} : pl[0], pl.size() > 1 ? pl[1] : std::uint8_t{0},
                       pl.size() > 2 ? pl[2] : std::uint8_t{0}, 0};
   Handling handling = Handling::handled;
-  reply.result = command(p, t, locked, group_mask, handling);
+  reply.result = command(p, t, group_mask, handling);
   out.send(crtp::encode_hl_reply(reply));
   return handling;
 }
 
-std::uint8_t HighLevelCommander::command(const crtp::CrtpPacket& p, Nanos t, bool locked,
+std::uint8_t HighLevelCommander::command(const crtp::CrtpPacket& p, Nanos t,
                                          std::uint8_t group_mask, Handling& handling) {
   using namespace fw_errno;
   auto in_group = [group_mask](std::uint8_t mask) {
@@ -107,21 +119,27 @@ std::uint8_t HighLevelCommander::command(const crtp::CrtpPacket& p, Nanos t, boo
   auto cmd = crtp::decode_hl_command(p);
   if (!cmd) return kEnoexec;  // also the deprecated forms: not modelled
   if (const auto* takeoff = std::get_if<crtp::HlTakeoff>(&*cmd)) {
-    if (locked) return kEbusy;
+    if (blocked_) return kEbusy;
     if (!in_group(takeoff->group_mask)) return 0;
+    // plan_takeoff: only from stopped (not while flying a plan, nor disabled).
+    if (state_ != HighLevelState::stopped) return kPlannerRefused;
     const Eigen::Vector3d o = plan_origin(t);
     const double yaw = takeoff->use_current_yaw ? plan_origin_yaw(t) : takeoff->yaw_rad;
-    start_plan(t, {o.x(), o.y(), takeoff->height_m}, yaw, takeoff->duration_s, false, false);
+    start_plan(t, {o.x(), o.y(), takeoff->height_m}, yaw, takeoff->duration_s, false,
+               HighLevelState::flying);
   } else if (const auto* land = std::get_if<crtp::HlLand>(&*cmd)) {
-    if (locked) return kEbusy;
+    if (blocked_) return kEbusy;
     if (!in_group(land->group_mask)) return 0;
+    // plan_land: from any state but landing.
+    if (state_ == HighLevelState::landing) return kPlannerRefused;
     const Eigen::Vector3d o = plan_origin(t);
     const double yaw = land->use_current_yaw ? plan_origin_yaw(t) : land->yaw_rad;
-    start_plan(t, {o.x(), o.y(), land->height_m}, yaw, land->duration_s, false, true);
+    start_plan(t, {o.x(), o.y(), land->height_m}, yaw, land->duration_s, false,
+               HighLevelState::landing);
   } else if (const auto* stop = std::get_if<crtp::HlStop>(&*cmd)) {
-    if (in_group(stop->group_mask)) state_ = HighLevelState::stopped;
+    if (in_group(stop->group_mask)) this->stop();
   } else if (const auto* go = std::get_if<crtp::HlGoTo>(&*cmd)) {
-    if (locked) return kEbusy;
+    if (blocked_) return kEbusy;
     if (!in_group(go->group_mask)) return 0;
     Eigen::Vector3d to{go->x, go->y, go->z};
     double yaw = go->yaw_rad;
@@ -129,9 +147,9 @@ std::uint8_t HighLevelCommander::command(const crtp::CrtpPacket& p, Nanos t, boo
       to += plan_origin(t);
       yaw += plan_origin_yaw(t);
     }
-    start_plan(t, to, yaw, go->duration_s, go->linear, false);
+    start_plan(t, to, yaw, go->duration_s, go->linear, HighLevelState::flying);
   } else if (std::holds_alternative<crtp::HlStartTrajectory>(*cmd)) {
-    if (locked) return kEbusy;
+    if (blocked_) return kEbusy;
     handling = Handling::unsupported;  // no trajectory memory: accepted, nothing flown
   } else if (const auto* define = std::get_if<crtp::HlDefineTrajectory>(&*cmd)) {
     if (define->trajectory_id >= kHlTrajectoryDefinitions) return kEnoexec;
@@ -140,24 +158,25 @@ std::uint8_t HighLevelCommander::command(const crtp::CrtpPacket& p, Nanos t, boo
 }
 
 void HighLevelCommander::start_plan(Nanos t, const Eigen::Vector3d& to, double yaw_to,
-                                    double duration, bool linear, bool landing) {
+                                    double duration, bool linear, HighLevelState state) {
   Eigen::Vector3d from = position_;
   double yaw_from = yaw_;
-  if (state_ == HighLevelState::active) {
+  if (following_plan()) {
     const HighLevelEval ev = evaluate(plan_, t);
     from = ev.pos;
     yaw_from = ev.yaw;
   }
-  plan_ = HighLevelPlan{t, std::max(duration, 1e-3), from, to, yaw_from, yaw_to, linear, landing};
-  state_ = HighLevelState::active;
+  plan_ = HighLevelPlan{t, std::max(duration, 1e-3), from, to, yaw_from, yaw_to, linear};
+  have_plan_ = true;
+  state_ = state;
 }
 
 Eigen::Vector3d HighLevelCommander::plan_origin(Nanos t) const {
-  return state_ == HighLevelState::active ? evaluate(plan_, t).pos : position_;
+  return following_plan() ? evaluate(plan_, t).pos : position_;
 }
 
 double HighLevelCommander::plan_origin_yaw(Nanos t) const {
-  return state_ == HighLevelState::active ? evaluate(plan_, t).yaw : yaw_;
+  return following_plan() ? evaluate(plan_, t).yaw : yaw_;
 }
 
 }  // namespace flockd::sim

@@ -3,8 +3,12 @@
 // straight moves of a setpoint handed to the commander at the high-level priority. Models
 // src/modules/src/crtp_commander_high_level.c (handleCommand: takeoff, land, stop, go_to,
 // start_trajectory, define_trajectory; isInGroup; crtpCommanderHighLevelTellState,
-// crtpCommanderHighLevelGetSetpoint) and src/modules/src/planner.c (plan_takeoff_or_landing,
-// plan_go_to, plan_eval, plan_is_finished).
+// crtpCommanderHighLevelGetSetpoint, crtpCommanderBlock) and src/modules/src/planner.c
+// (plan_init, plan_stop, plan_takeoff, plan_land, plan_go_to_from, plan_current_goal,
+// plan_is_finished), firmware 2026.04. The planner boots stopped (plan_init: IDLE) and, while
+// stopped, hands the commander the null setpoint (motors off) at the high-level priority on
+// every run: a CRTP setpoint outranks it, and after notify-setpoints-stop it is what the
+// controller gets unless a high-level command starts a plan.
 //
 // Simplified: a move is a quintic rest-to-rest polynomial (or linear for a linear go_to)
 // straight to its goal, where the planner fits a 7th-order piece; no trajectory memory
@@ -23,9 +27,12 @@
 
 namespace flockd::sim {
 
-// The high-level planner: disabled (no opinion: the last setpoint stands and ages), a
-// trajectory (takeoff, land, go_to) being flown or held at its end, or stopped (motors off).
-enum class HighLevelState { disabled, active, stopped };
+// The planner's states (planner.h, enum trajectory_state): stopped is TRAJECTORY_STATE_IDLE,
+// the boot state and what plan_stop leaves (it wants the motors off: the null setpoint);
+// flying follows a plan and then holds its end; landing follows one and stops at its end;
+// disabled produces nothing and wants nothing (only plan_disable, which this firmware calls
+// after an invalid evaluation, leads there).
+enum class HighLevelState { stopped, flying, landing, disabled };
 std::string_view to_string(HighLevelState s);
 
 // A straight move of the high-level setpoint: smooth (quintic, rest to rest) or linear.
@@ -37,7 +44,6 @@ struct HighLevelPlan {
   double yaw_from = 0.0;
   double yaw_to = 0.0;
   bool linear = false;
-  bool landing = false;  // stops the motors when it ends
 };
 
 // The plan at time t.
@@ -49,35 +55,53 @@ struct HighLevelEval {
 };
 HighLevelEval evaluate(const HighLevelPlan& p, Nanos t);
 
+// plan_takeoff's answer when the planner is not stopped, plan_land's when it is already
+// landing (planner.c returns 1, which the reply carries as its result byte).
+inline constexpr std::uint8_t kPlannerRefused = 1;
+
 class HighLevelCommander {
  public:
-  // A fresh boot, or the supervisor locked: disabled.
-  void disable() { state_ = HighLevelState::disabled; }
+  // A fresh boot (plan_init): stopped, not blocked, no plan flown yet.
+  void reset();
+  // plan_stop: from the stop command, and from every setpoint above the high-level priority
+  // (commander.c, commanderSetSetpoint calls crtpCommanderHighLevelStop).
+  void stop() { state_ = HighLevelState::stopped; }
+  // crtpCommanderBlock, every stabilizer tick with !supervisorAreMotorsAllowedToRun: a plan
+  // being flown is stopped, and commands that would fly answer EBUSY while blocked.
+  void block(bool blocked);
 
   // crtpCommanderHighLevelTellState: where a new plan starts when none is being flown.
   void tell_state(const Eigen::Vector3d& position, double yaw);
-  // At a firmware tick: flies the plan into the commander, unless disabled or a
-  // higher-priority setpoint is there. `estimate`/`yaw`: the state told when no plan runs.
+  // At a firmware tick (crtpCommanderHighLevelGetSetpoint, then commanderSetSetpoint at the
+  // high-level priority): the plan's setpoint, or the null setpoint while stopped; nothing
+  // while disabled. `estimate`/`yaw`: the state told when no plan runs.
   void run(Nanos t, Commander& commander, const Eigen::Vector3d& estimate, double yaw);
 
-  // A high-level command packet; the reply (its errno) goes to `out`. locked: the
-  // supervisor refuses to start flying. group_mask: hlCommander.groupmask.
-  Handling on_packet(const crtp::CrtpPacket& p, Nanos t, bool locked, std::uint8_t group_mask,
+  // A high-level command packet; the reply (its result) goes to `out`. group_mask:
+  // hlCommander.groupmask.
+  Handling on_packet(const crtp::CrtpPacket& p, Nanos t, std::uint8_t group_mask,
                      TransmitQueue& out);
 
   HighLevelState state() const { return state_; }
-  // supervisor.info's hlTrajFinished: no plan, or the plan is over at `now`.
+  bool blocked() const { return blocked_; }
+  // supervisor.info's hlTrajFinished (plan_is_finished): no plan yet, or the last plan's
+  // time is over at `now`, whatever stopped it.
   bool finished(Nanos now) const;
 
  private:
-  std::uint8_t command(const crtp::CrtpPacket& p, Nanos t, bool locked, std::uint8_t group_mask,
+  std::uint8_t command(const crtp::CrtpPacket& p, Nanos t, std::uint8_t group_mask,
                        Handling& handling);
   void start_plan(Nanos t, const Eigen::Vector3d& to, double yaw_to, double duration, bool linear,
-                  bool landing);
+                  HighLevelState state);
+  bool following_plan() const {
+    return state_ == HighLevelState::flying || state_ == HighLevelState::landing;
+  }
   Eigen::Vector3d plan_origin(Nanos t) const;
   double plan_origin_yaw(Nanos t) const;
 
-  HighLevelState state_ = HighLevelState::disabled;
+  HighLevelState state_ = HighLevelState::stopped;
+  bool blocked_ = false;
+  bool have_plan_ = false;
   HighLevelPlan plan_;
   Eigen::Vector3d position_ = Eigen::Vector3d::Zero();  // the planner's current position
   double yaw_ = 0.0;

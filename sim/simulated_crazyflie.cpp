@@ -26,6 +26,8 @@ using namespace crtp;
 namespace {
 
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
+// stabilizer_types.h: RATE_HL_COMMANDER (100 Hz) of the 1 kHz stabilizer loop.
+constexpr Nanos kHighLevelPeriod = std::chrono::milliseconds(10);
 
 RadioChipConfig radio_chip_config(const SimulatedCrazyflieConfig& c) {
   return {c.radio_queue_depth, c.rssi_dbm, c.rssi_in_empty_ack};
@@ -135,7 +137,8 @@ struct SimulatedCrazyflie::Impl {
     radio.reset();
     tx.clear();
     commander.reset(t);
-    high_level.disable();
+    high_level.reset();
+    next_high_level_run = t;
     supervisor.reset();
     params.reset();
     log.reset();
@@ -156,8 +159,15 @@ struct SimulatedCrazyflie::Impl {
 
     if (supervisor.watchdog_expired(t)) emergency_stop();
 
+    // stabilizer.c: crtpCommanderBlock(!supervisorAreMotorsAllowedToRun()), then the planner's
+    // setpoint into the commander at the high-level priority.
+    high_level.block(!supervisor.can_fly(halted));
     if (!supervisor.locked()) {
-      high_level.run(t, commander, dynamics.estimate(), s.yaw);
+      // crtpCommanderHighLevelGetSetpoint runs at RATE_HL_COMMANDER, 100 Hz.
+      if (t >= next_high_level_run) {
+        high_level.run(t, commander, dynamics.estimate(), s.yaw);
+        next_high_level_run = t + kHighLevelPeriod;
+      }
       if (commander.watch(t, s.motors_on, s.position.z()) == WatchdogVerdict::shutdown) lock();
     }
     if (!supervisor.locked()) {
@@ -172,7 +182,7 @@ struct SimulatedCrazyflie::Impl {
   void lock() {
     supervisor.lock();
     commander.end_level_out();
-    high_level.disable();
+    high_level.block(true);
     dynamics.kill();
   }
 
@@ -252,7 +262,7 @@ struct SimulatedCrazyflie::Impl {
       case Port::setpoint_hl:
         if (p.channel() == kHighLevelChannel) {
           const auto mask = static_cast<std::uint8_t>(params.value(ParamId::group_mask));
-          return high_level.on_packet(p, t, supervisor.locked(), mask, tx);
+          return high_level.on_packet(p, t, mask, tx);
         }
         break;
       case Port::supervisor:
@@ -300,15 +310,19 @@ struct SimulatedCrazyflie::Impl {
         break;
     }
     ++counters.setpoints;
-    // CRTP is above HIGHLEVEL: always taken, and it disables the high-level planner.
+    // CRTP is above HIGHLEVEL: always taken, and commanderSetSetpoint then stops the planner
+    // (crtpCommanderHighLevelStop: stopped, not disabled), which from now on offers the null
+    // setpoint, refused at this priority.
     commander.set_crtp_setpoint(d.setpoint, t, d.hover_height);
-    high_level.disable();
+    high_level.stop();
     return Handling::handled;
   }
 
-  // notify-setpoints-stop: relax to the lowest priority and tell the planner where we are;
-  // the planner stays disabled until a high-level command, so the last setpoint keeps
-  // ageing.
+  // notify-setpoints-stop (crtp_commander.c, notifySetpointsStopDecoder ->
+  // commanderRelaxPriority): relax to the lowest priority and tell the planner where we
+  // are. The planner was stopped by the CRTP setpoints, so at its next run its null setpoint
+  // is taken and the motors stop, unless a high-level command (takeoff, go_to, land) has
+  // started a plan first.
   Handling on_meta(const CrtpPacket& p) {
     if (!decode_meta_command(p)) return Handling::unsupported;
     commander.relax_priority();
@@ -426,6 +440,7 @@ struct SimulatedCrazyflie::Impl {
 
   Nanos now{0};
   Nanos next_tick{0};
+  Nanos next_high_level_run{0};  // the planner's next 100 Hz run
   Nanos boot_time{0};
   std::uint32_t boots = 0;
   std::vector<ScheduledCrazyflieFault> scheduled;

@@ -133,7 +133,7 @@ struct SimCrazyflieSnapshot {
   SimSetpoint setpoint;                                // what the controller flies now
   SimFlightState flight_state = SimFlightState::ready;
   CommanderPriority priority = CommanderPriority::disable;
-  HighLevelState high_level = HighLevelState::disabled;
+  HighLevelState high_level = HighLevelState::stopped;
   Nanos setpoint_age{0};
   bool armed = false;
   bool emergency_stopped = false;

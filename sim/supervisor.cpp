@@ -103,8 +103,10 @@ std::uint16_t Supervisor::info_bits(const SupervisorInputs& in) const {
   set(SupervisorInfo::can_fly, can_fly(in.halted));
   set(SupervisorInfo::is_flying, in.motors_on);
   set(SupervisorInfo::is_locked, locked_);
+  // updateLogData: the planner following a plan, flying or landing (its state has the
+  // FLYING bit), whoever holds the priority (a CRTP setpoint stops it anyway).
   set(SupervisorInfo::hl_control_active,
-      in.high_level == HighLevelState::active && in.priority <= CommanderPriority::high_level);
+      in.high_level == HighLevelState::flying || in.high_level == HighLevelState::landing);
   set(SupervisorInfo::hl_traj_finished, in.high_level_finished);
   set(SupervisorInfo::hl_control_disabled, in.high_level == HighLevelState::disabled);
   return b;

@@ -38,7 +38,7 @@ std::string_view to_string(SimFlightState s);
 struct SupervisorInputs {
   bool halted = false;     // a firmware assertion
   bool motors_on = false;  // the controller runs the motors
-  HighLevelState high_level = HighLevelState::disabled;
+  HighLevelState high_level = HighLevelState::stopped;
   bool high_level_finished = true;
   CommanderPriority priority = CommanderPriority::disable;
 };

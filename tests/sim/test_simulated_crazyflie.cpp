@@ -329,7 +329,7 @@ TEST_CASE("high-level commander: takeoff, go_to and land, with 4-byte replies") 
         HlReply{7, 0, 0, 0});
   w.fly_for(3s);
   auto s = w.cf.snapshot();
-  CHECK(s.high_level == HighLevelState::active);
+  CHECK(s.high_level == HighLevelState::flying);
   CHECK(s.priority == CommanderPriority::high_level);
   CHECK(s.flight_state == SimFlightState::flying);
   CHECK(std::abs(s.vehicle.position.z() - 1.0) < 0.05);
@@ -361,7 +361,7 @@ TEST_CASE("high-level commander: commands for another group are answered but not
   const auto takeoff = encode_hl_takeoff({0x02, 1.0f, 0.0f, false, 2.0f}).value();
   CHECK(decode_hl_reply(w.request(takeoff, Port::setpoint_hl, 0)).value().result == 0);
   w.fly_for(1s);
-  CHECK(w.cf.snapshot().high_level == HighLevelState::disabled);
+  CHECK(w.cf.snapshot().high_level == HighLevelState::stopped);  // planner.c plan_init
   CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
 }
 
@@ -372,7 +372,7 @@ TEST_CASE("commander priorities: streaming overrides the planner until notify-se
     w.stream(position(1.0f, 0.0f, 1.0f), 2s);
     auto s = w.cf.snapshot();
     CHECK(s.priority == CommanderPriority::crtp);
-    CHECK(s.high_level == HighLevelState::disabled);
+    CHECK(s.high_level == HighLevelState::stopped);
     CHECK(std::abs(s.vehicle.position.x() - 1.0) < 0.1);
     w.link.send(encode_notify_setpoints_stop());
     CHECK(w.cf.snapshot().priority == CommanderPriority::high_level);
@@ -383,16 +383,93 @@ TEST_CASE("commander priorities: streaming overrides the planner until notify-se
     CHECK(s.vehicle.position.z() < 0.05);
     CHECK(std::abs(s.vehicle.position.x() - 1.0) < 0.1);  // landed where it was
   }
-  SUBCASE("without a high-level command the last setpoint ages into the watchdog") {
+  SUBCASE("without a high-level command the planner's null setpoint stops the motors") {
     World w;
     w.take_off();
     w.stream(position(0.0f, 0.0f, 1.0f), 1s);
     w.link.send(encode_notify_setpoints_stop());
-    w.fly_for(1s);
-    CHECK(w.cf.snapshot().flight_state == SimFlightState::warning_level_out);
-    w.fly_for(1100ms);
-    CHECK(w.cf.snapshot().flight_state == SimFlightState::locked);
+    w.fly_for(100ms);
+    const auto s = w.cf.snapshot();
+    CHECK(s.priority == CommanderPriority::high_level);
+    CHECK(s.high_level == HighLevelState::stopped);
+    CHECK(s.setpoint.kind == SimSetpoint::Kind::stop);
+    CHECK_FALSE(s.vehicle.motors_on);
+    CHECK(s.flight_state != SimFlightState::locked);
   }
+}
+
+// notify-setpoints-stop as firmware 2026.04 has it. crtp_commander.c
+// (notifySetpointsStopDecoder) calls commander.c's commanderRelaxPriority: the priority drops
+// to COMMANDER_PRIORITY_LOWEST (= HIGHLEVEL, 1) and the planner is told the state. The CRTP
+// setpoints before had stopped the planner (commanderSetSetpoint -> crtpCommanderHighLevelStop
+// -> planner.c plan_stop: TRAJECTORY_STATE_IDLE), and a stopped planner's
+// crtpCommanderHighLevelGetSetpoint returns the null setpoint (all modes disabled, thrust 0),
+// which stabilizer.c hands to commanderSetSetpoint at HIGHLEVEL at 100 Hz
+// (RATE_HL_COMMANDER): from the next run on the controller gets it and the motors stop. The
+// null setpoint is timestamped at each run, so the commander watchdog
+// (supervisor.c, COMMANDER_WDT_TIMEOUT_STABILIZE 500 ms) never fires: no level-out, no lock.
+TEST_CASE("notify-setpoints-stop: the stopped planner's null setpoint cuts the motors") {
+  World w;
+  w.stream(position(0.0f, 0.0f, 1.0f), 4s);
+  auto s = w.cf.snapshot();
+  REQUIRE(std::abs(s.vehicle.position.z() - 1.0) < 0.05);
+  // A low-level setpoint leaves the planner stopped, not disabled (plan_stop, not
+  // plan_disable), so supervisor.info has no hlControlDisabled bit (0x0400).
+  CHECK(s.high_level == HighLevelState::stopped);
+  CHECK(s.priority == CommanderPriority::crtp);
+  CHECK((s.counters.setpoints > 0));
+  w.link.send(encode_notify_setpoints_stop());
+  // Within one planner period (10 ms at 100 Hz) the null setpoint is what the controller
+  // flies, and the next controller tick cuts the thrust.
+  s = w.at(w.clock.now() + 20ms);
+  CHECK(s.priority == CommanderPriority::high_level);
+  CHECK(s.setpoint.kind == SimSetpoint::Kind::stop);
+  CHECK_FALSE(s.vehicle.motors_on);
+  CHECK(s.setpoint_age <= 10ms);  // fresh: the planner refreshes it every run
+  // It falls from 1 m: sqrt(2 / g) = 0.45 s, and is never levelled out nor locked.
+  const Nanos stop = w.clock.now();
+  for (Nanos t = stop + 10ms; t <= stop + 3s; t += 10ms) {
+    s = w.at(t);
+    REQUIRE(s.flight_state != SimFlightState::warning_level_out);
+    REQUIRE(s.flight_state != SimFlightState::locked);
+    REQUIRE(s.setpoint_age <= 10ms);
+  }
+  CHECK(s.vehicle.on_ground);
+  CHECK_FALSE(s.vehicle.motors_on);
+  // A takeoff is accepted from stopped (planner.c plan_takeoff needs TRAJECTORY_STATE_IDLE)
+  // and flies again: nothing was locked.
+  const auto r = w.request(encode_hl_takeoff({kAllGroups, 0.5f, 0.0f, false, 1.0f}).value(),
+                           Port::setpoint_hl, kHighLevelChannel);
+  CHECK(decode_hl_reply(r).value().result == 0);
+  w.fly_for(1500ms);
+  s = w.cf.snapshot();
+  CHECK(s.high_level == HighLevelState::flying);
+  CHECK(s.vehicle.motors_on);
+  CHECK(std::abs(s.vehicle.position.z() - 0.5) < 0.05);
+}
+
+// crtp_commander_high_level.c takeoff2 and land2 pass the planner's answer on as the reply's
+// result byte: planner.c plan_takeoff returns 1 unless the planner is stopped (IDLE), and
+// plan_land returns 1 while it is already landing.
+TEST_CASE("high-level commander: takeoff only from stopped, land not twice") {
+  World w;
+  const auto takeoff = encode_hl_takeoff({kAllGroups, 1.0f, 0.0f, false, 2.0f}).value();
+  const auto land = encode_hl_land({kAllGroups, 0.0f, 0.0f, true, 2.0f}).value();
+  auto result = [&w](const CrtpPacket& p) {
+    return decode_hl_reply(w.request(p, Port::setpoint_hl, kHighLevelChannel)).value().result;
+  };
+  CHECK(result(takeoff) == 0);
+  w.fly_for(500ms);
+  CHECK(result(takeoff) == kPlannerRefused);  // flying: plan_takeoff refuses
+  w.fly_for(2s);
+  CHECK(result(land) == 0);
+  CHECK(w.cf.snapshot().high_level == HighLevelState::landing);
+  CHECK(result(land) == kPlannerRefused);  // already landing
+  w.fly_for(2500ms);
+  const auto s = w.cf.snapshot();
+  CHECK(s.high_level == HighLevelState::stopped);  // plan_current_goal: a landing ends IDLE
+  CHECK_FALSE(s.vehicle.motors_on);
+  CHECK(result(takeoff) == 0);  // stopped again
 }
 
 TEST_CASE("supervisor: emergency stop latches until a reboot") {
@@ -454,13 +531,14 @@ TEST_CASE("supervisor: state queries and arming on a brushless build") {
                              Port::supervisor, kSupervisorInfoChannel);
     return decode_supervisor_info_reply(r).value().value;
   };
-  // can_be_armed (bit 0), hl_traj_finished (9), hl_control_disabled (10).
-  CHECK(bits() == 0x0601);
+  // can_be_armed (bit 0), hl_traj_finished (9); not hl_control_disabled (10): the planner
+  // boots stopped (planner.c plan_init: TRAJECTORY_STATE_IDLE), not disabled.
+  CHECK(bits() == 0x0201);
   CHECK(w.cf.snapshot().flight_state == SimFlightState::not_armed);
   const auto arm = w.request(encode_arm(true, 12), Port::supervisor, kSupervisorCommandChannel);
   CHECK(decode_arm_reply(arm).value() == ArmReply{true, true});
   // + is_armed (1), can_fly (3).
-  CHECK(bits() == 0x060B);
+  CHECK(bits() == 0x020B);
   w.take_off();
   CHECK(w.cf.snapshot().vehicle.motors_on);
 }
@@ -543,7 +621,9 @@ TEST_CASE("log: a block of state estimate, battery and supervisor state arrives 
   const auto v = unpack_log_values(data.back().values.span(), types).value();
   CHECK(std::abs(v[0]) < 0.02);                        // on the floor, estimate noise
   CHECK(v[1] == doctest::Approx(4.15).epsilon(1e-6));  // full battery, motors off
-  CHECK(v[2] == 0x060F);  // can be armed, armed, auto-armed, can fly, hl finished/disabled
+  // can be armed, armed, auto-armed, can fly, hl finished; not hl disabled: the planner
+  // boots stopped (planner.c plan_init).
+  CHECK(v[2] == 0x020F);
 
   w.cf.set_battery_sag(0.5);
   w.fly_for(200ms);
