@@ -35,24 +35,20 @@ std::string_view to_string(DecodedSetpoint::Outcome o) {
   return "?";
 }
 
-std::string_view to_string(WatchdogVerdict v) {
-  switch (v) {
-    case WatchdogVerdict::fresh:
-      return "fresh";
-    case WatchdogVerdict::level_out:
+std::string_view to_string(SetpointOverride o) {
+  switch (o) {
+    case SetpointOverride::none:
+      return "none";
+    case SetpointOverride::level_out:
       return "level_out";
-    case WatchdogVerdict::shutdown:
-      return "shutdown";
+    case SetpointOverride::null_setpoint:
+      return "null_setpoint";
   }
   return "?";
 }
 
 namespace {
 
-// supervisor.c, updateAndPopulateConditions: the setpoint age that raises the commander
-// watchdog's warning (-> WarningLevelOut) and timeout (-> ExceptFreeFall -> Locked).
-constexpr Nanos kWatchdogLevelOut = 500ms;   // COMMANDER_WDT_TIMEOUT_STABILIZE
-constexpr Nanos kWatchdogShutdown = 2000ms;  // COMMANDER_WDT_TIMEOUT_SHUTDOWN
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
 Eigen::Vector3d vec(const crtp::Vec3f& v) {
@@ -148,20 +144,6 @@ bool Commander::set_high_level_setpoint(const SimSetpoint& sp, Nanos t) {
   return true;
 }
 
-WatchdogVerdict Commander::watch(Nanos t, bool motors_on, double height_now) {
-  // The Flying / WarningLevelOut transitions of supervisor_state_machine.c: older than
-  // 2 s, ExceptFreeFall then Locked; older than 0.5 s, WarningLevelOut; fresh, Flying.
-  const Nanos age = t - setpoint_time_;
-  if (motors_on && age > kWatchdogShutdown) return WatchdogVerdict::shutdown;
-  if (motors_on && age > kWatchdogLevelOut) {
-    if (!level_out_) level_height_ = level_out_height(height_now);
-    level_out_ = true;
-    return WatchdogVerdict::level_out;
-  }
-  if (age <= kWatchdogLevelOut) level_out_ = false;
-  return WatchdogVerdict::fresh;
-}
-
 // The height the level-out holds. supervisorOverrideSetpoint "keeps Z as it is": the last
 // setpoint's z mode and z value stay. Position, full-state (including the high-level
 // planner's) and hover setpoints are absolute in z (crtp_commander_generic.c: modeAbs), so
@@ -180,19 +162,20 @@ double Commander::level_out_height(double height_now) const {
   }
 }
 
-SimSetpoint Commander::controller_setpoint(bool may_fly) const {
-  if (!may_fly) return SimSetpoint{SimSetpoint::Kind::stop};
-  if (level_out_) {
-    // supervisor.c, supervisorOverrideSetpoint in WarningLevelOut: x and y disabled, roll
-    // and pitch 0, yaw rate 0, z as the last setpoint had it. The controller's level
-    // setpoint: levelled, height held, coasting horizontally on drag alone.
-    SimSetpoint level;
-    level.kind = SimSetpoint::Kind::level;
-    level.position = setpoint_.position;  // x and y unused, as in the firmware
-    level.position.z() = level_height_;
-    return level;
-  }
-  return setpoint_;
+SimSetpoint Commander::controller_setpoint(SetpointOverride o, double height_now) {
+  if (o != SetpointOverride::level_out) level_out_ = false;
+  if (o == SetpointOverride::null_setpoint) return SimSetpoint{SimSetpoint::Kind::stop};
+  if (o == SetpointOverride::none) return setpoint_;
+  if (!level_out_) level_height_ = level_out_height(height_now);
+  level_out_ = true;
+  // supervisor.c, supervisorOverrideSetpoint in WarningLevelOut: x and y disabled, roll
+  // and pitch 0, yaw rate 0, z as the last setpoint had it. The controller's level
+  // setpoint: levelled, height held, coasting horizontally on drag alone.
+  SimSetpoint level;
+  level.kind = SimSetpoint::Kind::level;
+  level.position = setpoint_.position;  // x and y unused, as in the firmware
+  level.position.z() = level_height_;
+  return level;
 }
 
 }  // namespace flockd::sim

@@ -3,10 +3,9 @@
 // and how it ages. Models src/modules/src/commander.c (commanderSetSetpoint,
 // commanderRelaxPriority, commanderGetSetpoint), the generic setpoint decoders of
 // src/modules/src/crtp_commander_generic.c (crtpCommanderGenericDecodeSetpoint) and the
-// meta command of src/modules/src/crtp_commander.c (notifySetpointsStopDecoder), with the
-// commander watchdog that src/modules/src/supervisor.c applies to the setpoint age
-// (updateAndPopulateConditions: COMMANDER_WDT_TIMEOUT_STABILIZE 0.5 s, level out;
-// COMMANDER_WDT_TIMEOUT_SHUTDOWN 2 s, lock) and supervisorOverrideSetpoint's level-out.
+// meta command of src/modules/src/crtp_commander.c (notifySetpointsStopDecoder), and what
+// src/modules/src/supervisor.c's supervisorOverrideSetpoint makes of the setpoint (the
+// level-out; the watchdog that decides it is in sim/supervisor).
 //
 // Simplified: no setpoint queue between tasks; attitude-level setpoints (rpyt, attitude
 // rates, cppm) are not modelled; a hover setpoint becomes a velocity setpoint whose z is
@@ -43,9 +42,14 @@ std::string_view to_string(DecodedSetpoint::Outcome o);
 // `vehicle`: the true state, for the hover setpoint's body frame and height error.
 DecodedSetpoint decode_generic_setpoint(const crtp::CrtpPacket& p, const SimVehicleState& vehicle);
 
-// What the commander watchdog decided at a firmware tick.
-enum class WatchdogVerdict { fresh, level_out, shutdown };
-std::string_view to_string(WatchdogVerdict v);
+// What supervisorOverrideSetpoint (supervisor.c) does to the commander's setpoint, by
+// supervisor state (sim/supervisor: setpoint_override).
+enum class SetpointOverride {
+  none,           // ready to fly, flying, landed
+  level_out,      // warning, level out: x/y disabled, roll and pitch 0, yaw rate 0, z kept
+  null_setpoint,  // every other state: motors off
+};
+std::string_view to_string(SetpointOverride o);
 
 class Commander {
  public:
@@ -63,18 +67,12 @@ class Commander {
   // taken. The caller tells the planner the current state.
   void relax_priority() { priority_ = CommanderPriority::high_level; }
 
-  // The supervisor's commander watchdog while flying, at a firmware tick. level_out: the
-  // height to hold is taken from the last setpoint (or from `height_now` when it had
-  // none). The priority is left alone: commanderGetSetpoint in this firmware only reads
-  // the setpoint (older firmware dropped to disable here), so the last CRTP setpoint
-  // still shuts the high-level planner out.
-  WatchdogVerdict watch(Nanos t, bool motors_on, double height_now);
-  // Locked: no level-out any more.
-  void end_level_out() { level_out_ = false; }
-
-  // What the controller is handed: the stop setpoint when it may not fly, the level-out's
-  // setpoint, or the current one.
-  SimSetpoint controller_setpoint(bool may_fly) const;
+  // What the controller is handed once supervisorOverrideSetpoint has had its say:
+  // the null setpoint, the level-out of the current setpoint, or the current setpoint.
+  // The level-out's height is taken when it begins, from the last setpoint (or from
+  // `height_now` when that had none). The priority is left alone: commanderGetSetpoint
+  // only reads the setpoint, so the last CRTP setpoint still shuts the planner out.
+  SimSetpoint controller_setpoint(SetpointOverride o, double height_now);
 
   CommanderPriority priority() const { return priority_; }
   const SimSetpoint& setpoint() const { return setpoint_; }

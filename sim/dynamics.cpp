@@ -147,6 +147,18 @@ void SimulatedDynamics::kill() {
   clear_controller();
 }
 
+void SimulatedDynamics::knock_over(double roll) {
+  if (!std::isfinite(roll)) return;
+  state_.knocked_over = roll != 0.0;
+  state_.position.z() = 0.0;
+  state_.velocity.setZero();
+  state_.acceleration.setZero();
+  state_.yaw_rate = 0.0;
+  state_.on_ground = true;
+  state_.tilt = Eigen::Vector2d(roll, 0.0);
+  state_.attitude = attitude_of(state_.yaw, state_.tilt);
+}
+
 double SimulatedDynamics::time() const {
   return static_cast<double>(ticks_) * static_cast<double>(step_ns_) * 1e-9;
 }
@@ -332,6 +344,7 @@ void SimulatedDynamics::integrate() {
   const double blend =
       p.attitude_time_constant > 0.0 ? 1.0 - std::exp(-dt / p.attitude_time_constant) : 1.0;
   st.thrust = st.motors_on ? thrust_command_ : 0.0;
+  if (st.knocked_over) return;  // pinned to the floor at its tilt (knock_over)
 
   if (st.on_ground) {
     // Resting on the floor: only a net upward force lifts it off.

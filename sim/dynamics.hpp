@@ -118,13 +118,15 @@ struct SimVehicleState {
   double yaw = 0.0;                                        // rad, in (-pi, pi]
   double yaw_rate = 0.0;                                   // rad/s
   // Roll and pitch (rad), ZYX Euler angles after yaw: positive pitch tilts the thrust
-  // towards the yaw frame's +x, positive roll towards its -y. Each within max_tilt.
+  // towards the yaw frame's +x, positive roll towards its -y. Each within max_tilt, unless
+  // knocked over.
   Eigen::Vector2d tilt = Eigen::Vector2d::Zero();
   Eigen::Quaterniond attitude = Eigen::Quaterniond::Identity();  // the same, as a rotation
   double thrust = 0.0;  // N, along the body z axis; 0 with the motors off
   bool motors_on = false;
   bool on_ground = true;
-  bool killed = false;  // kill() latched until reset()
+  bool killed = false;        // kill() latched until reset()
+  bool knocked_over = false;  // lying on the floor at its tilt, see knock_over()
 };
 
 class SimulatedDynamics {
@@ -154,6 +156,12 @@ class SimulatedDynamics {
   // Motors off now (emergency stop, crash): falls under gravity to z = 0 and stays there,
   // whatever is commanded, until reset().
   void kill();
+
+  // A collision leaves it lying on the floor, rolled by `roll` (pi/2 on its side, pi upside
+  // down), where it stays whatever the motors do: the propellers push it against the floor.
+  // The controller runs on (the supervisor's tumble check is what stops the motors). A roll
+  // of 0 sets it back upright, at rest.
+  void knock_over(double roll);
 
  private:
   void tick();

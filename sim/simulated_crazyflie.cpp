@@ -114,6 +114,8 @@ struct SimulatedCrazyflie::Impl {
       start_reboot(t);
     } else if (const auto* b = std::get_if<CrazyflieBatterySag>(&f)) {
       battery.set_injected_sag(b->volts);
+    } else if (const auto* k = std::get_if<CrazyflieKnockedOver>(&f)) {
+      dynamics.knock_over(k->roll);
     }
   }
 
@@ -139,14 +141,15 @@ struct SimulatedCrazyflie::Impl {
     commander.reset(t);
     high_level.reset();
     next_high_level_run = t;
-    supervisor.reset();
+    supervisor.reset(t);
     params.reset();
     log.reset();
     estimator.reset();
   }
 
-  // One firmware tick: the supervisor's watchdogs, the high-level planner, the commander's
-  // choice for the controller, then the log blocks.
+  // One firmware tick, in stabilizer.c's order: crtpCommanderBlock, the high-level
+  // planner's setpoint into the commander, supervisorUpdate (25 Hz) on the commander's
+  // setpoint, supervisorOverrideSetpoint, the controller; then the log blocks.
   void tick(Nanos t) {
     apply_due_faults(t);
     if (rebooting) {
@@ -157,43 +160,28 @@ struct SimulatedCrazyflie::Impl {
     const auto& s = dynamics.state();
     if (s.motors_on) battery.add_motor_time(to_seconds(config.firmware_tick));
 
-    if (supervisor.watchdog_expired(t)) emergency_stop();
-
-    // stabilizer.c: crtpCommanderBlock(!supervisorAreMotorsAllowedToRun()), then the planner's
-    // setpoint into the commander at the high-level priority.
-    high_level.block(!supervisor.can_fly(halted));
-    if (!supervisor.locked()) {
-      // crtpCommanderHighLevelGetSetpoint runs at RATE_HL_COMMANDER, 100 Hz.
-      if (t >= next_high_level_run) {
-        high_level.run(t, commander, dynamics.estimate(), s.yaw);
-        next_high_level_run = t + kHighLevelPeriod;
-      }
-      if (commander.watch(t, s.motors_on, s.position.z()) == WatchdogVerdict::shutdown) lock();
+    high_level.block(!supervisor.motors_allowed());
+    // crtpCommanderHighLevelGetSetpoint runs at RATE_HL_COMMANDER, 100 Hz.
+    if (t >= next_high_level_run) {
+      high_level.run(t, commander, dynamics.estimate(), s.yaw);
+      next_high_level_run = t + kHighLevelPeriod;
     }
-    if (!supervisor.locked()) {
-      dynamics.command(commander.controller_setpoint(supervisor.can_fly(halted) &&
-                                                     params.value(ParamId::stop) == 0.0));
-    }
+    supervisor.update(t, supervisor_inputs(t));
+    dynamics.command(commander.controller_setpoint(supervisor.setpoint_override(), s.position.z()));
     counters.log_packets += log.run(
         t, boot_time, [this](LogVar v) { return log_value(v); }, tx);
   }
 
-  // The supervisor locks: motors off until reboot.
-  void lock() {
-    supervisor.lock();
-    commander.end_level_out();
-    high_level.block(true);
-    dynamics.kill();
-  }
-
-  void emergency_stop() {
-    supervisor.emergency_stop();
-    lock();
-  }
-
-  SupervisorInputs supervisor_inputs() const {
-    return {halted, dynamics.state().motors_on, high_level.state(), high_level.finished(now),
-            commander.priority()};
+  SupervisorInputs supervisor_inputs(Nanos t) const {
+    const auto& s = dynamics.state();
+    SupervisorInputs in;
+    in.acc_g = accelerometer_g(s);
+    in.thrust_over_idle = s.motors_on && s.thrust > 0.0;
+    in.setpoint_age = commander.setpoint_age(t);
+    in.stop_param = params.value(ParamId::stop) != 0.0;  // supervisor.c paramEmergencyStop
+    in.high_level = high_level.state();
+    in.high_level_finished = high_level.finished(t);
+    return in;
   }
 
   // ---- Radio ----
@@ -268,7 +256,7 @@ struct SimulatedCrazyflie::Impl {
       case Port::supervisor:
         if (p.channel() == kSupervisorCommandChannel) return on_supervisor_request(p, t);
         if (p.channel() == kSupervisorInfoChannel) {
-          return supervisor.on_info(p, supervisor_inputs(), tx);
+          return supervisor.on_info(p, tx);
         }
         break;
       case Port::localization:
@@ -331,10 +319,7 @@ struct SimulatedCrazyflie::Impl {
   }
 
   Handling on_supervisor_request(const CrtpPacket& p, Nanos t) {
-    SupervisorAction action = SupervisorAction::none;
-    const Handling h = supervisor.on_request(p, t, halted, action, tx);
-    if (action == SupervisorAction::emergency_stop) emergency_stop();
-    return h;
+    return supervisor.on_request(p, t, tx);
   }
 
   // ---- Observation ----
@@ -362,7 +347,7 @@ struct SimulatedCrazyflie::Impl {
       case LogVar::pm_state:
         return static_cast<double>(battery.state(s.motors_on));
       case LogVar::supervisor_info:
-        return supervisor.info_bits(supervisor_inputs());
+        return supervisor.info_bits();
       case LogVar::rssi:
         return -config.rssi_dbm;
       case LogVar::is_connected:
@@ -402,11 +387,13 @@ struct SimulatedCrazyflie::Impl {
     s.vehicle = dynamics.state();
     s.estimate = estimator.estimate(dynamics).position;
     s.setpoint = dynamics.setpoint();
-    s.flight_state = supervisor.flight_state(motors_on, commander.level_out());
+    s.supervisor_state = supervisor.state();
     s.priority = commander.priority();
     s.high_level = high_level.state();
     s.setpoint_age = commander.setpoint_age(now);
     s.armed = supervisor.armed();
+    s.crashed = supervisor.crashed();
+    s.tumbled = supervisor.conditions().is_tumbled;
     s.emergency_stopped = supervisor.emergency_stopped();
     s.emergency_watchdog_running = supervisor.watchdog_running();
     s.halted = halted;

@@ -8,18 +8,18 @@
 //     packet received;
 //   - crtp_services: param and log TOC (v2), log blocks, platform version, link echo and
 //     source;
-//   - commander: generic setpoints, priorities, the 0.5 s level-out / 2 s motors-off
-//     watchdog, notify-setpoints-stop;
-//   - high_level_commander: takeoff, land, go_to, stop;
-//   - supervisor: arming, the latching emergency stop and its keep-alive watchdog, the
-//     flight state;
+//   - commander: generic setpoints, priorities, notify-setpoints-stop, the level-out
+//     setpoint;
+//   - high_level_commander: takeoff, land, go_to, stop, the planner's states;
+//   - supervisor: the firmware's state machine (arming, the 0.5 s level-out / 2 s lock
+//     watchdog, is-flying, tumble and crash, timeouts, emergency stop);
 //   - estimator: the state estimate (truth plus noise) and external positions;
 //   - power: the battery;
 //   - dynamics: the flight and its controller, stepped on the simulated time passed in
 //     advance_to().
 // Here: the firmware tick that runs them in order, the packet routing by port, and the
 // faults: dead (no radio at all), packet loss per direction, extra latency, reboot, battery
-// sag, now or at given times.
+// sag, knocked over, now or at given times.
 //
 // Thread-safe: every public member locks the Crazyflie's own mutex. Time only moves when
 // advance_to() (or a reception, which advances first) is called with a later time.
@@ -62,8 +62,14 @@ struct CrazyflieReboot {};  // motors off, silent for reboot_duration, then a fr
 struct CrazyflieBatterySag {
   double volts = 0.0;  // subtracted from pm.vbat
 };
+// A collision: the drone lies on the floor rolled by `roll` rad (pi/2 on its side, pi upside
+// down) until another knock-over with roll 0 sets it upright; the motors run on until the
+// supervisor's tumble check stops them.
+struct CrazyflieKnockedOver {
+  double roll = 1.5707963267948966;
+};
 using CrazyflieFault = std::variant<CrazyflieDead, CrazyfliePacketLoss, CrazyflieExtraLatency,
-                                    CrazyflieReboot, CrazyflieBatterySag>;
+                                    CrazyflieReboot, CrazyflieBatterySag, CrazyflieKnockedOver>;
 
 struct ScheduledCrazyflieFault {
   Nanos at{0};  // simulated time
@@ -131,11 +137,13 @@ struct SimCrazyflieSnapshot {
   SimVehicleState vehicle;
   Eigen::Vector3d estimate = Eigen::Vector3d::Zero();  // stateEstimate.x/y/z
   SimSetpoint setpoint;                                // what the controller flies now
-  SimFlightState flight_state = SimFlightState::ready;
+  SupervisorState supervisor_state = SupervisorState::not_initialized;
   CommanderPriority priority = CommanderPriority::disable;
   HighLevelState high_level = HighLevelState::stopped;
   Nanos setpoint_age{0};
   bool armed = false;
+  bool crashed = false;  // supervisor.info isCrashed: a crash recovery request is needed
+  bool tumbled = false;  // the supervisor's tumble check, at its last update
   bool emergency_stopped = false;
   bool emergency_watchdog_running = false;
   bool halted = false;  // firmware assertion (a setpoint of a wrong length): reboot needed
@@ -201,6 +209,7 @@ class SimulatedCrazyflie {
   void set_extra_latency(Nanos latency) { apply_fault(CrazyflieExtraLatency{latency}); }
   void reboot() { apply_fault(CrazyflieReboot{}); }
   void set_battery_sag(double volts) { apply_fault(CrazyflieBatterySag{volts}); }
+  void knock_over(double roll) { apply_fault(CrazyflieKnockedOver{roll}); }
   // ... or when simulated time reaches `at`.
   void schedule_fault(Nanos at, CrazyflieFault fault);
 

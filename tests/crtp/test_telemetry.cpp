@@ -260,7 +260,7 @@ TEST_SUITE("telemetry") {
     const auto sample = tel.latest();
     REQUIRE(sample.has_value());
     const auto snap = cf.snapshot();
-    CHECK(snap.flight_state == SimFlightState::flying);
+    CHECK(snap.supervisor_state == SupervisorState::flying);
     CHECK(std::abs(snap.vehicle.position.z() - 0.6) < 0.05);
     // Up to a period and the radio old, while hovering.
     CHECK((sample->position - snap.vehicle.position).norm() < 0.03);

@@ -34,8 +34,15 @@ struct World {
   RadioMedium air{clock};
   SimulatedCrazyflie& cf;
   AirLink link;
+  // Starts 100 ms after boot: the supervisor (25 Hz, supervisor.c supervisorUpdate) has
+  // gone not initialized -> pre-flight checks not passed (0 ms) -> passed, auto-armed on
+  // brushed builds (40 ms) -> ready to fly (80 ms). Before that it lets no motor run and
+  // the planner answers EBUSY (crtpCommanderBlock).
   explicit World(SimulatedCrazyflieConfig c = cf_config("cf1", kCf1))
-      : cf(air.add(std::move(c))), link(air, clock, kCf1) {}
+      : cf(air.add(std::move(c))), link(air, clock, kCf1) {
+    at(kBooted);
+  }
+  static constexpr Nanos kBooted = 100ms;
 
   SimCrazyflieSnapshot at(Nanos t) {
     clock.advance_to(t);
@@ -155,36 +162,47 @@ TEST_CASE("ESB retransmissions after lost acks are answered, not processed again
 }
 
 // supervisor.c (updateAndPopulateConditions: COMMANDER_WDT_TIMEOUT_STABILIZE 500 ms and
-// _SHUTDOWN 2000 ms; supervisorOverrideSetpoint: WarningLevelOut keeps z), the transitions
-// Flying -> WarningLevelOut -> ExceptFreeFall -> Locked of supervisor_state_machine.c, and
-// commander.c (commanderGetSetpoint does not touch the priority).
+// _SHUTDOWN 2000 ms, "older than"; supervisorUpdate at RATE_SUPERVISOR 25 Hz;
+// supervisorOverrideSetpoint: WarningLevelOut keeps z, ExceptFreeFall and Locked get the
+// null setpoint), the transitions Flying -> WarningLevelOut -> ExceptFreeFall -> Locked of
+// supervisor_state_machine.c, and commander.c (commanderGetSetpoint does not touch the
+// priority). The world starts at 100 ms and streams every 10 ms for 2 s, so the last
+// setpoint is at 2.09 s; the supervisor updates at multiples of 40 ms from boot: the first
+// with an age above 0.5 s is at 2.60 s (last + 510 ms), above 2 s at 4.12 s (last + 2030
+// ms: ExceptFreeFall, motors off), and Locked follows at the next update (last + 2070 ms).
 TEST_CASE("commander watchdog: level-out after 0.5 s, motors off and locked after 2 s") {
   World w;
   const auto sp = position(0.0f, 0.0f, 0.5f);
   w.stream(sp, 2s);
   const Nanos last = w.clock.now() - 10ms;  // the last setpoint
   auto s = w.at(last + 490ms);
-  CHECK(s.flight_state == SimFlightState::flying);
+  CHECK(s.supervisor_state == SupervisorState::flying);
   CHECK(s.priority == CommanderPriority::crtp);
   CHECK(std::abs(s.vehicle.position.z() - 0.5) < 0.05);
   s = w.at(last + 510ms);
-  CHECK(s.flight_state == SimFlightState::warning_level_out);
+  CHECK(s.supervisor_state == SupervisorState::warning_level_out);
   CHECK(s.priority == CommanderPriority::crtp);  // unchanged by the watchdog
   CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
   CHECK(s.setpoint.position.z() == 0.5);  // the last setpoint's z (a float, 0.5 exactly)
   CHECK(s.vehicle.motors_on);
   s = w.at(last + 1990ms);
-  CHECK(s.flight_state == SimFlightState::warning_level_out);
+  CHECK(s.supervisor_state == SupervisorState::warning_level_out);
   CHECK(s.priority == CommanderPriority::crtp);
   CHECK(s.vehicle.motors_on);
   CHECK(std::abs(s.vehicle.position.z() - 0.5) < 0.03);
-  s = w.at(last + 2010ms);
-  CHECK(s.flight_state == SimFlightState::locked);
+  s = w.at(last + 2020ms);  // older than 2 s, but the supervisor has not looked yet
+  CHECK(s.supervisor_state == SupervisorState::warning_level_out);
+  CHECK(s.vehicle.motors_on);
+  s = w.at(last + 2030ms);
+  CHECK(s.supervisor_state == SupervisorState::exception_free_fall);
+  CHECK_FALSE(s.vehicle.motors_on);
+  s = w.at(last + 2070ms);
+  CHECK(s.supervisor_state == SupervisorState::locked);
   CHECK_FALSE(s.vehicle.motors_on);
   // Locked until reboot: new setpoints do not spin the motors.
   w.stream(sp, 1s);
   s = w.cf.snapshot();
-  CHECK(s.flight_state == SimFlightState::locked);
+  CHECK(s.supervisor_state == SupervisorState::locked);
   CHECK_FALSE(s.vehicle.motors_on);
   CHECK(s.vehicle.position.z() == 0.0);
 }
@@ -194,10 +212,10 @@ TEST_CASE("commander watchdog: a fresh setpoint during level-out resumes flight"
   const auto sp = position(0.0f, 0.0f, 0.5f);
   w.stream(sp, 1s);
   const Nanos last = w.clock.now() - 10ms;
-  CHECK(w.at(last + 1500ms).flight_state == SimFlightState::warning_level_out);
+  CHECK(w.at(last + 1500ms).supervisor_state == SupervisorState::warning_level_out);
   w.stream(sp, 100ms);
   const auto s = w.cf.snapshot();
-  CHECK(s.flight_state == SimFlightState::flying);
+  CHECK(s.supervisor_state == SupervisorState::flying);
   CHECK(s.priority == CommanderPriority::crtp);
   CHECK(s.setpoint.kind == SimSetpoint::Kind::position);
 }
@@ -210,14 +228,16 @@ TEST_CASE("commander watchdog: a fresh setpoint during level-out resumes flight"
 //     setpoint kept, so position_controller_pid.c's z loops hold its height; the commander
 //     priority stays CRTP (commander.c, commanderGetSetpoint only reads the setpoint).
 //   after 2 s: WDT timeout -> ExceptFreeFall -> Locked (supervisor_state_machine.c), the
-//     null setpoint: motors off, it falls.
+//     null setpoint: motors off, it falls. The supervisor looks at 25 Hz (multiples of 40
+//     ms from boot; the last setpoint is at 11.09 s): level-out from last + 510 ms,
+//     motors off at last + 2030 ms.
 // The coast, by hand (as in test_dynamics.cpp): from v0 and the tilt theta0 at the
 // start of the window, the tilt decaying as exp(-6 t) and drag d = 0.1 /s,
 //   dx = v0 (1 - e^(-d T)) / d + A ((1 - e^(-6 T)) / 6 - (1 - e^(-d T)) / d),
 //   A = g tan(theta0) / (d - 6).
 // The window starts at 0.52 s, when the level setpoint has surely reached the controller
-// (first watchdog tick after 0.5 s at 0.502 s, next 10 ms controller tick), and ends at
-// 2.0 s, before the lock at 2.002 s: T = 1.48 s.
+// (the supervisor's update at 0.51 s, then the next 10 ms controller tick), and ends at
+// 2.0 s, before the motors stop at 2.03 s: T = 1.48 s.
 TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height, then falls") {
   World w;
   w.stream(position(0.0f, 0.0f, 1.0f), 6s);
@@ -236,9 +256,9 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   REQUIRE(s.vehicle.velocity.x() == doctest::Approx(1.0).epsilon(0.02));
 
   s = w.at(last + 490ms);
-  CHECK(s.flight_state == SimFlightState::flying);
+  CHECK(s.supervisor_state == SupervisorState::flying);
   s = w.at(last + 520ms);
-  REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+  REQUIRE(s.supervisor_state == SupervisorState::warning_level_out);
   CHECK(s.priority == CommanderPriority::crtp);
   CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
   CHECK(s.setpoint.position.z() == 1.0);
@@ -250,7 +270,7 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   double max_z_error = 0.0;
   for (Nanos t = last + 530ms; t <= last + 2000ms; t += 10ms) {
     s = w.at(t);
-    REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+    REQUIRE(s.supervisor_state == SupervisorState::warning_level_out);
     REQUIRE(s.priority == CommanderPriority::crtp);
     REQUIRE(s.vehicle.motors_on);
     max_z_error = std::max(max_z_error, std::abs(s.vehicle.position.z() - 1.0));
@@ -276,11 +296,14 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   CHECK(max_z_error < 0.03);            // the last setpoint's z, within cm
   CHECK(s.vehicle.velocity.x() > 0.1);  // still moving when the motors stop
 
-  // Motors off at 2.002 s: locked, and it falls from 1 m, sqrt(2 / g) = 0.45 s.
-  s = w.at(last + 2010ms);
-  CHECK(s.flight_state == SimFlightState::locked);
+  // Motors off at 2.03 s (ExceptFreeFall), locked at the next update, and it falls from
+  // 1 m, sqrt(2 / g) = 0.45 s.
+  s = w.at(last + 2030ms);
+  CHECK(s.supervisor_state == SupervisorState::exception_free_fall);
   CHECK_FALSE(s.vehicle.motors_on);
-  s = w.at(last + 2300ms);
+  s = w.at(last + 2070ms);
+  CHECK(s.supervisor_state == SupervisorState::locked);
+  s = w.at(last + 2330ms);
   CHECK_FALSE(s.vehicle.on_ground);  // 0.3 s of free fall: 0.5 g 0.3^2 = 0.44 m down
   CHECK(s.vehicle.position.z() < 0.65);
   s = w.at(last + 2600ms);
@@ -301,7 +324,7 @@ TEST_CASE("commander watchdog: the height held after hover and velocity setpoint
     w.stream(encode_hover_setpoint(h, 12).value(), 3s);
     const Nanos last = w.clock.now() - 10ms;
     auto s = w.at(last + 520ms);
-    REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+    REQUIRE(s.supervisor_state == SupervisorState::warning_level_out);
     CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
     CHECK(s.setpoint.position.z() == 0.75);  // a float on the wire, 0.75 exactly
     s = w.at(last + 1990ms);
@@ -311,7 +334,7 @@ TEST_CASE("commander watchdog: the height held after hover and velocity setpoint
     w.stream(encode_velocity_world_setpoint({{0.0f, 0.0f, 0.0f}, 0.0f}, 12).value(), 1s);
     const Nanos last = w.clock.now() - 10ms;
     auto s = w.at(last + 520ms);
-    REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+    REQUIRE(s.supervisor_state == SupervisorState::warning_level_out);
     CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
     CHECK(std::abs(s.setpoint.position.z() - 0.6) < 0.03);
     const double held = s.setpoint.position.z();
@@ -331,7 +354,7 @@ TEST_CASE("high-level commander: takeoff, go_to and land, with 4-byte replies") 
   auto s = w.cf.snapshot();
   CHECK(s.high_level == HighLevelState::flying);
   CHECK(s.priority == CommanderPriority::high_level);
-  CHECK(s.flight_state == SimFlightState::flying);
+  CHECK(s.supervisor_state == SupervisorState::flying);
   CHECK(std::abs(s.vehicle.position.z() - 1.0) < 0.05);
 
   HlGoTo go;
@@ -352,8 +375,12 @@ TEST_CASE("high-level commander: takeoff, go_to and land, with 4-byte replies") 
   s = w.cf.snapshot();
   CHECK(s.high_level == HighLevelState::stopped);
   CHECK_FALSE(s.vehicle.motors_on);
-  CHECK(s.flight_state == SimFlightState::ready);  // landed, not locked
+  // Not locked; still "flying" to the supervisor until the motors have been off for 2 s
+  // (supervisor.c, IS_FLYING_HYSTERESIS_THRESHOLD), then landed.
+  CHECK(s.supervisor_state == SupervisorState::flying);
   CHECK(s.vehicle.position.z() < 0.05);
+  w.fly_for(1500ms);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::landed);
 }
 
 TEST_CASE("high-level commander: commands for another group are answered but not flown") {
@@ -379,7 +406,9 @@ TEST_CASE("commander priorities: streaming overrides the planner until notify-se
     w.request(encode_hl_land({kAllGroups, 0.0f, 0.0f, true, 2.0f}).value(), Port::setpoint_hl, 0);
     w.fly_for(3s);
     s = w.cf.snapshot();
-    CHECK(s.flight_state == SimFlightState::ready);
+    // Landed and not locked; the supervisor's is-flying holds 2 s after the motors stop.
+    CHECK(s.supervisor_state == SupervisorState::flying);
+    CHECK_FALSE(s.vehicle.motors_on);
     CHECK(s.vehicle.position.z() < 0.05);
     CHECK(std::abs(s.vehicle.position.x() - 1.0) < 0.1);  // landed where it was
   }
@@ -394,7 +423,7 @@ TEST_CASE("commander priorities: streaming overrides the planner until notify-se
     CHECK(s.high_level == HighLevelState::stopped);
     CHECK(s.setpoint.kind == SimSetpoint::Kind::stop);
     CHECK_FALSE(s.vehicle.motors_on);
-    CHECK(s.flight_state != SimFlightState::locked);
+    CHECK(s.supervisor_state != SupervisorState::locked);
   }
 }
 
@@ -430,8 +459,8 @@ TEST_CASE("notify-setpoints-stop: the stopped planner's null setpoint cuts the m
   const Nanos stop = w.clock.now();
   for (Nanos t = stop + 10ms; t <= stop + 3s; t += 10ms) {
     s = w.at(t);
-    REQUIRE(s.flight_state != SimFlightState::warning_level_out);
-    REQUIRE(s.flight_state != SimFlightState::locked);
+    REQUIRE(s.supervisor_state != SupervisorState::warning_level_out);
+    REQUIRE(s.supervisor_state != SupervisorState::locked);
     REQUIRE(s.setpoint_age <= 10ms);
   }
   CHECK(s.vehicle.on_ground);
@@ -481,17 +510,21 @@ TEST_CASE("supervisor: emergency stop latches until a reboot") {
   SUBCASE("localization port (protocol 11)") {
     w.link.send(encode_emergency_stop(11));
   }
-  w.fly_for(20ms);
+  // The request only raises a flag (crtp_supervisor.c); the supervisor's next update (25 Hz)
+  // goes Flying -> ExceptFreeFall (motors off) and the one after to Locked.
+  w.fly_for(80ms);
   auto s = w.cf.snapshot();
   CHECK(s.emergency_stopped);
-  CHECK(s.flight_state == SimFlightState::locked);
+  CHECK(s.supervisor_state == SupervisorState::locked);
   CHECK_FALSE(s.vehicle.motors_on);
   w.stream(position(0.0f, 0.0f, 1.0f), 1s);
   CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
   CHECK(w.cf.snapshot().vehicle.position.z() == 0.0);
-  // Arming is refused, high-level commands are busy.
+  // Arming is refused (supervisorRequestArming: not in pre-flight checks passed) and the
+  // drone reports disarmed (postTransitionActions disarms outside the flying states);
+  // high-level commands are busy.
   const auto arm = w.request(encode_arm(true, 12), Port::supervisor, kSupervisorCommandChannel);
-  CHECK(wire_of(arm) == bytes({0x91, 0x81, 0x00, 0x01}));
+  CHECK(wire_of(arm) == bytes({0x91, 0x81, 0x00, 0x00}));
   const auto hl = w.request(encode_hl_takeoff({kAllGroups, 1.0f, 0.0f, false, 2.0f}).value(),
                             Port::setpoint_hl, 0);
   CHECK(decode_hl_reply(hl).value().result == kEbusy);
@@ -505,7 +538,8 @@ TEST_CASE("supervisor: emergency stop latches until a reboot") {
   s = w.cf.snapshot();
   CHECK(s.boots == 2);
   CHECK_FALSE(s.emergency_stopped);
-  CHECK(s.flight_state == SimFlightState::ready);
+  s = w.at(w.clock.now() + 100ms);  // three supervisor updates after boot
+  CHECK(s.supervisor_state == SupervisorState::ready_to_fly);
 }
 
 TEST_CASE("supervisor: the emergency-stop watchdog stops a drone that is not kept alive") {
@@ -519,7 +553,7 @@ TEST_CASE("supervisor: the emergency-stop watchdog stops a drone that is not kep
   CHECK(w.cf.snapshot().emergency_watchdog_running);
   w.fly_for(200ms);
   CHECK(w.cf.snapshot().emergency_stopped);
-  CHECK(w.cf.snapshot().flight_state == SimFlightState::locked);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::locked);
 }
 
 TEST_CASE("supervisor: state queries and arming on a brushless build") {
@@ -534,11 +568,14 @@ TEST_CASE("supervisor: state queries and arming on a brushless build") {
   // can_be_armed (bit 0), hl_traj_finished (9); not hl_control_disabled (10): the planner
   // boots stopped (planner.c plan_init: TRAJECTORY_STATE_IDLE), not disabled.
   CHECK(bits() == 0x0201);
-  CHECK(w.cf.snapshot().flight_state == SimFlightState::not_armed);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_passed);
   const auto arm = w.request(encode_arm(true, 12), Port::supervisor, kSupervisorCommandChannel);
   CHECK(decode_arm_reply(arm).value() == ArmReply{true, true});
-  // + is_armed (1), can_fly (3).
-  CHECK(bits() == 0x020B);
+  // At the next supervisor update (25 Hz) it is ready to fly: is_armed (1), can_fly (3),
+  // and no longer can_be_armed, which updateLogData sets in pre-flight checks passed only.
+  w.at(w.clock.now() + 40ms);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::ready_to_fly);
+  CHECK(bits() == 0x020A);
   w.take_off();
   CHECK(w.cf.snapshot().vehicle.motors_on);
 }
@@ -574,7 +611,12 @@ TEST_CASE("param: TOC v2, read, write and set-by-name") {
   CHECK(set("stabilizer", "stop", std::uint8_t{1}) == 0);
   CHECK(set("firmware", "revision0", std::uint32_t{1}) == kEacces);
   CHECK(set("nope", "nothing", std::uint8_t{1}) == kEnoent);
-  // stabilizer.stop keeps the motors off whatever is commanded.
+  // stabilizer.stop is the supervisor's paramEmergencyStop (supervisor.c): an emergency
+  // stop condition, so Locked, motors off whatever is commanded, even once it is cleared.
+  w.stream(position(0.0f, 0.0f, 1.0f), 300ms);
+  CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::locked);
+  CHECK(set("stabilizer", "stop", std::uint8_t{0}) == 0);
   w.stream(position(0.0f, 0.0f, 1.0f), 300ms);
   CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
 }
@@ -621,9 +663,9 @@ TEST_CASE("log: a block of state estimate, battery and supervisor state arrives 
   const auto v = unpack_log_values(data.back().values.span(), types).value();
   CHECK(std::abs(v[0]) < 0.02);                        // on the floor, estimate noise
   CHECK(v[1] == doctest::Approx(4.15).epsilon(1e-6));  // full battery, motors off
-  // can be armed, armed, auto-armed, can fly, hl finished; not hl disabled: the planner
-  // boots stopped (planner.c plan_init).
-  CHECK(v[2] == 0x020F);
+  // Ready to fly (supervisor.c updateLogData): armed, auto-armed, can fly, hl finished; not
+  // can be armed (pre-flight checks passed only), not hl disabled (planner.c plan_init).
+  CHECK(v[2] == 0x020E);
 
   w.cf.set_battery_sag(0.5);
   w.fly_for(200ms);
@@ -749,4 +791,215 @@ TEST_CASE("position-only setpoints are tracked with a lag") {
     lag_position = x - w.cf.snapshot().vehicle.position.x();
   }
   CHECK(lag_position > 0.1);
+}
+
+// ---- Supervisor (firmware 2026.04: supervisor.c, supervisor_state_machine.c) ----
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// The supervisor's updates are at multiples of 40 ms from boot (RATE_SUPERVISOR, 25 Hz).
+Nanos next_update_after(Nanos t) {
+  return (t / 40ms + 1) * 40ms;
+}
+
+std::uint16_t supervisor_bits(World& w) {
+  const auto r = w.request(encode_supervisor_info_request(SupervisorInfo::state_bitfield),
+                           Port::supervisor, kSupervisorInfoChannel);
+  return decode_supervisor_info_reply(r).value().value;
+}
+
+ArmReply arm(World& w, bool on) {
+  return decode_arm_reply(
+             w.request(encode_arm(on, 12), Port::supervisor, kSupervisorCommandChannel))
+      .value();
+}
+
+}  // namespace
+
+// supervisor_state_machine.c: NotInitialized -> PreFlChecksNotPassed always;
+// PreFlChecksNotPassed -> PreFlChecksPassed unless tumbled (the only pre-flight check of
+// this firmware); PreFlChecksPassed -> ReadyToFly once armed. supervisor.c: postTransitionActions
+// auto-arms on entering PreFlChecksPassed on builds without CONFIG_MOTORS_REQUIRE_ARMING;
+// supervisorRequestArming takes an arm request only in PreFlChecksPassed (supervisorCanArm).
+TEST_CASE("supervisor: boot, pre-flight checks and arming, one update at a time") {
+  SUBCASE("brushed: auto-armed, ready to fly at the third update") {
+    SimulatedCrazyflie cf(cf_config("cf1", kCf1), Nanos(0));
+    cf.advance_to(0ms);
+    CHECK(cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_not_passed);
+    cf.advance_to(38ms);
+    CHECK(cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_not_passed);
+    cf.advance_to(40ms);
+    CHECK(cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_passed);
+    CHECK(cf.snapshot().armed);
+    cf.advance_to(80ms);
+    CHECK(cf.snapshot().supervisor_state == SupervisorState::ready_to_fly);
+  }
+  SUBCASE("brushless: arming only in pre-flight checks passed, never while tumbled") {
+    auto c = cf_config("cf1", kCf1);
+    c.requires_arming = true;
+    World w(c);
+    CHECK(w.cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_passed);
+    CHECK_FALSE(w.cf.snapshot().armed);
+    // Lying on its side: acc.z = cos(90 deg) = 0 < 0.5 g for more than 1 s is tumbled
+    // (isTumbledCheck), and PreFlChecksPassed goes back to PreFlChecksNotPassed.
+    w.cf.knock_over(kPi / 2);
+    w.fly_for(1100ms);
+    auto s = w.cf.snapshot();
+    CHECK(s.tumbled);
+    CHECK(s.supervisor_state == SupervisorState::pre_flight_checks_not_passed);
+    CHECK(arm(w, true) == ArmReply{false, false});
+    CHECK((supervisor_bits(w) & 0x0021) == 0x0020);  // is tumbled, not can be armed
+    // A takeoff is busy: the motors may not run (crtpCommanderBlock).
+    const auto hl = w.request(encode_hl_takeoff({kAllGroups, 1.0f, 0.0f, false, 2.0f}).value(),
+                              Port::setpoint_hl, 0);
+    CHECK(decode_hl_reply(hl).value().result == kEbusy);
+    // Upright again: the next update is not tumbled, the one after passes the checks.
+    w.cf.knock_over(0.0);
+    w.fly_for(100ms);
+    CHECK(w.cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_passed);
+    CHECK(arm(w, true) == ArmReply{true, true});
+    w.fly_for(50ms);
+    CHECK(w.cf.snapshot().supervisor_state == SupervisorState::ready_to_fly);
+    CHECK(arm(w, true) == ArmReply{true, true});  // already armed: taken as done
+  }
+}
+
+// supervisor.c isFlyingCheck: flying while a motor ran above idle within the last 2 s
+// (IS_FLYING_HYSTERESIS_THRESHOLD); Flying -> Landed when that clears. Landed -> Reset when
+// supervisorIsLandingTimeout (LANDING_TIMEOUT_MS 3000, from entering Landed), Reset ->
+// PreFlChecksNotPassed, where postTransitionActions disarms: a brushless drone must be
+// armed again, a brushed one re-arms itself in PreFlChecksPassed.
+TEST_CASE("supervisor: is-flying holds 2 s after the motors stop; 3 s after landing it disarms") {
+  auto c = cf_config("cf1", kCf1);
+  c.requires_arming = true;
+  World w(c);
+  REQUIRE(arm(w, true).is_armed);
+  w.fly_for(50ms);
+  w.take_off();
+  const auto land = encode_hl_land({kAllGroups, 0.0f, 0.0f, true, 2.0f}).value();
+  REQUIRE(decode_hl_reply(w.request(land, Port::setpoint_hl, 0)).value().result == 0);
+  // The planner stops at the end of the landing and its null setpoint cuts the motors.
+  Nanos off = w.clock.now();
+  while (w.at(off).vehicle.motors_on) off += 2ms;
+  REQUIRE(off < w.clock.now() + 3s);
+  // The last update that saw thrust is the one before `off`, so Landed comes at the first
+  // update 2 s after that one: between off + 1960 and off + 2000 ms.
+  const Nanos last_thrust = next_update_after(off) - 40ms;
+  const Nanos landed = last_thrust + 2000ms;
+  CHECK(w.at(landed - 2ms).supervisor_state == SupervisorState::flying);
+  CHECK(w.at(landed).supervisor_state == SupervisorState::landed);
+  CHECK(w.cf.snapshot().armed);
+  // More than 3 s after entering Landed: Reset, then PreFlChecksNotPassed (disarmed), then
+  // PreFlChecksPassed, waiting for an arm request.
+  CHECK(w.at(landed + 3000ms).supervisor_state == SupervisorState::landed);
+  CHECK(w.at(landed + 3040ms).supervisor_state == SupervisorState::reset);
+  CHECK(w.at(landed + 3080ms).supervisor_state == SupervisorState::pre_flight_checks_not_passed);
+  auto s = w.at(landed + 3120ms);
+  CHECK(s.supervisor_state == SupervisorState::pre_flight_checks_passed);
+  CHECK_FALSE(s.armed);
+}
+
+// supervisor_state_machine.c: Flying -> Crashed on isTumbled; Crashed (the firmware's
+// transitionsTumbled) -> PreFlChecksNotPassed only when neither crashed nor tumbled.
+// supervisor.c isTumbledCheck: acc.z < 0.5 g for more than 1000 ms, or < -0.2 g (upside
+// down) for more than 100 ms, timed from the first update that saw it; entering Crashed sets
+// isCrashed, which only supervisorRequestCrashRecovery clears, and refuses while tumbled.
+// Crashed is not a state the motors may run in, so supervisorOverrideSetpoint nulls them.
+void crash_and_recover(bool upside_down) {
+  World w;
+  w.stream(position(0.0f, 0.0f, 1.0f), 3s);
+  REQUIRE(w.cf.snapshot().supervisor_state == SupervisorState::flying);
+  const Nanos knocked = w.clock.now();
+  w.cf.knock_over(upside_down ? kPi : kPi / 2);
+  const Nanos first_seen = next_update_after(knocked - 1ns);
+  const Nanos crash = first_seen + (upside_down ? 120ms : 1040ms);  // first update past
+  // The setpoints keep coming, the propellers keep pushing it against the floor.
+  w.stream(position(0.0f, 0.0f, 1.0f), crash - knocked - 10ms);
+  auto s = w.at(crash - 2ms);
+  CHECK(s.supervisor_state == SupervisorState::flying);
+  CHECK(s.vehicle.motors_on);
+  s = w.at(crash);
+  CHECK(s.supervisor_state == SupervisorState::crashed);
+  CHECK(s.crashed);
+  CHECK_FALSE(s.armed);  // postTransitionActions disarms outside the flying states
+  w.stream(position(0.0f, 0.0f, 1.0f), 200ms);
+  CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
+  auto recover = [&w] {
+    return decode_crash_recovery_reply(
+               w.request(encode_crash_recovery(12), Port::supervisor, kSupervisorCommandChannel))
+        .value();
+  };
+  CHECK(recover() == CrashRecoveryReply{false, false});  // still tumbled
+  CHECK((supervisor_bits(w) & 0x00A0) == 0x00A0);        // is tumbled, is crashed
+  w.cf.knock_over(0.0);
+  w.fly_for(50ms);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::crashed);  // until recovered
+  CHECK(recover() == CrashRecoveryReply{true, true});
+  // Crashed -> PreFlChecksNotPassed -> PreFlChecksPassed (auto-armed) -> ReadyToFly, then
+  // the setpoints fly it again.
+  w.stream(position(0.0f, 0.0f, 1.0f), 2s);
+  s = w.cf.snapshot();
+  CHECK(s.supervisor_state == SupervisorState::flying);
+  CHECK(s.vehicle.motors_on);
+  CHECK(s.vehicle.position.z() > 0.5);
+}
+
+TEST_CASE("supervisor: tumbled in flight is a crash: motors off until upright and recovered") {
+  SUBCASE("on its side, 1 s") {
+    crash_and_recover(false);
+  }
+  SUBCASE("upside down, 0.1 s") {
+    crash_and_recover(true);
+  }
+}
+
+// supervisor_state_machine.c: WarningLevelOut -> ExceptFreeFall on isTumbled, then Locked:
+// a drone that tumbles while levelling out is locked until reboot, not merely crashed.
+TEST_CASE("supervisor: tumbled during the level-out locks") {
+  World w;
+  w.stream(position(0.0f, 0.0f, 1.0f), 3s);
+  const Nanos last = w.clock.now() - 10ms;
+  REQUIRE(w.at(last + 600ms).supervisor_state == SupervisorState::warning_level_out);
+  w.cf.knock_over(kPi);
+  const Nanos tumbled = next_update_after(w.clock.now() - 1ns) + 120ms;
+  CHECK(w.at(tumbled - 2ms).supervisor_state == SupervisorState::warning_level_out);
+  CHECK(w.at(tumbled).supervisor_state == SupervisorState::exception_free_fall);
+  auto s = w.at(tumbled + 40ms);
+  CHECK(s.supervisor_state == SupervisorState::locked);
+  CHECK_FALSE(s.vehicle.motors_on);
+  CHECK(tumbled < last + 2000ms);  // the tumble, not the watchdog, locked it
+}
+
+// supervisor.c supervisorIsPreflightTimeout: in ReadyToFly for more than PREFLIGHT_TIMEOUT_MS
+// (30000) since entering it, without taking off; ReadyToFly -> PreFlChecksNotPassed
+// (disarmed) -> PreFlChecksPassed, where only a brushed build re-arms itself.
+void preflight_timeout(bool brushless) {
+  auto c = cf_config("cf1", kCf1);
+  c.requires_arming = brushless;
+  World w(c);
+  Nanos ready = 80ms;  // brushed: the third update after boot
+  if (brushless) {
+    REQUIRE(arm(w, true).is_armed);
+    ready = next_update_after(w.clock.now() - 1ns);
+  }
+  REQUIRE(w.at(ready).supervisor_state == SupervisorState::ready_to_fly);
+  CHECK(w.at(ready + 30000ms).supervisor_state == SupervisorState::ready_to_fly);
+  CHECK(w.at(ready + 30040ms).supervisor_state == SupervisorState::pre_flight_checks_not_passed);
+  auto s = w.at(ready + 30080ms);
+  CHECK(s.supervisor_state == SupervisorState::pre_flight_checks_passed);
+  CHECK(s.armed == !brushless);
+  s = w.at(ready + 30120ms);
+  CHECK(s.supervisor_state ==
+        (brushless ? SupervisorState::pre_flight_checks_passed : SupervisorState::ready_to_fly));
+}
+
+TEST_CASE("supervisor: 30 s ready to fly without flying disarms") {
+  SUBCASE("brushed: re-armed") {
+    preflight_timeout(false);
+  }
+  SUBCASE("brushless: stays disarmed") {
+    preflight_timeout(true);
+  }
 }
