@@ -50,17 +50,21 @@ void RadioChip::reset() {
 
 RadioChipReception RadioChip::receive(std::uint64_t exchange_id, const RadioBytes& packet,
                                       Nanos t) {
+  if (have_exchange_ && exchange_id == last_exchange_) ++counters_.esb_retransmissions;
+  have_exchange_ = true;
+  last_exchange_ = exchange_id;
   RadioChipReception r;
-  if (have_exchange_ && exchange_id == last_exchange_) {
-    // Same packet id and CRC: the ack went missing; send the same one again.
-    ++counters_.esb_retransmissions;
-    r.ack = last_sent_bytes_;
-  } else {
-    have_exchange_ = true;
-    last_exchange_ = exchange_id;
-    r.ack = receive_new(packet, t, r.forward);
-  }
+  r.ack = receive_new(packet, t, r.forward);
   return r;
+}
+
+bool RadioChip::enqueue(const RadioBytes& packet) {
+  if (queue_.size() >= config_.queue_depth) {
+    ++counters_.queue_full_dropped;
+    return false;
+  }
+  queue_.push_back(packet);
+  return true;
 }
 
 // A new packet: the ack is chosen before the STM32 sees the packet, so a reply can only

@@ -1,15 +1,20 @@
 #pragma once
-// The simulated Crazyflie's radio chip: the nRF51 between the air and the STM32. Models the
-// nRF51 firmware's src/esb.c (the Enhanced ShockBurst receiver: ack payloads, the
-// retransmission filter on packet id and CRC, empty acks) and its safelink handling (the
-// FF 05 01 echo, the uplink and downlink bits). The STM32 end of the hand-over is
-// src/hal/src/radiolink.c (radiolinkSyslinkDispatch: one downlink packet released per
-// packet received; the radio log group's isConnected and numRxUc). The nRF51 sources are
-// not in the firmware archive this was checked against: those names come from this
-// model's earlier documentation.
+// The simulated Crazyflie's radio chip: the nRF51 between the air and the STM32. Models
+// bitcraze/crazyflie2-nrf-firmware src/esb.c (esbInterruptHandler: every packet with a good
+// CRC is taken; the safelink packet FF 05 xx and its echo; the uplink and downlink bits;
+// setupTx: the ack payload ring and the empty ack) and src/main.c (handleSyslinkEvents: a
+// downlink packet from the STM32 is dropped when the ring is full). The STM32 end of the
+// hand-over is src/hal/src/radiolink.c (radiolinkSyslinkDispatch: one downlink packet
+// released per unicast packet received; the radio log group's isConnected and numRxUc).
+//
+// There is no retransmission filter: the packet id bits Enhanced ShockBurst carries are
+// never looked at, so without safelink every attempt the dongle repeats after a lost ack is
+// forwarded again (a command runs twice) and moves the ack ring on (the downlink packet in
+// the lost ack counts as sent). Only safelink's uplink and downlink bits undo that.
 //
 // Simplified: no syslink framing or timing, no RSSI measurement (a fixed value), no power
-// management; the ack payload queue is a plain bounded queue.
+// management, no receive ring (the STM32 is always ready); the ack payload ring is a
+// bounded queue.
 
 #include <chrono>
 #include <cstddef>
@@ -26,16 +31,17 @@ namespace flockd::sim {
 using RadioBytes = crtp::SmallBytes<32>;
 
 struct RadioChipConfig {
-  std::size_t queue_depth = 8;     // downlink (ack payload) queue
+  std::size_t queue_depth = 7;     // downlink (ack payload) ring: TXQ_LEN 8, one slot kept free
   int rssi_dbm = -40;              // reported in the empty ack with rssi_in_empty_ack
   bool rssi_in_empty_ack = false;  // nRF51 build option RSSI_ACK_PACKET
 };
 
 struct RadioChipCounters {
-  std::uint64_t esb_retransmissions = 0;     // the dongle's retries of a packet already heard
+  std::uint64_t esb_retransmissions = 0;     // retries of a packet already heard (processed)
   std::uint64_t duplicates_dropped = 0;      // safelink: uplink bit unchanged, acked, not forwarded
   std::uint64_t downlink_retransmitted = 0;  // safelink: host's down bit unchanged
   std::uint64_t forwarded = 0;               // unicast packets handed to the STM32 (incl. null)
+  std::uint64_t queue_full_dropped = 0;      // downlink packets the full ring could not take
 };
 
 // What the chip made of one packet heard on the own address.
@@ -58,12 +64,13 @@ class RadioChip {
   void reset();
 
   // One attempt heard on the own address. exchange_id identifies the dongle's packet: a
-  // second attempt with the same id is an ESB retransmission, answered with the same ack.
+  // second attempt with the same id is counted as an ESB retransmission and handled like
+  // any other packet.
   RadioChipReception receive(std::uint64_t exchange_id, const RadioBytes& packet, Nanos t);
 
-  // The STM32's downlink packet into the ack payload queue; false when the queue is full.
-  bool has_room() const { return queue_.size() < config_.queue_depth; }
-  void enqueue(const RadioBytes& packet) { queue_.push_back(packet); }
+  // The STM32's downlink packet into the ack payload ring (main.c, SYSLINK_RADIO_RAW); a
+  // full ring drops it (esbCanTxPacket false): false then.
+  bool enqueue(const RadioBytes& packet);
 
   bool safelink() const { return safelink_; }
   std::size_t queued() const { return queue_.size(); }

@@ -223,9 +223,10 @@ struct SimulatedCrazyflie::Impl {
     return true;
   }
 
-  // The STM32 hands the radio chip one downlink packet per packet it receives from it.
+  // The STM32 hands the radio chip one downlink packet per packet it receives from it
+  // (radiolinkSyslinkDispatch); a full nRF51 ring drops it (radio_chip.hpp).
   void release_one_downlink() {
-    if (halted || tx.empty() || !radio.has_room()) return;
+    if (halted || tx.empty()) return;
     radio.enqueue(radio_bytes(tx.front().to_wire().span()));
     tx.pop();
   }
@@ -375,6 +376,7 @@ struct SimulatedCrazyflie::Impl {
     c.downlink_retransmitted = r.downlink_retransmitted;
     c.forwarded = r.forwarded;
     c.downlink_dropped = tx.dropped();
+    c.radio_queue_dropped = r.queue_full_dropped;
     return c;
   }
 

@@ -43,6 +43,7 @@
 #include "sim/high_level_commander.hpp"
 #include "sim/radio_chip.hpp"
 #include "sim/supervisor.hpp"
+#include "sim/transmit_queue.hpp"
 
 namespace flockd::sim {
 
@@ -95,10 +96,13 @@ struct SimulatedCrazyflieConfig {
 
   Nanos firmware_tick = std::chrono::milliseconds(2);       // commander/supervisor/log rate
   Nanos reboot_duration = std::chrono::milliseconds(1500);  // silent time of a reboot
-  std::size_t radio_queue_depth = 8;                        // nRF51 downlink (ack payload) queue
-  std::size_t firmware_queue_depth = 16;  // STM32 CRTP transmit queue; full: packet dropped
-  int rssi_dbm = -40;                     // signal the dongle measures on the acks
-  bool rssi_in_empty_ack = false;         // nRF51 build option RSSI_ACK_PACKET
+  // nRF51 downlink (ack payload) queue: esb.c's TXQ_LEN 8 ring, one slot always free.
+  std::size_t radio_queue_depth = 7;
+  // STM32 CRTP transmit queue (crtp.c CRTP_TX_QUEUE_SIZE); full: log data and supervisor
+  // replies dropped, other replies wait (sim/transmit_queue.hpp).
+  std::size_t firmware_queue_depth = kCrtpTxQueueSize;
+  int rssi_dbm = -40;              // signal the dongle measures on the acks
+  bool rssi_in_empty_ack = false;  // nRF51 build option RSSI_ACK_PACKET
 
   double uplink_loss = 0.0;
   double downlink_loss = 0.0;
@@ -116,14 +120,15 @@ struct SimulatedCrazyflieConfig {
 
 struct SimCrazyflieCounters {
   std::uint64_t unicast_heard = 0;           // attempts heard on the own address
-  std::uint64_t esb_retransmissions = 0;     // the dongle's retries of a packet already heard
+  std::uint64_t esb_retransmissions = 0;     // retries of a packet already heard (processed)
   std::uint64_t duplicates_dropped = 0;      // safelink: uplink bit unchanged, acked, not forwarded
   std::uint64_t downlink_retransmitted = 0;  // safelink: host's down bit unchanged
   std::uint64_t forwarded = 0;               // unicast packets handed to the firmware (incl. null)
   std::uint64_t broadcasts_heard = 0;        // radio.numRxBc
   std::uint64_t uplink_lost = 0;             // injected loss
   std::uint64_t downlink_lost = 0;
-  std::uint64_t downlink_dropped = 0;  // firmware queue full (replies, log data)
+  std::uint64_t downlink_dropped = 0;     // firmware queue full (log data, supervisor replies)
+  std::uint64_t radio_queue_dropped = 0;  // handed to a full nRF51 queue (main.c drops it)
   std::uint64_t setpoints = 0;
   std::uint64_t log_packets = 0;
   std::uint64_t unsupported = 0;  // packets the simulation does not model (ignored)
@@ -189,9 +194,9 @@ class SimulatedCrazyflie {
   void advance_to(Nanos t);
 
   // ---- The air (RadioMedium) ----
-  // One attempt of a packet on the own address. exchange_id identifies the dongle's packet:
-  // a second attempt with the same id is an ESB retransmission, answered with the same ack
-  // and not processed again.
+  // One attempt of a packet on the own address. exchange_id identifies the dongle's packet;
+  // a second attempt with the same id (an ESB retransmission) is counted, and otherwise
+  // handled as a new packet, as the nRF51 does (only safelink filters repeats).
   UnicastReception receive_unicast(std::uint64_t exchange_id, std::span<const std::uint8_t> packet,
                                    Nanos t);
   // A packet on the broadcast address: never acked, never releases downlink data. False if

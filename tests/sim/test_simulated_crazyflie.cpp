@@ -148,7 +148,11 @@ TEST_CASE("without safelink every copy is forwarded and empty acks alternate") {
   CHECK(w.cf.snapshot().counters.setpoints == 2);
 }
 
-TEST_CASE("ESB retransmissions after lost acks are answered, not processed again") {
+// crazyflie2-nrf-firmware esb.c, esbInterruptHandler: every packet with a good CRC on the
+// own address is pushed to the receive ring unless safelink is on and its uplink bit is the
+// stored one; the ESB packet id is never compared. So without safelink each retransmission
+// after a lost ack reaches the STM32 again: the setpoint is run four times.
+TEST_CASE("without safelink every ESB retransmission is processed again") {
   World w;
   w.cf.set_packet_loss(0.0, 1.0);
   const auto e = w.link.raw(wire_of(position(0.0f, 0.0f, 0.5f)), 3);
@@ -158,7 +162,92 @@ TEST_CASE("ESB retransmissions after lost acks are answered, not processed again
   CHECK(c.unicast_heard == 4);
   CHECK(c.esb_retransmissions == 3);
   CHECK(c.downlink_lost == 4);
-  CHECK(c.setpoints == 1);
+  CHECK(c.forwarded == 4);
+  CHECK(c.setpoints == 4);
+  CHECK(w.cf.received().size() == 4);
+}
+
+// The same request, one lost ack. esb.c: the retransmission is forwarded again, so the
+// STM32 answers twice (platformservice.c answers every version request). setupTx(false,
+// false) without safelink moves the ack ring on for every packet received: the first reply
+// rode the lost ack and counts as sent; the host sees only the second.
+TEST_CASE("without safelink a repeated request is answered twice, a reply in a lost ack is gone") {
+  World w;
+  w.cf.set_packet_loss(0.0, 1.0);
+  const auto request = wire_of(encode_version_request(VersionCommand::protocol_version));
+  const auto e = w.link.raw(request, 1);  // two attempts, both heard, neither ack arrives
+  CHECK_FALSE(e.acked);
+  CHECK(w.cf.received().size() == 2);
+  CHECK(w.cf.snapshot().radio_queue == 2);  // two replies in the ack ring
+  w.cf.set_packet_loss(0.0, 0.0);
+  // The second attempt's (lost) ack carried reply 1; this poll takes reply 2.
+  const auto first = w.link.raw(bytes({0xFF}));
+  REQUIRE(first.ack.size() == 6);
+  CHECK(decode_protocol_version_reply(packet(first.ack)).value() == 12);
+  CHECK(w.cf.snapshot().radio_queue == 1);  // reply 2 leaves the ring at the next packet
+  const auto next = w.link.raw(bytes({0xFF}));
+  CHECK(next.ack.size() == 1);  // an empty ack: nothing else was queued
+}
+
+// The downlink queue (crtp.c): CRTP_TX_QUEUE_SIZE 200, and crtpTxTask retries forever, so
+// queued telemetry is not thrown away but waits; only the non-blocking senders (log.c
+// logRunBlock's crtpSendPacket) drop, when the queue is full. A blocking sender's reply
+// (platformservice.c, crtpSendPacketBlock) waits its turn behind the queue. The radiolink.c
+// link counts as connected while any packet, broadcasts included, came within 1 s, so
+// broadcasts keep the log running here while no unicast packet releases anything.
+TEST_CASE("the downlink queue is 200 deep: old telemetry arrives late, replies are not dropped") {
+  World w;
+  auto control = [&w](const CrtpPacket& p) {
+    return decode_log_control_reply(w.request(p, Port::log, kLogControlChannel)).value();
+  };
+  const std::vector<LogBlockEntry> z = {{2, LogType::float32, LogType::float32}};
+  REQUIRE(control(encode_log_create_block(1, z).value()).result == 0);
+  REQUIRE(control(encode_log_start_block(1, 1)).result == 0);  // every 10 ms
+  w.link.downlink.clear();
+  const Nanos quiet = w.clock.now();
+  AirPacket bc;
+  bc.channel = 80;
+  bc.address = kBroadcastAddress;
+  bc.ack = false;
+  const auto stop_bytes = wire_of(encode_stop_setpoint());
+  bc.payload = stop_bytes;
+  for (Nanos t = quiet + 100ms; t <= quiet + 2500ms; t += 100ms) {
+    w.clock.advance_to(t);
+    w.air.transmit(bc, nullptr);
+  }
+  auto s = w.cf.snapshot();
+  // 250 log packets made in 2.5 s: 200 wait, the rest were dropped (the old depth of 16
+  // would have kept the newest 16 and dropped 234).
+  CHECK(s.firmware_queue == 200);
+  CHECK(s.counters.downlink_dropped >= 45);
+  CHECK(s.counters.downlink_dropped <= 55);
+  CHECK(s.counters.radio_queue_dropped == 0);
+  // A version request now: its reply is queued behind the 200 and still arrives.
+  w.link.send(encode_version_request(VersionCommand::protocol_version));
+  const Nanos asked = w.clock.now();
+  std::optional<LogData> oldest;
+  bool replied = false;
+  for (int i = 0; i < 400 && !replied; ++i) {
+    w.clock.advance(1ms);
+    w.link.poll();
+    while (!w.link.downlink.empty()) {
+      auto p = decode_packet(w.link.downlink.front());
+      w.link.downlink.pop_front();
+      if (!p) continue;
+      if (p->port() == Port::log && p->channel() == kLogDataChannel && !oldest) {
+        oldest = decode_log_data(*p).value();
+      }
+      if (p->port() == Port::platform) replied = true;
+    }
+  }
+  CHECK(replied);
+  CHECK(w.clock.now() - asked > 200ms);  // one packet released per poll
+  REQUIRE(oldest.has_value());
+  // The first log packet to arrive was made about 2.5 s before it arrived.
+  const double made_s = oldest->timestamp_ms / 1000.0;
+  const double arrived_s = to_seconds(asked);
+  MESSAGE("oldest log data made at ", made_s, " s, polled from ", arrived_s, " s");
+  CHECK(arrived_s - made_s > 2.0);
 }
 
 // supervisor.c (updateAndPopulateConditions: COMMANDER_WDT_TIMEOUT_STABILIZE 500 ms and
