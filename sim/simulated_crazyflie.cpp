@@ -26,6 +26,8 @@ using namespace crtp;
 namespace {
 
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
+// stabilizer_types.h: RATE_HL_COMMANDER (100 Hz) of the 1 kHz stabilizer loop.
+constexpr Nanos kHighLevelPeriod = std::chrono::milliseconds(10);
 
 RadioChipConfig radio_chip_config(const SimulatedCrazyflieConfig& c) {
   return {c.radio_queue_depth, c.rssi_dbm, c.rssi_in_empty_ack};
@@ -112,6 +114,8 @@ struct SimulatedCrazyflie::Impl {
       start_reboot(t);
     } else if (const auto* b = std::get_if<CrazyflieBatterySag>(&f)) {
       battery.set_injected_sag(b->volts);
+    } else if (const auto* k = std::get_if<CrazyflieKnockedOver>(&f)) {
+      dynamics.knock_over(k->roll);
     }
   }
 
@@ -135,15 +139,17 @@ struct SimulatedCrazyflie::Impl {
     radio.reset();
     tx.clear();
     commander.reset(t);
-    high_level.disable();
-    supervisor.reset();
+    high_level.reset();
+    next_high_level_run = t;
+    supervisor.reset(t);
     params.reset();
     log.reset();
     estimator.reset();
   }
 
-  // One firmware tick: the supervisor's watchdogs, the high-level planner, the commander's
-  // choice for the controller, then the log blocks.
+  // One firmware tick, in stabilizer.c's order: crtpCommanderBlock, the high-level
+  // planner's setpoint into the commander, supervisorUpdate (25 Hz) on the commander's
+  // setpoint, supervisorOverrideSetpoint, the controller; then the log blocks.
   void tick(Nanos t) {
     apply_due_faults(t);
     if (rebooting) {
@@ -154,36 +160,28 @@ struct SimulatedCrazyflie::Impl {
     const auto& s = dynamics.state();
     if (s.motors_on) battery.add_motor_time(to_seconds(config.firmware_tick));
 
-    if (supervisor.watchdog_expired(t)) emergency_stop();
-
-    if (!supervisor.locked()) {
+    high_level.block(!supervisor.motors_allowed());
+    // crtpCommanderHighLevelGetSetpoint runs at RATE_HL_COMMANDER, 100 Hz.
+    if (t >= next_high_level_run) {
       high_level.run(t, commander, dynamics.estimate(), s.yaw);
-      if (commander.watch(t, s.motors_on, s.position.z()) == WatchdogVerdict::shutdown) lock();
+      next_high_level_run = t + kHighLevelPeriod;
     }
-    if (!supervisor.locked()) {
-      dynamics.command(commander.controller_setpoint(supervisor.can_fly(halted) &&
-                                                     params.value(ParamId::stop) == 0.0));
-    }
+    supervisor.update(t, supervisor_inputs(t));
+    dynamics.command(commander.controller_setpoint(supervisor.setpoint_override(), s.position.z()));
     counters.log_packets += log.run(
         t, boot_time, [this](LogVar v) { return log_value(v); }, tx);
   }
 
-  // The supervisor locks: motors off until reboot.
-  void lock() {
-    supervisor.lock();
-    commander.end_level_out();
-    high_level.disable();
-    dynamics.kill();
-  }
-
-  void emergency_stop() {
-    supervisor.emergency_stop();
-    lock();
-  }
-
-  SupervisorInputs supervisor_inputs() const {
-    return {halted, dynamics.state().motors_on, high_level.state(), high_level.finished(now),
-            commander.priority()};
+  SupervisorInputs supervisor_inputs(Nanos t) const {
+    const auto& s = dynamics.state();
+    SupervisorInputs in;
+    in.acc_g = accelerometer_g(s);
+    in.thrust_over_idle = s.motors_on && s.thrust > 0.0;
+    in.setpoint_age = commander.setpoint_age(t);
+    in.stop_param = params.value(ParamId::stop) != 0.0;  // supervisor.c paramEmergencyStop
+    in.high_level = high_level.state();
+    in.high_level_finished = high_level.finished(t);
+    return in;
   }
 
   // ---- Radio ----
@@ -225,9 +223,10 @@ struct SimulatedCrazyflie::Impl {
     return true;
   }
 
-  // The STM32 hands the radio chip one downlink packet per packet it receives from it.
+  // The STM32 hands the radio chip one downlink packet per packet it receives from it
+  // (radiolinkSyslinkDispatch); a full nRF51 ring drops it (radio_chip.hpp).
   void release_one_downlink() {
-    if (halted || tx.empty() || !radio.has_room()) return;
+    if (halted || tx.empty()) return;
     radio.enqueue(radio_bytes(tx.front().to_wire().span()));
     tx.pop();
   }
@@ -252,13 +251,13 @@ struct SimulatedCrazyflie::Impl {
       case Port::setpoint_hl:
         if (p.channel() == kHighLevelChannel) {
           const auto mask = static_cast<std::uint8_t>(params.value(ParamId::group_mask));
-          return high_level.on_packet(p, t, supervisor.locked(), mask, tx);
+          return high_level.on_packet(p, t, mask, tx);
         }
         break;
       case Port::supervisor:
         if (p.channel() == kSupervisorCommandChannel) return on_supervisor_request(p, t);
         if (p.channel() == kSupervisorInfoChannel) {
-          return supervisor.on_info(p, supervisor_inputs(), tx);
+          return supervisor.on_info(p, tx);
         }
         break;
       case Port::localization:
@@ -300,15 +299,19 @@ struct SimulatedCrazyflie::Impl {
         break;
     }
     ++counters.setpoints;
-    // CRTP is above HIGHLEVEL: always taken, and it disables the high-level planner.
+    // CRTP is above HIGHLEVEL: always taken, and commanderSetSetpoint then stops the planner
+    // (crtpCommanderHighLevelStop: stopped, not disabled), which from now on offers the null
+    // setpoint, refused at this priority.
     commander.set_crtp_setpoint(d.setpoint, t, d.hover_height);
-    high_level.disable();
+    high_level.stop();
     return Handling::handled;
   }
 
-  // notify-setpoints-stop: relax to the lowest priority and tell the planner where we are;
-  // the planner stays disabled until a high-level command, so the last setpoint keeps
-  // ageing.
+  // notify-setpoints-stop (crtp_commander.c, notifySetpointsStopDecoder ->
+  // commanderRelaxPriority): relax to the lowest priority and tell the planner where we
+  // are. The planner was stopped by the CRTP setpoints, so at its next run its null setpoint
+  // is taken and the motors stop, unless a high-level command (takeoff, go_to, land) has
+  // started a plan first.
   Handling on_meta(const CrtpPacket& p) {
     if (!decode_meta_command(p)) return Handling::unsupported;
     commander.relax_priority();
@@ -317,10 +320,7 @@ struct SimulatedCrazyflie::Impl {
   }
 
   Handling on_supervisor_request(const CrtpPacket& p, Nanos t) {
-    SupervisorAction action = SupervisorAction::none;
-    const Handling h = supervisor.on_request(p, t, halted, action, tx);
-    if (action == SupervisorAction::emergency_stop) emergency_stop();
-    return h;
+    return supervisor.on_request(p, t, tx);
   }
 
   // ---- Observation ----
@@ -348,7 +348,7 @@ struct SimulatedCrazyflie::Impl {
       case LogVar::pm_state:
         return static_cast<double>(battery.state(s.motors_on));
       case LogVar::supervisor_info:
-        return supervisor.info_bits(supervisor_inputs());
+        return supervisor.info_bits();
       case LogVar::rssi:
         return -config.rssi_dbm;
       case LogVar::is_connected:
@@ -376,6 +376,7 @@ struct SimulatedCrazyflie::Impl {
     c.downlink_retransmitted = r.downlink_retransmitted;
     c.forwarded = r.forwarded;
     c.downlink_dropped = tx.dropped();
+    c.radio_queue_dropped = r.queue_full_dropped;
     return c;
   }
 
@@ -388,11 +389,13 @@ struct SimulatedCrazyflie::Impl {
     s.vehicle = dynamics.state();
     s.estimate = estimator.estimate(dynamics).position;
     s.setpoint = dynamics.setpoint();
-    s.flight_state = supervisor.flight_state(motors_on, commander.level_out());
+    s.supervisor_state = supervisor.state();
     s.priority = commander.priority();
     s.high_level = high_level.state();
     s.setpoint_age = commander.setpoint_age(now);
     s.armed = supervisor.armed();
+    s.crashed = supervisor.crashed();
+    s.tumbled = supervisor.conditions().is_tumbled;
     s.emergency_stopped = supervisor.emergency_stopped();
     s.emergency_watchdog_running = supervisor.watchdog_running();
     s.halted = halted;
@@ -426,6 +429,7 @@ struct SimulatedCrazyflie::Impl {
 
   Nanos now{0};
   Nanos next_tick{0};
+  Nanos next_high_level_run{0};  // the planner's next 100 Hz run
   Nanos boot_time{0};
   std::uint32_t boots = 0;
   std::vector<ScheduledCrazyflieFault> scheduled;

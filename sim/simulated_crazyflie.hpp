@@ -8,18 +8,18 @@
 //     packet received;
 //   - crtp_services: param and log TOC (v2), log blocks, platform version, link echo and
 //     source;
-//   - commander: generic setpoints, priorities, the 0.5 s level-out / 2 s motors-off
-//     watchdog, notify-setpoints-stop;
-//   - high_level_commander: takeoff, land, go_to, stop;
-//   - supervisor: arming, the latching emergency stop and its keep-alive watchdog, the
-//     flight state;
+//   - commander: generic setpoints, priorities, notify-setpoints-stop, the level-out
+//     setpoint;
+//   - high_level_commander: takeoff, land, go_to, stop, the planner's states;
+//   - supervisor: the firmware's state machine (arming, the 0.5 s level-out / 2 s lock
+//     watchdog, is-flying, tumble and crash, timeouts, emergency stop);
 //   - estimator: the state estimate (truth plus noise) and external positions;
 //   - power: the battery;
 //   - dynamics: the flight and its controller, stepped on the simulated time passed in
 //     advance_to().
 // Here: the firmware tick that runs them in order, the packet routing by port, and the
 // faults: dead (no radio at all), packet loss per direction, extra latency, reboot, battery
-// sag, now or at given times.
+// sag, knocked over, now or at given times.
 //
 // Thread-safe: every public member locks the Crazyflie's own mutex. Time only moves when
 // advance_to() (or a reception, which advances first) is called with a later time.
@@ -43,6 +43,7 @@
 #include "sim/high_level_commander.hpp"
 #include "sim/radio_chip.hpp"
 #include "sim/supervisor.hpp"
+#include "sim/transmit_queue.hpp"
 
 namespace flockd::sim {
 
@@ -62,8 +63,14 @@ struct CrazyflieReboot {};  // motors off, silent for reboot_duration, then a fr
 struct CrazyflieBatterySag {
   double volts = 0.0;  // subtracted from pm.vbat
 };
+// A collision: the drone lies on the floor rolled by `roll` rad (pi/2 on its side, pi upside
+// down) until another knock-over with roll 0 sets it upright; the motors run on until the
+// supervisor's tumble check stops them.
+struct CrazyflieKnockedOver {
+  double roll = 1.5707963267948966;
+};
 using CrazyflieFault = std::variant<CrazyflieDead, CrazyfliePacketLoss, CrazyflieExtraLatency,
-                                    CrazyflieReboot, CrazyflieBatterySag>;
+                                    CrazyflieReboot, CrazyflieBatterySag, CrazyflieKnockedOver>;
 
 struct ScheduledCrazyflieFault {
   Nanos at{0};  // simulated time
@@ -89,10 +96,13 @@ struct SimulatedCrazyflieConfig {
 
   Nanos firmware_tick = std::chrono::milliseconds(2);       // commander/supervisor/log rate
   Nanos reboot_duration = std::chrono::milliseconds(1500);  // silent time of a reboot
-  std::size_t radio_queue_depth = 8;                        // nRF51 downlink (ack payload) queue
-  std::size_t firmware_queue_depth = 16;  // STM32 CRTP transmit queue; full: packet dropped
-  int rssi_dbm = -40;                     // signal the dongle measures on the acks
-  bool rssi_in_empty_ack = false;         // nRF51 build option RSSI_ACK_PACKET
+  // nRF51 downlink (ack payload) queue: esb.c's TXQ_LEN 8 ring, one slot always free.
+  std::size_t radio_queue_depth = 7;
+  // STM32 CRTP transmit queue (crtp.c CRTP_TX_QUEUE_SIZE); full: log data and supervisor
+  // replies dropped, other replies wait (sim/transmit_queue.hpp).
+  std::size_t firmware_queue_depth = kCrtpTxQueueSize;
+  int rssi_dbm = -40;              // signal the dongle measures on the acks
+  bool rssi_in_empty_ack = false;  // nRF51 build option RSSI_ACK_PACKET
 
   double uplink_loss = 0.0;
   double downlink_loss = 0.0;
@@ -110,14 +120,15 @@ struct SimulatedCrazyflieConfig {
 
 struct SimCrazyflieCounters {
   std::uint64_t unicast_heard = 0;           // attempts heard on the own address
-  std::uint64_t esb_retransmissions = 0;     // the dongle's retries of a packet already heard
+  std::uint64_t esb_retransmissions = 0;     // retries of a packet already heard (processed)
   std::uint64_t duplicates_dropped = 0;      // safelink: uplink bit unchanged, acked, not forwarded
   std::uint64_t downlink_retransmitted = 0;  // safelink: host's down bit unchanged
   std::uint64_t forwarded = 0;               // unicast packets handed to the firmware (incl. null)
   std::uint64_t broadcasts_heard = 0;        // radio.numRxBc
   std::uint64_t uplink_lost = 0;             // injected loss
   std::uint64_t downlink_lost = 0;
-  std::uint64_t downlink_dropped = 0;  // firmware queue full (replies, log data)
+  std::uint64_t downlink_dropped = 0;     // firmware queue full (log data, supervisor replies)
+  std::uint64_t radio_queue_dropped = 0;  // handed to a full nRF51 queue (main.c drops it)
   std::uint64_t setpoints = 0;
   std::uint64_t log_packets = 0;
   std::uint64_t unsupported = 0;  // packets the simulation does not model (ignored)
@@ -131,11 +142,13 @@ struct SimCrazyflieSnapshot {
   SimVehicleState vehicle;
   Eigen::Vector3d estimate = Eigen::Vector3d::Zero();  // stateEstimate.x/y/z
   SimSetpoint setpoint;                                // what the controller flies now
-  SimFlightState flight_state = SimFlightState::ready;
+  SupervisorState supervisor_state = SupervisorState::not_initialized;
   CommanderPriority priority = CommanderPriority::disable;
-  HighLevelState high_level = HighLevelState::disabled;
+  HighLevelState high_level = HighLevelState::stopped;
   Nanos setpoint_age{0};
   bool armed = false;
+  bool crashed = false;  // supervisor.info isCrashed: a crash recovery request is needed
+  bool tumbled = false;  // the supervisor's tumble check, at its last update
   bool emergency_stopped = false;
   bool emergency_watchdog_running = false;
   bool halted = false;  // firmware assertion (a setpoint of a wrong length): reboot needed
@@ -181,9 +194,9 @@ class SimulatedCrazyflie {
   void advance_to(Nanos t);
 
   // ---- The air (RadioMedium) ----
-  // One attempt of a packet on the own address. exchange_id identifies the dongle's packet:
-  // a second attempt with the same id is an ESB retransmission, answered with the same ack
-  // and not processed again.
+  // One attempt of a packet on the own address. exchange_id identifies the dongle's packet;
+  // a second attempt with the same id (an ESB retransmission) is counted, and otherwise
+  // handled as a new packet, as the nRF51 does (only safelink filters repeats).
   UnicastReception receive_unicast(std::uint64_t exchange_id, std::span<const std::uint8_t> packet,
                                    Nanos t);
   // A packet on the broadcast address: never acked, never releases downlink data. False if
@@ -201,6 +214,7 @@ class SimulatedCrazyflie {
   void set_extra_latency(Nanos latency) { apply_fault(CrazyflieExtraLatency{latency}); }
   void reboot() { apply_fault(CrazyflieReboot{}); }
   void set_battery_sag(double volts) { apply_fault(CrazyflieBatterySag{volts}); }
+  void knock_over(double roll) { apply_fault(CrazyflieKnockedOver{roll}); }
   // ... or when simulated time reaches `at`.
   void schedule_fault(Nanos at, CrazyflieFault fault);
 

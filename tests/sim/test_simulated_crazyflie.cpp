@@ -34,8 +34,15 @@ struct World {
   RadioMedium air{clock};
   SimulatedCrazyflie& cf;
   AirLink link;
+  // Starts 100 ms after boot: the supervisor (25 Hz, supervisor.c supervisorUpdate) has
+  // gone not initialized -> pre-flight checks not passed (0 ms) -> passed, auto-armed on
+  // brushed builds (40 ms) -> ready to fly (80 ms). Before that it lets no motor run and
+  // the planner answers EBUSY (crtpCommanderBlock).
   explicit World(SimulatedCrazyflieConfig c = cf_config("cf1", kCf1))
-      : cf(air.add(std::move(c))), link(air, clock, kCf1) {}
+      : cf(air.add(std::move(c))), link(air, clock, kCf1) {
+    at(kBooted);
+  }
+  static constexpr Nanos kBooted = 100ms;
 
   SimCrazyflieSnapshot at(Nanos t) {
     clock.advance_to(t);
@@ -141,7 +148,11 @@ TEST_CASE("without safelink every copy is forwarded and empty acks alternate") {
   CHECK(w.cf.snapshot().counters.setpoints == 2);
 }
 
-TEST_CASE("ESB retransmissions after lost acks are answered, not processed again") {
+// crazyflie2-nrf-firmware esb.c, esbInterruptHandler: every packet with a good CRC on the
+// own address is pushed to the receive ring unless safelink is on and its uplink bit is the
+// stored one; the ESB packet id is never compared. So without safelink each retransmission
+// after a lost ack reaches the STM32 again: the setpoint is run four times.
+TEST_CASE("without safelink every ESB retransmission is processed again") {
   World w;
   w.cf.set_packet_loss(0.0, 1.0);
   const auto e = w.link.raw(wire_of(position(0.0f, 0.0f, 0.5f)), 3);
@@ -151,40 +162,136 @@ TEST_CASE("ESB retransmissions after lost acks are answered, not processed again
   CHECK(c.unicast_heard == 4);
   CHECK(c.esb_retransmissions == 3);
   CHECK(c.downlink_lost == 4);
-  CHECK(c.setpoints == 1);
+  CHECK(c.forwarded == 4);
+  CHECK(c.setpoints == 4);
+  CHECK(w.cf.received().size() == 4);
+}
+
+// The same request, one lost ack. esb.c: the retransmission is forwarded again, so the
+// STM32 answers twice (platformservice.c answers every version request). setupTx(false,
+// false) without safelink moves the ack ring on for every packet received: the first reply
+// rode the lost ack and counts as sent; the host sees only the second.
+TEST_CASE("without safelink a repeated request is answered twice, a reply in a lost ack is gone") {
+  World w;
+  w.cf.set_packet_loss(0.0, 1.0);
+  const auto request = wire_of(encode_version_request(VersionCommand::protocol_version));
+  const auto e = w.link.raw(request, 1);  // two attempts, both heard, neither ack arrives
+  CHECK_FALSE(e.acked);
+  CHECK(w.cf.received().size() == 2);
+  CHECK(w.cf.snapshot().radio_queue == 2);  // two replies in the ack ring
+  w.cf.set_packet_loss(0.0, 0.0);
+  // The second attempt's (lost) ack carried reply 1; this poll takes reply 2.
+  const auto first = w.link.raw(bytes({0xFF}));
+  REQUIRE(first.ack.size() == 6);
+  CHECK(decode_protocol_version_reply(packet(first.ack)).value() == 12);
+  CHECK(w.cf.snapshot().radio_queue == 1);  // reply 2 leaves the ring at the next packet
+  const auto next = w.link.raw(bytes({0xFF}));
+  CHECK(next.ack.size() == 1);  // an empty ack: nothing else was queued
+}
+
+// The downlink queue (crtp.c): CRTP_TX_QUEUE_SIZE 200, and crtpTxTask retries forever, so
+// queued telemetry is not thrown away but waits; only the non-blocking senders (log.c
+// logRunBlock's crtpSendPacket) drop, when the queue is full. A blocking sender's reply
+// (platformservice.c, crtpSendPacketBlock) waits its turn behind the queue. The radiolink.c
+// link counts as connected while any packet, broadcasts included, came within 1 s, so
+// broadcasts keep the log running here while no unicast packet releases anything.
+TEST_CASE("the downlink queue is 200 deep: old telemetry arrives late, replies are not dropped") {
+  World w;
+  auto control = [&w](const CrtpPacket& p) {
+    return decode_log_control_reply(w.request(p, Port::log, kLogControlChannel)).value();
+  };
+  const std::vector<LogBlockEntry> z = {{2, LogType::float32, LogType::float32}};
+  REQUIRE(control(encode_log_create_block(1, z).value()).result == 0);
+  REQUIRE(control(encode_log_start_block(1, 1)).result == 0);  // every 10 ms
+  w.link.downlink.clear();
+  const Nanos quiet = w.clock.now();
+  AirPacket bc;
+  bc.channel = 80;
+  bc.address = kBroadcastAddress;
+  bc.ack = false;
+  const auto stop_bytes = wire_of(encode_stop_setpoint());
+  bc.payload = stop_bytes;
+  for (Nanos t = quiet + 100ms; t <= quiet + 2500ms; t += 100ms) {
+    w.clock.advance_to(t);
+    w.air.transmit(bc, nullptr);
+  }
+  auto s = w.cf.snapshot();
+  // 250 log packets made in 2.5 s: 200 wait, the rest were dropped (the old depth of 16
+  // would have kept the newest 16 and dropped 234).
+  CHECK(s.firmware_queue == 200);
+  CHECK(s.counters.downlink_dropped >= 45);
+  CHECK(s.counters.downlink_dropped <= 55);
+  CHECK(s.counters.radio_queue_dropped == 0);
+  // A version request now: its reply is queued behind the 200 and still arrives.
+  w.link.send(encode_version_request(VersionCommand::protocol_version));
+  const Nanos asked = w.clock.now();
+  std::optional<LogData> oldest;
+  bool replied = false;
+  for (int i = 0; i < 400 && !replied; ++i) {
+    w.clock.advance(1ms);
+    w.link.poll();
+    while (!w.link.downlink.empty()) {
+      auto p = decode_packet(w.link.downlink.front());
+      w.link.downlink.pop_front();
+      if (!p) continue;
+      if (p->port() == Port::log && p->channel() == kLogDataChannel && !oldest) {
+        oldest = decode_log_data(*p).value();
+      }
+      if (p->port() == Port::platform) replied = true;
+    }
+  }
+  CHECK(replied);
+  CHECK(w.clock.now() - asked > 200ms);  // one packet released per poll
+  REQUIRE(oldest.has_value());
+  // The first log packet to arrive was made about 2.5 s before it arrived.
+  const double made_s = oldest->timestamp_ms / 1000.0;
+  const double arrived_s = to_seconds(asked);
+  MESSAGE("oldest log data made at ", made_s, " s, polled from ", arrived_s, " s");
+  CHECK(arrived_s - made_s > 2.0);
 }
 
 // supervisor.c (updateAndPopulateConditions: COMMANDER_WDT_TIMEOUT_STABILIZE 500 ms and
-// _SHUTDOWN 2000 ms; supervisorOverrideSetpoint: WarningLevelOut keeps z), the transitions
-// Flying -> WarningLevelOut -> ExceptFreeFall -> Locked of supervisor_state_machine.c, and
-// commander.c (commanderGetSetpoint does not touch the priority).
+// _SHUTDOWN 2000 ms, "older than"; supervisorUpdate at RATE_SUPERVISOR 25 Hz;
+// supervisorOverrideSetpoint: WarningLevelOut keeps z, ExceptFreeFall and Locked get the
+// null setpoint), the transitions Flying -> WarningLevelOut -> ExceptFreeFall -> Locked of
+// supervisor_state_machine.c, and commander.c (commanderGetSetpoint does not touch the
+// priority). The world starts at 100 ms and streams every 10 ms for 2 s, so the last
+// setpoint is at 2.09 s; the supervisor updates at multiples of 40 ms from boot: the first
+// with an age above 0.5 s is at 2.60 s (last + 510 ms), above 2 s at 4.12 s (last + 2030
+// ms: ExceptFreeFall, motors off), and Locked follows at the next update (last + 2070 ms).
 TEST_CASE("commander watchdog: level-out after 0.5 s, motors off and locked after 2 s") {
   World w;
   const auto sp = position(0.0f, 0.0f, 0.5f);
   w.stream(sp, 2s);
   const Nanos last = w.clock.now() - 10ms;  // the last setpoint
   auto s = w.at(last + 490ms);
-  CHECK(s.flight_state == SimFlightState::flying);
+  CHECK(s.supervisor_state == SupervisorState::flying);
   CHECK(s.priority == CommanderPriority::crtp);
   CHECK(std::abs(s.vehicle.position.z() - 0.5) < 0.05);
   s = w.at(last + 510ms);
-  CHECK(s.flight_state == SimFlightState::warning_level_out);
+  CHECK(s.supervisor_state == SupervisorState::warning_level_out);
   CHECK(s.priority == CommanderPriority::crtp);  // unchanged by the watchdog
   CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
   CHECK(s.setpoint.position.z() == 0.5);  // the last setpoint's z (a float, 0.5 exactly)
   CHECK(s.vehicle.motors_on);
   s = w.at(last + 1990ms);
-  CHECK(s.flight_state == SimFlightState::warning_level_out);
+  CHECK(s.supervisor_state == SupervisorState::warning_level_out);
   CHECK(s.priority == CommanderPriority::crtp);
   CHECK(s.vehicle.motors_on);
   CHECK(std::abs(s.vehicle.position.z() - 0.5) < 0.03);
-  s = w.at(last + 2010ms);
-  CHECK(s.flight_state == SimFlightState::locked);
+  s = w.at(last + 2020ms);  // older than 2 s, but the supervisor has not looked yet
+  CHECK(s.supervisor_state == SupervisorState::warning_level_out);
+  CHECK(s.vehicle.motors_on);
+  s = w.at(last + 2030ms);
+  CHECK(s.supervisor_state == SupervisorState::exception_free_fall);
+  CHECK_FALSE(s.vehicle.motors_on);
+  s = w.at(last + 2070ms);
+  CHECK(s.supervisor_state == SupervisorState::locked);
   CHECK_FALSE(s.vehicle.motors_on);
   // Locked until reboot: new setpoints do not spin the motors.
   w.stream(sp, 1s);
   s = w.cf.snapshot();
-  CHECK(s.flight_state == SimFlightState::locked);
+  CHECK(s.supervisor_state == SupervisorState::locked);
   CHECK_FALSE(s.vehicle.motors_on);
   CHECK(s.vehicle.position.z() == 0.0);
 }
@@ -194,10 +301,10 @@ TEST_CASE("commander watchdog: a fresh setpoint during level-out resumes flight"
   const auto sp = position(0.0f, 0.0f, 0.5f);
   w.stream(sp, 1s);
   const Nanos last = w.clock.now() - 10ms;
-  CHECK(w.at(last + 1500ms).flight_state == SimFlightState::warning_level_out);
+  CHECK(w.at(last + 1500ms).supervisor_state == SupervisorState::warning_level_out);
   w.stream(sp, 100ms);
   const auto s = w.cf.snapshot();
-  CHECK(s.flight_state == SimFlightState::flying);
+  CHECK(s.supervisor_state == SupervisorState::flying);
   CHECK(s.priority == CommanderPriority::crtp);
   CHECK(s.setpoint.kind == SimSetpoint::Kind::position);
 }
@@ -210,14 +317,16 @@ TEST_CASE("commander watchdog: a fresh setpoint during level-out resumes flight"
 //     setpoint kept, so position_controller_pid.c's z loops hold its height; the commander
 //     priority stays CRTP (commander.c, commanderGetSetpoint only reads the setpoint).
 //   after 2 s: WDT timeout -> ExceptFreeFall -> Locked (supervisor_state_machine.c), the
-//     null setpoint: motors off, it falls.
+//     null setpoint: motors off, it falls. The supervisor looks at 25 Hz (multiples of 40
+//     ms from boot; the last setpoint is at 11.09 s): level-out from last + 510 ms,
+//     motors off at last + 2030 ms.
 // The coast, by hand (as in test_dynamics.cpp): from v0 and the tilt theta0 at the
 // start of the window, the tilt decaying as exp(-6 t) and drag d = 0.1 /s,
 //   dx = v0 (1 - e^(-d T)) / d + A ((1 - e^(-6 T)) / 6 - (1 - e^(-d T)) / d),
 //   A = g tan(theta0) / (d - 6).
 // The window starts at 0.52 s, when the level setpoint has surely reached the controller
-// (first watchdog tick after 0.5 s at 0.502 s, next 10 ms controller tick), and ends at
-// 2.0 s, before the lock at 2.002 s: T = 1.48 s.
+// (the supervisor's update at 0.51 s, then the next 10 ms controller tick), and ends at
+// 2.0 s, before the motors stop at 2.03 s: T = 1.48 s.
 TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height, then falls") {
   World w;
   w.stream(position(0.0f, 0.0f, 1.0f), 6s);
@@ -236,9 +345,9 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   REQUIRE(s.vehicle.velocity.x() == doctest::Approx(1.0).epsilon(0.02));
 
   s = w.at(last + 490ms);
-  CHECK(s.flight_state == SimFlightState::flying);
+  CHECK(s.supervisor_state == SupervisorState::flying);
   s = w.at(last + 520ms);
-  REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+  REQUIRE(s.supervisor_state == SupervisorState::warning_level_out);
   CHECK(s.priority == CommanderPriority::crtp);
   CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
   CHECK(s.setpoint.position.z() == 1.0);
@@ -250,7 +359,7 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   double max_z_error = 0.0;
   for (Nanos t = last + 530ms; t <= last + 2000ms; t += 10ms) {
     s = w.at(t);
-    REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+    REQUIRE(s.supervisor_state == SupervisorState::warning_level_out);
     REQUIRE(s.priority == CommanderPriority::crtp);
     REQUIRE(s.vehicle.motors_on);
     max_z_error = std::max(max_z_error, std::abs(s.vehicle.position.z() - 1.0));
@@ -276,11 +385,14 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   CHECK(max_z_error < 0.03);            // the last setpoint's z, within cm
   CHECK(s.vehicle.velocity.x() > 0.1);  // still moving when the motors stop
 
-  // Motors off at 2.002 s: locked, and it falls from 1 m, sqrt(2 / g) = 0.45 s.
-  s = w.at(last + 2010ms);
-  CHECK(s.flight_state == SimFlightState::locked);
+  // Motors off at 2.03 s (ExceptFreeFall), locked at the next update, and it falls from
+  // 1 m, sqrt(2 / g) = 0.45 s.
+  s = w.at(last + 2030ms);
+  CHECK(s.supervisor_state == SupervisorState::exception_free_fall);
   CHECK_FALSE(s.vehicle.motors_on);
-  s = w.at(last + 2300ms);
+  s = w.at(last + 2070ms);
+  CHECK(s.supervisor_state == SupervisorState::locked);
+  s = w.at(last + 2330ms);
   CHECK_FALSE(s.vehicle.on_ground);  // 0.3 s of free fall: 0.5 g 0.3^2 = 0.44 m down
   CHECK(s.vehicle.position.z() < 0.65);
   s = w.at(last + 2600ms);
@@ -301,7 +413,7 @@ TEST_CASE("commander watchdog: the height held after hover and velocity setpoint
     w.stream(encode_hover_setpoint(h, 12).value(), 3s);
     const Nanos last = w.clock.now() - 10ms;
     auto s = w.at(last + 520ms);
-    REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+    REQUIRE(s.supervisor_state == SupervisorState::warning_level_out);
     CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
     CHECK(s.setpoint.position.z() == 0.75);  // a float on the wire, 0.75 exactly
     s = w.at(last + 1990ms);
@@ -311,7 +423,7 @@ TEST_CASE("commander watchdog: the height held after hover and velocity setpoint
     w.stream(encode_velocity_world_setpoint({{0.0f, 0.0f, 0.0f}, 0.0f}, 12).value(), 1s);
     const Nanos last = w.clock.now() - 10ms;
     auto s = w.at(last + 520ms);
-    REQUIRE(s.flight_state == SimFlightState::warning_level_out);
+    REQUIRE(s.supervisor_state == SupervisorState::warning_level_out);
     CHECK(s.setpoint.kind == SimSetpoint::Kind::level);
     CHECK(std::abs(s.setpoint.position.z() - 0.6) < 0.03);
     const double held = s.setpoint.position.z();
@@ -329,9 +441,9 @@ TEST_CASE("high-level commander: takeoff, go_to and land, with 4-byte replies") 
         HlReply{7, 0, 0, 0});
   w.fly_for(3s);
   auto s = w.cf.snapshot();
-  CHECK(s.high_level == HighLevelState::active);
+  CHECK(s.high_level == HighLevelState::flying);
   CHECK(s.priority == CommanderPriority::high_level);
-  CHECK(s.flight_state == SimFlightState::flying);
+  CHECK(s.supervisor_state == SupervisorState::flying);
   CHECK(std::abs(s.vehicle.position.z() - 1.0) < 0.05);
 
   HlGoTo go;
@@ -352,8 +464,12 @@ TEST_CASE("high-level commander: takeoff, go_to and land, with 4-byte replies") 
   s = w.cf.snapshot();
   CHECK(s.high_level == HighLevelState::stopped);
   CHECK_FALSE(s.vehicle.motors_on);
-  CHECK(s.flight_state == SimFlightState::ready);  // landed, not locked
+  // Not locked; still "flying" to the supervisor until the motors have been off for 2 s
+  // (supervisor.c, IS_FLYING_HYSTERESIS_THRESHOLD), then landed.
+  CHECK(s.supervisor_state == SupervisorState::flying);
   CHECK(s.vehicle.position.z() < 0.05);
+  w.fly_for(1500ms);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::landed);
 }
 
 TEST_CASE("high-level commander: commands for another group are answered but not flown") {
@@ -361,7 +477,7 @@ TEST_CASE("high-level commander: commands for another group are answered but not
   const auto takeoff = encode_hl_takeoff({0x02, 1.0f, 0.0f, false, 2.0f}).value();
   CHECK(decode_hl_reply(w.request(takeoff, Port::setpoint_hl, 0)).value().result == 0);
   w.fly_for(1s);
-  CHECK(w.cf.snapshot().high_level == HighLevelState::disabled);
+  CHECK(w.cf.snapshot().high_level == HighLevelState::stopped);  // planner.c plan_init
   CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
 }
 
@@ -372,27 +488,106 @@ TEST_CASE("commander priorities: streaming overrides the planner until notify-se
     w.stream(position(1.0f, 0.0f, 1.0f), 2s);
     auto s = w.cf.snapshot();
     CHECK(s.priority == CommanderPriority::crtp);
-    CHECK(s.high_level == HighLevelState::disabled);
+    CHECK(s.high_level == HighLevelState::stopped);
     CHECK(std::abs(s.vehicle.position.x() - 1.0) < 0.1);
     w.link.send(encode_notify_setpoints_stop());
     CHECK(w.cf.snapshot().priority == CommanderPriority::high_level);
     w.request(encode_hl_land({kAllGroups, 0.0f, 0.0f, true, 2.0f}).value(), Port::setpoint_hl, 0);
     w.fly_for(3s);
     s = w.cf.snapshot();
-    CHECK(s.flight_state == SimFlightState::ready);
+    // Landed and not locked; the supervisor's is-flying holds 2 s after the motors stop.
+    CHECK(s.supervisor_state == SupervisorState::flying);
+    CHECK_FALSE(s.vehicle.motors_on);
     CHECK(s.vehicle.position.z() < 0.05);
     CHECK(std::abs(s.vehicle.position.x() - 1.0) < 0.1);  // landed where it was
   }
-  SUBCASE("without a high-level command the last setpoint ages into the watchdog") {
+  SUBCASE("without a high-level command the planner's null setpoint stops the motors") {
     World w;
     w.take_off();
     w.stream(position(0.0f, 0.0f, 1.0f), 1s);
     w.link.send(encode_notify_setpoints_stop());
-    w.fly_for(1s);
-    CHECK(w.cf.snapshot().flight_state == SimFlightState::warning_level_out);
-    w.fly_for(1100ms);
-    CHECK(w.cf.snapshot().flight_state == SimFlightState::locked);
+    w.fly_for(100ms);
+    const auto s = w.cf.snapshot();
+    CHECK(s.priority == CommanderPriority::high_level);
+    CHECK(s.high_level == HighLevelState::stopped);
+    CHECK(s.setpoint.kind == SimSetpoint::Kind::stop);
+    CHECK_FALSE(s.vehicle.motors_on);
+    CHECK(s.supervisor_state != SupervisorState::locked);
   }
+}
+
+// notify-setpoints-stop as firmware 2026.04 has it. crtp_commander.c
+// (notifySetpointsStopDecoder) calls commander.c's commanderRelaxPriority: the priority drops
+// to COMMANDER_PRIORITY_LOWEST (= HIGHLEVEL, 1) and the planner is told the state. The CRTP
+// setpoints before had stopped the planner (commanderSetSetpoint -> crtpCommanderHighLevelStop
+// -> planner.c plan_stop: TRAJECTORY_STATE_IDLE), and a stopped planner's
+// crtpCommanderHighLevelGetSetpoint returns the null setpoint (all modes disabled, thrust 0),
+// which stabilizer.c hands to commanderSetSetpoint at HIGHLEVEL at 100 Hz
+// (RATE_HL_COMMANDER): from the next run on the controller gets it and the motors stop. The
+// null setpoint is timestamped at each run, so the commander watchdog
+// (supervisor.c, COMMANDER_WDT_TIMEOUT_STABILIZE 500 ms) never fires: no level-out, no lock.
+TEST_CASE("notify-setpoints-stop: the stopped planner's null setpoint cuts the motors") {
+  World w;
+  w.stream(position(0.0f, 0.0f, 1.0f), 4s);
+  auto s = w.cf.snapshot();
+  REQUIRE(std::abs(s.vehicle.position.z() - 1.0) < 0.05);
+  // A low-level setpoint leaves the planner stopped, not disabled (plan_stop, not
+  // plan_disable), so supervisor.info has no hlControlDisabled bit (0x0400).
+  CHECK(s.high_level == HighLevelState::stopped);
+  CHECK(s.priority == CommanderPriority::crtp);
+  CHECK((s.counters.setpoints > 0));
+  w.link.send(encode_notify_setpoints_stop());
+  // Within one planner period (10 ms at 100 Hz) the null setpoint is what the controller
+  // flies, and the next controller tick cuts the thrust.
+  s = w.at(w.clock.now() + 20ms);
+  CHECK(s.priority == CommanderPriority::high_level);
+  CHECK(s.setpoint.kind == SimSetpoint::Kind::stop);
+  CHECK_FALSE(s.vehicle.motors_on);
+  CHECK(s.setpoint_age <= 10ms);  // fresh: the planner refreshes it every run
+  // It falls from 1 m: sqrt(2 / g) = 0.45 s, and is never levelled out nor locked.
+  const Nanos stop = w.clock.now();
+  for (Nanos t = stop + 10ms; t <= stop + 3s; t += 10ms) {
+    s = w.at(t);
+    REQUIRE(s.supervisor_state != SupervisorState::warning_level_out);
+    REQUIRE(s.supervisor_state != SupervisorState::locked);
+    REQUIRE(s.setpoint_age <= 10ms);
+  }
+  CHECK(s.vehicle.on_ground);
+  CHECK_FALSE(s.vehicle.motors_on);
+  // A takeoff is accepted from stopped (planner.c plan_takeoff needs TRAJECTORY_STATE_IDLE)
+  // and flies again: nothing was locked.
+  const auto r = w.request(encode_hl_takeoff({kAllGroups, 0.5f, 0.0f, false, 1.0f}).value(),
+                           Port::setpoint_hl, kHighLevelChannel);
+  CHECK(decode_hl_reply(r).value().result == 0);
+  w.fly_for(1500ms);
+  s = w.cf.snapshot();
+  CHECK(s.high_level == HighLevelState::flying);
+  CHECK(s.vehicle.motors_on);
+  CHECK(std::abs(s.vehicle.position.z() - 0.5) < 0.05);
+}
+
+// crtp_commander_high_level.c takeoff2 and land2 pass the planner's answer on as the reply's
+// result byte: planner.c plan_takeoff returns 1 unless the planner is stopped (IDLE), and
+// plan_land returns 1 while it is already landing.
+TEST_CASE("high-level commander: takeoff only from stopped, land not twice") {
+  World w;
+  const auto takeoff = encode_hl_takeoff({kAllGroups, 1.0f, 0.0f, false, 2.0f}).value();
+  const auto land = encode_hl_land({kAllGroups, 0.0f, 0.0f, true, 2.0f}).value();
+  auto result = [&w](const CrtpPacket& p) {
+    return decode_hl_reply(w.request(p, Port::setpoint_hl, kHighLevelChannel)).value().result;
+  };
+  CHECK(result(takeoff) == 0);
+  w.fly_for(500ms);
+  CHECK(result(takeoff) == kPlannerRefused);  // flying: plan_takeoff refuses
+  w.fly_for(2s);
+  CHECK(result(land) == 0);
+  CHECK(w.cf.snapshot().high_level == HighLevelState::landing);
+  CHECK(result(land) == kPlannerRefused);  // already landing
+  w.fly_for(2500ms);
+  const auto s = w.cf.snapshot();
+  CHECK(s.high_level == HighLevelState::stopped);  // plan_current_goal: a landing ends IDLE
+  CHECK_FALSE(s.vehicle.motors_on);
+  CHECK(result(takeoff) == 0);  // stopped again
 }
 
 TEST_CASE("supervisor: emergency stop latches until a reboot") {
@@ -404,17 +599,21 @@ TEST_CASE("supervisor: emergency stop latches until a reboot") {
   SUBCASE("localization port (protocol 11)") {
     w.link.send(encode_emergency_stop(11));
   }
-  w.fly_for(20ms);
+  // The request only raises a flag (crtp_supervisor.c); the supervisor's next update (25 Hz)
+  // goes Flying -> ExceptFreeFall (motors off) and the one after to Locked.
+  w.fly_for(80ms);
   auto s = w.cf.snapshot();
   CHECK(s.emergency_stopped);
-  CHECK(s.flight_state == SimFlightState::locked);
+  CHECK(s.supervisor_state == SupervisorState::locked);
   CHECK_FALSE(s.vehicle.motors_on);
   w.stream(position(0.0f, 0.0f, 1.0f), 1s);
   CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
   CHECK(w.cf.snapshot().vehicle.position.z() == 0.0);
-  // Arming is refused, high-level commands are busy.
+  // Arming is refused (supervisorRequestArming: not in pre-flight checks passed) and the
+  // drone reports disarmed (postTransitionActions disarms outside the flying states);
+  // high-level commands are busy.
   const auto arm = w.request(encode_arm(true, 12), Port::supervisor, kSupervisorCommandChannel);
-  CHECK(wire_of(arm) == bytes({0x91, 0x81, 0x00, 0x01}));
+  CHECK(wire_of(arm) == bytes({0x91, 0x81, 0x00, 0x00}));
   const auto hl = w.request(encode_hl_takeoff({kAllGroups, 1.0f, 0.0f, false, 2.0f}).value(),
                             Port::setpoint_hl, 0);
   CHECK(decode_hl_reply(hl).value().result == kEbusy);
@@ -428,7 +627,8 @@ TEST_CASE("supervisor: emergency stop latches until a reboot") {
   s = w.cf.snapshot();
   CHECK(s.boots == 2);
   CHECK_FALSE(s.emergency_stopped);
-  CHECK(s.flight_state == SimFlightState::ready);
+  s = w.at(w.clock.now() + 100ms);  // three supervisor updates after boot
+  CHECK(s.supervisor_state == SupervisorState::ready_to_fly);
 }
 
 TEST_CASE("supervisor: the emergency-stop watchdog stops a drone that is not kept alive") {
@@ -442,7 +642,7 @@ TEST_CASE("supervisor: the emergency-stop watchdog stops a drone that is not kep
   CHECK(w.cf.snapshot().emergency_watchdog_running);
   w.fly_for(200ms);
   CHECK(w.cf.snapshot().emergency_stopped);
-  CHECK(w.cf.snapshot().flight_state == SimFlightState::locked);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::locked);
 }
 
 TEST_CASE("supervisor: state queries and arming on a brushless build") {
@@ -454,13 +654,17 @@ TEST_CASE("supervisor: state queries and arming on a brushless build") {
                              Port::supervisor, kSupervisorInfoChannel);
     return decode_supervisor_info_reply(r).value().value;
   };
-  // can_be_armed (bit 0), hl_traj_finished (9), hl_control_disabled (10).
-  CHECK(bits() == 0x0601);
-  CHECK(w.cf.snapshot().flight_state == SimFlightState::not_armed);
+  // can_be_armed (bit 0), hl_traj_finished (9); not hl_control_disabled (10): the planner
+  // boots stopped (planner.c plan_init: TRAJECTORY_STATE_IDLE), not disabled.
+  CHECK(bits() == 0x0201);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_passed);
   const auto arm = w.request(encode_arm(true, 12), Port::supervisor, kSupervisorCommandChannel);
   CHECK(decode_arm_reply(arm).value() == ArmReply{true, true});
-  // + is_armed (1), can_fly (3).
-  CHECK(bits() == 0x060B);
+  // At the next supervisor update (25 Hz) it is ready to fly: is_armed (1), can_fly (3),
+  // and no longer can_be_armed, which updateLogData sets in pre-flight checks passed only.
+  w.at(w.clock.now() + 40ms);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::ready_to_fly);
+  CHECK(bits() == 0x020A);
   w.take_off();
   CHECK(w.cf.snapshot().vehicle.motors_on);
 }
@@ -496,7 +700,12 @@ TEST_CASE("param: TOC v2, read, write and set-by-name") {
   CHECK(set("stabilizer", "stop", std::uint8_t{1}) == 0);
   CHECK(set("firmware", "revision0", std::uint32_t{1}) == kEacces);
   CHECK(set("nope", "nothing", std::uint8_t{1}) == kEnoent);
-  // stabilizer.stop keeps the motors off whatever is commanded.
+  // stabilizer.stop is the supervisor's paramEmergencyStop (supervisor.c): an emergency
+  // stop condition, so Locked, motors off whatever is commanded, even once it is cleared.
+  w.stream(position(0.0f, 0.0f, 1.0f), 300ms);
+  CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::locked);
+  CHECK(set("stabilizer", "stop", std::uint8_t{0}) == 0);
   w.stream(position(0.0f, 0.0f, 1.0f), 300ms);
   CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
 }
@@ -543,7 +752,9 @@ TEST_CASE("log: a block of state estimate, battery and supervisor state arrives 
   const auto v = unpack_log_values(data.back().values.span(), types).value();
   CHECK(std::abs(v[0]) < 0.02);                        // on the floor, estimate noise
   CHECK(v[1] == doctest::Approx(4.15).epsilon(1e-6));  // full battery, motors off
-  CHECK(v[2] == 0x060F);  // can be armed, armed, auto-armed, can fly, hl finished/disabled
+  // Ready to fly (supervisor.c updateLogData): armed, auto-armed, can fly, hl finished; not
+  // can be armed (pre-flight checks passed only), not hl disabled (planner.c plan_init).
+  CHECK(v[2] == 0x020E);
 
   w.cf.set_battery_sag(0.5);
   w.fly_for(200ms);
@@ -669,4 +880,215 @@ TEST_CASE("position-only setpoints are tracked with a lag") {
     lag_position = x - w.cf.snapshot().vehicle.position.x();
   }
   CHECK(lag_position > 0.1);
+}
+
+// ---- Supervisor (firmware 2026.04: supervisor.c, supervisor_state_machine.c) ----
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// The supervisor's updates are at multiples of 40 ms from boot (RATE_SUPERVISOR, 25 Hz).
+Nanos next_update_after(Nanos t) {
+  return (t / 40ms + 1) * 40ms;
+}
+
+std::uint16_t supervisor_bits(World& w) {
+  const auto r = w.request(encode_supervisor_info_request(SupervisorInfo::state_bitfield),
+                           Port::supervisor, kSupervisorInfoChannel);
+  return decode_supervisor_info_reply(r).value().value;
+}
+
+ArmReply arm(World& w, bool on) {
+  return decode_arm_reply(
+             w.request(encode_arm(on, 12), Port::supervisor, kSupervisorCommandChannel))
+      .value();
+}
+
+}  // namespace
+
+// supervisor_state_machine.c: NotInitialized -> PreFlChecksNotPassed always;
+// PreFlChecksNotPassed -> PreFlChecksPassed unless tumbled (the only pre-flight check of
+// this firmware); PreFlChecksPassed -> ReadyToFly once armed. supervisor.c: postTransitionActions
+// auto-arms on entering PreFlChecksPassed on builds without CONFIG_MOTORS_REQUIRE_ARMING;
+// supervisorRequestArming takes an arm request only in PreFlChecksPassed (supervisorCanArm).
+TEST_CASE("supervisor: boot, pre-flight checks and arming, one update at a time") {
+  SUBCASE("brushed: auto-armed, ready to fly at the third update") {
+    SimulatedCrazyflie cf(cf_config("cf1", kCf1), Nanos(0));
+    cf.advance_to(0ms);
+    CHECK(cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_not_passed);
+    cf.advance_to(38ms);
+    CHECK(cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_not_passed);
+    cf.advance_to(40ms);
+    CHECK(cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_passed);
+    CHECK(cf.snapshot().armed);
+    cf.advance_to(80ms);
+    CHECK(cf.snapshot().supervisor_state == SupervisorState::ready_to_fly);
+  }
+  SUBCASE("brushless: arming only in pre-flight checks passed, never while tumbled") {
+    auto c = cf_config("cf1", kCf1);
+    c.requires_arming = true;
+    World w(c);
+    CHECK(w.cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_passed);
+    CHECK_FALSE(w.cf.snapshot().armed);
+    // Lying on its side: acc.z = cos(90 deg) = 0 < 0.5 g for more than 1 s is tumbled
+    // (isTumbledCheck), and PreFlChecksPassed goes back to PreFlChecksNotPassed.
+    w.cf.knock_over(kPi / 2);
+    w.fly_for(1100ms);
+    auto s = w.cf.snapshot();
+    CHECK(s.tumbled);
+    CHECK(s.supervisor_state == SupervisorState::pre_flight_checks_not_passed);
+    CHECK(arm(w, true) == ArmReply{false, false});
+    CHECK((supervisor_bits(w) & 0x0021) == 0x0020);  // is tumbled, not can be armed
+    // A takeoff is busy: the motors may not run (crtpCommanderBlock).
+    const auto hl = w.request(encode_hl_takeoff({kAllGroups, 1.0f, 0.0f, false, 2.0f}).value(),
+                              Port::setpoint_hl, 0);
+    CHECK(decode_hl_reply(hl).value().result == kEbusy);
+    // Upright again: the next update is not tumbled, the one after passes the checks.
+    w.cf.knock_over(0.0);
+    w.fly_for(100ms);
+    CHECK(w.cf.snapshot().supervisor_state == SupervisorState::pre_flight_checks_passed);
+    CHECK(arm(w, true) == ArmReply{true, true});
+    w.fly_for(50ms);
+    CHECK(w.cf.snapshot().supervisor_state == SupervisorState::ready_to_fly);
+    CHECK(arm(w, true) == ArmReply{true, true});  // already armed: taken as done
+  }
+}
+
+// supervisor.c isFlyingCheck: flying while a motor ran above idle within the last 2 s
+// (IS_FLYING_HYSTERESIS_THRESHOLD); Flying -> Landed when that clears. Landed -> Reset when
+// supervisorIsLandingTimeout (LANDING_TIMEOUT_MS 3000, from entering Landed), Reset ->
+// PreFlChecksNotPassed, where postTransitionActions disarms: a brushless drone must be
+// armed again, a brushed one re-arms itself in PreFlChecksPassed.
+TEST_CASE("supervisor: is-flying holds 2 s after the motors stop; 3 s after landing it disarms") {
+  auto c = cf_config("cf1", kCf1);
+  c.requires_arming = true;
+  World w(c);
+  REQUIRE(arm(w, true).is_armed);
+  w.fly_for(50ms);
+  w.take_off();
+  const auto land = encode_hl_land({kAllGroups, 0.0f, 0.0f, true, 2.0f}).value();
+  REQUIRE(decode_hl_reply(w.request(land, Port::setpoint_hl, 0)).value().result == 0);
+  // The planner stops at the end of the landing and its null setpoint cuts the motors.
+  Nanos off = w.clock.now();
+  while (w.at(off).vehicle.motors_on) off += 2ms;
+  REQUIRE(off < w.clock.now() + 3s);
+  // The last update that saw thrust is the one before `off`, so Landed comes at the first
+  // update 2 s after that one: between off + 1960 and off + 2000 ms.
+  const Nanos last_thrust = next_update_after(off) - 40ms;
+  const Nanos landed = last_thrust + 2000ms;
+  CHECK(w.at(landed - 2ms).supervisor_state == SupervisorState::flying);
+  CHECK(w.at(landed).supervisor_state == SupervisorState::landed);
+  CHECK(w.cf.snapshot().armed);
+  // More than 3 s after entering Landed: Reset, then PreFlChecksNotPassed (disarmed), then
+  // PreFlChecksPassed, waiting for an arm request.
+  CHECK(w.at(landed + 3000ms).supervisor_state == SupervisorState::landed);
+  CHECK(w.at(landed + 3040ms).supervisor_state == SupervisorState::reset);
+  CHECK(w.at(landed + 3080ms).supervisor_state == SupervisorState::pre_flight_checks_not_passed);
+  auto s = w.at(landed + 3120ms);
+  CHECK(s.supervisor_state == SupervisorState::pre_flight_checks_passed);
+  CHECK_FALSE(s.armed);
+}
+
+// supervisor_state_machine.c: Flying -> Crashed on isTumbled; Crashed (the firmware's
+// transitionsTumbled) -> PreFlChecksNotPassed only when neither crashed nor tumbled.
+// supervisor.c isTumbledCheck: acc.z < 0.5 g for more than 1000 ms, or < -0.2 g (upside
+// down) for more than 100 ms, timed from the first update that saw it; entering Crashed sets
+// isCrashed, which only supervisorRequestCrashRecovery clears, and refuses while tumbled.
+// Crashed is not a state the motors may run in, so supervisorOverrideSetpoint nulls them.
+void crash_and_recover(bool upside_down) {
+  World w;
+  w.stream(position(0.0f, 0.0f, 1.0f), 3s);
+  REQUIRE(w.cf.snapshot().supervisor_state == SupervisorState::flying);
+  const Nanos knocked = w.clock.now();
+  w.cf.knock_over(upside_down ? kPi : kPi / 2);
+  const Nanos first_seen = next_update_after(knocked - 1ns);
+  const Nanos crash = first_seen + (upside_down ? 120ms : 1040ms);  // first update past
+  // The setpoints keep coming, the propellers keep pushing it against the floor.
+  w.stream(position(0.0f, 0.0f, 1.0f), crash - knocked - 10ms);
+  auto s = w.at(crash - 2ms);
+  CHECK(s.supervisor_state == SupervisorState::flying);
+  CHECK(s.vehicle.motors_on);
+  s = w.at(crash);
+  CHECK(s.supervisor_state == SupervisorState::crashed);
+  CHECK(s.crashed);
+  CHECK_FALSE(s.armed);  // postTransitionActions disarms outside the flying states
+  w.stream(position(0.0f, 0.0f, 1.0f), 200ms);
+  CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
+  auto recover = [&w] {
+    return decode_crash_recovery_reply(
+               w.request(encode_crash_recovery(12), Port::supervisor, kSupervisorCommandChannel))
+        .value();
+  };
+  CHECK(recover() == CrashRecoveryReply{false, false});  // still tumbled
+  CHECK((supervisor_bits(w) & 0x00A0) == 0x00A0);        // is tumbled, is crashed
+  w.cf.knock_over(0.0);
+  w.fly_for(50ms);
+  CHECK(w.cf.snapshot().supervisor_state == SupervisorState::crashed);  // until recovered
+  CHECK(recover() == CrashRecoveryReply{true, true});
+  // Crashed -> PreFlChecksNotPassed -> PreFlChecksPassed (auto-armed) -> ReadyToFly, then
+  // the setpoints fly it again.
+  w.stream(position(0.0f, 0.0f, 1.0f), 2s);
+  s = w.cf.snapshot();
+  CHECK(s.supervisor_state == SupervisorState::flying);
+  CHECK(s.vehicle.motors_on);
+  CHECK(s.vehicle.position.z() > 0.5);
+}
+
+TEST_CASE("supervisor: tumbled in flight is a crash: motors off until upright and recovered") {
+  SUBCASE("on its side, 1 s") {
+    crash_and_recover(false);
+  }
+  SUBCASE("upside down, 0.1 s") {
+    crash_and_recover(true);
+  }
+}
+
+// supervisor_state_machine.c: WarningLevelOut -> ExceptFreeFall on isTumbled, then Locked:
+// a drone that tumbles while levelling out is locked until reboot, not merely crashed.
+TEST_CASE("supervisor: tumbled during the level-out locks") {
+  World w;
+  w.stream(position(0.0f, 0.0f, 1.0f), 3s);
+  const Nanos last = w.clock.now() - 10ms;
+  REQUIRE(w.at(last + 600ms).supervisor_state == SupervisorState::warning_level_out);
+  w.cf.knock_over(kPi);
+  const Nanos tumbled = next_update_after(w.clock.now() - 1ns) + 120ms;
+  CHECK(w.at(tumbled - 2ms).supervisor_state == SupervisorState::warning_level_out);
+  CHECK(w.at(tumbled).supervisor_state == SupervisorState::exception_free_fall);
+  auto s = w.at(tumbled + 40ms);
+  CHECK(s.supervisor_state == SupervisorState::locked);
+  CHECK_FALSE(s.vehicle.motors_on);
+  CHECK(tumbled < last + 2000ms);  // the tumble, not the watchdog, locked it
+}
+
+// supervisor.c supervisorIsPreflightTimeout: in ReadyToFly for more than PREFLIGHT_TIMEOUT_MS
+// (30000) since entering it, without taking off; ReadyToFly -> PreFlChecksNotPassed
+// (disarmed) -> PreFlChecksPassed, where only a brushed build re-arms itself.
+void preflight_timeout(bool brushless) {
+  auto c = cf_config("cf1", kCf1);
+  c.requires_arming = brushless;
+  World w(c);
+  Nanos ready = 80ms;  // brushed: the third update after boot
+  if (brushless) {
+    REQUIRE(arm(w, true).is_armed);
+    ready = next_update_after(w.clock.now() - 1ns);
+  }
+  REQUIRE(w.at(ready).supervisor_state == SupervisorState::ready_to_fly);
+  CHECK(w.at(ready + 30000ms).supervisor_state == SupervisorState::ready_to_fly);
+  CHECK(w.at(ready + 30040ms).supervisor_state == SupervisorState::pre_flight_checks_not_passed);
+  auto s = w.at(ready + 30080ms);
+  CHECK(s.supervisor_state == SupervisorState::pre_flight_checks_passed);
+  CHECK(s.armed == !brushless);
+  s = w.at(ready + 30120ms);
+  CHECK(s.supervisor_state ==
+        (brushless ? SupervisorState::pre_flight_checks_passed : SupervisorState::ready_to_fly));
+}
+
+TEST_CASE("supervisor: 30 s ready to fly without flying disarms") {
+  SUBCASE("brushed: re-armed") {
+    preflight_timeout(false);
+  }
+  SUBCASE("brushless: stays disarmed") {
+    preflight_timeout(true);
+  }
 }
