@@ -64,11 +64,17 @@ constexpr std::array kSimFaults{SimFault::dead,    SimFault::alive,  SimFault::l
                                 SimFault::latency, SimFault::reboot, SimFault::unplug,
                                 SimFault::replug,  SimFault::stall};
 
+// Shortest arc radius, line, figure-eight (m): a 1e-300 m radius makes the speed cap 0.
+constexpr double kMinLength = 0.01;
 // The brief's default: a polygon whose radius is d_max, as in the paper.
 constexpr double kDefaultDMax = 1.414;
 // sockaddr_un::sun_path is 108 bytes with the terminating NUL.
 constexpr std::size_t kMaxSocketPath = 107;
 constexpr int kMaxRadioId = 31;
+// x, y, z of a waypoint or an offset, and its yaw (degrees).
+const std::array kWaypointRanges{kCoordinate, kCoordinate, kCoordinate, kWaypointYawDegrees};
+// A step's after_s, a wait's duration_s (s).
+const Range kStepDelay = Range::closed(0, 3600);
 
 // The keys that describe one shape (besides shape, d_min, d_max and phase).
 std::vector<std::string> shape_keys(ShapeKind k) {
@@ -331,7 +337,7 @@ void ConfigReader::read_radios(const std::optional<Field>& f, std::vector<RadioC
   }
   radios_declared_ = true;
   const std::size_t errors_before = sink_.count();
-  auto items = read_sequence(sink_, *f);
+  auto items = read_sequence(sink_, *f, kMaxRadioId + 1);
   if (!items) {
     radios_ok_ = false;
     return;
@@ -377,7 +383,7 @@ void ConfigReader::read_radios(const std::optional<Field>& f, std::vector<RadioC
 }
 
 void ConfigReader::read_drones(const Field& f, std::vector<DroneConfig>& drones) {
-  auto items = read_sequence(sink_, f);
+  auto items = read_sequence(sink_, f, kMaxDrones);
   if (!items) return;
   if (items->empty()) sink_.error(f.path, f.mark(), "at least one drone is needed");
   std::map<std::string, Field> names;
@@ -550,7 +556,8 @@ void ConfigReader::read_shape_keys(MapReader& m, ShapeKind kind, formation::Shap
       if (!items) break;
       if (items->empty()) sink_.error(f->path, f->mark(), "needs at least one [x, y, z]");
       for (const Field& item : *items) {
-        if (auto v = read_numbers(sink_, item, 3, 4, "[x, y, z] or [x, y, z, yaw]")) {
+        if (auto v =
+                read_numbers(sink_, item, 3, 4, "[x, y, z] or [x, y, z, yaw]", kWaypointRanges)) {
           formation::Slot slot;
           slot.offset = formation::Vec3((*v)[0], (*v)[1], (*v)[2]);
           if (v->size() == 4) slot.yaw = formation::deg2rad((*v)[3]);
@@ -633,7 +640,8 @@ std::optional<formation::WaypointsSegment> ConfigReader::read_waypoints(
       continue;
     }
     const std::size_t want = yaw_column ? 4 : 3;
-    auto v = read_numbers(sink_, item, want, want, yaw_column ? "[x, y, z, yaw]" : "[x, y, z]");
+    auto v = read_numbers(sink_, item, want, want, yaw_column ? "[x, y, z, yaw]" : "[x, y, z]",
+                          kWaypointRanges);
     if (!v) {
       ok = false;
       continue;
@@ -709,7 +717,7 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
     return formation::SegmentSpec(formation::RotateSegment{formation::deg2rad(*deg)});
   }
   if (kind == "hold") {
-    auto s = read_number(sink_, v, Range::positive(3600));
+    auto s = read_number(sink_, v, Range::positive(formation::kMaxTrajectoryDuration));
     if (!s) return std::nullopt;
     return formation::SegmentSpec(formation::HoldSegment{*s});
   }
@@ -734,14 +742,14 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
     } else if (to) {
       line.to = read_point(*to);
     } else if (length) {
-      if (auto l = read_number(sink_, *length, Range::positive(1000))) line.length = *l;
+      if (auto l = read_number(sink_, *length, Range::closed(kMinLength, 1000))) line.length = *l;
     } else {
       sink_.error(v.path, v.mark(), "needs to: [x, y, z] or length");
     }
     out = line;
   } else if (kind == "arc") {
     formation::ArcSegment arc;
-    if (auto r = required_number(m, "radius", Range::positive(100))) arc.radius = *r;
+    if (auto r = required_number(m, "radius", Range::closed(kMinLength, 100))) arc.radius = *r;
     if (auto a = m.require("angle")) {
       if (auto deg = read_number(sink_, *a, Range::closed(-3600, 3600));
           deg && not_zero(*a, *deg)) {
@@ -752,7 +760,7 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
     out = arc;
   } else if (kind == "circle" || kind == "helix") {
     formation::ArcSegment arc;
-    if (auto r = required_number(m, "radius", Range::positive(100))) arc.radius = *r;
+    if (auto r = required_number(m, "radius", Range::closed(kMinLength, 100))) arc.radius = *r;
     double turns = 1.0;
     auto t = kind == "helix" ? m.require("turns") : m.get("turns");
     if (t) {
@@ -767,8 +775,8 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
     out = arc;
   } else if (kind == "figure8") {
     formation::Figure8Segment f8;
-    if (auto l = required_number(m, "length", Range::positive(1000))) f8.length = *l;
-    if (auto w = required_number(m, "width", Range::positive(1000))) f8.width = *w;
+    if (auto l = required_number(m, "length", Range::closed(kMinLength, 1000))) f8.length = *l;
+    if (auto w = required_number(m, "width", Range::closed(kMinLength, 1000))) f8.width = *w;
     m.number("climb", f8.climb, Range::closed(-100, 100));
     out = f8;
   }
@@ -794,11 +802,23 @@ void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t)
     with_yaw = m.enumeration("yaw", t.yaw, kYawModes) ? std::optional(t.yaw == YawMode::waypoints)
                                                       : std::nullopt;
   }
-  m.number("max_speed", t.limits.max_speed, Range::positive(10));
-  m.number("max_accel", t.limits.max_accel, Range::positive(20));
-  m.number("max_jerk", t.limits.max_jerk, Range::closed(0, 500));
-  m.angle("max_yaw_rate", t.limits.max_yaw_rate, Range::positive(1440));
-  m.angle("max_yaw_accel", t.limits.max_yaw_accel, Range::positive(7200));
+  m.number("max_speed", t.limits.max_speed, Range::closed(kMinSpeed, 10));
+  m.number("max_accel", t.limits.max_accel, Range::closed(kMinSpeed, 20));
+  if (auto j = m.get("max_jerk")) {
+    // 0: 4 * max_accel; a jerk near 0 would smooth every start over hours.
+    const Range range = Range::closed(0.1, 500);
+    if (auto v = read_number(sink_, *j)) {
+      if (*v == 0.0 || range.contains(*v)) {
+        t.limits.max_jerk = *v;
+      } else {
+        sink_.error(
+            j->path, j->mark(),
+            "must be 0 (4 * max_accel) or in " + range.to_string() + ", got " + format_number(*v));
+      }
+    }
+  }
+  m.angle("max_yaw_rate", t.limits.max_yaw_rate, Range::closed(1, 1440));
+  m.angle("max_yaw_accel", t.limits.max_yaw_accel, Range::closed(1, 7200));
 
   // Three ways to give the path; exactly one is used.
   const std::array<std::optional<Field>, 3> paths = {m.get("waypoints"), m.get("waypoints_csv"),
@@ -822,7 +842,7 @@ void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t)
     if (auto w = read_waypoints(*paths[0], with_yaw)) t.segments.emplace_back(std::move(*w));
   } else if (*given == 1) {
     if (auto w = read_waypoints_file(*paths[1], with_yaw)) t.segments.emplace_back(std::move(*w));
-  } else if (auto items = read_sequence(sink_, *paths[2])) {
+  } else if (auto items = read_sequence(sink_, *paths[2], kMaxSegments)) {
     if (items->empty()) sink_.error(paths[2]->path, paths[2]->mark(), "needs at least one segment");
     for (const Field& item : *items) {
       if (auto seg = read_segment(item, with_yaw)) t.segments.push_back(std::move(*seg));
@@ -848,8 +868,8 @@ void ConfigReader::read_mission(const std::optional<Field>& f, FlightConfig& cfg
   const std::size_t drone_count = cfg.drones.size();
   MapReader m(sink_, *f);
   m.number("takeoff_height", mc.takeoff_height, Range::positive(10));
-  m.number("takeoff_speed", mc.takeoff_speed, Range::positive(2));
-  m.number("land_speed", mc.land_speed, Range::positive(2));
+  m.number("takeoff_speed", mc.takeoff_speed, Range::closed(kMinSpeed, 2));
+  m.number("land_speed", mc.land_speed, Range::closed(kMinSpeed, 2));
   landing_field_ = m.get("landing");
   if (landing_field_) {
     if (auto v = read_enum<formation::LandingMode>(sink_, *landing_field_, kLandingModes)) {
@@ -873,8 +893,8 @@ void ConfigReader::read_mission(const std::optional<Field>& f, FlightConfig& cfg
   if (auto tf = m.get("transition")) {
     MapReader t(sink_, *tf);
     auto& tl = mc.transition;
-    t.number("max_relative_speed", tl.max_relative_speed, Range::positive(10));
-    t.number("max_relative_accel", tl.max_relative_accel, Range::positive(50));
+    t.number("max_relative_speed", tl.max_relative_speed, Range::closed(kMinSpeed, 10));
+    t.number("max_relative_accel", tl.max_relative_accel, Range::closed(kMinSpeed, 50));
     const bool min_ok = t.number("min_duration", tl.min_duration, Range::closed(0, 600));
     const bool max_ok = t.number("max_duration", tl.max_duration, Range::positive(600));
     if ((min_ok || max_ok) && tl.min_duration > tl.max_duration) {
@@ -893,7 +913,7 @@ void ConfigReader::read_script(const Field& f, const FlightConfig& cfg,
                                std::vector<ScriptStep>& script) {
   script.clear();
   if (f.node.IsNull()) return;  // `script:` with nothing: no script
-  auto items = read_sequence(sink_, f);
+  auto items = read_sequence(sink_, f, kMaxScriptSteps);
   if (!items) return;
   bool took_off = false;
   bool reported_order = false;
@@ -971,12 +991,14 @@ std::optional<ScriptStep> ConfigReader::read_step(const Field& item, const Fligh
   }
   step.action = *action;
   if (auto a = m.get("after_s")) {
-    if (auto v = read_number(sink_, *a, Range::at_least(0))) step.after_s = *v;
+    if (auto v = read_number(sink_, *a, kStepDelay)) step.after_s = *v;
   }
   std::optional<SimFault> fault;
   switch (*action) {
     case ScriptAction::wait:
-      if (auto v = required_number(m, "duration_s", Range::positive())) step.duration_s = *v;
+      if (auto v = required_number(m, "duration_s", Range::positive(kStepDelay.hi))) {
+        step.duration_s = *v;
+      }
       break;
     case ScriptAction::detach:
     case ScriptAction::attach:

@@ -1,5 +1,7 @@
 #include "config/waypoints_csv.hpp"
 
+#include "config/yaml_reader.hpp"
+
 #include <charconv>
 #include <cmath>
 
@@ -96,6 +98,20 @@ Result<formation::WaypointsSegment, std::vector<Diagnostic>> parse_waypoints_csv
       }
     }
     if (!ok) continue;
+    // The same bounds as waypoints in the config (config/yaml_reader.hpp).
+    for (std::size_t i = 0; i < fields.size(); ++i) {
+      const Range& range = i < 3 ? kCoordinate : kWaypointYawDegrees;
+      if (!range.contains(v[i])) {
+        fail(line_no, fields[i].column,
+             "must be in " + range.to_string() + ", got " + std::string(fields[i].text));
+        ok = false;
+      }
+    }
+    if (!ok) continue;
+    if (segment.points.size() >= kMaxListItems) {
+      fail(line_no, 1, "more than " + std::to_string(kMaxListItems) + " waypoints");
+      break;
+    }
     if (!(v[2] > 0.0)) {
       fail(line_no, fields[2].column,
            "z must be > 0 (above the ground), got " + std::string(fields[2].text));

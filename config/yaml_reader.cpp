@@ -42,6 +42,8 @@ bool is_quoted(const YAML::Node& n) {
 }
 
 std::size_t edit_distance(std::string_view a, std::string_view b) {
+  // A key of thousands of characters is no typo; its table would be large.
+  if (a.size() > 64 || b.size() > 64) return std::max(a.size(), b.size());
   // Optimal string alignment: a swap of two neighbours counts as one edit.
   std::vector<std::vector<std::size_t>> d(a.size() + 1, std::vector<std::size_t>(b.size() + 1));
   for (std::size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
@@ -274,7 +276,8 @@ std::optional<std::string> read_string(DiagnosticSink& sink, const Field& f) {
 
 std::optional<std::vector<double>> read_numbers(DiagnosticSink& sink, const Field& f,
                                                 std::size_t min_size, std::size_t max_size,
-                                                std::string_view shape) {
+                                                std::string_view shape,
+                                                std::span<const Range> ranges) {
   if (!f.node.IsSequence()) {
     sink.error(f.path, f.mark(), "expected " + std::string(shape) + ", got " + describe(f.node));
     return std::nullopt;
@@ -289,7 +292,8 @@ std::optional<std::vector<double>> read_numbers(DiagnosticSink& sink, const Fiel
   std::vector<double> out;
   bool ok = true;
   for (std::size_t i = 0; i < n; ++i) {
-    const auto v = read_number(sink, f.item(i));
+    const Range& range = ranges.empty() ? Range::any() : ranges[std::min(i, ranges.size() - 1)];
+    const auto v = read_number(sink, f.item(i), range);
     ok = ok && v.has_value();
     if (v) out.push_back(*v);
   }
@@ -298,14 +302,21 @@ std::optional<std::vector<double>> read_numbers(DiagnosticSink& sink, const Fiel
 }
 
 std::optional<formation::Vec3> read_vec3(DiagnosticSink& sink, const Field& f) {
-  const auto v = read_numbers(sink, f, 3, 3, "[x, y, z]");
+  const auto v = read_numbers(sink, f, 3, 3, "[x, y, z]", std::span(&kCoordinate, 1));
   if (!v) return std::nullopt;
   return formation::Vec3((*v)[0], (*v)[1], (*v)[2]);
 }
 
-std::optional<std::vector<Field>> read_sequence(DiagnosticSink& sink, const Field& f) {
+std::optional<std::vector<Field>> read_sequence(DiagnosticSink& sink, const Field& f,
+                                                std::size_t max_items) {
   if (!f.node.IsSequence()) {
     sink.error(f.path, f.mark(), "expected a sequence, got " + describe(f.node));
+    return std::nullopt;
+  }
+  if (f.node.size() > max_items) {
+    sink.error(f.path, f.mark(),
+               "has " + std::to_string(f.node.size()) + " items, at most " +
+                   std::to_string(max_items) + " are allowed");
     return std::nullopt;
   }
   std::vector<Field> items;

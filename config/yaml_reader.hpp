@@ -18,6 +18,7 @@
 
 #include "config/config_loader.hpp"
 #include "formation/se3.hpp"
+#include "formation/vc_trajectory.hpp"
 
 namespace flockd::config {
 
@@ -103,6 +104,19 @@ struct Range {
   std::string to_string() const;  // "(0, 1000]", "> 0", "[0, 1]"
 };
 
+// Bounds on every number of a config, so that what is computed from it stays finite and
+// every allocation small.
+inline const Range kCoordinate =
+    Range::closed(-formation::kMaxCoordinate, formation::kMaxCoordinate);
+inline constexpr std::size_t kMaxListItems = 10000;  // waypoints, offsets, CSV rows
+inline const Range kWaypointYawDegrees = Range::closed(-3600, 3600);
+inline constexpr std::size_t kMaxDrones = 100;
+inline constexpr std::size_t kMaxSegments = 1000;
+inline constexpr std::size_t kMaxScriptSteps = 1000;
+// Speeds, accelerations and rates have a floor as well as a ceiling: a speed of 1e-300 m/s
+// takes forever, and a table sampled every 10 ms over forever does not fit.
+inline constexpr double kMinSpeed = 0.01;  // m/s, m/s^2
+
 // Shortest text that reads back as the same double.
 std::string format_number(double v);
 
@@ -124,13 +138,18 @@ std::optional<std::uint64_t> read_unsigned(DiagnosticSink& sink, const Field& f)
 std::optional<bool> read_bool(DiagnosticSink& sink, const Field& f);
 // Any scalar, as written; null reads as "".
 std::optional<std::string> read_string(DiagnosticSink& sink, const Field& f);
+// A point: every coordinate within kCoordinate.
 std::optional<formation::Vec3> read_vec3(DiagnosticSink& sink, const Field& f);
-// A sequence of between min_size and max_size numbers; `shape` names it in messages.
+// A sequence of between min_size and max_size numbers; `shape` names it in messages. Number
+// i must be in ranges[min(i, ranges.size() - 1)].
 std::optional<std::vector<double>> read_numbers(DiagnosticSink& sink, const Field& f,
                                                 std::size_t min_size, std::size_t max_size,
-                                                std::string_view shape);
-// The items of a sequence; nullopt (reported) if it is not one.
-std::optional<std::vector<Field>> read_sequence(DiagnosticSink& sink, const Field& f);
+                                                std::string_view shape,
+                                                std::span<const Range> ranges);
+// The items of a sequence of at most max_items; nullopt (reported) if it is not one, or a
+// longer one.
+std::optional<std::vector<Field>> read_sequence(DiagnosticSink& sink, const Field& f,
+                                                std::size_t max_items = kMaxListItems);
 
 // An enum spelled as its to_string.
 template <class E>

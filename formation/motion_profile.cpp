@@ -50,8 +50,14 @@ ProfileSamples plan_profile(double length, std::span<const double> speed_cap,
   // acceleration (the average's derivative) becomes (v(t) - v(t - w)) / w, continuous, with
   // |jerk| <= 2 a_max / w = j_max. One pass; only the average's window and every
   // `keep_every`-th output are held (a 10-minute profile at 1 ms is 600,000 samples).
-  const auto m_raw = static_cast<std::size_t>(std::ceil(t.back() / dt)) + 1;
   const double width = 2.0 * limits.max_accel / limits.max_jerk;
+  // Checked before the casts below, which a NaN or a huge duration would make undefined.
+  if (!(t.back() + width <= limits.max_duration) || !(dt > 0.0) ||
+      !((t.back() + width) / dt < 1e9)) {
+    out.count = 0;
+    return out;
+  }
+  const auto m_raw = static_cast<std::size_t>(std::ceil(t.back() / dt)) + 1;
   const auto w = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(width / dt)));
   const std::size_t m = m_raw + w - 1;
   const std::size_t every = std::max<std::size_t>(1, keep_every);

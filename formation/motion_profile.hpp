@@ -6,6 +6,7 @@
 // sampled uniformly in time: s, ds/dt and d2s/dt2 are continuous.
 
 #include <cstddef>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -15,6 +16,8 @@ struct ProfileLimits {
   double max_speed = 1.0;
   double max_accel = 1.0;  // norm of tangential and normal acceleration together
   double max_jerk = 4.0;
+  // A profile that would take longer is not sampled (count 0): its samples would not fit.
+  double max_duration = std::numeric_limits<double>::infinity();
 };
 
 struct ProfileSamples {
@@ -28,6 +31,7 @@ struct ProfileSamples {
 // speed_cap and curvature (normal acceleration per unit speed squared) are sampled on a
 // uniform grid of at least 3 points over [0, length]. A zero length gives one sample.
 // Only every keep_every-th sample is kept (from the first; the last is at rest anyway).
+// Longer than limits.max_duration, or not finite (a NaN length or cap): count is 0.
 ProfileSamples plan_profile(double length, std::span<const double> speed_cap,
                             std::span<const double> curvature, const ProfileLimits& limits,
                             double dt, std::size_t keep_every = 1);

@@ -126,11 +126,12 @@ class TrajectoryBuilder {
                          nullptr);
     }
     if (const auto* r = std::get_if<RotateSegment>(&seg)) {
-      if (r->angle != 0.0) append_rotate(r->angle, false);
+      if (r->angle != 0.0) return append_rotate(r->angle, false);
       return {};
     }
     const auto& h = std::get<HoldSegment>(seg);
     if (!(h.duration >= 0.0)) return unexpected(std::string("duration must be >= 0"));
+    if (!(now() + h.duration <= kMaxTrajectoryDuration)) return too_long();
     append_hold(h.duration);
     return {};
   }
@@ -184,8 +185,11 @@ class TrajectoryBuilder {
       yaw.spline.eval(0.0, y, dy, ddy);
       start_yaw = y;
     }
+    if (!std::isfinite(length) || !std::isfinite(start_yaw)) {
+      return unexpected(std::string("the path's length is not finite"));
+    }
     if (std::abs(wrap_angle(start_yaw - yaw_)) > 1e-3) {
-      append_rotate(wrap_angle(start_yaw - yaw_), true);
+      if (auto ok = append_rotate(wrap_angle(start_yaw - yaw_), true); !ok) return ok;
     }
 
     // Yaw and its first two derivatives in s.
@@ -214,6 +218,7 @@ class TrajectoryBuilder {
     };
 
     // Speed caps from curvature (normal acceleration), yaw rate and yaw acceleration.
+    // length is finite (checked above), so the cast is defined.
     const auto n = static_cast<std::size_t>(std::clamp(length / 0.01, 2.0, 20000.0)) + 1;
     std::vector<double> cap(n), kappa(n);
     const double vmax = lim_.max_speed * scale_, amax = lim_.max_accel * scale_ * scale_;
@@ -232,8 +237,11 @@ class TrajectoryBuilder {
       if (std::abs(ddpsi) > 1e-9) v = std::min(v, std::sqrt(0.5 * alpha / std::abs(ddpsi)));
       cap[k] = v;
     }
-    const auto profile = plan_profile(
-        length, cap, kappa, {vmax, amax, lim_.max_jerk * scale_ * scale_}, kFineDt, kKnotStride);
+    const auto profile =
+        plan_profile(length, cap, kappa,
+                     {vmax, amax, lim_.max_jerk * scale_ * scale_, kMaxTrajectoryDuration - now()},
+                     kFineDt, kKnotStride);
+    if (profile.count == 0) return too_long();
 
     const double t0 = now();
     prev = yaw_;
@@ -264,13 +272,20 @@ class TrajectoryBuilder {
     return {};
   }
 
-  void append_rotate(double angle, bool inserted) {
+  Status too_long() const {
+    return unexpected(format("the trajectory would take longer than %.0f s (from %.1f s on)",
+                             kMaxTrajectoryDuration, now()));
+  }
+
+  Status append_rotate(double angle, bool inserted) {
     const double wmax = lim_.max_yaw_rate * scale_, alpha = lim_.max_yaw_accel * scale_ * scale_;
     // The same fine grid as for paths, so the profile can use the whole acceleration.
     const auto n = static_cast<std::size_t>(std::clamp(std::abs(angle) / 0.002, 2.0, 20000.0)) + 1;
     const std::vector<double> cap(n, wmax), kappa(n, 0.0);
-    const auto profile =
-        plan_profile(std::abs(angle), cap, kappa, {wmax, alpha, 4.0 * alpha}, kFineDt, kKnotStride);
+    const auto profile = plan_profile(std::abs(angle), cap, kappa,
+                                      {wmax, alpha, 4.0 * alpha, kMaxTrajectoryDuration - now()},
+                                      kFineDt, kKnotStride);
+    if (profile.count == 0) return too_long();
     const double sgn = angle >= 0.0 ? 1.0 : -1.0;
     const double t0 = now(), yaw0 = yaw_;
     const std::size_t m = profile.count;
@@ -284,6 +299,7 @@ class TrajectoryBuilder {
     yaw_ = yaw0 + angle;
     traj_.knots_.back().yaw = yaw_;
     traj_.segments_.push_back({"rotate", t0, now(), std::abs(angle), inserted});
+    return {};
   }
 
   void append_hold(double duration) {
@@ -311,6 +327,51 @@ class TrajectoryBuilder {
 
 namespace {
 
+bool within_bounds(const Vec3& p) {
+  return p.allFinite() && p.cwiseAbs().maxCoeff() <= kMaxCoordinate;
+}
+
+std::string out_of_bounds(const char* what) {
+  return format("%s is not a point within %.0f m of the origin on every axis", what,
+                kMaxCoordinate);
+}
+
+// What in a segment is not finite or out of the bounds: a spline through a point 1e17 m
+// away has a NaN length, and a NaN reaching an unsigned conversion is undefined.
+std::optional<std::string> unbounded_number(const SegmentSpec& seg) {
+  const double kMaxAngle = 2.0 * kPi * 100.0;  // a hundred turns
+  const auto bounded = [](double v, double limit) {
+    return std::isfinite(v) && std::abs(v) <= limit;
+  };
+  if (const auto* w = std::get_if<WaypointsSegment>(&seg)) {
+    for (std::size_t k = 0; k < w->points.size(); ++k) {
+      if (!within_bounds(w->points[k])) return out_of_bounds(format("waypoint %zu", k).c_str());
+    }
+    for (double y : w->yaws) {
+      if (!bounded(y, kMaxAngle)) return std::string("a waypoint's yaw is not finite or too large");
+    }
+  } else if (const auto* l = std::get_if<LineSegment>(&seg)) {
+    if (l->to && !within_bounds(*l->to)) return out_of_bounds("to");
+    if (!bounded(l->length, 2.0 * kMaxCoordinate)) return std::string("length is out of bounds");
+  } else if (const auto* a = std::get_if<ArcSegment>(&seg)) {
+    if (!bounded(a->radius, kMaxCoordinate) || !bounded(a->angle, kMaxAngle) ||
+        !bounded(a->climb, kMaxCoordinate)) {
+      return std::string("radius, angle or climb is not finite or out of bounds");
+    }
+  } else if (const auto* f = std::get_if<Figure8Segment>(&seg)) {
+    if (!bounded(f->length, kMaxCoordinate) || !bounded(f->width, kMaxCoordinate) ||
+        !bounded(f->climb, kMaxCoordinate)) {
+      return std::string("length, width or climb is not finite or out of bounds");
+    }
+  } else if (const auto* r = std::get_if<RotateSegment>(&seg)) {
+    if (!bounded(r->angle, kMaxAngle)) return std::string("angle is not finite or out of bounds");
+  } else if (const auto& h = std::get<HoldSegment>(seg);
+             !bounded(h.duration, kMaxTrajectoryDuration)) {
+    return std::string("duration is not finite or out of bounds");
+  }
+  return std::nullopt;
+}
+
 Status check_spec(const TrajectorySpec& spec) {
   const auto& l = spec.limits;
   if (!(l.max_speed > 0.0)) return unexpected(std::string("max_speed must be > 0"));
@@ -318,7 +379,17 @@ Status check_spec(const TrajectorySpec& spec) {
   if (l.max_jerk < 0.0) return unexpected(std::string("max_jerk must be >= 0"));
   if (!(l.max_yaw_rate > 0.0)) return unexpected(std::string("max_yaw_rate must be > 0"));
   if (!(l.max_yaw_accel > 0.0)) return unexpected(std::string("max_yaw_accel must be > 0"));
-  if (!spec.start.allFinite()) return unexpected(std::string("start is not finite"));
+  for (double v : {l.max_speed, l.max_accel, l.max_jerk, l.max_yaw_rate, l.max_yaw_accel}) {
+    if (!std::isfinite(v)) return unexpected(std::string("a limit is not finite"));
+  }
+  if (!within_bounds(spec.start)) return unexpected(out_of_bounds("start"));
+  for (std::size_t i = 0; i < spec.segments.size(); ++i) {
+    if (auto why = unbounded_number(spec.segments[i])) {
+      return unexpected(
+          format("segment %zu (%s): ", i, std::string(segment_name(spec.segments[i])).c_str()) +
+          *why);
+    }
+  }
   return {};
 }
 

@@ -15,6 +15,11 @@
 
 namespace flockd::formation {
 
+// Bounds that keep a trajectory's computation finite and its knot table small (a knot every
+// 10 ms: 1800 s is 180,000 knots, about 17 MB). build() refuses a spec outside them.
+inline constexpr double kMaxCoordinate = 1000.0;          // m, |x|, |y|, |z| of any point
+inline constexpr double kMaxTrajectoryDuration = 1800.0;  // s, the whole trajectory
+
 enum class YawMode { path_facing, fixed, waypoints };
 std::string_view to_string(YawMode m);
 std::optional<YawMode> yaw_mode_from_string(std::string_view s);
@@ -89,7 +94,8 @@ struct SegmentInfo {
 
 class VcTrajectory {
  public:
-  // Validates the spec (limits > 0, segments well formed) and builds the knot table.
+  // Validates the spec (limits > 0, every number finite and within the bounds above,
+  // segments well formed) and builds the knot table.
   static Result<VcTrajectory> build(const TrajectorySpec& spec);
   // A VC at rest at `pose` forever (for holding and tests).
   static VcTrajectory stationary(const Vec3& position, double yaw);

@@ -41,7 +41,8 @@ drones:
                           # ackfilter=0|1]; quote it in a {flow: map} when it has a '?'.
                           # Unique per link (dongle, channel, rate, address)
     initial_position: [0.0, -1.0, 0.0]
-                          # [x, y, z] m where the drone sits before take-off; default [0, 0, 0]
+                          # [x, y, z] m where the drone sits before take-off; every position
+                          # in the config has x, y, z in [-1000, 1000]; default [0, 0, 0]
     initial_yaw: 0        # deg, [-360, 360]; default 0
     # landing_pad: [0.0, -1.0, 0.0]
                           # [x, y, z] m where it lands with mission.landing: pads (required
@@ -96,14 +97,15 @@ trajectory:
   yaw: path_facing        # path_facing (the formation turns with the path) | fixed (keeps
                           # start_yaw) | waypoints (interpolates each waypoint's yaw, given as
                           # a 4th element); default path_facing
-  max_speed: 0.5          # m/s; (0, 10]; default 0.5
-  max_accel: 1.0          # m/s^2, of the whole acceleration; (0, 20]; default 1
-  max_jerk: 0             # m/s^3; [0, 500]; 0 = 4 * max_accel; default 0
-  max_yaw_rate: 90        # deg/s; (0, 1440]; default 90
-  max_yaw_accel: 180      # deg/s^2; (0, 7200]; default 180
+  max_speed: 0.5          # m/s; [0.01, 10]; default 0.5
+  max_accel: 1.0          # m/s^2, of the whole acceleration; [0.01, 20]; default 1
+  max_jerk: 0             # m/s^3; 0 or [0.1, 500]; 0 = 4 * max_accel; default 0
+  max_yaw_rate: 90        # deg/s; [1, 1440]; default 90
+  max_yaw_accel: 180      # deg/s^2; [1, 7200]; default 180
   # The path: exactly one of waypoints, waypoints_csv and segments.
   #   waypoints: [[0, 0, 1], [15, 0, 1]]
-  #                       # shorthand for one waypoints segment: [x, y, z] m, z > 0
+  #                       # shorthand for one waypoints segment: [x, y, z] m, z > 0 (at most 10000;
+  #                       # yaw in [-3600, 3600] deg)
   #                       # ([x, y, z, yaw deg] with yaw: waypoints); a smooth spline through all
   #   waypoints_csv: path.csv
   #                       # the same from a CSV file, relative to this file's folder (to the
@@ -112,11 +114,11 @@ trajectory:
   segments:               # a list of pieces, each starting where the last one ended
     - waypoints: [[0, 0, 1], [2, 0, 1], [3, 1, 1]]
                           # a spline through the points (the first may be where the VC is)
-    - line: { length: 2 } # straight on along the current heading, m; (0, 1000]
+    - line: { length: 2 } # straight on along the current heading, m; [0.01, 1000]
     - line: { to: [5, 6, 1.2] }
                           # or straight to a point; give to or length
     - arc: { radius: 2, angle: 90, climb: 0 }
-                          # radius m (0, 100]; angle deg, > 0 turns left, not 0,
+                          # radius m [0.01, 100]; angle deg, > 0 turns left, not 0,
                           # [-3600, 3600]; climb m gained over the arc, [-100, 100], default 0
     - circle: { radius: 2, turns: 1 }
                           # an arc of 360 * turns deg; turns [-100, 100], not 0, < 0 turns
@@ -125,15 +127,15 @@ trajectory:
                           # a circle that climbs; radius, turns and climb required
     - figure8: { length: 3, width: 1.5, climb: 0 }
                           # a figure eight, first lobe to the left; length along the heading
-                          # and width across it, m, (0, 1000]; climb [-100, 100], default 0
+                          # and width across it, m, [0.01, 1000]; climb [-100, 100], default 0
     - rotate: 90          # turn in place, deg, not 0, [-3600, 3600]
-    - hold: 2.0           # wait in place, s; (0, 3600]
+    - hold: 2.0           # wait in place, s; (0, 1800]
 
 # ---- the mission ------------------------------------------------------------------------
 mission:
   takeoff_height: 1.0     # m above each drone's initial position; (0, 10]; default 1
-  takeoff_speed: 0.5      # m/s; (0, 2]; default 0.5
-  land_speed: 0.4         # m/s; (0, 2]; default 0.4
+  takeoff_speed: 0.5      # m/s; [0.01, 2]; default 0.5
+  land_speed: 0.4         # m/s; [0.01, 2]; default 0.4
   landing: home           # where each drone lands: home (its initial_position) | in_place
                           # (straight down, if every two are d_min apart horizontally; else
                           # home) | pads (drones[].landing_pad); default home. The way there
@@ -145,8 +147,8 @@ mission:
   connect_timeout_s: 3.0  # how long start-up waits for the drones to answer before leaving out
                           # those that did not, s; (0, 60]; default 3
   transition:             # assembly (from the ground to the slots) and reshapes (N changes)
-    max_relative_speed: 2.0   # peak speed of a slot in the VC frame, m/s; (0, 10]; default 2
-    max_relative_accel: 4.0   # peak acceleration of a slot in the VC frame, m/s^2; (0, 50];
+    max_relative_speed: 2.0   # peak speed of a slot in the VC frame, m/s; [0.01, 10]; default 2
+    max_relative_accel: 4.0   # peak acceleration of a slot in the VC frame, m/s^2; [0.01, 50];
                               # default 4
     min_duration: 0.3         # s; [0, 600], <= max_duration; default 0.3
     max_duration: 30          # s; (0, 600]; a transition that needs longer is refused;
@@ -161,7 +163,7 @@ mission:
   #   - assemble          # into the formation at trajectory.start
   #   - go                # fly the trajectory
   #   - do: pause         # every step takes after_s: start this long after the previous step
-  #     after_s: 4.0      # started, s, >= 0; left out: when the mission has settled (takeoff:
+  #     after_s: 4.0      # started, s, [0, 3600]; left out: when the mission has settled (takeoff:
   #                       # hovering, assemble: formed, go: trajectory finished, land: landed,
   #                       # wait: its duration elapsed, the others at once)
   #   - resume
@@ -172,7 +174,7 @@ mission:
   #     drone: cf3        # back in; drone: a name from drones
   #   - do: attach
   #     drone: cf3
-  #   - do: wait          # do nothing for duration_s, s; > 0; required
+  #   - do: wait          # do nothing for duration_s, s; (0, 3600]; required
   #     duration_s: 2.0
   #   - do: fault         # a simulated fault: ONLY WITH driver: mock (the drone's radio, or
   #     after_s: 5.0      # radio). fault: dead | alive | loss | latency | reboot (these need

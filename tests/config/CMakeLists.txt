@@ -7,4 +7,5 @@ flockd_unit_test(test_config
     test_config_print.cpp
     test_config_files.cpp
     test_config_script.cpp
+    test_config_bounds.cpp
   LIBS flockd_config)

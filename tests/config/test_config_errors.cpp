@@ -125,7 +125,7 @@ const std::vector<BadConfig>& bad_configs() {
       {"segment parameter out of range",
        kTwoDrones + "trajectory:\n  segments:\n    - line: {length: 3}\n    - arc: {radius: -1, "
                     "angle: 90}\n",
-       9, 21, "trajectory.segments[1].arc.radius", "must be in (0, 100], got -1"},
+       9, 21, "trajectory.segments[1].arc.radius", "must be in [0.01, 100], got -1"},
       {"segment: rotate by 0", kTwoDrones + "trajectory:\n  segments:\n    - rotate: 0\n", 8, 15,
        "trajectory.segments[0].rotate", "must not be 0"},
       {"degraded_after_s >= lost_after_s",
@@ -192,7 +192,7 @@ trajectory:
                        "slots 0 and 1 are 0.200 m apart, below d_min 0.500 m"));
   CHECK(has_diagnostic(errors, "test.yaml", 13, 21, "health.degraded_after_s",
                        "must be less than lost_after_s (0.5)"));
-  CHECK(has_diagnostic(errors, "test.yaml", 15, 14, "trajectory.max_speed", "must be in (0, 10]"));
+  CHECK(has_diagnostic(errors, "test.yaml", 15, 14, "trajectory.max_speed", "must be in [0.01, 10]"));
   for (std::size_t i = 1; i < errors.size(); ++i) {
     CHECK(errors[i - 1].line <= errors[i].line);
   }

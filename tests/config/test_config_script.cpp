@@ -147,13 +147,13 @@ const std::vector<BadScript>& bad_scripts() {
       {"a misspelt key, with a suggestion", "    - {do: takeoff, aftr_s: 1}\n", 12, 21,
        "mission.script[0].aftr_s", "unknown key (did you mean \"after_s\"?)"},
       {"after_s < 0", "    - {do: takeoff, after_s: -1}\n", 12, 30, "mission.script[0].after_s",
-       "must be >= 0, got -1"},
+       "must be in [0, 3600], got -1"},
       {"after_s not a number", "    - {do: takeoff, after_s: soon}\n", 12, 30,
        "mission.script[0].after_s", "expected a number, got \"soon\""},
       {"wait needs duration_s", "    - {do: wait}\n", 12, 7, "mission.script[0].duration_s",
        "required key is missing"},
       {"wait: duration_s > 0", "    - {do: wait, duration_s: 0}\n", 12, 30,
-       "mission.script[0].duration_s", "must be > 0, got 0"},
+       "mission.script[0].duration_s", "must be in (0, 3600], got 0"},
       {"a bare wait", "    - wait\n", 12, 7, "mission.script[0]",
        "'wait' needs duration_s: write the step as a map, {do: wait, duration_s: ...}"},
       {"a bare detach", "    - detach\n", 12, 7, "mission.script[0]",
@@ -339,7 +339,7 @@ TEST_CASE("every error of a script is reported at once, in file order") {
   CHECK(errors.size() == 5);
   CHECK(has_diagnostic(errors, "test.yaml", 12, 7, "mission.script[0]", "unknown action"));
   CHECK(has_diagnostic(errors, "test.yaml", 14, 19, "mission.script[1].duration_s",
-                       "must be > 0, got -1"));
+                       "must be in (0, 3600], got -1"));
   CHECK(has_diagnostic(errors, "test.yaml", 15, 27, "mission.script[2].drone",
                        "no drone is named \"cf9\""));
   CHECK(has_diagnostic(errors, "test.yaml", 16, 39, "mission.script[3].drone",
@@ -451,7 +451,7 @@ TEST_CASE("a script given with --set") {
     const auto errors = load_errors(kMinimal, sets({arg}));
     INFO(to_string(errors));
     CHECK(has_diagnostic(errors, std::string("--set ") + arg, 1, 34, "mission.script[1].duration_s",
-                         "must be > 0, got 0"));
+                         "must be in (0, 3600], got 0"));
   }
   SUBCASE("a bare step has no keys to set") {
     const auto errors =

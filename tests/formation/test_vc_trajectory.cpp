@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -714,5 +715,46 @@ TEST_SUITE("vc_trajectory") {
     CHECK((p.pose().translation - p.position).norm() == 0.0);
     CHECK(p.pose().yaw() == doctest::Approx(p.yaw));
     CHECK(p.angular_velocity().head<2>().norm() == 0.0);
+  }
+}
+
+// The numbers a spec may hold are bounded (kMaxCoordinate, kMaxTrajectoryDuration), so that
+// building stays finite and small even when the spec does not come from a checked config.
+TEST_CASE("a spec with a point 1e17 m away is refused, not built") {
+  // The crash: the spline's length was NaN, and the NaN became a table size.
+  TrajectorySpec spec;
+  spec.segments.push_back(
+      WaypointsSegment{{Vec3(0, 0, 1), Vec3(4, 0, 1), Vec3(6, 99999999999999995.0, 1.0)}, {}});
+  auto built = VcTrajectory::build(spec);
+  REQUIRE_FALSE(built.has_value());
+  CHECK(built.error().find("segment 0 (waypoints): waypoint 2") != std::string::npos);
+}
+
+TEST_CASE("a spec that would take longer than kMaxTrajectoryDuration is refused") {
+  SUBCASE("a crawl: 10 m at 1e-300 m/s") {
+    TrajectorySpec spec;
+    spec.limits.max_speed = 1e-300;
+    spec.segments.push_back(LineSegment{Vec3(10, 0, 1), 0.0});
+    auto built = VcTrajectory::build(spec);
+    REQUIRE_FALSE(built.has_value());
+    CHECK(built.error().find("longer than 1800 s") != std::string::npos);
+  }
+  SUBCASE("two holds of 1000 s: the second is too much") {
+    TrajectorySpec spec;
+    spec.segments.push_back(HoldSegment{1000.0});
+    spec.segments.push_back(HoldSegment{1000.0});
+    auto built = VcTrajectory::build(spec);
+    REQUIRE_FALSE(built.has_value());
+    CHECK(built.error().find("segment 1 (hold)") != std::string::npos);
+  }
+  SUBCASE("a NaN and an infinite number are refused by name") {
+    TrajectorySpec spec;
+    spec.segments.push_back(ArcSegment{std::nan(""), 1.0, 0.0});
+    CHECK_FALSE(VcTrajectory::build(spec).has_value());
+    spec.segments = {RotateSegment{std::numeric_limits<double>::infinity()}};
+    CHECK_FALSE(VcTrajectory::build(spec).has_value());
+    spec.segments = {LineSegment{Vec3(1, 0, 1), 0.0}};
+    spec.limits.max_jerk = std::numeric_limits<double>::infinity();
+    CHECK_FALSE(VcTrajectory::build(spec).has_value());
   }
 }

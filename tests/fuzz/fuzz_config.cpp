@@ -1,5 +1,7 @@
 // The config loader on arbitrary bytes: it must answer with a config or diagnostics, never
-// crash, hang or read out of bounds.
+// crash, hang or read out of bounds (ASan, UBSan with -fno-sanitize-recover: any report
+// ends the run), and every refusal must say where: a diagnostic with a file, a line and a
+// column, and a reason.
 #include <cstddef>
 #include <cstdint>
 #include <string_view>
@@ -15,7 +17,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                                                          "printed.yaml");
     if (!again) __builtin_trap();
   } else {
-    for (const auto& d : loaded.error()) (void)d.to_string();
+    if (loaded.error().empty()) __builtin_trap();
+    for (const auto& d : loaded.error()) {
+      if (d.file.empty() || d.line < 1 || d.column < 1 || d.reason.empty()) __builtin_trap();
+      (void)d.to_string();
+    }
   }
   return 0;
 }
