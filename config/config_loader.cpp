@@ -16,6 +16,7 @@
 #include "config/waypoints_csv.hpp"
 #include "config/yaml_reader.hpp"
 #include "crtp/uri.hpp"
+#include "formation/arena.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/vc_trajectory.hpp"
 
@@ -41,9 +42,9 @@ std::string to_string(const std::vector<Diagnostic>& diagnostics) {
 
 namespace {
 
-const std::vector<std::string> kSections = {"stream",     "radios",    "drones",    "formation",
-                                            "trajectory", "mission",   "health",    "telemetry",
-                                            "control",    "recording", "simulation"};
+const std::vector<std::string> kSections = {"stream",     "radios",    "drones",     "formation",
+                                            "trajectory", "mission",   "health",     "telemetry",
+                                            "control",    "recording", "simulation", "arena"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock};
@@ -60,6 +61,8 @@ constexpr std::array kScriptActions{
     ScriptAction::takeoff, ScriptAction::assemble,  ScriptAction::go,     ScriptAction::pause,
     ScriptAction::resume,  ScriptAction::formation, ScriptAction::detach, ScriptAction::attach,
     ScriptAction::land,    ScriptAction::estop,     ScriptAction::wait,   ScriptAction::fault};
+constexpr std::array kObstacleKinds{formation::ObstacleKind::box,
+                                    formation::ObstacleKind::cylinder};
 constexpr std::array kSimFaults{SimFault::dead,    SimFault::alive,  SimFault::loss,
                                 SimFault::latency, SimFault::reboot, SimFault::unplug,
                                 SimFault::replug,  SimFault::stall};
@@ -255,6 +258,12 @@ class ConfigReader {
   void read_control(const Field& f, ControlConfig& c);
   void read_recording(const Field& f, RecordingConfig& r);
   void read_simulation(const Field& f, SimulationConfig& s);
+  // arena: the box, the polygon, the margin, the obstacles; then the drones' positions and
+  // pads against them. Without one: the default sized from the flight.
+  void read_arena(const std::optional<Field>& f, FlightConfig& cfg);
+  std::optional<formation::Obstacle> read_obstacle(const Field& item,
+                                                   const formation::ArenaSpec& a);
+  void check_ground_points(const FlightConfig& cfg, const Field& arena_field);
 
   // A required number, reported when missing.
   std::optional<double> required_number(MapReader& m, std::string_view key, const Range& range);
@@ -270,6 +279,7 @@ class ConfigReader {
   std::optional<Field> landing_field_;  // mission.landing, when given
   bool landing_ok_ = true;
   std::vector<SeenDrone> seen_drones_;
+  std::vector<Field> obstacle_fields_;  // arena.obstacles[k], as read
 };
 
 std::optional<double> ConfigReader::required_number(MapReader& m, std::string_view key,
@@ -315,6 +325,8 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
   if (auto f = top.get("control")) read_control(*f, cfg.control);
   if (auto f = top.get("recording")) read_recording(*f, cfg.recording);
   if (auto f = top.get("simulation")) read_simulation(*f, cfg.simulation);
+  // Last: the default arena is sized from a config that is otherwise valid.
+  read_arena(top.get("arena"), cfg);
   top.finish();
   return cfg;
 }
@@ -1250,6 +1262,197 @@ void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
   m.boolean("realtime", s.realtime);
   m.number("position_noise_m", s.position_noise_m, Range::closed(0, 1));
   m.finish();
+}
+
+std::optional<formation::Obstacle> ConfigReader::read_obstacle(const Field& item,
+                                                               const formation::ArenaSpec& a) {
+  const std::size_t errors_before = sink_.count();
+  MapReader m(sink_, item);
+  if (!m.valid()) return std::nullopt;
+  formation::Obstacle o;
+  o.name = item.path.substr(item.path.find('.') + 1);  // obstacles[2]
+  m.string("name", o.name);
+  bool kind_ok = false;
+  if (auto k = m.require("kind")) {
+    if (auto v = read_enum<formation::ObstacleKind>(sink_, *k, kObstacleKinds)) {
+      o.kind = *v;
+      kind_ok = true;
+    }
+  }
+  const auto below = [&](const Field& at, double lo, double hi, const char* lo_name,
+                         const char* hi_name) {
+    if (lo < hi) return true;
+    sink_.error(at.path, at.mark(),
+                std::string("must be above ") + lo_name + " (" + format_number(lo) + "), got " +
+                    hi_name + " = " + format_number(hi));
+    return false;
+  };
+  if (kind_ok && o.kind == formation::ObstacleKind::box) {
+    auto lo = m.require("min");
+    auto hi = m.require("max");
+    const auto vlo = lo ? read_vec3(sink_, *lo) : std::nullopt;
+    const auto vhi = hi ? read_vec3(sink_, *hi) : std::nullopt;
+    if (vlo && vhi) {
+      o.min = *vlo;
+      o.max = *vhi;
+      for (int k = 0; k < 3; ++k) {
+        if (!below(hi->item(static_cast<std::size_t>(k)), o.min[k], o.max[k], "min", "max")) break;
+      }
+    }
+  } else if (kind_ok) {
+    if (auto c = m.require("center")) {
+      if (auto v = read_numbers(sink_, *c, 2, 2, "[x, y]", std::span(&kCoordinate, 1))) {
+        o.center = formation::Vec2((*v)[0], (*v)[1]);
+      }
+    }
+    if (auto r = required_number(m, "radius", Range::closed(kMinLength, 100))) o.radius = *r;
+    double bottom = a.min.z(), top = a.max.z();
+    m.number("bottom", bottom, kCoordinate);
+    const bool top_given = m.number("top", top, kCoordinate);
+    if (auto t = m.get("top"); t && top_given) below(*t, bottom, top, "bottom", "top");
+    o.min = formation::Vec3(o.center.x() - o.radius, o.center.y() - o.radius, bottom);
+    o.max = formation::Vec3(o.center.x() + o.radius, o.center.y() + o.radius, top);
+  } else {
+    for (const char* k : {"min", "max", "center", "radius", "bottom", "top"}) m.ignore(k);
+  }
+  const auto kind = o.kind;
+  m.finish([&](std::string_view key) -> std::optional<std::string> {
+    const bool box_key = key == "min" || key == "max";
+    const bool cylinder_key = key == "center" || key == "radius" || key == "bottom" || key == "top";
+    if (kind == formation::ObstacleKind::box && cylinder_key) {
+      return std::string("not used by a box (it takes name, kind, min, max)");
+    }
+    if (kind == formation::ObstacleKind::cylinder && box_key) {
+      return std::string(
+          "not used by a cylinder (it takes name, kind, center, radius, bottom, top)");
+    }
+    return std::nullopt;
+  });
+  if (sink_.count() != errors_before) return std::nullopt;
+  return o;
+}
+
+void ConfigReader::read_arena(const std::optional<Field>& f, FlightConfig& cfg) {
+  formation::ArenaSpec& a = cfg.arena;
+  if (!f) {
+    if (sink_.count() > 0) return;  // sized from a config that is valid
+    std::vector<Vec3> points;
+    for (const auto& d : cfg.drones) {
+      points.push_back(d.initial_position);
+      points.push_back(d.initial_position + Vec3(0, 0, cfg.mission.takeoff_height));
+      if (d.landing_pad) points.push_back(*d.landing_pad);
+    }
+    auto traj = formation::VcTrajectory::build(cfg.trajectory);
+    auto slots = formation::FormationShape(cfg.formation.shape, cfg.formation.limits)
+                     .slots(cfg.drones.size());
+    if (traj && slots) {
+      double reach = 0.0, up = 0.0, down = 0.0;
+      for (const auto& s : *slots) {
+        reach = std::max(reach, s.offset.head<2>().norm());
+        up = std::max(up, s.offset.z());
+        down = std::min(down, s.offset.z());
+      }
+      for (double t = 0.0;; t += 0.1) {
+        const Vec3 p = traj->sample(std::min(t, traj->duration())).position;
+        for (const Vec3& corner : {Vec3(reach, reach, up), Vec3(-reach, -reach, down)}) {
+          points.push_back(p + corner);
+        }
+        if (t >= traj->duration()) break;
+      }
+    }
+    const double margin = a.margin;
+    a = formation::default_arena(points, margin);
+    return;
+  }
+  const std::size_t errors_before = sink_.count();
+  MapReader m(sink_, *f);
+  if (!m.valid()) return;
+  auto lo = m.require("min");
+  auto hi = m.require("max");
+  const auto vlo = lo ? read_vec3(sink_, *lo) : std::nullopt;
+  const auto vhi = hi ? read_vec3(sink_, *hi) : std::nullopt;
+  bool box_ok = vlo && vhi;
+  if (box_ok) {
+    a.min = *vlo;
+    a.max = *vhi;
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (a.min[static_cast<int>(k)] < a.max[static_cast<int>(k)]) continue;
+      const Field at = hi->item(k);
+      sink_.error(at.path, at.mark(),
+                  "must be above arena.min[" + std::to_string(k) + "] (" +
+                      format_number(a.min[static_cast<int>(k)]) + "), got " +
+                      format_number(a.max[static_cast<int>(k)]));
+      box_ok = false;
+    }
+  }
+  m.number("margin", a.margin, Range::closed(0, 10));
+  if (auto p = m.get("polygon")) {
+    if (auto items = read_sequence(sink_, *p, 1000)) {
+      for (const Field& item : *items) {
+        if (auto v = read_numbers(sink_, item, 2, 2, "[x, y]", std::span(&kCoordinate, 1))) {
+          a.polygon.emplace_back((*v)[0], (*v)[1]);
+        }
+      }
+      if (a.polygon.size() == items->size()) {
+        if (auto why = formation::polygon_problem(a.polygon)) {
+          sink_.error(p->path, p->mark(), "the polygon " + *why);
+        }
+      }
+    }
+  }
+  if (auto obs = m.get("obstacles"); obs && !obs->node.IsNull()) {
+    if (auto items = read_sequence(sink_, *obs, 1000)) {
+      for (const Field& item : *items) {
+        if (auto o = read_obstacle(item, a)) {
+          a.obstacles.push_back(std::move(*o));
+          obstacle_fields_.push_back(item);
+        }
+      }
+    }
+  }
+  m.finish();
+  if (!box_ok || sink_.count() != errors_before) return;
+  check_ground_points(cfg, *f);
+}
+
+void ConfigReader::check_ground_points(const FlightConfig& cfg, const Field& arena_field) {
+  const formation::ArenaSpec& a = cfg.arena;
+  // Where a drone sits and where it lands must be in the arena, clear of every obstacle by
+  // the margin: a drone takes off and lands there whatever the plan.
+  for (std::size_t i = 0; i < cfg.drones.size() && i < seen_drones_.size(); ++i) {
+    const auto& d = cfg.drones[i];
+    const SeenDrone& seen = seen_drones_[i];
+    const auto check = [&](const Vec3& p, const std::string& key, const YAML::Mark& mark,
+                           const char* what) {
+      for (std::size_t k = 0; k < a.obstacles.size(); ++k) {
+        const auto& o = a.obstacles[k];
+        const double apart = formation::obstacle_distance(o, p);
+        if (apart >= a.margin) continue;
+        char metres[32];
+        std::snprintf(metres, sizeof metres, "%.3f", apart);
+        const Field& at = k < obstacle_fields_.size() ? obstacle_fields_[k] : arena_field;
+        sink_.error(at.path, at.mark(),
+                    "obstacle " + o.name + " is " + metres + " m from " + d.name + "'s " + what +
+                        " " + formation::format_point(p) + " (" + key + " at " +
+                        sink_.where(key, mark) + "), less than arena.margin " +
+                        format_number(a.margin));
+        return;
+      }
+      const auto c = formation::arena_clearance(a, p);
+      if (c.clearance < -1e-9) {
+        sink_.error(key, mark,
+                    std::string(what) + " " + formation::format_point(p) +
+                        " is outside the arena: " +
+                        format_number(std::round(-c.clearance * 1000.0) / 1000.0) + " m beyond " +
+                        c.what + " with the margin " + format_number(a.margin));
+      }
+    };
+    const std::string base = seen.item.path;
+    check(d.initial_position, base + ".initial_position", seen.item.mark(), "initial position");
+    if (d.landing_pad && seen.landing_pad) {
+      check(*d.landing_pad, seen.landing_pad->path, seen.landing_pad->mark(), "landing pad");
+    }
+  }
 }
 
 LoadResult load(std::string_view text, const std::string& name,

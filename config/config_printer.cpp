@@ -332,6 +332,40 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "seed", std::to_string(c.simulation.seed));
   w.key(2, "realtime", boolean(c.simulation.realtime));
   w.key(2, "position_noise_m", number(c.simulation.position_noise_m));
+
+  // A default arena is not printed: it is sized from the rest, and follows it.
+  if (!c.arena.is_default) {
+    const auto xy = [](const formation::Vec2& p) {
+      return "[" + number(p.x()) + ", " + number(p.y()) + "]";
+    };
+    w.section("arena");
+    w.key(2, "min", vec(c.arena.min));
+    w.key(2, "max", vec(c.arena.max));
+    if (!c.arena.polygon.empty()) {
+      std::string corners;
+      for (const auto& p : c.arena.polygon) corners += (corners.empty() ? "" : ", ") + xy(p);
+      w.key(2, "polygon", "[" + corners + "]");
+    }
+    w.key(2, "margin", number(c.arena.margin));
+    if (c.arena.obstacles.empty()) {
+      w.key(2, "obstacles", "[]");
+    } else {
+      w.open(2, "obstacles");
+      for (const auto& o : c.arena.obstacles) {
+        w.item(4, "name", quoted(o.name));
+        w.key(6, "kind", to_string(o.kind));
+        if (o.kind == formation::ObstacleKind::box) {
+          w.key(6, "min", vec(o.min));
+          w.key(6, "max", vec(o.max));
+        } else {
+          w.key(6, "center", xy(o.center));
+          w.key(6, "radius", number(o.radius));
+          w.key(6, "bottom", number(o.min.z()));
+          w.key(6, "top", number(o.max.z()));
+        }
+      }
+    }
+  }
   return w.take();
 }
 

@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "formation/arena.hpp"
 #include "formation/flight_plan.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/transition.hpp"
@@ -153,6 +154,9 @@ struct FlightConfig {
   ControlConfig control;
   RecordingConfig recording;
   SimulationConfig simulation;
+  // The flight area (arena); a config without one gets formation::default_arena, sized from
+  // the pads, the initial positions and the trajectory with its slots (is_default).
+  formation::ArenaSpec arena;
 };
 
 }  // namespace flockd::config

@@ -32,9 +32,33 @@ formation::FlightPlanSpec plan_spec_from(const config::FlightConfig& c) {
 Result<PlannedFlight> plan_flight(const config::FlightConfig& config) {
   auto plan = formation::FlightPlan::build(plan_spec_from(config));
   if (!plan) return unexpected(plan.error());
-  auto report =
-      formation::analyse(*plan, config.formation.limits.d_min, 1.0 / config.stream.rate_hz);
-  return PlannedFlight{std::move(*plan), std::move(report)};
+  const double step = 1.0 / config.stream.rate_hz;
+  auto report = formation::analyse(*plan, config.formation.limits.d_min, step);
+  auto outside = formation::first_arena_violation(*plan, config.arena, step);
+  if (outside) {
+    report.feasible = false;
+    report.reason = "leaves the arena: " + describe_arena_violation(config, *outside);
+  }
+  return PlannedFlight{std::move(*plan), std::move(report), std::move(outside)};
+}
+
+std::string describe_arena_violation(const config::FlightConfig& config,
+                                     const formation::ArenaViolation& v) {
+  const std::string name =
+      v.drone < config.drones.size() ? config.drones[v.drone].name : std::to_string(v.drone);
+  return formation::describe(v, name, config.arena.margin);
+}
+
+std::string describe_arena(const formation::ArenaSpec& a) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "[%g, %g, %g] to [%g, %g, %g], margin %g m", a.min.x(), a.min.y(),
+                a.min.z(), a.max.x(), a.max.y(), a.max.z(), a.margin);
+  std::string out = std::string("the arena: ") + buf;
+  if (!a.polygon.empty()) out += ", a polygon of " + std::to_string(a.polygon.size()) + " corners";
+  out += ", " + std::to_string(a.obstacles.size()) + " obstacle" +
+         (a.obstacles.size() == 1 ? "" : "s");
+  if (a.is_default) out += " (the default, sized from the flight: the config has no arena)";
+  return out;
 }
 
 namespace {
@@ -69,6 +93,7 @@ void print_summary(std::ostream& out, const config::FlightConfig& c, const Plann
     for (const auto& note : l.notes()) line(out, "    not %s", note.c_str());
   }
   line(out, "  end        %7.2f s", p.duration());
+  line(out, "%s", describe_arena(c.arena).c_str());
   line(out, "duration %.2f s", p.duration());
   line(out, "  %-12s %12s %14s %s", "drone", "peak speed", "peak accel", "slot (VC frame)");
   for (std::size_t i = 0; i < c.drones.size(); ++i) {

@@ -2,7 +2,9 @@
 // The dry-run flight planner: a validated config becomes a FlightPlan, a summary a person
 // reads, and the references sampled at the stream rate as CSV.
 
+#include <optional>
 #include <ostream>
+#include <string>
 
 #include "base/result.hpp"
 #include "config/flight_config.hpp"
@@ -14,14 +16,23 @@ formation::FlightPlanSpec plan_spec_from(const config::FlightConfig& config);
 
 struct PlannedFlight {
   formation::FlightPlan plan;
-  formation::FlightPlanReport report;
+  formation::FlightPlanReport report;  // not feasible when the plan leaves the arena
+  std::optional<formation::ArenaViolation> arena_violation;
 };
 
-// Builds and analyses the plan (sampled at the stream rate). An error says why no plan
-// could be made.
+// Builds and analyses the plan (sampled at the stream rate), and checks it against the
+// arena. An error says why no plan could be made.
 Result<PlannedFlight> plan_flight(const config::FlightConfig& config);
 
 // Human-readable summary: phases, duration, per-drone peaks, closest approach, verdict.
+// "cf2 in fly at t = 12.30 s at (...): 0.10 m past the wall x = 7 (margin 0.3 m)"
+std::string describe_arena_violation(const config::FlightConfig& config,
+                                     const formation::ArenaViolation& v);
+
+// "the arena: [-1, -3, 0] to [8, 8, 3], margin 0.3 m, 2 obstacles" (", the default: none was
+// given" when it was sized from the flight).
+std::string describe_arena(const formation::ArenaSpec& arena);
+
 void print_summary(std::ostream& out, const config::FlightConfig& config, const PlannedFlight& f);
 
 // Header t,drone,x,y,z,yaw,vx,vy,vz,ax,ay,az; one row per drone per tick, SI units, yaw in

@@ -318,6 +318,14 @@ int main(int argc, char** argv) {
   }
   if (o.check) {
     std::cout << o.config_path << ": ok (" << cfg.drones.size() << " drones)\n";
+    std::cout << daemon::describe_arena(cfg.arena) << '\n';
+    // The plan against the arena: a flight that leaves it is a config that cannot be flown.
+    // (A plan that cannot be made at all is --dry-run's to explain.)
+    if (auto flight = daemon::plan_flight(cfg); flight && flight->arena_violation) {
+      std::cerr << "flockd: the plan leaves the arena: "
+                << daemon::describe_arena_violation(cfg, *flight->arena_violation) << '\n';
+      return kFailureExit;
+    }
     return 0;
   }
   if (o.dry_run || o.simulate) {

@@ -9,5 +9,6 @@ add_library(flockd_formation STATIC
   assignment.cpp
   transition.cpp
   reynolds_metrics.cpp
-  flight_plan.cpp)
+  flight_plan.cpp
+  arena.cpp)
 target_link_libraries(flockd_formation PUBLIC flockd_base Eigen3::Eigen)

@@ -704,4 +704,61 @@ FlightPlanReport analyse(const FlightPlan& plan, double d_min, double step) {
   return rep;
 }
 
+std::string describe(const ArenaViolation& v, std::string_view drone_name, double margin) {
+  char buf[160];
+  std::snprintf(buf, sizeof buf, " in %s at t = %.2f s at %s: %.3f m past ", v.phase.c_str(), v.t,
+                format_point(v.point).c_str(), v.depth);
+  char tail[48];
+  std::snprintf(tail, sizeof tail, " (margin %g m)", margin);
+  return std::string(drone_name) + buf + v.what + tail;
+}
+
+std::optional<ArenaViolation> first_arena_violation(
+    const ArenaSpec& arena, std::size_t drones, double t0, double t1, double step,
+    std::string_view phase, const std::function<Vec3(std::size_t, double)>& position_at) {
+  // A tolerance well below the sampling's own error (3 cm at 3 m/s every 10 ms).
+  constexpr double kTolerance = 1e-6;
+  const auto at = [&](double t) -> std::optional<ArenaViolation> {
+    for (std::size_t i = 0; i < drones; ++i) {
+      const Vec3 p = position_at(i, t);
+      const ArenaClearance c = arena_clearance(arena, p);
+      if (c.clearance < -kTolerance) {
+        return ArenaViolation{i, std::string(phase), t, p, c.what, -c.clearance};
+      }
+    }
+    return std::nullopt;
+  };
+  const double dt = step > 0.0 ? step : 0.01;
+  for (double t = t0; t < t1; t += dt) {
+    if (auto v = at(t)) return v;
+  }
+  return at(t1);
+}
+
+std::optional<ArenaViolation> first_arena_violation(const FlightPlan& plan, const ArenaSpec& arena,
+                                                    double step) {
+  std::vector<Reference> refs(plan.drones());
+  double sampled_t = -1.0;
+  const auto position_at = [&](std::size_t i, double t) {
+    if (t != sampled_t) {
+      plan.sample(t, refs);
+      sampled_t = t;
+    }
+    return refs[i].position;
+  };
+  // Phase by phase, so that a violation names the phase it is in.
+  const std::pair<FlightPhase, std::pair<double, double>> phases[] = {
+      {FlightPhase::takeoff, {0.0, plan.t_assemble()}},
+      {FlightPhase::assemble, {plan.t_assemble(), plan.t_fly()}},
+      {FlightPhase::fly, {plan.t_fly(), plan.t_land()}},
+      {FlightPhase::land, {plan.t_land(), plan.duration()}}};
+  for (const auto& [phase, span] : phases) {
+    if (auto v = first_arena_violation(arena, plan.drones(), span.first, span.second, step,
+                                       to_string(phase), position_at)) {
+      return v;
+    }
+  }
+  return std::nullopt;
+}
+
 }  // namespace flockd::formation

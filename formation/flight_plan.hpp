@@ -8,6 +8,7 @@
 // mission land the same way.
 
 #include <algorithm>
+#include <functional>
 #include <optional>
 #include <span>
 #include <string>
@@ -15,6 +16,7 @@
 #include <vector>
 
 #include "base/result.hpp"
+#include "formation/arena.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/references.hpp"
 #include "formation/transition.hpp"
@@ -186,5 +188,26 @@ struct FlightPlanReport {
 };
 
 FlightPlanReport analyse(const FlightPlan& plan, double d_min, double step);
+
+// The first reference of a plan that leaves the arena (or comes within its margin of a wall,
+// the ceiling or an obstacle).
+struct ArenaViolation {
+  std::size_t drone = 0;
+  std::string phase;  // a FlightPhase, "reshape", "landing", ...
+  double t = 0.0;     // s, the plan's time
+  Vec3 point = Vec3::Zero();
+  std::string what;    // the wall or obstacle (ArenaClearance::what)
+  double depth = 0.0;  // m past the margin
+};
+// "cf2 in fly at t = 12.30 s at (6.80, 2.00, 1.00): 0.10 m past the wall x = 7 (margin 0.3)"
+std::string describe(const ArenaViolation& v, std::string_view drone_name, double margin);
+
+// Every `step` seconds, each drone's reference position, and every drone's end point.
+std::optional<ArenaViolation> first_arena_violation(const FlightPlan& plan, const ArenaSpec& arena,
+                                                    double step);
+// Positions given by `position_at(drone, t)` for t in [t0, t1] every step, then t1.
+std::optional<ArenaViolation> first_arena_violation(
+    const ArenaSpec& arena, std::size_t drones, double t0, double t1, double step,
+    std::string_view phase, const std::function<Vec3(std::size_t, double)>& position_at);
 
 }  // namespace flockd::formation

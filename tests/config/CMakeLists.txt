@@ -8,4 +8,5 @@ flockd_unit_test(test_config
     test_config_files.cpp
     test_config_script.cpp
     test_config_bounds.cpp
+    test_config_arena.cpp
   LIBS flockd_config)
