@@ -22,6 +22,10 @@ formation::FlightPlanSpec plan_spec_from(const config::FlightConfig& c) {
   s.takeoff_speed = c.mission.takeoff_speed;
   s.land_speed = c.mission.land_speed;
   s.landing = c.mission.landing;
+  for (const auto& o : c.arena.obstacles) {
+    s.obstacles.push_back(formation::KeepOut::around(o, c.arena.margin));
+  }
+  if (!c.arena.is_default) s.obstacles.push_back(formation::KeepOut::outside(c.arena));
   if (s.landing == formation::LandingMode::pads) {
     for (const auto& d : c.drones)
       s.landing_pads.push_back(d.landing_pad.value_or(d.initial_position));

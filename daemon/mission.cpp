@@ -135,6 +135,14 @@ constexpr double kDeferredReshapeDelay_s = 0.1;
 constexpr double kDescentSample_s = 0.05;
 constexpr double kDescentWaits_s[] = {0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0};
 
+// A reshape refused for leaving the arena has its own code; any other is infeasible.
+constexpr std::string_view kLeavesArena = "the formation would leave the arena: ";
+std::string reshape_error_code(std::string_view error) {
+  const bool walls = error.find(", the arena's walls)") != std::string_view::npos ||
+                     error.find(", obstacle ") != std::string_view::npos;
+  return error.starts_with(kLeavesArena) || walls ? "outside_arena" : "infeasible";
+}
+
 std::string seconds(double s) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.2f", s);
@@ -335,7 +343,7 @@ CommandResult Mission::assemble(double t) {
   std::string error;
   if (!reshape(t, members_, shape_, {}, "assemble", &error, ReshapeKind::assembly)) {
     set_state(t, MissionState::hovering, "assembly failed");
-    return unexpected(CommandError{"infeasible", "assembly: " + error});
+    return unexpected(CommandError{reshape_error_code(error), "assembly: " + error});
   }
   return "assembling " + std::to_string(members_.size()) + " drones in " +
          seconds(transition_.duration()) + " s";
@@ -349,10 +357,27 @@ CommandResult Mission::go(double t, std::optional<formation::VcTrajectory> traje
   if (state_ != MissionState::holding && state_ != MissionState::flying) {
     return unexpected(invalid_state(state_, "go only in formation"));
   }
+  // The formation as it will be (a reshape's targets) along what is left of the path.
+  std::vector<formation::Slot> slots;
+  for (std::size_t k = 0; k < members_.size(); ++k) {
+    const SlotState& sl = transition_active_
+                              ? SlotState::at_rest(transition_.targets()[slot_of_[k]])
+                              : slots_[slot_of_[k]];
+    slots.push_back({sl.offset, sl.yaw});
+  }
+  const auto refuse_outside = [&](const formation::VcTrajectory& path,
+                                  double tau0) -> std::optional<CommandError> {
+    auto outside =
+        leaves_arena(t, members_, transition_active_ ? &transition_ : nullptr, slots, path, tau0);
+    if (!outside) return std::nullopt;
+    event(t, "arena_refused", "", "go: " + *outside);
+    return CommandError{"outside_arena", "the flight would leave the arena: " + *outside};
+  };
   if (trajectory) {
     if (!clock_.at_rest(t)) {
       return unexpected(invalid_state(state_, "a new trajectory only while the VC is at rest"));
     }
+    if (auto refused = refuse_outside(*trajectory, 0.0)) return unexpected(*refused);
     clock_ = VcClock(std::make_shared<const formation::VcTrajectory>(std::move(*trajectory)), t);
     clock_.run(t);
     refresh_pending(t);
@@ -362,6 +387,8 @@ CommandResult Mission::go(double t, std::optional<formation::VcTrajectory> traje
   if (clock_.finished(t)) {
     return unexpected(invalid_state(state_, "the trajectory is finished; give a new one"));
   }
+  if (auto refused = refuse_outside(clock_.trajectory(), clock_.tau(t)))
+    return unexpected(*refused);
   if (clock_.tau(t) <= 0.0 && clock_.at_rest(t)) {
     clock_.run(t);
   } else {
@@ -412,7 +439,7 @@ CommandResult Mission::change_formation(double t, const formation::ShapeSpec& sh
   if (formation_phase()) {
     std::string error;
     if (!reshape(t, members_, shape, {}, "formation", &error)) {
-      return unexpected(CommandError{"infeasible", error});
+      return unexpected(CommandError{reshape_error_code(error), error});
     }
     shape_ = shape;
     return "reshaping in " + seconds(transition_.duration()) + " s";
@@ -651,6 +678,17 @@ bool Mission::reshape(double t, std::vector<std::size_t> members, const formatio
     event(t, "reshape_failed", "", std::string(why) + ": " + outcome.plan.error());
     return false;
   }
+  {
+    // The new formation, through the reshape and along what is left of the path.
+    std::vector<formation::Slot> slots = outcome.plan->targets();
+    if (auto outside =
+            leaves_arena(t, members, &*outcome.plan, slots, clock_.trajectory(), clock_.tau(t))) {
+      const std::string reason = std::string(kLeavesArena) + *outside;
+      if (error) *error = reason;
+      event(t, "arena_refused", "", std::string(why) + ": " + *outside);
+      return false;
+    }
+  }
   // This plan starts from where the members are now: one still being planned is stale.
   pending_.reset();
   install(t, std::move(members), std::move(*outcome.plan), why, outcome.planning_s);
@@ -700,6 +738,12 @@ ReshapeJob Mission::make_job(double t_start, const std::vector<std::size_t>& mem
           formation::KeepOut{r.position + u * (end - r.position), radius, until});
     }
   }
+  // The arena's obstacles and (when one is given: a default one is no room's) its walls.
+  for (const auto& o : config_.arena.obstacles) {
+    req.keep_outs.push_back(formation::KeepOut::around(o, config_.arena.margin));
+  }
+  if (!config_.arena.is_default)
+    req.keep_outs.push_back(formation::KeepOut::outside(config_.arena));
   for (std::size_t i : members) {
     const auto k = std::find(members_.begin(), members_.end(), i);
     if (k != members_.end() && (transition_active_ || !slots_.empty())) {
@@ -879,6 +923,81 @@ void Mission::abandon_formation(double t, std::string_view why) {
   // own, straight down, would put stacked drones onto each other.)
   pending_.reset();
   start_landing(t, why);
+}
+
+std::optional<std::string> Mission::leaves_arena(double t, const std::vector<std::size_t>& members,
+                                                 const formation::Transition* transition,
+                                                 const std::vector<formation::Slot>& slots,
+                                                 const formation::VcTrajectory& trajectory,
+                                                 double tau0) const {
+  const formation::ArenaSpec& arena = config_.arena;
+  // A default arena is a guess around the config's own flight: it checks that flight's plan
+  // (--check-config, --dry-run), not what an operator commands later.
+  if (arena.is_default) return std::nullopt;
+  const double step = 1.0 / config_.stream.rate_hz;
+  const auto name_of = [&](const formation::ArenaViolation& v) {
+    return formation::describe(v, drones_[members[v.drone]].name, arena.margin);
+  };
+  if (transition) {
+    const auto during = formation::first_arena_violation(
+        arena, members.size(), t, transition->t_end(), step, "reshape",
+        [&](std::size_t k, double tt) {
+          return clock_.state(tt).pose() * transition->sample(k, tt).offset;
+        });
+    if (during) return name_of(*during);
+  }
+  if (slots.size() < members.size()) return std::nullopt;
+  const auto along = formation::first_arena_violation(
+      arena, members.size(), tau0, trajectory.duration(), step, "fly",
+      [&](std::size_t k, double tau) { return trajectory.sample(tau).pose() * slots[k].offset; });
+  if (along) return name_of(*along);
+  return std::nullopt;
+}
+
+void Mission::check_positions_in_arena(double t) {
+  const formation::ArenaSpec& arena = config_.arena;
+  if (arena.is_default) return;  // no room was given
+  for (std::size_t i = 0; i < drones_.size(); ++i) {
+    Drone& d = drones_[i];
+    if (d.left_arena || !d.position) continue;
+    if (d.role != DroneRole::member && d.role != DroneRole::solo) continue;
+    const formation::ArenaClearance c = formation::arena_clearance(arena, *d.position);
+    // The plans keep the whole margin; a drone that has used up half of it is not following
+    // them (a gust, a bad estimate, a fault).
+    if (c.clearance >= -0.5 * arena.margin) continue;
+    d.left_arena = true;
+    char depth[64];
+    std::snprintf(depth, sizeof depth, ": %.3f m past ", -c.clearance);
+    const std::string where = formation::format_point(*d.position) + depth + c.what + " (margin " +
+                              seconds(arena.margin) + " m)";
+    // Straight down from where it is, unless an obstacle is below it.
+    const Vec3 ground(d.position->x(), d.position->y(), d.ground.z());
+    bool column_clear = true;
+    for (const auto& o : arena.obstacles) {
+      const double h = d.position->z() - ground.z();
+      for (double z = 0.0; z <= h + 1e-9 && column_clear; z += 0.01) {
+        column_clear = formation::obstacle_distance(o, ground + Vec3(0, 0, z)) > 0.0;
+      }
+    }
+    const bool was_member = d.role == DroneRole::member;
+    d.attached = false;
+    if (column_clear) {
+      start_solo_descent(t, i, true);
+      event(t, "left_arena", d.name, "landing where it is: at " + where);
+    } else {
+      d.role = DroneRole::stopping;
+      d.stop_ticks = 0;
+      d.solo.clear();
+      event(t, "left_arena", d.name, "stopping its motors (an obstacle is below it): at " + where);
+    }
+    if (was_member) {
+      remove_member(t, i,
+                    column_clear ? std::nullopt
+                                 : std::optional(formation::KeepOut{
+                                       *d.position, config_.mission.keep_out_radius, t + 2.0}),
+                    "left the arena");
+    }
+  }
 }
 
 void Mission::check_min_drones(double t) {
@@ -1354,6 +1473,7 @@ void Mission::begin_descent_of_members(double t) {
 
 void Mission::tick(double t, std::span<DroneOutput> out) {
   last_tick_t_ = std::max(last_tick_t_, t);
+  if (is_airborne(state_)) check_positions_in_arena(t);
   // Phases that end by time.
   if (transition_active_ && t >= transition_.t_end()) {
     transition_active_ = false;

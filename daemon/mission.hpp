@@ -102,6 +102,8 @@ class Mission {
   std::size_t drones() const { return drones_.size(); }
   const std::string& name(std::size_t i) const { return drones_[i].name; }
   DroneRole role(std::size_t i) const { return drones_[i].role; }
+  // Its position left the arena in flight (it was landed or stopped there).
+  bool left_arena(std::size_t i) const { return drones_[i].left_arena; }
   bool attached(std::size_t i) const { return drones_[i].attached; }
   crtp::LinkHealth link(std::size_t i) const { return drones_[i].link; }
   std::optional<std::size_t> find(std::string_view name) const;
@@ -189,6 +191,7 @@ class Mission {
     std::vector<SoloMotion> solo;                      // queue: brake, hover, descend
     int stop_ticks = 0;
     bool planned_descent = false;  // solo: a descent chosen clear of the others' plans
+    bool left_arena = false;       // its position left the arena (handled once)
   };
 
   void set_state(double t, MissionState s, std::string detail = {});
@@ -255,6 +258,17 @@ class Mission {
   // straight down where they took off.
   void begin_descent_of_members(double t);
   void check_min_drones(double t);
+  // The arena (config.arena): where `members` leave it first, on `transition` (from t to
+  // its end; nullptr: none) and then in `slots` (one per member, VC frame) along
+  // `trajectory` from tau0 to its end; empty when they stay inside. "cf2 in fly at ...".
+  std::optional<std::string> leaves_arena(double t, const std::vector<std::size_t>& members,
+                                          const formation::Transition* transition,
+                                          const std::vector<formation::Slot>& slots,
+                                          const formation::VcTrajectory& trajectory,
+                                          double tau0) const;
+  // A drone whose position left the arena beyond half the margin: landed where it is if
+  // the column below is clear of obstacles, else stopped; the others reshape.
+  void check_positions_in_arena(double t);
   // Every member on its own, then land all.
   void abandon_formation(double t, std::string_view why);
   bool formation_phase() const;

@@ -832,6 +832,7 @@ json Station::status() const {
            {"link", link_health_name(st.health)},
            {"attached", mission_.role(i) == DroneRole::member},
            {"role", to_string(mission_.role(i))},
+           {"left_arena", mission_.left_arena(i)},
            {"radio", dl.radio},
            {"link_id", dl.link->id()},
            {"reference", rvec(outputs_[i].reference.position)},

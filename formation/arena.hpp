@@ -6,6 +6,7 @@
 // The margin is kept from every side wall, the ceiling and every obstacle. The floor is
 // where drones sit and land: a point may touch it (z >= floor), no margin.
 
+#include <limits>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -29,7 +30,10 @@ struct Obstacle {
 };
 
 struct ArenaSpec {
-  Vec3 min = Vec3(-5, -5, 0), max = Vec3(5, 5, 3);  // the box; min.z() is the floor
+  // The box; min.z() is the floor. Default-constructed: no walls at all (the config always
+  // gives one, or default_arena's).
+  Vec3 min = Vec3::Constant(-std::numeric_limits<double>::infinity());
+  Vec3 max = Vec3::Constant(std::numeric_limits<double>::infinity());
   std::vector<Vec2> polygon;  // optional: convex, in the plane, within the box's floor and ceiling
   double margin = 0.3;        // m, kept from walls (not the floor), the ceiling and obstacles
   std::vector<Obstacle> obstacles;

@@ -100,7 +100,16 @@ Result<void> check_descents(const std::vector<LandingDescent>& descents,
       const KeepOut& ko = keep_outs[k];
       if (ko.until <= d.t0) continue;
       double clearance = distance_to_segment(ko.center, d.top, d.pad) - ko.radius;
-      if (ko.drifts()) {
+      if (ko.shaped()) {
+        // Straight down: the column's closest point to the obstacle, every centimetre.
+        clearance = std::numeric_limits<double>::infinity();
+        const double h = d.top.z() - d.pad.z();
+        const int steps = std::max(1, static_cast<int>(std::ceil(std::abs(h) / 0.01)));
+        for (int s = 0; s <= steps; ++s) {
+          const Vec3 p = d.pad + (d.top - d.pad) * (static_cast<double>(s) / steps);
+          clearance = std::min(clearance, ko.clearance(p, d.t0));
+        }
+      } else if (ko.drifts()) {
         // A drift moves: where the descent is at each instant (every 20 ms).
         clearance = std::numeric_limits<double>::infinity();
         for (double t = d.t0; t <= std::min(ko.until, d.t0 + d.duration) + 0.02; t += 0.02) {
@@ -374,7 +383,10 @@ Result<LandingPlan> plan_landing(const LandingRequest& req) {
     // keep-out, crosses to above its pad and descends from there.
     {
       double clear = -std::numeric_limits<double>::infinity();
-      for (const auto& k : req.keep_outs) clear = std::max(clear, k.center.z() + k.radius + 0.05);
+      for (const auto& k : req.keep_outs) {
+        // Obstacles are not flown over (a pillar reaches the ceiling): the checks keep clear.
+        if (!k.shaped()) clear = std::max(clear, k.center.z() + k.radius + 0.05);
+      }
       double lowest = std::numeric_limits<double>::infinity();
       for (std::size_t i = 0; i < n; ++i) {
         if (movable[i]) lowest = std::min(lowest, where[i].z());
@@ -437,7 +449,9 @@ Result<LandingPlan> plan_landing(const LandingRequest& req) {
                        [&](std::size_t a, std::size_t b) { return where[a].z() < where[b].z(); });
       double over = -std::numeric_limits<double>::infinity();
       for (const auto& w : where) over = std::max(over, w.z() + req.d_min + 0.05);
-      for (const auto& k : req.keep_outs) over = std::max(over, k.center.z() + k.radius + 0.05);
+      for (const auto& k : req.keep_outs) {
+        if (!k.shaped()) over = std::max(over, k.center.z() + k.radius + 0.05);
+      }
       const std::size_t tried = why.size();
       for (const std::size_t c : order) {
         std::vector<bool> only(n, false);
@@ -517,6 +531,8 @@ Result<FlightPlan> FlightPlan::build(const FlightPlanSpec& spec) {
   req.d_min = spec.limits.d_min;
   req.t_start = plan.t_assemble_;
   req.to = *slots;
+  req.keep_outs = spec.obstacles;
+  if (!req.keep_outs.empty()) req.vc_at = [start](double) { return start; };
   for (std::size_t i = 0; i < n; ++i) {
     const Vec3 hover = spec.initial_positions[i] + Vec3(0, 0, spec.takeoff_height);
     SlotState s;
@@ -545,7 +561,7 @@ Result<FlightPlan> FlightPlan::build(const FlightPlanSpec& spec) {
   std::vector<std::size_t> flying(n);
   for (std::size_t i = 0; i < n; ++i) flying[i] = i;
   std::vector<SlotState> from = plan.slot_states_;
-  std::vector<KeepOut> landed;
+  std::vector<KeepOut> landed = spec.obstacles;
   plan.pad_.resize(n);
   plan.pad_yaw_.resize(n);
   double t = plan.t_land_;

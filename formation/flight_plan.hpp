@@ -135,6 +135,9 @@ struct FlightPlanSpec {
   double land_speed = 0.4;      // peak vertical speed (m/s)
   LandingMode landing = LandingMode::home;
   std::vector<Vec3> landing_pads;  // per drone, for LandingMode::pads
+  // The arena's obstacles (KeepOut::around) and its walls (KeepOut::outside): the assembly
+  // and the landing keep out of them.
+  std::vector<KeepOut> obstacles;
 };
 
 class FlightPlan {

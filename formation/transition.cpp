@@ -204,7 +204,8 @@ void check_keep_outs(const TransitionStage& st, bool last, const TransitionReque
     for (std::size_t k = 0; k < req.keep_outs.size(); ++k) {
       const auto& ko = req.keep_outs[k];
       if (t > ko.until) continue;
-      const bool fixed = !ko.drifts();
+      // A fixed sphere is checked in the VC frame; an obstacle in the world.
+      const bool fixed = !ko.drifts() && !ko.shaped();
       const Vec3 centre_vc = to_vc * ko.center;
       for (std::size_t i = 0; i < st.from.size(); ++i) {
         if (rest && fixed) {
@@ -298,7 +299,26 @@ std::pair<Vec3, Vec3> KeepOut::ends_at(double t) const {
   return {slowest, fast};
 }
 
+KeepOut KeepOut::around(const Obstacle& o, double margin) {
+  KeepOut k;
+  k.solid = o;
+  k.center = 0.5 * (o.min + o.max);
+  k.radius = margin;
+  return k;
+}
+
+KeepOut KeepOut::outside(const ArenaSpec& arena) {
+  KeepOut k;
+  k.room = arena;
+  k.room->obstacles.clear();
+  k.center = 0.5 * (arena.min + arena.max);
+  k.radius = 0.0;  // the margin is the arena's own
+  return k;
+}
+
 double KeepOut::clearance(const Vec3& p, double t) const {
+  if (solid) return obstacle_distance(*solid, p) - radius;
+  if (room) return arena_clearance(*room, p).clearance;
   const auto [a, b] = ends_at(t);
   return distance_to_segment(p, a, b) - radius_at(t);
 }
@@ -517,8 +537,13 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
   }
   if (first.worst_keep_out.distance < 0.0) {
     if (!why.empty()) why += "; ";
-    why += format("drone %d would enter keep-out %d (%.3f m inside)", first.worst_keep_out.i,
-                  first.worst_keep_out.keep_out, -first.worst_keep_out.distance);
+    const KeepOut& ko = req.keep_outs[static_cast<std::size_t>(first.worst_keep_out.keep_out)];
+    // An obstacle or the walls by name: the operator knows them, not their index.
+    const std::string what = ko.solid  ? ", obstacle " + ko.solid->name
+                             : ko.room ? std::string(", the arena's walls")
+                                       : std::string();
+    why += format("drone %d would enter keep-out %d (%.3f m inside%s)", first.worst_keep_out.i,
+                  first.worst_keep_out.keep_out, -first.worst_keep_out.distance, what.c_str());
   }
   return unexpected("no safe transition found: " + why);
 }

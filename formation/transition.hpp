@@ -10,6 +10,7 @@
 
 #include <functional>
 #include <limits>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include "base/result.hpp"
+#include "formation/arena.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/references.hpp"
 #include "formation/vc_trajectory.hpp"
@@ -53,6 +55,17 @@ struct KeepOut {
   double growth = 0.0;                                       // m/s
   double fall_at = std::numeric_limits<double>::infinity();  // absolute; motors off
   double floor_z = 0.0;
+
+  // An obstacle of the arena (a pillar, a table) instead of a sphere: the set is the
+  // obstacle grown by `radius` (the arena's margin); center is unused. It never drifts.
+  std::optional<Obstacle> solid = std::nullopt;
+  static KeepOut around(const Obstacle& o, double margin);
+  // Or everything outside an arena's walls and ceiling, less its margin (its obstacles are
+  // keep-outs of their own): a drone keeps inside.
+  std::optional<ArenaSpec> room = std::nullopt;
+  static KeepOut outside(const ArenaSpec& arena);
+  // An obstacle or the outside of the walls: fixed in the world, not a sphere.
+  bool shaped() const { return solid.has_value() || room.has_value(); }
 
   bool drifts() const;
   // When a drift reaches the floor (t0 for a sphere).

@@ -873,3 +873,114 @@ TEST_SUITE("station: the minimum separation counts every drone") {
     std::filesystem::remove(rec);
   }
 }
+
+// ---- the arena -------------------------------------------------------------------------
+
+namespace {
+
+// kThree's triangle (radius 1, cf? in front) in a narrow room: y in [-2, 2], margin 0.3, so
+// every slot must keep |y| <= 1.7.
+std::string three_in_room(const std::string& max_x) {
+  return std::string(kThree) + "arena:\n  min: [-2, -2, 0]\n  max: [" + max_x +
+         ", 2, 3]\n  margin: 0.3\n";
+}
+
+}  // namespace
+
+TEST_SUITE("station: the arena") {
+  TEST_CASE("an assembly whose flight would leave the arena is refused with the reason") {
+    // The path ends at x = 4; the triangle's front slot is 1 m ahead of the VC: at x = 5,
+    // past the wall x = 4.5 less its margin (4.2). The assembly checks the flight after it.
+    Driver d(load_ok(three_in_room("4.5"), {{"mission.script", "[]"}}));
+    REQUIRE(d.run_until_state(MissionState::ready, 5.0));
+    d.to_state("takeoff", MissionState::hovering, 10.0);
+    const auto r = d.cmd("assemble");
+    REQUIRE_FALSE(r.has_value());
+    CHECK(r.error().code == "outside_arena");
+    CHECK(r.error().message.find("in fly at t = ") != std::string::npos);
+    CHECK(r.error().message.find("past the wall x = 4.5 (margin 0.3 m)") != std::string::npos);
+    CHECK(d.count("arena_refused") == 1);
+    // The daemon goes on: still hovering, and it lands.
+    CHECK(d.st->mission().state() == MissionState::hovering);
+    d.to_state("land", MissionState::landed, 30.0);
+  }
+
+  TEST_CASE("a formation change that would leave the arena is refused; the flight goes on") {
+    Driver d(load_ok(three_in_room("12"), {{"mission.script", "[]"},
+                                           {"trajectory.waypoints", "[[0, 0, 1], [8, 0, 1]]"},
+                                           {"formation.d_max", "3.0"},
+                                           {"formation.radius", "1.0"}}));
+    d.to_flying();
+    d.run_for(2.0);
+    // A line 2 m apart puts the outer drones at y = +-2: on the walls, inside their margin.
+    auto r = d.cmd("formation", {{"shape", {{"type", "line"}, {"spacing", 2.0}}}});
+    REQUIRE_FALSE(r.has_value());
+    CHECK(r.error().code == "outside_arena");
+    // The planner keeps the slots inside the walls (a keep-out), and says so.
+    CHECK(r.error().message.find("the arena's walls") != std::string::npos);
+    CHECK(d.st->mission().shape().kind == formation::ShapeKind::polygon);
+    CHECK(d.st->mission().state() == MissionState::flying);
+    // 1.5 m apart (|y| = 1.5 <= 1.7) fits.
+    r = d.cmd("formation", {{"shape", {{"type", "line"}, {"spacing", 1.5}}}});
+    CHECK_MESSAGE(r.has_value(), (r ? std::string() : r.error().message));
+    REQUIRE(d.run_until_state(MissionState::holding, 30.0));
+    d.to_state("land", MissionState::landed, 90.0);
+    CHECK(d.st->flight_completed());
+  }
+
+  TEST_CASE("a drone whose slot leaves the arena after a reshape is landed where it is") {
+    // Four drones on a square of radius 1 turned 45 degrees: |y| = 0.707, in a room with
+    // walls at y = +-0.92 and a margin of 0.2: 0.013 m to spare. cf4 goes dead: the three
+    // left form a triangle of radius 1, and any triangle has a corner at |y| >= sin 60 =
+    // 0.866 (0.146 m into the margin, or more if the planner turns it around the lost drone).
+    // A loss's reshape is flown (the lost drone's drift is the greater danger); the drone
+    // that crosses half the margin (|y| > 0.82) is landed where it is and detached.
+    const std::string yaml = R"(
+radios:
+  - { id: 0, driver: mock }
+drones:
+  - { name: cf1, uri: radio://0/80/2M/E7E7E7E701, initial_position: [0.707, 0.707, 0] }
+  - { name: cf2, uri: radio://0/80/2M/E7E7E7E702, initial_position: [-0.707, 0.707, 0] }
+  - { name: cf3, uri: radio://0/80/2M/E7E7E7E703, initial_position: [-0.707, -0.707, 0] }
+  - { name: cf4, uri: radio://0/80/2M/E7E7E7E704, initial_position: [0.707, -0.707, 0] }
+formation: { shape: polygon, phase: 45, d_max: 1.0, d_min: 0.5 }
+trajectory:
+  max_speed: 0.5
+  waypoints: [[0, 0, 1], [10, 0, 1]]
+mission:
+  min_drones: 2
+arena:
+  min: [-3, -0.92, 0]
+  max: [14, 0.92, 3]
+  margin: 0.2
+)";
+    Driver d(load_ok(yaml));
+    d.to_flying();
+    d.run_for(3.0);
+    CHECK(d.count("left_arena") == 0);
+    REQUIRE(d.cmd("sim.fault", {{"drone", "cf4"}, {"fault", "dead"}}).has_value());
+    REQUIRE(d.run_until([&] { return d.count("left_arena") > 0; }, 15.0));
+    const auto left = std::find_if(d.events.begin(), d.events.end(),
+                                   [](const json& e) { return e["kind"] == "left_arena"; });
+    REQUIRE(left != d.events.end());
+    const std::string who = (*left)["drone"];
+    const std::string detail = (*left)["detail"];
+    CHECK(who != "cf4");
+    CHECK(detail.find("landing where it is") != std::string::npos);
+    CHECK(detail.find("past the wall y = ") != std::string::npos);
+    const std::size_t i = *d.st->mission().find(who);
+    CHECK(d.st->mission().left_arena(i));
+    CHECK(d.st->status()["drones"][i]["left_arena"] == true);
+    // Detached, the others reshape without it; it lands where it is.
+    CHECK(d.count("detach", [&](const json& e) { return e["drone"] == who; }) == 1);
+    const formation::Vec3 where = d.reference(i);
+    CHECK(std::abs(where.y()) > 0.82 - 0.05);
+    REQUIRE(d.run_until([&] { return d.st->mission().role(i) == DroneRole::ground; }, 20.0));
+    CHECK(d.st->mission().members().size() == 2);
+    // Across, it brakes from the reshape's lateral speed: it stops within the net (1 m).
+    CHECK(std::abs(d.reference(i).y()) < 0.92 + 1.0);
+    MESSAGE("left at y = ", where.y(), ", landed at y = ", d.reference(i).y());
+    CHECK(d.reference(i).z() == doctest::Approx(0.0).epsilon(1e-3));
+    CHECK(d.st->mission().state() != MissionState::emergency);
+  }
+}

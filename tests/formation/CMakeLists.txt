@@ -8,5 +8,6 @@ flockd_unit_test(test_formation
     test_transition.cpp
     test_reynolds_metrics.cpp
     test_flight_plan.cpp
+    test_arena.cpp
     test_no_allocation.cpp
   LIBS flockd_formation flockd_alloc_counter)
