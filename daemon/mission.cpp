@@ -948,7 +948,7 @@ std::optional<std::string> Mission::leaves_arena(double t, const std::vector<std
   }
   if (slots.size() < members.size()) return std::nullopt;
   const auto along = formation::first_arena_violation(
-      arena, members.size(), tau0, trajectory.duration(), step, "fly",
+      arena, members.size(), tau0, trajectory.duration(), step, "flight (trajectory time)",
       [&](std::size_t k, double tau) { return trajectory.sample(tau).pose() * slots[k].offset; });
   if (along) return name_of(*along);
   return std::nullopt;

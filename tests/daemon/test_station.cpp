@@ -897,7 +897,7 @@ TEST_SUITE("station: the arena") {
     const auto r = d.cmd("assemble");
     REQUIRE_FALSE(r.has_value());
     CHECK(r.error().code == "outside_arena");
-    CHECK(r.error().message.find("in fly at t = ") != std::string::npos);
+    CHECK(r.error().message.find("in flight (trajectory time) at t = ") != std::string::npos);
     CHECK(r.error().message.find("past the wall x = 4.5 (margin 0.3 m)") != std::string::npos);
     CHECK(d.count("arena_refused") == 1);
     // The daemon goes on: still hovering, and it lands.

@@ -28,7 +28,9 @@ set(_hil_tests
     bad_configs    test_bad_configs.py   BadConfigTest
     scripted_run   test_scripted_run.py  ScriptedRunTest
     events         test_events.py        DocumentedEventsTest
-    three_dongles  test_three_dongles.py ThreeDonglesTest)
+    three_dongles  test_three_dongles.py ThreeDonglesTest
+    arena_small    test_arena.py         ArenaTooSmallTest
+    arena_pillar   test_arena.py         ArenaPillarTest)
 
 set(_n 0)
 list(LENGTH _hil_tests _count)
