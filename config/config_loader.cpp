@@ -264,6 +264,8 @@ class ConfigReader {
   std::optional<formation::Obstacle> read_obstacle(const Field& item,
                                                    const formation::ArenaSpec& a);
   void check_ground_points(const FlightConfig& cfg, const Field& arena_field);
+  // min and max (both required), each coordinate of max above min's; errors at max[k].
+  std::optional<std::pair<Vec3, Vec3>> read_box(MapReader& m);
 
   // A required number, reported when missing.
   std::optional<double> required_number(MapReader& m, std::string_view key, const Range& range);
@@ -1279,26 +1281,8 @@ std::optional<formation::Obstacle> ConfigReader::read_obstacle(const Field& item
       kind_ok = true;
     }
   }
-  const auto below = [&](const Field& at, double lo, double hi, const char* lo_name,
-                         const char* hi_name) {
-    if (lo < hi) return true;
-    sink_.error(at.path, at.mark(),
-                std::string("must be above ") + lo_name + " (" + format_number(lo) + "), got " +
-                    hi_name + " = " + format_number(hi));
-    return false;
-  };
   if (kind_ok && o.kind == formation::ObstacleKind::box) {
-    auto lo = m.require("min");
-    auto hi = m.require("max");
-    const auto vlo = lo ? read_vec3(sink_, *lo) : std::nullopt;
-    const auto vhi = hi ? read_vec3(sink_, *hi) : std::nullopt;
-    if (vlo && vhi) {
-      o.min = *vlo;
-      o.max = *vhi;
-      for (int k = 0; k < 3; ++k) {
-        if (!below(hi->item(static_cast<std::size_t>(k)), o.min[k], o.max[k], "min", "max")) break;
-      }
-    }
+    if (auto corners = read_box(m)) std::tie(o.min, o.max) = *corners;
   } else if (kind_ok) {
     if (auto c = m.require("center")) {
       if (auto v = read_numbers(sink_, *c, 2, 2, "[x, y]", std::span(&kCoordinate, 1))) {
@@ -1308,8 +1292,12 @@ std::optional<formation::Obstacle> ConfigReader::read_obstacle(const Field& item
     if (auto r = required_number(m, "radius", Range::closed(kMinLength, 100))) o.radius = *r;
     double bottom = a.min.z(), top = a.max.z();
     m.number("bottom", bottom, kCoordinate);
-    const bool top_given = m.number("top", top, kCoordinate);
-    if (auto t = m.get("top"); t && top_given) below(*t, bottom, top, "bottom", "top");
+    if (m.number("top", top, kCoordinate) && !(bottom < top)) {
+      const Field t = *m.get("top");
+      sink_.error(
+          t.path, t.mark(),
+          "must be above bottom (" + format_number(bottom) + "), got " + format_number(top));
+    }
     o.min = formation::Vec3(o.center.x() - o.radius, o.center.y() - o.radius, bottom);
     o.max = formation::Vec3(o.center.x() + o.radius, o.center.y() + o.radius, top);
   } else {
@@ -1330,6 +1318,26 @@ std::optional<formation::Obstacle> ConfigReader::read_obstacle(const Field& item
   });
   if (sink_.count() != errors_before) return std::nullopt;
   return o;
+}
+
+std::optional<std::pair<Vec3, Vec3>> ConfigReader::read_box(MapReader& m) {
+  auto lo = m.require("min");
+  auto hi = m.require("max");
+  const auto vlo = lo ? read_vec3(sink_, *lo) : std::nullopt;
+  const auto vhi = hi ? read_vec3(sink_, *hi) : std::nullopt;
+  if (!vlo || !vhi) return std::nullopt;
+  bool ok = true;
+  for (std::size_t k = 0; k < 3; ++k) {
+    const int axis = static_cast<int>(k);
+    if ((*vlo)[axis] < (*vhi)[axis]) continue;
+    const Field at = hi->item(k);
+    sink_.error(at.path, at.mark(),
+                "must be above " + lo->path + "[" + std::to_string(k) + "] (" +
+                    format_number((*vlo)[axis]) + "), got " + format_number((*vhi)[axis]));
+    ok = false;
+  }
+  if (!ok) return std::nullopt;
+  return std::pair(*vlo, *vhi);
 }
 
 void ConfigReader::read_arena(const std::optional<Field>& f, FlightConfig& cfg) {
@@ -1367,24 +1375,9 @@ void ConfigReader::read_arena(const std::optional<Field>& f, FlightConfig& cfg) 
   const std::size_t errors_before = sink_.count();
   MapReader m(sink_, *f);
   if (!m.valid()) return;
-  auto lo = m.require("min");
-  auto hi = m.require("max");
-  const auto vlo = lo ? read_vec3(sink_, *lo) : std::nullopt;
-  const auto vhi = hi ? read_vec3(sink_, *hi) : std::nullopt;
-  bool box_ok = vlo && vhi;
-  if (box_ok) {
-    a.min = *vlo;
-    a.max = *vhi;
-    for (std::size_t k = 0; k < 3; ++k) {
-      if (a.min[static_cast<int>(k)] < a.max[static_cast<int>(k)]) continue;
-      const Field at = hi->item(k);
-      sink_.error(at.path, at.mark(),
-                  "must be above arena.min[" + std::to_string(k) + "] (" +
-                      format_number(a.min[static_cast<int>(k)]) + "), got " +
-                      format_number(a.max[static_cast<int>(k)]));
-      box_ok = false;
-    }
-  }
+  const auto corners = read_box(m);
+  const bool box_ok = corners.has_value();
+  if (corners) std::tie(a.min, a.max) = *corners;
   m.number("margin", a.margin, Range::closed(0, 10));
   if (auto p = m.get("polygon")) {
     if (auto items = read_sequence(sink_, *p, 1000)) {

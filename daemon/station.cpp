@@ -908,6 +908,27 @@ json Station::report() const {
   r["simulated_clock"] = options_.simulated_clock;
   r["setpoint"] = config::to_string(config_.stream.setpoint);
   r["d_min"] = config_.formation.limits.d_min;
+  {
+    // For the plots (scripts/plot_flight.py draws it).
+    const auto& a = config_.arena;
+    json obstacles = json::array();
+    for (const auto& o : a.obstacles) {
+      obstacles.push_back({{"name", o.name},
+                           {"kind", formation::to_string(o.kind)},
+                           {"min", {o.min.x(), o.min.y(), o.min.z()}},
+                           {"max", {o.max.x(), o.max.y(), o.max.z()}},
+                           {"center", {o.center.x(), o.center.y()}},
+                           {"radius", o.radius}});
+    }
+    json polygon = json::array();
+    for (const auto& p : a.polygon) polygon.push_back({p.x(), p.y()});
+    r["arena"] = {{"min", {a.min.x(), a.min.y(), a.min.z()}},
+                  {"max", {a.max.x(), a.max.y(), a.max.z()}},
+                  {"margin", a.margin},
+                  {"polygon", polygon},
+                  {"obstacles", obstacles},
+                  {"default", a.is_default}};
+  }
   r["completed"] = flight_completed();
   r["final_state"] = to_string(mission_.state());
   r["duration_s"] = mission_time(clock_->now());

@@ -60,6 +60,7 @@ matplotlib.rcParams["svg.hashsalt"] = "flockd"  # the same recording gives the s
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 from mpl_toolkits.axes_grid1 import make_axes_locatable  # noqa: E402
 
 AIRBORNE_ROLES = ("member", "solo")
@@ -232,7 +233,37 @@ def airborne_mask(f, name):
 # ---- zenithal view ---------------------------------------------------------------------
 
 
-def plot_zenithal(f, prefix, title):
+def draw_arena(ax, arena):
+    """The arena of the report: its walls (solid) and margin (dashed), its obstacles (grey)
+    with theirs. A default arena (none in the config) is not drawn: it is not a room."""
+    if not arena or arena.get("default", True):
+        return
+    m = arena.get("margin", 0.0)
+    (x0, y0), (x1, y1) = arena["min"][:2], arena["max"][:2]
+    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="0.25", lw=1.2, zorder=2,
+                           label="arena"))
+    ax.add_patch(Rectangle((x0 + m, y0 + m), x1 - x0 - 2 * m, y1 - y0 - 2 * m, fill=False,
+                           ec="0.45", lw=0.7, ls="--", zorder=2))
+    if arena.get("polygon"):
+        ax.add_patch(Polygon(arena["polygon"], closed=True, fill=False, ec="0.25", lw=1.2,
+                             zorder=2))
+    for i, o in enumerate(arena.get("obstacles", [])):
+        label = "obstacle (margin dashed)" if i == 0 else None
+        if o["kind"] == "cylinder":
+            (cx, cy), r = o["center"], o["radius"]
+            ax.add_patch(Circle((cx, cy), r, fc="0.55", ec="0.3", zorder=2, label=label))
+            ax.add_patch(Circle((cx, cy), r + m, fill=False, ec="0.45", lw=0.7, ls="--",
+                                zorder=2))
+        else:
+            (bx0, by0), (bx1, by1) = o["min"][:2], o["max"][:2]
+            ax.add_patch(Rectangle((bx0, by0), bx1 - bx0, by1 - by0, fc="0.55", ec="0.3",
+                                   zorder=2, label=label))
+            ax.add_patch(Rectangle((bx0 - m, by0 - m), bx1 - bx0 + 2 * m, by1 - by0 + 2 * m,
+                                   fill=False, ec="0.45", lw=0.7, ls="--", zorder=2))
+        ax.annotate(o["name"], (o["max"][0], o["max"][1]), fontsize=7, zorder=7)
+
+
+def plot_zenithal(f, prefix, title, arena=None):
     span = f.flying()
     if span is None:
         print("plot_flight: no 'flying' state in the recording: the zenithal view is of the whole flight")
@@ -334,6 +365,7 @@ def plot_zenithal(f, prefix, title):
             for names, (x, y) in groups:
                 ax.annotate("/".join(names), (x, y), textcoords="offset points", xytext=(5, 5),
                             fontsize=7, zorder=7)
+    draw_arena(ax, arena)
     ax.set_aspect("equal", adjustable="box")
     if lc_last is not None:
         cax = make_axes_locatable(ax).append_axes("right", size="2.5%", pad=0.12)
@@ -609,7 +641,7 @@ def main(argv=None):
             report = json.load(fh)
     d_min = args.d_min if args.d_min is not None else (report or {}).get("d_min", 0.5)
     written = []
-    written += plot_zenithal(f, args.out, args.title)
+    written += plot_zenithal(f, args.out, args.title, (report or {}).get("arena"))
     written += plot_speed(f, args.out, args.title, args.whole_flight)
     rs = reshape_from_report(report) or reshape_from_recording(f, args.degraded_after)
     if rs is not None and rs.get("completed_t") is not None:
