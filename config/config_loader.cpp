@@ -281,7 +281,8 @@ class ConfigReader {
   std::optional<Field> landing_field_;  // mission.landing, when given
   bool landing_ok_ = true;
   std::vector<SeenDrone> seen_drones_;
-  std::vector<Field> obstacle_fields_;  // arena.obstacles[k], as read
+  std::vector<Field> obstacle_fields_;                 // arena.obstacles[k], as read
+  std::optional<formation::VcTrajectory> trajectory_;  // built by read_trajectory
 };
 
 std::optional<double> ConfigReader::required_number(MapReader& m, std::string_view key,
@@ -873,7 +874,11 @@ void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t)
   }
   if (sink_.count() != errors_before) return;
   auto built = formation::VcTrajectory::build(t);
-  if (!built) sink_.section_error(f.path, f.key_mark, built.error());
+  if (!built) {
+    sink_.section_error(f.path, f.key_mark, built.error());
+  } else {
+    trajectory_ = std::move(*built);
+  }
 }
 
 void ConfigReader::read_mission(const std::optional<Field>& f, FlightConfig& cfg) {
@@ -1350,7 +1355,8 @@ void ConfigReader::read_arena(const std::optional<Field>& f, FlightConfig& cfg) 
       points.push_back(d.initial_position + Vec3(0, 0, cfg.mission.takeoff_height));
       if (d.landing_pad) points.push_back(*d.landing_pad);
     }
-    auto traj = formation::VcTrajectory::build(cfg.trajectory);
+    // The trajectory as read_trajectory built it (a config that is otherwise valid has one).
+    const auto& traj = trajectory_;
     auto slots = formation::FormationShape(cfg.formation.shape, cfg.formation.limits)
                      .slots(cfg.drones.size());
     if (traj && slots) {
