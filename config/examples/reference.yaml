@@ -224,3 +224,17 @@ simulation:
   realtime: false         # true: run at wall-clock speed; false: a simulated clock, as fast as
                           # it runs; default false
   position_noise_m: 0.002 # std of the simulated position estimate, m; [0, 1]; default 0.002
+
+# ---- arena (docs/configuration.md, "Arena") ---------------------------------------------
+# Left out: a default box around the drones, their pads and the trajectory with its slots
+# (--check-config says so), which checks the config's own plan only.
+# arena:
+#   min: [-2, -2.5, 0]    # one corner of the room's box, m; min.z is the floor; each < max
+#   max: [8, 7.5, 3]      # the opposite corner; max.z is the ceiling
+#   polygon: [[-2, -2.5], [8, -2.5], [8, 7.5], [-2, 7.5]]
+#                         # optional: the outline in the plane, convex, 3 to 1000 corners
+#   margin: 0.3           # kept from the walls, the ceiling and obstacles, m; [0, 10]; default 0.3
+#   obstacles:            # boxes and vertical cylinders
+#     - { name: pillar, kind: cylinder, center: [3.2, 3.0], radius: 0.15 }
+#                         # bottom, top: default the floor and the ceiling
+#     - { name: table, kind: box, min: [-1.8, 5.5, 0], max: [-0.8, 7.0, 0.75] }
