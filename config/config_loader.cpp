@@ -16,6 +16,7 @@
 #include "config/waypoints_csv.hpp"
 #include "config/yaml_reader.hpp"
 #include "crtp/uri.hpp"
+#include "formation/arena.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/vc_trajectory.hpp"
 
@@ -41,9 +42,9 @@ std::string to_string(const std::vector<Diagnostic>& diagnostics) {
 
 namespace {
 
-const std::vector<std::string> kSections = {"stream",     "radios",    "drones",    "formation",
-                                            "trajectory", "mission",   "health",    "telemetry",
-                                            "control",    "recording", "simulation"};
+const std::vector<std::string> kSections = {"stream",     "radios",    "drones",     "formation",
+                                            "trajectory", "mission",   "health",     "telemetry",
+                                            "control",    "recording", "simulation", "arena"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock};
@@ -60,15 +61,23 @@ constexpr std::array kScriptActions{
     ScriptAction::takeoff, ScriptAction::assemble,  ScriptAction::go,     ScriptAction::pause,
     ScriptAction::resume,  ScriptAction::formation, ScriptAction::detach, ScriptAction::attach,
     ScriptAction::land,    ScriptAction::estop,     ScriptAction::wait,   ScriptAction::fault};
+constexpr std::array kObstacleKinds{formation::ObstacleKind::box,
+                                    formation::ObstacleKind::cylinder};
 constexpr std::array kSimFaults{SimFault::dead,    SimFault::alive,  SimFault::loss,
                                 SimFault::latency, SimFault::reboot, SimFault::unplug,
                                 SimFault::replug,  SimFault::stall};
 
+// Shortest arc radius, line, figure-eight (m): a 1e-300 m radius makes the speed cap 0.
+constexpr double kMinLength = 0.01;
 // The brief's default: a polygon whose radius is d_max, as in the paper.
 constexpr double kDefaultDMax = 1.414;
 // sockaddr_un::sun_path is 108 bytes with the terminating NUL.
 constexpr std::size_t kMaxSocketPath = 107;
 constexpr int kMaxRadioId = 31;
+// x, y, z of a waypoint or an offset, and its yaw (degrees).
+const std::array kWaypointRanges{kCoordinate, kCoordinate, kCoordinate, kWaypointYawDegrees};
+// A step's after_s, a wait's duration_s (s).
+const Range kStepDelay = Range::closed(0, 3600);
 
 // The keys that describe one shape (besides shape, d_min, d_max and phase).
 std::vector<std::string> shape_keys(ShapeKind k) {
@@ -249,6 +258,14 @@ class ConfigReader {
   void read_control(const Field& f, ControlConfig& c);
   void read_recording(const Field& f, RecordingConfig& r);
   void read_simulation(const Field& f, SimulationConfig& s);
+  // arena: the box, the polygon, the margin, the obstacles; then the drones' positions and
+  // pads against them. Without one: the default sized from the flight.
+  void read_arena(const std::optional<Field>& f, FlightConfig& cfg);
+  std::optional<formation::Obstacle> read_obstacle(const Field& item,
+                                                   const formation::ArenaSpec& a);
+  void check_ground_points(const FlightConfig& cfg, const Field& arena_field);
+  // min and max (both required), each coordinate of max above min's; errors at max[k].
+  std::optional<std::pair<Vec3, Vec3>> read_box(MapReader& m);
 
   // A required number, reported when missing.
   std::optional<double> required_number(MapReader& m, std::string_view key, const Range& range);
@@ -264,6 +281,8 @@ class ConfigReader {
   std::optional<Field> landing_field_;  // mission.landing, when given
   bool landing_ok_ = true;
   std::vector<SeenDrone> seen_drones_;
+  std::vector<Field> obstacle_fields_;                 // arena.obstacles[k], as read
+  std::optional<formation::VcTrajectory> trajectory_;  // built by read_trajectory
 };
 
 std::optional<double> ConfigReader::required_number(MapReader& m, std::string_view key,
@@ -309,6 +328,8 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
   if (auto f = top.get("control")) read_control(*f, cfg.control);
   if (auto f = top.get("recording")) read_recording(*f, cfg.recording);
   if (auto f = top.get("simulation")) read_simulation(*f, cfg.simulation);
+  // Last: the default arena is sized from a config that is otherwise valid.
+  read_arena(top.get("arena"), cfg);
   top.finish();
   return cfg;
 }
@@ -331,7 +352,7 @@ void ConfigReader::read_radios(const std::optional<Field>& f, std::vector<RadioC
   }
   radios_declared_ = true;
   const std::size_t errors_before = sink_.count();
-  auto items = read_sequence(sink_, *f);
+  auto items = read_sequence(sink_, *f, kMaxRadioId + 1);
   if (!items) {
     radios_ok_ = false;
     return;
@@ -377,7 +398,7 @@ void ConfigReader::read_radios(const std::optional<Field>& f, std::vector<RadioC
 }
 
 void ConfigReader::read_drones(const Field& f, std::vector<DroneConfig>& drones) {
-  auto items = read_sequence(sink_, f);
+  auto items = read_sequence(sink_, f, kMaxDrones);
   if (!items) return;
   if (items->empty()) sink_.error(f.path, f.mark(), "at least one drone is needed");
   std::map<std::string, Field> names;
@@ -550,7 +571,8 @@ void ConfigReader::read_shape_keys(MapReader& m, ShapeKind kind, formation::Shap
       if (!items) break;
       if (items->empty()) sink_.error(f->path, f->mark(), "needs at least one [x, y, z]");
       for (const Field& item : *items) {
-        if (auto v = read_numbers(sink_, item, 3, 4, "[x, y, z] or [x, y, z, yaw]")) {
+        if (auto v =
+                read_numbers(sink_, item, 3, 4, "[x, y, z] or [x, y, z, yaw]", kWaypointRanges)) {
           formation::Slot slot;
           slot.offset = formation::Vec3((*v)[0], (*v)[1], (*v)[2]);
           if (v->size() == 4) slot.yaw = formation::deg2rad((*v)[3]);
@@ -633,7 +655,8 @@ std::optional<formation::WaypointsSegment> ConfigReader::read_waypoints(
       continue;
     }
     const std::size_t want = yaw_column ? 4 : 3;
-    auto v = read_numbers(sink_, item, want, want, yaw_column ? "[x, y, z, yaw]" : "[x, y, z]");
+    auto v = read_numbers(sink_, item, want, want, yaw_column ? "[x, y, z, yaw]" : "[x, y, z]",
+                          kWaypointRanges);
     if (!v) {
       ok = false;
       continue;
@@ -709,7 +732,7 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
     return formation::SegmentSpec(formation::RotateSegment{formation::deg2rad(*deg)});
   }
   if (kind == "hold") {
-    auto s = read_number(sink_, v, Range::positive(3600));
+    auto s = read_number(sink_, v, Range::positive(formation::kMaxTrajectoryDuration));
     if (!s) return std::nullopt;
     return formation::SegmentSpec(formation::HoldSegment{*s});
   }
@@ -734,14 +757,14 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
     } else if (to) {
       line.to = read_point(*to);
     } else if (length) {
-      if (auto l = read_number(sink_, *length, Range::positive(1000))) line.length = *l;
+      if (auto l = read_number(sink_, *length, Range::closed(kMinLength, 1000))) line.length = *l;
     } else {
       sink_.error(v.path, v.mark(), "needs to: [x, y, z] or length");
     }
     out = line;
   } else if (kind == "arc") {
     formation::ArcSegment arc;
-    if (auto r = required_number(m, "radius", Range::positive(100))) arc.radius = *r;
+    if (auto r = required_number(m, "radius", Range::closed(kMinLength, 100))) arc.radius = *r;
     if (auto a = m.require("angle")) {
       if (auto deg = read_number(sink_, *a, Range::closed(-3600, 3600));
           deg && not_zero(*a, *deg)) {
@@ -752,7 +775,7 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
     out = arc;
   } else if (kind == "circle" || kind == "helix") {
     formation::ArcSegment arc;
-    if (auto r = required_number(m, "radius", Range::positive(100))) arc.radius = *r;
+    if (auto r = required_number(m, "radius", Range::closed(kMinLength, 100))) arc.radius = *r;
     double turns = 1.0;
     auto t = kind == "helix" ? m.require("turns") : m.get("turns");
     if (t) {
@@ -767,8 +790,8 @@ std::optional<formation::SegmentSpec> ConfigReader::read_segment(const Field& f,
     out = arc;
   } else if (kind == "figure8") {
     formation::Figure8Segment f8;
-    if (auto l = required_number(m, "length", Range::positive(1000))) f8.length = *l;
-    if (auto w = required_number(m, "width", Range::positive(1000))) f8.width = *w;
+    if (auto l = required_number(m, "length", Range::closed(kMinLength, 1000))) f8.length = *l;
+    if (auto w = required_number(m, "width", Range::closed(kMinLength, 1000))) f8.width = *w;
     m.number("climb", f8.climb, Range::closed(-100, 100));
     out = f8;
   }
@@ -794,11 +817,23 @@ void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t)
     with_yaw = m.enumeration("yaw", t.yaw, kYawModes) ? std::optional(t.yaw == YawMode::waypoints)
                                                       : std::nullopt;
   }
-  m.number("max_speed", t.limits.max_speed, Range::positive(10));
-  m.number("max_accel", t.limits.max_accel, Range::positive(20));
-  m.number("max_jerk", t.limits.max_jerk, Range::closed(0, 500));
-  m.angle("max_yaw_rate", t.limits.max_yaw_rate, Range::positive(1440));
-  m.angle("max_yaw_accel", t.limits.max_yaw_accel, Range::positive(7200));
+  m.number("max_speed", t.limits.max_speed, Range::closed(kMinSpeed, 10));
+  m.number("max_accel", t.limits.max_accel, Range::closed(kMinSpeed, 20));
+  if (auto j = m.get("max_jerk")) {
+    // 0: 4 * max_accel; a jerk near 0 would smooth every start over hours.
+    const Range range = Range::closed(0.1, 500);
+    if (auto v = read_number(sink_, *j)) {
+      if (*v == 0.0 || range.contains(*v)) {
+        t.limits.max_jerk = *v;
+      } else {
+        sink_.error(
+            j->path, j->mark(),
+            "must be 0 (4 * max_accel) or in " + range.to_string() + ", got " + format_number(*v));
+      }
+    }
+  }
+  m.angle("max_yaw_rate", t.limits.max_yaw_rate, Range::closed(1, 1440));
+  m.angle("max_yaw_accel", t.limits.max_yaw_accel, Range::closed(1, 7200));
 
   // Three ways to give the path; exactly one is used.
   const std::array<std::optional<Field>, 3> paths = {m.get("waypoints"), m.get("waypoints_csv"),
@@ -822,7 +857,7 @@ void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t)
     if (auto w = read_waypoints(*paths[0], with_yaw)) t.segments.emplace_back(std::move(*w));
   } else if (*given == 1) {
     if (auto w = read_waypoints_file(*paths[1], with_yaw)) t.segments.emplace_back(std::move(*w));
-  } else if (auto items = read_sequence(sink_, *paths[2])) {
+  } else if (auto items = read_sequence(sink_, *paths[2], kMaxSegments)) {
     if (items->empty()) sink_.error(paths[2]->path, paths[2]->mark(), "needs at least one segment");
     for (const Field& item : *items) {
       if (auto seg = read_segment(item, with_yaw)) t.segments.push_back(std::move(*seg));
@@ -839,7 +874,11 @@ void ConfigReader::read_trajectory(const Field& f, formation::TrajectorySpec& t)
   }
   if (sink_.count() != errors_before) return;
   auto built = formation::VcTrajectory::build(t);
-  if (!built) sink_.section_error(f.path, f.key_mark, built.error());
+  if (!built) {
+    sink_.section_error(f.path, f.key_mark, built.error());
+  } else {
+    trajectory_ = std::move(*built);
+  }
 }
 
 void ConfigReader::read_mission(const std::optional<Field>& f, FlightConfig& cfg) {
@@ -848,8 +887,8 @@ void ConfigReader::read_mission(const std::optional<Field>& f, FlightConfig& cfg
   const std::size_t drone_count = cfg.drones.size();
   MapReader m(sink_, *f);
   m.number("takeoff_height", mc.takeoff_height, Range::positive(10));
-  m.number("takeoff_speed", mc.takeoff_speed, Range::positive(2));
-  m.number("land_speed", mc.land_speed, Range::positive(2));
+  m.number("takeoff_speed", mc.takeoff_speed, Range::closed(kMinSpeed, 2));
+  m.number("land_speed", mc.land_speed, Range::closed(kMinSpeed, 2));
   landing_field_ = m.get("landing");
   if (landing_field_) {
     if (auto v = read_enum<formation::LandingMode>(sink_, *landing_field_, kLandingModes)) {
@@ -873,8 +912,8 @@ void ConfigReader::read_mission(const std::optional<Field>& f, FlightConfig& cfg
   if (auto tf = m.get("transition")) {
     MapReader t(sink_, *tf);
     auto& tl = mc.transition;
-    t.number("max_relative_speed", tl.max_relative_speed, Range::positive(10));
-    t.number("max_relative_accel", tl.max_relative_accel, Range::positive(50));
+    t.number("max_relative_speed", tl.max_relative_speed, Range::closed(kMinSpeed, 10));
+    t.number("max_relative_accel", tl.max_relative_accel, Range::closed(kMinSpeed, 50));
     const bool min_ok = t.number("min_duration", tl.min_duration, Range::closed(0, 600));
     const bool max_ok = t.number("max_duration", tl.max_duration, Range::positive(600));
     if ((min_ok || max_ok) && tl.min_duration > tl.max_duration) {
@@ -893,7 +932,7 @@ void ConfigReader::read_script(const Field& f, const FlightConfig& cfg,
                                std::vector<ScriptStep>& script) {
   script.clear();
   if (f.node.IsNull()) return;  // `script:` with nothing: no script
-  auto items = read_sequence(sink_, f);
+  auto items = read_sequence(sink_, f, kMaxScriptSteps);
   if (!items) return;
   bool took_off = false;
   bool reported_order = false;
@@ -971,12 +1010,14 @@ std::optional<ScriptStep> ConfigReader::read_step(const Field& item, const Fligh
   }
   step.action = *action;
   if (auto a = m.get("after_s")) {
-    if (auto v = read_number(sink_, *a, Range::at_least(0))) step.after_s = *v;
+    if (auto v = read_number(sink_, *a, kStepDelay)) step.after_s = *v;
   }
   std::optional<SimFault> fault;
   switch (*action) {
     case ScriptAction::wait:
-      if (auto v = required_number(m, "duration_s", Range::positive())) step.duration_s = *v;
+      if (auto v = required_number(m, "duration_s", Range::positive(kStepDelay.hi))) {
+        step.duration_s = *v;
+      }
       break;
     case ScriptAction::detach:
     case ScriptAction::attach:
@@ -1228,6 +1269,189 @@ void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
   m.boolean("realtime", s.realtime);
   m.number("position_noise_m", s.position_noise_m, Range::closed(0, 1));
   m.finish();
+}
+
+std::optional<formation::Obstacle> ConfigReader::read_obstacle(const Field& item,
+                                                               const formation::ArenaSpec& a) {
+  const std::size_t errors_before = sink_.count();
+  MapReader m(sink_, item);
+  if (!m.valid()) return std::nullopt;
+  formation::Obstacle o;
+  o.name = item.path.substr(item.path.find('.') + 1);  // obstacles[2]
+  m.string("name", o.name);
+  bool kind_ok = false;
+  if (auto k = m.require("kind")) {
+    if (auto v = read_enum<formation::ObstacleKind>(sink_, *k, kObstacleKinds)) {
+      o.kind = *v;
+      kind_ok = true;
+    }
+  }
+  if (kind_ok && o.kind == formation::ObstacleKind::box) {
+    if (auto corners = read_box(m)) std::tie(o.min, o.max) = *corners;
+  } else if (kind_ok) {
+    if (auto c = m.require("center")) {
+      if (auto v = read_numbers(sink_, *c, 2, 2, "[x, y]", std::span(&kCoordinate, 1))) {
+        o.center = formation::Vec2((*v)[0], (*v)[1]);
+      }
+    }
+    if (auto r = required_number(m, "radius", Range::closed(kMinLength, 100))) o.radius = *r;
+    double bottom = a.min.z(), top = a.max.z();
+    m.number("bottom", bottom, kCoordinate);
+    if (m.number("top", top, kCoordinate) && !(bottom < top)) {
+      const Field t = *m.get("top");
+      sink_.error(
+          t.path, t.mark(),
+          "must be above bottom (" + format_number(bottom) + "), got " + format_number(top));
+    }
+    o.min = formation::Vec3(o.center.x() - o.radius, o.center.y() - o.radius, bottom);
+    o.max = formation::Vec3(o.center.x() + o.radius, o.center.y() + o.radius, top);
+  } else {
+    for (const char* k : {"min", "max", "center", "radius", "bottom", "top"}) m.ignore(k);
+  }
+  const auto kind = o.kind;
+  m.finish([&](std::string_view key) -> std::optional<std::string> {
+    const bool box_key = key == "min" || key == "max";
+    const bool cylinder_key = key == "center" || key == "radius" || key == "bottom" || key == "top";
+    if (kind == formation::ObstacleKind::box && cylinder_key) {
+      return std::string("not used by a box (it takes name, kind, min, max)");
+    }
+    if (kind == formation::ObstacleKind::cylinder && box_key) {
+      return std::string(
+          "not used by a cylinder (it takes name, kind, center, radius, bottom, top)");
+    }
+    return std::nullopt;
+  });
+  if (sink_.count() != errors_before) return std::nullopt;
+  return o;
+}
+
+std::optional<std::pair<Vec3, Vec3>> ConfigReader::read_box(MapReader& m) {
+  auto lo = m.require("min");
+  auto hi = m.require("max");
+  const auto vlo = lo ? read_vec3(sink_, *lo) : std::nullopt;
+  const auto vhi = hi ? read_vec3(sink_, *hi) : std::nullopt;
+  if (!vlo || !vhi) return std::nullopt;
+  bool ok = true;
+  for (std::size_t k = 0; k < 3; ++k) {
+    const int axis = static_cast<int>(k);
+    if ((*vlo)[axis] < (*vhi)[axis]) continue;
+    const Field at = hi->item(k);
+    sink_.error(at.path, at.mark(),
+                "must be above " + lo->path + "[" + std::to_string(k) + "] (" +
+                    format_number((*vlo)[axis]) + "), got " + format_number((*vhi)[axis]));
+    ok = false;
+  }
+  if (!ok) return std::nullopt;
+  return std::pair(*vlo, *vhi);
+}
+
+void ConfigReader::read_arena(const std::optional<Field>& f, FlightConfig& cfg) {
+  formation::ArenaSpec& a = cfg.arena;
+  if (!f) {
+    if (sink_.count() > 0) return;  // sized from a config that is valid
+    std::vector<Vec3> points;
+    for (const auto& d : cfg.drones) {
+      points.push_back(d.initial_position);
+      points.push_back(d.initial_position + Vec3(0, 0, cfg.mission.takeoff_height));
+      if (d.landing_pad) points.push_back(*d.landing_pad);
+    }
+    // The trajectory as read_trajectory built it (a config that is otherwise valid has one).
+    const auto& traj = trajectory_;
+    auto slots = formation::FormationShape(cfg.formation.shape, cfg.formation.limits)
+                     .slots(cfg.drones.size());
+    if (traj && slots) {
+      double reach = 0.0, up = 0.0, down = 0.0;
+      for (const auto& s : *slots) {
+        reach = std::max(reach, s.offset.head<2>().norm());
+        up = std::max(up, s.offset.z());
+        down = std::min(down, s.offset.z());
+      }
+      for (double t = 0.0;; t += 0.1) {
+        const Vec3 p = traj->sample(std::min(t, traj->duration())).position;
+        for (const Vec3& corner : {Vec3(reach, reach, up), Vec3(-reach, -reach, down)}) {
+          points.push_back(p + corner);
+        }
+        if (t >= traj->duration()) break;
+      }
+    }
+    const double margin = a.margin;
+    a = formation::default_arena(points, margin);
+    return;
+  }
+  const std::size_t errors_before = sink_.count();
+  MapReader m(sink_, *f);
+  if (!m.valid()) return;
+  const auto corners = read_box(m);
+  const bool box_ok = corners.has_value();
+  if (corners) std::tie(a.min, a.max) = *corners;
+  m.number("margin", a.margin, Range::closed(0, 10));
+  if (auto p = m.get("polygon")) {
+    if (auto items = read_sequence(sink_, *p, 1000)) {
+      for (const Field& item : *items) {
+        if (auto v = read_numbers(sink_, item, 2, 2, "[x, y]", std::span(&kCoordinate, 1))) {
+          a.polygon.emplace_back((*v)[0], (*v)[1]);
+        }
+      }
+      if (a.polygon.size() == items->size()) {
+        if (auto why = formation::polygon_problem(a.polygon)) {
+          sink_.error(p->path, p->mark(), "the polygon " + *why);
+        }
+      }
+    }
+  }
+  if (auto obs = m.get("obstacles"); obs && !obs->node.IsNull()) {
+    if (auto items = read_sequence(sink_, *obs, 1000)) {
+      for (const Field& item : *items) {
+        if (auto o = read_obstacle(item, a)) {
+          a.obstacles.push_back(std::move(*o));
+          obstacle_fields_.push_back(item);
+        }
+      }
+    }
+  }
+  m.finish();
+  if (!box_ok || sink_.count() != errors_before) return;
+  check_ground_points(cfg, *f);
+}
+
+void ConfigReader::check_ground_points(const FlightConfig& cfg, const Field& arena_field) {
+  const formation::ArenaSpec& a = cfg.arena;
+  // Where a drone sits and where it lands must be in the arena, clear of every obstacle by
+  // the margin: a drone takes off and lands there whatever the plan.
+  for (std::size_t i = 0; i < cfg.drones.size() && i < seen_drones_.size(); ++i) {
+    const auto& d = cfg.drones[i];
+    const SeenDrone& seen = seen_drones_[i];
+    const auto check = [&](const Vec3& p, const std::string& key, const YAML::Mark& mark,
+                           const char* what) {
+      for (std::size_t k = 0; k < a.obstacles.size(); ++k) {
+        const auto& o = a.obstacles[k];
+        const double apart = formation::obstacle_distance(o, p);
+        if (apart >= a.margin) continue;
+        char metres[32];
+        std::snprintf(metres, sizeof metres, "%.3f", apart);
+        const Field& at = k < obstacle_fields_.size() ? obstacle_fields_[k] : arena_field;
+        sink_.error(at.path, at.mark(),
+                    "obstacle " + o.name + " is " + metres + " m from " + d.name + "'s " + what +
+                        " " + formation::format_point(p) + " (" + key + " at " +
+                        sink_.where(key, mark) + "), less than arena.margin " +
+                        format_number(a.margin));
+        return;
+      }
+      const auto c = formation::arena_clearance(a, p);
+      if (c.clearance < -1e-9) {
+        sink_.error(key, mark,
+                    std::string(what) + " " + formation::format_point(p) +
+                        " is outside the arena: " +
+                        format_number(std::round(-c.clearance * 1000.0) / 1000.0) + " m beyond " +
+                        c.what + " with the margin " + format_number(a.margin));
+      }
+    };
+    const std::string base = seen.item.path;
+    check(d.initial_position, base + ".initial_position", seen.item.mark(), "initial position");
+    if (d.landing_pad && seen.landing_pad) {
+      check(*d.landing_pad, seen.landing_pad->path, seen.landing_pad->mark(), "landing pad");
+    }
+  }
 }
 
 LoadResult load(std::string_view text, const std::string& name,
