@@ -4,6 +4,7 @@
 #include <array>
 #include <cctype>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -41,9 +42,9 @@ std::string to_string(const std::vector<Diagnostic>& diagnostics) {
 
 namespace {
 
-const std::vector<std::string> kSections = {"stream",     "radios",    "drones",    "formation",
-                                            "trajectory", "mission",   "health",    "telemetry",
-                                            "control",    "recording", "simulation"};
+const std::vector<std::string> kSections = {
+    "stream",  "radios", "firmware_params", "drone_types", "drones",    "formation", "trajectory",
+    "mission", "health", "telemetry",       "control",     "recording", "simulation"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock};
@@ -160,6 +161,21 @@ bool is_name_char(char c) {
   return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
 }
 
+bool valid_name(std::string_view v) {
+  return !v.empty() && v.size() <= 32 && std::all_of(v.begin(), v.end(), is_name_char);
+}
+
+// A firmware parameter's TOC name: group.name, each part C-identifier characters, as the
+// firmware's PARAM_GROUP_START and PARAM_ADD macros spell them.
+bool valid_param_name(std::string_view v) {
+  const auto dot = v.find('.');
+  if (dot == std::string_view::npos || dot == 0 || dot + 1 == v.size()) return false;
+  if (v.find('.', dot + 1) != std::string_view::npos) return false;
+  return std::all_of(v.begin(), v.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '.';
+  });
+}
+
 std::optional<std::string> read_text_file(const std::filesystem::path& path, std::string& error) {
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) {
@@ -218,6 +234,10 @@ class ConfigReader {
 
   void read_stream(const Field& f, StreamConfig& s);
   void read_radios(const std::optional<Field>& f, std::vector<RadioConfig>& radios);
+  // A map of group.name: number; a key without a dot may hold its group's parameters as a
+  // map, as Crazyswarm2 writes them (stabilizer: {controller: 2}).
+  void read_firmware_params(const Field& f, std::vector<FirmwareParam>& out);
+  void read_drone_types(const Field& f, std::vector<DroneTypeConfig>& types);
   void read_drones(const Field& f, std::vector<DroneConfig>& drones);
   void check_drone_radios(const std::vector<RadioConfig>& radios);
   // drones[].landing_pad against mission.landing: given for every drone with pads (and only
@@ -264,6 +284,7 @@ class ConfigReader {
   std::optional<Field> landing_field_;  // mission.landing, when given
   bool landing_ok_ = true;
   std::vector<SeenDrone> seen_drones_;
+  std::vector<std::string> drone_type_names_;
 };
 
 std::optional<double> ConfigReader::required_number(MapReader& m, std::string_view key,
@@ -298,6 +319,8 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
 
   if (auto f = top.get("stream")) read_stream(*f, cfg.stream);
   read_radios(top.get("radios"), cfg.radios);
+  if (auto f = top.get("firmware_params")) read_firmware_params(*f, cfg.firmware_params);
+  if (auto f = top.get("drone_types")) read_drone_types(*f, cfg.drone_types);
   if (auto f = top.require("drones")) read_drones(*f, cfg.drones);
   check_drone_radios(cfg.radios);
   read_formation(top.get("formation"), cfg.formation);
@@ -376,6 +399,77 @@ void ConfigReader::read_radios(const std::optional<Field>& f, std::vector<RadioC
   radios_ok_ = sink_.count() == errors_before;
 }
 
+void ConfigReader::read_firmware_params(const Field& f, std::vector<FirmwareParam>& out) {
+  if (f.node.IsNull()) return;
+  if (!f.node.IsMap()) {
+    sink_.error(
+        f.path, f.mark(),
+        "expected a map of group.name: value (stabilizer.controller: 2), got " + describe(f.node));
+    return;
+  }
+  std::map<std::string, Field> seen;
+  const auto add = [&](const std::string& name, const Field& value) {
+    if (!valid_param_name(name)) {
+      sink_.error(value.path, value.key_mark,
+                  "a firmware parameter is group.name (letters, digits and '_' either side of "
+                  "one dot, e.g. stabilizer.controller), got \"" +
+                      name + "\"");
+      return;
+    }
+    if (auto [it, fresh] = seen.emplace(name, value); !fresh) {
+      sink_.error(value.path, value.key_mark,
+                  "parameter " + name + " is given twice (also at " +
+                      sink_.where(it->second.path, it->second.key_mark) + ")");
+      return;
+    }
+    const auto v = read_number(sink_, value);
+    if (!v) return;
+    if (!std::isfinite(*v)) {
+      sink_.error(value.path, value.mark(), "must be a finite number, got " + format_number(*v));
+      return;
+    }
+    out.push_back({name, *v});
+  };
+  for (auto it = f.node.begin(); it != f.node.end(); ++it) {
+    const std::string key = it->first.Scalar();
+    const Field value{it->second, f.path + "." + key, it->first.Mark()};
+    if (key.find('.') == std::string::npos && it->second.IsMap()) {
+      for (auto jt = it->second.begin(); jt != it->second.end(); ++jt) {
+        const std::string name = jt->first.Scalar();
+        add(key + "." + name, Field{jt->second, value.path + "." + name, jt->first.Mark()});
+      }
+    } else {
+      add(key, value);
+    }
+  }
+}
+
+void ConfigReader::read_drone_types(const Field& f, std::vector<DroneTypeConfig>& types) {
+  if (f.node.IsNull()) return;
+  if (!f.node.IsMap()) {
+    sink_.error(f.path, f.mark(),
+                "expected a map of type names to their settings ({heavy: {firmware_params: "
+                "{...}}}), got " +
+                    describe(f.node));
+    return;
+  }
+  for (auto it = f.node.begin(); it != f.node.end(); ++it) {
+    DroneTypeConfig t;
+    t.name = it->first.Scalar();
+    const Field item{it->second, f.path + "." + t.name, it->first.Mark()};
+    if (!valid_name(t.name)) {
+      sink_.error(
+          item.path, item.key_mark,
+          "a type name is 1 to 32 letters, digits, '_', '-' or '.', got \"" + t.name + "\"");
+    }
+    MapReader m(sink_, item);
+    if (auto fp = m.get("firmware_params")) read_firmware_params(*fp, t.firmware_params);
+    m.finish();
+    drone_type_names_.push_back(t.name);
+    types.push_back(std::move(t));
+  }
+}
+
 void ConfigReader::read_drones(const Field& f, std::vector<DroneConfig>& drones) {
   auto items = read_sequence(sink_, f);
   if (!items) return;
@@ -388,8 +482,7 @@ void ConfigReader::read_drones(const Field& f, std::vector<DroneConfig>& drones)
     SeenDrone seen;
     if (auto name = m.require("name")) {
       if (auto v = read_string(sink_, *name)) {
-        const bool chars_ok = std::all_of(v->begin(), v->end(), is_name_char);
-        if (v->empty() || v->size() > 32 || !chars_ok) {
+        if (!valid_name(*v)) {
           sink_.error(
               name->path, name->mark(),
               "a name is 1 to 32 letters, digits, '_', '-' or '.', got " + describe(name->node));
@@ -419,6 +512,20 @@ void ConfigReader::read_drones(const Field& f, std::vector<DroneConfig>& drones)
         d.uri = *v;
       }
     }
+    if (auto type = m.get("type")) {
+      if (auto v = read_string(sink_, *type)) {
+        const bool declared = std::find(drone_type_names_.begin(), drone_type_names_.end(), *v) !=
+                              drone_type_names_.end();
+        if (!v->empty() && !declared) {
+          sink_.error(type->path, type->mark(),
+                      "unknown drone type \"" + *v + "\"" +
+                          (drone_type_names_.empty() ? std::string(" (drone_types declares none)")
+                                                     : suggestion_for(*v, drone_type_names_)));
+        }
+        d.type = *v;
+      }
+    }
+    if (auto fp = m.get("firmware_params")) read_firmware_params(*fp, d.firmware_params);
     m.vec3("initial_position", d.initial_position);
     m.angle("initial_yaw", d.initial_yaw, Range::closed(-360, 360));
     seen.item = item;

@@ -111,6 +111,16 @@ class Writer {
   std::string out_;
 };
 
+// firmware_params at `indent`: {} when empty, else one group.name: value a line.
+void firmware_params(Writer& w, int indent, const std::vector<FirmwareParam>& params) {
+  if (params.empty()) {
+    w.key(indent, "firmware_params", "{}");
+    return;
+  }
+  w.open(indent, "firmware_params");
+  for (const auto& p : params) w.key(indent + 2, p.name, number(p.value));
+}
+
 // The keys of one shape, at `indent` (formation: 2; a script step's shape: 8).
 void shape_keys(Writer& w, formation::ShapeKind kind, const formation::ShapeSpec& s, int indent) {
   using formation::ShapeKind;
@@ -256,13 +266,26 @@ std::string print_config(const FlightConfig& c) {
     w.key(4, "serial", quoted(r.serial));
   }
 
+  firmware_params(w, 0, c.firmware_params);
+  if (c.drone_types.empty()) {
+    w.key(0, "drone_types", "{}");
+  } else {
+    w.section("drone_types");
+    for (const auto& t : c.drone_types) {
+      w.open(2, quoted(t.name));
+      firmware_params(w, 4, t.firmware_params);
+    }
+  }
+
   w.section("drones");
   for (const auto& d : c.drones) {
     w.item(2, "name", quoted(d.name));
     w.key(4, "uri", quoted(d.uri));
+    if (!d.type.empty()) w.key(4, "type", quoted(d.type));
     w.key(4, "initial_position", vec(d.initial_position));
     w.key(4, "initial_yaw", degrees(d.initial_yaw));
     if (d.landing_pad) w.key(4, "landing_pad", vec(*d.landing_pad));
+    if (!d.firmware_params.empty()) firmware_params(w, 4, d.firmware_params);
   }
 
   const auto& f = c.formation;

@@ -1,5 +1,7 @@
 #include "config/flight_config.hpp"
 
+#include <algorithm>
+
 namespace flockd::config {
 
 std::string_view to_string(SetpointKind k) {
@@ -90,6 +92,49 @@ bool is_dongle_fault(SimFault f) {
 
 bool fault_takes_value(SimFault f) {
   return f == SimFault::loss || f == SimFault::latency;
+}
+
+std::string_view to_string(ParamSource s) {
+  switch (s) {
+    case ParamSource::all:
+      return "all";
+    case ParamSource::type:
+      return "type";
+    case ParamSource::drone:
+      return "drone";
+    case ParamSource::full_state_default:
+      return "full_state_default";
+  }
+  return "?";
+}
+
+std::vector<EffectiveParam> effective_firmware_params(const FlightConfig& config,
+                                                      std::size_t drone) {
+  std::vector<EffectiveParam> out;
+  const auto apply = [&](const std::vector<FirmwareParam>& level, ParamSource source) {
+    for (const auto& p : level) {
+      const auto it = std::find_if(out.begin(), out.end(),
+                                   [&](const EffectiveParam& e) { return e.name == p.name; });
+      if (it != out.end()) {
+        *it = {p.name, p.value, source};
+      } else {
+        out.push_back({p.name, p.value, source});
+      }
+    }
+  };
+  apply(config.firmware_params, ParamSource::all);
+  const DroneConfig& d = config.drones.at(drone);
+  for (const auto& t : config.drone_types) {
+    if (t.name == d.type) apply(t.firmware_params, ParamSource::type);
+  }
+  apply(d.firmware_params, ParamSource::drone);
+  const bool has_controller = std::any_of(
+      out.begin(), out.end(), [](const EffectiveParam& e) { return e.name == kControllerParam; });
+  if (config.stream.setpoint == SetpointKind::full_state && !has_controller) {
+    out.push_back(
+        {std::string(kControllerParam), kMellingerController, ParamSource::full_state_default});
+  }
+  return out;
 }
 
 }  // namespace flockd::config

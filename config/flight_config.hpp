@@ -40,13 +40,36 @@ struct RadioConfig {
   std::string serial;  // optional: bind this id to a dongle serial
 };
 
+// One firmware parameter flockd sets at connect, by its TOC name (docs/configuration.md,
+// "Firmware parameters"). The value is checked against the parameter's TOC type only at
+// connect, since only the drone's TOC knows the type.
+struct FirmwareParam {
+  std::string name;  // "group.name", e.g. stabilizer.controller
+  double value = 0.0;
+  bool operator==(const FirmwareParam&) const = default;
+};
+
+// The controller flockd sets for full-state setpoints when the config sets none: the stock
+// PID ignores a setpoint's velocity and acceleration, Mellinger flies them as feed-forward.
+inline constexpr std::string_view kControllerParam = "stabilizer.controller";
+inline constexpr double kMellingerController = 2;
+
+// Settings shared by the drones that name this type (drones[].type), as Crazyswarm2's
+// robot_types.
+struct DroneTypeConfig {
+  std::string name;
+  std::vector<FirmwareParam> firmware_params;
+};
+
 struct DroneConfig {
   std::string name;
-  std::string uri;  // validated with crtp::parse_uri
+  std::string type;  // a drone_types name, or empty
+  std::string uri;   // validated with crtp::parse_uri
   Vec3 initial_position = Vec3::Zero();
   double initial_yaw = 0.0;  // rad (degrees in YAML)
   // Where it lands with mission.landing: pads (required then, and only then).
   std::optional<Vec3> landing_pad;
+  std::vector<FirmwareParam> firmware_params;  // over its type's and the top-level ones
 };
 
 struct FormationConfig {
@@ -145,6 +168,8 @@ struct FlightConfig {
   StreamConfig stream;
   std::vector<RadioConfig> radios;
   std::vector<DroneConfig> drones;
+  std::vector<FirmwareParam> firmware_params;  // for every drone
+  std::vector<DroneTypeConfig> drone_types;
   FormationConfig formation;
   formation::TrajectorySpec trajectory;
   MissionConfig mission;
@@ -154,5 +179,23 @@ struct FlightConfig {
   RecordingConfig recording;
   SimulationConfig simulation;
 };
+
+// Which level of the config gave a drone's parameter (precedence drone > type > all).
+enum class ParamSource { all, type, drone, full_state_default };
+std::string_view to_string(ParamSource s);
+
+struct EffectiveParam {
+  std::string name;
+  double value = 0.0;
+  ParamSource source = ParamSource::all;
+  bool operator==(const EffectiveParam&) const = default;
+};
+
+// The parameters flockd writes to drone `drone` at connect: the top-level ones, then its
+// type's, then its own, a later level replacing a name an earlier one gave (in the order
+// first given); with full-state setpoints and no stabilizer.controller at any level,
+// stabilizer.controller = 2 (Mellinger) last.
+std::vector<EffectiveParam> effective_firmware_params(const FlightConfig& config,
+                                                      std::size_t drone);
 
 }  // namespace flockd::config

@@ -32,6 +32,21 @@ radios:
                           # may also name a dongle by serial (radio://<serial>/...); unique
                           # when not empty; default "" (the id-th dongle found)
 
+# ---- firmware parameters (docs/configuration.md, "Firmware parameters") ---------------
+# group.name: number, by the firmware's param TOC name; written and read back at connect
+# (a name the TOC lacks, a value its type cannot hold or a read-back that differs refuses
+# the drone). Precedence: drones[].firmware_params > drone_types.<type>.firmware_params >
+# firmware_params. With stream.setpoint full_state and no stabilizer.controller anywhere,
+# every drone gets stabilizer.controller: 2 (Mellinger); the PID ignores feed-forward.
+firmware_params: {}       # every drone; default {}; e.g.
+                          #   firmware_params:
+                          #     locSrv.extPosStdDev: 0.001
+                          #     stabilizer: {estimator: 2}   # a group, as Crazyswarm2 writes
+drone_types: {}           # type name -> settings (firmware_params) for the drones that name
+                          # it in drones[].type; default {}; e.g.
+                          #   drone_types:
+                          #     heavy: {firmware_params: {ctrlMel.mass: 0.034}}
+
 # ---- the swarm ------------------------------------------------------------------------
 drones:
   - name: cf1             # required; 1 to 32 of A-Z a-z 0-9 _ - . ; unique
@@ -43,6 +58,9 @@ drones:
     initial_position: [0.0, -1.0, 0.0]
                           # [x, y, z] m where the drone sits before take-off; default [0, 0, 0]
     initial_yaw: 0        # deg, [-360, 360]; default 0
+    # type: heavy         # a drone_types name: its firmware_params apply; default: none
+    # firmware_params: {ctrlMel.mass: 0.036}
+                          # this drone's, over its type's and the top level's; default {}
     # landing_pad: [0.0, -1.0, 0.0]
                           # [x, y, z] m where it lands with mission.landing: pads (required
                           # for every drone then, refused otherwise); every two pads at least

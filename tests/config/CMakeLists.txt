@@ -7,4 +7,5 @@ flockd_unit_test(test_config
     test_config_print.cpp
     test_config_files.cpp
     test_config_script.cpp
+    test_config_firmware_params.cpp
   LIBS flockd_config)

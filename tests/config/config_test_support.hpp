@@ -148,6 +148,14 @@ inline void check_same(const FlightConfig& a, const FlightConfig& b) {
     if (a.drones[i].landing_pad && b.drones[i].landing_pad) {
       CHECK((*a.drones[i].landing_pad - *b.drones[i].landing_pad).norm() == 0.0);
     }
+    CHECK(a.drones[i].type == b.drones[i].type);
+    CHECK(a.drones[i].firmware_params == b.drones[i].firmware_params);
+  }
+  CHECK(a.firmware_params == b.firmware_params);
+  REQUIRE(a.drone_types.size() == b.drone_types.size());
+  for (std::size_t i = 0; i < a.drone_types.size(); ++i) {
+    CHECK(a.drone_types[i].name == b.drone_types[i].name);
+    CHECK(a.drone_types[i].firmware_params == b.drone_types[i].firmware_params);
   }
 
   check_same_shape(a.formation.shape, b.formation.shape);
