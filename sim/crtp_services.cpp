@@ -33,18 +33,45 @@ struct ParamDef {
   double initial;
 };
 
+// Group, name, type and flags as the firmware's PARAM_ADD / PARAM_ADD_CORE declare them
+// (PARAM_PERSISTENT sets the TOC's extended flag); the defaults are what a read returns
+// after boot.
+constexpr std::uint8_t kPersistent = kParamFlagExtended;
 constexpr std::array<ParamDef, static_cast<std::size_t>(ParamId::count)> kParams = {{
-    {"stabilizer", "estimator", ParamType::uint8, 0, 2},   // 2 = EKF
-    {"stabilizer", "controller", ParamType::uint8, 0, 1},  // 1 = PID
-    {"stabilizer", "stop", ParamType::uint8, 0, 0},
-    {"commander", "enHighLevel", ParamType::uint8, 0, 1},  // a no-op, kept for old clients
+    // stabilizer.c; 2 = EKF, what a drone with a positioning deck selects at boot.
+    {"stabilizer", "estimator", ParamType::uint8, kParamFlagCore, 2},
+    // stabilizer.c; controllerInit(auto select) picks PID (1), and that is what reads back.
+    {"stabilizer", "controller", ParamType::uint8, kParamFlagCore, 1},
+    {"stabilizer", "stop", ParamType::uint8, kParamFlagCore, 0},  // supervisor.c
+    // commander.c: a no-op kept for old clients; `static bool enableHighLevel = false`.
+    {"commander", "enHighLevel", ParamType::uint8, kParamFlagCore, 0},
     {"hlCommander", "vtoff", ParamType::float32, kParamFlagCore, 0.5},
     {"hlCommander", "vland", ParamType::float32, kParamFlagCore, 0.5},
     {"hlCommander", "groupmask", ParamType::uint8, kParamFlagCore, 0},
     {"crtpsrv", "echoDelay", ParamType::uint16, 0, 0},
-    {"locSrv", "extPosStdDev", ParamType::float32, 0, 0.01},
+    {"locSrv", "extPosStdDev", ParamType::float32, kParamFlagCore, 0.01},
     {"firmware", "revision0", ParamType::uint32, kParamFlagReadOnly, 0x20260400},
+    {"locSrv", "extQuatStdDev", ParamType::float32, kParamFlagCore, 4.5e-3},
+    // controller_mellinger.c; mass is CF_MASS (platform_defaults_cf2.h).
+    {"ctrlMel", "kp_xy", ParamType::float32, kParamFlagCore | kPersistent, 0.4},
+    {"ctrlMel", "mass", ParamType::float32, kParamFlagCore | kPersistent, 0.027},
 }};
+
+// controller.h and estimator.h (with CONFIG_ESTIMATOR_KALMAN_ENABLE, without UKF and OOT):
+// the number of types, and what 0 (auto select) resolves to (DEFAULT_CONTROLLER,
+// DEFAULT_ESTIMATOR).
+constexpr double kControllerTypes = 5;  // auto, PID, Mellinger, INDI, Brescianini
+constexpr double kDefaultController = 1;
+constexpr double kEstimatorTypes = 3;  // auto, complementary, EKF
+constexpr double kDefaultEstimator = 1;
+
+// The value the stabilizer loop leaves in a selector parameter written `v`: 0 becomes the
+// default, a type beyond the last is ignored (controllerInit and stateEstimatorSwitchTo
+// return early) and the current type stays.
+double resolved_selector(double v, double current, double types, double default_type) {
+  if (v >= types) return current;
+  return v == 0 ? default_type : v;
+}
 
 struct LogDef {
   std::string_view group;
@@ -240,7 +267,7 @@ Handling ParamService::on_packet(const CrtpPacket& p, TransmitQueue& out) {
       if (d.flags & kParamFlagReadOnly) return Handling::handled;  // no answer
       auto v = decode_param_value(d.type, w->value.span());
       if (!v) break;
-      values_[w->id] = as_double(*v);
+      store(static_cast<ParamId>(w->id), as_double(*v));
       return reply(out, encode_param_write_raw(w->id, w->value.span()));
     }
     case kParamMiscChannel: {
@@ -254,6 +281,17 @@ Handling ParamService::on_packet(const CrtpPacket& p, TransmitQueue& out) {
   return Handling::unsupported;
 }
 
+void ParamService::store(ParamId id, double v) {
+  double& value = values_[static_cast<std::size_t>(id)];
+  if (id == ParamId::controller) {
+    value = resolved_selector(v, value, kControllerTypes, kDefaultController);
+  } else if (id == ParamId::estimator) {
+    value = resolved_selector(v, value, kEstimatorTypes, kDefaultEstimator);
+  } else {
+    value = v;
+  }
+}
+
 std::uint8_t ParamService::set_by_name(const ParamSetByName& s) {
   for (std::size_t i = 0; i < kParams.size(); ++i) {
     const auto& d = kParams[i];
@@ -262,7 +300,7 @@ std::uint8_t ParamService::set_by_name(const ParamSetByName& s) {
     if (d.type != s.type) return kEinval;
     auto v = decode_param_value(d.type, s.value.span());
     if (!v) return kEinval;
-    values_[i] = as_double(*v);
+    store(static_cast<ParamId>(i), as_double(*v));
     return 0;
   }
   return kEnoent;

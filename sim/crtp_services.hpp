@@ -7,10 +7,14 @@
 // (versionCommandProcess) and src/modules/src/crtpservice.c (crtpSrvTask: linkEcho,
 // linkSource, linkSink).
 //
-// Simplified: a small fixed TOC (the variables a ground station reads, v2 protocol only,
-// no extended types, persistence or defaults); parameter values are kept as doubles and
-// converted to their type on the wire; log blocks run at the firmware tick instead of their
-// own timers; the echo has no echoDelay.
+// Simplified: a small fixed TOC (the variables a ground station reads and the parameters
+// flockd's tests write, with the firmware's group.name, type, flags and defaults; v2
+// protocol only, no extended types, persistence or default-value queries); parameter
+// values are kept as doubles and converted to their type on the wire; a written
+// stabilizer.controller or stabilizer.estimator is resolved at once as the stabilizer loop
+// resolves it a tick later (updateStateEstimatorAndControllerTypes in stabilizer.c), and is
+// stored, not flown (the simulator flies its own controller model); log blocks run at the firmware
+// tick instead of their own timers; the echo has no echoDelay.
 
 #include <array>
 #include <chrono>
@@ -41,6 +45,9 @@ enum class ParamId : std::uint16_t {
   echo_delay,
   ext_pos_std_dev,
   revision0,
+  ext_quat_std_dev,
+  mellinger_kp_xy,
+  mellinger_mass,
   count,
 };
 std::string_view to_string(ParamId id);  // its name in the TOC (without the group)
@@ -77,6 +84,8 @@ class ParamService {
 
  private:
   std::uint8_t set_by_name(const crtp::ParamSetByName& s);
+  // A written value, as the firmware keeps it.
+  void store(ParamId id, double v);
   std::vector<double> values_;
 };
 

@@ -468,11 +468,17 @@ TEST_CASE("supervisor: state queries and arming on a brushless build") {
 TEST_CASE("param: TOC v2, read, write and set-by-name") {
   World w;
   const auto info = w.request(encode_toc_info_request(TocKind::param), Port::param, kTocChannel);
-  CHECK(decode_toc_info_reply(TocKind::param, info).value().count == 10);
+  CHECK(decode_toc_info_reply(TocKind::param, info).value().count == 13);
+  // PARAM_ADD_CORE(PARAM_UINT8, estimator, ...): uint8 0x08 | core 0x20.
   const auto item = w.request(encode_toc_item_request(TocKind::param, 0), Port::param, kTocChannel);
   CHECK(decode_toc_item_reply(TocKind::param, item).value() ==
-        TocItem{0, 0x08, "stabilizer", "estimator"});
-  const auto end = w.request(encode_toc_item_request(TocKind::param, 10), Port::param, kTocChannel);
+        TocItem{0, 0x28, "stabilizer", "estimator"});
+  // PARAM_ADD_CORE(PARAM_FLOAT | PARAM_PERSISTENT, kp_xy, ...): float 0x06 | extended 0x10 |
+  // core 0x20.
+  const auto mel = w.request(encode_toc_item_request(TocKind::param, 11), Port::param, kTocChannel);
+  CHECK(decode_toc_item_reply(TocKind::param, mel).value() ==
+        TocItem{11, 0x36, "ctrlMel", "kp_xy"});
+  const auto end = w.request(encode_toc_item_request(TocKind::param, 13), Port::param, kTocChannel);
   CHECK_FALSE(decode_toc_item_reply(TocKind::param, end).value().has_value());
 
   // stabilizer.estimator = 2 (EKF): [id 0x0000, status 0, value 0x02].
@@ -499,6 +505,26 @@ TEST_CASE("param: TOC v2, read, write and set-by-name") {
   // stabilizer.stop keeps the motors off whatever is commanded.
   w.stream(position(0.0f, 0.0f, 1.0f), 300ms);
   CHECK_FALSE(w.cf.snapshot().vehicle.motors_on);
+}
+
+TEST_CASE("param: stabilizer.controller and estimator keep what the stabilizer loop selects") {
+  World w;
+  auto write_read = [&w](std::uint16_t id, std::uint8_t v) {
+    w.request(encode_param_write(id, v), Port::param, kParamWriteChannel);
+    const auto r = w.request(encode_param_read_request(id), Port::param, kParamReadChannel);
+    return decode_param_read_reply(r).value().value[0];
+  };
+  // stabilizer.controller is id 1: after boot PID (1), as controllerInit(auto) leaves it.
+  const auto boot = w.request(encode_param_read_request(1), Port::param, kParamReadChannel);
+  CHECK(decode_param_read_reply(boot).value().value[0] == 1);
+  CHECK(write_read(1, 2) == 2);  // Mellinger
+  CHECK(write_read(1, 0) == 1);  // auto select: DEFAULT_CONTROLLER, the PID
+  CHECK(write_read(1, 4) == 4);  // Brescianini, the last type
+  CHECK(write_read(1, 5) == 4);  // ControllerType_COUNT: ignored, the current one stays
+  // stabilizer.estimator is id 0: EKF at boot; 0 is DEFAULT_ESTIMATOR, the complementary.
+  CHECK(write_read(0, 0) == 1);
+  CHECK(write_read(0, 3) == 1);  // no UKF in this build: ignored
+  CHECK(write_read(0, 2) == 2);
 }
 
 TEST_CASE("log: a block of state estimate, battery and supervisor state arrives every 100 ms") {
