@@ -27,7 +27,8 @@ set(crtp_link_sources
   link.cpp
   radio_scheduler.cpp
   capture.cpp
-  telemetry.cpp)
+  telemetry.cpp
+  param_session.cpp)
 
 add_library(flockd_crtp STATIC
   ${crtp_codec_sources} ${crtp_driver_sources} ${crtp_link_sources})

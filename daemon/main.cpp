@@ -259,6 +259,31 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
   return code;
 }
 
+// --check-config: the parameters each drone gets at connect, where each comes from, and
+// what the setpoint kind implies for the controller.
+std::string firmware_params_summary(const config::FlightConfig& cfg) {
+  std::string out;
+  for (std::size_t i = 0; i < cfg.drones.size(); ++i) {
+    const auto params = config::effective_firmware_params(cfg, i);
+    std::string line;
+    for (const auto& p : params) {
+      line += (line.empty() ? "" : ", ") + p.name + " = " + fmt::format("{:g}", p.value);
+      if (p.source == config::ParamSource::full_state_default) {
+        line += " (Mellinger: the default for full_state setpoints)";
+      } else {
+        line += " (" + std::string(config::to_string(p.source)) + ")";
+      }
+      if (p.name == config::kControllerParam && (p.value == 0.0 || p.value == 1.0) &&
+          cfg.stream.setpoint == config::SetpointKind::full_state) {
+        line += " [warning: full-state setpoints to the PID, which ignores their feed-forward]";
+      }
+    }
+    if (!line.empty()) out += "  " + cfg.drones[i].name + ": " + line + "\n";
+  }
+  if (out.empty()) return "firmware_params: none\n";
+  return "firmware_params, written and read back at connect:\n" + out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -318,6 +343,7 @@ int main(int argc, char** argv) {
   }
   if (o.check) {
     std::cout << o.config_path << ": ok (" << cfg.drones.size() << " drones)\n";
+    std::cout << firmware_params_summary(cfg);
     return 0;
   }
   if (o.dry_run || o.simulate) {

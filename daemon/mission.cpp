@@ -61,6 +61,8 @@ std::string_view to_string(DroneRole r) {
   switch (r) {
     case DroneRole::absent:
       return "absent";
+    case DroneRole::refused:
+      return "refused";
     case DroneRole::ground:
       return "ground";
     case DroneRole::member:
@@ -264,20 +266,28 @@ void Mission::begin_connecting(double t) {
   if (state_ == MissionState::idle) set_state(t, MissionState::connecting);
 }
 
-void Mission::connected(double t, const std::vector<bool>& present) {
-  std::size_t answered = 0;
+void Mission::connected(double t, const std::vector<bool>& present,
+                        const std::vector<std::string>& refusals) {
+  std::size_t answered = 0, refused = 0;
   for (std::size_t i = 0; i < drones_.size() && i < present.size(); ++i) {
     Drone& d = drones_[i];
-    d.present = present[i];
+    d.refusal = i < refusals.size() && present[i] ? refusals[i] : std::string();
+    d.present = present[i] && d.refusal.empty();
     d.role = d.present ? DroneRole::ground : DroneRole::absent;
-    if (!d.present) {
+    if (!d.refusal.empty()) {
+      d.role = DroneRole::refused;
+      d.attached = false;
+      event(t, "refused", d.name, d.refusal + "; left out");
+      ++refused;
+    } else if (!d.present) {
       d.attached = false;
       event(t, "absent", d.name, "did not answer at start-up; left out");
     }
     answered += d.present;
   }
   set_state(t, MissionState::ready,
-            std::to_string(answered) + " of " + std::to_string(drones_.size()) + " drones answer");
+            std::to_string(answered) + " of " + std::to_string(drones_.size()) + " drones answer" +
+                (refused > 0 ? " (" + std::to_string(refused) + " refused)" : ""));
 }
 
 // ---- Commands ----
@@ -427,6 +437,9 @@ CommandResult Mission::attach(double t, std::string_view name) {
   Drone& d = drones_[*i];
   if (d.role == DroneRole::member) return std::string("already in the formation");
   if (!is_airborne(state_) && state_ != MissionState::emergency) {
+    if (!d.refusal.empty()) {
+      return unexpected(CommandError{"invalid_state", d.name + " was refused: " + d.refusal});
+    }
     if (!d.present) {
       return unexpected(CommandError{"invalid_state", d.name + " did not answer at start-up"});
     }
@@ -1169,7 +1182,8 @@ std::vector<formation::KeepOut> Mission::ground_keep_outs() const {
   for (const Drone& d : drones_) {
     const Vec3 where = d.position.value_or(d.reference.position);
     switch (d.role) {
-      case DroneRole::absent:  // not heard, but maybe on the ground where it was put
+      case DroneRole::absent:   // not heard, but maybe on the ground where it was put
+      case DroneRole::refused:  // on the ground, never flown
       case DroneRole::ground:
       case DroneRole::stopping:
         // A drone on the ground: another may not land on it or pass within d_min of it.

@@ -60,6 +60,7 @@ bool is_airborne(MissionState s);
 // One drone's part in the mission.
 enum class DroneRole {
   absent,    // did not answer at start-up: left out
+  refused,   // answered, but its firmware parameters did not verify at start-up: left out
   ground,    // on the ground, nothing streamed
   member,    // in the formation (or climbing / landing with it)
   solo,      // airborne outside the formation: braking, hovering or landing on its own
@@ -115,8 +116,10 @@ class Mission {
 
   // ---- Start-up ----
   void begin_connecting(double t);
-  // present[i]: drone i answered. Leaves the others out.
-  void connected(double t, const std::vector<bool>& present);
+  // present[i]: drone i answered. Leaves the others out. refusals[i], when not empty: why
+  // drone i, though it answered, is left out (its firmware parameters did not verify).
+  void connected(double t, const std::vector<bool>& present,
+                 const std::vector<std::string>& refusals = {});
 
   // ---- Commands (between ticks) ----
   CommandResult takeoff(double t);
@@ -179,6 +182,7 @@ class Mission {
     formation::Vec3 initial = formation::Vec3::Zero();
     double initial_yaw = 0.0;
     bool present = false;
+    std::string refusal;  // why it was refused at start-up (role refused)
     bool attached = true;
     crtp::LinkHealth link = crtp::LinkHealth::ok;
     DroneRole role = DroneRole::ground;

@@ -8,6 +8,7 @@
 
 #include "config/config_loader.hpp"
 #include "crtp/libusb_backend.hpp"
+#include "crtp/param_session.hpp"
 #include "crtp/setpoint_codec.hpp"
 #include "crtp/supervisor_codec.hpp"
 #include "crtp/telemetry.hpp"
@@ -121,6 +122,7 @@ Result<void> Station::build() {
     radio_list_.push_back(radios_[rc.id].get());
   }
   toc_cache_ = std::make_unique<crtp::TocCache>();
+  param_toc_cache_ = std::make_unique<crtp::TocCache>();
   for (std::size_t i = 0; i < config_.drones.size(); ++i) {
     const auto& d = config_.drones[i];
     auto uri = crtp::parse_uri(d.uri);
@@ -153,6 +155,12 @@ Result<void> Station::build() {
       tc.period = from_seconds(config_.telemetry.period_s);
       dl.telemetry = std::make_unique<crtp::TelemetrySession>(dl.link, tc, *toc_cache_);
     }
+    dl.wanted_params = config::effective_firmware_params(config_, i);
+    if (!dl.wanted_params.empty()) {
+      crtp::ParamSessionConfig pc;
+      for (const auto& p : dl.wanted_params) pc.settings.push_back({p.name, p.value});
+      dl.params = std::make_unique<crtp::ParamSession>(dl.link, pc, *param_toc_cache_);
+    }
     links_.push_back(std::move(dl));
   }
   return {};
@@ -169,6 +177,7 @@ void Station::start() {
     planner_ = std::make_unique<ReshapeWorker>();
   }
   for (auto& dl : links_) {
+    if (dl.params) dl.params->start(clock_->now());
     if (dl.telemetry) dl.telemetry->start(clock_->now());
   }
   handle_mission_events();
@@ -347,16 +356,73 @@ void Station::poll_radios(double t) {
   for (std::size_t i = 0; i < links_.size(); ++i) {
     auto& dl = links_[i];
     if (!dl.connected && dl.link->stats().counters.acked > 0) dl.connected = true;
+    for (const auto& r : dl.link->take_results()) {
+      if (dl.params && dl.params->on_result(r, now)) continue;
+      if (dl.telemetry) dl.telemetry->on_result(r, now);
+    }
+    if (dl.params) {
+      dl.params->tick(now);
+      if (dl.params->done() && !dl.params_settled) settle_params(t, dl);
+    }
     if (!dl.telemetry) {
-      dl.link->take_results();
       dl.link->take_downlink();
       continue;
     }
-    for (const auto& r : dl.link->take_results()) dl.telemetry->on_result(r, now);
     for (const auto& p : dl.link->take_downlink()) dl.telemetry->on_downlink(p);
     dl.telemetry->tick(now);
     if (auto s = dl.telemetry->latest()) mission_.on_position(i, s->position, s->velocity);
   }
+}
+
+void Station::settle_params(double t, DroneLink& dl) {
+  dl.params_settled = true;
+  if (dl.params->state() == crtp::ParamSessionState::refused) {
+    dl.refusal = "firmware_params: " + dl.params->error();
+    spdlog::error("{}: refused: {}", dl.name, dl.refusal);
+    return;
+  }
+  std::string list;
+  for (const auto& c : dl.params->checks()) {
+    list += (list.empty() ? "" : ", ") + c.name + " = " + crtp::format_param_value(*c.read_back);
+  }
+  spdlog::info("{}: firmware params written and read back: {}", dl.name, list);
+  if (config_.stream.setpoint != config::SetpointKind::full_state) return;
+  for (const auto& c : dl.params->checks()) {
+    if (c.name != config::kControllerParam) continue;
+    const double controller = crtp::to_double(*c.read_back);
+    if (controller != 0.0 && controller != 1.0) continue;
+    // The stock PID overwrites the setpoint's velocity with its position loop's output and
+    // never reads its acceleration (position_controller_pid.c): the feed-forward is lost.
+    const std::string w = "full-state setpoints to the PID controller (stabilizer.controller = " +
+                          crtp::format_param_value(*c.read_back) +
+                          "): it ignores their velocity and acceleration; 2 (Mellinger) flies them";
+    spdlog::warn("{}: {}", dl.name, w);
+    dl.warnings.push_back(w);
+    emit({{"t", t}, {"kind", "controller_warning"}, {"drone", dl.name}, {"detail", w}});
+  }
+}
+
+void Station::finish_connecting(double t) {
+  bool all = true;
+  for (const auto& dl : links_) all = all && dl.connected && (!dl.params || dl.params->done());
+  if (!all && t < connect_deadline_) return;
+  std::vector<bool> present;
+  std::vector<std::string> refusals;
+  for (auto& dl : links_) {
+    present.push_back(dl.connected);
+    if (dl.connected && dl.params && !dl.params->done()) {
+      // It answers, but its parameters could not be set in time: flying it on whatever its
+      // firmware has would be flying another controller than the config says.
+      const std::string& last = dl.params->error();
+      dl.refusal = "firmware_params: not verified within mission.connect_timeout_s (" +
+                   fmt::format("{:g}", config_.mission.connect_timeout_s) + " s), " +
+                   std::string(crtp::to_string(dl.params->state())) +
+                   (last.empty() ? "" : ": " + last);
+      spdlog::error("{}: refused: {}", dl.name, dl.refusal);
+    }
+    refusals.push_back(dl.refusal);
+  }
+  mission_.connected(t, present, refusals);
 }
 
 void Station::handle_mission_events() {
@@ -372,7 +438,7 @@ void Station::handle_mission_events() {
       spdlog::info("mission: {} -> {}{}{}", e.from, e.to, e.detail.empty() ? "" : ": ", e.detail);
       if (e.to == "flying" && flying_since_ < 0.0) flying_since_ = e.t;
       if (e.to == "emergency") emergency_seen_ = true;
-    } else if (e.kind == "reshape_failed" || e.kind == "lost") {
+    } else if (e.kind == "reshape_failed" || e.kind == "lost" || e.kind == "refused") {
       spdlog::warn("mission: {} {}: {}", e.kind, e.drone, e.detail);
     } else {
       spdlog::info("mission: {} {}{}{}", e.kind, e.drone, e.detail.empty() ? "" : ": ", e.detail);
@@ -427,15 +493,7 @@ void Station::tick(Nanos deadline, Nanos now) {
   healthy_ = late < 2 * period;
 
   poll_radios(t);
-  if (mission_.state() == MissionState::connecting) {
-    bool all = true;
-    for (const auto& dl : links_) all = all && dl.connected;
-    if (all || t >= connect_deadline_) {
-      std::vector<bool> present;
-      for (const auto& dl : links_) present.push_back(dl.connected);
-      mission_.connected(t, present);
-    }
-  }
+  if (mission_.state() == MissionState::connecting) finish_connecting(t);
   if (config_.health.estop_watchdog && t >= next_estop_watchdog_ &&
       mission_.state() != MissionState::emergency) {
     // The firmware stops the motors of a drone that has not heard this for a second
@@ -829,6 +887,9 @@ json Station::status() const {
       d["position"] = nullptr;
     }
     if (dl.telemetry) d["telemetry"] = crtp::to_string(dl.telemetry->state());
+    d["params"] = dl.params ? json(crtp::to_string(dl.params->state())) : json("none");
+    if (!dl.refusal.empty()) d["refusal"] = dl.refusal;
+    d["warnings"] = dl.warnings;
     drones.push_back(std::move(d));
   }
   s["drones"] = std::move(drones);
@@ -929,6 +990,9 @@ json Station::report() const {
          {"dongle_faults", c.dongle_faults}});
   }
   r["links"] = std::move(links);
+  json params = json::array();
+  for (const auto& dl : links_) params.push_back(params_json(dl));
+  r["firmware_params"] = std::move(params);
   r["events"] = events_;
   r["events_dropped"] = events_dropped_;
   if (recorder_) r["recording"] = {{"path", recorder_->path()}, {"rows", recorder_->rows()}};
@@ -941,6 +1005,26 @@ json Station::report() const {
     r["final_stop"] = nullptr;
   }
   return r;
+}
+
+json Station::params_json(const DroneLink& dl) const {
+  json list = json::array();
+  for (std::size_t k = 0; k < dl.wanted_params.size(); ++k) {
+    const auto& want = dl.wanted_params[k];
+    json p{{"name", want.name}, {"value", want.value}, {"source", config::to_string(want.source)}};
+    const crtp::ParamCheck* c = dl.params ? &dl.params->checks()[k] : nullptr;
+    p["type"] = c && c->type ? json(crtp::to_string(*c->type)) : json(nullptr);
+    p["written"] = c && c->written ? json(crtp::to_double(*c->written)) : json(nullptr);
+    p["read_back"] = c && c->read_back ? json(crtp::to_double(*c->read_back)) : json(nullptr);
+    p["verified"] = c && c->verified;
+    list.push_back(std::move(p));
+  }
+  json out{{"drone", dl.name},
+           {"state", dl.params ? json(crtp::to_string(dl.params->state())) : json("none")},
+           {"params", std::move(list)},
+           {"warnings", dl.warnings}};
+  out["refusal"] = dl.refusal.empty() ? json(nullptr) : json(dl.refusal);
+  return out;
 }
 
 const char* link_health_name(crtp::LinkHealth h) {

@@ -38,6 +38,7 @@ namespace flockd::crtp {
 class UsbBackend;
 class TocCache;
 class TelemetrySession;
+class ParamSession;
 }  // namespace flockd::crtp
 
 namespace flockd::daemon {
@@ -145,8 +146,15 @@ class Station {
     std::shared_ptr<crtp::CrazyflieLink> link;
     bool simulated = false;  // on a mock radio: a drone of sim_
     std::unique_ptr<crtp::TelemetrySession> telemetry;
-    bool connected = false;        // answered at least once
-    bool mailbox_cleared = false;  // nothing to stream, and the mailbox was emptied
+    // Its firmware_params (effective_firmware_params), written and read back at connect;
+    // null when it has none.
+    std::vector<config::EffectiveParam> wanted_params;
+    std::unique_ptr<crtp::ParamSession> params;
+    bool params_settled = false;        // verified or refused, and logged
+    std::string refusal;                // why it was refused at connect ("" if it was not)
+    std::vector<std::string> warnings;  // found at connect (full state to a PID)
+    bool connected = false;             // answered at least once
+    bool mailbox_cleared = false;       // nothing to stream, and the mailbox was emptied
     bool estop_sent = false;
   };
 
@@ -159,6 +167,13 @@ class Station {
   // Logs the late ticks not logged yet (count and worst), and clears them.
   void report_late_ticks();
   void poll_radios(double t);
+  // Logs a drone's parameters once they verified or were refused; the full-state-to-PID
+  // warning.
+  void settle_params(double t, DroneLink& dl);
+  // Ends the connect phase when every drone answered and its parameters settled, or at
+  // the connect timeout.
+  void finish_connecting(double t);
+  nlohmann::json params_json(const DroneLink& dl) const;
   FinalStop put_motors_off();
   void stream(Nanos now);
   void sample_metrics(double t);
@@ -181,7 +196,8 @@ class Station {
   std::unique_ptr<crtp::UsbBackend> usb_;  // libusb, when a radio is real
   std::map<int, std::unique_ptr<crtp::RadioScheduler>> radios_;
   std::vector<crtp::RadioScheduler*> radio_list_;
-  std::unique_ptr<crtp::TocCache> toc_cache_;
+  std::unique_ptr<crtp::TocCache> toc_cache_;        // log TOCs
+  std::unique_ptr<crtp::TocCache> param_toc_cache_;  // param TOCs
   std::vector<DroneLink> links_;
   Mission mission_;
   // Real time: reshapes are planned on this thread, never in a tick. Simulated clock: the

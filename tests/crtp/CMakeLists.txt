@@ -29,7 +29,8 @@ set(link_test_sources
   test_radio_scheduler.cpp
   test_capture.cpp
   test_swarm_end_to_end.cpp
-  test_telemetry.cpp)
+  test_telemetry.cpp
+  test_param_session.cpp)
 
 if(radio_test_sources)
   flockd_unit_test(test_radio SOURCES ${radio_test_sources} LIBS flockd_crtp)

@@ -285,6 +285,149 @@ TEST_SUITE("station") {
     }
   }
 
+  TEST_CASE("firmware_params: written and read back at connect, listed in the report") {
+    // Top level for all, cf2 its own; stabilizer.controller 2 is the full-state default.
+    auto cfg = load_ok(kThree, {{"firmware_params", "{ctrlMel.kp_xy: 0.5}"},
+                                {"drones[1].firmware_params", "{locSrv.extPosStdDev: 0.001}"}});
+    Driver d(cfg);
+    REQUIRE(d.run_until_state(MissionState::ready, 2.0));
+    // Every drone answered and verified well before the 3 s connect timeout.
+    CHECK(d.t() < 1.0);
+    const json status = d.st->status();
+    for (const auto& dr : status["drones"]) {
+      CAPTURE(dr.dump());
+      CHECK(dr["params"] == "verified");
+      CHECK(dr["warnings"].empty());
+      CHECK_FALSE(dr.contains("refusal"));
+    }
+    const json rep = d.st->report()["firmware_params"];
+    REQUIRE(rep.size() == 3);
+    // By hand: 0.5 and 2 are exact; 0.001 as a float32 is 0x3A83126F = 0.001000000047497451.
+    const json kp = {{"name", "ctrlMel.kp_xy"}, {"value", 0.5},   {"source", "all"},
+                     {"type", "float32"},       {"written", 0.5}, {"read_back", 0.5},
+                     {"verified", true}};
+    const json mellinger = {{"name", "stabilizer.controller"},
+                            {"value", 2.0},
+                            {"source", "full_state_default"},
+                            {"type", "uint8"},
+                            {"written", 2.0},
+                            {"read_back", 2.0},
+                            {"verified", true}};
+    const json std_dev = {{"name", "locSrv.extPosStdDev"},
+                          {"value", 0.001},
+                          {"source", "drone"},
+                          {"type", "float32"},
+                          {"written", 0.0010000000474974513},
+                          {"read_back", 0.0010000000474974513},
+                          {"verified", true}};
+    CHECK(rep[0] == json{{"drone", "cf1"},
+                         {"state", "verified"},
+                         {"params", {kp, mellinger}},
+                         {"warnings", json::array()},
+                         {"refusal", nullptr}});
+    CHECK(rep[1]["params"] == json{kp, std_dev, mellinger});
+    CHECK(rep[2]["params"] == json{kp, mellinger});
+    CHECK(d.count("refused") == 0);
+    CHECK(d.count("controller_warning") == 0);
+  }
+
+  TEST_CASE("firmware_params: position setpoints write nothing unless asked") {
+    Driver d(load_ok(kThree, {{"stream.setpoint", "position"}}));
+    REQUIRE(d.run_until_state(MissionState::ready, 2.0));
+    for (const auto& dr : d.st->status()["drones"]) CHECK(dr["params"] == "none");
+    CHECK(d.st->report()["firmware_params"][0]["params"].empty());
+  }
+
+  TEST_CASE("firmware_params: an unknown name refuses only that drone; the others fly") {
+    // cf3: third in the list, the first drone of the second dongle.
+    auto cfg = load_ok(kTwoRadios, {{"drones[2].firmware_params", "{ctrlMel.kp_xyz: 0.5}"}});
+    Driver d(cfg);
+    REQUIRE(d.run_until_state(MissionState::ready, 5.0));
+    CHECK(d.t() < 1.0);  // refused once the whole TOC was read, not at the timeout
+    const std::string reason =
+        "firmware_params: the drone's param TOC has no ctrlMel.kp_xyz (13 parameters)";
+    CHECK(d.st->mission().role(2) == DroneRole::refused);
+    REQUIRE(d.count("refused") == 1);
+    CHECK(d.count("refused", [&](const json& e) {
+      return e["drone"] == "cf3" && e["detail"] == reason + "; left out";
+    }) == 1);
+    CHECK(d.count("absent") == 0);
+    const json status = d.st->status();
+    CHECK(status["drones"][2]["params"] == "refused");
+    CHECK(status["drones"][2]["refusal"] == reason);
+    CHECK(status["drones"][2]["role"] == "refused");
+    for (std::size_t i : {0u, 1u, 3u}) CHECK(status["drones"][i]["params"] == "verified");
+    CHECK(d.st->report()["firmware_params"][2]["refusal"] == reason);
+    // It cannot be attached; the other three take off, form and fly.
+    CHECK(d.code("attach", {{"drone", "cf3"}}) == "invalid_state");
+    d.to_state("takeoff", MissionState::hovering, 10.0);
+    d.to_state("assemble", MissionState::holding, 20.0);
+    CHECK(d.st->mission().members().size() == 3);
+    REQUIRE(d.cmd("go").has_value());
+    d.run_for(3.0);
+    for (std::size_t i : {0u, 1u, 3u}) CHECK(d.st->mission().role(i) == DroneRole::member);
+    CHECK(d.st->mission().role(2) == DroneRole::refused);
+    CHECK(d.st->status()["drones"][2]["position"][2].get<double>() < 0.05);  // on the ground
+  }
+
+  TEST_CASE("firmware_params: a value the drone does not keep or cannot take refuses it") {
+    struct Case {
+      const char* legend;
+      const char* params;
+      const char* reason;
+    };
+    const Case cases[] = {
+        // controllerInit ignores a type beyond the last: the PID stays.
+        {"a read-back mismatch", "{stabilizer.controller: 7}",
+         "firmware_params: stabilizer.controller: wrote 7, read back 1"},
+        {"1.5 for a uint8", "{stabilizer.estimator: 1.5}",
+         "firmware_params: stabilizer.estimator: 1.5 is not a whole number (the parameter is "
+         "uint8)"},
+        {"300 for a uint8", "{hlCommander.groupmask: 300}",
+         "firmware_params: hlCommander.groupmask: 300 is out of range for uint8 [0, 255]"},
+        {"a read-only parameter", "{firmware.revision0: 1}",
+         "firmware_params: firmware.revision0: read-only on the drone"},
+    };
+    for (const auto& c : cases) {
+      CAPTURE(c.legend);
+      Driver d(load_ok(kThree, {{"drones[1].firmware_params", c.params}}));
+      REQUIRE(d.run_until_state(MissionState::ready, 5.0));
+      CHECK(d.st->mission().role(1) == DroneRole::refused);
+      CHECK(d.st->status()["drones"][1]["refusal"] == c.reason);
+      CHECK(d.count("refused", [](const json& e) { return e["drone"] == "cf2"; }) == 1);
+      CHECK(d.st->mission().role(0) == DroneRole::ground);
+      CHECK(d.st->mission().role(2) == DroneRole::ground);
+    }
+  }
+
+  TEST_CASE("firmware_params: full state streamed to a PID warns once per drone, and flies") {
+    // 0 is auto select: the firmware reads back the PID it chose (1), which verifies it.
+    for (const char* controller : {"1", "0"}) {
+      CAPTURE(controller);
+      Driver d(load_ok(kThree, {{"firmware_params.stabilizer.controller", controller}}));
+      REQUIRE(d.run_until_state(MissionState::ready, 2.0));
+      d.run_for(1.0);
+      CHECK(d.count("refused") == 0);
+      for (const char* name : {"cf1", "cf2", "cf3"}) {
+        CHECK(d.count("controller_warning", [&](const json& e) {
+          return e["drone"] == name &&
+                 e["detail"] ==
+                     "full-state setpoints to the PID controller (stabilizer.controller = 1): it "
+                     "ignores their velocity and acceleration; 2 (Mellinger) flies them";
+        }) == 1);
+      }
+      const json status = d.st->status();
+      CHECK(status["drones"][0]["warnings"].size() == 1);
+      CHECK(d.st->report()["firmware_params"][2]["params"][0]["read_back"] == 1.0);
+      d.to_state("takeoff", MissionState::hovering, 10.0);
+    }
+    // Position setpoints to the PID: as it should be, no warning.
+    Driver p(load_ok(
+        kThree, {{"stream.setpoint", "position"}, {"firmware_params.stabilizer.controller", "1"}}));
+    REQUIRE(p.run_until_state(MissionState::ready, 2.0));
+    CHECK(p.count("controller_warning") == 0);
+  }
+
   TEST_CASE("command(): refused commands and their codes") {
     Driver d(load_ok(kThree));
     REQUIRE(d.run_until_state(MissionState::ready, 5.0));
