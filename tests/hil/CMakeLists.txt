@@ -28,7 +28,8 @@ set(_hil_tests
     bad_configs    test_bad_configs.py   BadConfigTest
     scripted_run   test_scripted_run.py  ScriptedRunTest
     events         test_events.py        DocumentedEventsTest
-    three_dongles  test_three_dongles.py ThreeDonglesTest)
+    three_dongles  test_three_dongles.py ThreeDonglesTest
+    firmware_params test_firmware_params.py FirmwareParamsTest)
 
 set(_n 0)
 list(LENGTH _hil_tests _count)
