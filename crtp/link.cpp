@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdio>
 
 #include "crtp/platform_codec.hpp"
 
@@ -71,6 +72,15 @@ std::string_view to_string(RequestError e) {
       return "link_removed";
   }
   return "?";
+}
+
+std::string why_no_reply(Nanos sent, const RequestResult& r) {
+  if (r.outcome) return "no reply packet";
+  if (r.outcome.error() == RequestError::link_removed) return "the link was removed";
+  char seconds[32];
+  std::snprintf(seconds, sizeof seconds, "%.3f s", to_seconds(r.finished - sent));
+  return "no reply in " + std::string(seconds) + " (" + std::to_string(r.attempts) +
+         " transmissions)";
 }
 
 std::string_view to_string(ExchangeKind k) {

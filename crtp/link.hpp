@@ -135,6 +135,10 @@ struct RequestResult {
   Result<std::optional<CrtpPacket>, RequestError> outcome = std::optional<CrtpPacket>{};
 };
 
+// Why a request came back without its reply, for error messages: "no reply in 1.200 s (6
+// transmissions)", "the link was removed". `sent`: when the owner made the request.
+std::string why_no_reply(Nanos sent, const RequestResult& r);
+
 struct DownlinkPacket {
   Nanos t{0};  // end of the exchange that brought it
   CrtpPacket packet;

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
-#include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <stdexcept>
@@ -21,19 +20,6 @@ using namespace std::chrono_literals;
 constexpr Nanos kResultGrace = 1s;
 // The firmware's answer to a write or read of an id it does not have (param_logic.c).
 constexpr std::uint8_t kEnoent = 2;
-
-std::string seconds_text(Nanos t) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.3f s", to_seconds(t));
-  return buf;
-}
-
-std::string why_failed(Nanos sent, const RequestResult& r) {
-  if (r.outcome) return "no reply packet";
-  if (r.outcome.error() == RequestError::link_removed) return "the link was removed";
-  return "no reply in " + seconds_text(r.finished - sent) + " (" + std::to_string(r.attempts) +
-         " transmissions)";
-}
 
 // The shortest text that reads back as the same number (300, 0.001, 1e+39).
 template <class F>
@@ -255,7 +241,8 @@ bool ParamSession::on_result(const RequestResult& r, Nanos now) {
     cache_.release(p.crc, p.toc_id, owner_);
     if (!current) return true;
     if (!ok) {
-      retry_later(now, "param TOC item " + std::to_string(p.toc_id) + ": " + why_failed(p.sent, r));
+      retry_later(now,
+                  "param TOC item " + std::to_string(p.toc_id) + ": " + why_no_reply(p.sent, r));
       return true;
     }
     continue_toc(now);
@@ -267,7 +254,7 @@ bool ParamSession::on_result(const RequestResult& r, Nanos now) {
                              : p.step == Step::write
                                  ? config_.settings[current_].name + ": write"
                                  : config_.settings[current_].name + ": read back";
-    retry_later(now, what + ": " + why_failed(p.sent, r));
+    retry_later(now, what + ": " + why_no_reply(p.sent, r));
     return true;
   }
   const CrtpPacket& reply = **r.outcome;

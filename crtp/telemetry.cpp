@@ -52,14 +52,6 @@ std::string seconds_text(Nanos t) {
   return buf;
 }
 
-// Why a request of ours came back without its reply.
-std::string why_failed(Nanos sent, const RequestResult& r) {
-  if (r.outcome) return "no reply packet";
-  if (r.outcome.error() == RequestError::link_removed) return "the link was removed";
-  return "no reply in " + seconds_text(r.finished - sent) + " (" + std::to_string(r.attempts) +
-         " transmissions)";
-}
-
 std::string hex32(std::uint32_t v) {
   char buf[16];
   std::snprintf(buf, sizeof buf, "0x%08X", static_cast<unsigned>(v));
@@ -334,7 +326,7 @@ bool TelemetrySession::on_result(const RequestResult& r, Nanos now) {
 
 void TelemetrySession::handle(const Pending& p, const RequestResult& r, Nanos now) {
   if (!r.outcome || !r.outcome->has_value()) {
-    return fail(now, describe(p) + ": " + why_failed(p.sent, r), false);
+    return fail(now, describe(p) + ": " + why_no_reply(p.sent, r), false);
   }
   const CrtpPacket& reply = **r.outcome;
   if (p.step == Step::toc_info) {
@@ -353,7 +345,7 @@ void TelemetrySession::handle_toc_item(const Pending& p, const RequestResult& r,
   if (!r.outcome || !r.outcome->has_value()) {
     cache_.release(p.crc, p.toc_id, owner_);
     if (!current) return;
-    return fail(now, describe(p) + ": " + why_failed(p.sent, r), false);
+    return fail(now, describe(p) + ": " + why_no_reply(p.sent, r), false);
   }
   ++stats_.toc_items_fetched;
   auto item = decode_toc_item_reply(TocKind::log, **r.outcome);
