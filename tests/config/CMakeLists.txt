@@ -9,4 +9,5 @@ flockd_unit_test(test_config
     test_config_script.cpp
     test_config_bounds.cpp
     test_config_arena.cpp
+    test_config_firmware_params.cpp
   LIBS flockd_config)

@@ -30,7 +30,8 @@ set(_hil_tests
     events         test_events.py        DocumentedEventsTest
     three_dongles  test_three_dongles.py ThreeDonglesTest
     arena_small    test_arena.py         ArenaTooSmallTest
-    arena_pillar   test_arena.py         ArenaPillarTest)
+    arena_pillar   test_arena.py         ArenaPillarTest
+    firmware_params test_firmware_params.py FirmwareParamsTest)
 
 set(_n 0)
 list(LENGTH _hil_tests _count)
