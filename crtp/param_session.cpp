@@ -195,14 +195,8 @@ void ParamSession::begin(Nanos now) {
 
 void ParamSession::send(Step step, const CrtpPacket& packet, std::size_t echo, Nanos now,
                         std::uint16_t toc_id) {
-  Pending p;
-  p.id = link_->request(packet, ExpectedReply::echoing(packet, echo), config_.request);
-  p.step = step;
-  p.toc_id = toc_id;
-  p.crc = info_ ? info_->crc : 0;
-  p.generation = generation_;
-  p.sent = now;
-  pending_.push_back(p);
+  pending_.push_back(send_session_request(*link_, config_.request, step, packet, echo, now, toc_id,
+                                          info_ ? info_->crc : 0, generation_));
 }
 
 void ParamSession::refuse(std::string reason) {

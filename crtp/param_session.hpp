@@ -117,14 +117,7 @@ class ParamSession {
 
  private:
   enum class Step : std::uint8_t { toc_info, toc_item, write, read };
-  struct Pending {
-    RequestId id = 0;
-    Step step = Step::toc_info;
-    std::uint16_t toc_id = 0;
-    std::uint32_t crc = 0;
-    std::uint64_t generation = 0;
-    Nanos sent{0};
-  };
+  using Pending = SessionRequest<Step>;
 
   void begin(Nanos now);
   void send(Step step, const CrtpPacket& packet, std::size_t echo, Nanos now,

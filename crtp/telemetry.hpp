@@ -153,6 +153,34 @@ class TocCache {
   std::uint64_t owners_ = 0;
 };
 
+// One request of a TOC-based session (telemetry, params) in flight: what it was for, and
+// the TOC and session generation it belongs to, so that a stale reply is recognised.
+template <class Step>
+struct SessionRequest {
+  RequestId id = 0;
+  Step step{};
+  std::uint16_t toc_id = 0;
+  std::uint32_t crc = 0;  // the TOC it belongs to (items)
+  std::uint64_t generation = 0;
+  Nanos sent{0};
+};
+
+// Sends `packet` as a request whose reply repeats its first `echo` payload bytes.
+template <class Step>
+SessionRequest<Step> send_session_request(CrazyflieLink& link, const RequestOptions& options,
+                                          Step step, const CrtpPacket& packet, std::size_t echo,
+                                          Nanos now, std::uint16_t toc_id, std::uint32_t crc,
+                                          std::uint64_t generation) {
+  SessionRequest<Step> p;
+  p.id = link.request(packet, ExpectedReply::echoing(packet, echo), options);
+  p.step = step;
+  p.toc_id = toc_id;
+  p.crc = crc;
+  p.generation = generation;
+  p.sent = now;
+  return p;
+}
+
 class TelemetrySession {
  public:
   struct Stats {
@@ -213,14 +241,7 @@ class TelemetrySession {
     start,
     stop,  // delete on stop(): result ignored
   };
-  struct Pending {
-    RequestId id = 0;
-    Step step = Step::toc_info;
-    std::uint16_t toc_id = 0;
-    std::uint32_t crc = 0;  // the TOC it belongs to (items)
-    std::uint64_t generation = 0;
-    Nanos sent{0};
-  };
+  using Pending = SessionRequest<Step>;
 
   void begin(Nanos now);
   void send(Step step, const CrtpPacket& packet, std::size_t echo, Nanos now,
