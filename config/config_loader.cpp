@@ -44,7 +44,7 @@ std::string to_string(const std::vector<Diagnostic>& diagnostics) {
 namespace {
 
 const std::vector<std::string> kSections = {
-    "stream",  "radios", "firmware_params", "drone_types", "drones",    "formation", "trajectory",
+    "stream",  "radios", "firmware_params", "drone_types", "drones",    "formation",  "trajectory",
     "mission", "health", "telemetry",       "control",     "recording", "simulation", "arena"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};

@@ -995,7 +995,7 @@ void Mission::check_positions_in_arena(double t) {
     const bool was_member = d.role == DroneRole::member;
     d.attached = false;
     if (column_clear) {
-      start_solo_descent(t, i, true);
+      start_solo_descent(t, i, true, true);
       event(t, "left_arena", d.name, "landing where it is: at " + where);
     } else {
       d.role = DroneRole::stopping;
@@ -1043,7 +1043,7 @@ Reference Mission::solo_reference(const Drone& d, double t) const {
 }
 
 // The reference the drone follows now, whatever its role (for a handover).
-void Mission::start_solo_brake(double t, std::size_t i) {
+void Mission::start_solo_brake(double t, std::size_t i, bool hard) {
   Drone& d = drones_[i];
   Reference from = d.role == DroneRole::solo ? solo_reference(d, t) : d.reference;
   if (d.role == DroneRole::member && formation_phase()) {
@@ -1053,10 +1053,21 @@ void Mission::start_solo_brake(double t, std::size_t i) {
           clock_.state(t), member_slot(static_cast<std::size_t>(k - members_.begin()), t));
     }
   }
+  if (hard && d.position) {
+    // From where the drone is and how it moves, not from its reference: the reference
+    // that took it out may already be further out.
+    from.position = *d.position;
+    from.velocity = d.velocity.value_or(from.velocity);
+    from.acceleration = Vec3::Zero();
+  }
   d.role = DroneRole::solo;
   d.solo.clear();
   d.planned_descent = false;
-  const double duration = brake_duration(from.velocity.norm());
+  // Hard: the quintic's peak deceleration (1.5 v / T) at the drones' own limit
+  // (kEvadeAccel), for a drone that must not go on where it is heading (out of the arena):
+  // it stops 0.75 v^2 / a on.
+  const double duration = hard ? std::max(0.2, 1.5 * from.velocity.norm() / kEvadeAccel)
+                               : brake_duration(from.velocity.norm());
   SoloMotion m;
   m.t0 = t;
   m.duration = duration;
@@ -1067,9 +1078,9 @@ void Mission::start_solo_brake(double t, std::size_t i) {
   d.reference = from;
 }
 
-void Mission::start_solo_descent(double t, std::size_t i, bool from_current) {
+void Mission::start_solo_descent(double t, std::size_t i, bool from_current, bool hard_brake) {
   Drone& d = drones_[i];
-  if (from_current) start_solo_brake(t, i);
+  if (from_current) start_solo_brake(t, i, hard_brake);
   d.role = DroneRole::solo;
   // After what it is doing, never in the past (a finished queue ends before t).
   const double t0 = d.solo.empty() ? t : std::max(t, d.solo.back().t0 + d.solo.back().duration);

@@ -227,8 +227,8 @@ class Mission {
   void set_members(std::vector<std::size_t> members);
   void remove_member(double t, std::size_t drone, std::optional<formation::KeepOut> keep_out,
                      std::string_view why);
-  void start_solo_brake(double t, std::size_t drone);
-  void start_solo_descent(double t, std::size_t drone, bool from_current);
+  void start_solo_brake(double t, std::size_t drone, bool hard = false);
+  void start_solo_descent(double t, std::size_t drone, bool from_current, bool hard_brake = false);
   // A landing alone that crosses nobody: straight down if every other airborne drone (the
   // formation on its plan, solo drones on theirs) stays clear of it; else after a wait where
   // it is, or up out of the formation's way first (the first such plan that is clear).

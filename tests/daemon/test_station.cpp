@@ -1120,8 +1120,10 @@ arena:
     CHECK(std::abs(where.y()) > 0.82 - 0.05);
     REQUIRE(d.run_until([&] { return d.st->mission().role(i) == DroneRole::ground; }, 20.0));
     CHECK(d.st->mission().members().size() == 2);
-    // Across, it brakes from the reshape's lateral speed: it stops within the net (1 m).
-    CHECK(std::abs(d.reference(i).y()) < 0.92 + 1.0);
+    // From where it was caught it brakes at the drones' limit (4.8 m/s^2, the brake's peak)
+    // and lands: at most 0.75 v^2 / a = 0.19 m on at the PID's 1.1 m/s cap per axis.
+    // (It braked from its reference at half the reshape acceleration before: 0.30 m on.)
+    CHECK(std::abs(d.reference(i).y()) - std::abs(where.y()) < 0.19);
     MESSAGE("left at y = ", where.y(), ", landed at y = ", d.reference(i).y());
     CHECK(d.reference(i).z() == doctest::Approx(0.0).epsilon(1e-3));
     CHECK(d.st->mission().state() != MissionState::emergency);
