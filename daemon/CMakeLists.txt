@@ -14,6 +14,7 @@ add_library(flockd_daemon STATIC
   vc_clock.cpp
   mission.cpp
   reshape_planner.cpp
+  settle_tracker.cpp
   # the station: radios, links, telemetry, the tick; recording and lateness
   station.cpp
   reference_setpoint.cpp

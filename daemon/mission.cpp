@@ -268,6 +268,13 @@ SlotState Mission::member_slot(std::size_t k, double t) const {
   return slots_[s];
 }
 
+std::optional<formation::Vec3> Mission::slot_target(std::size_t k, double t) const {
+  if (!formation_phase() || k >= slot_of_.size() || slot_of_[k] >= slots_.size()) {
+    return std::nullopt;
+  }
+  return formation::reference_for(clock_.state(t), slots_[slot_of_[k]]).position;
+}
+
 // ---- Start-up ----
 
 void Mission::begin_connecting(double t) {

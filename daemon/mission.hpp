@@ -114,6 +114,10 @@ class Mission {
     return pending_.has_value() || (transition_active_ && t < transition_.t_end());
   }
   formation::VcState vc(double t) const;
+  // Where member k's slot holds it once the current transition (a reshape, the assembly) has
+  // ended, at the VC's pose at t: the slot it is heading for, moving with the VC. None
+  // outside the formation phases.
+  std::optional<formation::Vec3> slot_target(std::size_t k, double t) const;
   double trajectory_progress(double t) const;  // tau / duration
 
   // ---- Start-up ----

@@ -338,6 +338,7 @@ void Station::poll_radios(double t) {
             {"reason", e.reason}});
       if (e.to == crtp::LinkHealth::lost && is_airborne(mission_.state()) &&
           mission_.role(i) == DroneRole::member) {
+        close_settles(it->name + " lost", false);  // a loss during a reshape: the next one
         ReshapeRecord rec;
         rec.drone = it->name;
         rec.detected_t = t;
@@ -438,6 +439,7 @@ void Station::handle_mission_events() {
       spdlog::info("mission: {} -> {}{}{}", e.from, e.to, e.detail.empty() ? "" : ": ", e.detail);
       if (e.to == "flying" && flying_since_ < 0.0) flying_since_ = e.t;
       if (e.to == "emergency") emergency_seen_ = true;
+      if (e.to == "landing" || e.to == "emergency") close_settles(e.to + " began", true);
     } else if (e.kind == "reshape_failed" || e.kind == "lost" || e.kind == "refused") {
       spdlog::warn("mission: {} {}: {}", e.kind, e.drone, e.detail);
     } else {
@@ -445,7 +447,15 @@ void Station::handle_mission_events() {
     }
     if (e.kind == "reshape_started") {
       for (auto& r : reshapes_) {
-        if (r.completed_t < 0.0) r.planned_s = e.value;  // the plan that runs now
+        if (r.completed_t < 0.0) {
+          r.planned_s = e.value;  // the plan that runs now
+          r.settle = ReshapeSettle{};  // its slots are this plan's (a replan starts again)
+          r.settle.tracking = true;
+        } else if (r.settle.tracking && !r.settle.loose.closed()) {
+          r.settle.loose.close();
+          r.settle.tight.close();
+          r.settle.closed_by = "the next reshape began";
+        }
       }
     }
     if (e.kind == "reshape_completed") {
@@ -617,6 +627,105 @@ void Station::sample_metrics(double t) {
     }
     recorder_->end_tick(t);
   }
+  track_settles(t);
+}
+
+void Station::track_settles(double t) {
+  for (auto& rs : reshapes_) {
+    ReshapeSettle& st = rs.settle;
+    if (!st.tracking || st.loose.closed()) continue;
+    // The farthest member from the slot it heads for: the truth in simulation, else the
+    // estimate (a member with neither cannot be said to be there).
+    double farthest = 0.0;
+    st.farthest_drone.clear();
+    const auto& members = mission_.members();
+    for (std::size_t k = 0; k < members.size(); ++k) {
+      const std::size_t i = members[k];
+      const auto target = mission_.slot_target(k, t);
+      std::optional<formation::Vec3> p;
+      if (links_[i].simulated) {
+        p = samples_[i].position;
+      } else {
+        p = known_position(i);
+      }
+      const double dist = p && target ? (*p - *target).norm() : INFINITY;
+      if (dist >= farthest) {
+        farthest = dist;
+        st.farthest_drone = links_[i].name;
+      }
+    }
+    const auto step = [&](SettleTracker& tr, bool& announced) {
+      tr.add(t, farthest);
+      if (!tr.within_since()) {
+        announced = false;  // a member left: announced again when they settle again
+        return;
+      }
+      if (announced || tr.within_for() < kSettleConfirm_s - 1e-9) return;
+      announced = true;
+      const double since = *tr.within_since() - rs.origin_t();
+      emit({{"t", t},
+            {"kind", "reshape_settled"},
+            {"drone", rs.drone},
+            {"tolerance", tr.tolerance()},
+            {"settled_t", *tr.within_since()},
+            {"value", since},
+            {"detail", fmt::format("every member within {:.2f} m of its slot {:.2f} s after the "
+                                   "{} of {}",
+                                   tr.tolerance(), since, rs.fault_t >= 0.0 ? "fault" : "loss",
+                                   rs.drone)}});
+    };
+    step(st.loose, st.announced_loose);
+    step(st.tight, st.announced_tight);
+  }
+}
+
+void Station::close_settles(std::string_view why, bool all) {
+  for (auto& rs : reshapes_) {
+    ReshapeSettle& st = rs.settle;
+    if (st.loose.closed() || (!all && !st.tracking)) continue;
+    st.loose.close();
+    st.tight.close();
+    st.closed_by = why;
+  }
+}
+
+json Station::settle_json(const ReshapeRecord& rs, bool live) const {
+  const ReshapeSettle& st = rs.settle;
+  json out{{"position_source", position_source()}};
+  std::string reason;
+  const auto value = [&](const SettleTracker& tr, const char* key) {
+    const bool shown = tr.within_since() &&
+                       (tr.closed() || !live || tr.within_for() >= kSettleConfirm_s - 1e-9);
+    if (shown) {
+      out[key] = *tr.within_since() - rs.origin_t();
+      return;
+    }
+    out[key] = nullptr;
+    if (!reason.empty()) return;  // the loose tolerance's reason comes first
+    const std::string within = fmt::format("within {:.2f} m of its slot", tr.tolerance());
+    if (!st.tracking) {
+      reason = "no reshape began" + (st.closed_by.empty() ? "" : " before " + st.closed_by);
+      return;
+    }
+    const std::string where =
+        tr.sampled() && !st.farthest_drone.empty()
+            ? fmt::format(" ({} {:.2f} m from it)", st.farthest_drone, tr.farthest())
+            : std::string();
+    if (tr.closed()) {
+      reason = st.closed_by + " before every member stayed " + within + where;
+    } else if (live) {
+      reason = tr.within_since() ? "every member " + within + ", not yet for " +
+                                       fmt::format("{:g}", kSettleConfirm_s) + " s"
+                                 : "not every member " + within + " yet" + where;
+    } else {
+      reason = "the run ended before every member was " + within + where;
+    }
+  };
+  value(st.loose, "settled_0_10_s");
+  value(st.tight, "settled_0_05_s");
+  out["settled_reason"] = reason.empty() ? json(nullptr) : json(reason);
+  out["settle_final"] = st.loose.closed();
+  return out;
 }
 
 bool Station::flight_completed() const {
@@ -905,6 +1014,19 @@ json Station::status() const {
   }
   s["radios"] = std::move(radios);
   s["min_separation"] = min_separation_json();
+  // The last reshape after a loss, with its settle times as they are reached.
+  if (reshapes_.empty()) {
+    s["reshape"] = nullptr;
+  } else {
+    const ReshapeRecord& rs = reshapes_.back();
+    json r{{"drone", rs.drone},
+           {"fault_t", rs.fault_t >= 0.0 ? json(rs.fault_t) : json(nullptr)},
+           {"detected_t", rs.detected_t},
+           {"planned_s", rs.planned_s},
+           {"completed_t", rs.completed_t >= 0.0 ? json(rs.completed_t) : json(nullptr)}};
+    r.update(settle_json(rs, true));
+    s["reshape"] = std::move(r);
+  }
   return s;
 }
 
@@ -915,7 +1037,7 @@ json Station::min_separation_json() const {
     out = {{"distance", a.min_separation},
            {"t", a.min_separation_t},
            {"uncertainty", min_separation_uncertainty_},
-           {"source", sim_ ? "simulated truth" : "estimate"},
+           {"source", position_source()},
            {"pair",
             {links_[static_cast<std::size_t>(a.min_pair_i)].name,
              links_[static_cast<std::size_t>(a.min_pair_j)].name}}};
@@ -990,6 +1112,7 @@ json Station::report() const {
       j["since_fault_s"] = rs.fault_t >= 0.0 ? json(rs.completed_t - rs.fault_t)
                                              : json(rs.completed_t - rs.detected_t);
     }
+    j.update(settle_json(rs, false));
     reshapes.push_back(std::move(j));
   }
   r["reshapes"] = std::move(reshapes);

@@ -31,6 +31,7 @@
 #include "daemon/mission.hpp"
 #include "daemon/recorder.hpp"
 #include "daemon/reshape_planner.hpp"
+#include "daemon/settle_tracker.hpp"
 #include "daemon/tick_stats.hpp"
 #include "formation/reynolds_metrics.hpp"
 
@@ -71,12 +72,26 @@ struct FinalStop {
   double waited_s = 0.0;               // how long the radios ran for it
 };
 
+// How a reshape's members reached their new slots, measured on positions.
+struct ReshapeSettle {
+  static constexpr double kLoose_m = 0.10, kTight_m = 0.05;
+  bool tracking = false;  // its reshape began: the members head for their new slots
+  SettleTracker loose{kLoose_m}, tight{kTight_m};
+  // reshape_settled was sent for the current run within (again after a member left).
+  bool announced_loose = false, announced_tight = false;
+  std::string farthest_drone;  // the latest sample's farthest member
+  std::string closed_by;       // what ended the window: "landing began", "cf3 lost", ...
+};
+
 struct ReshapeRecord {
   double fault_t = -1.0;      // when the fault was injected (simulation), else -1
   double detected_t = 0.0;    // link LOST
   double completed_t = -1.0;  // reshape complete (-1: not yet, or none planned)
   std::string drone;
   double planned_s = 0.0;
+  ReshapeSettle settle;
+  // The time settle times count from: the fault, else the detection.
+  double origin_t() const { return fault_t >= 0.0 ? fault_t : detected_t; }
 };
 
 class Station {
@@ -138,6 +153,14 @@ class Station {
   // reshaped around still counts as completed: that is the design working).
   bool flight_completed() const;
   const std::vector<ReshapeRecord>& reshapes() const { return reshapes_; }
+  // Status shows a settle time once every member has stayed within for this long (the
+  // report's value is final when the next reshape or the landing begins).
+  static constexpr double kSettleConfirm_s = 0.5;
+  // What settle times are measured on: "simulated truth" or "estimate".
+  const char* position_source() const { return sim_ ? "simulated truth" : "estimate"; }
+  // A reshape's settle times, reason and position source; `live`: for status (a time shown
+  // once confirmed), else for the report (the run's end closes an open window).
+  nlohmann::json settle_json(const ReshapeRecord& rs, bool live) const;
 
  private:
   struct DroneLink {
@@ -177,6 +200,11 @@ class Station {
   FinalStop put_motors_off();
   void stream(Nanos now);
   void sample_metrics(double t);
+  // Every open reshape's members against their new slots (after sample_metrics' positions).
+  void track_settles(double t);
+  // Ends the settle window of every reshape still open (`all`: also those whose reshape has
+  // not begun).
+  void close_settles(std::string_view why, bool all);
   Result<nlohmann::json, CommandError> sim_fault(const nlohmann::json& body, double t);
   Result<formation::ShapeSpec, CommandError> parse_shape(const nlohmann::json& shape) const;
   Result<formation::VcTrajectory, CommandError> parse_trajectory(const nlohmann::json& traj,
