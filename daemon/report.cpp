@@ -1,5 +1,6 @@
 #include "daemon/report.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -48,6 +49,57 @@ std::string pm(const json& s) {
   return buf;
 }
 
+// ", members within 0.10 m of their slots 1.41 s after it (0.05 m: 1.62 s)", or why not.
+std::string settle_text(const json& rs) {
+  if (!rs.contains("settled_0_10_s")) return "";
+  char buf[512];
+  const json& loose = rs["settled_0_10_s"];
+  if (!loose.is_number()) {
+    std::snprintf(buf, sizeof buf, ", members never within 0.10 m of their slots (%s)",
+                  rs["settled_reason"].is_string() ? rs["settled_reason"].get<std::string>().c_str()
+                                                   : "no reason");
+    return buf;
+  }
+  char tight[32] = "never";
+  if (rs["settled_0_05_s"].is_number()) {
+    std::snprintf(tight, sizeof tight, "%.2f s", rs["settled_0_05_s"].get<double>());
+  }
+  std::snprintf(buf, sizeof buf,
+                ", members within 0.10 m of their slots %.2f s after it (0.05 m: %s)",
+                loose.get<double>(), tight);
+  return buf;
+}
+
+// The worst over the runs: a reshape that never settled makes the maximum null.
+struct WorstSettle {
+  double since_fault = 0, loose = 0, tight = 0;
+  int reshapes = 0, unsettled_loose = 0, unsettled_tight = 0;
+  void add(const json& rs) {
+    ++reshapes;
+    if (rs.contains("since_fault_s") && rs["since_fault_s"].is_number()) {
+      since_fault = std::max(since_fault, rs["since_fault_s"].get<double>());
+    }
+    const auto take = [&](const char* key, double& worst, int& unsettled) {
+      if (rs.contains(key) && rs[key].is_number()) {
+        worst = std::max(worst, rs[key].get<double>());
+      } else {
+        ++unsettled;
+      }
+    };
+    take("settled_0_10_s", loose, unsettled_loose);
+    take("settled_0_05_s", tight, unsettled_tight);
+  }
+  json result() const {
+    if (reshapes == 0) return nullptr;
+    return {{"reshapes", reshapes},
+            {"since_fault_s", since_fault},
+            {"settled_0_10_s", unsettled_loose ? json(nullptr) : json(loose)},
+            {"settled_0_05_s", unsettled_tight ? json(nullptr) : json(tight)},
+            {"unsettled_0_10", unsettled_loose},
+            {"unsettled_0_05", unsettled_tight}};
+  }
+};
+
 }  // namespace
 
 json aggregate_reports(const std::vector<json>& runs) {
@@ -63,6 +115,7 @@ json aggregate_reports(const std::vector<json>& runs) {
   json reshapes = json::array();
   double worst_p99 = 0, worst_max = 0;
   double max_ref_err = 0;
+  WorstSettle worst_settle;
   for (const auto& r : runs) {
     seeds.push_back(r.value("seed", 0));
     completed += r.value("completed", false) ? 1 : 0;
@@ -84,6 +137,7 @@ json aggregate_reports(const std::vector<json>& runs) {
     max_ref_err = std::max(max_ref_err, m.value("max_reference_error", 0.0));
     for (auto rs : r["reshapes"]) {
       rs["seed"] = r.value("seed", 0);
+      worst_settle.add(rs);
       reshapes.push_back(rs);
     }
     worst_p99 = std::max(worst_p99, r["stream"]["lateness_ms"].value("p99", 0.0));
@@ -104,6 +158,7 @@ json aggregate_reports(const std::vector<json>& runs) {
   out["metrics"] = {
       {"drones", drones}, {"min_separation", min_pair}, {"max_reference_error", max_ref_err}};
   out["reshapes"] = reshapes;
+  out["reshape_worst"] = worst_settle.result();
   out["stream"] = {{"lateness_ms", {{"p99", worst_p99}, {"max", worst_max}}}};
   if (!runs.empty()) {
     out["config"] = runs.front().value("config", "");
@@ -159,14 +214,29 @@ void print_report_table(std::ostream& out, const json& r) {
     } else if (!rs["fault_t"].is_null()) {
       std::snprintf(buf, sizeof buf,
                     "  %s failed at t = %.2f s, detected after %.2f s, formation reshaped %.2f s "
-                    "after the fault\n",
+                    "after the fault%s\n",
                     rs.value("drone", "").c_str(), rs.value("fault_t", 0.0),
-                    rs.value("detection_s", 0.0), rs.value("since_fault_s", 0.0));
+                    rs.value("detection_s", 0.0), rs.value("since_fault_s", 0.0),
+                    settle_text(rs).c_str());
     } else {
-      std::snprintf(buf, sizeof buf, "  %s lost at t = %.2f s, formation reshaped %.2f s later\n",
+      std::snprintf(buf, sizeof buf, "  %s lost at t = %.2f s, formation reshaped %.2f s later%s\n",
                     rs.value("drone", "").c_str(), rs.value("detected_t", 0.0),
-                    rs.value("since_fault_s", 0.0));
+                    rs.value("since_fault_s", 0.0), settle_text(rs).c_str());
     }
+    out << buf;
+  }
+  if (aggregate && r.contains("reshape_worst") && r["reshape_worst"].is_object()) {
+    const json& w = r["reshape_worst"];
+    const auto secs = [](const json& v) {
+      char b[32] = "never (a run)";
+      if (v.is_number()) std::snprintf(b, sizeof b, "%.2f s", v.get<double>());
+      return std::string(b);
+    };
+    std::snprintf(buf, sizeof buf,
+                  "  worst over the runs: reshaped %.2f s after the fault, members within 0.10 m "
+                  "of their slots %s after it (0.05 m: %s)\n",
+                  w.value("since_fault_s", 0.0), secs(w["settled_0_10_s"]).c_str(),
+                  secs(w["settled_0_05_s"]).c_str());
     out << buf;
   }
   const auto& st = r["stream"];

@@ -449,8 +449,12 @@ void Station::handle_mission_events() {
       for (auto& r : reshapes_) {
         if (r.completed_t < 0.0) {
           r.planned_s = e.value;  // the plan that runs now
-          r.settle = ReshapeSettle{};  // its slots are this plan's (a replan starts again)
-          r.settle.tracking = true;
+          // Its slots are this plan's (a replan starts again), unless its window closed (a
+          // later loss: this is that loss's reshape).
+          if (!r.settle.loose.closed()) {
+            r.settle = ReshapeSettle{};
+            r.settle.tracking = true;
+          }
         } else if (r.settle.tracking && !r.settle.loose.closed()) {
           r.settle.loose.close();
           r.settle.tight.close();
@@ -669,10 +673,10 @@ void Station::track_settles(double t) {
             {"tolerance", tr.tolerance()},
             {"settled_t", *tr.within_since()},
             {"value", since},
-            {"detail", fmt::format("every member within {:.2f} m of its slot {:.2f} s after the "
-                                   "{} of {}",
-                                   tr.tolerance(), since, rs.fault_t >= 0.0 ? "fault" : "loss",
-                                   rs.drone)}});
+            {"detail",
+             fmt::format("every member within {:.2f} m of its slot {:.2f} s after the "
+                         "{} of {}",
+                         tr.tolerance(), since, rs.fault_t >= 0.0 ? "fault" : "loss", rs.drone)}});
     };
     step(st.loose, st.announced_loose);
     step(st.tight, st.announced_tight);
@@ -694,8 +698,8 @@ json Station::settle_json(const ReshapeRecord& rs, bool live) const {
   json out{{"position_source", position_source()}};
   std::string reason;
   const auto value = [&](const SettleTracker& tr, const char* key) {
-    const bool shown = tr.within_since() &&
-                       (tr.closed() || !live || tr.within_for() >= kSettleConfirm_s - 1e-9);
+    const bool shown =
+        tr.within_since() && (tr.closed() || !live || tr.within_for() >= kSettleConfirm_s - 1e-9);
     if (shown) {
       out[key] = *tr.within_since() - rs.origin_t();
       return;

@@ -15,4 +15,5 @@ add_test(NAME flockd_capture_tool
 # The mission state machine, the VC time scaling and the station on the mock radio.
 flockd_unit_test(test_mission
   SOURCES test_mission.cpp test_vc_clock.cpp test_station.cpp test_safety_property.cpp
+          test_settle_tracker.cpp
   LIBS flockd_daemon)

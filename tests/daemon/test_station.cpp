@@ -21,6 +21,7 @@
 
 #include "config/config_loader.hpp"
 #include "daemon/mission_script.hpp"
+#include "daemon/report.hpp"
 #include "daemon/station.hpp"
 #include "daemon/station_loop.hpp"
 #include "tests/config/config_test_support.hpp"
@@ -638,6 +639,137 @@ TEST_SUITE("station") {
       CHECK(rec.planned_s + daemon::Mission::kPlanAhead_s ==
             doctest::Approx(rec.completed_t - rec.detected_t).epsilon(0.02));
     }
+  }
+
+  TEST_CASE(
+      "a drone killed mid-flight: the members settle on their new slots within bounds "
+      "from the plan") {
+    Driver d(load_ok(kThree));
+    d.to_flying();
+    d.run_for(2.0);
+    REQUIRE(d.cmd("sim.fault", {{"drone", "cf2"}, {"fault", "dead"}}).has_value());
+    const double fault_t = d.t();
+    // Every tick: how far the members' references are from the slots they head for (in the
+    // VC frame, the offset from the VC; the end offsets are known once the reshape ended).
+    struct Tick {
+      double t;
+      std::vector<formation::Vec3> offsets;
+    };
+    std::vector<Tick> ticks;
+    const auto record = [&] {
+      const json s = d.st->status();
+      if (d.st->reshapes().empty() || !d.st->reshapes()[0].settle.tracking) return;
+      const auto& vc = s["vc"];
+      const double yaw = formation::deg2rad(vc["yaw_deg"].get<double>());
+      const formation::Vec3 c(vc["position"][0].get<double>(), vc["position"][1].get<double>(),
+                              vc["position"][2].get<double>());
+      Tick tk{d.t(), {}};
+      for (std::size_t i : {std::size_t{0}, std::size_t{2}}) {
+        const formation::Vec3 w = d.reference(i) - c;
+        tk.offsets.push_back({std::cos(yaw) * w.x() + std::sin(yaw) * w.y(),
+                              -std::sin(yaw) * w.x() + std::cos(yaw) * w.y(), w.z()});
+      }
+      ticks.push_back(std::move(tk));
+    };
+    bool shown_before_settled = false;
+    REQUIRE(d.run_until(
+        [&] {
+          const json r = d.st->status()["reshape"];
+          if (r.is_object() && r["completed_t"].is_null() && !r["settled_0_10_s"].is_null()) {
+            shown_before_settled = true;  // possible: within 0.10 m before the plan's end
+          }
+          return d.st->reshapes().size() == 1 && d.st->reshapes()[0].completed_t > 0.0;
+        },
+        5.0, record));
+    d.run_for(2.0);  // confirmed (kSettleConfirm_s) and still in formation
+    const json live = d.st->status()["reshape"];
+    CAPTURE(live.dump());
+    CHECK(live["drone"] == "cf2");
+    CHECK(live["position_source"] == "simulated truth");
+    CHECK(live["settled_0_10_s"].is_number());
+    CHECK(live["settled_0_05_s"].is_number());
+    CHECK(live["settle_final"] == false);
+    CHECK(d.count("reshape_settled", [](const json& e) { return e["tolerance"] == 0.10; }) == 1);
+    CHECK(d.count("reshape_settled", [](const json& e) { return e["tolerance"] == 0.05; }) == 1);
+    REQUIRE(d.cmd("land").has_value());
+    REQUIRE(d.run_until_state(MissionState::landed, 20.0));
+
+    const json rep = d.st->report();
+    REQUIRE(rep["reshapes"].size() == 1);
+    const json& rs = rep["reshapes"][0];
+    CAPTURE(rs.dump());
+    CHECK(rs["fault_t"].get<double>() == doctest::Approx(fault_t));
+    CHECK(rs["settle_final"] == true);
+    CHECK(rs["settled_reason"].is_null());
+    REQUIRE(rs["settled_0_10_s"].is_number());
+    REQUIRE(rs["settled_0_05_s"].is_number());
+    const double s10 = rs["settled_0_10_s"], s05 = rs["settled_0_05_s"];
+    const double completed = rs["completed_t"].get<double>() - fault_t;
+    // Bounds from the plan. e: how far a member may be from its reference during the
+    // reshape; the steady error is about 0.015 m and the floor 0.05 m, so 0.10 m is
+    // generous. Lower: a member is within d of its slot only when its reference is within
+    // d + e (triangle inequality). Upper: from the plan's end the reference stands on the
+    // slot; what is left is the cascade's own settling, well under 1 s from a few
+    // centimetres at the cf2's gains.
+    constexpr double e = 0.10, kControllerSettle_s = 1.0;
+    CHECK(s10 <= completed + kControllerSettle_s);
+    CHECK(s05 <= completed + kControllerSettle_s);
+    CHECK(s05 >= s10);
+    const std::vector<formation::Vec3>& end = ticks.back().offsets;
+    const auto reference_within = [&](double tol) {
+      double since = ticks.front().t;
+      for (const auto& tk : ticks) {
+        double far = 0.0;
+        for (std::size_t m = 0; m < end.size(); ++m) {
+          far = std::max(far, (tk.offsets[m] - end[m]).norm());
+        }
+        if (far > tol) since = tk.t + d.st->period_s();
+      }
+      return since - fault_t;
+    };
+    CHECK(s10 >= reference_within(0.10 + e) - 1e-9);
+    CHECK(s05 >= reference_within(0.05 + e) - 1e-9);
+    // And never before the reshape began (its slots did not exist).
+    CHECK(s10 >= rs["detection_s"].get<double>() + daemon::Mission::kPlanAhead_s - 1e-9);
+    MESSAGE("settled 0.10 m ", s10, " s, 0.05 m ", s05, " s, planned end ", completed,
+            " s after the fault; reference within 0.10+e ", reference_within(0.10 + e),
+            " s; shown before the plan's end: ", shown_before_settled);
+  }
+
+  TEST_CASE("a second loss during the reshape: the first never settled, null with the reason") {
+    Driver d(load_ok(kTwoRadios));
+    d.to_flying();
+    d.run_for(2.0);
+    REQUIRE(d.cmd("sim.fault", {{"drone", "cf3"}, {"fault", "dead"}}).has_value());
+    REQUIRE(d.run_until(
+        [&] { return d.st->reshapes().size() == 1 && d.st->reshapes()[0].settle.tracking; }, 2.0));
+    // cf2 dies as the reshape begins; it is detected (lost_after_s) before the plan's end.
+    REQUIRE(d.st->reshapes()[0].planned_s > d.cfg.health.lost_after_s + 0.2);
+    REQUIRE(d.cmd("sim.fault", {{"drone", "cf2"}, {"fault", "dead"}}).has_value());
+    REQUIRE(d.run_until([&] { return d.st->reshapes().size() == 2; }, 2.0));
+    CHECK(d.st->reshapes()[0].completed_t < 0.0);
+    REQUIRE(d.run_until([&] { return d.st->reshapes()[1].completed_t > 0.0; }, 8.0));
+    d.run_for(1.0);
+    REQUIRE(d.cmd("land").has_value());
+    REQUIRE(d.run_until_state(MissionState::landed, 20.0));
+    const json rep = d.st->report();
+    REQUIRE(rep["reshapes"].size() == 2);
+    const json& first = rep["reshapes"][0];
+    CAPTURE(first.dump());
+    CHECK(first["settled_0_10_s"].is_null());
+    CHECK(first["settled_0_05_s"].is_null());
+    CHECK(first["settle_final"] == true);
+    REQUIRE(first["settled_reason"].is_string());
+    CHECK(first["settled_reason"].get<std::string>().find(
+              "cf2 lost before every member stayed within 0.10 m of its slot") == 0);
+    // The second reshape, over the two left, did settle.
+    const json& second = rep["reshapes"][1];
+    CAPTURE(second.dump());
+    CHECK(second["settled_0_10_s"].is_number());
+    CHECK(second["settled_reason"].is_null());
+    std::ostringstream table;
+    daemon::print_report_table(table, rep);
+    CHECK(table.str().find("members never within 0.10 m of their slots") != std::string::npos);
   }
 
   TEST_CASE(
