@@ -167,6 +167,8 @@ struct SimulatedCrazyflie::Impl {
       next_high_level_run = t + kHighLevelPeriod;
     }
     supervisor.update(t, supervisor_inputs(t));
+    // updateStateEstimatorAndControllerTypes: the stabilizer loop reads the parameter.
+    dynamics.set_controller_param(static_cast<std::uint8_t>(params.value(ParamId::controller)));
     dynamics.command(commander.controller_setpoint(supervisor.setpoint_override(), s.position.z()));
     counters.log_packets += log.run(
         t, boot_time, [this](LogVar v) { return log_value(v); }, tx);
@@ -357,11 +359,8 @@ struct SimulatedCrazyflie::Impl {
         return static_cast<double>(counters.broadcasts_heard & 0xFFFF);
       case LogVar::num_rx_uc:
         return static_cast<double>(radio.counters().forwarded & 0xFFFF);
-      case LogVar::thrust: {
-        const auto& d = config.dynamics;
-        const double max_n = d.max_thrust_to_weight * d.mass * SimDynamicsParams::gravity;
-        return std::clamp(s.thrust / max_n, 0.0, 1.0) * 65535.0;
-      }
+      case LogVar::thrust:  // stabilizer.thrust: the controller's control.thrust
+        return std::clamp(s.thrust_command, 0.0, 65535.0);
       case LogVar::count:
         break;
     }
