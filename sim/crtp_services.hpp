@@ -82,6 +82,9 @@ class ParamService {
   double value(ParamId id) const { return values_[static_cast<std::size_t>(id)]; }
   // A packet on the param port; replies go to `out`.
   Handling on_packet(const crtp::CrtpPacket& p, TransmitQueue& out);
+  // A write by "group.name", as a ground station's write through the TOC stores it; false
+  // if no such writable parameter.
+  bool write(std::string_view full_name, double value);
 
  private:
   std::uint8_t set_by_name(const crtp::ParamSetByName& s);

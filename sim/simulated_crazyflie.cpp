@@ -388,6 +388,7 @@ struct SimulatedCrazyflie::Impl {
     s.vehicle = dynamics.state();
     s.estimate = estimator.estimate(dynamics).position;
     s.setpoint = dynamics.setpoint();
+    s.controller = dynamics.controller_type();
     s.supervisor_state = supervisor.state();
     s.priority = commander.priority();
     s.high_level = high_level.state();
@@ -495,6 +496,11 @@ void SimulatedCrazyflie::apply_fault(const CrazyflieFault& fault) {
 void SimulatedCrazyflie::schedule_fault(Nanos at, CrazyflieFault fault) {
   std::lock_guard lock(impl_->mutex);
   impl_->schedule(at, std::move(fault));
+}
+
+bool SimulatedCrazyflie::write_param(std::string_view full_name, double value) {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->params.write(full_name, value);
 }
 
 SimCrazyflieSnapshot SimulatedCrazyflie::snapshot() const {
