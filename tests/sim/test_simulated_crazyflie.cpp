@@ -747,6 +747,29 @@ TEST_CASE("param: stabilizer.controller and estimator keep what the stabilizer l
   CHECK(write_read(0, 2) == 2);
 }
 
+TEST_CASE("param: stabilizer.controller selects the controller flown, in flight too") {
+  World w;
+  auto write = [&w](std::uint8_t v) {
+    w.request(encode_param_write(1, v), Port::param, kParamWriteChannel);
+  };
+  CHECK(w.cf.snapshot().controller == ControllerType::pid);  // controllerInit(auto)
+  w.stream(position(0.0f, 0.0f, 1.0f), 10s);
+  CHECK(w.cf.snapshot().controller == ControllerType::pid);
+  write(2);
+  w.stream(position(0.0f, 0.0f, 1.0f), 2s);  // the next stabilizer tick applies it
+  auto s = w.cf.snapshot();
+  CHECK(s.controller == ControllerType::mellinger);
+  CHECK(std::abs(s.vehicle.position.z() - 1.0) < 0.05);  // switched in flight, still flying
+  write(0);                                              // auto select: the PID again
+  w.stream(position(0.0f, 0.0f, 1.0f), 1s);
+  CHECK(w.cf.snapshot().controller == ControllerType::pid);
+  write(2);
+  w.fly_for(1s);
+  w.cf.reboot();  // a reboot boots the PID, as the param table does
+  w.fly_for(2s);
+  CHECK(w.cf.snapshot().controller == ControllerType::pid);
+}
+
 TEST_CASE("log: a block of state estimate, battery and supervisor state arrives every 100 ms") {
   World w;
   const auto info = w.request(encode_toc_info_request(TocKind::log), Port::log, kTocChannel);
