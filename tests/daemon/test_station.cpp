@@ -335,7 +335,9 @@ TEST_SUITE("station") {
   TEST_CASE("firmware_params: position setpoints write nothing unless asked") {
     Driver d(load_ok(kThree, {{"stream.setpoint", "position"}}));
     REQUIRE(d.run_until_state(MissionState::ready, 2.0));
-    for (const auto& dr : d.st->status()["drones"]) CHECK(dr["params"] == "none");
+    // The status held: a range-for over a temporary's member would outlive it.
+    const json status = d.st->status();
+    for (const auto& dr : status["drones"]) CHECK(dr["params"] == "none");
     CHECK(d.st->report()["firmware_params"][0]["params"].empty());
   }
 
