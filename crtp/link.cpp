@@ -341,11 +341,18 @@ bool CrazyflieLink::poll_due_locked(Nanos now) const {
       !(last_setpoint_posted_ && now - *last_setpoint_posted_ < config_.poll_period)) {
     return true;
   }
-  if (!config_.autoping) return false;
-  // While setpoints stream, their acks are the keep-alive and bring the downlink.
-  if (streaming_locked(now)) return false;
-  if (!last_attempt_ || config_.poll_period == Nanos(0)) return true;
-  return now >= *last_attempt_ + config_.poll_period;
+  const auto keepalive = keepalive_due_locked(now);
+  return keepalive && now >= *keepalive;
+}
+
+std::optional<Nanos> CrazyflieLink::keepalive_due_locked(Nanos now) const {
+  if (!config_.autoping) return std::nullopt;
+  Nanos due = last_attempt_ && config_.poll_period > Nanos(0) ? *last_attempt_ + config_.poll_period
+                                                              : Nanos::min();
+  // While setpoints stream, their acks are the keep-alive and bring the downlink: the next
+  // poll is due when they stop.
+  if (streaming_locked(now)) due = std::max(due, *last_setpoint_posted_ + config_.setpoint_max_age);
+  return due;
 }
 
 bool CrazyflieLink::wants_slot_locked(Nanos now) {
@@ -418,13 +425,7 @@ Nanos CrazyflieLink::next_slot(Nanos now) {
   std::lock_guard lock(mutex_);
   if (wants_slot_locked(now)) return now;
   Nanos t = kNever;
-  if (config_.autoping && last_attempt_ && config_.poll_period > Nanos(0)) {
-    Nanos poll = *last_attempt_ + config_.poll_period;
-    // No keep-alive polls while setpoints stream: the next one is due when they stop.
-    if (streaming_locked(now))
-      poll = std::max(poll, *last_setpoint_posted_ + config_.setpoint_max_age);
-    t = std::min(t, poll);
-  }
+  if (const auto keepalive = keepalive_due_locked(now)) t = std::min(t, *keepalive);
   if (config_.echo_period > Nanos(0) && !echo_in_flight_) t = std::min(t, next_echo_);
   return std::max(t, now);
 }

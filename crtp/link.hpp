@@ -288,6 +288,8 @@ class CrazyflieLink {
   bool echo_overdue_locked(Nanos now) const;
   bool other_waiting_locked(Nanos now) const;
   bool poll_due_locked(Nanos now) const;
+  // When the next keep-alive poll is due (nullopt: never, autoping off).
+  std::optional<Nanos> keepalive_due_locked(Nanos now) const;
   bool awaiting_reply_locked() const;
   RequestId enqueue_locked(const CrtpPacket& packet, std::optional<ExpectedReply> expect,
                            const RequestOptions& options);
