@@ -137,7 +137,10 @@ struct MissionConfig {
 
 struct HealthConfig {
   double degraded_after_s = 0.1;  // no ack for this long: DEGRADED
-  double lost_after_s = 0.5;      // no ack for this long: LOST
+  // No ack for this long: LOST. Before the firmware's own 0.5 s level-out, while the lost
+  // drone is still on its last setpoint (predictable) and a drone close behind it still
+  // has time to step aside; at 100 Hz even 30 % loss misses 30 acks in a row ~1e-16.
+  double lost_after_s = 0.3;
   LostPolicy on_link_back = LostPolicy::land;
   bool estop_watchdog = false;  // arm the firmware supervisor's emergency-stop watchdog
 };

@@ -981,9 +981,22 @@ void Mission::check_positions_in_arena(double t) {
     Drone& d = drones_[i];
     if (d.left_arena || !d.position) continue;
     if (d.role != DroneRole::member && d.role != DroneRole::solo) continue;
-    const formation::ArenaClearance c = formation::arena_clearance(arena, *d.position);
+    formation::ArenaClearance c = formation::arena_clearance(arena, *d.position);
     // The plans keep the whole margin; a drone that has used up half of it is not following
-    // them (a gust, a bad estimate, a fault).
+    // them (a gust, a bad estimate, a fault). Nor is one that could not stop short of that
+    // line any more: where the hard brake below would bring it to rest (0.75 v^2 / a on) is
+    // checked too, so a drone that heads out fast is caught while it can still stop inside.
+    if (c.clearance >= -0.5 * arena.margin && d.velocity) {
+      // Down is where it goes anyway (the floor has no margin): only across and up.
+      Vec3 vel = *d.velocity;
+      vel.z() = std::max(vel.z(), 0.0);
+      const Vec3 stop = *d.position + vel * (0.75 * vel.norm() / kEvadeAccel);
+      const formation::ArenaClearance at_stop = formation::arena_clearance(arena, stop);
+      if (at_stop.clearance < -0.5 * arena.margin) {
+        c.clearance = at_stop.clearance;
+        c.what = at_stop.what + " at its stopping point";
+      }
+    }
     if (c.clearance >= -0.5 * arena.margin) continue;
     d.left_arena = true;
     char depth[64];

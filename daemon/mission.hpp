@@ -105,6 +105,8 @@ class Mission {
   DroneRole role(std::size_t i) const { return drones_[i].role; }
   // Its position left the arena in flight (it was landed or stopped there).
   bool left_arena(std::size_t i) const { return drones_[i].left_arena; }
+  // What it was last told to fly (its setpoint, or its solo motion).
+  const formation::Reference& reference(std::size_t i) const { return drones_[i].reference; }
   bool attached(std::size_t i) const { return drones_[i].attached; }
   crtp::LinkHealth link(std::size_t i) const { return drones_[i].link; }
   std::optional<std::size_t> find(std::string_view name) const;

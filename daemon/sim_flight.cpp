@@ -72,6 +72,13 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
       return unexpected(d.name + ": the simulation needs a dongle index declared in radios");
     }
     cfs.push_back(&medium.add(simulated_crazyflie_config(cfg, i, *uri)));
+    // What the station writes at connect (firmware_params), so that the dry run flies the
+    // controller a real flight would (Mellinger for full state unless configured).
+    for (const auto& p : config::effective_firmware_params(cfg, i)) {
+      if (!cfs.back()->write_param(p.name, p.value)) {
+        return unexpected(d.name + ": the simulated firmware has no writable parameter " + p.name);
+      }
+    }
     auto link = radios[*index]->add_link(crtp::link_config_from_uri(*uri, d.name));
     if (!link) return unexpected(d.name + ": " + link.error());
     links.push_back(*link);

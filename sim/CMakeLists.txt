@@ -13,8 +13,8 @@ add_library(flockd_sim STATIC
   supervisor.cpp
   estimator.cpp
   power.cpp
-  # ... the flight: point mass and the current PID controller ...
+  # ... the flight: a rigid body flown by the firmware's controllers (controller/) ...
   dynamics.cpp
   # ... and their composition
   simulated_crazyflie.cpp)
-target_link_libraries(flockd_sim PUBLIC flockd_crtp flockd_base Eigen3::Eigen)
+target_link_libraries(flockd_sim PUBLIC flockd_sim_controller flockd_crtp flockd_base Eigen3::Eigen)

@@ -292,6 +292,20 @@ void ParamService::store(ParamId id, double v) {
   }
 }
 
+bool ParamService::write(std::string_view full_name, double value) {
+  for (std::size_t i = 0; i < kParams.size(); ++i) {
+    const auto& d = kParams[i];
+    if (full_name.size() != d.group.size() + 1 + d.name.size() || !full_name.starts_with(d.group) ||
+        full_name[d.group.size()] != '.' || !full_name.ends_with(d.name)) {
+      continue;
+    }
+    if (d.flags & kParamFlagReadOnly) return false;
+    store(static_cast<ParamId>(i), value);
+    return true;
+  }
+  return false;
+}
+
 std::uint8_t ParamService::set_by_name(const ParamSetByName& s) {
   for (std::size_t i = 0; i < kParams.size(); ++i) {
     const auto& d = kParams[i];

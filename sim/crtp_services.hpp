@@ -12,8 +12,9 @@
 // protocol only, no extended types, persistence or default-value queries); parameter
 // values are kept as doubles and converted to their type on the wire; a written
 // stabilizer.controller or stabilizer.estimator is resolved at once as the stabilizer loop
-// resolves it a tick later (updateStateEstimatorAndControllerTypes in stabilizer.c), and is
-// stored, not flown (the simulator flies its own controller model); log blocks run at the firmware
+// resolves it a tick later (updateStateEstimatorAndControllerTypes in stabilizer.c); the
+// controller's is flown (sim/dynamics.hpp reads it each tick), the estimator's only stored;
+// log blocks run at the firmware
 // tick instead of their own timers; the echo has no echoDelay.
 
 #include <array>
@@ -81,6 +82,9 @@ class ParamService {
   double value(ParamId id) const { return values_[static_cast<std::size_t>(id)]; }
   // A packet on the param port; replies go to `out`.
   Handling on_packet(const crtp::CrtpPacket& p, TransmitQueue& out);
+  // A write by "group.name", as a ground station's write through the TOC stores it; false
+  // if no such writable parameter.
+  bool write(std::string_view full_name, double value);
 
  private:
   std::uint8_t set_by_name(const crtp::ParamSetByName& s);

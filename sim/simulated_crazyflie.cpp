@@ -167,6 +167,8 @@ struct SimulatedCrazyflie::Impl {
       next_high_level_run = t + kHighLevelPeriod;
     }
     supervisor.update(t, supervisor_inputs(t));
+    // updateStateEstimatorAndControllerTypes: the stabilizer loop reads the parameter.
+    dynamics.set_controller_param(static_cast<std::uint8_t>(params.value(ParamId::controller)));
     dynamics.command(commander.controller_setpoint(supervisor.setpoint_override(), s.position.z()));
     counters.log_packets += log.run(
         t, boot_time, [this](LogVar v) { return log_value(v); }, tx);
@@ -357,11 +359,8 @@ struct SimulatedCrazyflie::Impl {
         return static_cast<double>(counters.broadcasts_heard & 0xFFFF);
       case LogVar::num_rx_uc:
         return static_cast<double>(radio.counters().forwarded & 0xFFFF);
-      case LogVar::thrust: {
-        const auto& d = config.dynamics;
-        const double max_n = d.max_thrust_to_weight * d.mass * SimDynamicsParams::gravity;
-        return std::clamp(s.thrust / max_n, 0.0, 1.0) * 65535.0;
-      }
+      case LogVar::thrust:  // stabilizer.thrust: the controller's control.thrust
+        return std::clamp(s.thrust_command, 0.0, 65535.0);
       case LogVar::count:
         break;
     }
@@ -389,6 +388,7 @@ struct SimulatedCrazyflie::Impl {
     s.vehicle = dynamics.state();
     s.estimate = estimator.estimate(dynamics).position;
     s.setpoint = dynamics.setpoint();
+    s.controller = dynamics.controller_type();
     s.supervisor_state = supervisor.state();
     s.priority = commander.priority();
     s.high_level = high_level.state();
@@ -496,6 +496,11 @@ void SimulatedCrazyflie::apply_fault(const CrazyflieFault& fault) {
 void SimulatedCrazyflie::schedule_fault(Nanos at, CrazyflieFault fault) {
   std::lock_guard lock(impl_->mutex);
   impl_->schedule(at, std::move(fault));
+}
+
+bool SimulatedCrazyflie::write_param(std::string_view full_name, double value) {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->params.write(full_name, value);
 }
 
 SimCrazyflieSnapshot SimulatedCrazyflie::snapshot() const {

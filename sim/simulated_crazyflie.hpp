@@ -142,6 +142,7 @@ struct SimCrazyflieSnapshot {
   SimVehicleState vehicle;
   Eigen::Vector3d estimate = Eigen::Vector3d::Zero();  // stateEstimate.x/y/z
   SimSetpoint setpoint;                                // what the controller flies now
+  ControllerType controller = ControllerType::pid;     // stabilizer.controller in use
   SupervisorState supervisor_state = SupervisorState::not_initialized;
   CommanderPriority priority = CommanderPriority::disable;
   HighLevelState high_level = HighLevelState::stopped;
@@ -217,6 +218,12 @@ class SimulatedCrazyflie {
   void knock_over(double roll) { apply_fault(CrazyflieKnockedOver{roll}); }
   // ... or when simulated time reaches `at`.
   void schedule_fault(Nanos at, CrazyflieFault fault);
+
+  // ---- Parameters ----
+  // A parameter write by "group.name" without the radio, standing in for a ground
+  // station's write at connect (the dry-run flight has no param session); false if the
+  // TOC has no such writable parameter.
+  bool write_param(std::string_view full_name, double value);
 
   // ---- Observation ----
   SimCrazyflieSnapshot snapshot() const;

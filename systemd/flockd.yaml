@@ -47,7 +47,7 @@ mission:
 
 health:
   degraded_after_s: 0.1   # no ack for this long: DEGRADED
-  lost_after_s: 0.5       # no ack for this long: LOST, detached, the others reshape
+  lost_after_s: 0.3       # no ack for this long: LOST, detached, the others reshape
   on_link_back: land      # a lost drone whose link comes back is told to land
   estop_watchdog: false   # true: arm the firmware's emergency-stop watchdog, so a drone that
                           # hears nothing for 1 s stops its motors (docs/operations.md)

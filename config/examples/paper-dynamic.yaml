@@ -12,7 +12,7 @@
 #
 # What differs: here the failure is injected, not commanded: 12 s into the trajectory the
 # mock radio stops hearing drone3 (`fault: dead`), its link goes DEGRADED after 0.1 s and
-# LOST after health.lost_after_s = 0.3 s (default 0.5 s), flockd detaches it and the other
+# LOST after health.lost_after_s = 0.3 s (the default), flockd detaches it and the other
 # three move to the polygon's slots for three drones (side kept at 2 m), keeping d_min at
 # every instant and out of the keep-out sphere around drone3's last position, while the VC
 # flies on. The reshape is planned within mission.transition's limits (relative speed
@@ -46,7 +46,7 @@ trajectory:
   waypoints: [[0, 0, 1.0], [15, 0, 1.0]]
 
 health:
-  lost_after_s: 0.3                   # detect the failure in 0.3 s (default 0.5 s)
+  lost_after_s: 0.3                   # detect the failure in 0.3 s (the default)
 
 mission:
   landing: in_place                   # a flat formation lands under its slots, as the paper's did

@@ -207,9 +207,9 @@ mission:
 health:
   degraded_after_s: 0.1   # no ack for this long: DEGRADED; (0, 10], < lost_after_s and longer
                           # than one setpoint period (1 / rate_hz); default 0.1
-  lost_after_s: 0.5       # no ack for this long: LOST, detached, the others reshape; (0, 2]
-                          # (the firmware stops a drone after 2 s without setpoints);
-                          # default 0.5
+  lost_after_s: 0.3       # no ack for this long: LOST, detached, the others reshape; (0, 2]
+                          # (the firmware levels a drone after 0.5 s without setpoints and
+                          # stops it after 2 s); default 0.3
   on_link_back: land      # what a lost drone whose link comes back is told: land | stop
                           # (motors off); default land
   estop_watchdog: false   # arm the firmware supervisor's emergency-stop watchdog: a drone that

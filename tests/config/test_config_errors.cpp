@@ -191,7 +191,7 @@ trajectory:
   CHECK(has_diagnostic(errors, "test.yaml", 9, 1, "formation",
                        "slots 0 and 1 are 0.200 m apart, below d_min 0.500 m"));
   CHECK(has_diagnostic(errors, "test.yaml", 13, 21, "health.degraded_after_s",
-                       "must be less than lost_after_s (0.5)"));
+                       "must be less than lost_after_s (0.3)"));
   CHECK(
       has_diagnostic(errors, "test.yaml", 15, 14, "trajectory.max_speed", "must be in [0.01, 10]"));
   for (std::size_t i = 1; i < errors.size(); ++i) {

@@ -1211,7 +1211,8 @@ TEST_SUITE("station: the arena") {
     // left form a triangle of radius 1, and any triangle has a corner at |y| >= sin 60 =
     // 0.866 (0.146 m into the margin, or more if the planner turns it around the lost drone).
     // A loss's reshape is flown (the lost drone's drift is the greater danger); the drone
-    // that crosses half the margin (|y| > 0.82) is landed where it is and detached.
+    // that crosses half the margin (|y| > 0.82), or could no longer stop short of it, is
+    // landed where it is (from where its brake ends) and detached.
     const std::string yaml = R"(
 radios:
   - { id: 0, driver: mock }
@@ -1251,13 +1252,18 @@ arena:
     // Detached, the others reshape without it; it lands where it is.
     CHECK(d.count("detach", [&](const json& e) { return e["drone"] == who; }) == 1);
     const formation::Vec3 where = d.reference(i);
-    CHECK(std::abs(where.y()) > 0.82 - 0.05);
+    // Caught from its measured state (the brake starts there): the speed it braked from.
+    const double v = d.st->mission().reference(i).velocity.norm();
+    CHECK(std::abs(where.y()) + 0.75 * v * v / 4.8 > 0.82 - 0.05);
     REQUIRE(d.run_until([&] { return d.st->mission().role(i) == DroneRole::ground; }, 20.0));
     CHECK(d.st->mission().members().size() == 2);
-    // From where it was caught it brakes at the drones' limit (4.8 m/s^2, the brake's peak)
-    // and lands: at most 0.75 v^2 / a = 0.19 m on at the PID's 1.1 m/s cap per axis.
+    // From where it was caught it brakes at the drones' limit (4.8 m/s^2, the quintic's
+    // peak 1.5 v / T) and lands: 0.75 v^2 / a on, plus a tick at v (sampled a tick late).
     // (It braked from its reference at half the reshape acceleration before: 0.30 m on.)
-    CHECK(std::abs(d.reference(i).y()) - std::abs(where.y()) < 0.19);
+    CAPTURE(v);
+    CHECK(std::abs(d.reference(i).y()) - std::abs(where.y()) < 0.75 * v * v / 4.8 + 0.01 * v);
+    // Caught while it could still stop short of half the margin (0.82), never past the wall.
+    CHECK(std::abs(d.reference(i).y()) < 0.82 + 0.01 * v);
     MESSAGE("left at y = ", where.y(), ", landed at y = ", d.reference(i).y());
     CHECK(d.reference(i).z() == doctest::Approx(0.0).epsilon(1e-3));
     CHECK(d.st->mission().state() != MissionState::emergency);

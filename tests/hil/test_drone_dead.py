@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """HIL 2: a drone goes dead in mid-flight; the others reshape, fly on and land.
 
-During `flying`, `flockctl sim fault cf2 dead`: within 1.0 s (health.lost_after_s is 0.5 s)
+During `flying`, `flockctl sim fault cf2 dead`: within 1.0 s (health.lost_after_s is 0.3 s)
 the status shows cf2's link lost and cf2 out of the formation, which has 2 slots; cf1 and
 cf3 stay members, finish the trajectory and land. The --report has one reshape record for
 cf2 with completed_t - fault_t <= 2.0 s, and the minimum separation of the formation's

@@ -329,7 +329,9 @@ TEST_CASE("commander watchdog: a fresh setpoint during level-out resumes flight"
 // 2.0 s, before the motors stop at 2.03 s: T = 1.48 s.
 TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height, then falls") {
   World w;
-  w.stream(position(0.0f, 0.0f, 1.0f), 6s);
+  // 10 s: the firmware's z position integral (PID_POS_Z_KI 0.5, no anti-windup) takes
+  // the take-off's overshoot away at ki / kp = 0.25 /s; after 10 s e^(-2.5) of it is left.
+  w.stream(position(0.0f, 0.0f, 1.0f), 12s);
   REQUIRE(std::abs(w.cf.snapshot().vehicle.position.z() - 1.0) < 0.02);
   // Accelerate gently to 1 m/s (0.5 m/s^2), then cruise for 3 s.
   double x = 0.0;
@@ -366,7 +368,7 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   }
   const double T = 1.48;
   const double dd = SimDynamicsParams{}.drag;
-  const double k = 1.0 / SimDynamicsParams{}.attitude_time_constant;
+  const double k = 6.0;  // PID_ROLL_KP / PID_PITCH_KP: the attitude loop's rate, 1/s
   const double drag_only = v0 * (1.0 - std::exp(-dd * T)) / dd;
   const double A = SimDynamicsParams::gravity * std::tan(theta0) / (dd - k);
   const double expected = drag_only + A * ((1.0 - std::exp(-k * T)) / k - drag_only / v0);
@@ -379,7 +381,9 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   // What is left out stays under 1 cm: the thrust is not tilt-compensated while the tilt
   // decays, so the horizontal push is g sin(theta), not g tan(theta) (theta0^3 / 2
   // terms, about 2 mm), the height loop's small correction of that, and Euler at 1 ms.
-  CHECK(std::abs(dx - expected) < 0.01);
+  // Now that the firmware's attitude PID flies it, its integral (ki 3), the rate loop and
+  // the motors' 30 ms lag make the decay not quite e^(-6 t): 1.5 cm of the 0.36 m, so 2 cm.
+  CHECK(std::abs(dx - expected) < 0.02);
   CHECK(dx > 0.3);  // braking to rest would be a few cm
   CHECK(std::abs(s.vehicle.position.y()) < 0.01);
   CHECK(max_z_error < 0.03);            // the last setpoint's z, within cm
@@ -406,7 +410,9 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
 // height the level-out starts at (vz = 0 here: the firmware's vz loop does the same).
 TEST_CASE("commander watchdog: the height held after hover and velocity setpoints") {
   World w;
-  w.stream(position(0.0f, 0.0f, 0.6f), 3s);
+  // 10 s: the firmware's z position integral (PID_POS_Z_KI 0.5, no anti-windup) takes
+  // the take-off's overshoot away at ki / kp = 0.25 /s; after 10 s e^(-2.5) of it is left.
+  w.stream(position(0.0f, 0.0f, 0.6f), 10s);
   SUBCASE("hover: its z_distance") {
     HoverSetpoint h;
     h.z_distance = 0.75f;
@@ -444,7 +450,10 @@ TEST_CASE("high-level commander: takeoff, go_to and land, with 4-byte replies") 
   CHECK(s.high_level == HighLevelState::flying);
   CHECK(s.priority == CommanderPriority::high_level);
   CHECK(s.supervisor_state == SupervisorState::flying);
-  CHECK(std::abs(s.vehicle.position.z() - 1.0) < 0.05);
+  // The PID flies the planner's positions only; its z integral (PID_POS_Z_KI 0.5, no
+  // anti-windup) collects about dz / kp = 0.5 m s during the climb and gives it back as
+  // an overshoot of up to ~10 cm that decays slowly (e'' + 2 e' + 0.5 e = 0: -0.29 /s).
+  CHECK(std::abs(s.vehicle.position.z() - 1.0) < 0.10);
 
   HlGoTo go;
   go.relative = true;
@@ -456,7 +465,7 @@ TEST_CASE("high-level commander: takeoff, go_to and land, with 4-byte replies") 
   w.fly_for(2s);
   s = w.cf.snapshot();
   CHECK(std::abs(s.vehicle.position.x() - 0.5) < 0.05);
-  CHECK(std::abs(s.vehicle.position.z() - 1.0) < 0.05);
+  CHECK(std::abs(s.vehicle.position.z() - 1.0) < 0.10);  // the take-off's tail, see above
 
   const auto land = encode_hl_land({kAllGroups, 0.0f, 0.0f, true, 2.0f}).value();
   CHECK(decode_hl_reply(w.request(land, Port::setpoint_hl, 0)).value().result == 0);
@@ -528,7 +537,9 @@ TEST_CASE("commander priorities: streaming overrides the planner until notify-se
 // (supervisor.c, COMMANDER_WDT_TIMEOUT_STABILIZE 500 ms) never fires: no level-out, no lock.
 TEST_CASE("notify-setpoints-stop: the stopped planner's null setpoint cuts the motors") {
   World w;
-  w.stream(position(0.0f, 0.0f, 1.0f), 4s);
+  // 10 s: the firmware's z position integral (PID_POS_Z_KI 0.5, no anti-windup) takes
+  // the take-off's overshoot away at ki / kp = 0.25 /s; after 10 s e^(-2.5) of it is left.
+  w.stream(position(0.0f, 0.0f, 1.0f), 10s);
   auto s = w.cf.snapshot();
   REQUIRE(std::abs(s.vehicle.position.z() - 1.0) < 0.05);
   // A low-level setpoint leaves the planner stopped, not disabled (plan_stop, not
@@ -736,6 +747,29 @@ TEST_CASE("param: stabilizer.controller and estimator keep what the stabilizer l
   CHECK(write_read(0, 2) == 2);
 }
 
+TEST_CASE("param: stabilizer.controller selects the controller flown, in flight too") {
+  World w;
+  auto write = [&w](std::uint8_t v) {
+    w.request(encode_param_write(1, v), Port::param, kParamWriteChannel);
+  };
+  CHECK(w.cf.snapshot().controller == ControllerType::pid);  // controllerInit(auto)
+  w.stream(position(0.0f, 0.0f, 1.0f), 10s);
+  CHECK(w.cf.snapshot().controller == ControllerType::pid);
+  write(2);
+  w.stream(position(0.0f, 0.0f, 1.0f), 2s);  // the next stabilizer tick applies it
+  auto s = w.cf.snapshot();
+  CHECK(s.controller == ControllerType::mellinger);
+  CHECK(std::abs(s.vehicle.position.z() - 1.0) < 0.05);  // switched in flight, still flying
+  write(0);                                              // auto select: the PID again
+  w.stream(position(0.0f, 0.0f, 1.0f), 1s);
+  CHECK(w.cf.snapshot().controller == ControllerType::pid);
+  write(2);
+  w.fly_for(1s);
+  w.cf.reboot();  // a reboot boots the PID, as the param table does
+  w.fly_for(2s);
+  CHECK(w.cf.snapshot().controller == ControllerType::pid);
+}
+
 TEST_CASE("log: a block of state estimate, battery and supervisor state arrives every 100 ms") {
   World w;
   const auto info = w.request(encode_toc_info_request(TocKind::log), Port::log, kTocChannel);
@@ -895,7 +929,9 @@ TEST_CASE("faults: dead, packet loss, extra latency, reboot, scheduled") {
 
 TEST_CASE("position-only setpoints are tracked with a lag") {
   World w;
-  w.stream(position(0.0f, 0.0f, 1.0f), 3s, 10ms);
+  // 10 s: the firmware's z position integral (PID_POS_Z_KI 0.5, no anti-windup) takes
+  // the take-off's overshoot away at ki / kp = 0.25 /s; after 10 s e^(-2.5) of it is left.
+  w.stream(position(0.0f, 0.0f, 1.0f), 10s, 10ms);
   CHECK(std::abs(w.cf.snapshot().vehicle.position.z() - 1.0) < 0.05);
   // Move at 0.5 m/s along x: position-only lags behind the reference.
   double lag_position = 0.0;
