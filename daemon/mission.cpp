@@ -576,6 +576,7 @@ CommandResult Mission::estop(double t, std::optional<std::string_view> name) {
     const bool was_member = d.role == DroneRole::member;
     const Vec3 where = d.position.value_or(d.reference.position);
     d.role = DroneRole::estopped;
+    d.down_by = t + kFallDrift_s;
     d.solo.clear();
     d.attached = false;
     event(t, "estop", d.name, "emergency stop");
@@ -587,6 +588,7 @@ CommandResult Mission::estop(double t, std::optional<std::string_view> name) {
   }
   for (auto& d : drones_) {
     if (d.present) d.role = DroneRole::estopped;
+    d.down_by = t + kFallDrift_s;
     d.solo.clear();
   }
   set_members({});
@@ -638,6 +640,11 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
   d.link = health;
   if (last_position) d.position = last_position;
   if (health == crtp::LinkHealth::lost && before != crtp::LinkHealth::lost) {
+    // Last heard lost_after_s ago: its watchdog stops its motors 2 s after that, then it
+    // falls from its height (0.1 s more for what the last estimate does not say).
+    const double h = std::max(0.0, d.position.value_or(d.reference.position).z() - d.ground.z());
+    d.down_by =
+        t - config_.health.lost_after_s + kWatchdogMotorsOff_s + std::sqrt(2.0 * h / 9.81) + 0.1;
     if (d.role == DroneRole::member) {
       d.role = DroneRole::lost;
       event(t, "lost", d.name, "link lost in flight");
@@ -1348,6 +1355,9 @@ std::vector<formation::KeepOut> Mission::ground_keep_outs() const {
         const Vec3 v(d.reference.velocity.x(), d.reference.velocity.y(), 0.0);
         const Vec3 far = where + v * (d.role == DroneRole::lost ? kLostDrift_s : kFallDrift_s);
         const double ground = std::min(where.z(), d.ground.z());
+        // The air it can fall through matters until it is down (d.down_by); the ground under
+        // its way for good. (For good everywhere, a drone the reshape left inside the curtain
+        // could never plan a way out of it, and hovered there.)
         const int along = static_cast<int>(std::ceil((far - where).norm() / radius));
         const int down = static_cast<int>(std::ceil((where.z() - ground) / radius));
         for (int a = 0; a <= along; ++a) {
@@ -1355,7 +1365,8 @@ std::vector<formation::KeepOut> Mission::ground_keep_outs() const {
           for (int b = 0; b <= down; ++b) {
             Vec3 c = where + u * (far - where);
             c.z() += (down == 0 ? 0.0 : static_cast<double>(b) / down) * (ground - where.z());
-            out.push_back(formation::KeepOut{c, radius, std::numeric_limits<double>::infinity()});
+            const double until = b == down ? std::numeric_limits<double>::infinity() : d.down_by;
+            out.push_back(formation::KeepOut{c, radius, until});
           }
         }
         break;

@@ -23,6 +23,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <span>
 #include <string>
@@ -202,6 +203,9 @@ class Mission {
     int stop_ticks = 0;
     bool planned_descent = false;  // solo: a descent chosen clear of the others' plans
     bool left_arena = false;       // its position left the arena (handled once)
+    // Lost or e-stopped: by when it lies on the ground at the latest (its watchdog's motor
+    // stop and the fall, or the fall), after which only the ground under its way matters.
+    double down_by = std::numeric_limits<double>::infinity();
   };
 
   void set_state(double t, MissionState s, std::string detail = {});

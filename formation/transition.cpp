@@ -20,6 +20,8 @@ std::string_view to_string(TransitionStrategy s) {
       return "lengthened";
     case TransitionStrategy::vertical_staged:
       return "vertical_staged";
+    case TransitionStrategy::lateral_staged:
+      return "lateral_staged";
     case TransitionStrategy::sequential:
       return "sequential";
   }
@@ -229,14 +231,21 @@ void check_keep_outs(const TransitionStage& st, bool last, const TransitionReque
   }
 }
 
-Safety check(const std::vector<TransitionStage>& stages, const TransitionRequest& req,
-             const TransitionLimits& lim) {
-  Safety s;
-  for (std::size_t k = 0; k < stages.size(); ++k) {
+// Stages [first, end) on top of `s`, what stages [0, first) gave (none of them the last):
+// the checks only accumulate (minima, offenders), so a plan that varies only its tail
+// need not check its head again.
+Safety check_from(const std::vector<TransitionStage>& stages, std::size_t first, Safety s,
+                  const TransitionRequest& req, const TransitionLimits& lim) {
+  for (std::size_t k = first; k < stages.size(); ++k) {
     check_pairs(stages[k], req, lim, s);
     check_keep_outs(stages[k], k + 1 == stages.size(), req, lim, s);
   }
   return s;
+}
+
+Safety check(const std::vector<TransitionStage>& stages, const TransitionRequest& req,
+             const TransitionLimits& lim) {
+  return check_from(stages, 0, Safety{}, req, lim);
 }
 
 std::vector<Slot> rest_slots(const std::vector<SlotState>& s) {
@@ -438,72 +447,98 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
     }
   }
 
-  // 3. Vertically staged: the drones in conflict climb or sink to layers of their own, cross,
-  // and come back to the plane, the return waiting until the keep-outs are clear.
+  // 3. Staged: the drones in conflict climb or sink to layers of their own (or step aside to
+  // lanes of their own), cross, and come back, the return waiting until the keep-outs are
+  // clear.
   const double dz = [&] {
     double r = req.d_min;
     for (const auto& k : req.keep_outs) r = std::max(r, k.max_radius());
     return r + 0.05;
   }();
-  for (int widen = 0; widen < 2; ++widen) {
-    std::set<std::size_t> lifted = first.offenders;
-    if (widen == 1) {
+  // Vertically, and around a lost drone's drift also sideways (across the VC's path, to
+  // either side): a drone that can fall through the layers below it is avoided only aside.
+  struct StageAxis {
+    Vec3 direction;
+    TransitionStrategy strategy;
+    bool vertical;
+  };
+  std::vector<StageAxis> axes = {{Vec3(0, 0, 1), TransitionStrategy::vertical_staged, true}};
+  if (std::any_of(req.keep_outs.begin(), req.keep_outs.end(),
+                  [](const KeepOut& k) { return k.drifts(); })) {
+    axes.push_back({Vec3(0, 1, 0), TransitionStrategy::lateral_staged, false});
+    axes.push_back({Vec3(0, -1, 0), TransitionStrategy::lateral_staged, false});
+  }
+  for (const StageAxis& ax : axes) {
+    for (int widen = 0; widen < 2; ++widen) {
+      std::set<std::size_t> lifted = first.offenders;
+      if (widen == 1) {
+        for (std::size_t i = 0; i < n; ++i) {
+          if ((plan.targets_[i].offset - req.from[i].offset).norm() > 1e-6) lifted.insert(i);
+        }
+      }
+      // Levels by greedy colouring: two drones share a level only if their straight crossings
+      // keep d_min; most conflicts need two levels, one above and one below the plane.
+      std::vector<int> level_of(n, 0);
+      for (std::size_t i : lifted) {
+        for (int k = 1;; ++k) {
+          const int candidate = (k % 2 == 1) ? (k + 1) / 2 : -(k / 2);
+          const double sink = dz * candidate;
+          if (ax.vertical && candidate < 0 &&
+              (req.from[i].offset.z() + sink < req.floor - kTol ||
+               plan.targets_[i].offset.z() + sink < req.floor - kTol)) {
+            continue;  // below the floor: only the levels above it
+          }
+          bool clash = false;
+          for (std::size_t j : lifted) {
+            if (j == i || level_of[j] != candidate) continue;
+            const Vec3 d0 = req.from[i].offset - req.from[j].offset;
+            const Vec3 d1 = plan.targets_[i].offset - plan.targets_[j].offset;
+            clash = closest_approach(d0, d1) < req.d_min;
+            if (clash) break;
+          }
+          if (!clash) {
+            level_of[i] = candidate;
+            break;
+          }
+        }
+      }
+      std::vector<Vec3> level(n, Vec3::Zero());
+      for (std::size_t i = 0; i < n; ++i) level[i] = ax.direction * (dz * level_of[i]);
+      std::vector<Slot> up = rest_slots(req.from), across = plan.targets_;
       for (std::size_t i = 0; i < n; ++i) {
-        if ((plan.targets_[i].offset - req.from[i].offset).norm() > 1e-6) lifted.insert(i);
+        up[i].offset += level[i];
+        across[i].offset += level[i];
       }
-    }
-    // Levels by greedy colouring: two drones share a level only if their straight crossings
-    // keep d_min; most conflicts need two levels, one above and one below the plane.
-    std::vector<int> level_of(n, 0);
-    for (std::size_t i : lifted) {
-      for (int k = 1;; ++k) {
-        const int candidate = (k % 2 == 1) ? (k + 1) / 2 : -(k / 2);
-        const double sink = dz * candidate;
-        if (candidate < 0 && (req.from[i].offset.z() + sink < req.floor - kTol ||
-                              plan.targets_[i].offset.z() + sink < req.floor - kTol)) {
-          continue;  // below the floor: only the levels above it
-        }
-        bool clash = false;
-        for (std::size_t j : lifted) {
-          if (j == i || level_of[j] != candidate) continue;
-          const Vec3 d0 = req.from[i].offset - req.from[j].offset;
-          const Vec3 d1 = plan.targets_[i].offset - plan.targets_[j].offset;
-          clash = closest_approach(d0, d1) < req.d_min;
-          if (clash) break;
-        }
-        if (!clash) {
-          level_of[i] = candidate;
-          break;
-        }
+      std::vector<TransitionStage> staged;
+      push_stage(staged, req, up, lim);
+      push_stage(staged, req, across, lim);
+      const std::size_t before_down = staged.size();
+      // The climb and the crossing are the same whatever the wait: checked once.
+      const Safety head = check_from(staged, 0, Safety{}, req, lim);
+      // Over a VC at rest, waiting past the last keep-out's end changes nothing (one that
+      // never ends is fixed there: waiting cannot change it either).
+      double last_until = -kInf;
+      for (const auto& k : req.keep_outs) {
+        if (std::isfinite(k.until)) last_until = std::max(last_until, k.until);
       }
-    }
-    std::vector<Vec3> level(n, Vec3::Zero());
-    for (std::size_t i = 0; i < n; ++i) level[i] = Vec3(0, 0, dz * level_of[i]);
-    std::vector<Slot> up = rest_slots(req.from), across = plan.targets_;
-    for (std::size_t i = 0; i < n; ++i) {
-      up[i].offset += level[i];
-      across[i].offset += level[i];
-    }
-    std::vector<TransitionStage> staged;
-    push_stage(staged, req, up, lim);
-    push_stage(staged, req, across, lim);
-    const std::size_t before_down = staged.size();
-    for (double wait = 0.0; wait <= lim.max_duration; wait += 0.1) {
-      staged.resize(before_down);
-      if (wait > 0.0) {
-        TransitionStage hold;
-        hold.t_begin = staged.back().t_end;
-        hold.t_end = hold.t_begin + wait;
-        hold.from = at_rest_states(across);
-        hold.to = across;
-        staged.push_back(std::move(hold));
+      for (double wait = 0.0; wait <= lim.max_duration; wait += 0.1) {
+        staged.resize(before_down);
+        if (wait > 0.0) {
+          TransitionStage hold;
+          hold.t_begin = staged.back().t_end;
+          hold.t_end = hold.t_begin + wait;
+          hold.from = at_rest_states(across);
+          hold.to = across;
+          staged.push_back(std::move(hold));
+        }
+        push_stage(staged, req, plan.targets_, lim);
+        if (total(staged) > lim.max_duration) break;
+        s = check_from(staged, before_down, head, req, lim);
+        consider(staged, ax.strategy, s);
+        if (s.ok()) return accept(std::move(staged), ax.strategy, s);
+        if (!waiting_helps) break;
+        if (req.vc_at_rest && staged.back().t_begin > last_until) break;
       }
-      push_stage(staged, req, plan.targets_, lim);
-      if (total(staged) > lim.max_duration) break;
-      s = check(staged, req, lim);
-      consider(staged, TransitionStrategy::vertical_staged, s);
-      if (s.ok()) return accept(std::move(staged), TransitionStrategy::vertical_staged, s);
-      if (!waiting_helps) break;
     }
   }
 

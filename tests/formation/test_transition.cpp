@@ -252,6 +252,7 @@ TEST_SUITE("transition") {
     CHECK(to_string(TransitionStrategy::direct) == "direct");
     CHECK(to_string(TransitionStrategy::lengthened) == "lengthened");
     CHECK(to_string(TransitionStrategy::vertical_staged) == "vertical_staged");
+    CHECK(to_string(TransitionStrategy::lateral_staged) == "lateral_staged");
     CHECK(to_string(TransitionStrategy::sequential) == "sequential");
   }
 
