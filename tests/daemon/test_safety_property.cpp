@@ -170,53 +170,51 @@ TEST_SUITE("safety property") {
   }
 }
 
-TEST_SUITE("safety property") {
-  TEST_CASE("a drone the reshape left over a lost drone's way still lands") {
-    // Found by a random sweep: two layers of three at 1.5 m/s lose cf3; the reshape leaves
-    // cf4's slot above where cf3 may have fallen. The landing kept the whole curtain cf3
-    // could fall through as a keep-out for good, so every plan for cf4 went deeper into it:
-    // it hovered, planning again each second, for the rest of the hour.
-    flies_clear(R"(
-radios:
-  - { id: 0, driver: mock }
-  - { id: 1, driver: mock }
-  - { id: 2, driver: mock }
-drones:
-  - { name: cf1, uri: radio://0/70/2M/E7E7E7E701, initial_position: [0, -1.5, 0] }
-  - { name: cf2, uri: radio://1/80/2M/E7E7E7E702, initial_position: [0, -0.5, 0] }
-  - { name: cf3, uri: radio://2/90/2M/E7E7E7E703, initial_position: [0, 0.5, 0] }
-  - { name: cf4, uri: radio://0/70/2M/E7E7E7E704, initial_position: [0, 1.5, 0] }
-  - { name: cf5, uri: radio://1/80/2M/E7E7E7E705, initial_position: [-1, -1.5, 0] }
-  - { name: cf6, uri: radio://2/90/2M/E7E7E7E706, initial_position: [-1, -0.5, 0] }
-formation: { shape: layers, layer_shape: polygon, layer_spacing: 0.8, side: 1.2, d_max: 2.0, d_min: 0.5 }
-trajectory: { max_speed: 1.5, waypoints: [[0, 0, 1.2], [10, 0, 1.2]] }
-mission:
-  min_drones: 2
-  script: [takeoff, assemble, go, {do: fault, after_s: 5.81, drone: cf3, fault: dead}, land]
-)");
+namespace {
+// `drones` drones as the random sweep that found the next two cases placed them: on three
+// dongles in turn, pads in rows of four 1 m apart; then `rest` (formation, trajectory,
+// mission).
+std::string on_three_dongles(int drones, const std::string& rest) {
+  std::ostringstream y;
+  y << "radios:\n  - { id: 0, driver: mock }\n  - { id: 1, driver: mock }\n"
+       "  - { id: 2, driver: mock }\ndrones:\n";
+  for (int i = 0; i < drones; ++i) {
+    char addr[32];
+    std::snprintf(addr, sizeof addr, "E7E7E7E7%02X", i + 1);
+    y << "  - { name: cf" << i + 1 << ", uri: radio://" << i % 3 << "/" << 70 + 10 * (i % 3)
+      << "/2M/" << addr << ", initial_position: [" << -1.0 * (i / 4) << ", " << (i % 4) * 1.0 - 1.5
+      << ", 0] }\n";
   }
+  return y.str() + rest;
 }
 
+// Two layers 0.8 m apart (polygons of side 1.2 m) at `speed`, drone cf<victim> going dead
+// `after` seconds after go.
+std::string layers_lose(int drones, double speed, double after, int victim) {
+  std::ostringstream rest;
+  rest << "formation: { shape: layers, layer_shape: polygon, layer_spacing: 0.8, side: 1.2, "
+          "d_max: 2.0, d_min: 0.5 }\n"
+       << "trajectory: { max_speed: " << speed << ", waypoints: [[0, 0, 1.2], [10, 0, 1.2]] }\n"
+       << "mission:\n  min_drones: 2\n  script: [takeoff, assemble, go, {do: fault, after_s: "
+       << after << ", drone: cf" << victim << ", fault: dead}, land]\n";
+  return on_three_dongles(drones, rest.str());
+}
+}  // namespace
+
 TEST_SUITE("safety property") {
+  TEST_CASE("a drone the reshape left over a lost drone's way still lands") {
+    // Two layers of three at 1.5 m/s lose cf3; the reshape leaves cf4's slot above where cf3
+    // may have fallen. The landing kept the whole curtain cf3 could fall through as a
+    // keep-out for good, so every plan for cf4 went deeper into it: it hovered, planning
+    // again each second, for the rest of the hour.
+    flies_clear(layers_lose(6, 1.5, 5.81, 3));
+  }
+
   TEST_CASE("a drone lost above another: the one below steps aside, not up through it") {
-    // Found by a random sweep: layers 0.8 m apart, cf3 alone on top, 0.6 m ahead of cf2
-    // below. Lost, it brakes and hovers, then falls. The only staging was vertical: cf2
-    // climbed through where cf3 hovered and passed it at 0.003 m. Aside (lateral_staged) it
-    // keeps clear of the hover and the fall alike.
-    flies_clear(R"(
-radios:
-  - { id: 0, driver: mock }
-  - { id: 1, driver: mock }
-  - { id: 2, driver: mock }
-drones:
-  - { name: cf1, uri: radio://0/70/2M/E7E7E7E701, initial_position: [0, -1.5, 0] }
-  - { name: cf2, uri: radio://1/80/2M/E7E7E7E702, initial_position: [0, -0.5, 0] }
-  - { name: cf3, uri: radio://2/90/2M/E7E7E7E703, initial_position: [0, 0.5, 0] }
-formation: { shape: layers, layer_shape: polygon, layer_spacing: 0.8, side: 1.2, d_max: 2.0, d_min: 0.5 }
-trajectory: { max_speed: 1, waypoints: [[0, 0, 1.2], [10, 0, 1.2]] }
-mission:
-  min_drones: 2
-  script: [takeoff, assemble, go, {do: fault, after_s: 5.74, drone: cf3, fault: dead}, land]
-)");
+    // Layers 0.8 m apart, cf3 alone on top, 0.6 m ahead of cf2 below. Lost, it brakes and
+    // hovers, then falls. The only staging was vertical: cf2 climbed through where cf3
+    // hovered and passed it at 0.003 m. Aside (lateral_staged) it keeps clear of the hover
+    // and the fall alike.
+    flies_clear(layers_lose(3, 1.0, 5.74, 3));
   }
 }
