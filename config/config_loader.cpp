@@ -1375,7 +1375,21 @@ void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
   }
   m.boolean("realtime", s.realtime);
   m.number("position_noise_m", s.position_noise_m, Range::closed(0, 1));
+  m.number("velocity_noise_m_s", s.velocity_noise_m_s, Range::closed(0, 1));
+  m.vec3("wind", s.wind);
+  m.number("gusts_m_s", s.gusts_m_s, Range::closed(0, 5));
+  m.number("gust_time_s", s.gust_time_s, Range::closed(0.01, 60));
+  m.number("mass_spread", s.mass_spread, Range::closed(0, 0.3));
+  m.number("motor_spread", s.motor_spread, Range::closed(0, 0.3));
   m.finish();
+  if (s.wind.norm() > 10.0) {
+    // Beyond what a 27 g drone holds against (its tilt limit): a typo, not a day outdoors.
+    auto k = m.get("wind");
+    const Field a = k ? *k : Field{YAML::Node(), m.path_of("wind"), f.mark()};
+    char got[32];
+    std::snprintf(got, sizeof got, "%.1f", s.wind.norm());
+    sink_.error(a.path, a.mark(), std::string("must be at most 10 m/s, got ") + got + " m/s");
+  }
 }
 
 std::optional<formation::Obstacle> ConfigReader::read_obstacle(const Field& item,

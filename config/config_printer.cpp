@@ -355,6 +355,12 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "seed", std::to_string(c.simulation.seed));
   w.key(2, "realtime", boolean(c.simulation.realtime));
   w.key(2, "position_noise_m", number(c.simulation.position_noise_m));
+  w.key(2, "velocity_noise_m_s", number(c.simulation.velocity_noise_m_s));
+  w.key(2, "wind", vec(c.simulation.wind));
+  w.key(2, "gusts_m_s", number(c.simulation.gusts_m_s));
+  w.key(2, "gust_time_s", number(c.simulation.gust_time_s));
+  w.key(2, "mass_spread", number(c.simulation.mass_spread));
+  w.key(2, "motor_spread", number(c.simulation.motor_spread));
 
   // A default arena is not printed: it is sized from the rest, and follows it.
   if (!c.arena.is_default) {

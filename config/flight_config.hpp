@@ -163,8 +163,15 @@ struct RecordingConfig {
 
 struct SimulationConfig {
   std::uint64_t seed = 1;
-  bool realtime = false;            // false: simulated clock, as fast as it runs
-  double position_noise_m = 0.002;  // std of the simulated position estimate
+  bool realtime = false;              // false: simulated clock, as fast as it runs
+  double position_noise_m = 0.002;    // std of the simulated position estimate
+  double velocity_noise_m_s = 0.005;  // std of the simulated velocity estimate
+  // The real world's spread, drawn per drone and per run from the seed (sim/dynamics.hpp):
+  formation::Vec3 wind = formation::Vec3::Zero();  // steady, m/s, world
+  double gusts_m_s = 0.1;      // std of the gusts per horizontal axis (indoor drafts)
+  double gust_time_s = 2.0;    // their correlation time
+  double mass_spread = 0.02;   // relative std of each drone's mass (27 g nominal)
+  double motor_spread = 0.03;  // relative std of each motor's thrust
 };
 
 struct FlightConfig {

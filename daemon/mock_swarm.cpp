@@ -1,7 +1,10 @@
 #include "daemon/mock_swarm.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <map>
 #include <memory>
+#include <random>
 #include <string>
 
 #include "daemon/simulated_swarm.hpp"
@@ -22,7 +25,24 @@ sim::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightCon
   c.seed = config.simulation.seed * 1000 + index;
   c.initial_position = d.initial_position;
   c.initial_yaw = d.initial_yaw;
-  c.dynamics.position_noise_std = config.simulation.position_noise_m;
+  const config::SimulationConfig& s = config.simulation;
+  c.dynamics.position_noise_std = s.position_noise_m;
+  c.dynamics.velocity_noise_std = s.velocity_noise_m_s;
+  c.dynamics.wind = s.wind;
+  c.dynamics.gust_std = s.gusts_m_s;
+  c.dynamics.gust_time_constant = s.gust_time_s;
+  // This drone's build, drawn from its own seed: the same seed, the same airframe. Clamped
+  // at 3 sigma so that no draw makes a drone that cannot fly.
+  // Box-Muller on the raw generator: the same draw on every standard library.
+  std::mt19937_64 rng(c.seed ^ 0x5bd1e995u);
+  const auto draw = [&] {
+    const double u1 = 1.0 - static_cast<double>(rng() >> 11) * 0x1p-53;  // (0, 1]
+    const double u2 = static_cast<double>(rng() >> 11) * 0x1p-53;
+    const double n = std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+    return std::clamp(n, -3.0, 3.0);
+  };
+  c.dynamics.mass *= 1.0 + s.mass_spread * draw();
+  for (double& g : c.dynamics.motor_gain) g = 1.0 + s.motor_spread * draw();
   return c;
 }
 

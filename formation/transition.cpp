@@ -463,27 +463,26 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
     bool vertical;
   };
   std::vector<StageAxis> axes = {{Vec3(0, 0, 1), TransitionStrategy::vertical_staged, true}};
-  // Only where a drifting drone is above one of them (it can fall on it): planning time is
-  // what a drift leaves least of, and elsewhere climbing or sinking does as well.
-  const bool drift_above = [&] {
+  // Only where a drifting drone flies above or below one of them (a layered formation:
+  // climbing or sinking crosses its height, and it can fall on the drones below): planning
+  // time is what a drift leaves least of, and in a flat formation climbing does as well.
+  const bool layered_drift = [&] {
     if (!req.vc_at) return false;
     const Pose pose = req.vc_at(req.t_start).pose();
     for (const auto& k : req.keep_outs) {
       if (!k.drifts()) continue;
       for (const auto& f : req.from) {
-        if ((pose * f.offset).z() < k.center.z() - 0.5 * req.d_min) return true;
+        if (std::abs((pose * f.offset).z() - k.center.z()) > 0.5 * req.d_min) return true;
       }
     }
     return false;
   }();
-  if (drift_above) {
+  if (layered_drift) {
     axes.push_back({Vec3(0, 1, 0), TransitionStrategy::lateral_staged, false});
     axes.push_back({Vec3(0, -1, 0), TransitionStrategy::lateral_staged, false});
   }
   for (const StageAxis& ax : axes) {
-    // Aside is only ever for the drones a drift threatens (the offenders), its waits coarser:
-    // it runs only when no plan is clear, while the drift moves on (a late plan is the danger).
-    for (int widen = 0; widen < (ax.vertical ? 2 : 1); ++widen) {
+    for (int widen = 0; widen < 2; ++widen) {
       std::set<std::size_t> lifted = first.offenders;
       if (widen == 1) {
         for (std::size_t i = 0; i < n; ++i) {
@@ -535,6 +534,8 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
       for (const auto& k : req.keep_outs) {
         if (std::isfinite(k.until)) last_until = std::max(last_until, k.until);
       }
+      // Aside, coarser waits: it runs only when no plan is clear, while the drift moves on
+      // (a late plan is the danger).
       const double wait_step = ax.vertical ? 0.1 : 0.2;
       for (double wait = 0.0; wait <= lim.max_duration; wait += wait_step) {
         staged.resize(before_down);

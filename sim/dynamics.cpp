@@ -76,8 +76,16 @@ void validate(const SimDynamicsParams& p) {
   check(std::isfinite(p.motor_time_constant) && p.motor_time_constant >= 0.0,
         "sim dynamics: motor_time_constant must be >= 0");
   check(std::isfinite(p.drag) && p.drag >= 0.0, "sim dynamics: drag must be >= 0");
-  check(std::isfinite(p.position_noise_std) && p.position_noise_std >= 0.0,
-        "sim dynamics: position_noise_std must be >= 0");
+  check(std::isfinite(p.position_noise_std) && p.position_noise_std >= 0.0 &&
+            std::isfinite(p.velocity_noise_std) && p.velocity_noise_std >= 0.0,
+        "sim dynamics: noise must be >= 0");
+  for (const double g : p.motor_gain) {
+    check(std::isfinite(g) && g > 0.0, "sim dynamics: motor gains must be > 0");
+  }
+  check(p.wind.allFinite(), "sim dynamics: wind must be finite");
+  check(std::isfinite(p.gust_std) && p.gust_std >= 0.0 && std::isfinite(p.gust_time_constant) &&
+            p.gust_time_constant > 0.0,
+        "sim dynamics: gusts need std >= 0 and a time constant > 0");
 }
 
 // A motor's static thrust at a PWM ratio (Foerster 2015); a stopped motor gives none.
@@ -147,9 +155,19 @@ Setpoint to_firmware_setpoint(const SimSetpoint& sp) {
 }
 
 SimulatedDynamics::SimulatedDynamics(SimDynamicsParams params, std::uint64_t seed)
-    : params_(params), rng_(seed), controller_(params_.controller) {
+    : params_(params),
+      rng_(seed),
+      controller_(params_.controller),
+      gust_rng_(seed ^ 0x9e3779b97f4a7c15ULL) {
   validate(params_);
   reset(Eigen::Vector3d::Zero(), 0.0);
+  if (params_.gust_std > 0.0) {
+    // Gusts already blowing: a draw from the process's stationary distribution.
+    const auto [g, h] = normal_pair(gust_rng_);
+    const auto [i, unused] = normal_pair(gust_rng_);
+    (void)unused;
+    gust_ = Eigen::Vector3d(params_.gust_std * g, params_.gust_std * h, 0.5 * params_.gust_std * i);
+  }
   draw_noise();
 }
 
@@ -212,9 +230,23 @@ void SimulatedDynamics::step(double dt) {
 
 void SimulatedDynamics::draw_noise() {
   const auto [a, b] = normal_pair(rng_);
-  const auto [c, unused] = normal_pair(rng_);
-  (void)unused;
+  const auto [c, d] = normal_pair(rng_);
   noise_ = params_.position_noise_std * Eigen::Vector3d(a, b, c);
+  if (params_.velocity_noise_std > 0.0) {
+    const auto [e, f] = normal_pair(rng_);
+    velocity_noise_ = params_.velocity_noise_std * Eigen::Vector3d(d, e, f);
+  }
+  if (params_.gust_std > 0.0) {
+    // Exact discretisation of the Gauss-Markov process over one noise period.
+    constexpr double period = 1.0 / SimDynamicsParams::noise_rate;
+    const double keep = std::exp(-period / params_.gust_time_constant);
+    const double drive = std::sqrt(1.0 - keep * keep);
+    const auto [g, h] = normal_pair(gust_rng_);
+    const auto [i, unused] = normal_pair(gust_rng_);
+    (void)unused;
+    const Eigen::Vector3d sigma(params_.gust_std, params_.gust_std, 0.5 * params_.gust_std);
+    gust_ = keep * gust_ + drive * sigma.cwiseProduct(Eigen::Vector3d(g, h, i));
+  }
 }
 
 void SimulatedDynamics::tick() {
@@ -228,8 +260,9 @@ void SimulatedDynamics::tick() {
 // controller, then powerDistribution and the motors.
 void SimulatedDynamics::run_controller() {
   SimVehicleState& st = state_;
-  const State state =
-      state_from_pose(to_float(st.position), to_float(st.velocity), st.attitude.cast<float>());
+  // The estimate, not the truth: what a Crazyflie's controller has to go on.
+  const State state = state_from_pose(to_float(estimate()), to_float(velocity_estimate()),
+                                      st.attitude.cast<float>());
   SensorData sensors;
   sensors.gyro = to_float(st.angular_velocity * (180.0 / pi));
   const Setpoint& sp = st.killed ? Setpoint{} : firmware_setpoint_;
@@ -250,7 +283,8 @@ void SimulatedDynamics::integrate() {
   const double blend =
       p.motor_time_constant > 0.0 ? 1.0 - std::exp(-dt / p.motor_time_constant) : 1.0;
   for (std::size_t i = 0; i < 4; ++i) {
-    st.motor_thrust[i] += blend * (motor_thrust(p, st.motor_pwm[i]) - st.motor_thrust[i]);
+    st.motor_thrust[i] +=
+        blend * (p.motor_gain[i] * motor_thrust(p, st.motor_pwm[i]) - st.motor_thrust[i]);
   }
   const auto& f = st.motor_thrust;
   st.thrust = f[0] + f[1] + f[2] + f[3];
@@ -289,7 +323,8 @@ void SimulatedDynamics::integrate() {
 
   const Eigen::Vector3d body_z = st.attitude * Eigen::Vector3d::UnitZ();
   st.acceleration = st.thrust / p.mass * body_z -
-                    SimDynamicsParams::gravity * Eigen::Vector3d::UnitZ() - p.drag * st.velocity;
+                    SimDynamicsParams::gravity * Eigen::Vector3d::UnitZ() -
+                    p.drag * (st.velocity - air_velocity());
   // Semi-implicit Euler: velocity first, then position with the new velocity.
   st.velocity += st.acceleration * dt;
   st.position += st.velocity * dt;

@@ -22,11 +22,13 @@
 // Simplified: motors are a first-order lag on thrust (no rotor speed state); drag is
 // linear in velocity, one coefficient for all axes (Foerster identifies rotor drag
 // proportional to the rotor speeds; at hover it is of this order), no blade flapping, no
-// ground effect, no battery sag (the firmware's SITL has no battery compensation either).
+// ground effect, no battery sag: the firmware compensates the supply voltage
+// (motors.c, motorsCompensateBatteryVoltage, CONFIG_ENABLE_THRUST_BAT_COMPENSATED default
+// y), so a PWM gives the same thrust until the battery is too low to supply it (about 3 V).
 // The floor is a contact without bounce or slide: resting there it stays level until the
-// thrust lifts it; touching down stops it. The controller flies the true state in the
-// firmware's units (state_from_pose: degrees, legacy pitch; gyro the true body rate in
-// deg/s); the noisy estimate is what is reported to the ground (the estimator comes later).
+// thrust lifts it; touching down stops it. The controller flies the estimate (the truth
+// plus white noise, no Kalman filter yet) in the firmware's units (state_from_pose:
+// degrees, legacy pitch; gyro the true body rate in deg/s), as the ground sees it.
 //
 // Deterministic: physics runs in fixed 1 ms ticks whatever slices of time step() is given,
 // and the estimate noise comes from a seeded generator.
@@ -93,9 +95,21 @@ struct SimDynamicsParams {
 
   ControllerConfig controller;  // gains of the firmware's controllers (defaults: cf2)
 
-  // On the *estimate* reported to the ground, per axis, white at noise_rate; the
-  // controller flies the true state.
+  // The estimate (what the controller flies and what is reported to the ground): the truth
+  // plus white noise per axis, drawn at noise_rate.
   double position_noise_std = 0.002;  // m
+  double velocity_noise_std = 0.0;    // m/s
+
+  // The real world's spread (all defaults: none; daemon/mock_swarm.cpp draws them per
+  // drone and per run from simulation.*):
+  // - each motor's thrust at a PWM times its gain (motor and propeller variation);
+  std::array<double, 4> motor_gain{1.0, 1.0, 1.0, 1.0};
+  // - the air: a steady wind plus gusts, a first-order Gauss-Markov process per axis
+  //   (std gust_std horizontally, half of it vertically, correlation time gust_time_constant),
+  //   acting through the drag on the drone's velocity relative to the air.
+  Eigen::Vector3d wind = Eigen::Vector3d::Zero();  // m/s, world
+  double gust_std = 0.0;                           // m/s
+  double gust_time_constant = 2.0;                 // s
 };
 
 struct SimVehicleState {
@@ -146,9 +160,13 @@ class SimulatedDynamics {
   const SimSetpoint& setpoint() const { return setpoint_; }
   double time() const;  // s simulated since construction (whole physics steps)
 
-  // Position plus noise, as a log of stateEstimate.x/y/z would say. A new noise sample is
-  // drawn at each position loop tick; deterministic from the seed.
+  // Position plus noise, as a log of stateEstimate.x/y/z would say, and what the
+  // controller flies. A new noise sample is drawn at each position loop tick;
+  // deterministic from the seed.
   Eigen::Vector3d estimate() const { return state_.position + noise_; }
+  Eigen::Vector3d velocity_estimate() const { return state_.velocity + velocity_noise_; }
+  // The air's velocity where the drone is (steady wind plus the gust now).
+  Eigen::Vector3d air_velocity() const { return params_.wind + gust_; }
 
   // Motors off now (emergency stop, crash): falls under gravity to z = 0 and stays there,
   // whatever is commanded, until reset().
@@ -175,6 +193,11 @@ class SimulatedDynamics {
   Setpoint firmware_setpoint_;
   Controller controller_;
   Eigen::Vector3d noise_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d velocity_noise_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gust_ = Eigen::Vector3d::Zero();
+  // The gusts draw from their own generator, so turning them on leaves the noise sequence
+  // (and every run without gusts) as it was.
+  std::mt19937_64 gust_rng_;
 
   // Time in whole physics steps, and what step() has not yet turned into one.
   std::int64_t ticks_ = 0;

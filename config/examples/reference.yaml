@@ -242,6 +242,12 @@ simulation:
   realtime: false         # true: run at wall-clock speed; false: a simulated clock, as fast as
                           # it runs; default false
   position_noise_m: 0.002 # std of the simulated position estimate, m; [0, 1]; default 0.002
+  velocity_noise_m_s: 0.005  # std of the simulated velocity estimate, m/s; default 0.005
+  wind: [0, 0, 0]         # steady wind, m/s, world; at most 10 m/s; default none
+  gusts_m_s: 0.1          # gusts: std per horizontal axis, m/s; [0, 5]; default 0.1 (drafts)
+  gust_time_s: 2          # their correlation time, s; [0.01, 60]; default 2
+  mass_spread: 0.02       # relative std of each drone's mass; [0, 0.3]; default 0.02
+  motor_spread: 0.03      # relative std of each motor's thrust; [0, 0.3]; default 0.03
 
 # ---- arena (docs/configuration.md, "Arena") ---------------------------------------------
 # Left out: a default box around the drones, their pads and the trajectory with its slots

@@ -246,6 +246,12 @@ inline void check_same(const FlightConfig& a, const FlightConfig& b) {
   CHECK(a.simulation.seed == b.simulation.seed);
   CHECK(a.simulation.realtime == b.simulation.realtime);
   CHECK(a.simulation.position_noise_m == b.simulation.position_noise_m);
+  CHECK(a.simulation.velocity_noise_m_s == b.simulation.velocity_noise_m_s);
+  CHECK(a.simulation.wind == b.simulation.wind);
+  CHECK(a.simulation.gusts_m_s == b.simulation.gusts_m_s);
+  CHECK(a.simulation.gust_time_s == b.simulation.gust_time_s);
+  CHECK(a.simulation.mass_spread == b.simulation.mass_spread);
+  CHECK(a.simulation.motor_spread == b.simulation.motor_spread);
 }
 
 }  // namespace flockd::config::test

@@ -267,7 +267,7 @@ health: {degraded_after_s: 0.15, lost_after_s: 0.7, on_link_back: stop, estop_wa
 telemetry: {period_s: 0.05}
 control: {socket: /tmp/flockd test/ctl.sock, group: flockd, mode: 0640, max_clients: 4}
 recording: {path: "/var/lib/flockd/a b.rec", flush_interval_s: 1.25}
-simulation: {seed: 18446744073709551615, realtime: true, position_noise_m: 0.01}
+simulation: {seed: 18446744073709551615, realtime: true, position_noise_m: 0.01, velocity_noise_m_s: 0.02, wind: [0.5, -0.25, 0], gusts_m_s: 0.3, gust_time_s: 4, mass_spread: 0.05, motor_spread: 0.1}
 )";
     check_round_trip(load_ok(yaml));
   }

@@ -3,7 +3,9 @@
 #include <doctest/doctest.h>
 
 #include "config/config_loader.hpp"
+#include "crtp/uri.hpp"
 #include "daemon/flight_planner.hpp"
+#include "daemon/mock_swarm.hpp"
 #include "daemon/sim_flight.hpp"
 
 using namespace flockd;
@@ -59,5 +61,41 @@ TEST_SUITE("sim_flight") {
     const auto b = fly({});
     CHECK(a.metrics.reference_error[0].mean() == b.metrics.reference_error[0].mean());
     CHECK(a.metrics.min_separation == b.metrics.min_separation);
+  }
+}
+
+TEST_SUITE("sim_flight") {
+  TEST_CASE("the real world's spread: drawn per drone from the seed, reproducible, and flown") {
+    auto cfg = config::load_config(FLOCKD_SOURCE_DIR "/config/examples/demo.yaml");
+    REQUIRE(cfg.has_value());
+    const auto uri = [&](std::size_t i) { return *crtp::parse_uri(cfg->drones[i].uri); };
+    const auto a0 = daemon::simulated_crazyflie_config(*cfg, 0, uri(0));
+    const auto a1 = daemon::simulated_crazyflie_config(*cfg, 1, uri(1));
+    // The defaults: 2 % of mass, 3 % of motor thrust, gusts of 0.1 m/s.
+    CHECK(a0.dynamics.mass != a1.dynamics.mass);
+    CHECK(std::abs(a0.dynamics.mass / 0.027 - 1.0) <= 3 * 0.02 + 1e-12);
+    CHECK(a0.dynamics.motor_gain[0] != a0.dynamics.motor_gain[1]);
+    for (double g : a0.dynamics.motor_gain) CHECK(std::abs(g - 1.0) <= 3 * 0.03 + 1e-12);
+    CHECK(a0.dynamics.gust_std == 0.1);
+    // The same seed, the same airframe; another seed, another.
+    const auto again = daemon::simulated_crazyflie_config(*cfg, 0, uri(0));
+    CHECK(again.dynamics.mass == a0.dynamics.mass);
+    CHECK(again.dynamics.motor_gain == a0.dynamics.motor_gain);
+    auto other = *cfg;
+    other.simulation.seed = 2;
+    CHECK(daemon::simulated_crazyflie_config(other, 0, uri(0)).dynamics.mass != a0.dynamics.mass);
+    // None asked for: the nominal Crazyflie.
+    auto none = *cfg;
+    none.simulation.mass_spread = none.simulation.motor_spread = 0.0;
+    const auto n0 = daemon::simulated_crazyflie_config(none, 0, uri(0));
+    CHECK(n0.dynamics.mass == 0.027);
+    CHECK(n0.dynamics.motor_gain == std::array<double, 4>{1.0, 1.0, 1.0, 1.0});
+
+    // Flown: two seeds differ, one seed twice does not (a run is its seed).
+    const auto s1 = fly({});
+    const auto s1b = fly({});
+    const auto s2 = fly({{"simulation.seed", "2"}});
+    CHECK(s1.metrics.reference_error[0].mean() == s1b.metrics.reference_error[0].mean());
+    CHECK(s1.metrics.reference_error[0].mean() != s2.metrics.reference_error[0].mean());
   }
 }

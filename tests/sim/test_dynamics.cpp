@@ -46,10 +46,19 @@ SimSetpoint kind_sp(Kind k) {
   return sp;
 }
 
+// The airframe without the estimate's noise: the controllers' own equilibria and step
+// responses, worked out by hand, are checked on the truth (the noise has tests of its own).
+SimDynamicsParams noiseless() {
+  SimDynamicsParams p;
+  p.position_noise_std = 0.0;
+  p.velocity_noise_std = 0.0;
+  return p;
+}
+
 // Takes off from below `at` and hovers there on `controller` until the slow integrator
 // tails (PID: PID_POS_Z_KI / KP = 0.25 /s; Mellinger: ki_z / kp_z = 0.04 /s) are small.
 SimulatedDynamics hovering(const V3& at, std::uint8_t controller = pid, double seconds = 25.0) {
-  SimulatedDynamics d({}, seed);
+  SimulatedDynamics d(noiseless(), seed);
   d.reset(V3(at.x(), at.y(), 0.0), 0.0);
   d.set_controller_param(controller);
   d.command(position_sp(at));
@@ -537,4 +546,130 @@ TEST_CASE("sim dynamics: the result does not depend on how time is sliced") {
   CHECK(t25 == t1);
   CHECK(p20 == p1);
   CHECK(p25 == p1);
+}
+
+// ---- The real world's spread ----
+
+// The controllers fly the estimate: with the default 2 mm of white position noise (and
+// velocity noise of 5 mm/s, the config's default) the drone hovers within a centimetre
+// and its tilt jitters by a few milliradians, on either controller.
+TEST_CASE("sim dynamics: flying the noisy estimate, it hovers within a centimetre") {
+  for (const std::uint8_t controller : {pid, mellinger}) {
+    CAPTURE(static_cast<int>(controller));
+    SimDynamicsParams p;
+    p.velocity_noise_std = 0.005;
+    SimulatedDynamics d(p, seed);
+    d.reset(V3(0, 0, 0), 0.0);
+    d.set_controller_param(controller);
+    d.command(position_sp(V3(0, 0, 1.0)));
+    d.step(20.0);
+    double worst = 0.0, tilt = 0.0;
+    for (int i = 0; i < 5000; ++i) {
+      d.step(0.001);
+      worst = std::max(worst, (d.state().position - V3(0, 0, 1.0)).norm());
+      tilt = std::max(tilt, d.state().tilt.norm());
+    }
+    MESSAGE("noisy hover: ", worst, " m, tilt ", tilt, " rad");
+    CHECK(worst < 0.01);
+    CHECK(tilt > 1e-4);  // the noise is flown: a noiseless hover is still to 1e-6
+    CHECK(tilt < 0.02);
+  }
+}
+
+// Killed high up in a steady 2 m/s wind along x: nothing but gravity and the drag on the
+// velocity relative to the air act, so horizontally dv/dt = drag (w - v), v(t) = w (1 -
+// e^{-drag t}): with drag 0.1 /s, after 1 s v = 2 (1 - e^-0.1) = 0.19033 m/s, and it has
+// drifted w (t - (1 - e^{-drag t}) / drag) = 2 (1 - 0.951626) = 0.09675 m.
+TEST_CASE("sim dynamics: a steady wind pushes through the drag, as dv/dt = drag (w - v)") {
+  SimDynamicsParams p;
+  p.wind = V3(2.0, 0.0, 0.0);
+  p.position_noise_std = 0.0;
+  SimulatedDynamics d(p, seed);
+  d.reset(V3(0, 0, 50), 0.0);
+  d.kill();
+  d.step(1.0);
+  CHECK(d.state().velocity.x() == doctest::Approx(0.19033).epsilon(0.002));
+  CHECK(d.state().position.x() == doctest::Approx(0.09675).epsilon(0.005));
+  CHECK(std::abs(d.state().velocity.y()) < 1e-12);
+  CHECK(d.air_velocity() == p.wind);  // no gusts asked for: none
+}
+
+// The gusts are a first-order Gauss-Markov process: stationary std gust_std per
+// horizontal axis (half of it vertically), autocorrelation e^{-lag / T}: at lag T, e^-1 =
+// 0.368. 2000 s at T = 2 s are ~1000 correlation times: the std is known to ~2-3 %,
+// the autocorrelation to ~0.03.
+TEST_CASE("sim dynamics: gusts have the configured size and correlation time, and are seeded") {
+  SimDynamicsParams p;
+  p.gust_std = 0.3;
+  p.gust_time_constant = 2.0;
+  auto gusts = [&](std::uint64_t s) {
+    SimulatedDynamics d(p, s);
+    d.reset(V3::Zero(), 0.0);  // on the ground, motors off: the air is all that moves
+    std::vector<V3> out;
+    for (int i = 0; i < 20000; ++i) {
+      d.step(0.1);
+      out.push_back(d.air_velocity());
+    }
+    return out;
+  };
+  const std::vector<V3> a = gusts(3);
+  V3 mean = V3::Zero(), var = V3::Zero();
+  for (const V3& w : a) mean += w;
+  mean /= static_cast<double>(a.size());
+  for (const V3& w : a) var += (w - mean).cwiseAbs2();
+  var /= static_cast<double>(a.size());
+  CHECK(std::sqrt(var.x()) == doctest::Approx(0.3).epsilon(0.08));
+  CHECK(std::sqrt(var.y()) == doctest::Approx(0.3).epsilon(0.08));
+  CHECK(std::sqrt(var.z()) == doctest::Approx(0.15).epsilon(0.08));
+  double lag_t = 0.0;  // lag 2 s = 20 samples of 0.1 s
+  for (std::size_t i = 20; i < a.size(); ++i) {
+    lag_t += (a[i].x() - mean.x()) * (a[i - 20].x() - mean.x());
+  }
+  lag_t /= var.x() * static_cast<double>(a.size() - 20);
+  CHECK(lag_t == doctest::Approx(std::exp(-1.0)).epsilon(0.15));
+  CHECK(gusts(3) == a);
+  CHECK(gusts(4) != a);
+}
+
+// A drone 5 % heavier with motors 5 % apart still hovers where it is told, on either
+// controller: the firmware believes 27 g and equal motors, and its integrators take up
+// the difference (PID: the z and attitude-rate integrators; Mellinger: i_range_z and the
+// moment integrators). The heavier one needs 5 % more thrust: its thrust command says so.
+TEST_CASE("sim dynamics: a heavier drone with unequal motors hovers on PID and Mellinger") {
+  for (const std::uint8_t controller : {pid, mellinger}) {
+    CAPTURE(static_cast<int>(controller));
+    SimDynamicsParams p;
+    p.mass = 0.027 * 1.05;
+    p.motor_gain = {0.95, 1.05, 0.97, 1.03};
+    SimulatedDynamics d(p, seed);
+    d.reset(V3(0, 0, 0), 0.0);
+    d.set_controller_param(controller);
+    // Straight up first, as flockd takes off (the simulated floor holds a drone level, so a
+    // point aside commanded from the ground winds the attitude integrators up).
+    d.command(position_sp(V3(0, 0, 1.0)));
+    d.step(10.0);
+    d.command(position_sp(V3(0.5, -0.5, 1.0)));
+    d.step(20.0);
+    CHECK((d.state().position - V3(0.5, -0.5, 1.0)).norm() < 0.03);
+    CHECK(d.state().thrust == doctest::Approx(0.027 * 1.05 * g).epsilon(0.01));
+  }
+}
+
+// A steady 1 m/s wind on a hovering drone: it holds its point (the integrators take up the
+// drag force, drag w m = 0.1 x 1 x 27 g = 2.7 mN, 1 % of its weight), leaning into the wind.
+TEST_CASE("sim dynamics: hovering in a steady wind, it holds its point and leans into it") {
+  for (const std::uint8_t controller : {pid, mellinger}) {
+    CAPTURE(static_cast<int>(controller));
+    SimDynamicsParams p;
+    p.wind = V3(1.0, 0.0, 0.0);
+    SimulatedDynamics d(p, seed);
+    d.reset(V3(0, 0, 0), 0.0);
+    d.set_controller_param(controller);
+    d.command(position_sp(V3(0, 0, 1.0)));
+    d.step(40.0);
+    CHECK((d.state().position - V3(0, 0, 1.0)).norm() < 0.03);
+    // Tilted against the wind (towards -x, pitch < 0 here) by about atan(drag w / g) =
+    // atan(0.1 / 9.81) = 0.58 deg.
+    CHECK(d.state().tilt.y() * 180.0 / pi == doctest::Approx(-0.58).epsilon(0.3));
+  }
 }
