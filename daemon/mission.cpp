@@ -859,8 +859,10 @@ void Mission::set_members(std::vector<std::size_t> members) {
 void Mission::request_reshape(double t, std::vector<formation::KeepOut> keep_outs, std::string why,
                               bool last_try, double retry_at, double ahead) {
   PendingReshape p;
-  // Ticks may run ahead of the events' time (stream.lookahead_s): begin after both.
-  const double t_start = std::max(t, last_tick_t_) + ahead;
+  // Ticks may run ahead of the events' time (stream.lookahead_s): begin after both; and
+  // after the time this machine's plans have been taking.
+  const double learned = std::min(kMaxPlanAhead_s, kPlanAheadMargin * planning_s_);
+  const double t_start = std::max(t, last_tick_t_) + std::max(ahead, learned);
   p.job = make_job(t_start, members_, shape_, std::move(keep_outs), ReshapeKind::in_flight);
   p.job.id = next_job_id_++;
   p.members = members_;
@@ -895,6 +897,7 @@ void Mission::apply_pending(double t) {
   if (!formation_phase() || descending_ || p.members != members_) return;
   ReshapeOutcome& o = *p.outcome;
   const double late = t - p.job.t_start;
+  if (plans_off_tick_) planning_s_ = std::max(o.planning_s, 0.8 * planning_s_);
   if (!o.plan) {
     event(t, "reshape_failed", "", p.why + ": " + o.plan.error());
     if (p.last_try) {

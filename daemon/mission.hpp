@@ -163,11 +163,21 @@ class Mission {
   std::vector<MissionEvent> take_events();
 
   // ---- Reshapes planned off the tick ----
+  // Plans are made off the tick, in real time: learn how long they take (see
+  // kPlanAheadMargin). Not with the simulated clock, whose plans take no simulated time.
+  void set_plans_off_tick(bool off) { plans_off_tick_ = off; }
+
   // How far after its event a reshape begins: the planner's time budget.
   static constexpr double kPlanAhead_s = 0.05;
   // A plan that arrives this much after its start is still taken (the members left the
   // plan they were on at most ~a*t^2 ago, a centimetre); a later one is planned again.
   static constexpr double kLatePlanAccept_s = 0.1;
+  // Plans made off the tick (real time) begin this much later than the slowest recent plan
+  // took, at most kMaxPlanAhead_s: a plan that comes after its start is thrown away and
+  // made again, and the survivors hold their slots meanwhile, so starting late enough the
+  // first time is the quicker way out of a drift on a slow machine.
+  static constexpr double kPlanAheadMargin = 1.5;
+  static constexpr double kMaxPlanAhead_s = 0.6;
   // No safe landing plan: the formation holds and plans again this much later.
   static constexpr double kLandingRetry_s = 1.0;
   // The reshape waiting to be planned, once (the caller plans it on a ReshapeWorker and
@@ -227,7 +237,8 @@ class Mission {
                       ReshapeKind kind);
   void install(double t, std::vector<std::size_t> members, formation::Transition transition,
                std::string_view why, double planning_s);
-  // A reshape of the current members, planned off the tick, beginning `ahead` after t.
+  // A reshape of the current members, planned off the tick, beginning `ahead` after t (or
+  // later: kPlanAheadMargin).
   // Failing: reshape again at retry_at (or, if `last_try`, land everyone).
   void request_reshape(double t, std::vector<formation::KeepOut> keep_outs, std::string why,
                        bool last_try, double retry_at, double ahead = kPlanAhead_s);
@@ -338,6 +349,8 @@ class Mission {
   std::optional<PendingReshape> pending_;
   std::uint64_t next_job_id_ = 1;
   double last_tick_t_ = 0.0;
+  bool plans_off_tick_ = false;
+  double planning_s_ = 0.0;  // the slowest recent plan (decaying), real time only
 };
 
 }  // namespace flockd::daemon

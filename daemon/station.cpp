@@ -175,6 +175,7 @@ void Station::start() {
   if (!options_.simulated_clock) {
     for (auto* r : radio_list_) r->start();
     planner_ = std::make_unique<ReshapeWorker>();
+    mission_.set_plans_off_tick(true);
   }
   for (auto& dl : links_) {
     if (dl.params) dl.params->start(clock_->now());

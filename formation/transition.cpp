@@ -530,9 +530,15 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
       const Safety head = check_from(staged, 0, Safety{}, req, lim);
       // Over a VC at rest, waiting past the last keep-out's end changes nothing (one that
       // never ends is fixed there: waiting cannot change it either).
+      // Nor, over a moving VC, when every keep-out ends (no wall or obstacle to pass).
       double last_until = -kInf;
+      bool fixed_keep_outs = false;
       for (const auto& k : req.keep_outs) {
-        if (std::isfinite(k.until)) last_until = std::max(last_until, k.until);
+        if (std::isfinite(k.until)) {
+          last_until = std::max(last_until, k.until);
+        } else {
+          fixed_keep_outs = true;
+        }
       }
       // Aside, coarser waits: it runs only when no plan is clear, while the drift moves on
       // (a late plan is the danger).
@@ -553,7 +559,7 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
         consider(staged, ax.strategy, s);
         if (s.ok()) return accept(std::move(staged), ax.strategy, s);
         if (!waiting_helps) break;
-        if (req.vc_at_rest && staged.back().t_begin > last_until) break;
+        if (staged.back().t_begin > last_until && (req.vc_at_rest || !fixed_keep_outs)) break;
       }
     }
   }
