@@ -90,6 +90,8 @@ class ThreeDonglesTest(hil.HilTestCase):
             self.assertEqual((port, channel, payload), (7, 0, b"\x00"), json.dumps(data[-1]))
             self.assertTrue(data[-1]["acked"])
         ms = r["metrics"]["min_separation"]
+        hil.log("closest pair: %.3f m (%s, t = %.2f s), d_min %.2f m"
+                % (ms["distance"], "-".join(ms["pair"]), ms["t"], r["d_min"]))
         self.assertGreaterEqual(ms["distance"], r["d_min"], json.dumps(ms))
 
 
