@@ -576,7 +576,7 @@ CommandResult Mission::estop(double t, std::optional<std::string_view> name) {
     const bool was_member = d.role == DroneRole::member;
     const Vec3 where = d.position.value_or(d.reference.position);
     d.role = DroneRole::estopped;
-    d.down_by = t + kFallDrift_s;
+    d.down_by = t + fall_time(d);
     d.solo.clear();
     d.attached = false;
     event(t, "estop", d.name, "emergency stop");
@@ -588,7 +588,7 @@ CommandResult Mission::estop(double t, std::optional<std::string_view> name) {
   }
   for (auto& d : drones_) {
     if (d.present) d.role = DroneRole::estopped;
-    d.down_by = t + kFallDrift_s;
+    d.down_by = t + fall_time(d);
     d.solo.clear();
   }
   set_members({});
@@ -600,6 +600,11 @@ CommandResult Mission::estop(double t, std::optional<std::string_view> name) {
 }
 
 // ---- Health ----
+
+double Mission::fall_time(const Drone& d) {
+  const double h = std::max(0.0, d.position.value_or(d.reference.position).z() - d.ground.z());
+  return std::sqrt(2.0 * h / 9.81) + 0.1;
+}
 
 void Mission::on_position(std::size_t i, const Vec3& p, std::optional<Vec3> v) {
   drones_[i].position = p;
@@ -641,10 +646,8 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
   if (last_position) d.position = last_position;
   if (health == crtp::LinkHealth::lost && before != crtp::LinkHealth::lost) {
     // Last heard lost_after_s ago: its watchdog stops its motors 2 s after that, then it
-    // falls from its height (0.1 s more for what the last estimate does not say).
-    const double h = std::max(0.0, d.position.value_or(d.reference.position).z() - d.ground.z());
-    d.down_by =
-        t - config_.health.lost_after_s + kWatchdogMotorsOff_s + std::sqrt(2.0 * h / 9.81) + 0.1;
+    // falls from its height.
+    d.down_by = t - config_.health.lost_after_s + kWatchdogMotorsOff_s + fall_time(d);
     if (d.role == DroneRole::member) {
       d.role = DroneRole::lost;
       event(t, "lost", d.name, "link lost in flight");

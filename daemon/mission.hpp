@@ -218,6 +218,9 @@ class Mission {
     double down_by = std::numeric_limits<double>::infinity();
   };
 
+  // How long a drone falls from where it was last known to its ground, with 0.1 s for what
+  // the last estimate does not say.
+  static double fall_time(const Drone& d);
   void set_state(double t, MissionState s, std::string detail = {});
   void event(double t, std::string kind, std::string drone = {}, std::string detail = {},
              double value = 0.0);
