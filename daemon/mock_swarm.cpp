@@ -1,7 +1,6 @@
 #include "daemon/mock_swarm.hpp"
 
 #include <algorithm>
-#include <cmath>
 #include <map>
 #include <memory>
 #include <random>
@@ -10,6 +9,7 @@
 #include "daemon/simulated_swarm.hpp"
 #include "sim/mock_crazyradio.hpp"
 #include "sim/radio_medium.hpp"
+#include "sim/seeded_normal.hpp"
 
 namespace flockd::daemon {
 
@@ -33,14 +33,8 @@ sim::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightCon
   c.dynamics.gust_time_constant = s.gust_time_s;
   // This drone's build, drawn from its own seed: the same seed, the same airframe. Clamped
   // at 3 sigma so that no draw makes a drone that cannot fly.
-  // Box-Muller on the raw generator: the same draw on every standard library.
   std::mt19937_64 rng(c.seed ^ 0x5bd1e995u);
-  const auto draw = [&] {
-    const double u1 = 1.0 - static_cast<double>(rng() >> 11) * 0x1p-53;  // (0, 1]
-    const double u2 = static_cast<double>(rng() >> 11) * 0x1p-53;
-    const double n = std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
-    return std::clamp(n, -3.0, 3.0);
-  };
+  const auto draw = [&] { return std::clamp(sim::normal_pair(rng).first, -3.0, 3.0); };
   c.dynamics.mass *= 1.0 + s.mass_spread * draw();
   for (double& g : c.dynamics.motor_gain) g = 1.0 + s.motor_spread * draw();
   return c;

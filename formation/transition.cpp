@@ -271,6 +271,39 @@ void push_stage(std::vector<TransitionStage>& stages, const TransitionRequest& r
   stages.push_back(std::move(st));
 }
 
+// Levels by greedy colouring, for the drones in `lifted`: two drones share a level only if
+// their straight crossings keep d_min; most conflicts need two levels, one on each side of
+// the plane (levels 1, -1, 2, ...). With `floor_below`, no level sinks a drone below
+// req.floor.
+std::vector<int> assign_levels(const std::set<std::size_t>& lifted, const TransitionRequest& req,
+                               const std::vector<Slot>& targets, double dz, bool floor_below) {
+  std::vector<int> level_of(req.from.size(), 0);
+  for (std::size_t i : lifted) {
+    for (int k = 1;; ++k) {
+      const int candidate = (k % 2 == 1) ? (k + 1) / 2 : -(k / 2);
+      const double sink = dz * candidate;
+      if (floor_below && candidate < 0 &&
+          (req.from[i].offset.z() + sink < req.floor - kTol ||
+           targets[i].offset.z() + sink < req.floor - kTol)) {
+        continue;  // below the floor: only the levels above it
+      }
+      bool clash = false;
+      for (std::size_t j : lifted) {
+        if (j == i || level_of[j] != candidate) continue;
+        const Vec3 d0 = req.from[i].offset - req.from[j].offset;
+        const Vec3 d1 = targets[i].offset - targets[j].offset;
+        clash = closest_approach(d0, d1) < req.d_min;
+        if (clash) break;
+      }
+      if (!clash) {
+        level_of[i] = candidate;
+        break;
+      }
+    }
+  }
+  return level_of;
+}
+
 double total(const std::vector<TransitionStage>& s) {
   return s.back().t_end - s.front().t_begin;
 }
@@ -455,7 +488,7 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
     for (const auto& k : req.keep_outs) r = std::max(r, k.max_radius());
     return r + 0.05;
   }();
-  // Vertically, and around a lost drone's drift also sideways (across the VC's path, to
+  // Vertically, and around a lost drone's drift also sideways (along the VC frame's y, to
   // either side): a drone that can fall through the layers below it is avoided only aside.
   struct StageAxis {
     Vec3 direction;
@@ -481,6 +514,18 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
     axes.push_back({Vec3(0, 1, 0), TransitionStrategy::lateral_staged, false});
     axes.push_back({Vec3(0, -1, 0), TransitionStrategy::lateral_staged, false});
   }
+  // Over a VC at rest, waiting past the last keep-out's end changes nothing (one that never
+  // ends is fixed there: waiting cannot change it either); nor, over a moving VC, when every
+  // keep-out ends (no wall or obstacle to pass).
+  double last_until = -kInf;
+  bool fixed_keep_outs = false;
+  for (const auto& k : req.keep_outs) {
+    if (std::isfinite(k.until)) {
+      last_until = std::max(last_until, k.until);
+    } else {
+      fixed_keep_outs = true;
+    }
+  }
   for (const StageAxis& ax : axes) {
     for (int widen = 0; widen < 2; ++widen) {
       std::set<std::size_t> lifted = first.offenders;
@@ -489,32 +534,8 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
           if ((plan.targets_[i].offset - req.from[i].offset).norm() > 1e-6) lifted.insert(i);
         }
       }
-      // Levels by greedy colouring: two drones share a level only if their straight crossings
-      // keep d_min; most conflicts need two levels, one above and one below the plane.
-      std::vector<int> level_of(n, 0);
-      for (std::size_t i : lifted) {
-        for (int k = 1;; ++k) {
-          const int candidate = (k % 2 == 1) ? (k + 1) / 2 : -(k / 2);
-          const double sink = dz * candidate;
-          if (ax.vertical && candidate < 0 &&
-              (req.from[i].offset.z() + sink < req.floor - kTol ||
-               plan.targets_[i].offset.z() + sink < req.floor - kTol)) {
-            continue;  // below the floor: only the levels above it
-          }
-          bool clash = false;
-          for (std::size_t j : lifted) {
-            if (j == i || level_of[j] != candidate) continue;
-            const Vec3 d0 = req.from[i].offset - req.from[j].offset;
-            const Vec3 d1 = plan.targets_[i].offset - plan.targets_[j].offset;
-            clash = closest_approach(d0, d1) < req.d_min;
-            if (clash) break;
-          }
-          if (!clash) {
-            level_of[i] = candidate;
-            break;
-          }
-        }
-      }
+      const std::vector<int> level_of =
+          assign_levels(lifted, req, plan.targets_, dz, /*floor_below=*/ax.vertical);
       std::vector<Vec3> level(n, Vec3::Zero());
       for (std::size_t i = 0; i < n; ++i) level[i] = ax.direction * (dz * level_of[i]);
       std::vector<Slot> up = rest_slots(req.from), across = plan.targets_;
@@ -528,18 +549,6 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
       const std::size_t before_down = staged.size();
       // The climb and the crossing are the same whatever the wait: checked once.
       const Safety head = check_from(staged, 0, Safety{}, req, lim);
-      // Over a VC at rest, waiting past the last keep-out's end changes nothing (one that
-      // never ends is fixed there: waiting cannot change it either).
-      // Nor, over a moving VC, when every keep-out ends (no wall or obstacle to pass).
-      double last_until = -kInf;
-      bool fixed_keep_outs = false;
-      for (const auto& k : req.keep_outs) {
-        if (std::isfinite(k.until)) {
-          last_until = std::max(last_until, k.until);
-        } else {
-          fixed_keep_outs = true;
-        }
-      }
       // Aside, coarser waits: it runs only when no plan is clear, while the drift moves on
       // (a late plan is the danger).
       const double wait_step = ax.vertical ? 0.1 : 0.2;

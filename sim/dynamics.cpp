@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "sim/controller/power_distribution.hpp"
+#include "sim/seeded_normal.hpp"
 
 namespace flockd::sim {
 
@@ -30,19 +31,6 @@ bool finite(const Eigen::Vector3d& v) {
 bool finite(const SimSetpoint& sp) {
   return finite(sp.position) && finite(sp.velocity) && finite(sp.acceleration) &&
          std::isfinite(sp.yaw) && std::isfinite(sp.yaw_rate);
-}
-
-// Uniform in [0, 1) with 53 random bits: fixed by the standard, unlike the distributions.
-double uniform01(std::mt19937_64& rng) {
-  return static_cast<double>(rng() >> 11) * 0x1p-53;
-}
-
-// Box-Muller: two independent standard normals, bit-identical on every standard library.
-std::pair<double, double> normal_pair(std::mt19937_64& rng) {
-  const double u1 = 1.0 - uniform01(rng);  // (0, 1]: log is finite
-  const double u2 = uniform01(rng);
-  const double r = std::sqrt(-2.0 * std::log(u1));
-  return {r * std::cos(2.0 * pi * u2), r * std::sin(2.0 * pi * u2)};
 }
 
 // World -> body: yaw, then pitch about the new y, then roll about the new x (ZYX Euler).
@@ -161,13 +149,8 @@ SimulatedDynamics::SimulatedDynamics(SimDynamicsParams params, std::uint64_t see
       gust_rng_(seed ^ 0x9e3779b97f4a7c15ULL) {
   validate(params_);
   reset(Eigen::Vector3d::Zero(), 0.0);
-  if (params_.gust_std > 0.0) {
-    // Gusts already blowing: a draw from the process's stationary distribution.
-    const auto [g, h] = normal_pair(gust_rng_);
-    const auto [i, unused] = normal_pair(gust_rng_);
-    (void)unused;
-    gust_ = Eigen::Vector3d(params_.gust_std * g, params_.gust_std * h, 0.5 * params_.gust_std * i);
-  }
+  // Gusts already blowing: a draw from the process's stationary distribution.
+  if (params_.gust_std > 0.0) gust_ = draw_gust();
   draw_noise();
 }
 
@@ -241,12 +224,15 @@ void SimulatedDynamics::draw_noise() {
     constexpr double period = 1.0 / SimDynamicsParams::noise_rate;
     const double keep = std::exp(-period / params_.gust_time_constant);
     const double drive = std::sqrt(1.0 - keep * keep);
-    const auto [g, h] = normal_pair(gust_rng_);
-    const auto [i, unused] = normal_pair(gust_rng_);
-    (void)unused;
-    const Eigen::Vector3d sigma(params_.gust_std, params_.gust_std, 0.5 * params_.gust_std);
-    gust_ = keep * gust_ + drive * sigma.cwiseProduct(Eigen::Vector3d(g, h, i));
+    gust_ = keep * gust_ + drive * draw_gust();
   }
+}
+
+Eigen::Vector3d SimulatedDynamics::draw_gust() {
+  const auto [g, h] = normal_pair(gust_rng_);
+  const auto [i, unused] = normal_pair(gust_rng_);
+  (void)unused;
+  return Eigen::Vector3d(params_.gust_std * g, params_.gust_std * h, 0.5 * params_.gust_std * i);
 }
 
 void SimulatedDynamics::tick() {

@@ -185,6 +185,8 @@ class SimulatedDynamics {
   void rest_on_ground();
   void update_derived();
   void draw_noise();
+  // One gust sample at the process's stationary size (std gust_std, half vertically).
+  Eigen::Vector3d draw_gust();
 
   SimDynamicsParams params_;
   std::mt19937_64 rng_;
