@@ -44,12 +44,14 @@ std::string to_string(const std::vector<Diagnostic>& diagnostics) {
 namespace {
 
 const std::vector<std::string> kSections = {
-    "stream",  "radios", "firmware_params", "drone_types", "drones",    "formation",  "trajectory",
-    "mission", "health", "telemetry",       "control",     "recording", "simulation", "arena"};
+    "stream",    "radios",     "firmware_params", "drone_types", "drones",
+    "formation", "trajectory", "mission",         "health",      "telemetry",
+    "control",   "recording",  "positioning",     "simulation",  "arena"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock};
 constexpr std::array kLostPolicies{LostPolicy::land, LostPolicy::stop};
+constexpr std::array kPositioningSources{PositioningSource::onboard, PositioningSource::external};
 constexpr std::array kLandingModes{formation::LandingMode::home, formation::LandingMode::in_place,
                                    formation::LandingMode::pads};
 constexpr std::array kShapeKinds{ShapeKind::polygon, ShapeKind::line,   ShapeKind::grid,
@@ -277,6 +279,7 @@ class ConfigReader {
   void read_telemetry(const Field& f, TelemetryConfig& t);
   void read_control(const Field& f, ControlConfig& c);
   void read_recording(const Field& f, RecordingConfig& r);
+  void read_positioning(const Field& f, PositioningConfig& p);
   void read_simulation(const Field& f, SimulationConfig& s);
   // arena: the box, the polygon, the margin, the obstacles; then the drones' positions and
   // pads against them. Without one: the default sized from the flight.
@@ -350,6 +353,7 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
   if (auto f = top.get("telemetry")) read_telemetry(*f, cfg.telemetry);
   if (auto f = top.get("control")) read_control(*f, cfg.control);
   if (auto f = top.get("recording")) read_recording(*f, cfg.recording);
+  if (auto f = top.get("positioning")) read_positioning(*f, cfg.positioning);
   if (auto f = top.get("simulation")) read_simulation(*f, cfg.simulation);
   // Last: the default arena is sized from a config that is otherwise valid.
   read_arena(top.get("arena"), cfg);
@@ -1015,6 +1019,7 @@ void ConfigReader::read_mission(const std::optional<Field>& f, FlightConfig& cfg
     }
   }
   m.number("keep_out_radius", mc.keep_out_radius, Range::positive(10));
+  m.number("start_tolerance_m", mc.start_tolerance_m, Range::positive(10));
   m.number("connect_timeout_s", mc.connect_timeout_s, Range::positive(60));
   if (auto tf = m.get("transition")) {
     MapReader t(sink_, *tf);
@@ -1368,6 +1373,24 @@ void ConfigReader::read_recording(const Field& f, RecordingConfig& r) {
   m.finish();
 }
 
+void ConfigReader::read_positioning(const Field& f, PositioningConfig& p) {
+  MapReader m(sink_, f);
+  if (auto k = m.get("source")) {
+    if (auto v = read_enum<PositioningSource>(sink_, *k, kPositioningSources)) {
+      if (*v == PositioningSource::external) {
+        // Flown without poses, a Kalman filter drifts on the accelerometer alone: the
+        // drones would fly off. Refused until flockd has a pose source.
+        sink_.error(k->path, k->mark(),
+                    "external positioning needs a motion-capture source that sends each drone "
+                    "its pose, which flockd does not have yet; use onboard (Lighthouse, Loco)");
+      } else {
+        p.source = *v;
+      }
+    }
+  }
+  m.finish();
+}
+
 void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
   MapReader m(sink_, f);
   if (auto seed = m.get("seed")) {
@@ -1375,12 +1398,14 @@ void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
   }
   m.boolean("realtime", s.realtime);
   m.number("position_noise_m", s.position_noise_m, Range::closed(0, 1));
-  m.number("velocity_noise_m_s", s.velocity_noise_m_s, Range::closed(0, 1));
+  m.number("position_rate_hz", s.position_rate_hz, Range::closed(1, 1000));
+  m.number("position_bias_m", s.position_bias_m, Range::closed(0, 1));
   m.vec3("wind", s.wind);
   m.number("gusts_m_s", s.gusts_m_s, Range::closed(0, 5));
   m.number("gust_time_s", s.gust_time_s, Range::closed(0.01, 60));
   m.number("mass_spread", s.mass_spread, Range::closed(0, 0.3));
   m.number("motor_spread", s.motor_spread, Range::closed(0, 0.3));
+  m.number("tilt_spread_deg", s.tilt_spread_deg, Range::closed(0, 5));
   m.finish();
   if (s.wind.norm() > 10.0) {
     // Beyond what a 27 g drone holds against (its tilt limit): a typo, not a day outdoors.

@@ -317,6 +317,7 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "landing", to_string(m.landing));
   w.key(2, "min_drones", std::to_string(m.min_drones));
   w.key(2, "keep_out_radius", number(m.keep_out_radius));
+  w.key(2, "start_tolerance_m", number(m.start_tolerance_m));
   w.key(2, "connect_timeout_s", number(m.connect_timeout_s));
   w.open(2, "transition");
   w.key(4, "max_relative_speed", number(m.transition.max_relative_speed));
@@ -351,16 +352,21 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "path", quoted(c.recording.path));
   w.key(2, "flush_interval_s", number(c.recording.flush_interval_s));
 
+  w.section("positioning");
+  w.key(2, "source", to_string(c.positioning.source));
+
   w.section("simulation");
   w.key(2, "seed", std::to_string(c.simulation.seed));
   w.key(2, "realtime", boolean(c.simulation.realtime));
   w.key(2, "position_noise_m", number(c.simulation.position_noise_m));
-  w.key(2, "velocity_noise_m_s", number(c.simulation.velocity_noise_m_s));
+  w.key(2, "position_rate_hz", number(c.simulation.position_rate_hz));
+  w.key(2, "position_bias_m", number(c.simulation.position_bias_m));
   w.key(2, "wind", vec(c.simulation.wind));
   w.key(2, "gusts_m_s", number(c.simulation.gusts_m_s));
   w.key(2, "gust_time_s", number(c.simulation.gust_time_s));
   w.key(2, "mass_spread", number(c.simulation.mass_spread));
   w.key(2, "motor_spread", number(c.simulation.motor_spread));
+  w.key(2, "tilt_spread_deg", number(c.simulation.tilt_spread_deg));
 
   // A default arena is not printed: it is sized from the rest, and follows it.
   if (!c.arena.is_default) {

@@ -24,6 +24,16 @@ std::string_view to_string(RadioDriver d) {
   return "?";
 }
 
+std::string_view to_string(PositioningSource s) {
+  switch (s) {
+    case PositioningSource::onboard:
+      return "onboard";
+    case PositioningSource::external:
+      return "external";
+  }
+  return "unknown";
+}
+
 std::string_view to_string(LostPolicy p) {
   switch (p) {
     case LostPolicy::land:

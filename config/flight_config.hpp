@@ -27,6 +27,16 @@ std::string_view to_string(RadioDriver d);
 enum class LostPolicy { land, stop };
 std::string_view to_string(LostPolicy p);
 
+// Where the drones' estimators get their positions: onboard (Lighthouse, Loco: the drone
+// measures itself; flockd sends nothing) or external (motion capture: flockd must send each
+// drone its pose; not built yet, the config refuses it).
+enum class PositioningSource { onboard, external };
+std::string_view to_string(PositioningSource s);
+
+struct PositioningConfig {
+  PositioningSource source = PositioningSource::onboard;
+};
+
 struct StreamConfig {
   double rate_hz = 100.0;  // setpoints per drone per second
   SetpointKind setpoint = SetpointKind::full_state;
@@ -128,8 +138,11 @@ struct MissionConfig {
   int min_drones = 1;                      // fewer attached drones than this: do not fly / land
   formation::TransitionLimits transition;  // assembly and reshape limits
   double keep_out_radius = 0.6;            // around a lost drone's last position (m)
-  double connect_timeout_s = 3.0;          // start-up waits this long for the drones to answer
-  std::vector<ScriptStep> script;          // empty: commands come from the control socket
+  // Take-off is refused while a drone reports a position further than this from where it
+  // should stand (its initial position, or where it was landed).
+  double start_tolerance_m = 0.25;
+  double connect_timeout_s = 3.0;  // start-up waits this long for the drones to answer
+  std::vector<ScriptStep> script;  // empty: commands come from the control socket
   // Where the drones land: home (initial positions), in_place (straight down, when every
   // pair is d_min apart horizontally; else home), pads (drones[].landing_pad).
   formation::LandingMode landing = formation::LandingMode::home;
@@ -163,15 +176,19 @@ struct RecordingConfig {
 
 struct SimulationConfig {
   std::uint64_t seed = 1;
-  bool realtime = false;              // false: simulated clock, as fast as it runs
-  double position_noise_m = 0.002;    // std of the simulated position estimate
-  double velocity_noise_m_s = 0.005;  // std of the simulated velocity estimate
+  bool realtime = false;  // false: simulated clock, as fast as it runs
+  // The simulated onboard positioning system (positioning.source: onboard), fused by each
+  // drone's Kalman filter (sim/position_filter.hpp):
+  double position_noise_m = 0.002;  // std of each position measurement
+  double position_rate_hz = 100.0;  // measurements per second
+  double position_bias_m = 0.0;     // std of each drone's constant offset, per axis
   // The real world's spread, drawn per drone and per run from the seed (sim/dynamics.hpp):
   formation::Vec3 wind = formation::Vec3::Zero();  // steady, m/s, world
-  double gusts_m_s = 0.1;      // std of the gusts per horizontal axis (indoor drafts)
-  double gust_time_s = 2.0;    // their correlation time
-  double mass_spread = 0.02;   // relative std of each drone's mass (27 g nominal)
-  double motor_spread = 0.03;  // relative std of each motor's thrust
+  double gusts_m_s = 0.1;        // std of the gusts per horizontal axis (indoor drafts)
+  double gust_time_s = 2.0;      // their correlation time
+  double mass_spread = 0.02;     // relative std of each drone's mass (27 g nominal)
+  double motor_spread = 0.03;    // relative std of each motor's thrust
+  double tilt_spread_deg = 0.5;  // std of each drone's thrust axis tilt, per body axis
 };
 
 struct FlightConfig {
@@ -188,6 +205,7 @@ struct FlightConfig {
   TelemetryConfig telemetry;
   ControlConfig control;
   RecordingConfig recording;
+  PositioningConfig positioning;
   SimulationConfig simulation;
   // The flight area (arena); a config without one gets formation::default_arena, sized from
   // the pads, the initial positions and the trajectory with its slots (is_default).

@@ -330,6 +330,10 @@ CommandResult Mission::takeoff(double t) {
         "invalid_state", std::to_string(flyers.size()) + " drones can fly; mission.min_drones is " +
                              std::to_string(config_.mission.min_drones)});
   }
+  if (auto misplaced = check_start_positions(flyers)) {
+    event(t, "takeoff_refused", "", *misplaced);
+    return unexpected(CommandError{"misplaced", *misplaced});
+  }
   if (state_ == MissionState::landed) clock_ = VcClock(configured_trajectory_, t);
   set_members(flyers);
   pending_.reset();
@@ -340,8 +344,10 @@ CommandResult Mission::takeoff(double t) {
   for (std::size_t i : members_) {
     Drone& d = drones_[i];
     d.role = DroneRole::member;
-    // Where it is: telemetry, else where it was last sent (it landed there).
-    d.ground = d.position.value_or(d.reference.position);
+    // Where it should stand (its pad, or where it was landed), which its telemetry was just
+    // checked against: within start_tolerance_m, the difference is the positioning's error,
+    // and starting from it would make the slot assignment hang on millimetres of noise.
+    d.ground = state_ == MissionState::ready ? d.initial : d.reference.position;
     d.solo.clear();
   }
   takeoff_t0_ = t;
@@ -349,6 +355,41 @@ CommandResult Mission::takeoff(double t) {
       vertical_duration(config_.mission.takeoff_height, config_.mission.takeoff_speed);
   set_state(t, MissionState::taking_off);
   return std::to_string(members_.size()) + " drones taking off";
+}
+
+// Where each drone says it is against where it should stand (its initial position, or where
+// it was landed): a positioning system that has not converged (a Kalman filter still at
+// kalman.initialX/Y/Z, a Lighthouse that has not seen its base stations) or drones put on
+// each other's pads would fly the formation from the wrong places, into each other.
+// A drone without telemetry yet is not checked.
+std::optional<std::string> Mission::check_start_positions(
+    const std::vector<std::size_t>& flyers) const {
+  const double tolerance = config_.mission.start_tolerance_m;
+  std::string out;
+  std::size_t n = 0;
+  for (std::size_t i : flyers) {
+    const Drone& d = drones_[i];
+    if (!d.position) continue;
+    const formation::Vec3 expected =
+        state_ == MissionState::ready ? d.initial : d.reference.position;
+    const double off = (*d.position - expected).norm();
+    if (!(off <= tolerance)) {  // a NaN position is misplaced too
+      char line[200];
+      std::snprintf(line, sizeof line,
+                    "%s%s reports (%.2f, %.2f, %.2f), %.2f m from (%.2f, %.2f, %.2f)",
+                    n > 0 ? "; " : "", d.name.c_str(), d.position->x(), d.position->y(),
+                    d.position->z(), off, expected.x(), expected.y(), expected.z());
+      out += line;
+      ++n;
+    }
+  }
+  if (n == 0) return std::nullopt;
+  char tail[160];
+  std::snprintf(tail, sizeof tail,
+                " (mission.start_tolerance_m %.2f): positioning not converged, or drones on the "
+                "wrong pads; not taking off",
+                tolerance);
+  return out + tail;
 }
 
 CommandResult Mission::assemble(double t) {

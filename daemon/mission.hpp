@@ -297,6 +297,9 @@ class Mission {
   // A drone whose position left the arena beyond half the margin: landed where it is if
   // the column below is clear of obstacles, else stopped; the others reshape.
   void check_positions_in_arena(double t);
+  // Take-off: the drones whose telemetry puts them further than start_tolerance_m from where
+  // they should stand, in words; nullopt when all are there.
+  std::optional<std::string> check_start_positions(const std::vector<std::size_t>& flyers) const;
   // Every member on its own, then land all.
   void abandon_formation(double t, std::string_view why);
   bool formation_phase() const;

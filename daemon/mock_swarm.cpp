@@ -26,8 +26,11 @@ sim::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightCon
   c.initial_position = d.initial_position;
   c.initial_yaw = d.initial_yaw;
   const config::SimulationConfig& s = config.simulation;
+  c.dynamics.positioning = config.positioning.source == config::PositioningSource::external
+                               ? sim::SimDynamicsParams::Positioning::external
+                               : sim::SimDynamicsParams::Positioning::onboard;
   c.dynamics.position_noise_std = s.position_noise_m;
-  c.dynamics.velocity_noise_std = s.velocity_noise_m_s;
+  c.dynamics.positioning_rate = s.position_rate_hz;
   c.dynamics.wind = s.wind;
   c.dynamics.gust_std = s.gusts_m_s;
   c.dynamics.gust_time_constant = s.gust_time_s;
@@ -37,6 +40,9 @@ sim::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightCon
   const auto draw = [&] { return std::clamp(sim::normal_pair(rng).first, -3.0, 3.0); };
   c.dynamics.mass *= 1.0 + s.mass_spread * draw();
   for (double& g : c.dynamics.motor_gain) g = 1.0 + s.motor_spread * draw();
+  constexpr double deg = 3.14159265358979323846 / 180.0;
+  c.dynamics.thrust_tilt = s.tilt_spread_deg * deg * Eigen::Vector2d(draw(), draw());
+  c.dynamics.position_bias = s.position_bias_m * Eigen::Vector3d(draw(), draw(), draw());
   return c;
 }
 

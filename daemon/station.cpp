@@ -405,8 +405,15 @@ void Station::settle_params(double t, DroneLink& dl) {
 }
 
 void Station::finish_connecting(double t) {
+  // Ready means ready to fly: answering, its parameters verified and, with telemetry, its
+  // position known (take-off checks it against its pad, Mission::check_start_positions).
+  const auto positioned = [](const DroneLink& dl) {
+    return !dl.telemetry || dl.telemetry->latest().has_value();
+  };
   bool all = true;
-  for (const auto& dl : links_) all = all && dl.connected && (!dl.params || dl.params->done());
+  for (const auto& dl : links_) {
+    all = all && dl.connected && (!dl.params || dl.params->done()) && positioned(dl);
+  }
   if (!all && t < connect_deadline_) return;
   std::vector<bool> present;
   std::vector<std::string> refusals;
@@ -420,6 +427,12 @@ void Station::finish_connecting(double t) {
                    fmt::format("{:g}", config_.mission.connect_timeout_s) + " s), " +
                    std::string(crtp::to_string(dl.params->state())) +
                    (last.empty() ? "" : ": " + last);
+      spdlog::error("{}: refused: {}", dl.name, dl.refusal);
+    } else if (dl.connected && dl.refusal.empty() && !positioned(dl)) {
+      // Flown without knowing where it is, nothing could check its take-off or keep it in
+      // the arena.
+      dl.refusal = "telemetry: no position within mission.connect_timeout_s (" +
+                   fmt::format("{:g}", config_.mission.connect_timeout_s) + " s)";
       spdlog::error("{}: refused: {}", dl.name, dl.refusal);
     }
     refusals.push_back(dl.refusal);

@@ -18,6 +18,7 @@ constexpr double liftoff_threshold = 1e-9;  // m/s^2
 constexpr double max_step_call = 1e6;  // s
 constexpr std::int64_t step_ns = 1'000'000;
 constexpr std::int64_t ticks_per_noise_draw = 1000 / SimDynamicsParams::noise_rate;
+constexpr std::int64_t ticks_per_prediction = 1000 / SimDynamicsParams::predict_rate;
 
 double wrap_angle(double a) {
   a = std::remainder(a, 2.0 * pi);  // [-pi, pi]
@@ -65,8 +66,14 @@ void validate(const SimDynamicsParams& p) {
         "sim dynamics: motor_time_constant must be >= 0");
   check(std::isfinite(p.drag) && p.drag >= 0.0, "sim dynamics: drag must be >= 0");
   check(std::isfinite(p.position_noise_std) && p.position_noise_std >= 0.0 &&
-            std::isfinite(p.velocity_noise_std) && p.velocity_noise_std >= 0.0,
+            std::isfinite(p.accel_noise_std) && p.accel_noise_std >= 0.0,
         "sim dynamics: noise must be >= 0");
+  check(
+      std::isfinite(p.positioning_rate) && p.positioning_rate > 0.0 && p.positioning_rate <= 1000.0,
+      "sim dynamics: positioning_rate must be in (0, 1000] Hz");
+  check(p.position_bias.allFinite(), "sim dynamics: position_bias must be finite");
+  check(p.thrust_tilt.allFinite() && p.thrust_tilt.cwiseAbs().maxCoeff() < 0.5,
+        "sim dynamics: thrust_tilt must be below 0.5 rad");
   for (const double g : p.motor_gain) {
     check(std::isfinite(g) && g > 0.0, "sim dynamics: motor gains must be > 0");
   }
@@ -146,12 +153,15 @@ SimulatedDynamics::SimulatedDynamics(SimDynamicsParams params, std::uint64_t see
     : params_(params),
       rng_(seed),
       controller_(params_.controller),
+      filter_(params_.filter),
       gust_rng_(seed ^ 0x9e3779b97f4a7c15ULL) {
   validate(params_);
+  thrust_axis_ = Eigen::AngleAxisd(params_.thrust_tilt.y(), Eigen::Vector3d::UnitY()) *
+                 Eigen::AngleAxisd(params_.thrust_tilt.x(), Eigen::Vector3d::UnitX()) *
+                 Eigen::Vector3d::UnitZ();
   reset(Eigen::Vector3d::Zero(), 0.0);
   // Gusts already blowing: a draw from the process's stationary distribution.
   if (params_.gust_std > 0.0) gust_ = draw_gust();
-  draw_noise();
 }
 
 void SimulatedDynamics::reset(const Eigen::Vector3d& position, double yaw) {
@@ -165,6 +175,37 @@ void SimulatedDynamics::reset(const Eigen::Vector3d& position, double yaw) {
   firmware_setpoint_ = to_firmware_setpoint(setpoint_);
   controller_ = Controller(params_.controller);  // a boot: stabilizerInit
   stabilizer_step_ = 1;
+  filter_.reset();  // estimatorKalmanInit: from kalman.initialX/Y/Z, not from where it is
+  acceleration_sum_.setZero();
+  specific_force_sum_ = 0.0;
+  acceleration_samples_ = 0;
+  external_.clear();
+}
+
+Eigen::Quaterniond SimulatedDynamics::attitude_estimate() const {
+  if (params_.estimate_model == SimDynamicsParams::EstimateModel::truth) return state_.attitude;
+  const Eigen::Vector2d d = filter_.attitude_error();
+  const double angle = d.norm();
+  if (angle == 0.0) return state_.attitude;
+  return state_.attitude *
+         Eigen::Quaterniond(Eigen::AngleAxisd(angle, Eigen::Vector3d(d.x(), d.y(), 0.0) / angle));
+}
+
+Eigen::Vector3d SimulatedDynamics::estimate() const {
+  return params_.estimate_model == SimDynamicsParams::EstimateModel::truth ? state_.position
+                                                                           : filter_.position();
+}
+
+Eigen::Vector3d SimulatedDynamics::velocity_estimate() const {
+  return params_.estimate_model == SimDynamicsParams::EstimateModel::truth ? state_.velocity
+                                                                           : filter_.velocity();
+}
+
+void SimulatedDynamics::fuse_external_position(const Eigen::Vector3d& position, double std_dev) {
+  // The firmware queues measurements (estimatorEnqueue, a queue of 20); more than a loop's
+  // worth is not something a radio delivers.
+  if (!position.allFinite() || !std::isfinite(std_dev) || std_dev < 0.0) return;
+  if (external_.size() < 20) external_.emplace_back(position, std_dev);
 }
 
 void SimulatedDynamics::command(const SimSetpoint& sp) {
@@ -211,20 +252,70 @@ void SimulatedDynamics::step(double dt) {
   }
 }
 
-void SimulatedDynamics::draw_noise() {
-  const auto [a, b] = normal_pair(rng_);
-  const auto [c, d] = normal_pair(rng_);
-  noise_ = params_.position_noise_std * Eigen::Vector3d(a, b, c);
-  if (params_.velocity_noise_std > 0.0) {
-    const auto [e, f] = normal_pair(rng_);
-    velocity_noise_ = params_.velocity_noise_std * Eigen::Vector3d(d, e, f);
+void SimulatedDynamics::step_gusts() {
+  if (params_.gust_std <= 0.0) return;
+  // Exact discretisation of the Gauss-Markov process over one period.
+  constexpr double period = 1.0 / SimDynamicsParams::noise_rate;
+  const double keep = std::exp(-period / params_.gust_time_constant);
+  const double drive = std::sqrt(1.0 - keep * keep);
+  gust_ = keep * gust_ + drive * draw_gust();
+}
+
+// In flight (estimator_kalman.c: supervisorIsFlying) the prediction takes only the
+// accelerometer's body z axis (kalman_core.c predictDt: "only acceleration in z
+// direction"): thrust, and drag along that axis. What pushes sideways in the body frame
+// (drag, wind, the tilted thrust axis) it does not see. On the ground it takes the whole
+// accelerometer. The filter adds its own attitude error's share (PositionFilter::predict).
+SimulatedDynamics::Prediction SimulatedDynamics::predicted_acceleration() const {
+  const SimVehicleState& st = state_;
+  constexpr double g = SimDynamicsParams::gravity;
+  const Eigen::Vector3d specific_force = st.acceleration + g * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d body_z = st.attitude * Eigen::Vector3d::UnitZ();
+  const double f_z = body_z.dot(specific_force);
+  if (st.on_ground || st.knocked_over) return {st.acceleration, f_z, false};
+  return {body_z * f_z - g * Eigen::Vector3d::UnitZ(), f_z, true};
+}
+
+// One estimator loop (estimator_kalman.c kalmanTask, 1 kHz): the prediction when due, the
+// process noise, the queued measurements, then the bounds.
+void SimulatedDynamics::run_estimator() {
+  if (params_.estimate_model == SimDynamicsParams::EstimateModel::truth) return;
+  const Prediction now = predicted_acceleration();
+  acceleration_sum_ += now.acceleration;
+  specific_force_sum_ += now.specific_force_z;
+  ++acceleration_samples_;
+  if ((ticks_ + 1) % ticks_per_prediction == 0) {
+    const auto [a, b] = normal_pair(rng_);
+    const auto [c, unused] = normal_pair(rng_);
+    (void)unused;
+    const Eigen::Vector3d noise = params_.accel_noise_std * Eigen::Vector3d(a, b, c);
+    const double n = acceleration_samples_;
+    filter_.predict(acceleration_sum_ / n + noise, state_.attitude.toRotationMatrix(),
+                    specific_force_sum_ / n, now.flying,
+                    static_cast<double>(ticks_per_prediction) * SimDynamicsParams::physics_step);
+    acceleration_sum_.setZero();
+    specific_force_sum_ = 0.0;
+    acceleration_samples_ = 0;
   }
-  if (params_.gust_std > 0.0) {
-    // Exact discretisation of the Gauss-Markov process over one noise period.
-    constexpr double period = 1.0 / SimDynamicsParams::noise_rate;
-    const double keep = std::exp(-period / params_.gust_time_constant);
-    const double drive = std::sqrt(1.0 - keep * keep);
-    gust_ = keep * gust_ + drive * draw_gust();
+  filter_.add_process_noise(SimDynamicsParams::physics_step);
+  if (params_.positioning == SimDynamicsParams::Positioning::onboard) {
+    // The measurement's phase: every 1000 / rate ticks, whole ticks (a 300 Hz system
+    // measures at 3.33 ms on average: 3 or 4 ticks apart).
+    const double per_tick = params_.positioning_rate * SimDynamicsParams::physics_step;
+    if (std::floor((ticks_ + 1) * per_tick) > std::floor(ticks_ * per_tick)) {
+      const auto [a, b] = normal_pair(rng_);
+      const auto [c, unused] = normal_pair(rng_);
+      (void)unused;
+      const Eigen::Vector3d measured = state_.position + params_.position_bias +
+                                       params_.position_noise_std * Eigen::Vector3d(a, b, c);
+      filter_.update_position(measured, params_.position_noise_std);
+    }
+  }
+  for (const auto& [position, std_dev] : external_) filter_.update_position(position, std_dev);
+  external_.clear();
+  if (!filter_.within_bounds()) {
+    filter_.reset();  // resetEstimation: back to kalman.initialX/Y/Z
+    ++estimator_resets_;
   }
 }
 
@@ -237,8 +328,9 @@ Eigen::Vector3d SimulatedDynamics::draw_gust() {
 
 void SimulatedDynamics::tick() {
   run_controller();
-  if (ticks_ % ticks_per_noise_draw == 0) draw_noise();
+  if (ticks_ % ticks_per_noise_draw == 0) step_gusts();
   integrate();
+  run_estimator();
   ++ticks_;
 }
 
@@ -248,7 +340,7 @@ void SimulatedDynamics::run_controller() {
   SimVehicleState& st = state_;
   // The estimate, not the truth: what a Crazyflie's controller has to go on.
   const State state = state_from_pose(to_float(estimate()), to_float(velocity_estimate()),
-                                      st.attitude.cast<float>());
+                                      attitude_estimate().cast<float>());
   SensorData sensors;
   sensors.gyro = to_float(st.angular_velocity * (180.0 / pi));
   const Setpoint& sp = st.killed ? Setpoint{} : firmware_setpoint_;
@@ -307,8 +399,8 @@ void SimulatedDynamics::integrate() {
         (st.attitude * Eigen::Quaterniond(Eigen::AngleAxisd(angle, w.normalized()))).normalized();
   }
 
-  const Eigen::Vector3d body_z = st.attitude * Eigen::Vector3d::UnitZ();
-  st.acceleration = st.thrust / p.mass * body_z -
+  const Eigen::Vector3d thrust_axis = st.attitude * thrust_axis_;
+  st.acceleration = st.thrust / p.mass * thrust_axis -
                     SimDynamicsParams::gravity * Eigen::Vector3d::UnitZ() -
                     p.drag * (st.velocity - air_velocity());
   // Semi-implicit Euler: velocity first, then position with the new velocity.

@@ -27,11 +27,15 @@
 // y), so a PWM gives the same thrust until the battery is too low to supply it (about 3 V).
 // The floor is a contact without bounce or slide: resting there it stays level until the
 // thrust lifts it; touching down stops it. The controller flies the estimate (the truth
-// plus white noise, no Kalman filter yet) in the firmware's units (state_from_pose:
-// degrees, legacy pitch; gyro the true body rate in deg/s), as the ground sees it.
+// of the firmware's Kalman filter, sim/position_filter.hpp, fed by a positioning system)
+// in the firmware's units (state_from_pose: degrees, legacy pitch; gyro the true body rate
+// in deg/s), as the ground sees it. The estimator's attitude is the true attitude turned
+// by the filter's roll and pitch error, which it learns from the positions when the
+// frame's asymmetry (a thrust axis tilted from the body z axis, thrust_tilt) pushes the
+// drone off its prediction, as the firmware's filter learns it.
 //
 // Deterministic: physics runs in fixed 1 ms ticks whatever slices of time step() is given,
-// and the estimate noise comes from a seeded generator.
+// and every noise comes from a seeded generator.
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -39,9 +43,12 @@
 #include <cstdint>
 #include <random>
 #include <string_view>
+#include <utility>
+#include <vector>
 
 #include "sim/controller/controller_select.hpp"
 #include "sim/controller/firmware_types.hpp"
+#include "sim/position_filter.hpp"
 
 namespace flockd::sim {
 
@@ -77,8 +84,11 @@ struct SimDynamicsParams {
   static constexpr double gravity = 9.81;  // m/s^2, as the firmware's GRAVITY_MAGNITUDE
   // The firmware's main loop, RATE_MAIN_LOOP: the controllers' rate gating assumes it.
   static constexpr double physics_step = 0.001;  // s
-  // The position loop's rate (POSITION_RATE): the estimate noise is drawn at it.
+  // The gusts are drawn at the position loop's rate (POSITION_RATE).
   static constexpr int noise_rate = position_rate;  // Hz
+  // The Kalman filter's prediction (estimator_kalman.c PREDICT_RATE); the accelerometer is
+  // averaged over each prediction interval (the accSubSampler).
+  static constexpr int predict_rate = 100;  // Hz
 
   double mass = 0.027;                                 // kg, CF_MASS
   Eigen::Vector3d inertia{1.66e-5, 1.66e-5, 2.93e-5};  // kg m^2, body diagonal
@@ -95,10 +105,26 @@ struct SimDynamicsParams {
 
   ControllerConfig controller;  // gains of the firmware's controllers (defaults: cf2)
 
-  // The estimate (what the controller flies and what is reported to the ground): the truth
-  // plus white noise per axis, drawn at noise_rate.
-  double position_noise_std = 0.002;  // m
-  double velocity_noise_std = 0.0;    // m/s
+  // The state estimate (what the controller flies and what is reported to the ground).
+  // kalman: the firmware's filter on the accelerometer, corrected by the positioning
+  // system; truth: the true state, exactly (for tests of physics and controllers).
+  enum class EstimateModel { kalman, truth };
+  EstimateModel estimate_model = EstimateModel::kalman;
+  // onboard: a Lighthouse- or Loco-like system measures the position on the drone,
+  // positioning_rate times a second, as truth + position_bias + white noise of
+  // position_noise_std, fused with that std. external: only the positions handed to
+  // fuse_external_position (poses received over the radio) correct the filter; without
+  // them it predicts on the accelerometer alone and drifts.
+  enum class Positioning { onboard, external };
+  Positioning positioning = Positioning::onboard;
+  double position_noise_std = 0.002;                        // m
+  double positioning_rate = 100.0;                          // Hz, (0, 1000]
+  Eigen::Vector3d position_bias = Eigen::Vector3d::Zero();  // m, this drone's offset
+  // The accelerometer the prediction uses: white noise on each 100 Hz average (BMI088:
+  // 175 ug/sqrt(Hz) over its bandwidth, averaged over 10 samples, about 0.007 m/s^2;
+  // rounded up for the motors' vibration, which is not identified).
+  double accel_noise_std = 0.02;  // m/s^2
+  PositionFilterParams filter;    // the firmware's defaults
 
   // The real world's spread (all defaults: none; daemon/mock_swarm.cpp draws them per
   // drone and per run from simulation.*):
@@ -110,6 +136,10 @@ struct SimDynamicsParams {
   Eigen::Vector3d wind = Eigen::Vector3d::Zero();  // m/s, world
   double gust_std = 0.0;                           // m/s
   double gust_time_constant = 2.0;                 // s
+  // - the frame: the thrust axis tilted from the body z axis, about body x then y (rad).
+  //   Level on its IMU, the drone is pushed sideways by g times the tilt; the position
+  //   loop's integrators take it out, the filter's prediction does not know it.
+  Eigen::Vector2d thrust_tilt = Eigen::Vector2d::Zero();
 };
 
 struct SimVehicleState {
@@ -160,11 +190,19 @@ class SimulatedDynamics {
   const SimSetpoint& setpoint() const { return setpoint_; }
   double time() const;  // s simulated since construction (whole physics steps)
 
-  // Position plus noise, as a log of stateEstimate.x/y/z would say, and what the
-  // controller flies. A new noise sample is drawn at each position loop tick;
-  // deterministic from the seed.
-  Eigen::Vector3d estimate() const { return state_.position + noise_; }
-  Eigen::Vector3d velocity_estimate() const { return state_.velocity + velocity_noise_; }
+  // The estimate (stateEstimate.x/y/z and vx/vy/vz): what the controller flies and what
+  // a log of it says. Deterministic from the seed and the positions fused.
+  Eigen::Vector3d estimate() const;
+  Eigen::Vector3d velocity_estimate() const;
+  // The attitude estimate: the true attitude turned by the filter's roll and pitch error.
+  Eigen::Quaterniond attitude_estimate() const;
+  const PositionFilter& filter() const { return filter_; }
+  // An external position (extPositionHandler, extPoseHandler, the packed forms), fused at
+  // the next estimator loop with std `std_dev` (locSrv.extPosStdDev) as the firmware fuses
+  // it: as of now, whatever its age.
+  void fuse_external_position(const Eigen::Vector3d& position, double std_dev);
+  // How often the filter left kalman.maxPos / maxVel and was reset since construction.
+  std::uint32_t estimator_resets() const { return estimator_resets_; }
   // The air's velocity where the drone is (steady wind plus the gust now).
   Eigen::Vector3d air_velocity() const { return params_.wind + gust_; }
 
@@ -184,7 +222,16 @@ class SimulatedDynamics {
   void integrate();
   void rest_on_ground();
   void update_derived();
-  void draw_noise();
+  void step_gusts();
+  void run_estimator();
+  // What the filter's prediction takes for the acceleration now (world, gravity removed,
+  // along the true attitude), the accelerometer's body z reading, and whether it flies.
+  struct Prediction {
+    Eigen::Vector3d acceleration;
+    double specific_force_z;
+    bool flying;
+  };
+  Prediction predicted_acceleration() const;
   // One gust sample at the process's stationary size (std gust_std, half vertically).
   Eigen::Vector3d draw_gust();
 
@@ -194,8 +241,13 @@ class SimulatedDynamics {
   SimSetpoint setpoint_;
   Setpoint firmware_setpoint_;
   Controller controller_;
-  Eigen::Vector3d noise_ = Eigen::Vector3d::Zero();
-  Eigen::Vector3d velocity_noise_ = Eigen::Vector3d::Zero();
+  PositionFilter filter_;
+  Eigen::Vector3d acceleration_sum_ = Eigen::Vector3d::Zero();  // over the prediction interval
+  double specific_force_sum_ = 0.0;
+  int acceleration_samples_ = 0;
+  std::vector<std::pair<Eigen::Vector3d, double>> external_;  // fused at the next loop
+  std::uint32_t estimator_resets_ = 0;
+  Eigen::Vector3d thrust_axis_ = Eigen::Vector3d::UnitZ();  // body frame
   Eigen::Vector3d gust_ = Eigen::Vector3d::Zero();
   // The gusts draw from their own generator, so turning them on leaves the noise sequence
   // (and every run without gusts) as it was.

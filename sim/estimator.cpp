@@ -17,25 +17,32 @@ Eigen::Vector3d vec(const crtp::Vec3f& v) {
 
 StateEstimate Estimator::estimate(const SimulatedDynamics& dynamics) const {
   const auto& s = dynamics.state();
-  return {dynamics.estimate(), s.velocity, s.yaw};
+  return {dynamics.estimate(), dynamics.velocity_estimate(), s.yaw};
 }
 
-Handling Estimator::on_localization(const crtp::CrtpPacket& p) {
+Handling Estimator::on_localization(const crtp::CrtpPacket& p, SimulatedDynamics& dynamics,
+                                    double ext_pos_std_dev) {
   auto m = crtp::decode_localization(p);
   if (!m) return Handling::unsupported;
+  bool fresh = false;
+  const auto take = [&](const crtp::Vec3f& v) {
+    external_position_ = vec(v);
+    fresh = true;
+  };
   if (const auto* position = std::get_if<crtp::ExtPosition>(&*m)) {
-    external_position_ = vec(position->position);
+    take(position->position);
   } else if (const auto* pose = std::get_if<crtp::ExtPose>(&*m)) {
-    external_position_ = vec(pose->position);
+    take(pose->position);
   } else if (const auto* positions = std::get_if<std::vector<crtp::PackedPosition>>(&*m)) {
     for (const auto& i : *positions) {
-      if (i.id == packed_id_) external_position_ = vec(i.position);
+      if (i.id == packed_id_) take(i.position);
     }
   } else if (const auto* poses = std::get_if<std::vector<crtp::PackedPose>>(&*m)) {
     for (const auto& i : *poses) {
-      if (i.id == packed_id_) external_position_ = vec(i.position);
+      if (i.id == packed_id_) take(i.position);
     }
   }
+  if (fresh) dynamics.fuse_external_position(*external_position_, ext_pos_std_dev);
   return Handling::handled;
 }
 

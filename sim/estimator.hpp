@@ -5,10 +5,13 @@
 // src/modules/src/crtp_localization_service.c (extPositionHandler, extPoseHandler,
 // extPosePackedHandler).
 //
-// Simplified: no Kalman filter. The estimate is the true state plus white position noise;
-// the noise is drawn by the dynamics (sim/dynamics.hpp, SimulatedDynamics::estimate) at the
-// position loop rate from its seeded generator, so seeded runs keep their sequence. External
-// positions are kept (the last one for this drone) but not fused.
+// The filter itself (the translational part of the firmware's Kalman filter) runs inside
+// the dynamics' 1 kHz loop (sim/position_filter.hpp, SimulatedDynamics::run_estimator);
+// this module hands it the external positions, with locSrv.extPosStdDev as their std, as
+// extPositionHandler and extPoseHandler do (estimatorEnqueuePosition / estimatorEnqueuePose).
+//
+// Simplified: a pose's orientation is not fused (the filter has no attitude states; the
+// yaw estimate is the true yaw), so locSrv.extQuatStdDev has no effect.
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -33,15 +36,17 @@ class Estimator {
 
   StateEstimate estimate(const SimulatedDynamics& dynamics) const;
 
-  // A localization port packet (not the supervisor requests it also carries).
-  Handling on_localization(const crtp::CrtpPacket& p);
+  // A localization port packet (not the supervisor requests it also carries); a position
+  // for this drone is fused by `dynamics` with std `ext_pos_std_dev` (m).
+  Handling on_localization(const crtp::CrtpPacket& p, SimulatedDynamics& dynamics,
+                           double ext_pos_std_dev);
   const std::optional<Eigen::Vector3d>& external_position() const { return external_position_; }
   // A fresh boot forgets it.
   void reset() { external_position_.reset(); }
 
  private:
   std::uint8_t packed_id_;
-  std::optional<Eigen::Vector3d> external_position_;  // last mocap position for this drone
+  std::optional<Eigen::Vector3d> external_position_;  // the last one for this drone
 };
 
 }  // namespace flockd::sim

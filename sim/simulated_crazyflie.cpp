@@ -266,7 +266,7 @@ struct SimulatedCrazyflie::Impl {
         if (p.channel() == kLocalizationGenericChannel && decode_supervisor_request(p)) {
           return on_supervisor_request(p, t);
         }
-        return estimator.on_localization(p);
+        return estimator.on_localization(p, dynamics, params.value(ParamId::ext_pos_std_dev));
       case Port::platform:
         if (p.channel() == kPlatformCommandChannel && decode_supervisor_request(p)) {
           return on_supervisor_request(p, t);
@@ -386,7 +386,11 @@ struct SimulatedCrazyflie::Impl {
     s.uptime = now - boot_time;
     s.boots = boots;
     s.vehicle = dynamics.state();
-    s.estimate = estimator.estimate(dynamics).position;
+    const StateEstimate e = estimator.estimate(dynamics);
+    s.estimate = e.position;
+    s.estimate_velocity = e.velocity;
+    s.estimator_resets = dynamics.estimator_resets();
+    s.attitude_error = dynamics.filter().attitude_error();
     s.setpoint = dynamics.setpoint();
     s.controller = dynamics.controller_type();
     s.supervisor_state = supervisor.state();

@@ -13,7 +13,8 @@
 //   - high_level_commander: takeoff, land, go_to, stop, the planner's states;
 //   - supervisor: the firmware's state machine (arming, the 0.5 s level-out / 2 s lock
 //     watchdog, is-flying, tumble and crash, timeouts, emergency stop);
-//   - estimator: the state estimate (truth plus noise) and external positions;
+//   - estimator: the Kalman filter's position and velocity (sim/position_filter.hpp) and
+//     the external positions it fuses;
 //   - power: the battery;
 //   - dynamics: the flight and its controller, stepped on the simulated time passed in
 //     advance_to().
@@ -140,9 +141,14 @@ struct SimCrazyflieSnapshot {
   Nanos uptime{0};  // since the last boot
   std::uint32_t boots = 1;
   SimVehicleState vehicle;
-  Eigen::Vector3d estimate = Eigen::Vector3d::Zero();  // stateEstimate.x/y/z
-  SimSetpoint setpoint;                                // what the controller flies now
-  ControllerType controller = ControllerType::pid;     // stabilizer.controller in use
+  Eigen::Vector3d estimate = Eigen::Vector3d::Zero();           // stateEstimate.x/y/z
+  Eigen::Vector3d estimate_velocity = Eigen::Vector3d::Zero();  // stateEstimate.vx/vy/vz
+  std::uint32_t estimator_resets = 0;  // the filter left kalman.maxPos/maxVel and restarted
+  // The filter's roll and pitch error (rad, body x and y): its attitude estimate is the
+  // true attitude turned by it.
+  Eigen::Vector2d attitude_error = Eigen::Vector2d::Zero();
+  SimSetpoint setpoint;                             // what the controller flies now
+  ControllerType controller = ControllerType::pid;  // stabilizer.controller in use
   SupervisorState supervisor_state = SupervisorState::not_initialized;
   CommanderPriority priority = CommanderPriority::disable;
   HighLevelState high_level = HighLevelState::stopped;

@@ -162,6 +162,9 @@ mission:
                           # drones]; default 1
   keep_out_radius: 0.6    # sphere the others avoid around a lost drone's last position, m;
                           # (0, 10]; default 0.6
+  start_tolerance_m: 0.25 # take-off is refused while a drone reports a position further than
+                          # this from where it should stand (positioning not converged, pads
+                          # swapped), m; (0, 10]; default 0.25
   connect_timeout_s: 3.0  # how long start-up waits for the drones to answer before leaving out
                           # those that did not, s; (0, 60]; default 3
   transition:             # assembly (from the ground to the slots) and reshapes (N changes)
@@ -235,19 +238,29 @@ recording:
   path: ""                # file to record every tick to; "" = no recording; default ""
   flush_interval_s: 0.5   # s; (0, 60]; default 0.5
 
+# ---- positioning -------------------------------------------------------------------------
+positioning:
+  source: onboard         # onboard: the drones measure themselves (Lighthouse, Loco); external
+                          # (motion capture: flockd sends the poses) is not built yet and is
+                          # refused; default onboard
+
 # ---- simulation (driver: mock) ----------------------------------------------------------
 simulation:
   seed: 1                 # random seed, [0, 2^64 - 1]; the same seed flies the same flight;
                           # default 1
   realtime: false         # true: run at wall-clock speed; false: a simulated clock, as fast as
                           # it runs; default false
-  position_noise_m: 0.002 # std of the simulated position estimate, m; [0, 1]; default 0.002
-  velocity_noise_m_s: 0.005  # std of the simulated velocity estimate, m/s; default 0.005
+  position_noise_m: 0.002 # onboard positioning: std of each measurement, m; [0, 1]; default
+                          # 0.002
+  position_rate_hz: 100   # its measurements per second; [1, 1000]; default 100
+  position_bias_m: 0      # std of each drone's constant offset per axis, m; [0, 1]; default 0
   wind: [0, 0, 0]         # steady wind, m/s, world; at most 10 m/s; default none
   gusts_m_s: 0.1          # gusts: std per horizontal axis, m/s; [0, 5]; default 0.1 (drafts)
   gust_time_s: 2          # their correlation time, s; [0.01, 60]; default 2
   mass_spread: 0.02       # relative std of each drone's mass; [0, 0.3]; default 0.02
   motor_spread: 0.03      # relative std of each motor's thrust; [0, 0.3]; default 0.03
+  tilt_spread_deg: 0.5    # std of each drone's thrust axis tilt per body axis, deg; [0, 5];
+                          # default 0.5
 
 # ---- arena (docs/configuration.md, "Arena") ---------------------------------------------
 # Left out: a default box around the drones, their pads and the trajectory with its slots

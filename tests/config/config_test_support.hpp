@@ -210,6 +210,7 @@ inline void check_same(const FlightConfig& a, const FlightConfig& b) {
   CHECK(ma.landing == mb.landing);
   CHECK(ma.min_drones == mb.min_drones);
   CHECK(ma.keep_out_radius == mb.keep_out_radius);
+  CHECK(ma.start_tolerance_m == mb.start_tolerance_m);
   CHECK(ma.transition.max_relative_speed == mb.transition.max_relative_speed);
   CHECK(ma.transition.max_relative_accel == mb.transition.max_relative_accel);
   CHECK(ma.transition.min_duration == mb.transition.min_duration);
@@ -246,7 +247,10 @@ inline void check_same(const FlightConfig& a, const FlightConfig& b) {
   CHECK(a.simulation.seed == b.simulation.seed);
   CHECK(a.simulation.realtime == b.simulation.realtime);
   CHECK(a.simulation.position_noise_m == b.simulation.position_noise_m);
-  CHECK(a.simulation.velocity_noise_m_s == b.simulation.velocity_noise_m_s);
+  CHECK(a.simulation.position_rate_hz == b.simulation.position_rate_hz);
+  CHECK(a.simulation.position_bias_m == b.simulation.position_bias_m);
+  CHECK(a.simulation.tilt_spread_deg == b.simulation.tilt_spread_deg);
+  CHECK(a.positioning.source == b.positioning.source);
   CHECK(a.simulation.wind == b.simulation.wind);
   CHECK(a.simulation.gusts_m_s == b.simulation.gusts_m_s);
   CHECK(a.simulation.gust_time_s == b.simulation.gust_time_s);

@@ -259,7 +259,7 @@ trajectory:
     - {arc: {radius: 1.3, angle: 47.5, climb: 0.2}}
     - {rotate: -33}
     - {hold: 0.75}
-mission: {takeoff_height: 0.8, takeoff_speed: 0.3, land_speed: 0.25, min_drones: 2, keep_out_radius: 0.9,
+mission: {takeoff_height: 0.8, takeoff_speed: 0.3, land_speed: 0.25, min_drones: 2, keep_out_radius: 0.9, start_tolerance_m: 0.4,
           connect_timeout_s: 7.5,
           transition: {max_relative_speed: 1.2, max_relative_accel: 3, min_duration: 0.5, max_duration: 20},
           script: [takeoff, {do: assemble, after_s: 0}, go, {do: fault, after_s: 2.5, drone: "true", fault: dead}, land]}
@@ -267,7 +267,8 @@ health: {degraded_after_s: 0.15, lost_after_s: 0.7, on_link_back: stop, estop_wa
 telemetry: {period_s: 0.05}
 control: {socket: /tmp/flockd test/ctl.sock, group: flockd, mode: 0640, max_clients: 4}
 recording: {path: "/var/lib/flockd/a b.rec", flush_interval_s: 1.25}
-simulation: {seed: 18446744073709551615, realtime: true, position_noise_m: 0.01, velocity_noise_m_s: 0.02, wind: [0.5, -0.25, 0], gusts_m_s: 0.3, gust_time_s: 4, mass_spread: 0.05, motor_spread: 0.1}
+positioning: {source: onboard}
+simulation: {seed: 18446744073709551615, realtime: true, position_noise_m: 0.01, position_rate_hz: 50, position_bias_m: 0.03, tilt_spread_deg: 1.5, wind: [0.5, -0.25, 0], gusts_m_s: 0.3, gust_time_s: 4, mass_spread: 0.05, motor_spread: 0.1}
 )";
     check_round_trip(load_ok(yaml));
   }

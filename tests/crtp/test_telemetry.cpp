@@ -191,7 +191,9 @@ TEST_SUITE("telemetry") {
     CHECK((sample->position - home).norm() < 0.01);
     CHECK((sample->position - snap.vehicle.position).norm() < 0.01);
     CHECK(std::abs(sample->position.z()) < 0.01);
-    CHECK(sample->velocity.norm() < 1e-6);
+    // The filter's velocity, which wanders with the accelerometer's noise between the
+    // position measurements: millimetres per second.
+    CHECK(sample->velocity.norm() < 0.03);
     REQUIRE(sample->values.size() == 6);
     CHECK(sample->values[0] == sample->position.x());
     CHECK(sample->values[5] == sample->velocity.z());

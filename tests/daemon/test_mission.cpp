@@ -270,6 +270,43 @@ TEST_SUITE("mission") {
     CHECK(g.m.takeoff(g.t()));
   }
 
+  // kSquare's drones stand in a row 1 m apart. cf3 reports the Kalman filter's
+  // kalman.initialX/Y/Z (0, 0, 0), where nobody stands: 0.5 m from its pad at (0, 0.5, 0),
+  // further than the default 0.25 m; cf2 is 0.1 m off, within it. Take-off is refused
+  // naming cf3 only; swapped pads (1 m and 3 m off) are refused too; once every drone
+  // reports its pad, it flies.
+  TEST_CASE("take-off is refused while a drone reports a position away from its pad") {
+    Flight f(load_ok(kSquare));
+    f.connect_all();
+    const auto pad = [&](std::size_t i) { return f.cfg.drones[i].initial_position; };
+    for (std::size_t i = 0; i < 4; ++i) f.m.on_position(i, pad(i));
+    f.m.on_position(1, pad(1) + formation::Vec3(0.1, 0.0, 0.0));
+    f.m.on_position(2, formation::Vec3::Zero());
+    const double off = pad(2).norm();
+    REQUIRE(off > 0.25);
+    const auto r = f.m.takeoff(f.t());
+    REQUIRE_FALSE(r);
+    CHECK(r.error().code == "misplaced");
+    CHECK(r.error().message.find("cf3 reports (0.00, 0.00, 0.00)") != std::string::npos);
+    CHECK(r.error().message.find("cf2") == std::string::npos);
+    CHECK(f.m.state() == MissionState::ready);
+    f.collect();
+    CHECK(f.count("takeoff_refused") == 1);
+    f.run_for(1.0);
+    for (std::size_t i = 0; i < 4; ++i) CHECK(f.out[i].kind == DroneOutput::Kind::none);
+    // Swapped pads are caught too: cf1 and cf4 on each other's.
+    f.m.on_position(2, pad(2));
+    f.m.on_position(0, pad(3));
+    f.m.on_position(3, pad(0));
+    const auto swapped = f.m.takeoff(f.t());
+    REQUIRE_FALSE(swapped);
+    CHECK(swapped.error().message.find("cf1 reports") != std::string::npos);
+    CHECK(swapped.error().message.find("cf4 reports") != std::string::npos);
+    f.m.on_position(0, pad(0));
+    f.m.on_position(3, pad(3));
+    CHECK(f.m.takeoff(f.t()));
+  }
+
   TEST_CASE("take-off: from the ground to takeoff_height, at rest at both ends, then hovering") {
     Flight f(load_ok(kSquare));
     f.connect_all();

@@ -15,7 +15,8 @@
 // Oracles, besides ASan/UBSan: every reply line is a JSON object with "type":"reply", the
 // request's id, and either "ok":true and a "result" object, or "ok":false and an "error"
 // whose code is one the protocol documents (the parser's bad_request, the station's
-// unknown_command, invalid_state, not_found, bad_request, infeasible, outside_arena) and a message;
+// unknown_command, invalid_state, not_found, bad_request, infeasible, outside_arena, misplaced)
+// and a message;
 // never "internal" (an exception escaping the handler: a bug). Every event is an object with a
 // string "kind" and a finite "t" that serialises to a JSON line. The station keeps ticking:
 // every tick runs, and after the input it still ticks and answers status.
@@ -67,9 +68,9 @@ const config::FlightConfig& flight() {
 
 // The codes a reply may carry (docs/control-protocol.md "Error codes"; Station::command).
 const std::set<std::string, std::less<>>& station_codes() {
-  static const std::set<std::string, std::less<>> codes = {"bad_request",   "unknown_command",
-                                                           "invalid_state", "not_found",
-                                                           "infeasible",    "outside_arena"};
+  static const std::set<std::string, std::less<>> codes = {
+      "bad_request", "unknown_command", "invalid_state", "not_found",
+      "infeasible",  "outside_arena",   "misplaced"};
   return codes;
 }
 

@@ -5,7 +5,10 @@ configs/scripted.yaml (the demo's script, shortened): takeoff, assemble, go, cf2
 into the line, land. `flockd --exit-when-done --report FILE` flies it and exits 0; the report
 says completed, one reshape (cf2), the formation kept d_min. While it flies, the control
 socket answers (status shows the script's progress). A script that ends in an emergency
-stop exits non-zero, and its report says not completed.
+stop exits non-zero, and its report says not completed. Drones whose positioning puts
+them away from their pads (simulation.position_bias_m: each drone's onboard positioning off
+by a seeded offset of 0.5 m std per axis) are not taken off: the script stops at `takeoff`
+with `misplaced`, naming them, nothing flies, and flockd exits non-zero.
 """
 
 import json
@@ -71,6 +74,21 @@ class ScriptedRunTest(hil.HilTestCase):
         r = d.report()
         self.assertFalse(r["completed"])
         self.assertEqual(r["final_state"], "emergency")
+
+    def test_drones_away_from_their_pads_do_not_take_off(self):
+        d = self.daemon(CONFIG, args=["--exit-when-done"], report=True,
+                        sets=["simulation.position_bias_m=0.5"])
+        code = self.assertExit(d, range(1, 256), scaled(20.0), "a refused take-off")
+        r = d.report()
+        self.assertFalse(r["completed"])
+        refused = [e for e in r["events"] if e["kind"] == "takeoff_refused"]
+        self.assertEqual(len(refused), 1, json.dumps(r["events"][-10:]))
+        self.assertRegex(refused[0]["detail"], r"cf\d reports \(")
+        self.assertIn("not taking off", refused[0]["detail"])
+        self.assertIn("misplaced", d.stderr())
+        states = [e["to"] for e in r["events"] if e["kind"] == "state"]
+        self.assertNotIn("taking_off", states)
+        hil.log("misplaced: exit %d, %s" % (code, refused[0]["detail"]))
 
 
 if __name__ == "__main__":

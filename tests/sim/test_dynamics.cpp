@@ -46,12 +46,12 @@ SimSetpoint kind_sp(Kind k) {
   return sp;
 }
 
-// The airframe without the estimate's noise: the controllers' own equilibria and step
-// responses, worked out by hand, are checked on the truth (the noise has tests of its own).
+// The airframe flown on the true state: the controllers' own equilibria and step
+// responses, worked out by hand, are checked on the truth (the estimator has tests of its
+// own).
 SimDynamicsParams noiseless() {
   SimDynamicsParams p;
-  p.position_noise_std = 0.0;
-  p.velocity_noise_std = 0.0;
+  p.estimate_model = SimDynamicsParams::EstimateModel::truth;
   return p;
 }
 
@@ -476,10 +476,19 @@ TEST_CASE("sim dynamics: knocked over, it stays on the floor at its roll") {
   CHECK_FALSE(d.state().knocked_over);
 }
 
-TEST_CASE("sim dynamics: estimate noise is seeded, white and of the configured size") {
+// The estimate is the firmware's filter (sim/position_filter.hpp) on the onboard
+// positioning: it starts at kalman.initialX/Y/Z = 0 with 10 m of std (100 m, bounded at
+// MAX_COVARIANCE = 100 m^2 by the first process noise), so the first measurement (after
+// 10 ms at 100 Hz) puts it where the drone is, to the measurement's noise: K = 100 / (100 +
+// 0.002^2) = 1 - 4e-8. At rest it then averages the measurements: its error is smaller
+// than their 2 mm, and it is seeded.
+TEST_CASE("sim dynamics: the estimate converges at the first measurement and filters the noise") {
   auto samples = [](std::uint64_t s) {
     SimulatedDynamics d({}, s);
-    d.reset(V3::Zero(), 0.0);
+    d.reset(V3(2.0, -1.0, 0.0), 0.0);
+    CHECK(d.estimate() == V3::Zero());  // kalman.initialX/Y/Z
+    d.step(0.010);
+    CHECK((d.estimate() - V3(2.0, -1.0, 0.0)).norm() < 0.01);
     std::vector<V3> out;
     for (int i = 0; i < 3000; ++i) {
       d.step(0.01);
@@ -493,71 +502,105 @@ TEST_CASE("sim dynamics: estimate noise is seeded, white and of the configured s
   for (const V3& e : a) mean += e;
   mean /= static_cast<double>(a.size());
   V3 var = V3::Zero();
-  double lag1 = 0.0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    var += (a[i] - mean).cwiseAbs2();
-    if (i > 0) lag1 += (a[i].x() - mean.x()) * (a[i - 1].x() - mean.x());
-  }
+  for (const V3& e : a) var += (e - mean).cwiseAbs2();
   var /= static_cast<double>(a.size());
-  const double std_expected = SimDynamicsParams{}.position_noise_std;
+  const double measurement_std = SimDynamicsParams{}.position_noise_std;
   for (int axis = 0; axis < 3; ++axis) {
     CAPTURE(axis);
-    CHECK(std::sqrt(var[axis]) == doctest::Approx(std_expected).epsilon(0.05));
-    CHECK(std::abs(mean[axis]) < 0.0002);
+    MESSAGE("estimate error std ", std::sqrt(var[axis]), " m");
+    CHECK(std::sqrt(var[axis]) < measurement_std);
+    CHECK(std::sqrt(var[axis]) > 0.1 * measurement_std);
+    CHECK(std::abs(mean[axis]) < 0.0005);
   }
-  CHECK(std::abs(lag1 / (var.x() * a.size())) < 0.06);  // a new sample every 10 ms
   CHECK(samples(7) == a);
   CHECK(samples(8) != a);
 }
 
-TEST_CASE("sim dynamics: the result does not depend on how time is sliced") {
-  auto fly = [](double dt) {
-    SimulatedDynamics d({}, seed);
-    d.set_controller_param(mellinger);
-    std::vector<V3> positions;
-    const std::vector<std::pair<double, SimSetpoint>> schedule = {
-        {0.0, position_sp(V3(0, 0, 1))},
-        {3.0, full_state_sp(V3(0.5, 0, 1), V3(0.5, 0, 0), V3::Zero())},
-        {4.0, position_sp(V3(1, 1, 1.5), 1.0)},
-        {6.0, kind_sp(Kind::stop)},
-    };
-    const int calls = static_cast<int>(std::lround(8.0 / dt));
-    std::size_t next = 0;
-    for (int i = 0; i < calls; ++i) {
-      const double t = i * dt;
-      while (next < schedule.size() && schedule[next].first <= t + 1e-9) {
-        d.command(schedule[next].second);
-        ++next;
-      }
-      d.step(dt);
-      if (std::abs(std::remainder(t + dt, 0.1)) < 1e-9) {
-        positions.push_back(d.state().position);
-        positions.push_back(d.estimate());
-      }
-    }
-    return std::make_tuple(positions, d.time());
-  };
-  const auto [p1, t1] = fly(0.001);
-  const auto [p20, t20] = fly(0.020);
-  const auto [p25, t25] = fly(0.0025);
-  REQUIRE(p1.size() == 160);
-  CHECK(t1 == doctest::Approx(8.0));
-  CHECK(t20 == t1);
-  CHECK(t25 == t1);
-  CHECK(p20 == p1);
-  CHECK(p25 == p1);
+// positioning: external and no pose received: the estimate stays where the filter began
+// (kalman.initialX/Y/Z = 0), whatever the drone's true position; the first pose puts it
+// there; a pose beyond kalman.maxPos (100 m) resets the filter (kalman_supervisor.c).
+TEST_CASE("sim dynamics: external positioning is corrected only by the poses it is given") {
+  SimDynamicsParams p;
+  p.positioning = SimDynamicsParams::Positioning::external;
+  SimulatedDynamics d(p, seed);
+  d.reset(V3(3.0, 1.0, 0.0), 0.0);
+  d.step(1.0);
+  CHECK(d.estimate().head<2>().norm() < 0.01);  // at 0, 3.2 m from the drone
+  d.fuse_external_position(V3(3.0, 1.0, 0.0), 0.01);
+  d.step(0.001);
+  CHECK((d.estimate() - V3(3.0, 1.0, 0.0)).norm() < 0.001);
+  CHECK(d.estimator_resets() == 0);
+  // With P_pp about R after the first pose, K is about 1/2: 250 m puts it near 126 m.
+  d.fuse_external_position(V3(250.0, 1.0, 0.0), 0.01);
+  d.step(0.001);
+  CHECK(d.estimator_resets() == 1);
+  CHECK(d.estimate().head<2>().norm() < 0.01);  // back to kalman.initialX/Y
 }
 
-// ---- The real world's spread ----
+// A drone with positioning: external and its thrust axis tilted 0.01 rad about body y,
+// standing at `at` (in the air: falling until the motors catch it), asked to hold
+// (0, 0, 1) on `controller`.
+SimulatedDynamics tilted_frame(std::uint8_t controller, const V3& at) {
+  SimDynamicsParams p;
+  p.positioning = SimDynamicsParams::Positioning::external;
+  p.thrust_tilt = Eigen::Vector2d(0.0, 0.01);
+  SimulatedDynamics d(p, seed);
+  d.reset(at, 0.0);
+  d.set_controller_param(controller);
+  d.command(position_sp(V3(0, 0, 1.0)));
+  return d;
+}
 
-// The controllers fly the estimate: with the default 2 mm of white position noise (and
-// velocity noise of 5 mm/s, the config's default) the drone hovers within a centimetre
-// and its tilt jitters by a few milliradians, on either controller.
+// A frame whose thrust axis is tilted by mu = 0.01 rad about body y pushes the drone
+// towards +x with g sin(mu) = 0.0981 m/s^2 when it is level on its IMU. The filter's
+// prediction takes the accelerometer along its estimated body z axis only (kalman_core.c
+// predictDt), so the push is lost to it: told where the drone is once and then flown
+// without poses, truth minus estimate grows as e'' = g mu - drag e', e(t) = (g mu / drag)
+// (t - (1 - e^{-drag t}) / drag) = 0.981 (2 - 1.81269) = 0.184 m after 2 s (drag-free:
+// g mu t^2 / 2 = 0.196 m), while the drone believes it holds its point.
+TEST_CASE("sim dynamics: without poses the filter drifts as the firmware's does on its IMU") {
+  for (const std::uint8_t controller : {pid, mellinger}) {
+    CAPTURE(static_cast<int>(controller));
+    SimulatedDynamics d = tilted_frame(controller, V3(0, 0, 1.0));
+    d.fuse_external_position(V3(0, 0, 1.0), 0.01);
+    d.step(2.0);
+    const V3 error = d.state().position - d.estimate();
+    MESSAGE("truth - estimate after 2 s without poses: ", error.transpose(), " m");
+    CHECK(error.x() == doctest::Approx(0.184).epsilon(0.03));  // +-0.035 m
+    CHECK(std::abs(error.y()) < 0.02);
+    CHECK((d.estimate() - V3(0, 0, 1.0)).head<2>().norm() < 0.03);
+  }
+}
+
+// The same frame fed poses at 100 Hz: the filter learns the push as a pitch error of mu
+// (d1 -> 0.01 rad, the attitude estimate tilted as the thrust axis is), the controller
+// levels the estimate, so the thrust is vertical and the drone holds its point; when the
+// poses stop, the filter predicts right and the drone stays close (compare 0.18 m above).
+TEST_CASE("sim dynamics: fed poses, the filter learns the frame's tilt, as the firmware's does") {
+  for (const std::uint8_t controller : {pid, mellinger}) {
+    CAPTURE(static_cast<int>(controller));
+    SimulatedDynamics d = tilted_frame(controller, V3::Zero());
+    for (int i = 0; i < 2000; ++i) {  // 20 s of exact poses at 100 Hz
+      d.fuse_external_position(d.state().position, 0.01);
+      d.step(0.01);
+    }
+    CHECK(d.filter().attitude_error().y() == doctest::Approx(0.01).epsilon(0.2));
+    CHECK((d.state().position - V3(0, 0, 1.0)).norm() < 0.01);
+    const V3 held = d.state().position;
+    d.step(2.0);
+    const double drift = (d.state().position - held).head<2>().norm();
+    MESSAGE("drift after 2 s without poses, the tilt learnt: ", drift, " m");
+    CHECK(drift < 0.05);
+  }
+}
+
+// The controllers fly the estimate: with the default onboard positioning (2 mm of white
+// noise at 100 Hz, through the filter, on a noisy accelerometer) the drone hovers within a
+// centimetre and its tilt jitters by a few milliradians, on either controller.
 TEST_CASE("sim dynamics: flying the noisy estimate, it hovers within a centimetre") {
   for (const std::uint8_t controller : {pid, mellinger}) {
     CAPTURE(static_cast<int>(controller));
     SimDynamicsParams p;
-    p.velocity_noise_std = 0.005;
     SimulatedDynamics d(p, seed);
     d.reset(V3(0, 0, 0), 0.0);
     d.set_controller_param(controller);

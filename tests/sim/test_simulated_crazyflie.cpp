@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "crtp/high_level_codec.hpp"
+#include "crtp/localization_codec.hpp"
 #include "crtp/param_log_codec.hpp"
 #include "crtp/platform_codec.hpp"
 #include "crtp/setpoint_codec.hpp"
@@ -324,6 +325,12 @@ TEST_CASE("commander watchdog: a fresh setpoint during level-out resumes flight"
 // start of the window, the tilt decaying as exp(-6 t) and drag d = 0.1 /s,
 //   dx = v0 (1 - e^(-d T)) / d + A ((1 - e^(-6 T)) / 6 - (1 - e^(-d T)) / d),
 //   A = g tan(theta0) / (d - 6).
+// The level-out levels the attitude estimate, not the drone: the filter, whose prediction
+// has no drag ("drag negligible"), has learnt the cruise's drag as a pitch error d1 (about
+// -drag v / g = -0.01 rad at 1 m/s), so levelled it leans by -d1 and its thrust pushes
+// -g d1 along x: a further (-g d1 / d) (T - (1 - e^(-d T)) / d). (The filter goes on
+// learning as the drone slows, so d1 shrinks over the window: this term is an upper bound,
+// about 2 cm high.)
 // The window starts at 0.52 s, when the level setpoint has surely reached the controller
 // (the supervisor's update at 0.51 s, then the next 10 ms controller tick), and ends at
 // 2.0 s, before the motors stop at 2.03 s: T = 1.48 s.
@@ -356,7 +363,10 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   const double x0 = s.vehicle.position.x();
   const double v0 = s.vehicle.velocity.x();
   const double theta0 = s.vehicle.tilt.y();  // pitch: towards +x (yaw 0)
-  CHECK(v0 > 0.3);                           // the first 0.5 s braked it, but not to rest
+  const double d1 = s.attitude_error.y();
+  CHECK(d1 < -0.005);  // the drag at 1 m/s, learnt as a pitch error
+  CHECK(d1 > -0.02);
+  CHECK(v0 > 0.3);  // the first 0.5 s braked it, but not to rest
 
   double max_z_error = 0.0;
   for (Nanos t = last + 530ms; t <= last + 2000ms; t += 10ms) {
@@ -371,10 +381,13 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   const double k = 6.0;  // PID_ROLL_KP / PID_PITCH_KP: the attitude loop's rate, 1/s
   const double drag_only = v0 * (1.0 - std::exp(-dd * T)) / dd;
   const double A = SimDynamicsParams::gravity * std::tan(theta0) / (dd - k);
-  const double expected = drag_only + A * ((1.0 - std::exp(-k * T)) / k - drag_only / v0);
+  const double push = -SimDynamicsParams::gravity * d1;
+  const double expected = drag_only + A * ((1.0 - std::exp(-k * T)) / k - drag_only / v0) +
+                          push / dd * (T - (1.0 - std::exp(-dd * T)) / dd);
   const double dx = s.vehicle.position.x() - x0;
-  MESSAGE("lost at 1 m/s: at 0.52 s v0 ", v0, " m/s, pitch ", theta0, " rad; dx over 1.48 s ", dx,
-          " m, by hand ", expected, " (drag only ", drag_only, "), z within ", max_z_error);
+  MESSAGE("lost at 1 m/s: at 0.52 s v0 ", v0, " m/s, pitch ", theta0, " rad, attitude error ", d1,
+          " rad; dx over 1.48 s ", dx, " m, by hand ", expected, " (drag only ", drag_only,
+          "), z within ", max_z_error);
   // The braking of the first 0.5 s leaves it tilted back (about -9 degrees), and that
   // tilt takes about g theta0 / 6 = 0.25 m/s off before it has decayed: the attitude term
   // is not small (-0.3 m of the 0.76 m drag-only coast), so it is in the expectation.
@@ -654,6 +667,36 @@ TEST_CASE("supervisor: the emergency-stop watchdog stops a drone that is not kep
   w.fly_for(200ms);
   CHECK(w.cf.snapshot().emergency_stopped);
   CHECK(w.cf.snapshot().supervisor_state == SupervisorState::locked);
+}
+
+// positioning: external (estimator_kalman.c with only external positions): at boot the
+// estimate is kalman.initialX/Y/Z = 0, not where the drone stands; each position for this
+// drone that comes over the radio (crtp_localization_service.c: extPositionHandler, the
+// packed forms by the address's last byte) is fused with locSrv.extPosStdDev, so the first
+// one puts the estimate there (K = 100 / (100 + 0.01^2)), and stateEstimate.x says so.
+// Positions for another drone in a packed broadcast are not.
+TEST_CASE("estimator: external positions over the radio are fused, others' are not") {
+  auto c = cf_config("cf1", kCf1);
+  c.initial_position = Eigen::Vector3d(1.5, -0.5, 0.0);
+  c.dynamics.positioning = SimDynamicsParams::Positioning::external;
+  World w(c);
+  w.fly_for(200ms);
+  CHECK(w.cf.snapshot().estimate.norm() < 0.01);  // not at (1.5, -0.5): no position yet
+  w.link.send(encode_ext_position({{1.5f, -0.5f, 0.0f}}).value());
+  w.fly_for(20ms);
+  CHECK((w.cf.snapshot().estimate - Eigen::Vector3d(1.5, -0.5, 0.0)).norm() < 0.001);
+
+  // A packed broadcast whose entry for this drone (id 0x01) says 0.2 m further in x, at
+  // 1 mm resolution: fused at the default std 0.01 m (P_pp about 1e-4 after the first: K
+  // about 1/2), the estimate moves about half way.
+  const std::vector<PackedPosition> packed = {{0x02, {9.0f, 9.0f, 0.0f}},
+                                              {0x01, {1.7f, -0.5f, 0.0f}}};
+  w.link.send(encode_packed_positions(packed).value());
+  w.fly_for(20ms);
+  const Eigen::Vector3d e = w.cf.snapshot().estimate;
+  CHECK(e.x() > 1.55);
+  CHECK(e.x() < 1.65);
+  CHECK(std::abs(e.y() + 0.5) < 0.01);  // not drone 0x02's 9 m
 }
 
 TEST_CASE("supervisor: state queries and arming on a brushless build") {
