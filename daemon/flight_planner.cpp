@@ -43,7 +43,26 @@ Result<PlannedFlight> plan_flight(const config::FlightConfig& config) {
     report.feasible = false;
     report.reason = "leaves the arena: " + describe_arena_violation(config, *outside);
   }
-  return PlannedFlight{std::move(*plan), std::move(report), std::move(outside)};
+  auto column = formation::column_exposure(*plan, config.health.lost_after_s,
+                                           config.mission.keep_out_radius, 0.05);
+  return PlannedFlight{std::move(*plan), std::move(report), std::move(outside), column};
+}
+
+std::string describe_column_exposure(const config::FlightConfig& config,
+                                     const formation::ColumnExposure& e) {
+  const auto name = [&](std::size_t i) {
+    return i < config.drones.size() ? config.drones[i].name : std::to_string(i);
+  };
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "%s trails %s by %.2f m at %.2f m/s (t = %.2f s, %.2f m aside): a loss of %s is "
+                "declared after %s has flown %.2f m; trail by more than %.2f m (speed x "
+                "health.lost_after_s + mission.keep_out_radius), fly abreast, slower, or detect "
+                "sooner",
+                name(e.follower).c_str(), name(e.leader).c_str(), e.gap, e.speed, e.t, e.lateral,
+                name(e.leader).c_str(), name(e.follower).c_str(),
+                e.speed * config.health.lost_after_s, e.needed);
+  return buf;
 }
 
 std::string describe_arena_violation(const config::FlightConfig& config,
@@ -110,6 +129,10 @@ void print_summary(std::ostream& out, const config::FlightConfig& c, const Plann
          r.min_separation, c.drones[static_cast<std::size_t>(r.min_pair_i)].name.c_str(),
          c.drones[static_cast<std::size_t>(r.min_pair_j)].name.c_str(), r.min_separation_t,
          c.formation.limits.d_min);
+  }
+  if (f.column_exposure) {
+    line(out, "warning: a loss ahead may not be avoidable: %s",
+         describe_column_exposure(c, *f.column_exposure).c_str());
   }
   if (r.feasible) {
     line(out, "feasible: yes");

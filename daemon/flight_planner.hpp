@@ -18,6 +18,9 @@ struct PlannedFlight {
   formation::FlightPlan plan;
   formation::FlightPlanReport report;  // not feasible when the plan leaves the arena
   std::optional<formation::ArenaViolation> arena_violation;
+  // The closest a drone trails another along the flight, when inside the column rule
+  // (speed x health.lost_after_s + mission.keep_out_radius): a warning, not a refusal.
+  std::optional<formation::ColumnExposure> column_exposure;
 };
 
 // Builds and analyses the plan (sampled at the stream rate), and checks it against the
@@ -32,6 +35,12 @@ std::string describe_arena_violation(const config::FlightConfig& config,
 // "the arena: [-1, -3, 0] to [8, 8, 3], margin 0.3 m, 2 obstacles" (", the default: none was
 // given" when it was sized from the flight).
 std::string describe_arena(const formation::ArenaSpec& arena);
+
+// "cf3 trails cf1 by 0.80 m at 1.50 m/s (t = 12.30 s, 0.00 m aside): a loss of cf1 is
+// declared after cf3 has flown 0.45 m; trail by more than 1.05 m (speed x
+// health.lost_after_s + mission.keep_out_radius), fly abreast, slower, or detect sooner"
+std::string describe_column_exposure(const config::FlightConfig& config,
+                                     const formation::ColumnExposure& e);
 
 void print_summary(std::ostream& out, const config::FlightConfig& config, const PlannedFlight& f);
 

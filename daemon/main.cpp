@@ -347,7 +347,12 @@ int main(int argc, char** argv) {
     std::cout << daemon::describe_arena(cfg.arena) << '\n';
     // The plan against the arena: a flight that leaves it is a config that cannot be flown.
     // (A plan that cannot be made at all is --dry-run's to explain.)
-    if (auto flight = daemon::plan_flight(cfg); flight && flight->arena_violation) {
+    auto flight = daemon::plan_flight(cfg);
+    if (flight && flight->column_exposure) {
+      std::cerr << "flockd: warning: a loss ahead may not be avoidable: "
+                << daemon::describe_column_exposure(cfg, *flight->column_exposure) << '\n';
+    }
+    if (flight && flight->arena_violation) {
       std::cerr << "flockd: the plan leaves the arena: "
                 << daemon::describe_arena_violation(cfg, *flight->arena_violation) << '\n';
       return kFailureExit;

@@ -720,6 +720,36 @@ FlightPlanReport analyse(const FlightPlan& plan, double d_min, double step) {
   return rep;
 }
 
+std::optional<ColumnExposure> column_exposure(const FlightPlan& plan, double detect_s,
+                                              double keep_out_radius, double step) {
+  // Below this a drone hovers: nothing flies into a lost neighbour.
+  constexpr double kMoving = 0.05;  // m/s
+  const std::size_t n = plan.drones();
+  std::optional<ColumnExposure> worst;
+  std::vector<Reference> refs(n);
+  const double dt = step > 0.0 ? step : 0.05;
+  for (double t = plan.t_fly(); t <= plan.t_land(); t += dt) {
+    plan.sample(t, refs);
+    for (std::size_t j = 0; j < n; ++j) {
+      const double speed = refs[j].velocity.norm();
+      if (speed < kMoving) continue;
+      const Vec3 ahead = refs[j].velocity / speed;
+      const double needed = speed * detect_s + keep_out_radius;
+      for (std::size_t i = 0; i < n; ++i) {
+        if (i == j) continue;
+        const Vec3 r = refs[i].position - refs[j].position;
+        const double gap = r.dot(ahead);
+        const double lateral = (r - gap * ahead).norm();
+        if (gap <= 0.0 || gap >= needed || lateral >= keep_out_radius) continue;
+        if (!worst || needed - gap > worst->needed - worst->gap) {
+          worst = ColumnExposure{i, j, t, speed, gap, lateral, needed};
+        }
+      }
+    }
+  }
+  return worst;
+}
+
 std::string describe(const ArenaViolation& v, std::string_view drone_name, double margin) {
   char buf[160];
   std::snprintf(buf, sizeof buf, " in %s at t = %.2f s at %s: %.3f m past ", v.phase.c_str(), v.t,

@@ -192,6 +192,22 @@ struct FlightPlanReport {
 
 FlightPlanReport analyse(const FlightPlan& plan, double d_min, double step);
 
+// A drone close behind another along the flight (a column, a grid's rows): when the one
+// ahead is lost, its last setpoint holds it while the one behind flies on for the
+// detection time (health.lost_after_s) before it can turn away, so it must trail by more
+// than speed x detect_s + keep_out_radius, or be offset sideways by keep_out_radius or more.
+// The pair with the least margin over the flight phase (sampled every `step`), or nullopt.
+struct ColumnExposure {
+  std::size_t leader = 0, follower = 0;
+  double t = 0.0;        // s, plan time
+  double speed = 0.0;    // the follower's, m/s
+  double gap = 0.0;      // along its velocity, m
+  double lateral = 0.0;  // across it, m
+  double needed = 0.0;   // speed x detect_s + keep_out_radius, m
+};
+std::optional<ColumnExposure> column_exposure(const FlightPlan& plan, double detect_s,
+                                              double keep_out_radius, double step);
+
 // The first reference of a plan that leaves the arena (or comes within its margin of a wall,
 // the ceiling or an obstacle).
 struct ArenaViolation {

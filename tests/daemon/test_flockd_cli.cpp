@@ -47,6 +47,22 @@ TEST_SUITE("flockd_cli") {
     CHECK(r.output.find("ok") != std::string::npos);
   }
 
+  // The demo's three flown as a column 0.8 m apart at up to 1.5 m/s round its loop: 1.5 x
+  // 0.3 + 0.6 = 1.05 m needed, more on the loop's outside; --check-config still passes it
+  // (exit 0) and warns, naming the pair.
+  TEST_CASE("--check-config warns about a column tighter than the loss rule") {
+    const auto r = run("--config " + kDemo +
+                       " --set formation.shape=line --set formation.axis=longitudinal"
+                       " --set formation.spacing=0.8 --set trajectory.max_speed=1.5"
+                       " --check-config");
+    CHECK(r.status == 0);
+    CHECK(r.output.find("warning: a loss ahead may not be avoidable: cf") != std::string::npos);
+    CHECK(r.output.find(" trails cf") != std::string::npos);
+    CHECK(r.output.find("trail by more than 1.0") != std::string::npos);
+    const auto ok = run("--config " + kDemo + " --check-config");
+    CHECK(ok.output.find("warning: a loss") == std::string::npos);
+  }
+
   TEST_CASE("a bad config exits 78 naming file:line:col") {
     const auto path = temp_file("bad.yaml",
                                 "drones:\n"

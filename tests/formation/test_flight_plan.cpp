@@ -353,6 +353,35 @@ TEST_SUITE("flight_plan") {
     CHECK(rep.min_separation <= closest + 0.01);
   }
 
+  // The column rule, by hand: two drones in a longitudinal line 0.8 m apart, flown at up
+  // to 1 m/s along +x (path-facing). Detected 0.3 s after a loss, the follower needs a gap
+  // of 1 x 0.3 + 0.6 = 0.9 m: it has 0.8 m, straight behind, at 1 m/s in the cruise. At
+  // 1.0 m apart it has enough; abreast (a lateral line) nobody trails anybody.
+  TEST_CASE("column_exposure: a drone trailing another closer than speed x detection + keep-out") {
+    FlightPlanSpec spec = three_drone_spec();
+    spec.initial_positions = {Vec3(-2, -1, 0), Vec3(-2, 1, 0)};
+    spec.shape.kind = ShapeKind::line;
+    spec.shape.axis = LineAxis::longitudinal;
+    spec.shape.spacing = 0.8;
+    spec.trajectory.segments = {LineSegment{Vec3(8, 0, 1), 0.0}};
+    const auto e = column_exposure(build_ok(spec), 0.3, 0.6, 0.05);
+    REQUIRE(e.has_value());
+    CHECK(e->gap == doctest::Approx(0.8).epsilon(1e-6));
+    CHECK(e->lateral == doctest::Approx(0.0).epsilon(1e-6));
+    CHECK(e->speed == doctest::Approx(1.0).epsilon(1e-6));
+    CHECK(e->needed == doctest::Approx(0.9).epsilon(1e-6));
+    // The one behind trails the one ahead: the leader's slot is further along +x.
+    const FlightPlan plan = build_ok(spec);
+    CHECK(plan.slots()[e->leader].offset.x() > plan.slots()[e->follower].offset.x());
+
+    spec.shape.spacing = 1.0;
+    CHECK_FALSE(column_exposure(build_ok(spec), 0.3, 0.6, 0.05).has_value());
+    spec.shape.spacing = 0.8;
+    CHECK(column_exposure(build_ok(spec), 0.1, 0.6, 0.05).has_value() == false);  // 0.7 m needed
+    spec.shape.axis = LineAxis::lateral;
+    CHECK_FALSE(column_exposure(build_ok(spec), 0.3, 0.6, 0.05).has_value());
+  }
+
   TEST_CASE("analyse names the pair when a plan comes closer than asked") {
     FlightPlanSpec spec = three_drone_spec();
     spec.initial_positions = {Vec3(-3, -3, 0), Vec3(-3, 0, 0), Vec3(-3, 3, 0)};
