@@ -223,6 +223,10 @@ Result<LandingPlan> plan_landing(const LandingRequest& req) {
   base.vc_.yaw_accel = 0.0;
   base.t_start_ = base.t_descent_ = base.t_end_ = req.t_start;
   base.lands_.assign(n, true);
+  // The pads the drones go to. When no landing is safe otherwise, a pad that is taken (a
+  // lost drone fell there) is moved to the nearest free spot (to_pads with free_spots).
+  std::vector<Vec3> pads = req.pads;
+  bool free_spots = false;
 
   // Straight down from where every drone is.
   const auto in_place = [&]() -> Result<LandingPlan> {
@@ -302,7 +306,7 @@ Result<LandingPlan> plan_landing(const LandingRequest& req) {
         continue;
       }
       plan.descents_.push_back(
-          descent(plan.t_descent_, tops[i], req.pads[i], yaw_of(i), req.land_speed));
+          descent(plan.t_descent_, tops[i], pads[i], yaw_of(i), req.land_speed));
       plan.t_end_ = std::max(plan.t_end_, plan.t_descent_ + plan.descents_.back().duration);
     }
     if (auto ok = check_descents(plan.descents_, lands, req.keep_outs, holding, req.d_min); !ok) {
@@ -318,29 +322,69 @@ Result<LandingPlan> plan_landing(const LandingRequest& req) {
   // pad is taken (a drone on the ground there, a fall) holds too: a later plan lands it
   // elsewhere (in place) once the others are down.
   const auto to_pads = [&](LandingMode mode) -> Result<LandingPlan> {
-    auto closest = check_footprints(req.pads, req.d_min, "the pads");
+    auto closest = check_footprints(pads, req.d_min, "the pads");
     if (!closest) return unexpected(closest.error());
     std::vector<std::string> why;
     std::vector<Vec3> tops(n);
-    for (std::size_t i = 0; i < n; ++i) tops[i] = req.pads[i] + Vec3(0.0, 0.0, req.approach_height);
+    for (std::size_t i = 0; i < n; ++i) tops[i] = pads[i] + Vec3(0.0, 0.0, req.approach_height);
 
     std::vector<bool> movable(n, true);
     std::size_t movers = n;
-    std::string taken;
+    std::string taken, moved;
+    const auto clear_descent = [&](const Vec3& pad) {
+      const LandingDescent d =
+          descent(0.0, pad + Vec3(0.0, 0.0, req.approach_height), pad, 0.0, req.land_speed);
+      return check_descents({d}, {true}, req.keep_outs, {}, req.d_min);
+    };
     for (std::size_t i = 0; i < n; ++i) {
-      const LandingDescent d = descent(0.0, tops[i], req.pads[i], 0.0, req.land_speed);
-      if (auto ok = check_descents({d}, {true}, req.keep_outs, {}, req.d_min); !ok) {
+      auto ok = clear_descent(pads[i]);
+      if (ok) continue;
+      if (!free_spots) {
         movable[i] = false;
         --movers;
         if (taken.empty()) taken = format("the pad of drone %zu is taken: ", i) + ok.error();
+        continue;
       }
+      // The nearest spot on its pad's ground, every d_min / 2 out to 5 m on 16 bearings,
+      // whose descent is clear and that is 1.5 d_min from every other pad (d_min is the
+      // plan's floor, not what drones tracking it keep): were it left holding, a stacked
+      // formation (whose footprints coincide) could never land in place, and would hover
+      // until its batteries die.
+      std::optional<Vec3> spot;
+      for (double r = 0.5 * req.d_min; r <= 5.0 && !spot; r += 0.5 * req.d_min) {
+        for (int b = 0; b < 16 && !spot; ++b) {
+          const double a = 2.0 * kPi * b / 16.0;
+          const Vec3 c = pads[i] + r * Vec3(std::cos(a), std::sin(a), 0.0);
+          bool apart = true;
+          for (std::size_t k = 0; k < n && apart; ++k) {
+            apart = k == i || (c - pads[k]).head<2>().norm() >= 1.5 * req.d_min;
+          }
+          if (apart && clear_descent(c)) spot = c;
+        }
+      }
+      if (spot) {
+        // (the check saw one descent: its "drone 0" is drone i)
+        std::string reason = ok.error();
+        if (reason.starts_with("drone 0 ")) reason.erase(0, 8);
+        moved += format("%sdrone %zu's pad is taken (it %s): it lands at (%.2f, %.2f) instead",
+                        moved.empty() ? "" : "; ", i, reason.c_str(), spot->x(), spot->y());
+        pads[i] = *spot;
+        tops[i] = pads[i] + Vec3(0.0, 0.0, req.approach_height);
+        continue;
+      }
+      movable[i] = false;
+      --movers;
+      if (taken.empty()) taken = format("the pad of drone %zu is taken: ", i) + ok.error();
     }
+    if (!moved.empty()) closest = check_footprints(pads, req.d_min, "the pads");
     if (movers == 0) return unexpected(taken);
     const bool some = movers < n;
     const auto named = [&](const std::string& how) {
-      return some ? (how.empty() ? std::string("the others: their pads are taken")
-                                 : how + "; the others: their pads are taken")
-                  : how;
+      std::string out = some ? (how.empty() ? std::string("the others: their pads are taken")
+                                            : how + "; the others: their pads are taken")
+                             : how;
+      if (!moved.empty()) out += (out.empty() ? "" : "; ") + moved;
+      return out;
     };
     // `to` for the movers, where they are for the others.
     const auto only_movers = [&](const std::vector<Vec3>& to) {
@@ -395,7 +439,7 @@ Result<LandingPlan> plan_landing(const LandingRequest& req) {
       std::vector<Vec3> up = where, level = tops;
       for (std::size_t i = 0; i < n; ++i) {
         up[i].z() += lift;
-        level[i] = Vec3(req.pads[i].x(), req.pads[i].y(), up[i].z());
+        level[i] = Vec3(pads[i].x(), pads[i].y(), up[i].z());
       }
       const std::string how = lift > 0.0 ? format("over the keep-outs, %.2f m up", lift) : "level";
       auto transfer = lift > 0.0 ? two_legs(only_movers(up), only_movers(level))
@@ -459,7 +503,7 @@ Result<LandingPlan> plan_landing(const LandingRequest& req) {
         for (const double z : {tops[c].z(), over}) {
           std::vector<Vec3> lane = where, across = where, top = tops;
           lane[c].z() = z;
-          across[c] = Vec3(req.pads[c].x(), req.pads[c].y(), z);
+          across[c] = Vec3(pads[c].x(), pads[c].y(), z);
           top[c] = across[c];
           if (auto plan = attempt(two_legs(lane, across), top, only, "one at a time")) {
             return std::move(*plan);
@@ -491,6 +535,15 @@ Result<LandingPlan> plan_landing(const LandingRequest& req) {
       return plan;
     }
     notes.push_back(std::string(to_string(m)) + ": " + plan.error());
+  }
+  // Last: to pads moved off the ones that are taken.
+  free_spots = true;
+  const LandingMode last = req.mode == LandingMode::in_place ? LandingMode::home : req.mode;
+  if (auto plan = to_pads(last)) {
+    plan->notes_ = std::move(notes);
+    return plan;
+  } else {
+    notes.push_back(std::string(to_string(last)) + " beside the taken pads: " + plan.error());
   }
   std::string why;
   for (const auto& note : notes) why += (why.empty() ? "" : "; ") + note;

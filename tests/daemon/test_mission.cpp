@@ -1577,9 +1577,11 @@ TEST_SUITE("mission") {
     }
   }
 
-  TEST_CASE("no safe landing: the formation holds where it is and says why, none descends") {
-    // Two drones stacked (a vertical line) whose pads each have a drone on the ground 0.2 m
-    // from them: neither home nor in place is safe, one at a time neither.
+  // Two drones stacked (a vertical line) whose pads each have a drone on the ground 0.2 m
+  // from them: neither home nor in place is safe, one at a time neither. They used to hold
+  // there until the mission timed out (an hour: on hardware, until the batteries die); now
+  // each lands on the nearest free spot beside its pad, none on a drone on the ground.
+  TEST_CASE("pads taken and no footprint free: they land beside their pads, not hover") {
     std::string yaml = kSquare;
     yaml.replace(yaml.find("[0, -1.5, 0]"), 12, "[0, -1.0, 0]");
     yaml.replace(yaml.find("[0, -0.5, 0]"), 12, "[0, 1.0, 0]");
@@ -1594,28 +1596,24 @@ TEST_SUITE("mission") {
     f.to_flying();
     REQUIRE(f.run_until_state(MissionState::holding, 60.0));
     REQUIRE(f.m.land(f.t()));
-    f.run_for(1.0);  // the brake
-    std::vector<Vec3> held;
-    for (std::size_t i = 0; i < 2; ++i) held.push_back(f.out[i].reference.position);
-    f.run_for(5.0, [&] {
-      for (std::size_t i = 0; i < 2; ++i) {
-        CHECK(f.out[i].kind == DroneOutput::Kind::setpoint);
-        CHECK((f.out[i].reference.position - held[i]).norm() < 1e-9);
+    f.collect();
+    Separation sep;
+    REQUIRE(f.run_until_state(MissionState::landed, 120.0, [&] { sep.add(f); }));
+    CHECK(sep.closest >= f.cfg.formation.limits.d_min);
+    CHECK(f.count("landing_unsafe") == 0);
+    const auto* planned = f.last("landing_planned");
+    REQUIRE(planned != nullptr);
+    CAPTURE(planned->detail);
+    CHECK(planned->detail.find("pad is taken") != std::string::npos);
+    f.run_for(0.5);
+    for (std::size_t i = 0; i < 2; ++i) {
+      CAPTURE(i);
+      CHECK(f.m.role(i) == DroneRole::ground);
+      const Vec3 at = f.out[i].reference.position;
+      CHECK(at.z() == doctest::Approx(0.0));
+      for (std::size_t k = 2; k < 4; ++k) {  // the drones on the ground
+        CHECK((at - f.out[k].reference.position).norm() >= f.cfg.formation.limits.d_min - 1e-9);
       }
-    });
-    CHECK(f.m.state() == MissionState::landing);
-    CHECK(f.m.members().size() == 2);
-    CHECK(f.count("landed") == 0);
-    CHECK(f.count("landing_unsafe") == 1);  // said once; planned again every second
-    const auto* unsafe = f.last("landing_unsafe");
-    REQUIRE(unsafe != nullptr);
-    CAPTURE(unsafe->detail);
-    CHECK(unsafe->detail.find("no safe landing: home: the pad of drone ") != std::string::npos);
-    CHECK(unsafe->detail.find("m inside keep-out") != std::string::npos);
-    CHECK(unsafe->detail.find("in_place: the footprints of drones 0 and 1 are 0.000 m apart") !=
-          std::string::npos);
-    CHECK(unsafe->detail.find("holding in formation") != std::string::npos);
-    // The operator can still stop them.
-    REQUIRE(f.m.estop(f.t()));
+    }
   }
 }

@@ -682,16 +682,43 @@ TEST_SUITE("flight_plan") {
       CHECK(p->lands()[0]);
       CHECK_FALSE(p->lands()[1]);
       CHECK((p->sample(1, p->t_end() + 1.0).position - Vec3(0.1, 1.0, 1.0)).norm() < 1e-9);
-      // Then drone 1 alone: nowhere to go down.
+      // Then drone 1 alone: not on its pad, not in place; the nearest free spot, on rings
+      // every 0.25 m and 16 bearings from +x counter-clockwise: at 0.25 m every point is
+      // within 0.35 m of the drone on the ground (keep-out radius 0.5); at 0.5 m the bearings
+      // 0 to 67.5 deg come 0.41-0.47 m from it, 90 deg, (0, 1.5), sqrt(0.1^2 + 0.5^2) =
+      // 0.51 m.
       LandingRequest alone = req;
       alone.from = {req.from[1]};
       alone.pads = {req.pads[1]};
       auto q = plan_landing(alone);
-      REQUIRE_FALSE(q.has_value());
-      CAPTURE(q.error());
-      CHECK(contains(q.error(), "home: the pad of drone 0 is taken: drone 0 would descend"));
-      CHECK(contains(q.error(), "inside keep-out 0 at (0.10, 1.00, 0.00)"));
-      CHECK(contains(q.error(), "in_place: drone 0 would descend"));
+      REQUIRE_MESSAGE(q.has_value(), (q ? "" : q.error()));
+      CAPTURE(q->summary());
+      CHECK((q->sample(0, q->t_end() + 1.0).position - Vec3(0.0, 1.5, 0.0)).norm() < 1e-9);
+      CHECK(contains(q->summary(), "drone 0's pad is taken"));
+      CHECK(contains(q->summary(), "it lands at (0.00, 1.50) instead"));
+      CHECK(q->notes().size() == 2);  // home and in_place, each with its reason
+    }
+    SUBCASE("stacked drones whose pads are both taken land beside them (no hour-long hover)") {
+      // Two layers over one footprint (in place impossible), a lost drone on the ground
+      // between their pads: before, both held until the mission timed out.
+      req.from = {SlotState::at_rest(Slot{Vec3(0, 0, -0.4), 0.0}),
+                  SlotState::at_rest(Slot{Vec3(0, 0, 0.4), 0.0})};
+      req.pads = {Vec3(0, -0.5, 0), Vec3(0, 0.5, 0)};
+      req.keep_outs = {
+          KeepOut{Vec3(-0.18, 0.0, 0.0), 0.6, std::numeric_limits<double>::infinity()}};
+      auto p = plan_landing(req);
+      REQUIRE_MESSAGE(p.has_value(), (p ? "" : p.error()));
+      CHECK(p->complete());
+      const Vec3 a = p->sample(0, p->t_end() + 1.0).position;
+      const Vec3 b = p->sample(1, p->t_end() + 1.0).position;
+      CHECK((a - b).head<2>().norm() >= req.d_min - 1e-9);
+      CHECK((a - req.keep_outs[0].center).norm() >= 0.6 - 1e-9);
+      CHECK((b - req.keep_outs[0].center).norm() >= 0.6 - 1e-9);
+      double nearest = 1e9;
+      for (double t = 10.0; t <= p->t_end() + 0.5; t += 0.002) {
+        nearest = std::min(nearest, (p->sample(0, t).position - p->sample(1, t).position).norm());
+      }
+      CHECK(nearest >= req.d_min - 1e-6);
     }
     SUBCASE("a drone on the ground under the way: passed at d_min or more") {
       req.pads = {Vec3(3, -0.5, 0), Vec3(3, 0.5, 0)};
