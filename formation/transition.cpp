@@ -233,12 +233,15 @@ void check_keep_outs(const TransitionStage& st, bool last, const TransitionReque
 
 // Stages [first, end) on top of `s`, what stages [0, first) gave (none of them the last):
 // the checks only accumulate (minima, offenders), so a plan that varies only its tail
-// need not check its head again.
+// need not check its head again. `ends_plan`: the last of `stages` is the plan's last (its
+// keep-outs are checked on, the drones held at its end, until they expire); false for a
+// head whose tail is still to come.
 Safety check_from(const std::vector<TransitionStage>& stages, std::size_t first, Safety s,
-                  const TransitionRequest& req, const TransitionLimits& lim) {
+                  const TransitionRequest& req, const TransitionLimits& lim,
+                  bool ends_plan = true) {
   for (std::size_t k = first; k < stages.size(); ++k) {
     check_pairs(stages[k], req, lim, s);
-    check_keep_outs(stages[k], k + 1 == stages.size(), req, lim, s);
+    check_keep_outs(stages[k], ends_plan && k + 1 == stages.size(), req, lim, s);
   }
   return s;
 }
@@ -548,7 +551,7 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
       push_stage(staged, req, across, lim);
       const std::size_t before_down = staged.size();
       // The climb and the crossing are the same whatever the wait: checked once.
-      const Safety head = check_from(staged, 0, Safety{}, req, lim);
+      const Safety head = check_from(staged, 0, Safety{}, req, lim, /*ends_plan=*/false);
       // Aside, coarser waits: it runs only when no plan is clear, while the drift moves on
       // (a late plan is the danger).
       const double wait_step = ax.vertical ? 0.1 : 0.2;
