@@ -347,7 +347,7 @@ CommandResult Mission::takeoff(double t) {
     // Where it should stand (its pad, or where it was landed), which its telemetry was just
     // checked against: within start_tolerance_m, the difference is the positioning's error,
     // and starting from it would make the slot assignment hang on millimetres of noise.
-    d.ground = state_ == MissionState::ready ? d.initial : d.reference.position;
+    d.ground = start_position(d);
     d.solo.clear();
   }
   takeoff_t0_ = t;
@@ -355,6 +355,10 @@ CommandResult Mission::takeoff(double t) {
       vertical_duration(config_.mission.takeoff_height, config_.mission.takeoff_speed);
   set_state(t, MissionState::taking_off);
   return std::to_string(members_.size()) + " drones taking off";
+}
+
+formation::Vec3 Mission::start_position(const Drone& d) const {
+  return state_ == MissionState::ready ? d.initial : d.reference.position;
 }
 
 // Where each drone says it is against where it should stand (its initial position, or where
@@ -370,8 +374,7 @@ std::optional<std::string> Mission::check_start_positions(
   for (std::size_t i : flyers) {
     const Drone& d = drones_[i];
     if (!d.position) continue;
-    const formation::Vec3 expected =
-        state_ == MissionState::ready ? d.initial : d.reference.position;
+    const formation::Vec3 expected = start_position(d);
     const double off = (*d.position - expected).norm();
     if (!(off <= tolerance)) {  // a NaN position is misplaced too
       char line[200];

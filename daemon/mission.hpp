@@ -300,6 +300,8 @@ class Mission {
   // Take-off: the drones whose telemetry puts them further than start_tolerance_m from where
   // they should stand, in words; nullopt when all are there.
   std::optional<std::string> check_start_positions(const std::vector<std::size_t>& flyers) const;
+  // Where a drone taking off should stand: its pad when ready, where it was landed after.
+  formation::Vec3 start_position(const Drone& d) const;
   // Every member on its own, then land all.
   void abandon_formation(double t, std::string_view why);
   bool formation_phase() const;

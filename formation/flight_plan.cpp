@@ -336,33 +336,29 @@ Result<LandingPlan> plan_landing(const LandingRequest& req) {
           descent(0.0, pad + Vec3(0.0, 0.0, req.approach_height), pad, 0.0, req.land_speed);
       return check_descents({d}, {true}, req.keep_outs, {}, req.d_min);
     };
-    for (std::size_t i = 0; i < n; ++i) {
-      auto ok = clear_descent(pads[i]);
-      if (ok) continue;
-      if (!free_spots) {
-        movable[i] = false;
-        --movers;
-        if (taken.empty()) taken = format("the pad of drone %zu is taken: ", i) + ok.error();
-        continue;
-      }
-      // The nearest spot on its pad's ground, every d_min / 2 out to 5 m on 16 bearings,
-      // whose descent is clear and that is 1.5 d_min from every other pad (d_min is the
-      // plan's floor, not what drones tracking it keep): were it left holding, a stacked
-      // formation (whose footprints coincide) could never land in place, and would hover
-      // until its batteries die.
-      std::optional<Vec3> spot;
-      for (double r = 0.5 * req.d_min; r <= 5.0 && !spot; r += 0.5 * req.d_min) {
-        for (int b = 0; b < 16 && !spot; ++b) {
+    // The nearest spot on drone i's pad's ground, every d_min / 2 out to 5 m on 16
+    // bearings, whose descent is clear and that is 1.5 d_min from every other pad (d_min is
+    // the plan's floor, not what drones tracking it keep): were it left holding, a stacked
+    // formation (whose footprints coincide) could never land in place, and would hover
+    // until its batteries die.
+    const auto free_spot = [&](std::size_t i) -> std::optional<Vec3> {
+      for (double r = 0.5 * req.d_min; r <= 5.0; r += 0.5 * req.d_min) {
+        for (int b = 0; b < 16; ++b) {
           const double a = 2.0 * kPi * b / 16.0;
           const Vec3 c = pads[i] + r * Vec3(std::cos(a), std::sin(a), 0.0);
           bool apart = true;
           for (std::size_t k = 0; k < n && apart; ++k) {
             apart = k == i || (c - pads[k]).head<2>().norm() >= 1.5 * req.d_min;
           }
-          if (apart && clear_descent(c)) spot = c;
+          if (apart && clear_descent(c)) return c;
         }
       }
-      if (spot) {
+      return std::nullopt;
+    };
+    for (std::size_t i = 0; i < n; ++i) {
+      auto ok = clear_descent(pads[i]);
+      if (ok) continue;
+      if (const auto spot = free_spots ? free_spot(i) : std::nullopt) {
         // (the check saw one descent: its "drone 0" is drone i)
         std::string reason = ok.error();
         if (reason.starts_with("drone 0 ")) reason.erase(0, 8);

@@ -285,10 +285,7 @@ void SimulatedDynamics::run_estimator() {
   specific_force_sum_ += now.specific_force_z;
   ++acceleration_samples_;
   if ((ticks_ + 1) % ticks_per_prediction == 0) {
-    const auto [a, b] = normal_pair(rng_);
-    const auto [c, unused] = normal_pair(rng_);
-    (void)unused;
-    const Eigen::Vector3d noise = params_.accel_noise_std * Eigen::Vector3d(a, b, c);
+    const Eigen::Vector3d noise = params_.accel_noise_std * normal3(rng_);
     const double n = acceleration_samples_;
     filter_.predict(acceleration_sum_ / n + noise, state_.attitude.toRotationMatrix(),
                     specific_force_sum_ / n, now.flying,
@@ -303,11 +300,8 @@ void SimulatedDynamics::run_estimator() {
     // measures at 3.33 ms on average: 3 or 4 ticks apart).
     const double per_tick = params_.positioning_rate * SimDynamicsParams::physics_step;
     if (std::floor((ticks_ + 1) * per_tick) > std::floor(ticks_ * per_tick)) {
-      const auto [a, b] = normal_pair(rng_);
-      const auto [c, unused] = normal_pair(rng_);
-      (void)unused;
-      const Eigen::Vector3d measured = state_.position + params_.position_bias +
-                                       params_.position_noise_std * Eigen::Vector3d(a, b, c);
+      const Eigen::Vector3d measured =
+          state_.position + params_.position_bias + params_.position_noise_std * normal3(rng_);
       filter_.update_position(measured, params_.position_noise_std);
     }
   }
@@ -320,10 +314,7 @@ void SimulatedDynamics::run_estimator() {
 }
 
 Eigen::Vector3d SimulatedDynamics::draw_gust() {
-  const auto [g, h] = normal_pair(gust_rng_);
-  const auto [i, unused] = normal_pair(gust_rng_);
-  (void)unused;
-  return Eigen::Vector3d(params_.gust_std * g, params_.gust_std * h, 0.5 * params_.gust_std * i);
+  return params_.gust_std * normal3(gust_rng_).cwiseProduct(Eigen::Vector3d(1.0, 1.0, 0.5));
 }
 
 void SimulatedDynamics::tick() {

@@ -25,12 +25,13 @@
 //     measNoiseGyro_rollpitch 0.1 rad/s times dt; on the ground (not flying) the attitude
 //     reverts to level by ROLLPITCH_ZERO_REVERSION 0.001 a prediction.
 //
-// Simplified: the gyro is exact, so the attitude estimate is the true attitude turned by
-// the filter's roll and pitch error (what a frame asymmetry or a mis-mounted IMU makes it
-// learn); no yaw error state (the yaw estimate is the true yaw). Position and velocity in
-// world axes rather than the firmware's body-frame velocity (the same translational model
-// for a known attitude). x, y and the two attitude errors are one 6-state filter (yaw
-// couples them); z is a 2-state filter of its own (the attitude error's effect on it is
+// Simplified: "flying" (which prediction applies, the reversion) is the drone off the
+// floor, not supervisorIsFlying with its 2 s hysteresis; the gyro is exact, so the attitude
+// estimate is the true attitude turned by the filter's roll and pitch error (what a frame asymmetry
+// or a mis-mounted IMU makes it learn); no yaw error state (the yaw estimate is the true yaw).
+// Position and velocity in world axes rather than the firmware's body-frame velocity (the same
+// translational model for a known attitude). x, y and the two attitude errors are one 6-state
+// filter (yaw couples them); z is a 2-state filter of its own (the attitude error's effect on it is
 // second order).
 
 #include <Eigen/Core>

@@ -3,6 +3,7 @@
 // <random> distributions are not fixed by the standard; the engines are): a seed flies the
 // same flight with libstdc++ and libc++.
 
+#include <Eigen/Core>
 #include <cmath>
 #include <random>
 #include <utility>
@@ -21,6 +22,13 @@ inline std::pair<double, double> normal_pair(std::mt19937_64& rng) {
   const double u2 = uniform01(rng);
   const double r = std::sqrt(-2.0 * std::log(u1));
   return {r * std::cos(2.0 * pi * u2), r * std::sin(2.0 * pi * u2)};
+}
+
+// Three independent standard normals (two Box-Muller pairs, the fourth draw unused).
+inline Eigen::Vector3d normal3(std::mt19937_64& rng) {
+  const auto [a, b] = normal_pair(rng);
+  const double c = normal_pair(rng).first;
+  return {a, b, c};
 }
 
 }  // namespace flockd::sim
