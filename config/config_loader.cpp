@@ -6,6 +6,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -52,6 +53,7 @@ constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::posi
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock};
 constexpr std::array kLostPolicies{LostPolicy::land, LostPolicy::stop};
 constexpr std::array kPositioningSources{PositioningSource::onboard, PositioningSource::external};
+constexpr std::array kSimFirmwares{SimFirmware::modelled, SimFirmware::sitl};
 constexpr std::array kLandingModes{formation::LandingMode::home, formation::LandingMode::in_place,
                                    formation::LandingMode::pads};
 constexpr std::array kShapeKinds{ShapeKind::polygon, ShapeKind::line,   ShapeKind::grid,
@@ -1406,7 +1408,28 @@ void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
   m.number("mass_spread", s.mass_spread, Range::closed(0, 0.3));
   m.number("motor_spread", s.motor_spread, Range::closed(0, 0.3));
   m.number("tilt_spread_deg", s.tilt_spread_deg, Range::closed(0, 5));
+  std::optional<Field> firmware = m.get("firmware");
+  if (firmware) {
+    if (auto v = read_enum<SimFirmware>(sink_, *firmware, kSimFirmwares)) s.firmware = *v;
+  }
+  m.string("sitl_binary", s.sitl_binary);
+  m.string("sitl_log_dir", s.sitl_log_dir);
   m.finish();
+  if (s.firmware == SimFirmware::sitl) {
+    if (!s.realtime) {
+      // The firmware is free-running on the wall clock (FreeRTOS' POSIX port): no lockstep.
+      sink_.error(firmware->path, firmware->mark(),
+                  "the real firmware runs on the wall clock: sitl needs simulation.realtime: true");
+    }
+    if (s.sitl_binary.empty()) {
+      if (const char* env = std::getenv("FLOCKD_SITL_CF2")) s.sitl_binary = env;
+    }
+    if (s.sitl_binary.empty()) {
+      sink_.error(firmware->path, firmware->mark(),
+                  "sitl needs the firmware's cf2 binary: set simulation.sitl_binary or "
+                  "FLOCKD_SITL_CF2 (scripts/sitl-firmware builds it)");
+    }
+  }
   if (s.wind.norm() > 10.0) {
     // Beyond what a 27 g drone holds against (its tilt limit): a typo, not a day outdoors.
     auto k = m.get("wind");

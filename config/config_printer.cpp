@@ -367,6 +367,11 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "mass_spread", number(c.simulation.mass_spread));
   w.key(2, "motor_spread", number(c.simulation.motor_spread));
   w.key(2, "tilt_spread_deg", number(c.simulation.tilt_spread_deg));
+  w.key(2, "firmware", to_string(c.simulation.firmware));
+  if (!c.simulation.sitl_binary.empty()) w.key(2, "sitl_binary", quoted(c.simulation.sitl_binary));
+  if (!c.simulation.sitl_log_dir.empty()) {
+    w.key(2, "sitl_log_dir", quoted(c.simulation.sitl_log_dir));
+  }
 
   // A default arena is not printed: it is sized from the rest, and follows it.
   if (!c.arena.is_default) {

@@ -34,6 +34,16 @@ std::string_view to_string(PositioningSource s) {
   return "unknown";
 }
 
+std::string_view to_string(SimFirmware f) {
+  switch (f) {
+    case SimFirmware::modelled:
+      return "modelled";
+    case SimFirmware::sitl:
+      return "sitl";
+  }
+  return "unknown";
+}
+
 std::string_view to_string(LostPolicy p) {
   switch (p) {
     case LostPolicy::land:

@@ -33,6 +33,11 @@ std::string_view to_string(LostPolicy p);
 enum class PositioningSource { onboard, external };
 std::string_view to_string(PositioningSource s);
 
+// What flies each simulated Crazyflie: the firmware's modules as flockd models them, or the
+// real firmware (CrazySim's cf2 in a process, docs/mock-radio.md), in real time only.
+enum class SimFirmware { modelled, sitl };
+std::string_view to_string(SimFirmware f);
+
 struct PositioningConfig {
   PositioningSource source = PositioningSource::onboard;
 };
@@ -189,6 +194,9 @@ struct SimulationConfig {
   double mass_spread = 0.02;     // relative std of each drone's mass (27 g nominal)
   double motor_spread = 0.03;    // relative std of each motor's thrust
   double tilt_spread_deg = 0.5;  // std of each drone's thrust axis tilt, per body axis
+  SimFirmware firmware = SimFirmware::modelled;
+  std::string sitl_binary;   // the cf2 executable; empty: $FLOCKD_SITL_CF2 at load
+  std::string sitl_log_dir;  // each instance's output as NAME.log here; empty: discarded
 };
 
 struct FlightConfig {

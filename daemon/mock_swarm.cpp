@@ -5,6 +5,9 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <thread>
+
+#include <spdlog/spdlog.h>
 
 #include "daemon/simulated_swarm.hpp"
 #include "sim/mock_crazyradio.hpp"
@@ -43,6 +46,17 @@ sim::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightCon
   constexpr double deg = 3.14159265358979323846 / 180.0;
   c.dynamics.thrust_tilt = s.tilt_spread_deg * deg * Eigen::Vector2d(draw(), draw());
   c.dynamics.position_bias = s.position_bias_m * Eigen::Vector3d(draw(), draw(), draw());
+  if (s.firmware == config::SimFirmware::sitl) {
+    sim::SitlFirmwareConfig f;
+    f.binary = s.sitl_binary;
+    if (!s.sitl_log_dir.empty()) f.log_path = s.sitl_log_dir + "/" + d.name + ".log";
+    // The positioning system as CrazySim positions a SITL drone: poses over the radio path.
+    f.pose_rate_hz =
+        config.positioning.source == config::PositioningSource::external ? 0.0 : s.position_rate_hz;
+    f.pose_noise_m = s.position_noise_m;
+    f.pose_bias = c.dynamics.position_bias;
+    c.sitl = f;
+  }
   return c;
 }
 
@@ -64,6 +78,34 @@ class MockSwarm final : public SimulatedSwarm {
 
   void add_drone(std::size_t index, const crtp::RadioUri& uri) override {
     drones_[index] = &medium_.add(simulated_crazyflie_config(config_, index, uri));
+  }
+
+  void wait_booted(Nanos timeout) override {
+    // Only the real firmware takes time to boot; the modelled one is ready at once.
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    bool booting = true;
+    while (booting && std::chrono::steady_clock::now() < deadline) {
+      booting = false;
+      for (const auto& [index, cf] : drones_) {
+        const auto s = cf->snapshot().sitl;
+        booting = booting ||
+                  (s && s->state != sim::SitlState::running && s->state != sim::SitlState::failed);
+      }
+      if (booting) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    bool any_sitl = false;
+    for (const auto& [index, cf] : drones_) {
+      const auto s = cf->snapshot().sitl;
+      if (!s) continue;
+      any_sitl = true;
+      if (s->state != sim::SitlState::running) {
+        spdlog::error("{}: sitl firmware {}: {}", cf->config().name, sim::to_string(s->state),
+                      s->error.empty() ? "not calibrated in time" : s->error);
+      }
+    }
+    // The Kalman filter starts fusing the poses once the sensors are calibrated; give it the
+    // time a powered-on drone has before anyone connects.
+    if (any_sitl) std::this_thread::sleep_for(std::chrono::milliseconds(500));
   }
 
   SimulatedTruth truth(std::size_t index) const override {

@@ -37,6 +37,11 @@ class SimulatedSwarm {
   // Drone `index` of the config as a simulated Crazyflie listening where `uri` says, booted
   // at the clock's time. Throws std::invalid_argument on a bad config (a start-up error).
   virtual void add_drone(std::size_t index, const crtp::RadioUri& uri) = 0;
+  // After the last add_drone: returns once every drone is ready to be connected to, as a
+  // lab's drones are powered on and calibrated before the station connects (the real
+  // firmware finds its gyro bias in about 1.2 s), or at `timeout`. Drones whose firmware
+  // could not start are logged and left as they are: they never answer.
+  virtual void wait_booted(Nanos timeout) = 0;
   // Drone `index` (must have been added) as of the clock's time: the simulated drone is
   // advanced to it first.
   virtual SimulatedTruth truth(std::size_t index) const = 0;

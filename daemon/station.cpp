@@ -123,6 +123,8 @@ Result<void> Station::build() {
   }
   toc_cache_ = std::make_unique<crtp::TocCache>();
   param_toc_cache_ = std::make_unique<crtp::TocCache>();
+  std::vector<crtp::RadioUri> uris;
+  std::vector<int> drone_radios;
   for (std::size_t i = 0; i < config_.drones.size(); ++i) {
     const auto& d = config_.drones[i];
     auto uri = crtp::parse_uri(d.uri);
@@ -137,13 +139,21 @@ Result<void> Station::build() {
       }
     }
     if (radios_.count(radio) == 0) return unexpected(d.name + ": no radio for " + d.uri);
+    uris.push_back(*uri);
+    drone_radios.push_back(radio);
+    if (sim_ && sim_->has_radio(radio)) sim_->add_drone(i, *uri);
+  }
+  // The simulated drones are powered on before the links exist: a link's health counts
+  // from its creation.
+  if (sim_) sim_->wait_booted(std::chrono::seconds(10));
+  for (std::size_t i = 0; i < config_.drones.size(); ++i) {
+    const auto& d = config_.drones[i];
+    const crtp::RadioUri* uri = &uris[i];
+    const int radio = drone_radios[i];
     DroneLink dl;
     dl.name = d.name;
     dl.radio = radio;
-    if (sim_ && sim_->has_radio(radio)) {
-      sim_->add_drone(i, *uri);
-      dl.simulated = true;
-    }
+    dl.simulated = sim_ && sim_->has_radio(radio);
     auto lc = crtp::link_config_from_uri(*uri, d.name);
     lc.health.degraded = from_seconds(config_.health.degraded_after_s);
     lc.health.lost = from_seconds(config_.health.lost_after_s);

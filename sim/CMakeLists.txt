@@ -16,6 +16,13 @@ add_library(flockd_sim STATIC
   power.cpp
   # ... the flight: a rigid body flown by the firmware's controllers (controller/) ...
   dynamics.cpp
+  # ... or the real firmware in a process, flown on the same airframe (simulation.firmware:
+  # sitl; the firmware is GPL-3.0 and never linked, see docs/mock-radio.md) ...
+  sitl_codec.cpp
+  sitl_process.cpp
+  sitl_firmware.cpp
   # ... and their composition
   simulated_crazyflie.cpp)
-target_link_libraries(flockd_sim PUBLIC flockd_sim_controller flockd_crtp flockd_base Eigen3::Eigen)
+find_package(Threads REQUIRED)
+target_link_libraries(flockd_sim PUBLIC flockd_sim_controller flockd_crtp flockd_base Eigen3::Eigen
+                                        Threads::Threads)

@@ -318,11 +318,25 @@ Eigen::Vector3d SimulatedDynamics::draw_gust() {
 }
 
 void SimulatedDynamics::tick() {
-  run_controller();
+  const bool modelled = params_.firmware == SimDynamicsParams::Firmware::modelled;
+  if (modelled) run_controller();
   if (ticks_ % ticks_per_noise_draw == 0) step_gusts();
   integrate();
-  run_estimator();
+  if (modelled) run_estimator();
   ++ticks_;
+}
+
+void SimulatedDynamics::set_motor_pwm(const std::array<std::uint16_t, 4>& pwm) {
+  if (params_.firmware != SimDynamicsParams::Firmware::in_the_loop || state_.killed) return;
+  state_.motor_pwm = pwm;
+  state_.motors_on = std::any_of(pwm.begin(), pwm.end(), [](std::uint16_t m) { return m > 0; });
+}
+
+SimulatedDynamics::ImuReading SimulatedDynamics::imu() const {
+  const Eigen::Vector3d specific_force =
+      state_.acceleration + SimDynamicsParams::gravity * Eigen::Vector3d::UnitZ();
+  return {state_.attitude.conjugate() * specific_force / SimDynamicsParams::gravity,
+          state_.angular_velocity};
 }
 
 // stabilizerTask's body: the state (here the truth, in the firmware's units), the

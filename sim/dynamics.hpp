@@ -105,6 +105,12 @@ struct SimDynamicsParams {
 
   ControllerConfig controller;  // gains of the firmware's controllers (defaults: cf2)
 
+  // modelled: the controllers and the filter here fly it. in_the_loop: the real firmware
+  // runs elsewhere (sim/sitl_firmware.hpp) on this body's IMU (imu()) and commands its
+  // motors (set_motor_pwm); no controller and no estimator run here.
+  enum class Firmware { modelled, in_the_loop };
+  Firmware firmware = Firmware::modelled;
+
   // The state estimate (what the controller flies and what is reported to the ground).
   // kalman: the firmware's filter on the accelerometer, corrected by the positioning
   // system; truth: the true state, exactly (for tests of physics and controllers).
@@ -205,6 +211,17 @@ class SimulatedDynamics {
   std::uint32_t estimator_resets() const { return estimator_resets_; }
   // The air's velocity where the drone is (steady wind plus the gust now).
   Eigen::Vector3d air_velocity() const { return params_.wind + gust_; }
+
+  // in_the_loop: the PWMs the firmware's power distribution sent (M1..M4), flown from the
+  // next step on; ignored once killed or with the modelled firmware.
+  void set_motor_pwm(const std::array<std::uint16_t, 4>& pwm);
+  // What the IMU measures now: the specific force along the body axes (g, +1 on z at rest)
+  // and the body rates (rad/s).
+  struct ImuReading {
+    Eigen::Vector3d acc_g = Eigen::Vector3d::Zero();
+    Eigen::Vector3d gyro = Eigen::Vector3d::Zero();
+  };
+  ImuReading imu() const;
 
   // Motors off now (emergency stop, crash): falls under gravity to z = 0 and stays there,
   // whatever is commanded, until reset().

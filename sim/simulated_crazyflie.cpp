@@ -71,12 +71,26 @@ struct SimulatedCrazyflie::Impl {
         extra_latency(config.extra_latency) {
     for (const auto& f : config.faults) schedule(f.at, f.fault);
     dynamics.reset(config.initial_position, config.initial_yaw);
+    if (config.sitl) {
+      SitlFirmwareConfig sc = *config.sitl;
+      sc.name = config.name;
+      sc.seed = config.seed;
+      sitl = std::make_unique<SitlFirmware>(std::move(sc), config.dynamics, config.initial_position,
+                                            config.initial_yaw);
+    }
     boot(t);
   }
 
   // ---- Time ----
 
   void advance(Nanos t) {
+    if (sitl) {
+      // The firmware and the physics run on their own wall clock.
+      apply_due_faults(t);
+      if (rebooting && t >= reboot_end) rebooting = false;
+      now = std::max(now, t);
+      return;
+    }
     const double dt = to_seconds(config.firmware_tick);
     while (next_tick <= t) {
       tick(next_tick);
@@ -115,7 +129,11 @@ struct SimulatedCrazyflie::Impl {
     } else if (const auto* b = std::get_if<CrazyflieBatterySag>(&f)) {
       battery.set_injected_sag(b->volts);
     } else if (const auto* k = std::get_if<CrazyflieKnockedOver>(&f)) {
-      dynamics.knock_over(k->roll);
+      if (sitl) {
+        sitl->knock_over(k->roll);
+      } else {
+        dynamics.knock_over(k->roll);
+      }
     }
   }
 
@@ -124,6 +142,7 @@ struct SimulatedCrazyflie::Impl {
     reboot_end = t + config.reboot_duration;
     dynamics.kill();
     radio.reset();
+    if (sitl) sitl->reboot();
   }
 
   // A fresh firmware at t; the vehicle stays where it is (on the floor after a reboot).
@@ -228,6 +247,10 @@ struct SimulatedCrazyflie::Impl {
   // The STM32 hands the radio chip one downlink packet per packet it receives from it
   // (radiolinkSyslinkDispatch); a full nRF51 ring drops it (radio_chip.hpp).
   void release_one_downlink() {
+    if (sitl) {
+      if (auto b = sitl->pop_downlink()) radio.enqueue(*b);
+      return;
+    }
     if (halted || tx.empty()) return;
     radio.enqueue(radio_bytes(tx.front().to_wire().span()));
     tx.pop();
@@ -239,6 +262,10 @@ struct SimulatedCrazyflie::Impl {
     if (halted || raw.empty() || is_null_header(raw[0])) return;
     received_log.push_back(SimReceivedPacket{t, broadcast, raw});
     if (received_log.size() > kReceivedLogSize) received_log.pop_front();
+    if (sitl) {
+      sitl->send(raw.span());
+      return;
+    }
     auto decoded = decode_packet(raw.span());
     if (!decoded) return;
     if (route(*decoded, t) == Handling::unsupported) ++counters.unsupported;
@@ -380,6 +407,22 @@ struct SimulatedCrazyflie::Impl {
   }
 
   SimCrazyflieSnapshot snapshot() const {
+    if (sitl) {
+      // Only what the radio chip and the physics know: the firmware's state is in cf2.
+      SimCrazyflieSnapshot s;
+      s.time = now;
+      s.uptime = now - boot_time;
+      s.boots = boots;
+      s.vehicle = sitl->vehicle();
+      s.rebooting = rebooting;
+      s.dead = dead;
+      s.safelink = radio.safelink();
+      s.radio_queue = radio.queued();
+      s.firmware_queue = sitl->downlink_queued();
+      s.counters = all_counters();
+      s.sitl = sitl->status();
+      return s;
+    }
     const bool motors_on = dynamics.state().motors_on;
     SimCrazyflieSnapshot s;
     s.time = now;
@@ -446,6 +489,8 @@ struct SimulatedCrazyflie::Impl {
   bool rebooting = false;
   Nanos reboot_end{0};
   bool halted = false;  // firmware assertion: reboot needed
+
+  std::unique_ptr<SitlFirmware> sitl;  // the real firmware, when config.sitl
 
   SimCrazyflieCounters counters;  // those of this composition; all_counters() adds the modules'
   std::deque<SimReceivedPacket> received_log;

@@ -43,6 +43,7 @@
 #include "sim/dynamics.hpp"
 #include "sim/high_level_commander.hpp"
 #include "sim/radio_chip.hpp"
+#include "sim/sitl_firmware.hpp"
 #include "sim/supervisor.hpp"
 #include "sim/transmit_queue.hpp"
 
@@ -117,6 +118,12 @@ struct SimulatedCrazyflieConfig {
   double low_voltage = 3.2;
 
   std::vector<ScheduledCrazyflieFault> faults;
+
+  // The firmware behind the radio chip: nullopt, the modelled modules above; set, the real
+  // firmware in a cf2 process (sim/sitl_firmware.hpp), flown on `dynamics`' airframe in
+  // real time (advance_to only applies the scheduled faults then). With it, the battery sag
+  // has no effect and the snapshot knows only the vehicle, the radio chip and the process.
+  std::optional<SitlFirmwareConfig> sitl;
 };
 
 struct SimCrazyflieCounters {
@@ -168,6 +175,7 @@ struct SimCrazyflieSnapshot {
   std::size_t firmware_queue = 0;
   std::size_t log_blocks_running = 0;
   SimCrazyflieCounters counters;
+  std::optional<SitlStatus> sitl;  // the firmware process, when it is the real firmware
 };
 
 // A packet the firmware was handed (after the radio chip's filters), null packets excluded.

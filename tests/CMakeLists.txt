@@ -19,6 +19,10 @@ function(flockd_unit_test name)
   add_test(NAME ${name} COMMAND ${name})
 endfunction()
 
+# The SITL tier (docs/testing.md): the real Crazyflie firmware's cf2, built by
+# scripts/sitl-firmware. Empty: those tests skip, each with one line saying how to get it.
+set(FLOCKD_SITL_CF2 "" CACHE FILEPATH "cf2 of the Crazyflie firmware's SITL build")
+
 add_subdirectory(formation)
 add_subdirectory(crtp)
 add_subdirectory(sim)

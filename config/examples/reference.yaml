@@ -261,6 +261,10 @@ simulation:
   motor_spread: 0.03      # relative std of each motor's thrust; [0, 0.3]; default 0.03
   tilt_spread_deg: 0.5    # std of each drone's thrust axis tilt per body axis, deg; [0, 5];
                           # default 0.5
+  firmware: modelled      # modelled: flockd's model of the firmware; sitl: the real firmware,
+                          # a cf2 process per drone (needs realtime: true); default modelled
+  # sitl_binary: build/sitl/cf2   # the cf2 executable; default $FLOCKD_SITL_CF2
+  # sitl_log_dir: /tmp/cf2-logs   # each instance's output as NAME.log; default discarded
 
 # ---- arena (docs/configuration.md, "Arena") ---------------------------------------------
 # Left out: a default box around the drones, their pads and the trajectory with its slots

@@ -250,6 +250,9 @@ inline void check_same(const FlightConfig& a, const FlightConfig& b) {
   CHECK(a.simulation.position_rate_hz == b.simulation.position_rate_hz);
   CHECK(a.simulation.position_bias_m == b.simulation.position_bias_m);
   CHECK(a.simulation.tilt_spread_deg == b.simulation.tilt_spread_deg);
+  CHECK(a.simulation.firmware == b.simulation.firmware);
+  CHECK(a.simulation.sitl_binary == b.simulation.sitl_binary);
+  CHECK(a.simulation.sitl_log_dir == b.simulation.sitl_log_dir);
   CHECK(a.positioning.source == b.positioning.source);
   CHECK(a.simulation.wind == b.simulation.wind);
   CHECK(a.simulation.gusts_m_s == b.simulation.gusts_m_s);

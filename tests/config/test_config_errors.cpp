@@ -2,6 +2,8 @@
 
 #include <doctest/doctest.h>
 
+#include <cstdlib>
+
 #include "config_test_support.hpp"
 
 namespace flockd::config::test {
@@ -156,6 +158,9 @@ const std::vector<BadConfig>& bad_configs() {
       {"relative control socket", with("control:\n  socket: flockd.sock\n"), 2, 11,
        "control.socket", "must be an absolute path"},
       {"top level not a map", "- a\n- b\n", 1, 1, "", "expected a map, got a sequence"},
+      {"the real firmware on the simulated clock",
+       with("simulation:\n  firmware: sitl\n  sitl_binary: /opt/cf2\n"), 2, 13,
+       "simulation.firmware", "sitl needs simulation.realtime: true"},
   };
   return cases;
 }
@@ -169,6 +174,18 @@ TEST_CASE("bad configs: one per error class, each at its exact file:line:col") {
       CHECK(has_diagnostic(errors, "test.yaml", c.line, c.column, c.key, c.reason));
     }
   }
+}
+
+TEST_CASE("the real firmware without a cf2 binary, in the config or the environment") {
+  ::unsetenv("FLOCKD_SITL_CF2");
+  const auto errors = load_errors(with("simulation:\n  realtime: true\n  firmware: sitl\n"));
+  INFO(to_string(errors));
+  CHECK(has_diagnostic(errors, "test.yaml", 3, 13, "simulation.firmware",
+                       "sitl needs the firmware's cf2 binary"));
+  ::setenv("FLOCKD_SITL_CF2", "/opt/cf2", 1);
+  const auto ok = load_ok(with("simulation:\n  realtime: true\n  firmware: sitl\n"));
+  CHECK(ok.simulation.sitl_binary == "/opt/cf2");
+  ::unsetenv("FLOCKD_SITL_CF2");
 }
 
 TEST_CASE("every error is reported at once, in file order") {

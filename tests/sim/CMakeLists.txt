@@ -6,3 +6,8 @@ set(sim_test_sources
   test_simulated_crazyflie.cpp)
 
 flockd_unit_test(test_sim SOURCES ${sim_test_sources} LIBS flockd_sim)
+
+# The real firmware behind the physics (real time): tests/sim/test_sitl_firmware.cpp.
+flockd_unit_test(test_sitl_firmware SOURCES test_sitl_firmware.cpp LIBS flockd_sim)
+set_tests_properties(test_sitl_firmware PROPERTIES LABELS sitl
+                     ENVIRONMENT "FLOCKD_SITL_CF2=${FLOCKD_SITL_CF2}")
