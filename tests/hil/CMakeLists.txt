@@ -16,6 +16,15 @@ if(FLOCKD_SANITIZE)
 else()
   set(_hil_slow 0)
 endif()
+# The SITL flights run once, in the unsanitized build (the firmware is the same process
+# either way; flockd's own code runs under the sanitizers in every other test).
+if(FLOCKD_SANITIZE)
+  set(_sitl_cf2 "")
+  set(_sitl_skip "sanitized build: the SITL flights run in the g++ build (scripts/check)")
+else()
+  set(_sitl_cf2 "${FLOCKD_SITL_CF2}")
+  set(_sitl_skip "")
+endif()
 
 # Triples: ctest name (hil_<name>), script, test class.
 set(_hil_tests
@@ -31,7 +40,9 @@ set(_hil_tests
     three_dongles  test_three_dongles.py ThreeDonglesTest
     arena_small    test_arena.py         ArenaTooSmallTest
     arena_pillar   test_arena.py         ArenaPillarTest
-    firmware_params test_firmware_params.py FirmwareParamsTest)
+    firmware_params test_firmware_params.py FirmwareParamsTest
+    sitl_demo      test_sitl.py          SitlDemoTest
+    sitl_controllers test_sitl.py        SitlControllersTest)
 
 set(_n 0)
 list(LENGTH _hil_tests _count)
@@ -46,8 +57,15 @@ while(_n LESS _count)
                    FLOCKD_EXE=$<TARGET_FILE:flockd>
                    FLOCKCTL_EXE=$<TARGET_FILE:flockctl>
                    FLOCKD_HIL_SLOW_DEFAULT=${_hil_slow}
+                   FLOCKD_SITL_CF2=${_sitl_cf2} "FLOCKD_SITL_SKIP=${_sitl_skip}"
                    PYTHONDONTWRITEBYTECODE=1  # no __pycache__ in the source tree
                    ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/${_script} ${_class}
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(hil_${_name} PROPERTIES LABELS hil TIMEOUT 120)
 endwhile()
+
+# The SITL tier: three cf2 processes take more than a core; alone on the machine (ctest
+# runs nothing beside a test that takes every processor), their real-time flights are not
+# starved by the other tests.
+set_tests_properties(hil_sitl_demo hil_sitl_controllers PROPERTIES
+                     LABELS "hil;sitl" PROCESSORS 2 TIMEOUT 400)

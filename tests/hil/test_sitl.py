@@ -1,0 +1,161 @@
+#!/usr/bin/env python3
+"""HIL, SITL tier: the real flockd on the mock radio with the real Crazyflie firmware behind
+each simulated radio chip (simulation.firmware: sitl, one cf2 process per drone, built by
+scripts/sitl-firmware; FLOCKD_SITL_CF2 names it). Real time. Without the binary every test
+here is skipped with one line saying how to get it.
+
+SitlDemoTest: config/examples/demo.yaml as shipped (full state on Mellinger, cf2 dead 40 %
+of the way round): it completes, the others reshape clear of cf2, and cf2 does what the
+firmware decides when its setpoints stop: it flies on, levels out at 0.5 s, its motors stop
+at 2 s and it falls (read from the recording's truth).
+
+SitlControllersTest: the HIL line (configs/scripted.yaml) with full state on Mellinger,
+full state on the stock PID and position setpoints on the PID; each flight's reference
+error beside the modelled firmware's on the same plan and seed (simulated clock), printed
+for docs/mock-radio.md and checked against the tier's target.
+"""
+
+import csv
+import json
+import math
+import os
+import subprocess
+
+import hil
+
+CF2 = os.environ.get("FLOCKD_SITL_CF2", "")
+SKIP = os.environ.get("FLOCKD_SITL_SKIP") or (
+    "FLOCKD_SITL_CF2 not set: SITL tier skipped (scripts/sitl-firmware builds cf2)")
+DEMO = os.path.join(hil.HERE, "..", "..", "config", "examples", "demo.yaml")
+LINE = hil.config_path("scripted.yaml")
+
+
+def sitl_sets(tmp):
+    return ["simulation.realtime=true", "simulation.firmware=sitl",
+            "simulation.sitl_binary=" + CF2, "simulation.sitl_log_dir=" + tmp,
+            "recording.path=" + os.path.join(tmp, "recording.csv")]
+
+
+def member_errors(report, names):
+    return {d["name"]: d["reference_error"]["mean"] for d in report["metrics"]["drones"]
+            if d["name"] in names}
+
+
+def lost_drone_path(recording, name, t_fault):
+    """Its horizontal drift from where it was at the fault, 0.5 s and 2 s after it, and
+    how long after it it lay on the floor (None: never)."""
+    rows = []
+    with open(recording) as f:
+        for row in csv.DictReader(f):
+            if row["who"] == name and row["px"]:
+                rows.append((float(row["t"]), float(row["px"]), float(row["py"]),
+                             float(row["pz"])))
+    at = lambda t: min(rows, key=lambda x: abs(x[0] - t))
+    p0 = at(t_fault)
+    drift = {dt: math.dist(p0[1:3], at(t_fault + dt)[1:3]) for dt in (0.5, 2.0)}
+    landed = next((t - t_fault for t, _, _, z in rows if t > t_fault and z <= 0.0), None)
+    return drift, landed
+
+
+def modelled_report(tmp, config, sets, tag):
+    """The same plan on the modelled firmware, simulated clock (seconds, deterministic)."""
+    path = os.path.join(tmp, tag + "-modelled.json")
+    argv = [hil.FLOCKD, "--config", config, "--exit-when-done", "-q", "--report", path,
+            "--set", "control.socket=" + os.path.join(tmp, tag + "-m.sock"),
+            "--set", "simulation.realtime=false"]
+    for s in sets:
+        argv += ["--set", s]
+    subprocess.run(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL, timeout=120, check=True)
+    with open(path) as f:
+        return json.load(f)
+
+
+class SitlDemoTest(hil.HilTestCase):
+    def setUp(self):
+        if not CF2:
+            self.skipTest(SKIP)
+        super().setUp()
+
+    def test_demo_completes_and_the_lost_drone_does_what_the_firmware_does(self):
+        d = self.daemon(DEMO, sets=sitl_sets(self.tmp), args=["--exit-when-done"],
+                        report=True)
+        self.assertExit(d, 0, hil.scaled(150.0), "the demo")
+        r = d.report()
+        self.assertTrue(r["completed"], r["final_state"])
+        self.assertEqual(r["final_state"], "landed")
+        ms = r["metrics"]["min_separation"]
+        self.assertGreaterEqual(ms["distance"], r["d_min"], json.dumps(ms))
+        errors = member_errors(r, {"cf1", "cf3"})
+        hil.log("sitl demo: reference errors %s" % errors)
+        for name, e in errors.items():
+            self.assertLess(e, 0.03, "%s flew %.3f m off its reference" % (name, e))
+        (rs,) = r["reshapes"]
+        self.assertEqual(rs["drone"], "cf2")
+        self.assertIsNotNone(rs["settled_0_10_s"], json.dumps(rs))
+        self.assertLess(rs["settled_0_10_s"], 2.5, json.dumps(rs))
+
+        # cf2 after its radio died: the truth in the recording.
+        drift, landed = lost_drone_path(os.path.join(self.tmp, "recording.csv"), "cf2",
+                                        rs["fault_t"])
+        hil.log("sitl demo: cf2 drift %.3f m at 0.5 s, %.3f m at 2 s; on the floor %s s "
+                "after the fault" % (drift[0.5], drift[2.0], landed))
+        self.assertIsNotNone(landed, "cf2 never came down")
+        # Motors stop at 2 s (supervisor), then a fall from 1 m takes 0.45 s.
+        self.assertGreater(landed, 2.0)
+        self.assertLess(landed, 3.2)
+        # It flew on at the demo's 0.5 m/s: neither braked to a stop nor flung away.
+        self.assertGreater(drift[0.5], 0.1)
+        self.assertLess(drift[2.0], 2.5)
+
+        # The modelled firmware's lost drone, same plan and seed: the tier's target is its
+        # drift within 25 % of the firmware's at 0.5 s and 2 s (3 cm of slack for the
+        # positioning noise and the fault's tick).
+        m_rec = os.path.join(self.tmp, "modelled.csv")
+        m = modelled_report(self.tmp, DEMO, ["recording.path=" + m_rec], "demo")
+        m_drift, m_landed = lost_drone_path(m_rec, "cf2", m["reshapes"][0]["fault_t"])
+        hil.log("modelled demo: cf2 drift %.3f m at 0.5 s, %.3f m at 2 s; on the floor %s s "
+                "after the fault" % (m_drift[0.5], m_drift[2.0], m_landed))
+        for dt in (0.5, 2.0):
+            self.assertLessEqual(abs(m_drift[dt] - drift[dt]), 0.25 * drift[dt] + 0.03,
+                                 "drift at %.1f s: modelled %.3f m, sitl %.3f m" %
+                                 (dt, m_drift[dt], drift[dt]))
+        self.assertLess(abs(m_landed - landed), 0.2)
+
+
+class SitlControllersTest(hil.HilTestCase):
+    VARIANTS = [
+        ("mellinger-full-state", []),
+        ("pid-full-state", ["firmware_params.stabilizer.controller=1"]),
+        ("pid-position", ["stream.setpoint=position"]),
+    ]
+
+    def setUp(self):
+        if not CF2:
+            self.skipTest(SKIP)
+        super().setUp()
+
+    def test_each_controller_against_the_modelled_firmware(self):
+        rows = []
+        for tag, sets in self.VARIANTS:
+            d = self.daemon(LINE, sets=sitl_sets(self.tmp) + sets, args=["--exit-when-done"],
+                            report=True, name="flockd-" + tag)
+            self.assertExit(d, 0, hil.scaled(90.0), tag)
+            r = d.report()
+            self.assertTrue(r["completed"], "%s: %s" % (tag, r["final_state"]))
+            sitl = member_errors(r, {"cf1", "cf3"})
+            modelled = member_errors(modelled_report(self.tmp, LINE, sets, tag), {"cf1", "cf3"})
+            s = sum(sitl.values()) / len(sitl)
+            m = sum(modelled.values()) / len(modelled)
+            rows.append((tag, s, m))
+            hil.log("sitl %s: reference error sitl %.4f m, modelled %.4f m (%+.0f %%)" %
+                    (tag, s, m, 100.0 * (m - s) / s))
+        for tag, s, m in rows:
+            # The tier's target: the model within 25 % of the firmware, or within 3 mm
+            # where both fly within a centimetre (the positioning noise's order).
+            self.assertTrue(abs(m - s) <= max(0.25 * s, 0.003),
+                            "%s: modelled %.4f m against sitl %.4f m" % (tag, m, s))
+
+
+if __name__ == "__main__":
+    hil.main()
