@@ -50,7 +50,7 @@ const std::vector<std::string> kSections = {
     "control",   "recording",  "positioning",     "simulation",  "arena"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
-constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock};
+constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock, RadioDriver::udp};
 constexpr std::array kLostPolicies{LostPolicy::land, LostPolicy::stop};
 constexpr std::array kPositioningSources{PositioningSource::onboard, PositioningSource::external};
 constexpr std::array kSimFirmwares{SimFirmware::modelled, SimFirmware::sitl};
@@ -421,6 +421,22 @@ void ConfigReader::read_radios(const std::optional<Field>& f, std::vector<RadioC
       }
     }
     m.finish();
+    if (r.driver == RadioDriver::udp) {
+      // The virtual dongle of every udp:// link: one, named UDP.
+      const std::string udp(crtp::kUdpDongleSerial);
+      if (!r.serial.empty() && r.serial != udp) {
+        auto serial = m.get("serial");
+        sink_.error(
+            serial->path, serial->mark(),
+            "a udp radio's serial is " + udp + " (udp:// links name it), got \"" + r.serial + "\"");
+      } else if (auto [it, fresh] = serials.emplace(udp, item); !fresh && r.serial.empty()) {
+        sink_.error(item.path, item.mark(),
+                    "a second udp radio (the first at " +
+                        sink_.where(it->second.path, it->second.mark()) +
+                        "): one serves every udp:// link");
+      }
+      r.serial = udp;
+    }
     radios.push_back(r);
   }
   radios_ok_ = sink_.count() == errors_before;
@@ -573,8 +589,14 @@ void ConfigReader::check_drone_radios(const std::vector<RadioConfig>& radios) {
   for (const SeenDrone& d : seen_drones_) {
     if (!d.uri) continue;
     if (const int* index = std::get_if<int>(&d.uri->dongle)) {
-      const bool found = std::any_of(radios.begin(), radios.end(),
-                                     [&](const RadioConfig& r) { return r.id == *index; });
+      const auto radio = std::find_if(radios.begin(), radios.end(),
+                                      [&](const RadioConfig& r) { return r.id == *index; });
+      const bool found = radio != radios.end();
+      if (found && radio->driver == RadioDriver::udp) {
+        sink_.error(
+            d.uri_field.path, d.uri_field.mark(),
+            "radio " + std::to_string(*index) + " is driver: udp, which serves only udp:// links");
+      }
       if (!found) {
         sink_.error(d.uri_field.path, d.uri_field.mark(),
                     "radio " + std::to_string(*index) + " is not declared in radios (" +
@@ -587,7 +609,10 @@ void ConfigReader::check_drone_radios(const std::vector<RadioConfig>& radios) {
       const auto& serial = std::get<std::string>(d.uri->dongle);
       const bool found = std::any_of(radios.begin(), radios.end(),
                                      [&](const RadioConfig& r) { return r.serial == serial; });
-      if (!found) {
+      if (!found && d.uri->udp) {
+        sink_.error(d.uri_field.path, d.uri_field.mark(),
+                    "udp:// links need a radio with driver: udp in radios");
+      } else if (!found) {
         sink_.error(d.uri_field.path, d.uri_field.mark(),
                     "no radio in radios has serial \"" + serial + "\"");
       }

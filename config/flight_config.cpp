@@ -20,6 +20,8 @@ std::string_view to_string(RadioDriver d) {
       return "crazyradio";
     case RadioDriver::mock:
       return "mock";
+    case RadioDriver::udp:
+      return "udp";
   }
   return "?";
 }

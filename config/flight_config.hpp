@@ -21,7 +21,9 @@ using formation::Vec3;
 enum class SetpointKind { full_state, position };
 std::string_view to_string(SetpointKind k);
 
-enum class RadioDriver { crazyradio, mock };
+// crazyradio: a dongle over libusb; mock: the simulator's; udp: Crazyflies over UDP
+// (udp:// links, e.g. CrazySim's), on a virtual dongle whose serial is UDP.
+enum class RadioDriver { crazyradio, mock, udp };
 std::string_view to_string(RadioDriver d);
 
 enum class LostPolicy { land, stop };

@@ -19,7 +19,8 @@ set(crtp_codec_sources
 set(crtp_driver_sources
   usb_device.cpp
   crazyradio.cpp
-  libusb_backend.cpp)
+  libusb_backend.cpp
+  udp_radio.cpp)  # udp:// links (CrazySim) as a virtual dongle
 
 # Links, radio scheduler, capture.
 set(crtp_link_sources

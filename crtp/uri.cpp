@@ -8,6 +8,7 @@ namespace flockd::crtp {
 namespace {
 
 constexpr std::string_view kScheme = "radio://";
+constexpr std::string_view kUdpScheme = "udp://";
 constexpr std::size_t kMaxUriLength = 256;  // bounds the work and the error text
 constexpr std::size_t kMinSerialLength = 6;
 constexpr std::size_t kMaxSerialLength = 32;
@@ -146,14 +147,57 @@ Status parse_options(std::string_view query, RadioUri& out) {
   return {};
 }
 
+// udp://A.B.C.D:PORT
+Result<RadioUri> parse_udp(std::string_view rest) {
+  const std::size_t colon = rest.rfind(':');
+  if (colon == std::string_view::npos) {
+    return unexpected(std::string("expected udp://<IPv4 address>:<port>"));
+  }
+  const std::string_view host = rest.substr(0, colon);
+  const std::string_view port = rest.substr(colon + 1);
+  const auto not_ipv4 = [&] {
+    return unexpected("host " + quoted(host) + " is not an IPv4 address");
+  };
+  int octets = 0;
+  std::string_view h = host;
+  while (true) {
+    const std::size_t dot = h.find('.');
+    const std::string_view octet = h.substr(0, dot);
+    if (octet.empty() || octet.size() > 3 || !all_of(octet, is_digit)) return not_ipv4();
+    int v = 0;
+    std::from_chars(octet.data(), octet.data() + octet.size(), v);
+    if (v > 255) return not_ipv4();
+    ++octets;
+    if (dot == std::string_view::npos) break;
+    h.remove_prefix(dot + 1);
+  }
+  if (octets != 4) return not_ipv4();
+  int p = 0;
+  if (port.empty() || port.size() > 5 || !all_of(port, is_digit) ||
+      (std::from_chars(port.data(), port.data() + port.size(), p), p < 1 || p > 65535)) {
+    return unexpected("port " + quoted(port) + " is not a number in 1..65535");
+  }
+  RadioUri u;
+  u.dongle = std::string(kUdpDongleSerial);
+  u.channel = 0;
+  u.address = udp_link_address(static_cast<std::uint16_t>(p));
+  u.safelink = false;
+  u.udp = UdpEndpoint{std::string(host), static_cast<std::uint16_t>(p)};
+  return u;
+}
+
 Result<RadioUri> parse_parts(std::string_view uri) {
   if (uri.size() > kMaxUriLength) {
     return unexpected("longer than " + std::to_string(kMaxUriLength) + " characters");
   }
+  if (uri.size() >= kUdpScheme.size() && iequals(uri.substr(0, kUdpScheme.size()), kUdpScheme)) {
+    return parse_udp(uri.substr(kUdpScheme.size()));
+  }
   if (uri.size() < kScheme.size() || !iequals(uri.substr(0, kScheme.size()), kScheme)) {
     const std::size_t sep = uri.find("://");
     if (sep != std::string_view::npos) {
-      return unexpected("scheme " + quoted(uri.substr(0, sep)) + " not supported (expected radio)");
+      return unexpected("scheme " + quoted(uri.substr(0, sep)) +
+                        " not supported (expected radio or udp)");
     }
     return unexpected(std::string("does not start with radio://"));
   }
@@ -219,6 +263,7 @@ std::string_view to_string(DataRate r) {
 }
 
 std::string RadioUri::to_string() const {
+  if (udp) return std::string(kUdpScheme) + udp->host + ":" + std::to_string(udp->port);
   std::string s(kScheme);
   if (const int* index = std::get_if<int>(&dongle)) {
     s += std::to_string(*index);

@@ -11,6 +11,11 @@
 //   address  1..10 hex digits, case-insensitive (default E7E7E7E7E7)
 //   opt      safelink, autoping, ackfilter; each at most once; all default to 1
 // The scheme is case-insensitive; no whitespace is trimmed.
+//
+// Or a Crazyflie over UDP, as CrazySim serves them and cflib names them:
+//   udp://<IPv4 address>:<port>      e.g. udp://127.0.0.1:19850
+// on the virtual dongle "UDP" (crtp/udp_radio.hpp) at address udp_link_address(port), no
+// safelink (there is no radio chip to keep it).
 
 #include <cstdint>
 #include <optional>
@@ -32,6 +37,21 @@ inline constexpr std::uint64_t kDefaultAddress = 0xE7E7E7E7E7;
 // The fixed second address every Crazyflie listens on; never acked.
 inline constexpr std::uint64_t kBroadcastAddress = 0xFFE7E7E7E7;
 
+struct UdpEndpoint {
+  std::string host;  // IPv4 address, dotted
+  std::uint16_t port = 0;
+  bool operator==(const UdpEndpoint&) const = default;
+};
+
+// The radio address a udp://HOST:PORT link has on the virtual dongle: E7E7E7 and the port;
+// two drones on one port are one link (and refused as such).
+inline constexpr std::uint64_t kUdpAddressBase = 0xE7E7E70000ull;
+inline std::uint64_t udp_link_address(std::uint16_t port) {
+  return kUdpAddressBase | port;
+}
+// The virtual dongle's serial, the dongle of every udp:// URI.
+inline constexpr std::string_view kUdpDongleSerial = "UDP";
+
 struct RadioUri {
   std::variant<int, std::string> dongle = 0;  // index, or serial
   int channel = 80;                           // 0..125
@@ -40,6 +60,7 @@ struct RadioUri {
   bool safelink = true;
   bool autoping = true;
   bool ack_filter = true;
+  std::optional<UdpEndpoint> udp;  // set for udp:// URIs
 
   std::string to_string() const;  // canonical form, parses back to the same value
   bool operator==(const RadioUri&) const = default;

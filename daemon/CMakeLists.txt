@@ -37,6 +37,8 @@ add_executable(flockd main.cpp)
 target_link_libraries(flockd PRIVATE flockd_daemon CLI11::CLI11)
 target_compile_definitions(flockd PRIVATE FLOCKD_VERSION="${PROJECT_VERSION}")
 # Pretty-prints a radio capture (docs/capture.md).
+add_executable(flockd-sitl sitl_swarm_tool.cpp)
+target_link_libraries(flockd-sitl PRIVATE flockd_daemon flockd_sim)
 add_executable(flockd-capture capture_tool.cpp)
 target_link_libraries(flockd-capture PRIVATE flockd_crtp)
 # The control socket's client.

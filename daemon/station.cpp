@@ -12,6 +12,7 @@
 #include "crtp/setpoint_codec.hpp"
 #include "crtp/supervisor_codec.hpp"
 #include "crtp/telemetry.hpp"
+#include "crtp/udp_radio.hpp"
 #include "crtp/uri.hpp"
 #include "daemon/reference_setpoint.hpp"
 #include "daemon/simulated_swarm.hpp"
@@ -107,6 +108,17 @@ Result<void> Station::build() {
       if (!sim_) sim_ = make_mock_swarm(config_, *clock_);
       sc.serial = rc.serial.empty() ? "MOCK" + std::to_string(rc.id) : rc.serial;
       backend = &sim_->add_radio(rc.id, sc.serial);
+    } else if (rc.driver == config::RadioDriver::udp) {
+      std::vector<crtp::UdpEndpoint> endpoints;
+      for (const auto& d : config_.drones) {
+        auto uri = crtp::parse_uri(d.uri);
+        if (uri && uri->udp) endpoints.push_back(*uri->udp);
+      }
+      auto created = crtp::UdpRadioBackend::create(std::move(endpoints));
+      if (!created) return unexpected("radio " + std::to_string(rc.id) + ": " + created.error());
+      udp_ = std::move(*created);
+      sc.serial = rc.serial;
+      backend = udp_.get();
     } else {
       if (!usb_) {
         auto created = crtp::LibusbBackend::create();

@@ -28,6 +28,7 @@
 #include "crtp/capture.hpp"
 #include "crtp/link.hpp"
 #include "crtp/radio_scheduler.hpp"
+#include "crtp/udp_radio.hpp"
 #include "daemon/mission.hpp"
 #include "daemon/recorder.hpp"
 #include "daemon/reshape_planner.hpp"
@@ -220,8 +221,9 @@ class Station {
   std::unique_ptr<Clock> clock_;
   Nanos epoch_{0};
   std::unique_ptr<crtp::CaptureWriter> capture_;
-  std::unique_ptr<SimulatedSwarm> sim_;    // the radios with driver: mock, and their drones
-  std::unique_ptr<crtp::UsbBackend> usb_;  // libusb, when a radio is real
+  std::unique_ptr<SimulatedSwarm> sim_;         // the radios with driver: mock, and their drones
+  std::unique_ptr<crtp::UsbBackend> usb_;       // libusb, when a radio is real
+  std::unique_ptr<crtp::UdpRadioBackend> udp_;  // udp:// links, when a radio is driver: udp
   std::map<int, std::unique_ptr<crtp::RadioScheduler>> radios_;
   std::vector<crtp::RadioScheduler*> radio_list_;
   std::unique_ptr<crtp::TocCache> toc_cache_;        // log TOCs

@@ -21,6 +21,7 @@ namespace {
 using SteadyTime = std::chrono::steady_clock::time_point;
 constexpr auto kStep = std::chrono::milliseconds(1);
 constexpr int kBarometerEvery = 20;  // ms: CrazySim's 50 Hz
+constexpr Nanos kHandshakeGrace = std::chrono::seconds(2);
 constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
 
 SimDynamicsParams in_the_loop(SimDynamicsParams p) {
@@ -63,6 +64,19 @@ SitlFirmware::SitlFirmware(SitlFirmwareConfig config, SimDynamicsParams airframe
   socklen_t len = sizeof addr;
   ::getsockname(socket_.get(), reinterpret_cast<sockaddr*>(&addr), &len);
   port_ = ntohs(addr.sin_port);
+  if (config_.ground_station_port != 0) {
+    station_socket_ = UniqueFd(::socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0));
+    sockaddr_in gs{};
+    gs.sin_family = AF_INET;
+    gs.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    gs.sin_port = htons(config_.ground_station_port);
+    if (!station_socket_.valid() ||
+        ::bind(station_socket_.get(), reinterpret_cast<const sockaddr*>(&gs), sizeof gs) != 0) {
+      throw std::runtime_error("sitl ground-station port " +
+                               std::to_string(config_.ground_station_port) + ": " +
+                               std::strerror(errno));
+    }
+  }
   body_.reset(position, yaw);
   {
     std::lock_guard lock(mutex_);
@@ -171,6 +185,10 @@ void SitlFirmware::receive_datagrams() {
         break;
       case K::station: {
         ++counters_.downlink_received;
+        if (station_socket_.valid()) {
+          to_station(d);
+          break;
+        }
         if (downlink_.size() >= config_.downlink_queue_depth) {
           ++counters_.downlink_dropped;
           break;
@@ -181,6 +199,50 @@ void SitlFirmware::receive_datagrams() {
       case K::sim_other:
       case K::invalid:
         break;
+    }
+  }
+}
+
+void SitlFirmware::to_station(std::span<const std::uint8_t> d) {
+  if (!have_station_) return;
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_addr.s_addr = station_addr_;
+  to.sin_port = station_port_;
+  (void)::sendto(station_socket_.get(), d.data(), d.size(), 0,
+                 reinterpret_cast<const sockaddr*>(&to), sizeof to);
+}
+
+void SitlFirmware::receive_station() {
+  std::array<std::uint8_t, 64> buf{};
+  for (;;) {
+    sockaddr_in from{};
+    socklen_t len = sizeof from;
+    const ssize_t n = ::recvfrom(station_socket_.get(), buf.data(), buf.size(), 0,
+                                 reinterpret_cast<sockaddr*>(&from), &len);
+    if (n <= 0) return;
+    if (n == 1 && buf[0] == sitl::kHandshake) {
+      have_station_ = true;
+      station_addr_ = from.sin_addr.s_addr;
+      station_port_ = from.sin_port;
+      ++counters_.station_connects;
+      continue;
+    }
+    if (n == 1 && buf[0] == sitl::kDisconnect) {
+      have_station_ = false;
+      continue;
+    }
+    if (!have_station_ || from.sin_addr.s_addr != station_addr_ || from.sin_port != station_port_) {
+      ++counters_.foreign_datagrams;
+      continue;
+    }
+    if (uplink_.size() >= config_.uplink_queue_depth) {
+      ++counters_.uplink_dropped;
+      continue;
+    }
+    if (auto b = RadioBytes::from(
+            std::span<const std::uint8_t>(buf.data(), static_cast<std::size_t>(n)))) {
+      uplink_.push_back(*b);
     }
   }
 }
@@ -196,10 +258,16 @@ void SitlFirmware::step_once(SteadyTime now) {
     return;
   }
   receive_datagrams();
-  if (state_ != SitlState::running && have_peer_ && now - started_ > config_.calibration_timeout) {
-    restart_or_fail("no gyro bias within " + std::to_string(config_.calibration_timeout.count()) +
-                    " ms");
-    return;
+  if (station_socket_.valid()) receive_station();
+  if (state_ != SitlState::running) {
+    // An instance that hangs before its handshake gets the process's start-up time more.
+    const auto limit = config_.calibration_timeout + (have_peer_ ? Nanos(0) : kHandshakeGrace);
+    if (now - started_ > limit) {
+      const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(limit).count();
+      restart_or_fail((have_peer_ ? "no gyro bias within " : "no handshake within ") +
+                      std::to_string(ms) + " ms");
+      return;
+    }
   }
   body_.step(1e-3);
   ++steps_;

@@ -19,8 +19,9 @@
 // from the modelled firmware's transmit queue.
 //
 // An instance that has not reported its gyro bias within calibration_timeout of its
-// handshake is restarted (seen once in about 35 starts: one that never calibrates), up to
-// max_starts times; datagrams from any peer but the one that did the handshake are ignored.
+// handshake (or made its handshake within that plus 2 s of its start) is restarted (seen once in
+// about 35 starts: one that never calibrates), up to max_starts times; datagrams from any peer but
+// the one that did the handshake are ignored.
 
 #include <Eigen/Core>
 #include <array>
@@ -67,6 +68,11 @@ struct SitlFirmwareConfig {
   // accelerometer 175 ug/sqrtHz) over a 500 Hz band.
   double gyro_noise_deg_s = 0.31;
   double acc_noise_g = 0.0039;
+  // 0: the radio chip's firmware (send() and pop_downlink()). Else CrazySim's ground-station
+  // side on 127.0.0.1:ground_station_port: a station connects with 0xF3 (and leaves with
+  // 0xF4), its datagrams go to the firmware paced as above, the firmware's packets for the
+  // station go back to it (dropped while none is connected).
+  std::uint16_t ground_station_port = 0;
   std::size_t uplink_queue_depth = 16;
   std::size_t downlink_queue_depth = kCrtpTxQueueSize;
   std::uint64_t seed = 1;
@@ -90,6 +96,7 @@ struct SitlCounters {
   std::uint64_t downlink_dropped = 0;   // more than downlink_queue_depth waiting
   std::uint64_t foreign_datagrams = 0;  // from a peer other than the handshake's
   std::uint64_t late_steps = 0;         // the 1 kHz loop fell more than 20 ms behind
+  std::uint64_t station_connects = 0;   // ground-station mode: 0xF3 received
 };
 
 struct SitlStatus {
@@ -130,6 +137,8 @@ class SitlFirmware {
   void run();
   void step_once(std::chrono::steady_clock::time_point now);
   void receive_datagrams();
+  void receive_station();
+  void to_station(std::span<const std::uint8_t> d);
   void send_datagram(std::span<const std::uint8_t> d);
   void start_process();  // with the lock held
   void restart_or_fail(const std::string& why);
@@ -137,6 +146,10 @@ class SitlFirmware {
   const SitlFirmwareConfig config_;
   UniqueFd socket_;
   std::uint16_t port_ = 0;
+  UniqueFd station_socket_;  // ground-station mode
+  bool have_station_ = false;
+  std::uint32_t station_addr_ = 0;  // network order
+  std::uint16_t station_port_ = 0;
 
   mutable std::mutex mutex_;
   SimulatedDynamics body_;

@@ -27,7 +27,8 @@ radios:
   - id: 0                 # required; the dongle index used in drone URIs (radio://<id>/...);
                           # [0, 31]; unique
     driver: crazyradio    # crazyradio (a real dongle over USB) | mock (the simulated radio and
-                          # Crazyflies: no hardware); default crazyradio
+                          # Crazyflies: no hardware) | udp (udp://HOST:PORT links, as CrazySim
+                          # serves them; serial UDP); default crazyradio
     serial: ""            # optional: bind this id to the dongle with this USB serial; a URI
                           # may also name a dongle by serial (radio://<serial>/...); unique
                           # when not empty; default "" (the id-th dongle found)

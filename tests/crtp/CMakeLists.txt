@@ -21,7 +21,8 @@ flockd_unit_test(test_crtp SOURCES ${crtp_test_sources} LIBS ${crtp_test_libs})
 set(radio_test_sources
   test_crazyradio.cpp
   test_libusb_backend.cpp
-  test_libusb_umockdev.cpp)
+  test_libusb_umockdev.cpp
+  test_udp_radio.cpp)
 # Links, scheduler and capture tests (on the mock radio, simulated clock: they fly the
 # simulated swarm of the layer above, so they link flockd_sim too).
 set(link_test_sources

@@ -156,3 +156,35 @@ TEST_CASE("default RadioUri is the firmware default link") {
   CHECK(u.channel == flockd::crtp::kDefaultChannel);
   CHECK(u.address == flockd::crtp::kDefaultAddress);
 }
+
+TEST_CASE("udp:// URIs: CrazySim's links, on the virtual dongle UDP") {
+  const auto u = parse_uri("udp://127.0.0.1:19850");
+  REQUIRE(u.has_value());
+  REQUIRE(u->udp.has_value());
+  CHECK(u->udp->host == "127.0.0.1");
+  CHECK(u->udp->port == 19850);
+  CHECK(std::get<std::string>(u->dongle) == "UDP");
+  CHECK(u->address == 0xE7E7E74D8Aull);  // 19850 = 0x4D8A
+  CHECK_FALSE(u->safelink);              // no radio chip to keep it
+  CHECK(u->to_string() == "udp://127.0.0.1:19850");
+  CHECK(parse_uri(u->to_string()).value() == *u);
+  CHECK(parse_uri("UDP://10.0.0.2:1").value().udp->port == 1);
+
+  const std::vector<std::pair<std::string_view, std::string_view>> bad = {
+      {"udp://127.0.0.1", "expected udp://<IPv4 address>:<port>"},
+      {"udp://localhost:19850", "is not an IPv4 address"},
+      {"udp://127.0.0:19850", "is not an IPv4 address"},
+      {"udp://127.0.0.256:19850", "is not an IPv4 address"},
+      {"udp://1.2.3.4.5:19850", "is not an IPv4 address"},
+      {"udp://127.0.0.1:0", "not a number in 1..65535"},
+      {"udp://127.0.0.1:65536", "not a number in 1..65535"},
+      {"udp://127.0.0.1:19x50", "not a number in 1..65535"},
+      {"udp://127.0.0.1:", "not a number in 1..65535"},
+  };
+  for (const auto& [uri, part] : bad) {
+    INFO(uri);
+    const auto r = parse_uri(uri);
+    REQUIRE_FALSE(r.has_value());
+    CHECK(r.error().find(part) != std::string::npos);
+  }
+}

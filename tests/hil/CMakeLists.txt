@@ -42,7 +42,8 @@ set(_hil_tests
     arena_pillar   test_arena.py         ArenaPillarTest
     firmware_params test_firmware_params.py FirmwareParamsTest
     sitl_demo      test_sitl.py          SitlDemoTest
-    sitl_controllers test_sitl.py        SitlControllersTest)
+    sitl_controllers test_sitl.py        SitlControllersTest
+    sitl_udp       test_sitl.py          SitlUdpTest)
 
 set(_n 0)
 list(LENGTH _hil_tests _count)
@@ -56,6 +57,7 @@ while(_n LESS _count)
            COMMAND ${CMAKE_COMMAND} -E env
                    FLOCKD_EXE=$<TARGET_FILE:flockd>
                    FLOCKCTL_EXE=$<TARGET_FILE:flockctl>
+                   FLOCKD_SITL_TOOL=$<TARGET_FILE:flockd-sitl>
                    FLOCKD_HIL_SLOW_DEFAULT=${_hil_slow}
                    FLOCKD_SITL_CF2=${_sitl_cf2} "FLOCKD_SITL_SKIP=${_sitl_skip}"
                    PYTHONDONTWRITEBYTECODE=1  # no __pycache__ in the source tree
@@ -67,5 +69,5 @@ endwhile()
 # The SITL tier: three cf2 processes take more than a core; alone on the machine (ctest
 # runs nothing beside a test that takes every processor), their real-time flights are not
 # starved by the other tests.
-set_tests_properties(hil_sitl_demo hil_sitl_controllers PROPERTIES
+set_tests_properties(hil_sitl_demo hil_sitl_controllers hil_sitl_udp PROPERTIES
                      LABELS "hil;sitl" PROCESSORS 2 TIMEOUT 400)

@@ -9,6 +9,10 @@ of the way round): it completes, the others reshape clear of cf2, and cf2 does w
 firmware decides when its setpoints stop: it flies on, levels out at 0.5 s, its motors stop
 at 2 s and it falls (read from the recording's truth).
 
+SitlUdpTest: the same firmware over udp:// links, as a CrazySim user flies it: flockd-sitl
+serves the drones on their ports (CrazySim's ground-station side), flockd flies the HIL line
+on `radios: [{driver: udp}]` and lands; the links stay up on echoes and telemetry alone.
+
 SitlControllersTest: the HIL line (configs/scripted.yaml) with full state on Mellinger,
 full state on the stock PID and position setpoints on the PID; each flight's reference
 error beside the modelled firmware's on the same plan and seed (simulated clock), printed
@@ -19,11 +23,13 @@ import csv
 import json
 import math
 import os
+import socket
 import subprocess
 
 import hil
 
 CF2 = os.environ.get("FLOCKD_SITL_CF2", "")
+SITL_TOOL = os.environ.get("FLOCKD_SITL_TOOL", "flockd-sitl")
 SKIP = os.environ.get("FLOCKD_SITL_SKIP") or (
     "FLOCKD_SITL_CF2 not set: SITL tier skipped (scripts/sitl-firmware builds cf2)")
 DEMO = os.path.join(hil.HERE, "..", "..", "config", "examples", "demo.yaml")
@@ -143,6 +149,16 @@ class SitlControllersTest(hil.HilTestCase):
             self.assertExit(d, 0, hil.scaled(90.0), tag)
             r = d.report()
             self.assertTrue(r["completed"], "%s: %s" % (tag, r["final_state"]))
+            # stabilizer.controller as flockd wrote it, read back from the firmware's own
+            # parameter table (1 as set, else 2: flockd's default for full state).
+            want = {"mellinger-full-state": 2.0, "pid-full-state": 1.0}.get(tag)
+            for fp in r["firmware_params"]:
+                if not fp["params"]:
+                    continue  # position setpoints: nothing to write
+                self.assertEqual(fp["state"], "verified", json.dumps(fp))
+                got = {p["name"]: p["read_back"] for p in fp["params"]}
+                if want is not None:
+                    self.assertEqual(got.get("stabilizer.controller"), want, json.dumps(fp))
             sitl = member_errors(r, {"cf1", "cf3"})
             modelled = member_errors(modelled_report(self.tmp, LINE, sets, tag), {"cf1", "cf3"})
             s = sum(sitl.values()) / len(sitl)
@@ -155,6 +171,57 @@ class SitlControllersTest(hil.HilTestCase):
             # where both fly within a centimetre (the positioning noise's order).
             self.assertTrue(abs(m - s) <= max(0.25 * s, 0.003),
                             "%s: modelled %.4f m against sitl %.4f m" % (tag, m, s))
+
+
+def free_udp_ports(n):
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    for s in socks:
+        s.bind(("127.0.0.1", 0))
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+class SitlUdpTest(hil.HilTestCase):
+    def setUp(self):
+        if not CF2:
+            self.skipTest(SKIP)
+        super().setUp()
+
+    def test_flockd_flies_the_firmware_over_udp_links(self):
+        with open(hil.config_path("udp-line.yaml")) as f:
+            text = f.read()
+        for old, new in zip((19850, 19851, 19852), free_udp_ports(3)):
+            text = text.replace(":%d" % old, ":%d" % new)
+        config = os.path.join(self.tmp, "udp-line.yaml")
+        with open(config, "w") as f:
+            f.write(text)
+        sitl = subprocess.Popen([SITL_TOOL, "--config", config, "--cf2", CF2],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True,
+                                preexec_fn=hil._die_with_parent)
+        self.procs.append(sitl)
+        line = sitl.stdout.readline()
+        self.assertEqual(line.strip(), "ready: 3 drones", sitl.stderr.read() if not line else line)
+        d = self.daemon(config, args=["--exit-when-done"], report=True)
+        self.assertExit(d, 0, hil.scaled(60.0), "the udp line")
+        r = d.report()
+        self.assertTrue(r["completed"], r["final_state"])
+        self.assertEqual(r["final_state"], "landed")
+        # The links stayed up on what the drones sent (telemetry, echo replies) alone.
+        lost = [e for e in r["events"] if e["kind"] == "link" and e["to"] == "lost"]
+        self.assertEqual(lost, [])
+        for link in r["links"]:
+            self.assertGreater(link["ack_rate"], 0.9, json.dumps(link))
+        for fp in r["firmware_params"]:
+            self.assertEqual(fp["state"], "verified", json.dumps(fp))
+        errors = member_errors(r, {"cf1", "cf2", "cf3"})
+        hil.log("sitl over udp: reference errors (telemetry) %s" % errors)
+        for name, e in errors.items():
+            self.assertLess(e, 0.05, "%s flew %.3f m off its reference" % (name, e))
+        sitl.terminate()
+        self.assertEqual(sitl.wait(timeout=10), 0)
 
 
 if __name__ == "__main__":

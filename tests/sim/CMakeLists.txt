@@ -9,5 +9,7 @@ flockd_unit_test(test_sim SOURCES ${sim_test_sources} LIBS flockd_sim)
 
 # The real firmware behind the physics (real time): tests/sim/test_sitl_firmware.cpp.
 flockd_unit_test(test_sitl_firmware SOURCES test_sitl_firmware.cpp LIBS flockd_sim)
-set_tests_properties(test_sitl_firmware PROPERTIES LABELS sitl
+# Alone on the machine: the firmware's FreeRTOS clock lags the wall clock the physics runs
+# on when other tests starve it (under ASan with -j2 a yaw ramp ended 17 degrees off).
+set_tests_properties(test_sitl_firmware PROPERTIES LABELS sitl PROCESSORS 2
                      ENVIRONMENT "FLOCKD_SITL_CF2=${FLOCKD_SITL_CF2}")

@@ -3,10 +3,18 @@
 
 #include <doctest/doctest.h>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <string>
 #include <thread>
 
@@ -30,6 +38,19 @@ SitlFirmwareConfig sitl_config() {
   SitlFirmwareConfig c;
   c.binary = cf2_binary();
   return c;
+}
+
+// The real firmware at `at`, calibrated and its filter settled; null (and a line saying so)
+// without the binary.
+std::unique_ptr<SitlFirmware> boot_firmware(const Eigen::Vector3d& at) {
+  if (cf2_binary().empty()) {
+    MESSAGE("FLOCKD_SITL_CF2 not set: skipped (scripts/sitl-firmware builds cf2)");
+    return nullptr;
+  }
+  auto fw = std::make_unique<SitlFirmware>(sitl_config(), SimDynamicsParams{}, at, 0.0);
+  REQUIRE(fw->wait_until_running(6s));
+  std::this_thread::sleep_for(500ms);
+  return fw;
 }
 
 void send(SitlFirmware& fw, const crtp::CrtpPacket& p) {
@@ -78,14 +99,117 @@ TEST_CASE("sitl: a missing binary is the state failed, not a crash") {
   CHECK_FALSE(fw.wait_until_running(100ms));
 }
 
-TEST_CASE("sitl: the firmware calibrates, takes off and lands on high-level commands") {
-  if (cf2_binary().empty()) {
-    MESSAGE("FLOCKD_SITL_CF2 not set: skipped (scripts/sitl-firmware builds cf2)");
-    return;
+namespace {
+
+// A stand-in for cf2 that speaks only the handshake, then, by FAKE_CF2_MODE: "silent"
+// (never calibrates: the watchdog's case), or "calibrate" (reports the gyro bias, sends
+// one log packet for the station and one motor packet, then echoes link-port packets).
+const char* const kFakeCf2 = R"(#!/usr/bin/env python3
+import os, socket, sys, time
+port = int(sys.argv[1])
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.settimeout(0.05)
+peer = ("127.0.0.1", port)
+while True:
+    s.sendto(b"\xf3", peer)
+    try:
+        d, _ = s.recvfrom(64)
+        if d == b"\xf3":
+            break
+    except socket.timeout:
+        pass
+if os.environ.get("FAKE_CF2_MODE") == "calibrate":
+    s.sendto(bytes([0x90, 0x01]), peer)
+    s.sendto(bytes([0x52, 0x07, 0x08, 0x09]), peer)
+    s.sendto(bytes([0x90, 0x10, 0x27, 0x20, 0x4E, 0x30, 0x75, 0x40, 0x9C]), peer)
+    end = time.time() + 20
+    while time.time() < end:
+        try:
+            d, _ = s.recvfrom(64)
+        except socket.timeout:
+            continue
+        if d[0] >> 4 == 15:
+            s.sendto(d, peer)
+time.sleep(20)
+)";
+
+std::string write_fake_cf2() {
+  const std::string path = std::string(FLOCKD_BINARY_DIR) + "/fake-cf2.py";
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  REQUIRE(f != nullptr);
+  std::fputs(kFakeCf2, f);
+  std::fclose(f);
+  ::chmod(path.c_str(), 0755);
+  return path;
+}
+
+}  // namespace
+
+TEST_CASE("sitl: an instance that never calibrates is restarted, then failed") {
+  ::setenv("FAKE_CF2_MODE", "silent", 1);
+  SitlFirmwareConfig c;
+  c.binary = write_fake_cf2();
+  c.calibration_timeout = 300ms;
+  c.max_starts = 3;
+  SitlFirmware fw(c, SimDynamicsParams{}, Eigen::Vector3d::Zero(), 0.0);
+  CHECK_FALSE(fw.wait_until_running(8s));
+  const auto s = fw.status();
+  CHECK(s.state == SitlState::failed);
+  CHECK(s.counters.starts == 3);
+  CHECK(s.error.find("no gyro bias within 300 ms (3 starts)") != std::string::npos);
+  CHECK(s.pid == -1);  // the last one was stopped
+}
+
+TEST_CASE(
+    "sitl: the datagrams: motors into the body, the station's packets queued, "
+    "others' ignored, the uplink passed on") {
+  ::setenv("FAKE_CF2_MODE", "calibrate", 1);
+  SitlFirmwareConfig c;
+  c.binary = write_fake_cf2();
+  SitlFirmware fw(c, SimDynamicsParams{}, Eigen::Vector3d::Zero(), 0.0);
+  REQUIRE(fw.wait_until_running(8s));
+  std::this_thread::sleep_for(100ms);
+  // The motor packet: 10000, 20000, 30000, 40000.
+  CHECK(fw.vehicle().motor_pwm == std::array<std::uint16_t, 4>{10000, 20000, 30000, 40000});
+  auto log = fw.pop_downlink();
+  REQUIRE(log.has_value());
+  CHECK(log->size() == 4);
+  CHECK((*log)[0] == 0x52);
+  CHECK((*log)[3] == 0x09);
+
+  // A stranger's datagrams to the port are counted and dropped.
+  const int other = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  to.sin_port = htons(fw.status().port);
+  const std::uint8_t spoof[] = {0x90, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF};
+  for (int i = 0; i < 3; ++i) {
+    ::sendto(other, spoof, sizeof spoof, 0, reinterpret_cast<const sockaddr*>(&to), sizeof to);
   }
-  SitlFirmware fw(sitl_config(), SimDynamicsParams{}, Eigen::Vector3d(0.5, -0.25, 0.0), 0.0);
-  REQUIRE(fw.wait_until_running(6s));
-  std::this_thread::sleep_for(500ms);  // the Kalman filter settles on the poses
+  ::close(other);
+  std::this_thread::sleep_for(100ms);
+  CHECK(fw.status().counters.foreign_datagrams == 3);
+  CHECK(fw.vehicle().motor_pwm == std::array<std::uint16_t, 4>{10000, 20000, 30000, 40000});
+
+  // The station's packet reaches the firmware (the fake echoes it back as a reply).
+  const std::uint8_t echo[] = {0xF0, 0x01, 0x02};
+  fw.send(echo);
+  std::optional<RadioBytes> back;
+  for (int i = 0; i < 50 && !back; ++i) {
+    std::this_thread::sleep_for(10ms);
+    back = fw.pop_downlink();
+  }
+  REQUIRE(back.has_value());
+  CHECK(back->size() == 3);
+  CHECK((*back)[2] == 0x02);
+  CHECK(fw.status().counters.uplink_sent == 1);
+}
+
+TEST_CASE("sitl: the firmware calibrates, takes off and lands on high-level commands") {
+  auto booted = boot_firmware(Eigen::Vector3d(0.5, -0.25, 0.0));
+  if (!booted) return;
+  SitlFirmware& fw = *booted;
   crtp::HlTakeoff t;
   t.height_m = 0.5f;
   t.duration_s = 1.5f;
@@ -93,9 +217,9 @@ TEST_CASE("sitl: the firmware calibrates, takes off and lands on high-level comm
   std::this_thread::sleep_for(3s);
   const auto up = fw.vehicle();
   MESSAGE("after take-off: ", up.position.transpose());
-  CHECK(up.position.z() == doctest::Approx(0.5).epsilon(0.1));
-  CHECK(up.position.x() == doctest::Approx(0.5).epsilon(0.1));
-  CHECK(up.position.y() == doctest::Approx(-0.25).epsilon(0.2));
+  CHECK(std::abs(up.position.z() - 0.5) < 0.1);
+  CHECK(std::abs(up.position.x() - 0.5) < 0.05);
+  CHECK(std::abs(up.position.y() + 0.25) < 0.05);
   crtp::HlLand l;
   l.height_m = 0.0f;
   l.duration_s = 1.5f;
@@ -113,13 +237,9 @@ TEST_CASE("sitl: streamed position setpoints turn the airframe past 120 degrees 
   // The PID (the firmware's default controller) on position setpoints, the yaw ramped at
   // 30 deg/s to 150 deg and held: the airframe follows. With the poses' quaternion fused
   // (pose_attitude) this firmware's estimate diverges there (SitlFirmwareConfig).
-  if (cf2_binary().empty()) {
-    MESSAGE("FLOCKD_SITL_CF2 not set: skipped (scripts/sitl-firmware builds cf2)");
-    return;
-  }
-  SitlFirmware fw(sitl_config(), SimDynamicsParams{}, Eigen::Vector3d(0.0, 0.0, 0.0), 0.0);
-  REQUIRE(fw.wait_until_running(6s));
-  std::this_thread::sleep_for(500ms);
+  auto booted = boot_firmware(Eigen::Vector3d(0.0, 0.0, 0.0));
+  if (!booted) return;
+  SitlFirmware& fw = *booted;
   const auto start = std::chrono::steady_clock::now();
   auto next = start;
   double min_z_after_climb = 10.0;
@@ -136,8 +256,85 @@ TEST_CASE("sitl: streamed position setpoints turn the airframe past 120 degrees 
   const auto s = fw.vehicle();
   MESSAGE("after the ramp: yaw ", s.yaw, " rad, position ", s.position.transpose(),
           ", lowest after the climb ", min_z_after_climb, " m");
-  CHECK(s.yaw == doctest::Approx(150.0 * 3.14159265358979 / 180.0).epsilon(0.03));
-  CHECK(s.position.z() == doctest::Approx(0.5).epsilon(0.15));
+  // Positions only: the firmware's yaw comes from its gyro alone, a few degrees off.
+  CHECK(std::abs(s.yaw - 150.0 * 3.14159265358979 / 180.0) < 0.1);
+  CHECK(std::abs(s.position.z() - 0.5) < 0.075);
   CHECK(min_z_after_climb > 0.4);
   CHECK(std::hypot(s.position.x(), s.position.y()) < 0.1);
+}
+
+namespace {
+
+// Streams a position setpoint at 100 Hz for `duration` on the wall clock.
+void stream_position(SitlFirmware& fw, crtp::Vec3f at, std::chrono::milliseconds duration) {
+  const auto end = std::chrono::steady_clock::now() + duration;
+  auto next = std::chrono::steady_clock::now();
+  while (next < end) {
+    crtp::PositionSetpoint sp;
+    sp.position = at;
+    send(fw, *crtp::encode_position_setpoint(sp));
+    next += 10ms;
+    std::this_thread::sleep_until(next);
+  }
+}
+
+bool motors_off(const SimVehicleState& s) {
+  return std::all_of(s.motor_pwm.begin(), s.motor_pwm.end(),
+                     [](std::uint16_t m) { return m == 0; });
+}
+
+}  // namespace
+
+// The expectations of tests/sim/test_simulated_crazyflie.cpp's commander-priority cases
+// (the modelled firmware), held against the real one.
+TEST_CASE(
+    "sitl: notify-setpoints-stop without a high-level command: the motors stop, it "
+    "falls, and a take-off flies again") {
+  auto booted = boot_firmware(Eigen::Vector3d::Zero());
+  if (!booted) return;
+  SitlFirmware& fw = *booted;
+  stream_position(fw, {0.0f, 0.0f, 0.5f}, 4s);
+  REQUIRE(fw.vehicle().position.z() > 0.4);
+  send(fw, crtp::encode_notify_setpoints_stop());
+  // The stopped planner's null setpoint at its next 100 Hz run, then the motor packet (1 ms):
+  // within a few tens of ms the motors are off; it falls 0.5 m in sqrt(2 * 0.5 / g) = 0.32 s.
+  std::this_thread::sleep_for(100ms);
+  CHECK(motors_off(fw.vehicle()));
+  std::this_thread::sleep_for(500ms);
+  CHECK(fw.vehicle().on_ground);
+  crtp::HlTakeoff t;
+  t.height_m = 0.5f;
+  t.duration_s = 1.0f;
+  send(fw, *crtp::encode_hl_takeoff(t));
+  std::this_thread::sleep_for(2s);
+  CHECK(std::abs(fw.vehicle().position.z() - 0.5) < 0.1);
+}
+
+TEST_CASE("sitl: notify-setpoints-stop, then a high-level land takes over where it is") {
+  auto booted = boot_firmware(Eigen::Vector3d::Zero());
+  if (!booted) return;
+  SitlFirmware& fw = *booted;
+  stream_position(fw, {0.3f, 0.0f, 0.5f}, 4s);
+  send(fw, crtp::encode_notify_setpoints_stop());
+  crtp::HlLand l;
+  l.height_m = 0.0f;
+  l.use_current_yaw = true;
+  l.duration_s = 2.0f;
+  send(fw, *crtp::encode_hl_land(l));
+  // The planner flies it down (no fall: a drop from 0.5 m hits the floor at 3.1 m/s) and it
+  // lies on the floor where it was within 3 s.
+  double fastest_descent = 0.0;
+  double z_at_1s = 0.0;
+  for (int i = 1; i <= 30; ++i) {
+    std::this_thread::sleep_for(100ms);
+    const auto s = fw.vehicle();
+    fastest_descent = std::max(fastest_descent, -s.velocity.z());
+    if (i == 10) z_at_1s = s.position.z();
+  }
+  const auto down = fw.vehicle();
+  MESSAGE("land: z 1 s in ", z_at_1s, " m, fastest descent ", fastest_descent, " m/s, at 3 s ",
+          down.position.transpose());
+  CHECK(fastest_descent < 1.0);
+  CHECK(down.position.z() < 0.05);
+  CHECK(std::abs(down.position.x() - 0.3) < 0.1);
 }
