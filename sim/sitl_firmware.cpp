@@ -280,7 +280,9 @@ void SitlFirmware::step_once(SteadyTime now) {
   ++counters_.imu_sent;
 
   const SimVehicleState& s = body_.state();
-  if (steps_ % kBarometerEvery == 0) {
+  bool extra = false;  // a second sensor datagram this ms: the station's waits for the next
+  if (steps_ % kBarometerEvery == 5) {  // off the poses' milliseconds
+    extra = true;
     sitl::Barometer b;
     b.altitude_m = static_cast<float>(s.position.z());
     b.pressure_mbar = static_cast<float>(sitl::pressure_mbar_at(s.position.z()));
@@ -289,6 +291,7 @@ void SitlFirmware::step_once(SteadyTime now) {
   if (config_.pose_rate_hz > 0.0) {
     const auto every = static_cast<std::uint64_t>(std::max(1.0, 1000.0 / config_.pose_rate_hz));
     if (steps_ % every == 0) {
+      extra = true;
       const Eigen::Vector3d p =
           s.position + config_.pose_bias + config_.pose_noise_m * normal3(rng_);
       const crtp::Vec3f position{static_cast<float>(p.x()), static_cast<float>(p.y()),
@@ -305,7 +308,7 @@ void SitlFirmware::step_once(SteadyTime now) {
       }
     }
   }
-  if (!uplink_.empty()) {
+  if (!uplink_.empty() && !extra) {
     send_datagram(uplink_.front().span());
     uplink_.pop_front();
     ++counters_.uplink_sent;

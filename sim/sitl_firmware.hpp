@@ -9,9 +9,10 @@
 // Firmware::in_the_loop: the same rigid body, motors, drag, wind and spread as the modelled
 // firmware flies), then the IMU packet (each one drives one step of the firmware's
 // stabilizer), the barometer at 50 Hz and the positioning system's pose at its rate (the
-// truth with white noise, as an external pose: CrazySim's way of positioning a SITL drone),
-// then at most one packet from the station: the firmware's socket receive queue holds 5
-// packets and drops the rest (socketlink.c), the sensor packets share it.
+// truth with white noise, as an external position), then, in a millisecond with no other
+// sensor packet, at most one packet from the station: the firmware's socket receive queue
+// holds 5 packets and drops the rest (socketlink.c), the sensor packets share it, and what
+// it drops is gone (a command the radio chip has acked).
 //
 // The firmware sends a packet for the station whenever it has one; the real STM32 hands the
 // radio chip one per packet it receives (radiolinkSyslinkDispatch). The packets wait here,
