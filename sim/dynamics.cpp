@@ -92,6 +92,36 @@ double motor_thrust(const SimDynamicsParams& p, std::uint16_t pwm) {
 
 }  // namespace
 
+std::string_view to_string(SimDynamicsParams::Firmware f) {
+  switch (f) {
+    case SimDynamicsParams::Firmware::modelled:
+      return "modelled";
+    case SimDynamicsParams::Firmware::in_the_loop:
+      return "in_the_loop";
+  }
+  return "?";
+}
+
+std::string_view to_string(SimDynamicsParams::EstimateModel m) {
+  switch (m) {
+    case SimDynamicsParams::EstimateModel::kalman:
+      return "kalman";
+    case SimDynamicsParams::EstimateModel::truth:
+      return "truth";
+  }
+  return "?";
+}
+
+std::string_view to_string(SimDynamicsParams::Positioning p) {
+  switch (p) {
+    case SimDynamicsParams::Positioning::onboard:
+      return "onboard";
+    case SimDynamicsParams::Positioning::external:
+      return "external";
+  }
+  return "?";
+}
+
 std::string_view to_string(SimSetpoint::Kind k) {
   switch (k) {
     case SimSetpoint::Kind::none:

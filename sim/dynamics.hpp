@@ -148,6 +148,10 @@ struct SimDynamicsParams {
   Eigen::Vector2d thrust_tilt = Eigen::Vector2d::Zero();
 };
 
+std::string_view to_string(SimDynamicsParams::Firmware f);
+std::string_view to_string(SimDynamicsParams::EstimateModel m);
+std::string_view to_string(SimDynamicsParams::Positioning p);
+
 struct SimVehicleState {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();      // world, m
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();      // world, m/s

@@ -181,10 +181,10 @@ TEST_CASE("udp:// URIs: CrazySim's links, on the virtual dongle UDP") {
       {"udp://127.0.0.1:19x50", "not a number in 1..65535"},
       {"udp://127.0.0.1:", "not a number in 1..65535"},
   };
-  for (const auto& [uri, part] : bad) {
-    INFO(uri);
-    const auto r = parse_uri(uri);
+  for (const auto& row : bad) {
+    INFO(row.first);  // (not a structured binding: clang 14 cannot capture one in INFO)
+    const auto r = parse_uri(row.first);
     REQUIRE_FALSE(r.has_value());
-    CHECK(r.error().find(part) != std::string::npos);
+    CHECK(r.error().find(row.second) != std::string::npos);
   }
 }

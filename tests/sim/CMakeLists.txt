@@ -10,6 +10,14 @@ flockd_unit_test(test_sim SOURCES ${sim_test_sources} LIBS flockd_sim)
 # The real firmware behind the physics (real time): tests/sim/test_sitl_firmware.cpp.
 flockd_unit_test(test_sitl_firmware SOURCES test_sitl_firmware.cpp LIBS flockd_sim)
 # Alone on the machine: the firmware's FreeRTOS clock lags the wall clock the physics runs
-# on when other tests starve it (under ASan with -j2 a yaw ramp ended 17 degrees off).
+# on when other tests starve it (under ASan with -j2 a yaw ramp ended 17 degrees off). The
+# real firmware's flights run once, in the unsanitized build; under the sanitizers the
+# bridge runs against the fake cf2 (its watchdog and datagram cases).
+if(FLOCKD_SANITIZE)
+  set(_sitl_env "FLOCKD_SITL_CF2="
+      "FLOCKD_SITL_SKIP=sanitized build: the real firmware's flights run in the g++ build")
+else()
+  set(_sitl_env "FLOCKD_SITL_CF2=${FLOCKD_SITL_CF2}")
+endif()
 set_tests_properties(test_sitl_firmware PROPERTIES LABELS sitl PROCESSORS 2
-                     ENVIRONMENT "FLOCKD_SITL_CF2=${FLOCKD_SITL_CF2}")
+                     ENVIRONMENT "${_sitl_env}")

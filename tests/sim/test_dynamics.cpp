@@ -127,6 +127,45 @@ TEST_CASE("sim dynamics: every setpoint kind has a name") {
   CHECK(to_string(Kind::full_state) == "full_state");
   CHECK(to_string(Kind::velocity) == "velocity");
   CHECK(to_string(Kind::level) == "level");
+  CHECK(to_string(SimDynamicsParams::Firmware::in_the_loop) == "in_the_loop");
+  CHECK(to_string(SimDynamicsParams::EstimateModel::truth) == "truth");
+  CHECK(to_string(SimDynamicsParams::Positioning::external) == "external");
+}
+
+// Firmware::in_the_loop: no controller here, the PWMs from outside; the IMU reads the body.
+TEST_CASE("sim dynamics in the loop: flown on the PWMs it is given, read by its IMU") {
+  SimDynamicsParams p;
+  p.firmware = SimDynamicsParams::Firmware::in_the_loop;
+  p.gust_std = 0.0;
+  SimulatedDynamics d(p, 1);
+  d.reset(Eigen::Vector3d::Zero(), 0.0);
+  // At rest the accelerometer reads +1 g on z, the gyro nothing.
+  auto imu = d.imu();
+  CHECK(std::abs(imu.acc_g.z() - 1.0) < 1e-12);
+  CHECK(imu.acc_g.head<2>().norm() < 1e-12);
+  CHECK(imu.gyro.norm() < 1e-12);
+  // A setpoint does nothing (no controller runs here) ...
+  SimSetpoint sp;
+  sp.kind = SimSetpoint::Kind::position;
+  sp.position = {0.0, 0.0, 1.0};
+  d.command(sp);
+  d.step(0.5);
+  CHECK(d.state().on_ground);
+  CHECK_FALSE(d.state().motors_on);
+  // ... full PWM on all four lifts it: thrust 4 f(65535) = 4 x 0.1588 N (Foerster's
+  // polynomial) against 0.265 N of weight, 1.40 g up; the IMU feels 2.40 g once the
+  // motors' 30 ms lag has passed.
+  d.set_motor_pwm({65535, 65535, 65535, 65535});
+  d.step(0.3);
+  CHECK_FALSE(d.state().on_ground);
+  imu = d.imu();
+  const double f = 5.484560e-4 + 1.032633e-6 * 65535 + 2.130295e-11 * 65535.0 * 65535.0;
+  const double drag = p.drag * d.state().velocity.z() / 9.81;
+  CHECK(std::abs(imu.acc_g.z() - (4 * f / (p.mass * 9.81) - drag)) < 0.01);
+  // Killed: the PWMs it is given are ignored.
+  d.kill();
+  d.set_motor_pwm({65535, 65535, 65535, 65535});
+  CHECK_FALSE(d.state().motors_on);
 }
 
 TEST_CASE("sim dynamics: the airframe is Foerster's Crazyflie 2.0, hover near PWM 36000") {

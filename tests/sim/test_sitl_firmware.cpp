@@ -44,7 +44,10 @@ SitlFirmwareConfig sitl_config() {
 // without the binary.
 std::unique_ptr<SitlFirmware> boot_firmware(const Eigen::Vector3d& at) {
   if (cf2_binary().empty()) {
-    MESSAGE("FLOCKD_SITL_CF2 not set: skipped (scripts/sitl-firmware builds cf2)");
+    const char* why = std::getenv("FLOCKD_SITL_SKIP");
+    MESSAGE(
+        (why ? std::string(why)
+             : std::string("FLOCKD_SITL_CF2 not set: skipped (scripts/sitl-firmware builds cf2)")));
     return nullptr;
   }
   auto fw = std::make_unique<SitlFirmware>(sitl_config(), SimDynamicsParams{}, at, 0.0);
@@ -235,7 +238,7 @@ TEST_CASE("sitl: the firmware calibrates, takes off and lands on high-level comm
 
 TEST_CASE("sitl: streamed position setpoints turn the airframe past 120 degrees of yaw") {
   // The PID (the firmware's default controller) on position setpoints, the yaw ramped at
-  // 30 deg/s to 150 deg and held: the airframe follows. With the poses' quaternion fused
+  // 60 deg/s to 150 deg and held 1.5 s: the airframe follows. With the poses' quaternion fused
   // (pose_attitude) this firmware's estimate diverges there (SitlFirmwareConfig).
   auto booted = boot_firmware(Eigen::Vector3d(0.0, 0.0, 0.0));
   if (!booted) return;
@@ -243,11 +246,11 @@ TEST_CASE("sitl: streamed position setpoints turn the airframe past 120 degrees 
   const auto start = std::chrono::steady_clock::now();
   auto next = start;
   double min_z_after_climb = 10.0;
-  for (int i = 0; i < 900; ++i) {
+  for (int i = 0; i < 600; ++i) {
     const double t = std::chrono::duration<double>(next - start).count();
     crtp::PositionSetpoint sp;
     sp.position = {0.0f, 0.0f, 0.5f};
-    sp.yaw_deg = static_cast<float>(std::clamp((t - 2.0) * 30.0, 0.0, 150.0));
+    sp.yaw_deg = static_cast<float>(std::clamp((t - 2.0) * 60.0, 0.0, 150.0));
     send(fw, *crtp::encode_position_setpoint(sp));
     next += 10ms;
     std::this_thread::sleep_until(next);
@@ -293,7 +296,7 @@ TEST_CASE(
   auto booted = boot_firmware(Eigen::Vector3d::Zero());
   if (!booted) return;
   SitlFirmware& fw = *booted;
-  stream_position(fw, {0.0f, 0.0f, 0.5f}, 4s);
+  stream_position(fw, {0.0f, 0.0f, 0.5f}, 3s);
   REQUIRE(fw.vehicle().position.z() > 0.4);
   send(fw, crtp::encode_notify_setpoints_stop());
   // The stopped planner's null setpoint at its next 100 Hz run, then the motor packet (1 ms):
@@ -314,7 +317,7 @@ TEST_CASE("sitl: notify-setpoints-stop, then a high-level land takes over where 
   auto booted = boot_firmware(Eigen::Vector3d::Zero());
   if (!booted) return;
   SitlFirmware& fw = *booted;
-  stream_position(fw, {0.3f, 0.0f, 0.5f}, 4s);
+  stream_position(fw, {0.3f, 0.0f, 0.5f}, 3s);
   send(fw, crtp::encode_notify_setpoints_stop());
   crtp::HlLand l;
   l.height_m = 0.0f;
