@@ -36,6 +36,12 @@ bool is_null(std::uint8_t header) {
 
 }  // namespace
 
+// The inline IN transfer: length, status (ack bit), the ack payload.
+struct InlineAnswer {
+  std::array<std::uint8_t, 2 + 32> bytes{2, 0};
+  std::size_t size = 2;
+};
+
 struct UdpRadioBackend::Shared {
   struct Endpoint {
     UdpEndpointStats stats;
@@ -93,9 +99,10 @@ struct UdpRadioBackend::Shared {
     return nullptr;
   }
 
-  // One inline exchange: the answer's bytes (length, status, payload).
-  std::vector<std::uint8_t> exchange(std::span<const std::uint8_t> out) {
-    std::vector<std::uint8_t> answer{2, 0};
+  // One inline exchange: the answer's bytes (length, status, payload). No allocation: it
+  // runs in the radio worker's loop.
+  InlineAnswer exchange(std::span<const std::uint8_t> out) {
+    InlineAnswer answer;
     if (out.size() < kInlineOutHeader || out[0] != out.size()) return answer;
     std::uint64_t address = 0;
     for (std::size_t i = 0; i < 5; ++i) address = (address << 8) | out[3 + i];
@@ -127,13 +134,14 @@ struct UdpRadioBackend::Shared {
       e->last_echo = now;
     }
     if (!e->heard || now - *e->heard > config.alive) return answer;
-    answer[1] = kStatusAck;
+    answer.bytes[1] = kStatusAck;
     if (!e->queue.empty()) {
-      const auto& b = e->queue.front();
-      answer.insert(answer.end(), b.span().begin(), b.span().end());
+      const auto payload = e->queue.front().span();
+      std::copy(payload.begin(), payload.end(), answer.bytes.begin() + 2);
+      answer.size += payload.size();
       e->queue.pop_front();
     }
-    answer[0] = static_cast<std::uint8_t>(answer.size());
+    answer.bytes[0] = static_cast<std::uint8_t>(answer.size);
     return answer;
   }
 
@@ -174,17 +182,17 @@ class UdpCrazyradio final : public UsbDevice {
 
   Result<std::size_t, UsbError> bulk_in(std::uint8_t, std::span<std::uint8_t> data,
                                         UsbTimeout) override {
-    if (answer_.empty()) return unexpected(UsbError::timeout);
-    const std::size_t n = std::min(answer_.size(), data.size());
-    std::copy_n(answer_.begin(), n, data.begin());
-    answer_.clear();
+    if (!answer_) return unexpected(UsbError::timeout);
+    const std::size_t n = std::min(answer_->size, data.size());
+    std::copy_n(answer_->bytes.begin(), n, data.begin());
+    answer_.reset();
     return n;
   }
 
  private:
   std::shared_ptr<UdpRadioBackend::Shared> shared_;
   UsbDeviceInfo info_;
-  std::vector<std::uint8_t> answer_;
+  std::optional<InlineAnswer> answer_;  // for the bulk IN after each OUT
 };
 
 UsbDeviceInfo udp_dongle_info() {

@@ -100,6 +100,13 @@ Result<void> Station::build() {
     if (!r) return unexpected("recording: " + r.error());
     recorder_ = std::move(*r);
   }
+  // Every drone's link, parsed once (the config has checked them).
+  std::vector<crtp::RadioUri> uris;
+  for (const auto& d : config_.drones) {
+    auto uri = crtp::parse_uri(d.uri);
+    if (!uri) return unexpected(d.name + ": " + uri.error());
+    uris.push_back(std::move(*uri));
+  }
   for (const auto& rc : config_.radios) {
     crtp::UsbBackend* backend = nullptr;
     crtp::RadioSchedulerConfig sc;
@@ -110,9 +117,8 @@ Result<void> Station::build() {
       backend = &sim_->add_radio(rc.id, sc.serial);
     } else if (rc.driver == config::RadioDriver::udp) {
       std::vector<crtp::UdpEndpoint> endpoints;
-      for (const auto& d : config_.drones) {
-        auto uri = crtp::parse_uri(d.uri);
-        if (uri && uri->udp) endpoints.push_back(*uri->udp);
+      for (const auto& u : uris) {
+        if (u.udp) endpoints.push_back(*u.udp);
       }
       auto created = crtp::UdpRadioBackend::create(std::move(endpoints));
       if (!created) return unexpected("radio " + std::to_string(rc.id) + ": " + created.error());
@@ -135,38 +141,35 @@ Result<void> Station::build() {
   }
   toc_cache_ = std::make_unique<crtp::TocCache>();
   param_toc_cache_ = std::make_unique<crtp::TocCache>();
-  std::vector<crtp::RadioUri> uris;
   std::vector<int> drone_radios;
   for (std::size_t i = 0; i < config_.drones.size(); ++i) {
     const auto& d = config_.drones[i];
-    auto uri = crtp::parse_uri(d.uri);
-    if (!uri) return unexpected(d.name + ": " + uri.error());
+    const crtp::RadioUri& uri = uris[i];
     int radio = -1;
-    if (const int* index = std::get_if<int>(&uri->dongle)) {
+    if (const int* index = std::get_if<int>(&uri.dongle)) {
       radio = *index;
     } else {
-      const auto& serial = std::get<std::string>(uri->dongle);
+      const auto& serial = std::get<std::string>(uri.dongle);
       for (const auto& rc : config_.radios) {
         if (rc.serial == serial) radio = rc.id;
       }
     }
     if (radios_.count(radio) == 0) return unexpected(d.name + ": no radio for " + d.uri);
-    uris.push_back(*uri);
     drone_radios.push_back(radio);
-    if (sim_ && sim_->has_radio(radio)) sim_->add_drone(i, *uri);
+    if (sim_ && sim_->has_radio(radio)) sim_->add_drone(i, uri);
   }
   // The simulated drones are powered on before the links exist: a link's health counts
   // from its creation.
   if (sim_) sim_->wait_booted(std::chrono::seconds(10));
   for (std::size_t i = 0; i < config_.drones.size(); ++i) {
     const auto& d = config_.drones[i];
-    const crtp::RadioUri* uri = &uris[i];
+    const crtp::RadioUri& uri = uris[i];
     const int radio = drone_radios[i];
     DroneLink dl;
     dl.name = d.name;
     dl.radio = radio;
     dl.simulated = sim_ && sim_->has_radio(radio);
-    auto lc = crtp::link_config_from_uri(*uri, d.name);
+    auto lc = crtp::link_config_from_uri(uri, d.name);
     lc.health.degraded = from_seconds(config_.health.degraded_after_s);
     lc.health.lost = from_seconds(config_.health.lost_after_s);
     auto link = radios_[radio]->add_link(lc);

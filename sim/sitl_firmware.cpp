@@ -94,7 +94,7 @@ SitlFirmware::~SitlFirmware() {
 
 void SitlFirmware::start_process() {
   process_.reset();
-  have_peer_ = false;
+  peer_.reset();
   uplink_.clear();
   downlink_.clear();
   ++counters_.starts;
@@ -136,15 +136,19 @@ void SitlFirmware::run() {
   }
 }
 
-void SitlFirmware::send_datagram(std::span<const std::uint8_t> d) {
-  if (!have_peer_) return;
+void SitlFirmware::send_to(const UniqueFd& socket, const std::optional<UdpPeer>& peer,
+                           std::span<const std::uint8_t> d) {
+  if (!peer) return;
   sockaddr_in to{};
   to.sin_family = AF_INET;
-  to.sin_addr.s_addr = peer_addr_;
-  to.sin_port = peer_port_;
-  // A full socket buffer drops the datagram, as the firmware's queue would.
-  (void)::sendto(socket_.get(), d.data(), d.size(), 0, reinterpret_cast<const sockaddr*>(&to),
+  to.sin_addr.s_addr = peer->address;
+  to.sin_port = peer->port;
+  (void)::sendto(socket.get(), d.data(), d.size(), 0, reinterpret_cast<const sockaddr*>(&to),
                  sizeof to);
+}
+
+void SitlFirmware::send_datagram(std::span<const std::uint8_t> d) {
+  send_to(socket_, peer_, d);
 }
 
 void SitlFirmware::receive_datagrams() {
@@ -156,13 +160,11 @@ void SitlFirmware::receive_datagrams() {
                                  reinterpret_cast<sockaddr*>(&from), &len);
     if (n < 0) return;  // EAGAIN: nothing more
     const std::span<const std::uint8_t> d(buf.data(), static_cast<std::size_t>(n));
-    const bool from_peer =
-        have_peer_ && from.sin_addr.s_addr == peer_addr_ && from.sin_port == peer_port_;
-    if (!have_peer_ && state_ == SitlState::starting && n == 1 && buf[0] == sitl::kHandshake) {
+    const UdpPeer sender{from.sin_addr.s_addr, from.sin_port};
+    const bool from_peer = peer_ == sender;
+    if (!peer_ && state_ == SitlState::starting && n == 1 && buf[0] == sitl::kHandshake) {
       // The instance we started is the only one that knows this ephemeral port.
-      have_peer_ = true;
-      peer_addr_ = from.sin_addr.s_addr;
-      peer_port_ = from.sin_port;
+      peer_ = sender;
       state_ = SitlState::calibrating;
       started_ = std::chrono::steady_clock::now();
       const std::uint8_t hs = sitl::kHandshake;
@@ -204,13 +206,7 @@ void SitlFirmware::receive_datagrams() {
 }
 
 void SitlFirmware::to_station(std::span<const std::uint8_t> d) {
-  if (!have_station_) return;
-  sockaddr_in to{};
-  to.sin_family = AF_INET;
-  to.sin_addr.s_addr = station_addr_;
-  to.sin_port = station_port_;
-  (void)::sendto(station_socket_.get(), d.data(), d.size(), 0,
-                 reinterpret_cast<const sockaddr*>(&to), sizeof to);
+  send_to(station_socket_, station_, d);
 }
 
 void SitlFirmware::receive_station() {
@@ -222,17 +218,15 @@ void SitlFirmware::receive_station() {
                                  reinterpret_cast<sockaddr*>(&from), &len);
     if (n <= 0) return;
     if (n == 1 && buf[0] == sitl::kHandshake) {
-      have_station_ = true;
-      station_addr_ = from.sin_addr.s_addr;
-      station_port_ = from.sin_port;
+      station_ = UdpPeer{from.sin_addr.s_addr, from.sin_port};
       ++counters_.station_connects;
       continue;
     }
     if (n == 1 && buf[0] == sitl::kDisconnect) {
-      have_station_ = false;
+      station_.reset();
       continue;
     }
-    if (!have_station_ || from.sin_addr.s_addr != station_addr_ || from.sin_port != station_port_) {
+    if (station_ != UdpPeer{from.sin_addr.s_addr, from.sin_port}) {
       ++counters_.foreign_datagrams;
       continue;
     }
@@ -261,17 +255,17 @@ void SitlFirmware::step_once(SteadyTime now) {
   if (station_socket_.valid()) receive_station();
   if (state_ != SitlState::running) {
     // An instance that hangs before its handshake gets the process's start-up time more.
-    const auto limit = config_.calibration_timeout + (have_peer_ ? Nanos(0) : kHandshakeGrace);
+    const auto limit = config_.calibration_timeout + (peer_ ? Nanos(0) : kHandshakeGrace);
     if (now - started_ > limit) {
       const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(limit).count();
-      restart_or_fail((have_peer_ ? "no gyro bias within " : "no handshake within ") +
+      restart_or_fail((peer_ ? "no gyro bias within " : "no handshake within ") +
                       std::to_string(ms) + " ms");
       return;
     }
   }
   body_.step(1e-3);
   ++steps_;
-  if (!have_peer_) return;
+  if (!peer_) return;
 
   const auto imu = body_.imu();
   const Eigen::Vector3d acc = imu.acc_g + config_.acc_noise_g * normal3(rng_);

@@ -108,6 +108,13 @@ struct SitlStatus {
   SitlCounters counters;
 };
 
+// A UDP peer, in network order as sockaddr_in holds it.
+struct UdpPeer {
+  std::uint32_t address = 0;
+  std::uint16_t port = 0;
+  bool operator==(const UdpPeer&) const = default;
+};
+
 class SitlFirmware {
  public:
   // Starts the process and the physics, the airframe at rest at `position`. Throws
@@ -140,6 +147,10 @@ class SitlFirmware {
   void receive_datagrams();
   void receive_station();
   void to_station(std::span<const std::uint8_t> d);
+  // One datagram to a peer, if there is one; a full socket buffer drops it, as the
+  // firmware's queue would.
+  static void send_to(const UniqueFd& socket, const std::optional<UdpPeer>& peer,
+                      std::span<const std::uint8_t> d);
   void send_datagram(std::span<const std::uint8_t> d);
   void start_process();  // with the lock held
   void restart_or_fail(const std::string& why);
@@ -147,19 +158,15 @@ class SitlFirmware {
   const SitlFirmwareConfig config_;
   UniqueFd socket_;
   std::uint16_t port_ = 0;
-  UniqueFd station_socket_;  // ground-station mode
-  bool have_station_ = false;
-  std::uint32_t station_addr_ = 0;  // network order
-  std::uint16_t station_port_ = 0;
+  UniqueFd station_socket_;         // ground-station mode
+  std::optional<UdpPeer> station_;  // the connected ground station
 
   mutable std::mutex mutex_;
   SimulatedDynamics body_;
   std::optional<SitlProcess> process_;
   SitlState state_ = SitlState::starting;
   std::string error_;
-  bool have_peer_ = false;
-  std::uint32_t peer_addr_ = 0;  // network order
-  std::uint16_t peer_port_ = 0;  // network order
+  std::optional<UdpPeer> peer_;  // the instance, once it made its handshake
   std::chrono::steady_clock::time_point started_{};
   std::deque<RadioBytes> uplink_;
   std::deque<RadioBytes> downlink_;
