@@ -1111,7 +1111,8 @@ Reference Mission::solo_reference(const Drone& d, double t) const {
   Reference r;
   const Vec3 zero = Vec3::Zero();
   h.eval(m->from.position, m->from.velocity, m->from.acceleration, m->to.position, zero, zero,
-         m->duration, r.position, r.velocity, r.acceleration);
+         m->duration, r.position, r.velocity, r.acceleration, r.jerk);
+  if (u <= 0.0 || u >= 1.0) r.jerk.setZero();  // at rest before and after the move
   const double yaw1 = m->from.yaw + formation::wrap_angle(m->to.yaw - m->from.yaw);
   double yaw_accel = 0.0;
   h.eval(m->from.yaw, m->from.yaw_rate, 0.0, yaw1, 0.0, 0.0, m->duration, r.yaw, r.yaw_rate,
@@ -1645,12 +1646,13 @@ void Mission::tick(double t, std::span<DroneOutput> out) {
       Drone& d = drones_[i];
       Reference r = at_rest(d.ground, d.initial_yaw);
       const double u = std::clamp((t - takeoff_t0_) / takeoff_duration_, 0.0, 1.0);
-      double z = 0.0, vz = 0.0, az = 0.0;
+      double z = 0.0, vz = 0.0, az = 0.0, jz = 0.0;
       formation::Hermite5(u).eval(d.ground.z(), 0.0, 0.0, d.ground.z() + h, 0.0, 0.0,
-                                  takeoff_duration_, z, vz, az);
+                                  takeoff_duration_, z, vz, az, jz);
       r.position.z() = z;
       r.velocity.z() = vz;
       r.acceleration.z() = az;
+      r.jerk.z() = u > 0.0 && u < 1.0 ? jz : 0.0;
       d.reference = r;
     }
   }

@@ -1,12 +1,20 @@
 #include "daemon/reference_setpoint.hpp"
 
+#include <algorithm>
+
 #include "crtp/setpoint_codec.hpp"
+#include "formation/body_rates.hpp"
 
 namespace flockd::daemon {
 
 namespace {
 crtp::Vec3f to_f(const formation::Vec3& v) {
   return {static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())};
+}
+
+// The packet's rates are int16 milliradians per second.
+float rate_field(double r) {
+  return static_cast<float>(std::clamp(r, -32.0, 32.0));
 }
 }  // namespace
 
@@ -23,7 +31,10 @@ Result<crtp::CrtpPacket> encode_reference(const formation::Reference& r,
   sp.acceleration = to_f(r.acceleration);
   sp.attitude = {static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z()),
                  static_cast<float>(q.w())};
-  sp.angular_rate = {0.0f, 0.0f, static_cast<float>(r.yaw_rate)};
+  // The Mellinger's rate error uses them (controller_mellinger.c): without them it damps
+  // the very tilting a reshape's jerk asks for, and the drone trails.
+  const formation::BodyRates w = formation::body_rates(r.acceleration, r.jerk, r.yaw, r.yaw_rate);
+  sp.angular_rate = {rate_field(w.roll), rate_field(w.pitch), rate_field(w.yaw)};
   return crtp::encode_full_state_setpoint(sp);
 }
 

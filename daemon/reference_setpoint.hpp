@@ -1,6 +1,7 @@
 #pragma once
 // A reference as the setpoint packet the config asks for: full-state (position, velocity,
-// acceleration feed-forward, attitude from yaw, yaw rate) or position-only.
+// acceleration feed-forward, attitude from yaw, and the body rates its jerk and yaw rate
+// call for, formation/body_rates.hpp) or position-only.
 
 #include "base/result.hpp"
 #include "config/flight_config.hpp"

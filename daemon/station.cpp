@@ -160,7 +160,8 @@ Result<void> Station::build() {
   }
   // The simulated drones are powered on before the links exist: a link's health counts
   // from its creation.
-  if (sim_) sim_->wait_booted(std::chrono::seconds(10));
+  // Long enough for an instance's every start (sim/sitl_firmware.hpp: 5 of about 3.5 s).
+  if (sim_) sim_->wait_booted(std::chrono::seconds(20));
   for (std::size_t i = 0; i < config_.drones.size(); ++i) {
     const auto& d = config_.drones[i];
     const crtp::RadioUri& uri = uris[i];

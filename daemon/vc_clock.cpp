@@ -25,6 +25,9 @@ double h(double u) {
 double dh(double u) {
   return 30.0 * u * u * (1.0 - u) * (1.0 - u);
 }
+double ddh(double u) {
+  return 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u);
+}
 double big_h(double u) {
   return u * u * u * u * (2.5 + u * (-3.0 + u));
 }
@@ -58,7 +61,12 @@ formation::VcState VcClock::state(double t) const {
   if (ta >= trajectory_->duration()) return q;
   const double u = std::clamp((t - t0_) / ramp_, 0.0, 1.0);
   const double s = s0_ + (s1_ - s0_) * h(u);
-  const double ds = (u > 0.0 && u < 1.0) ? (s1_ - s0_) * dh(u) / ramp_ : 0.0;
+  const bool ramping = u > 0.0 && u < 1.0;
+  const double ds = ramping ? (s1_ - s0_) * dh(u) / ramp_ : 0.0;
+  const double dds = ramping ? (s1_ - s0_) * ddh(u) / (ramp_ * ramp_) : 0.0;
+  // d3/dt3 of x(tau(t)), tau' = s: x''' s^3 + 3 x'' s s' + x' s''.
+  q.jerk = q.jerk * (s * s * s) + q.acceleration * (3.0 * s * ds) + q.velocity * dds;
+  q.yaw_jerk = q.yaw_jerk * (s * s * s) + q.yaw_accel * (3.0 * s * ds) + q.yaw_rate * dds;
   q.acceleration = q.acceleration * s * s + q.velocity * ds;
   q.velocity *= s;
   q.yaw_accel = q.yaw_accel * s * s + q.yaw_rate * ds;

@@ -6,6 +6,7 @@ add_library(flockd_formation STATIC
   motion_profile.cpp
   vc_trajectory.cpp
   references.cpp
+  body_rates.cpp
   assignment.cpp
   transition.cpp
   reynolds_metrics.cpp

@@ -32,9 +32,11 @@ double vertical_duration(double height, double speed) {
   return std::max(0.5, kQuinticPeakSpeed * std::abs(height) / speed);
 }
 
-void vertical(double t, double duration, double z0, double z1, double& z, double& vz, double& az) {
+void vertical(double t, double duration, double z0, double z1, double& z, double& vz, double& az,
+              double& jz) {
   const double u = std::clamp(t / duration, 0.0, 1.0);
-  Hermite5(u).eval(z0, 0.0, 0.0, z1, 0.0, 0.0, duration, z, vz, az);
+  Hermite5(u).eval(z0, 0.0, 0.0, z1, 0.0, 0.0, duration, z, vz, az, jz);
+  if (t <= 0.0 || t >= duration) jz = 0.0;  // at rest outside the move
 }
 
 std::string format(const char* fmt, auto... args) {
@@ -113,8 +115,8 @@ Result<void> check_descents(const std::vector<LandingDescent>& descents,
         // A drift moves: where the descent is at each instant (every 20 ms).
         clearance = std::numeric_limits<double>::infinity();
         for (double t = d.t0; t <= std::min(ko.until, d.t0 + d.duration) + 0.02; t += 0.02) {
-          double z = 0.0, vz = 0.0, az = 0.0;
-          vertical(t - d.t0, d.duration, d.top.z(), d.pad.z(), z, vz, az);
+          double z = 0.0, vz = 0.0, az = 0.0, jz = 0.0;
+          vertical(t - d.t0, d.duration, d.top.z(), d.pad.z(), z, vz, az, jz);
           clearance = std::min(clearance, ko.clearance(Vec3(d.top.x(), d.top.y(), z), t));
         }
       }
@@ -196,7 +198,8 @@ Reference LandingPlan::sample(std::size_t i, double t) const {
   if (!lands_[i]) return r;  // in place, waiting for a later plan
   const double u = std::clamp((t - d.t0) / d.duration, 0.0, 1.0);
   Hermite5(u).eval(d.top.z(), 0.0, 0.0, d.pad.z(), 0.0, 0.0, d.duration, r.position.z(),
-                   r.velocity.z(), r.acceleration.z());
+                   r.velocity.z(), r.acceleration.z(), r.jerk.z());
+  if (u <= 0.0 || u >= 1.0) r.jerk.z() = 0.0;  // at rest outside the move
   return r;
 }
 
@@ -688,7 +691,7 @@ void FlightPlan::sample(double t, std::span<Reference> out) const {
         r = {};
         r.position = initial_[i];
         vertical(t, t_assemble_, initial_[i].z(), initial_[i].z() + takeoff_height_, r.position.z(),
-                 r.velocity.z(), r.acceleration.z());
+                 r.velocity.z(), r.acceleration.z(), r.jerk.z());
         r.yaw = initial_yaw_[i];
       }
       return;

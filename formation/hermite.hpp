@@ -1,6 +1,7 @@
 #pragma once
 // Quintic Hermite interpolation on one interval: value, first and second derivative given
-// at both ends, continuous up to the second derivative across intervals.
+// at both ends, continuous up to the second derivative across intervals. The third
+// derivative (jerk) is there for the body-rate feed-forward; it jumps at the knots.
 
 namespace flockd::formation {
 
@@ -33,6 +34,12 @@ class Hermite5 {
     ddb_[3] = 60 * u - 180 * u2 + 120 * u3;
     ddb_[4] = -24 * u + 84 * u2 - 60 * u3;
     ddb_[5] = 0.5 * (6 * u - 24 * u2 + 20 * u3);
+    dddb_[0] = -60 + 360 * u - 360 * u2;
+    dddb_[1] = -36 + 192 * u - 180 * u2;
+    dddb_[2] = 0.5 * (-18 + 72 * u - 60 * u2);
+    dddb_[3] = 60 - 360 * u + 360 * u2;
+    dddb_[4] = -24 + 168 * u - 180 * u2;
+    dddb_[5] = 0.5 * (6 - 48 * u + 60 * u2);
   }
 
   // T is double or an Eigen vector. Writes value p and its derivatives v, a in time.
@@ -50,8 +57,19 @@ class Hermite5 {
         h2;
   }
 
+  // As eval, and the third derivative j.
+  template <class T>
+  void eval(const T& p0, const T& v0, const T& a0, const T& p1, const T& v1, const T& a1, double h,
+            T& p, T& v, T& a, T& j) const {
+    eval(p0, v0, a0, p1, v1, a1, h, p, v, a);
+    const double h2 = h * h;
+    j = (dddb_[0] * p0 + dddb_[1] * h * v0 + dddb_[2] * h2 * a0 + dddb_[3] * p1 +
+         dddb_[4] * h * v1 + dddb_[5] * h2 * a1) /
+        (h2 * h);
+  }
+
  private:
-  double b_[6], db_[6], ddb_[6];
+  double b_[6], db_[6], ddb_[6], dddb_[6];
 };
 
 }  // namespace flockd::formation

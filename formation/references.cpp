@@ -27,11 +27,19 @@ inline Reference reference_in(const VcFrame& f, const SlotState& slot) {
   Reference out;
   out.position = vc.position + r;
   out.velocity = vc.velocity + w_r;
-  out.acceleration = vc.acceleration + cross_z(vc.yaw_accel, r) + cross_z(vc.yaw_rate, w_r);
-  if (!slot.velocity.isZero(0.0) || !slot.acceleration.isZero(0.0)) {
+  const double w = vc.yaw_rate, al = vc.yaw_accel;
+  out.acceleration = vc.acceleration + cross_z(al, r) + cross_z(w, w_r);
+  const Vec3 w_w_r = cross_z(w, w_r);
+  out.jerk =
+      vc.jerk + cross_z(vc.yaw_jerk, r) + 3.0 * cross_z(w, cross_z(al, r)) + cross_z(w, w_w_r);
+  if (!slot.velocity.isZero(0.0) || !slot.acceleration.isZero(0.0) || !slot.jerk.isZero(0.0)) {
     const Vec3 rd = f.rotate(slot.velocity);
+    const Vec3 rdd = f.rotate(slot.acceleration);
+    const Vec3 w_rd = cross_z(w, rd);
     out.velocity += rd;
-    out.acceleration += 2.0 * cross_z(vc.yaw_rate, rd) + f.rotate(slot.acceleration);
+    out.acceleration += 2.0 * w_rd + rdd;
+    out.jerk += f.rotate(slot.jerk) + 3.0 * cross_z(w, rdd) + 3.0 * cross_z(al, rd) +
+                3.0 * cross_z(w, w_rd);
   }
   // Both angles are within (-pi, pi]: one correction wraps the sum.
   const bool wrapped = slot.yaw <= kPi && slot.yaw > -kPi;

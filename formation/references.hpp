@@ -3,6 +3,8 @@
 //   p = p_VC + R r
 //   v = v_VC + w x (R r) + R r'
 //   a = a_VC + alpha x (R r) + w x (w x (R r)) + 2 w x (R r') + R r''
+//   j = j_VC + R r''' + 3 w x R r'' + 3 alpha x R r' + 3 w x (w x R r') + alpha' x R r
+//       + 3 w x (alpha x R r) + w x (w x (w x R r))       (w, alpha, alpha' along z)
 // where r, r', r'' are the slot's offset and its rates in the VC frame (non-zero only
 // while a transition moves the slot).
 
@@ -20,9 +22,10 @@ struct SlotState {
   Vec3 acceleration = Vec3::Zero();
   double yaw = 0.0;
   double yaw_rate = 0.0;
+  Vec3 jerk = Vec3::Zero();
 
   static SlotState at_rest(const Slot& s) {
-    return {s.offset, Vec3::Zero(), Vec3::Zero(), s.yaw, 0.0};
+    return {s.offset, Vec3::Zero(), Vec3::Zero(), s.yaw, 0.0, Vec3::Zero()};
   }
 };
 
@@ -33,6 +36,8 @@ struct Reference {
   Vec3 acceleration = Vec3::Zero();
   double yaw = 0.0;       // rad
   double yaw_rate = 0.0;  // rad/s
+  // d(acceleration)/dt, m/s^3: the body rates' feed-forward (daemon/reference_setpoint).
+  Vec3 jerk = Vec3::Zero();
 };
 
 Reference reference_for(const VcState& vc, const SlotState& slot);

@@ -50,7 +50,8 @@ SlotState blend(const SlotState& from, const Slot& to, double duration, double u
   const Hermite5 h(u);
   const Vec3 zero = Vec3::Zero();
   h.eval(from.offset, from.velocity, from.acceleration, to.offset, zero, zero, duration, out.offset,
-         out.velocity, out.acceleration);
+         out.velocity, out.acceleration, out.jerk);
+  if (u <= 0.0) out.jerk.setZero();  // not started: the jerk begins with the move
   double yaw_acc = 0.0;
   const double yaw_to = from.yaw + wrap_angle(to.yaw - from.yaw);
   h.eval(from.yaw, from.yaw_rate, 0.0, yaw_to, 0.0, 0.0, duration, out.yaw, out.yaw_rate, yaw_acc);

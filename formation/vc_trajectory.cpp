@@ -437,10 +437,10 @@ VcState VcTrajectory::sample(double t) const {
   const Knot& k0 = knots_[i];
   const Knot& k1 = knots_[i + 1];
   const Hermite5 h(u);
-  h.eval(k0.p, k0.v, k0.a, k1.p, k1.v, k1.a, knot_dt_, out.position, out.velocity,
-         out.acceleration);
+  h.eval(k0.p, k0.v, k0.a, k1.p, k1.v, k1.a, knot_dt_, out.position, out.velocity, out.acceleration,
+         out.jerk);
   h.eval(k0.yaw, k0.yaw_rate, k0.yaw_accel, k1.yaw, k1.yaw_rate, k1.yaw_accel, knot_dt_, out.yaw,
-         out.yaw_rate, out.yaw_accel);
+         out.yaw_rate, out.yaw_accel, out.yaw_jerk);
   return out;
 }
 

@@ -77,6 +77,9 @@ struct VcState {
   double yaw = 0.0;
   double yaw_rate = 0.0;
   double yaw_accel = 0.0;
+  // Third derivatives, for the body-rate feed-forward (zero where not computed).
+  Vec3 jerk = Vec3::Zero();
+  double yaw_jerk = 0.0;
 
   Pose pose() const { return Pose::from_yaw(position, yaw); }
   Vec3 angular_velocity() const { return {0.0, 0.0, yaw_rate}; }

@@ -112,6 +112,8 @@ DecodedSetpoint decode_generic_setpoint(const crtp::CrtpPacket& p, const SimVehi
     out.acceleration = vec(f->acceleration);
     const auto& q = f->attitude;
     out.yaw = std::atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z));
+    out.roll_rate = f->angular_rate.x;
+    out.pitch_rate = f->angular_rate.y;
     out.yaw_rate = f->angular_rate.z;
   }
   return d;

@@ -31,7 +31,8 @@ bool finite(const Eigen::Vector3d& v) {
 
 bool finite(const SimSetpoint& sp) {
   return finite(sp.position) && finite(sp.velocity) && finite(sp.acceleration) &&
-         std::isfinite(sp.yaw) && std::isfinite(sp.yaw_rate);
+         std::isfinite(sp.yaw) && std::isfinite(sp.yaw_rate) && std::isfinite(sp.roll_rate) &&
+         std::isfinite(sp.pitch_rate);
 }
 
 // World -> body: yaw, then pitch about the new y, then roll about the new x (ZYX Euler).
@@ -66,7 +67,8 @@ void validate(const SimDynamicsParams& p) {
         "sim dynamics: motor_time_constant must be >= 0");
   check(std::isfinite(p.drag) && p.drag >= 0.0, "sim dynamics: drag must be >= 0");
   check(std::isfinite(p.position_noise_std) && p.position_noise_std >= 0.0 &&
-            std::isfinite(p.accel_noise_std) && p.accel_noise_std >= 0.0,
+            std::isfinite(p.accel_noise_std) && p.accel_noise_std >= 0.0 &&
+            std::isfinite(p.gyro_noise_deg_s) && p.gyro_noise_deg_s >= 0.0,
         "sim dynamics: noise must be >= 0");
   check(
       std::isfinite(p.positioning_rate) && p.positioning_rate > 0.0 && p.positioning_rate <= 1000.0,
@@ -161,6 +163,8 @@ Setpoint to_firmware_setpoint(const SimSetpoint& sp) {
       out.mode.quat = StabMode::absolute;
       out.attitude_quaternion = Eigen::Quaternionf(
           Eigen::AngleAxisf(static_cast<float>(sp.yaw), Eigen::Vector3f::UnitZ()));
+      out.attitude_rate.roll = degrees(static_cast<float>(sp.roll_rate));
+      out.attitude_rate.pitch = degrees(static_cast<float>(sp.pitch_rate));
       out.attitude_rate.yaw = degrees(static_cast<float>(sp.yaw_rate));
       break;
     case Kind::velocity:
@@ -184,7 +188,8 @@ SimulatedDynamics::SimulatedDynamics(SimDynamicsParams params, std::uint64_t see
       rng_(seed),
       controller_(params_.controller),
       filter_(params_.filter),
-      gust_rng_(seed ^ 0x9e3779b97f4a7c15ULL) {
+      gust_rng_(seed ^ 0x9e3779b97f4a7c15ULL),
+      gyro_rng_(seed ^ 0x5851f42d4c957f2dULL) {
   validate(params_);
   thrust_axis_ = Eigen::AngleAxisd(params_.thrust_tilt.y(), Eigen::Vector3d::UnitY()) *
                  Eigen::AngleAxisd(params_.thrust_tilt.x(), Eigen::Vector3d::UnitX()) *
@@ -206,6 +211,8 @@ void SimulatedDynamics::reset(const Eigen::Vector3d& position, double yaw) {
   controller_ = Controller(params_.controller);  // a boot: stabilizerInit
   stabilizer_step_ = 1;
   filter_.reset();  // estimatorKalmanInit: from kalman.initialX/Y/Z, not from where it is
+  // sensorsBmi088Bmp3xx / sensors_sitl.c: lpf2pInit(1000 Hz, GYRO_LPF_CUTOFF_FREQ 80).
+  for (auto& f : gyro_lpf_) f = LowPass2(1000.0f, 80.0f);
   acceleration_sum_.setZero();
   specific_force_sum_ = 0.0;
   acceleration_samples_ = 0;
@@ -377,7 +384,11 @@ void SimulatedDynamics::run_controller() {
   const State state = state_from_pose(to_float(estimate()), to_float(velocity_estimate()),
                                       attitude_estimate().cast<float>());
   SensorData sensors;
-  sensors.gyro = to_float(st.angular_velocity * (180.0 / pi));
+  const Eigen::Vector3d gyro =
+      st.angular_velocity * (180.0 / pi) + params_.gyro_noise_deg_s * normal3(gyro_rng_);
+  for (int i = 0; i < 3; ++i) {
+    sensors.gyro[i] = gyro_lpf_[static_cast<std::size_t>(i)].apply(static_cast<float>(gyro[i]));
+  }
   const Setpoint& sp = st.killed ? Setpoint{} : firmware_setpoint_;
   const Control control = controller_.update(sp, state, sensors, stabilizer_step_++);
   const MotorPwm motors = power_distribution(control);

@@ -48,6 +48,7 @@
 
 #include "sim/controller/controller_select.hpp"
 #include "sim/controller/firmware_types.hpp"
+#include "sim/controller/pid_axis.hpp"
 #include "sim/position_filter.hpp"
 
 namespace flockd::sim {
@@ -64,6 +65,9 @@ struct SimSetpoint {
   Eigen::Vector3d acceleration = Eigen::Vector3d::Zero();  // world, m/s^2
   double yaw = 0.0;                                        // rad (position, full_state)
   double yaw_rate = 0.0;  // rad/s (velocity: the command; full_state: feed-forward)
+  // full_state: the packet's roll and pitch rates (rad/s), feed-forward the Mellinger uses.
+  double roll_rate = 0.0;
+  double pitch_rate = 0.0;
 };
 std::string_view to_string(SimSetpoint::Kind k);
 
@@ -146,6 +150,9 @@ struct SimDynamicsParams {
   //   Level on its IMU, the drone is pushed sideways by g times the tilt; the position
   //   loop's integrators take it out, the filter's prediction does not know it.
   Eigen::Vector2d thrust_tilt = Eigen::Vector2d::Zero();
+  // - the gyro's white noise (deg/s per 1 kHz sample; the BMI088's 0.014 deg/s/sqrt(Hz)
+  //   over its bandwidth, as sim/sitl_firmware.hpp feeds the real firmware).
+  double gyro_noise_deg_s = 0.31;
 };
 
 std::string_view to_string(SimDynamicsParams::Firmware f);
@@ -273,6 +280,10 @@ class SimulatedDynamics {
   // The gusts draw from their own generator, so turning them on leaves the noise sequence
   // (and every run without gusts) as it was.
   std::mt19937_64 gust_rng_;
+  // The gyro as the controller reads it: BMI088 noise, then the sensors task's 2-pole
+  // low-pass (80 Hz at 1 kHz); its own generator for the same reason as the gusts'.
+  std::mt19937_64 gyro_rng_;
+  std::array<LowPass2, 3> gyro_lpf_;
 
   // Time in whole physics steps, and what step() has not yet turned into one.
   std::int64_t ticks_ = 0;

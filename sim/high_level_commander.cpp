@@ -33,22 +33,47 @@ double wrap_angle(double a) {
   return a - kPi;
 }
 
+// poly4d_eval's omega: the thrust direction's rate from the jerk orthogonal to it.
+void set_body_rates(HighLevelEval& ev) {
+  const Eigen::Vector3f thrust = ev.acc.cast<float>() + Eigen::Vector3f(0.0f, 0.0f, 9.81f);
+  const Eigen::Vector3f z_body = thrust.normalized();
+  const float yaw = static_cast<float>(ev.yaw);
+  const Eigen::Vector3f x_world(std::cos(yaw), std::sin(yaw), 0.0f);
+  const Eigen::Vector3f y_body = z_body.cross(x_world).normalized();
+  const Eigen::Vector3f x_body = y_body.cross(z_body);
+  const Eigen::Vector3f jerk = ev.jerk.cast<float>();
+  const Eigen::Vector3f h_w = (jerk - jerk.dot(z_body) * z_body) / thrust.norm();
+  ev.roll_rate = -h_w.dot(y_body);
+  ev.pitch_rate = h_w.dot(x_body);
+  ev.body_yaw_rate = z_body.z() * static_cast<float>(ev.yaw_rate);
+}
+
 }  // namespace
 
 HighLevelEval evaluate(const HighLevelPlan& p, Nanos t) {
   const double tau = std::clamp(to_seconds(t - p.t0) / p.duration, 0.0, 1.0);
-  double s = tau, ds = 1.0 / p.duration, dds = 0.0;
+  double s = tau, ds = 1.0 / p.duration, dds = 0.0, ddds = 0.0;
   if (!p.linear) {
     const double t2 = tau * tau, t3 = t2 * tau;
     s = t3 * (10.0 - 15.0 * tau + 6.0 * t2);
     ds = 30.0 * t2 * (1.0 - 2.0 * tau + t2) / p.duration;
     dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2) / (p.duration * p.duration);
+    ddds = 60.0 * (1.0 - 6.0 * tau + 6.0 * t2) / (p.duration * p.duration * p.duration);
   }
+  if (tau >= 1.0 || tau <= 0.0) ddds = 0.0;
   if (tau >= 1.0) ds = dds = 0.0;
   const Eigen::Vector3d d = p.to - p.from;
   const double dyaw = wrap_angle(p.yaw_to - p.yaw_from);
-  return {p.from + s * d, ds * d,    dds * d, wrap_angle(p.yaw_from + s * dyaw),
-          ds * dyaw,      tau >= 1.0};
+  HighLevelEval ev;
+  ev.pos = p.from + s * d;
+  ev.vel = ds * d;
+  ev.acc = dds * d;
+  ev.yaw = wrap_angle(p.yaw_from + s * dyaw);
+  ev.yaw_rate = ds * dyaw;
+  ev.finished = tau >= 1.0;
+  ev.jerk = ddds * d;
+  set_body_rates(ev);
+  return ev;
 }
 
 void HighLevelCommander::reset() {
@@ -84,7 +109,9 @@ void HighLevelCommander::run(Nanos t, Commander& commander, const Eigen::Vector3
       sp.velocity = ev.vel;
       sp.acceleration = ev.acc;
       sp.yaw = ev.yaw;
-      sp.yaw_rate = ev.yaw_rate;
+      sp.yaw_rate = ev.body_yaw_rate;
+      sp.roll_rate = ev.roll_rate;
+      sp.pitch_rate = ev.pitch_rate;
     }
   }
   if (!following_plan()) {

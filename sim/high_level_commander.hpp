@@ -46,12 +46,18 @@ struct HighLevelPlan {
   bool linear = false;
 };
 
-// The plan at time t.
+// The plan at time t. The body rates are poly4d_eval's (pptraj.c) from the move's jerk,
+// in float as the firmware computes them; the controller gets them as attitudeRate
+// (crtpCommanderHighLevelGetSetpoint).
 struct HighLevelEval {
   Eigen::Vector3d pos, vel, acc;
   double yaw = 0.0;
   double yaw_rate = 0.0;
   bool finished = false;
+  Eigen::Vector3d jerk = Eigen::Vector3d::Zero();
+  double roll_rate = 0.0;      // rad/s (omega.x)
+  double pitch_rate = 0.0;     // rad/s (omega.y)
+  double body_yaw_rate = 0.0;  // rad/s (omega.z = z_body.z * dyaw)
 };
 HighLevelEval evaluate(const HighLevelPlan& p, Nanos t);
 

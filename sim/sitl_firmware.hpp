@@ -21,8 +21,9 @@
 //
 // An instance that has not reported its gyro bias within calibration_timeout of its
 // handshake (or made its handshake within that plus 2 s of its start) is restarted (seen once in
-// about 35 starts: one that never calibrates), up to max_starts times; datagrams from any peer but
-// the one that did the handshake are ignored.
+// about 35 starts: one that never calibrates; once, on a loaded machine, three starts of one
+// instance in a row), up to max_starts times; datagrams from any peer but the one that did
+// the handshake are ignored.
 
 #include <Eigen/Core>
 #include <array>
@@ -51,7 +52,7 @@ struct SitlFirmwareConfig {
   std::string binary;    // the cf2 executable (scripts/sitl-firmware builds it)
   std::string log_path;  // its output, appended; empty: discarded
   std::chrono::milliseconds calibration_timeout{3000};
-  int max_starts = 3;
+  int max_starts = 5;
   // The positioning system, sent as external poses (locSrv.extPosStdDev fuses them): the
   // truth plus white noise of pose_noise_m, pose_rate_hz times a second; 0: none (the
   // estimate then drifts, as a real drone's without positioning).

@@ -56,6 +56,31 @@ void check_same(const formation::VcState& a, const formation::VcState& b, double
 
 // Over [t0, t1]: velocity is the derivative of position, acceleration that of velocity
 // (central differences), and the VC is on its path at tau(t).
+// j = p''' s^3 + 3 p'' s s' + p' s'': the jerk jumps at the trajectory's knots, so it is
+// checked integrated (midpoints of 0.1 ms over 50 ms pieces) against the acceleration's
+// change, and the yaw jerk against the yaw acceleration's.
+template <class Clock>
+void check_jerk(const Clock& c, double t0, double t1) {
+  constexpr double dt = 1e-4, piece = 0.05;
+  double worst_j = 0.0, worst_yj = 0.0, largest = 0.0;
+  for (double ta = t0; ta + piece <= t1; ta += piece) {
+    Vec3 integral = Vec3::Zero();
+    double yaw_integral = 0.0;
+    for (int k = 0; k < static_cast<int>(piece / dt + 0.5); ++k) {
+      const auto q = c.state(ta + (k + 0.5) * dt);
+      integral += dt * q.jerk;
+      yaw_integral += dt * q.yaw_jerk;
+      largest = std::max(largest, q.jerk.norm());
+    }
+    const auto q0 = c.state(ta), q1 = c.state(ta + piece);
+    worst_j = std::max(worst_j, (integral - (q1.acceleration - q0.acceleration)).norm());
+    worst_yj = std::max(worst_yj, std::abs(yaw_integral - (q1.yaw_accel - q0.yaw_accel)));
+  }
+  CHECK(largest > 0.0);  // the window has jerk to check
+  CHECK(worst_j < 1e-5);
+  CHECK(worst_yj < 1e-5);
+}
+
 void check_kinematics(const daemon::VcClock& c, double t0, double t1) {
   const auto& traj = c.trajectory();
   constexpr double h = 1e-4;
@@ -75,6 +100,7 @@ void check_kinematics(const daemon::VcClock& c, double t0, double t1) {
   CHECK(worst_a < 2e-3);
   CHECK(worst_yaw < 1e-4);
   CHECK(worst_path < 1e-12);
+  check_jerk(c, t0, t1);
 }
 
 }  // namespace

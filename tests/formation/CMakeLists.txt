@@ -4,6 +4,7 @@ flockd_unit_test(test_formation
     test_formation_shape.cpp
     test_vc_trajectory.cpp
     test_references.cpp
+    test_body_rates.cpp
     test_assignment.cpp
     test_transition.cpp
     test_reynolds_metrics.cpp

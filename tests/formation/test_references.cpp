@@ -265,23 +265,32 @@ TEST_SUITE("references") {
   }
 
   TEST_CASE("moving slots agree with numerical differentiation") {
-    // Everything polynomial in time with known rates: VC p(t), yaw(t); slot r(t) in the VC.
+    // Everything cubic in time with known rates, so every third derivative is non-zero:
+    // VC p(t), yaw(t); slot r(t) in the VC.
     std::mt19937 rng(31);
     std::uniform_real_distribution<double> u(-1.0, 1.0);
     for (int k = 0; k < 50; ++k) {
-      const Vec3 p0(u(rng), u(rng), u(rng)), v0(u(rng), u(rng), u(rng)), a0(u(rng), u(rng), u(rng));
-      const double y0 = 3.0 * u(rng), w0 = u(rng), al = u(rng);
-      const Vec3 r0(u(rng), u(rng), u(rng)), r1(u(rng), u(rng), u(rng)), r2(u(rng), u(rng), u(rng));
+      const Vec3 p0(u(rng), u(rng), u(rng)), v0(u(rng), u(rng), u(rng)), a0(u(rng), u(rng), u(rng)),
+          j0(u(rng), u(rng), u(rng));
+      const double y0 = 3.0 * u(rng), w0 = u(rng), al = u(rng), yj = u(rng);
+      const Vec3 r0(u(rng), u(rng), u(rng)), r1(u(rng), u(rng), u(rng)), r2(u(rng), u(rng), u(rng)),
+          r3(u(rng), u(rng), u(rng));
       const double sy0 = u(rng), sw = u(rng);
       auto vc = [&](double t) {
-        return vc_at(p0 + v0 * t + 0.5 * a0 * t * t, v0 + a0 * t, a0,
-                     y0 + w0 * t + 0.5 * al * t * t, w0 + al * t, al);
+        VcState s = vc_at(p0 + v0 * t + 0.5 * a0 * t * t + j0 * (t * t * t / 6.0),
+                          v0 + a0 * t + 0.5 * j0 * t * t, a0 + j0 * t,
+                          y0 + w0 * t + 0.5 * al * t * t + yj * (t * t * t / 6.0),
+                          w0 + al * t + 0.5 * yj * t * t, al + yj * t);
+        s.jerk = j0;
+        s.yaw_jerk = yj;
+        return s;
       };
       auto slot = [&](double t) {
         SlotState s;
-        s.offset = r0 + r1 * t + 0.5 * r2 * t * t;
-        s.velocity = r1 + r2 * t;
-        s.acceleration = r2;
+        s.offset = r0 + r1 * t + 0.5 * r2 * t * t + r3 * (t * t * t / 6.0);
+        s.velocity = r1 + r2 * t + 0.5 * r3 * t * t;
+        s.acceleration = r2 + r3 * t;
+        s.jerk = r3;
         s.yaw = sy0 + sw * t;
         s.yaw_rate = sw;
         return s;
@@ -293,9 +302,32 @@ TEST_SUITE("references") {
       const Reference hi = reference_for(vc(t + h), slot(t + h));
       CHECK(((hi.position - lo.position) / (2.0 * h) - mid.velocity).norm() < 1e-7);
       CHECK(((hi.velocity - lo.velocity) / (2.0 * h) - mid.acceleration).norm() < 1e-6);
+      CHECK(((hi.acceleration - lo.acceleration) / (2.0 * h) - mid.jerk).norm() < 1e-6);
       CHECK(std::abs(wrap_angle(hi.yaw - lo.yaw) / (2.0 * h) - mid.yaw_rate) < 1e-7);
-      CHECK(mid.yaw_rate == doctest::Approx(w0 + al * t + sw));
+      CHECK(mid.yaw_rate == doctest::Approx(w0 + al * t + 0.5 * yj * t * t + sw));
     }
+  }
+
+  TEST_CASE("jerk: a circle's -w^3 z x r, and a still VC's slot jerk as it is") {
+    // A slot 1.5 m out on a VC spinning at 2 rad/s: uniform circular motion, whose jerk is
+    // the centripetal acceleration turned a quarter ahead: w^3 r = 12 m/s^3 along -y here.
+    const Reference c = reference_for(
+        vc_at(Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), 0.0, 2.0, 0.0), slot_at(Vec3(1.5, 0, 0)));
+    CHECK(c.jerk.x() == doctest::Approx(0.0).epsilon(1e-12));
+    CHECK(c.jerk.y() == doctest::Approx(-12.0));
+    CHECK(c.jerk.z() == doctest::Approx(0.0));
+    // The VC turned 90 degrees and still: the slot's own jerk, rotated.
+    SlotState s = slot_at(Vec3(1, 0, 0));
+    s.jerk = Vec3(3.0, 0.0, -1.0);
+    const Reference r =
+        reference_for(vc_at(Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), kPi / 2, 0, 0), s);
+    CHECK(r.jerk.x() == doctest::Approx(0.0).epsilon(1e-12));
+    CHECK(r.jerk.y() == doctest::Approx(3.0));
+    CHECK(r.jerk.z() == doctest::Approx(-1.0));
+    // A VC's own jerk passes through.
+    VcState v = vc_at(Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), 0.3, 0, 0);
+    v.jerk = Vec3(0.5, -0.25, 2.0);
+    CHECK((reference_for(v, slot_at(Vec3::Zero())).jerk - v.jerk).norm() < 1e-12);
   }
 
   TEST_CASE("compute_references is reference_for on each slot") {
