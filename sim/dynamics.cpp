@@ -215,7 +215,9 @@ void SimulatedDynamics::reset(const Eigen::Vector3d& position, double yaw) {
   for (auto& f : gyro_lpf_) f = LowPass2(1000.0f, 80.0f);
   acceleration_sum_.setZero();
   specific_force_sum_ = 0.0;
+  gyro_sum_.setZero();
   acceleration_samples_ = 0;
+  attitude_integrated_ = state_.attitude;  // the filter starts level, as the drone lies
   external_.clear();
 }
 
@@ -223,8 +225,8 @@ Eigen::Quaterniond SimulatedDynamics::attitude_estimate() const {
   if (params_.estimate_model == SimDynamicsParams::EstimateModel::truth) return state_.attitude;
   const Eigen::Vector2d d = filter_.attitude_error();
   const double angle = d.norm();
-  if (angle == 0.0) return state_.attitude;
-  return state_.attitude *
+  if (angle == 0.0) return attitude_integrated_;
+  return attitude_integrated_ *
          Eigen::Quaterniond(Eigen::AngleAxisd(angle, Eigen::Vector3d(d.x(), d.y(), 0.0) / angle));
 }
 
@@ -273,7 +275,15 @@ void SimulatedDynamics::knock_over(double roll) {
   state_.yaw_rate = 0.0;
   state_.on_ground = true;
   state_.tilt = Eigen::Vector2d(roll, 0.0);
-  state_.attitude = attitude_of(state_.yaw, state_.tilt);
+  turn_to(attitude_of(state_.yaw, state_.tilt));
+}
+
+// A jump of the body's attitude the physics does not integrate (touch-down, knocked over):
+// the gyro would have measured the turn, so the filter's attitude turns by it too.
+void SimulatedDynamics::turn_to(const Eigen::Quaterniond& attitude) {
+  attitude_integrated_ =
+      (attitude_integrated_ * (state_.attitude.conjugate() * attitude)).normalized();
+  state_.attitude = attitude;
 }
 
 double SimulatedDynamics::time() const {
@@ -320,15 +330,26 @@ void SimulatedDynamics::run_estimator() {
   const Prediction now = predicted_acceleration();
   acceleration_sum_ += now.acceleration;
   specific_force_sum_ += now.specific_force_z;
+  gyro_sum_ += gyro_deg_s_.cast<double>() * (pi / 180.0);
   ++acceleration_samples_;
   if ((ticks_ + 1) % ticks_per_prediction == 0) {
     const Eigen::Vector3d noise = params_.accel_noise_std * normal3(rng_);
     const double n = acceleration_samples_;
-    filter_.predict(acceleration_sum_ / n + noise, state_.attitude.toRotationMatrix(),
-                    specific_force_sum_ / n, now.flying,
-                    static_cast<double>(ticks_per_prediction) * SimDynamicsParams::physics_step);
+    const double dt = static_cast<double>(ticks_per_prediction) * SimDynamicsParams::physics_step;
+    // kalmanCorePredict: the attitude advances by the interval's mean (filtered) gyro, once
+    // per prediction; the controller flies it until the next one.
+    const Eigen::Vector3d w = gyro_sum_ / n;
+    const double angle = w.norm() * dt;
+    if (angle > 0.0) {
+      attitude_integrated_ =
+          (attitude_integrated_ * Eigen::Quaterniond(Eigen::AngleAxisd(angle, w.normalized())))
+              .normalized();
+    }
+    filter_.predict(acceleration_sum_ / n + noise, attitude_integrated_.toRotationMatrix(),
+                    specific_force_sum_ / n, now.flying, dt);
     acceleration_sum_.setZero();
     specific_force_sum_ = 0.0;
+    gyro_sum_.setZero();
     acceleration_samples_ = 0;
   }
   filter_.add_process_noise(SimDynamicsParams::physics_step);
@@ -356,6 +377,7 @@ Eigen::Vector3d SimulatedDynamics::draw_gust() {
 
 void SimulatedDynamics::tick() {
   const bool modelled = params_.firmware == SimDynamicsParams::Firmware::modelled;
+  if (modelled) read_gyro();
   if (modelled) run_controller();
   if (ticks_ % ticks_per_noise_draw == 0) step_gusts();
   integrate();
@@ -376,6 +398,16 @@ SimulatedDynamics::ImuReading SimulatedDynamics::imu() const {
           state_.angular_velocity};
 }
 
+// The sensors task: the gyro with the BMI088's noise through the 80 Hz low-pass, what the
+// controller and the estimator both read.
+void SimulatedDynamics::read_gyro() {
+  const Eigen::Vector3d gyro =
+      state_.angular_velocity * (180.0 / pi) + params_.gyro_noise_deg_s * normal3(gyro_rng_);
+  for (int i = 0; i < 3; ++i) {
+    gyro_deg_s_[i] = gyro_lpf_[static_cast<std::size_t>(i)].apply(static_cast<float>(gyro[i]));
+  }
+}
+
 // stabilizerTask's body: the state (here the truth, in the firmware's units), the
 // controller, then powerDistribution and the motors.
 void SimulatedDynamics::run_controller() {
@@ -384,11 +416,7 @@ void SimulatedDynamics::run_controller() {
   const State state = state_from_pose(to_float(estimate()), to_float(velocity_estimate()),
                                       attitude_estimate().cast<float>());
   SensorData sensors;
-  const Eigen::Vector3d gyro =
-      st.angular_velocity * (180.0 / pi) + params_.gyro_noise_deg_s * normal3(gyro_rng_);
-  for (int i = 0; i < 3; ++i) {
-    sensors.gyro[i] = gyro_lpf_[static_cast<std::size_t>(i)].apply(static_cast<float>(gyro[i]));
-  }
+  sensors.gyro = gyro_deg_s_;
   const Setpoint& sp = st.killed ? Setpoint{} : firmware_setpoint_;
   const Control control = controller_.update(sp, state, sensors, stabilizer_step_++);
   const MotorPwm motors = power_distribution(control);
@@ -471,7 +499,7 @@ void SimulatedDynamics::rest_on_ground() {
   st.angular_velocity.setZero();
   st.yaw_rate = 0.0;
   st.tilt.setZero();
-  st.attitude = attitude_of(st.yaw, st.tilt);
+  turn_to(attitude_of(st.yaw, st.tilt));
 }
 
 // Yaw, tilt and yaw rate from the attitude (ZYX Euler, right-handed).

@@ -28,11 +28,13 @@
 // The floor is a contact without bounce or slide: resting there it stays level until the
 // thrust lifts it; touching down stops it. The controller flies the estimate (the truth
 // of the firmware's Kalman filter, sim/position_filter.hpp, fed by a positioning system)
-// in the firmware's units (state_from_pose: degrees, legacy pitch; gyro the true body rate
-// in deg/s), as the ground sees it. The estimator's attitude is the true attitude turned
-// by the filter's roll and pitch error, which it learns from the positions when the
-// frame's asymmetry (a thrust axis tilted from the body z axis, thrust_tilt) pushes the
-// drone off its prediction, as the firmware's filter learns it.
+// in the firmware's units (state_from_pose: degrees, legacy pitch; the gyro with the BMI088's
+// noise through the sensors task's 80 Hz low-pass, in deg/s), as the ground sees it. The
+// estimator's attitude is that gyro integrated once per 10 ms prediction over the
+// interval's mean (kalmanCorePredict), held between predictions (the controller runs at
+// 500 Hz on it), and turned by the filter's roll and pitch error, which it learns from the
+// positions when the frame's asymmetry (a thrust axis tilted from the body z axis,
+// thrust_tilt) pushes the drone off its prediction, as the firmware's filter learns it.
 //
 // Deterministic: physics runs in fixed 1 ms ticks whatever slices of time step() is given,
 // and every noise comes from a seeded generator.
@@ -211,8 +213,10 @@ class SimulatedDynamics {
   // a log of it says. Deterministic from the seed and the positions fused.
   Eigen::Vector3d estimate() const;
   Eigen::Vector3d velocity_estimate() const;
-  // The attitude estimate: the true attitude turned by the filter's roll and pitch error.
+  // The attitude estimate: the integrated gyro turned by the filter's roll and pitch error.
   Eigen::Quaterniond attitude_estimate() const;
+  void read_gyro();
+  void turn_to(const Eigen::Quaterniond& attitude);
   const PositionFilter& filter() const { return filter_; }
   // An external position (extPositionHandler, extPoseHandler, the packed forms), fused at
   // the next estimator loop with std `std_dev` (locSrv.extPosStdDev) as the firmware fuses
@@ -284,6 +288,11 @@ class SimulatedDynamics {
   // low-pass (80 Hz at 1 kHz); its own generator for the same reason as the gusts'.
   std::mt19937_64 gyro_rng_;
   std::array<LowPass2, 3> gyro_lpf_;
+  Eigen::Vector3f gyro_deg_s_ = Eigen::Vector3f::Zero();  // this tick's, filtered
+  Eigen::Vector3d gyro_sum_ = Eigen::Vector3d::Zero();    // rad/s, over the prediction interval
+  // The filter's attitude: the filtered gyro integrated at each prediction, from the
+  // attitude at boot; the truth only through what the gyro measured.
+  Eigen::Quaterniond attitude_integrated_ = Eigen::Quaterniond::Identity();
 
   // Time in whole physics steps, and what step() has not yet turned into one.
   std::int64_t ticks_ = 0;

@@ -26,9 +26,12 @@
 //     reverts to level by ROLLPITCH_ZERO_REVERSION 0.001 a prediction.
 //
 // Simplified: "flying" (which prediction applies, the reversion) is the drone off the
-// floor, not supervisorIsFlying with its 2 s hysteresis; the gyro is exact, so the attitude
-// estimate is the true attitude turned by the filter's roll and pitch error (what a frame asymmetry
-// or a mis-mounted IMU makes it learn); no yaw error state (the yaw estimate is the true yaw).
+// floor, not supervisorIsFlying with its 2 s hysteresis; the attitude this filter predicts
+// with is the airframe's integrated gyro (sim/dynamics.hpp: the filtered gyro's mean over
+// each 10 ms prediction, as kalmanCorePredict integrates it), turned by the filter's roll
+// and pitch error (what a frame asymmetry or a mis-mounted IMU makes it learn); no yaw error
+// state, so the integrated gyro's own drift in yaw (its white noise: about 0.01 deg/sqrt(s))
+// is never corrected, and in roll and pitch only as far as that error state reaches.
 // Position and velocity in world axes rather than the firmware's body-frame velocity (the same
 // translational model for a known attitude). x, y and the two attitude errors are one 6-state
 // filter (yaw couples them); z is a 2-state filter of its own (the attitude error's effect on it is

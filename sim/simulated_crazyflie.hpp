@@ -152,7 +152,7 @@ struct SimCrazyflieSnapshot {
   Eigen::Vector3d estimate_velocity = Eigen::Vector3d::Zero();  // stateEstimate.vx/vy/vz
   std::uint32_t estimator_resets = 0;  // the filter left kalman.maxPos/maxVel and restarted
   // The filter's roll and pitch error (rad, body x and y): its attitude estimate is the
-  // true attitude turned by it.
+  // integrated gyro turned by it.
   Eigen::Vector2d attitude_error = Eigen::Vector2d::Zero();
   SimSetpoint setpoint;                             // what the controller flies now
   ControllerType controller = ControllerType::pid;  // stabilizer.controller in use

@@ -30,14 +30,17 @@ TEST_SUITE("reference_setpoint") {
     r.jerk = formation::Vec3(0, 1000.0, 0);  // 102 rad/s of roll asked
     auto p = daemon::encode_reference(r, config::SetpointKind::full_state);
     REQUIRE(p.has_value());
-    const auto& fs = std::get<crtp::FullStateSetpoint>(*crtp::decode_generic_setpoint(*p));
-    CHECK(fs.angular_rate.x == doctest::Approx(-32.0));
+    const auto d = crtp::decode_generic_setpoint(*p);
+    REQUIRE(d.has_value());
+    CHECK(std::get<crtp::FullStateSetpoint>(*d).angular_rate.x == doctest::Approx(-32.0));
   }
   TEST_CASE("position setpoints carry no rates") {
     formation::Reference r;
     r.jerk = formation::Vec3(2.0, 0, 0);
     auto p = daemon::encode_reference(r, config::SetpointKind::position);
     REQUIRE(p.has_value());
-    CHECK(std::holds_alternative<crtp::PositionSetpoint>(*crtp::decode_generic_setpoint(*p)));
+    const auto d = crtp::decode_generic_setpoint(*p);
+    REQUIRE(d.has_value());
+    CHECK(std::holds_alternative<crtp::PositionSetpoint>(*d));
   }
 }
