@@ -172,8 +172,8 @@ class SitlControllersTest(hil.HilTestCase):
             # where both fly within a centimetre (the positioning noise's order). One known
             # gap is held at its measured size instead: with the body rates' feed-forward
             # the modelled Mellinger flies the reshape's manoeuvre better than the firmware
-            # on positions alone (-30 % measured, docs/mock-radio.md "Known gaps": the
-            # modelled estimator's attitude is the truth turned by its roll/pitch error).
+            # on positions alone (-30 % measured, docs/mock-radio.md "Known gap": the
+            # firmware's estimate lags the true velocity four times more in a manoeuvre).
             tolerance = self.TOLERANCE.get(tag, 0.25)
             self.assertTrue(abs(m - s) <= max(tolerance * s, 0.003),
                             "%s: modelled %.4f m against sitl %.4f m" % (tag, m, s))
