@@ -92,6 +92,13 @@ double motor_thrust(const SimDynamicsParams& p, std::uint16_t pwm) {
   return p.thrust_from_pwm[0] + x * (p.thrust_from_pwm[1] + x * p.thrust_from_pwm[2]);
 }
 
+// An attitude (body -> world) turned by a body rate w (rad/s) held for dt: the exponential map.
+Eigen::Quaterniond turned_by(const Eigen::Quaterniond& q, const Eigen::Vector3d& w, double dt) {
+  const double angle = w.norm() * dt;
+  if (angle <= 0.0) return q;
+  return (q * Eigen::Quaterniond(Eigen::AngleAxisd(angle, w.normalized()))).normalized();
+}
+
 }  // namespace
 
 std::string_view to_string(SimDynamicsParams::Firmware f) {
@@ -278,8 +285,6 @@ void SimulatedDynamics::knock_over(double roll) {
   turn_to(attitude_of(state_.yaw, state_.tilt));
 }
 
-// A jump of the body's attitude the physics does not integrate (touch-down, knocked over):
-// the gyro would have measured the turn, so the filter's attitude turns by it too.
 void SimulatedDynamics::turn_to(const Eigen::Quaterniond& attitude) {
   attitude_integrated_ =
       (attitude_integrated_ * (state_.attitude.conjugate() * attitude)).normalized();
@@ -338,13 +343,7 @@ void SimulatedDynamics::run_estimator() {
     const double dt = static_cast<double>(ticks_per_prediction) * SimDynamicsParams::physics_step;
     // kalmanCorePredict: the attitude advances by the interval's mean (filtered) gyro, once
     // per prediction; the controller flies it until the next one.
-    const Eigen::Vector3d w = gyro_sum_ / n;
-    const double angle = w.norm() * dt;
-    if (angle > 0.0) {
-      attitude_integrated_ =
-          (attitude_integrated_ * Eigen::Quaterniond(Eigen::AngleAxisd(angle, w.normalized())))
-              .normalized();
-    }
+    attitude_integrated_ = turned_by(attitude_integrated_, gyro_sum_ / n, dt);
     filter_.predict(acceleration_sum_ / n + noise, attitude_integrated_.toRotationMatrix(),
                     specific_force_sum_ / n, now.flying, dt);
     acceleration_sum_.setZero();
@@ -377,8 +376,10 @@ Eigen::Vector3d SimulatedDynamics::draw_gust() {
 
 void SimulatedDynamics::tick() {
   const bool modelled = params_.firmware == SimDynamicsParams::Firmware::modelled;
-  if (modelled) read_gyro();
-  if (modelled) run_controller();
+  if (modelled) {
+    read_gyro();
+    run_controller();
+  }
   if (ticks_ % ticks_per_noise_draw == 0) step_gusts();
   integrate();
   if (modelled) run_estimator();
@@ -467,11 +468,7 @@ void SimulatedDynamics::integrate() {
   Eigen::Vector3d& w = st.angular_velocity;
   const Eigen::Vector3d gyroscopic = w.cross(J.cwiseProduct(w));
   w += (torque - gyroscopic).cwiseQuotient(J) * dt;
-  const double angle = w.norm() * dt;
-  if (angle > 0.0) {
-    st.attitude =
-        (st.attitude * Eigen::Quaterniond(Eigen::AngleAxisd(angle, w.normalized()))).normalized();
-  }
+  st.attitude = turned_by(st.attitude, w, dt);
 
   const Eigen::Vector3d thrust_axis = st.attitude * thrust_axis_;
   st.acceleration = st.thrust / p.mass * thrust_axis -

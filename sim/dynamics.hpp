@@ -55,6 +55,11 @@
 
 namespace flockd::sim {
 
+// The BMI088's white noise per 1 kHz sample: its densities (gyro 0.014 deg/s/sqrt(Hz),
+// accelerometer 175 ug/sqrt(Hz)) over a 500 Hz band.
+inline constexpr double kBmi088GyroNoiseDegS = 0.31;
+inline constexpr double kBmi088AccNoiseG = 0.0039;
+
 // What the commander hands the controller.
 struct SimSetpoint {
   // none: no setpoint (or timed out); stop: the stop setpoint. Both cut the motors.
@@ -152,9 +157,9 @@ struct SimDynamicsParams {
   //   Level on its IMU, the drone is pushed sideways by g times the tilt; the position
   //   loop's integrators take it out, the filter's prediction does not know it.
   Eigen::Vector2d thrust_tilt = Eigen::Vector2d::Zero();
-  // - the gyro's white noise (deg/s per 1 kHz sample; the BMI088's 0.014 deg/s/sqrt(Hz)
-  //   over its bandwidth, as sim/sitl_firmware.hpp feeds the real firmware).
-  double gyro_noise_deg_s = 0.31;
+  // - the gyro's white noise (deg/s per 1 kHz sample), as sim/sitl_firmware.hpp feeds the
+  //   real firmware.
+  double gyro_noise_deg_s = kBmi088GyroNoiseDegS;
 };
 
 std::string_view to_string(SimDynamicsParams::Firmware f);
@@ -215,8 +220,6 @@ class SimulatedDynamics {
   Eigen::Vector3d velocity_estimate() const;
   // The attitude estimate: the integrated gyro turned by the filter's roll and pitch error.
   Eigen::Quaterniond attitude_estimate() const;
-  void read_gyro();
-  void turn_to(const Eigen::Quaterniond& attitude);
   const PositionFilter& filter() const { return filter_; }
   // An external position (extPositionHandler, extPoseHandler, the packed forms), fused at
   // the next estimator loop with std `std_dev` (locSrv.extPosStdDev) as the firmware fuses
@@ -250,6 +253,10 @@ class SimulatedDynamics {
 
  private:
   void tick();
+  void read_gyro();
+  // A jump of the body's attitude the physics does not integrate (touch-down, knocked
+  // over): the gyro would have measured the turn, so the filter's attitude turns by it too.
+  void turn_to(const Eigen::Quaterniond& attitude);
   void run_controller();
   void integrate();
   void rest_on_ground();

@@ -33,7 +33,9 @@ double wrap_angle(double a) {
   return a - kPi;
 }
 
-// poly4d_eval's omega: the thrust direction's rate from the jerk orthogonal to it.
+// poly4d_eval's omega: the thrust direction's rate from the jerk orthogonal to it. Written
+// here again, in float as the firmware computes it, rather than calling flockd's own
+// formation/body_rates: the simulated firmware must not share the code it checks.
 void set_body_rates(HighLevelEval& ev) {
   const Eigen::Vector3f thrust = ev.acc.cast<float>() + Eigen::Vector3f(0.0f, 0.0f, 9.81f);
   const Eigen::Vector3f z_body = thrust.normalized();

@@ -66,10 +66,9 @@ struct SitlFirmwareConfig {
   // leaves its bounds once the yaw passes about 120 degrees; the SITL tier found it as a
   // crash of every drone at the demo's third corner.
   bool pose_attitude = false;
-  // The IMU's white noise per 1 kHz sample: the BMI088's densities (gyro 0.014 deg/s/sqrtHz,
-  // accelerometer 175 ug/sqrtHz) over a 500 Hz band.
-  double gyro_noise_deg_s = 0.31;
-  double acc_noise_g = 0.0039;
+  // The IMU's white noise per 1 kHz sample (sim/dynamics.hpp).
+  double gyro_noise_deg_s = kBmi088GyroNoiseDegS;
+  double acc_noise_g = kBmi088AccNoiseG;
   // 0: the radio chip's firmware (send() and pop_downlink()). Else CrazySim's ground-station
   // side on 127.0.0.1:ground_station_port: a station connects with 0xF3 (and leaves with
   // 0xF4), its datagrams go to the firmware paced as above, the firmware's packets for the

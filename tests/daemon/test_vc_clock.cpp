@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "daemon/vc_clock.hpp"
+#include "tests/formation/jerk_test_support.hpp"
 
 using namespace flockd;
 using formation::Vec3;
@@ -54,33 +55,17 @@ void check_same(const formation::VcState& a, const formation::VcState& b, double
   CHECK(std::abs(a.yaw_accel - b.yaw_accel) <= tol);
 }
 
-// Over [t0, t1]: velocity is the derivative of position, acceleration that of velocity
-// (central differences), and the VC is on its path at tau(t).
-// j = p''' s^3 + 3 p'' s s' + p' s'': the jerk jumps at the trajectory's knots, so it is
-// checked integrated (midpoints of 0.1 ms over 50 ms pieces) against the acceleration's
-// change, and the yaw jerk against the yaw acceleration's.
-template <class Clock>
-void check_jerk(const Clock& c, double t0, double t1) {
-  constexpr double dt = 1e-4, piece = 0.05;
-  double worst_j = 0.0, worst_yj = 0.0, largest = 0.0;
-  for (double ta = t0; ta + piece <= t1; ta += piece) {
-    Vec3 integral = Vec3::Zero();
-    double yaw_integral = 0.0;
-    for (int k = 0; k < static_cast<int>(piece / dt + 0.5); ++k) {
-      const auto q = c.state(ta + (k + 0.5) * dt);
-      integral += dt * q.jerk;
-      yaw_integral += dt * q.yaw_jerk;
-      largest = std::max(largest, q.jerk.norm());
-    }
-    const auto q0 = c.state(ta), q1 = c.state(ta + piece);
-    worst_j = std::max(worst_j, (integral - (q1.acceleration - q0.acceleration)).norm());
-    worst_yj = std::max(worst_yj, std::abs(yaw_integral - (q1.yaw_accel - q0.yaw_accel)));
-  }
-  CHECK(largest > 0.0);  // the window has jerk to check
-  CHECK(worst_j < 1e-5);
-  CHECK(worst_yj < 1e-5);
+// j = p''' s^3 + 3 p'' s s' + p' s'', checked integrated over 50 ms pieces.
+void check_jerk(const daemon::VcClock& c, double t0, double t1) {
+  const auto e = formation::testing::integrated_jerk_errors([&](double t) { return c.state(t); },
+                                                            t0, t1, 0.05);
+  CHECK(e.largest > 0.0);  // the window has jerk to check
+  CHECK(e.worst < 1e-5);
+  CHECK(e.worst_yaw < 1e-5);
 }
 
+// Over [t0, t1]: velocity is the derivative of position, acceleration that of velocity
+// (central differences), and the VC is on its path at tau(t).
 void check_kinematics(const daemon::VcClock& c, double t0, double t1) {
   const auto& traj = c.trajectory();
   constexpr double h = 1e-4;

@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include "formation/vc_trajectory.hpp"
+#include "tests/formation/jerk_test_support.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -321,25 +322,11 @@ TEST_SUITE("vc_trajectory") {
     TrajectorySpec spec = base_spec(0.7);
     spec.segments = {ArcSegment{0.8, kPi, 0.4}, Figure8Segment{3.0, 2.0, -0.4}};
     const VcTrajectory t = build_ok(spec);
-    constexpr double dt = 1e-4, piece = 0.1;
-    double worst = 0.0, worst_yaw = 0.0, largest = 0.0;
-    for (double ta = 0.0; ta + piece <= t.duration(); ta += piece) {
-      Vec3 integral = Vec3::Zero();
-      double yaw_integral = 0.0;
-      // Midpoints: the knots (every 10 ms) fall on step boundaries, never on a sample.
-      for (int k = 0; k < static_cast<int>(piece / dt + 0.5); ++k) {
-        const VcState m = t.sample(ta + (k + 0.5) * dt);
-        integral += dt * m.jerk;
-        yaw_integral += dt * m.yaw_jerk;
-        largest = std::max(largest, m.jerk.norm());
-      }
-      const VcState s0 = t.sample(ta), s1 = t.sample(ta + piece);
-      worst = std::max(worst, (integral - (s1.acceleration - s0.acceleration)).norm());
-      worst_yaw = std::max(worst_yaw, std::abs(yaw_integral - (s1.yaw_accel - s0.yaw_accel)));
-    }
-    CHECK(largest > 0.1);  // curves and speed changes: there is jerk to check
-    CHECK(worst < 1e-6);
-    CHECK(worst_yaw < 1e-5);
+    const auto e = flockd::formation::testing::integrated_jerk_errors(
+        [&](double x) { return t.sample(x); }, 0.0, t.duration(), 0.1);
+    CHECK(e.largest > 0.1);  // curves and speed changes: there is jerk to check
+    CHECK(e.worst < 1e-6);
+    CHECK(e.worst_yaw < 1e-5);
     // At rest before the start and after the end.
     CHECK(t.sample(-1.0).jerk.norm() == 0.0);
     CHECK(t.sample(t.duration() + 1.0).jerk.norm() == 0.0);
