@@ -185,7 +185,7 @@ struct SimulationConfig {
   std::uint64_t seed = 1;
   bool realtime = false;  // false: simulated clock, as fast as it runs
   // The simulated onboard positioning system (positioning.source: onboard), fused by each
-  // drone's Kalman filter (sim/position_filter.hpp):
+  // drone's Kalman filter (sim/kalman_core.hpp):
   double position_noise_m = 0.002;  // std of each position measurement
   double position_rate_hz = 100.0;  // measurements per second
   double position_bias_m = 0.0;     // std of each drone's constant offset, per axis

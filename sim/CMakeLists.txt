@@ -12,7 +12,7 @@ add_library(flockd_sim STATIC
   high_level_commander.cpp
   supervisor.cpp
   estimator.cpp
-  position_filter.cpp
+  kalman_core.cpp
   power.cpp
   # ... the flight: a rigid body flown by the firmware's controllers (controller/) ...
   dynamics.cpp

@@ -220,21 +220,30 @@ void SimulatedDynamics::reset(const Eigen::Vector3d& position, double yaw) {
   filter_.reset();  // estimatorKalmanInit: from kalman.initialX/Y/Z, not from where it is
   // sensorsBmi088Bmp3xx / sensors_sitl.c: lpf2pInit(1000 Hz, GYRO_LPF_CUTOFF_FREQ 80).
   for (auto& f : gyro_lpf_) f = LowPass2(1000.0f, 80.0f);
-  acceleration_sum_.setZero();
-  specific_force_sum_ = 0.0;
+  // sensors_bmi088_bmp3xx.c / sensors_sitl.c: lpf2pInit(1000 Hz, ACCEL_LPF_CUTOFF_FREQ 30).
+  // The sensors task runs from power-on and the estimator only after the system starts
+  // (kalmanTask: systemWaitStart), so its low-pass has settled on the drone at rest.
+  const Eigen::Vector3d at_rest =
+      state_.attitude.conjugate() * (SimDynamicsParams::gravity * Eigen::Vector3d::UnitZ());
+  for (std::size_t i = 0; i < acc_lpf_.size(); ++i) {
+    acc_lpf_[i] = LowPass2(1000.0f, 30.0f);
+    for (int k = 0; k < 500; ++k)
+      acc_lpf_[i].apply(static_cast<float>(at_rest[static_cast<int>(i)]));
+  }
+  accelerometer_sum_.setZero();
   gyro_sum_.setZero();
-  acceleration_samples_ = 0;
-  attitude_integrated_ = state_.attitude;  // the filter starts level, as the drone lies
+  accelerometer_samples_ = 0;
   external_.clear();
 }
 
 Eigen::Quaterniond SimulatedDynamics::attitude_estimate() const {
   if (params_.estimate_model == SimDynamicsParams::EstimateModel::truth) return state_.attitude;
-  const Eigen::Vector2d d = filter_.attitude_error();
-  const double angle = d.norm();
-  if (angle == 0.0) return attitude_integrated_;
-  return attitude_integrated_ *
-         Eigen::Quaterniond(Eigen::AngleAxisd(angle, Eigen::Vector3d(d.x(), d.y(), 0.0) / angle));
+  return filter_.attitude();
+}
+
+Eigen::Vector3d SimulatedDynamics::attitude_estimate_error() const {
+  const Eigen::AngleAxisd turn(state_.attitude.conjugate() * attitude_estimate());
+  return turn.angle() * turn.axis();
 }
 
 Eigen::Vector3d SimulatedDynamics::estimate() const {
@@ -286,8 +295,7 @@ void SimulatedDynamics::knock_over(double roll) {
 }
 
 void SimulatedDynamics::turn_to(const Eigen::Quaterniond& attitude) {
-  attitude_integrated_ =
-      (attitude_integrated_ * (state_.attitude.conjugate() * attitude)).normalized();
+  filter_.turn(state_.attitude.conjugate() * attitude);
   state_.attitude = attitude;
 }
 
@@ -313,43 +321,34 @@ void SimulatedDynamics::step_gusts() {
   gust_ = keep * gust_ + drive * draw_gust();
 }
 
-// In flight (estimator_kalman.c: supervisorIsFlying) the prediction takes only the
-// accelerometer's body z axis (kalman_core.c predictDt: "only acceleration in z
-// direction"): thrust, and drag along that axis. What pushes sideways in the body frame
-// (drag, wind, the tilted thrust axis) it does not see. On the ground it takes the whole
-// accelerometer. The filter adds its own attitude error's share (PositionFilter::predict).
-SimulatedDynamics::Prediction SimulatedDynamics::predicted_acceleration() const {
-  const SimVehicleState& st = state_;
-  constexpr double g = SimDynamicsParams::gravity;
-  const Eigen::Vector3d specific_force = st.acceleration + g * Eigen::Vector3d::UnitZ();
-  const Eigen::Vector3d body_z = st.attitude * Eigen::Vector3d::UnitZ();
-  const double f_z = body_z.dot(specific_force);
-  if (st.on_ground || st.knocked_over) return {st.acceleration, f_z, false};
-  return {body_z * f_z - g * Eigen::Vector3d::UnitZ(), f_z, true};
+void SimulatedDynamics::read_accelerometer() {
+  const Eigen::Vector3d specific_force =
+      state_.attitude.conjugate() *
+      (state_.acceleration + SimDynamicsParams::gravity * Eigen::Vector3d::UnitZ());
+  for (int i = 0; i < 3; ++i) {
+    accelerometer_sum_[i] +=
+        acc_lpf_[static_cast<std::size_t>(i)].apply(static_cast<float>(specific_force[i]));
+  }
+  ++accelerometer_samples_;
 }
 
-// One estimator loop (estimator_kalman.c kalmanTask, 1 kHz): the prediction when due, the
-// process noise, the queued measurements, then the bounds.
+// One estimator loop (estimator_kalman.c kalmanTask, 1 kHz): the prediction when due (the
+// interval's mean filtered accelerometer and gyro, as the sub-samplers give them), the
+// process noise, the queued measurements, the finalize, then the bounds.
 void SimulatedDynamics::run_estimator() {
   if (params_.estimate_model == SimDynamicsParams::EstimateModel::truth) return;
-  const Prediction now = predicted_acceleration();
-  acceleration_sum_ += now.acceleration;
-  specific_force_sum_ += now.specific_force_z;
+  read_accelerometer();
   gyro_sum_ += gyro_deg_s_.cast<double>() * (pi / 180.0);
-  ++acceleration_samples_;
   if ((ticks_ + 1) % ticks_per_prediction == 0) {
+    const double n = accelerometer_samples_;
     const Eigen::Vector3d noise = params_.accel_noise_std * normal3(rng_);
-    const double n = acceleration_samples_;
     const double dt = static_cast<double>(ticks_per_prediction) * SimDynamicsParams::physics_step;
-    // kalmanCorePredict: the attitude advances by the interval's mean (filtered) gyro, once
-    // per prediction; the controller flies it until the next one.
-    attitude_integrated_ = turned_by(attitude_integrated_, gyro_sum_ / n, dt);
-    filter_.predict(acceleration_sum_ / n + noise, attitude_integrated_.toRotationMatrix(),
-                    specific_force_sum_ / n, now.flying, dt);
-    acceleration_sum_.setZero();
-    specific_force_sum_ = 0.0;
+    // "Flying" is off the floor here, not supervisorIsFlying's 2 s hysteresis.
+    const bool flying = !state_.on_ground && !state_.knocked_over;
+    filter_.predict(accelerometer_sum_ / n + noise, gyro_sum_ / n, dt, flying);
+    accelerometer_sum_.setZero();
     gyro_sum_.setZero();
-    acceleration_samples_ = 0;
+    accelerometer_samples_ = 0;
   }
   filter_.add_process_noise(SimDynamicsParams::physics_step);
   if (params_.positioning == SimDynamicsParams::Positioning::onboard) {
@@ -364,6 +363,7 @@ void SimulatedDynamics::run_estimator() {
   }
   for (const auto& [position, std_dev] : external_) filter_.update_position(position, std_dev);
   external_.clear();
+  filter_.finalize();
   if (!filter_.within_bounds()) {
     filter_.reset();  // resetEstimation: back to kalman.initialX/Y/Z
     ++estimator_resets_;

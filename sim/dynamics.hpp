@@ -26,15 +26,15 @@
 // (motors.c, motorsCompensateBatteryVoltage, CONFIG_ENABLE_THRUST_BAT_COMPENSATED default
 // y), so a PWM gives the same thrust until the battery is too low to supply it (about 3 V).
 // The floor is a contact without bounce or slide: resting there it stays level until the
-// thrust lifts it; touching down stops it. The controller flies the estimate (the truth
-// of the firmware's Kalman filter, sim/position_filter.hpp, fed by a positioning system)
-// in the firmware's units (state_from_pose: degrees, legacy pitch; the gyro with the BMI088's
-// noise through the sensors task's 80 Hz low-pass, in deg/s), as the ground sees it. The
-// estimator's attitude is that gyro integrated once per 10 ms prediction over the
-// interval's mean (kalmanCorePredict), held between predictions (the controller runs at
-// 500 Hz on it), and turned by the filter's roll and pitch error, which it learns from the
-// positions when the frame's asymmetry (a thrust axis tilted from the body z axis,
-// thrust_tilt) pushes the drone off its prediction, as the firmware's filter learns it.
+// thrust lifts it; touching down stops it. The controller flies the estimate of the
+// firmware's Kalman filter (sim/kalman_core.hpp, the whole nine-state filter, fed by a
+// positioning system) in the firmware's units (state_from_pose: degrees, legacy pitch; the
+// gyro with the BMI088's noise through the sensors task's 80 Hz low-pass, in deg/s), as the
+// ground sees it. The filter predicts once per 10 ms from the interval's mean gyro and
+// accelerometer (that through the sensors task's 30 Hz low-pass), so its estimate is held
+// between predictions (the controller runs at 500 Hz on it); its attitude is the gyro
+// integrated and corrected by what the positions say, so it learns the frame's asymmetry (a
+// thrust axis tilted from the body z axis, thrust_tilt) as a tilt, as the firmware's does.
 //
 // Deterministic: physics runs in fixed 1 ms ticks whatever slices of time step() is given,
 // and every noise comes from a seeded generator.
@@ -51,7 +51,7 @@
 #include "sim/controller/controller_select.hpp"
 #include "sim/controller/firmware_types.hpp"
 #include "sim/controller/pid_axis.hpp"
-#include "sim/position_filter.hpp"
+#include "sim/kalman_core.hpp"
 
 namespace flockd::sim {
 
@@ -141,7 +141,7 @@ struct SimDynamicsParams {
   // 175 ug/sqrt(Hz) over its bandwidth, averaged over 10 samples, about 0.007 m/s^2;
   // rounded up for the motors' vibration, which is not identified).
   double accel_noise_std = 0.02;  // m/s^2
-  PositionFilterParams filter;    // the firmware's defaults
+  KalmanCoreParams filter;        // the firmware's defaults
 
   // The real world's spread (all defaults: none; daemon/mock_swarm.cpp draws them per
   // drone and per run from simulation.*):
@@ -218,9 +218,12 @@ class SimulatedDynamics {
   // a log of it says. Deterministic from the seed and the positions fused.
   Eigen::Vector3d estimate() const;
   Eigen::Vector3d velocity_estimate() const;
-  // The attitude estimate: the integrated gyro turned by the filter's roll and pitch error.
+  // The attitude estimate (the filter's quaternion).
   Eigen::Quaterniond attitude_estimate() const;
-  const PositionFilter& filter() const { return filter_; }
+  // How far the attitude estimate is turned from the truth: the rotation vector of
+  // truth^-1 * estimate (body frame, rad).
+  Eigen::Vector3d attitude_estimate_error() const;
+  const KalmanCore& filter() const { return filter_; }
   // An external position (extPositionHandler, extPoseHandler, the packed forms), fused at
   // the next estimator loop with std `std_dev` (locSrv.extPosStdDev) as the firmware fuses
   // it: as of now, whatever its age.
@@ -263,14 +266,9 @@ class SimulatedDynamics {
   void update_derived();
   void step_gusts();
   void run_estimator();
-  // What the filter's prediction takes for the acceleration now (world, gravity removed,
-  // along the true attitude), the accelerometer's body z reading, and whether it flies.
-  struct Prediction {
-    Eigen::Vector3d acceleration;
-    double specific_force_z;
-    bool flying;
-  };
-  Prediction predicted_acceleration() const;
+  // The sensors task's accelerometer: the body's specific force (m/s^2, body frame) through
+  // the 30 Hz two-pole low-pass, added to the prediction interval's sum.
+  void read_accelerometer();
   // One gust sample at the process's stationary size (std gust_std, half vertically).
   Eigen::Vector3d draw_gust();
 
@@ -280,10 +278,11 @@ class SimulatedDynamics {
   SimSetpoint setpoint_;
   Setpoint firmware_setpoint_;
   Controller controller_;
-  PositionFilter filter_;
-  Eigen::Vector3d acceleration_sum_ = Eigen::Vector3d::Zero();  // over the prediction interval
-  double specific_force_sum_ = 0.0;
-  int acceleration_samples_ = 0;
+  KalmanCore filter_;
+  // The filtered accelerometer (body frame, m/s^2) summed over the prediction interval.
+  Eigen::Vector3d accelerometer_sum_ = Eigen::Vector3d::Zero();
+  int accelerometer_samples_ = 0;
+  std::array<LowPass2, 3> acc_lpf_;
   std::vector<std::pair<Eigen::Vector3d, double>> external_;  // fused at the next loop
   std::uint32_t estimator_resets_ = 0;
   Eigen::Vector3d thrust_axis_ = Eigen::Vector3d::UnitZ();  // body frame
@@ -297,9 +296,6 @@ class SimulatedDynamics {
   std::array<LowPass2, 3> gyro_lpf_;
   Eigen::Vector3f gyro_deg_s_ = Eigen::Vector3f::Zero();  // this tick's, filtered
   Eigen::Vector3d gyro_sum_ = Eigen::Vector3d::Zero();    // rad/s, over the prediction interval
-  // The filter's attitude: the filtered gyro integrated at each prediction, from the
-  // attitude at boot; the truth only through what the gyro measured.
-  Eigen::Quaterniond attitude_integrated_ = Eigen::Quaterniond::Identity();
 
   // Time in whole physics steps, and what step() has not yet turned into one.
   std::int64_t ticks_ = 0;

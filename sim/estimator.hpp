@@ -5,13 +5,14 @@
 // src/modules/src/crtp_localization_service.c (extPositionHandler, extPoseHandler,
 // extPosePackedHandler).
 //
-// The filter itself (the translational part of the firmware's Kalman filter) runs inside
-// the dynamics' 1 kHz loop (sim/position_filter.hpp, SimulatedDynamics::run_estimator);
+// The filter itself (the firmware's Kalman filter, sim/kalman_core.hpp) runs inside the
+// dynamics' 1 kHz loop (SimulatedDynamics::run_estimator);
 // this module hands it the external positions, with locSrv.extPosStdDev as their std, as
 // extPositionHandler and extPoseHandler do (estimatorEnqueuePosition / estimatorEnqueuePose).
 //
-// Simplified: a pose's orientation is not fused (the filter has no attitude states; the
-// yaw estimate is the true yaw), so locSrv.extQuatStdDev has no effect.
+// Simplified: a pose's orientation is not fused (mm_pose.c is not modelled: the filter
+// learns its attitude from the gyro and the positions alone), so locSrv.extQuatStdDev has
+// no effect.
 
 #include <Eigen/Core>
 #include <cstdint>

@@ -433,7 +433,7 @@ struct SimulatedCrazyflie::Impl {
     s.estimate = e.position;
     s.estimate_velocity = e.velocity;
     s.estimator_resets = dynamics.estimator_resets();
-    s.attitude_error = dynamics.filter().attitude_error();
+    s.attitude_error = dynamics.attitude_estimate_error();
     s.setpoint = dynamics.setpoint();
     s.controller = dynamics.controller_type();
     s.supervisor_state = supervisor.state();

@@ -13,8 +13,8 @@
 //   - high_level_commander: takeoff, land, go_to, stop, the planner's states;
 //   - supervisor: the firmware's state machine (arming, the 0.5 s level-out / 2 s lock
 //     watchdog, is-flying, tumble and crash, timeouts, emergency stop);
-//   - estimator: the Kalman filter's position and velocity (sim/position_filter.hpp) and
-//     the external positions it fuses;
+//   - estimator: the state estimate of the Kalman filter (sim/kalman_core.hpp) and the
+//     external positions it fuses;
 //   - power: the battery;
 //   - dynamics: the flight and its controller, stepped on the simulated time passed in
 //     advance_to().
@@ -151,9 +151,9 @@ struct SimCrazyflieSnapshot {
   Eigen::Vector3d estimate = Eigen::Vector3d::Zero();           // stateEstimate.x/y/z
   Eigen::Vector3d estimate_velocity = Eigen::Vector3d::Zero();  // stateEstimate.vx/vy/vz
   std::uint32_t estimator_resets = 0;  // the filter left kalman.maxPos/maxVel and restarted
-  // The filter's roll and pitch error (rad, body x and y): its attitude estimate is the
-  // integrated gyro turned by it.
-  Eigen::Vector2d attitude_error = Eigen::Vector2d::Zero();
+  // How far the filter's attitude is turned from the truth (rad, the rotation vector of
+  // truth^-1 * estimate, body axes): a tilt it has learnt, a yaw it has drifted by.
+  Eigen::Vector3d attitude_error = Eigen::Vector3d::Zero();
   SimSetpoint setpoint;                             // what the controller flies now
   ControllerType controller = ControllerType::pid;  // stabilizer.controller in use
   SupervisorState supervisor_state = SupervisorState::not_initialized;

@@ -1,7 +1,7 @@
 # The simulator's tests: dynamics, the mock Crazyradio, the simulated Crazyflie on the air.
 set(sim_test_sources
   test_dynamics.cpp
-  test_position_filter.cpp
+  test_kalman_core.cpp
   test_mock_crazyradio.cpp
   test_simulated_crazyflie.cpp
   test_high_level_eval.cpp)

@@ -13,6 +13,12 @@
 
 namespace {
 
+// doctest's Approx allows epsilon * (1 + |value|) by default, which for the small values
+// here would accept almost anything: every comparison is relative to the value alone.
+doctest::Approx approx(double value) {
+  return doctest::Approx(value).scale(0.0);
+}
+
 using namespace flockd::sim;
 using Kind = SimSetpoint::Kind;
 using V3 = Eigen::Vector3d;
@@ -178,7 +184,7 @@ TEST_CASE("sim dynamics: the airframe is Foerster's Crazyflie 2.0, hover near PW
   const double f = p.mass * g / 4.0;
   const double c0 = p.thrust_from_pwm[0], c1 = p.thrust_from_pwm[1], c2 = p.thrust_from_pwm[2];
   const double pwm = (-c1 + std::sqrt(c1 * c1 + 4.0 * c2 * (f - c0))) / (2.0 * c2);
-  CHECK(pwm == doctest::Approx(36344).epsilon(1e-3));
+  CHECK(pwm == approx(36344).epsilon(1e-3));
 }
 
 TEST_CASE("sim dynamics: to_firmware_setpoint sets the modes as crtp_commander_generic.c") {
@@ -187,7 +193,7 @@ TEST_CASE("sim dynamics: to_firmware_setpoint sets the modes as crtp_commander_g
   CHECK(s.mode.z == StabMode::absolute);
   CHECK(s.mode.yaw == StabMode::absolute);
   CHECK(s.mode.quat == StabMode::disable);
-  CHECK(s.attitude.yaw == doctest::Approx(90.0));
+  CHECK(s.attitude.yaw == approx(90.0));
   CHECK(s.position == Eigen::Vector3f(1, 2, 3));
 
   SimSetpoint f = full_state_sp(V3(1, 0, 1), V3(0.5, 0, 0), V3(0, 0.1, 0));
@@ -200,8 +206,8 @@ TEST_CASE("sim dynamics: to_firmware_setpoint sets the modes as crtp_commander_g
   CHECK(s.mode.roll == StabMode::disable);
   CHECK(s.velocity.x() == 0.5f);
   CHECK(s.acceleration.y() == 0.1f);
-  CHECK(quaternion_yaw_deg(s.attitude_quaternion) == doctest::Approx(90.0));
-  CHECK(s.attitude_rate.yaw == doctest::Approx(0.1 * 180.0 / pi));
+  CHECK(quaternion_yaw_deg(s.attitude_quaternion) == approx(90.0));
+  CHECK(s.attitude_rate.yaw == approx(0.1 * 180.0 / pi));
 
   SimSetpoint v = kind_sp(Kind::velocity);
   v.velocity = V3(0.1, 0.2, 0.3);
@@ -210,7 +216,7 @@ TEST_CASE("sim dynamics: to_firmware_setpoint sets the modes as crtp_commander_g
   CHECK(s.mode.x == StabMode::velocity);
   CHECK(s.mode.z == StabMode::velocity);
   CHECK(s.mode.yaw == StabMode::velocity);
-  CHECK(s.attitude_rate.yaw == doctest::Approx(180.0));
+  CHECK(s.attitude_rate.yaw == approx(180.0));
 
   SimSetpoint l = kind_sp(Kind::level);
   l.position = V3(3, 4, 1.5);
@@ -264,7 +270,7 @@ TEST_CASE("sim dynamics: starts at rest on the ground, motors off, until a setpo
   CHECK(st.thrust == 0.0);
   CHECK(d.setpoint().kind == Kind::none);
   CHECK(d.controller_type() == ControllerType::pid);  // controllerInit(auto-select)
-  CHECK(d.time() == doctest::Approx(2.0));
+  CHECK(d.time() == approx(2.0));
 
   // Below the floor is clamped to it; above it, the drone falls.
   d.reset(V3(0, 0, -1.0), 0.0);
@@ -309,7 +315,7 @@ TEST_CASE("sim dynamics: hovers at a fixed point on PID and on Mellinger") {
     CHECK(d.state().motors_on);
     CHECK_FALSE(d.state().on_ground);
     // Weight plus the drag of nothing: the four motors carry m g.
-    CHECK(d.state().thrust == doctest::Approx(d.params().mass * g).epsilon(2e-3));
+    CHECK(d.state().thrust == approx(d.params().mass * g).epsilon(2e-3));
   }
 }
 
@@ -367,8 +373,8 @@ TEST_CASE("sim dynamics: a 0.5 m/s line: PID lags v / kp, Mellinger tracks") {
   MESSAGE("0.5 m/s: PID position lag ", pos.mean_lag, " m, PID full state lag ", pid_full.mean_lag,
           " m, Mellinger full state lag ", mel_full.mean_lag, " m (max ", mel_full.max_error,
           " m)");
-  CHECK(pos.mean_lag == doctest::Approx(0.255).epsilon(0.02));
-  CHECK(pid_full.mean_lag == doctest::Approx(0.255).epsilon(0.02));
+  CHECK(pos.mean_lag == approx(0.255).epsilon(0.02));
+  CHECK(pid_full.mean_lag == approx(0.255).epsilon(0.02));
   CHECK(std::abs(mel_full.mean_lag) < 0.01);
   CHECK(mel_full.max_error < 0.02);
 }
@@ -413,7 +419,9 @@ TEST_CASE("sim dynamics: stop and none cut the motors; it falls and stays on the
       CHECK_FALSE(d.state().motors_on);
       const double tau = d.params().motor_time_constant;
       const double expected = 1.0 - 0.5 * g * 0.09 + g * tau * (0.3 - tau);
-      CHECK(d.state().position.z() == doctest::Approx(expected).epsilon(0.02));
+      // Within 3 cm: the formula leaves out the drag (0.1 / s: k g t^3 / 6 = 4 mm) and the
+      // hover's own error at the cut.
+      CHECK(std::abs(d.state().position.z() - expected) < 0.03);
       d.step(1.0);
       CHECK(d.state().on_ground);
       CHECK(d.state().position.z() == 0.0);
@@ -447,7 +455,7 @@ TEST_CASE("sim dynamics: kill drops it whatever is commanded, until reset") {
   CHECK_FALSE(d.state().killed);
   d.command(position_sp(V3(0, 0, 1)));
   d.step(10.0);
-  CHECK(d.state().position.z() == doctest::Approx(1.0).epsilon(0.02));
+  CHECK(d.state().position.z() == approx(1.0).epsilon(0.02));
 }
 
 // Velocity world: the PID's velocity loop is PI, so it flies the commanded velocity; a
@@ -461,7 +469,7 @@ TEST_CASE("sim dynamics: velocity setpoints fly the commanded velocity and yaw r
   d.step(4.0);
   MESSAGE("velocity: ", d.state().velocity.transpose(), ", yaw rate ", d.state().yaw_rate);
   CHECK((d.state().velocity - v.velocity).norm() < 0.02);
-  CHECK(d.state().yaw_rate == doctest::Approx(0.5).epsilon(0.05));
+  CHECK(d.state().yaw_rate == approx(0.5).epsilon(0.05));
 }
 
 // The level-out: roll and pitch to 0 on the attitude loop (kp 6 /s over the fast rate
@@ -488,7 +496,7 @@ TEST_CASE("sim dynamics: level levels, holds z and coasts on drag alone") {
     MESSAGE("level on ", int(controller), ": v1 ", v1, " m/s, after 2 s ", d.state().velocity.x(),
             " m/s (drag alone ", v1 * std::exp(-2.0 * drag), "), z ", d.state().position.z());
     CHECK(v1 > 0.3);
-    CHECK(d.state().velocity.x() == doctest::Approx(v1 * std::exp(-2.0 * drag)).epsilon(0.05));
+    CHECK(d.state().velocity.x() == approx(v1 * std::exp(-2.0 * drag)).epsilon(0.05));
     CHECK(std::abs(d.state().position.z() - 1.0) < 0.03);
     CHECK(d.state().tilt.cwiseAbs().maxCoeff() < 0.01);
   }
@@ -510,12 +518,12 @@ TEST_CASE("sim dynamics: knocked over, it stays on the floor at its roll") {
   d.step(1.0);
   CHECK(d.state().knocked_over);
   CHECK(d.state().position.z() == 0.0);
-  CHECK(d.state().tilt.x() == doctest::Approx(pi / 2));
+  CHECK(d.state().tilt.x() == approx(pi / 2));
   d.knock_over(0.0);
   CHECK_FALSE(d.state().knocked_over);
 }
 
-// The estimate is the firmware's filter (sim/position_filter.hpp) on the onboard
+// The estimate is the firmware's filter (sim/kalman_core.hpp) on the onboard
 // positioning: it starts at kalman.initialX/Y/Z = 0 with 10 m of std (100 m, bounded at
 // MAX_COVARIANCE = 100 m^2 by the first process noise), so the first measurement (after
 // 10 ms at 100 Hz) puts it where the drone is, to the measurement's noise: K = 100 / (100 +
@@ -605,16 +613,20 @@ TEST_CASE("sim dynamics: without poses the filter drifts as the firmware's does 
     d.step(2.0);
     const V3 error = d.state().position - d.estimate();
     MESSAGE("truth - estimate after 2 s without poses: ", error.transpose(), " m");
-    CHECK(error.x() == doctest::Approx(0.184).epsilon(0.03));  // +-0.035 m
+    CHECK(error.x() == approx(0.184).epsilon(0.03));  // +-0.035 m
     CHECK(std::abs(error.y()) < 0.02);
     CHECK((d.estimate() - V3(0, 0, 1.0)).head<2>().norm() < 0.03);
   }
 }
 
-// The same frame fed poses at 100 Hz: the filter learns the push as a pitch error of mu
-// (d1 -> 0.01 rad, the attitude estimate tilted as the thrust axis is), the controller
-// levels the estimate, so the thrust is vertical and the drone holds its point; when the
-// poses stop, the filter predicts right and the drone stays close (compare 0.18 m above).
+// The same frame fed poses at 100 Hz: the filter learns the push as a pitch error (the
+// attitude estimate tilted as the thrust axis is), the controller levels the estimate, so
+// the thrust is nearly vertical and the drone holds its point. It learns most of mu, not
+// all: kalmanCoreFinalize drops every attitude correction below 1e-4 rad
+// (test_kalman_core.cpp), so the learning stops short. When the poses stop, what is left
+// unlearnt, mu - theta, pushes the drone off unseen by g (mu - theta) t^2 / 2 (drag-free;
+// the drag of 0.1 / s takes a few per cent off in 2 s), still far less than the 0.18 m of
+// the frame flown without having learnt anything (above).
 TEST_CASE("sim dynamics: fed poses, the filter learns the frame's tilt, as the firmware's does") {
   for (const std::uint8_t controller : {pid, mellinger}) {
     CAPTURE(static_cast<int>(controller));
@@ -623,13 +635,18 @@ TEST_CASE("sim dynamics: fed poses, the filter learns the frame's tilt, as the f
       d.fuse_external_position(d.state().position, 0.01);
       d.step(0.01);
     }
-    CHECK(d.filter().attitude_error().y() == doctest::Approx(0.01).epsilon(0.2));
+    const double theta = d.attitude_estimate_error().y();
+    MESSAGE("the tilt learnt: ", theta, " rad of 0.01");
+    CHECK(theta > 0.5 * 0.01);
+    CHECK(theta < 0.01);
     CHECK((d.state().position - V3(0, 0, 1.0)).norm() < 0.01);
     const V3 held = d.state().position;
     d.step(2.0);
     const double drift = (d.state().position - held).head<2>().norm();
-    MESSAGE("drift after 2 s without poses, the tilt learnt: ", drift, " m");
-    CHECK(drift < 0.05);
+    const double unlearnt = 0.5 * g * (0.01 - theta) * 4.0;
+    MESSAGE("drift after 2 s without poses: ", drift, " m; g (mu - theta) t^2 / 2 = ", unlearnt);
+    CHECK(drift == approx(unlearnt).epsilon(0.25));
+    CHECK(drift < 0.1);
   }
 }
 
@@ -670,8 +687,8 @@ TEST_CASE("sim dynamics: a steady wind pushes through the drag, as dv/dt = drag 
   d.reset(V3(0, 0, 50), 0.0);
   d.kill();
   d.step(1.0);
-  CHECK(d.state().velocity.x() == doctest::Approx(0.19033).epsilon(0.002));
-  CHECK(d.state().position.x() == doctest::Approx(0.09675).epsilon(0.005));
+  CHECK(d.state().velocity.x() == approx(0.19033).epsilon(0.002));
+  CHECK(d.state().position.x() == approx(0.09675).epsilon(0.005));
   CHECK(std::abs(d.state().velocity.y()) < 1e-12);
   CHECK(d.air_velocity() == p.wind);  // no gusts asked for: none
 }
@@ -700,15 +717,15 @@ TEST_CASE("sim dynamics: gusts have the configured size and correlation time, an
   mean /= static_cast<double>(a.size());
   for (const V3& w : a) var += (w - mean).cwiseAbs2();
   var /= static_cast<double>(a.size());
-  CHECK(std::sqrt(var.x()) == doctest::Approx(0.3).epsilon(0.08));
-  CHECK(std::sqrt(var.y()) == doctest::Approx(0.3).epsilon(0.08));
-  CHECK(std::sqrt(var.z()) == doctest::Approx(0.15).epsilon(0.08));
+  CHECK(std::sqrt(var.x()) == approx(0.3).epsilon(0.08));
+  CHECK(std::sqrt(var.y()) == approx(0.3).epsilon(0.08));
+  CHECK(std::sqrt(var.z()) == approx(0.15).epsilon(0.08));
   double lag_t = 0.0;  // lag 2 s = 20 samples of 0.1 s
   for (std::size_t i = 20; i < a.size(); ++i) {
     lag_t += (a[i].x() - mean.x()) * (a[i - 20].x() - mean.x());
   }
   lag_t /= var.x() * static_cast<double>(a.size() - 20);
-  CHECK(lag_t == doctest::Approx(std::exp(-1.0)).epsilon(0.15));
+  CHECK(lag_t == approx(std::exp(-1.0)).epsilon(0.15));
   CHECK(gusts(3) == a);
   CHECK(gusts(4) != a);
 }
@@ -733,7 +750,7 @@ TEST_CASE("sim dynamics: a heavier drone with unequal motors hovers on PID and M
     d.command(position_sp(V3(0.5, -0.5, 1.0)));
     d.step(20.0);
     CHECK((d.state().position - V3(0.5, -0.5, 1.0)).norm() < 0.03);
-    CHECK(d.state().thrust == doctest::Approx(0.027 * 1.05 * g).epsilon(0.01));
+    CHECK(d.state().thrust == approx(0.027 * 1.05 * g).epsilon(0.01));
   }
 }
 
@@ -752,6 +769,6 @@ TEST_CASE("sim dynamics: hovering in a steady wind, it holds its point and leans
     CHECK((d.state().position - V3(0, 0, 1.0)).norm() < 0.03);
     // Tilted against the wind (towards -x, pitch < 0 here) by about atan(drag w / g) =
     // atan(0.1 / 9.81) = 0.58 deg.
-    CHECK(d.state().tilt.y() * 180.0 / pi == doctest::Approx(-0.58).epsilon(0.3));
+    CHECK(d.state().tilt.y() * 180.0 / pi == approx(-0.58).epsilon(0.3));
   }
 }

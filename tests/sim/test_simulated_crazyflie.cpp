@@ -18,6 +18,12 @@
 
 namespace {
 
+// doctest's Approx allows epsilon * (1 + |value|) by default, which for the small values
+// here would accept almost anything: every comparison is relative to the value alone.
+doctest::Approx approx(double value) {
+  return doctest::Approx(value).scale(0.0);
+}
+
 using namespace flockd;
 using namespace flockd::crtp;
 using namespace flockd::sim;
@@ -351,7 +357,7 @@ TEST_CASE("commander watchdog: a drone lost at 1 m/s coasts level at its height,
   }
   const Nanos last = w.clock.now() - 10ms;
   auto s = w.cf.snapshot();
-  REQUIRE(s.vehicle.velocity.x() == doctest::Approx(1.0).epsilon(0.02));
+  REQUIRE(s.vehicle.velocity.x() == approx(1.0).epsilon(0.02));
 
   s = w.at(last + 490ms);
   CHECK(s.supervisor_state == SupervisorState::flying);
@@ -853,8 +859,8 @@ TEST_CASE("log: a block of state estimate, battery and supervisor state arrives 
   }
   const std::vector<LogType> types = {LogType::float32, LogType::float32, LogType::uint16};
   const auto v = unpack_log_values(data.back().values.span(), types).value();
-  CHECK(std::abs(v[0]) < 0.02);                        // on the floor, estimate noise
-  CHECK(v[1] == doctest::Approx(4.15).epsilon(1e-6));  // full battery, motors off
+  CHECK(std::abs(v[0]) < 0.02);               // on the floor, estimate noise
+  CHECK(v[1] == approx(4.15).epsilon(1e-6));  // full battery, motors off
   // Ready to fly (supervisor.c updateLogData): armed, auto-armed, can fly, hl finished; not
   // can be armed (pre-flight checks passed only), not hl disabled (planner.c plan_init).
   CHECK(v[2] == 0x020E);
@@ -863,7 +869,7 @@ TEST_CASE("log: a block of state estimate, battery and supervisor state arrives 
   w.fly_for(200ms);
   auto p = decode_packet(w.link.downlink.back());
   const auto sagged = unpack_log_values(decode_log_data(*p).value().values.span(), types).value();
-  CHECK(sagged[1] == doctest::Approx(3.65).epsilon(1e-6));
+  CHECK(sagged[1] == approx(3.65).epsilon(1e-6));
 
   CHECK(control(encode_log_stop_block(1)).result == 0);
   w.link.downlink.clear();
