@@ -24,7 +24,7 @@ TEST_SUITE("body_rates") {
     // x_c = (0, 1, 0): y_b = z x y = -x, x_b = y; roll = -h . y_b = 1 / 9.81.
     const auto w = body_rates(Vec3::Zero(), Vec3(1, 0, 0), kPi / 2.0, 0.0);
     CHECK(w.roll == doctest::Approx(1.0 / 9.81));
-    CHECK(w.pitch == doctest::Approx(0.0).epsilon(1e-12));
+    CHECK(std::abs(w.pitch) < 1e-12);
   }
   TEST_CASE("tilted 45 degrees toward +x, jerk along +y, turning") {
     // thrust (9.81, 0, 9.81), |f| = 13.8734; z_b = (1, 0, 1)/sqrt 2, y_b = (0, 1, 0),
@@ -32,7 +32,7 @@ TEST_SUITE("body_rates") {
     // yaw = z_b.z * 1 rad/s = 0.707107.
     const auto w = body_rates(Vec3(9.81, 0, 0), Vec3(0, 1, 0), 0.0, 1.0);
     CHECK(w.roll == doctest::Approx(-1.0 / (9.81 * std::sqrt(2.0))));
-    CHECK(w.pitch == doctest::Approx(0.0).epsilon(1e-12));
+    CHECK(std::abs(w.pitch) < 1e-12);
     CHECK(w.yaw == doctest::Approx(std::sqrt(0.5)));
   }
   TEST_CASE("jerk along the thrust changes its size, not its direction") {

@@ -53,7 +53,7 @@ TEST_SUITE("se3") {
     CHECK(p.z() == doctest::Approx(1.0));
     const Vec3 q = a * Vec3(0, 2, 3);
     CHECK(q.x() == doctest::Approx(8.0));
-    CHECK(q.y() == doctest::Approx(0.0).epsilon(1e-12));
+    CHECK(std::abs(q.y()) < 1e-12);
     CHECK(q.z() == doctest::Approx(4.0));
   }
 
