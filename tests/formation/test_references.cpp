@@ -138,8 +138,10 @@ TEST_SUITE("references") {
         const Reference r = reference_for(vc, s);
         CHECK(r.yaw > -kPi);
         CHECK(r.yaw <= kPi);
-        CHECK(std::cos(r.yaw) == doctest::Approx(std::cos(vc_yaw + slot_yaw)));
-        CHECK(std::sin(r.yaw) == doctest::Approx(std::sin(vc_yaw + slot_yaw)));
+        // The same angle, 2 pi apart or not: its cosine and sine agree to rounding (the sine
+        // is 0 at the multiples of pi, where a relative Approx would mean nothing).
+        CHECK(std::abs(std::cos(r.yaw) - std::cos(vc_yaw + slot_yaw)) < 1e-9);
+        CHECK(std::abs(std::sin(r.yaw) - std::sin(vc_yaw + slot_yaw)) < 1e-9);
         // The position turns with the VC's yaw, multiple turns or not.
         CHECK((r.position - Vec3(std::cos(vc_yaw), std::sin(vc_yaw), 0)).norm() < 1e-9);
         std::vector<Reference> out(1);
@@ -313,7 +315,7 @@ TEST_SUITE("references") {
     // the centripetal acceleration turned a quarter ahead: w^3 r = 12 m/s^3 along -y here.
     const Reference c = reference_for(
         vc_at(Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), 0.0, 2.0, 0.0), slot_at(Vec3(1.5, 0, 0)));
-    CHECK(c.jerk.x() == doctest::Approx(0.0).epsilon(1e-12));
+    CHECK(std::abs(c.jerk.x()) < 1e-12);
     CHECK(c.jerk.y() == doctest::Approx(-12.0));
     CHECK(c.jerk.z() == doctest::Approx(0.0));
     // The VC turned 90 degrees and still: the slot's own jerk, rotated.
@@ -321,7 +323,7 @@ TEST_SUITE("references") {
     s.jerk = Vec3(3.0, 0.0, -1.0);
     const Reference r =
         reference_for(vc_at(Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), kPi / 2, 0, 0), s);
-    CHECK(r.jerk.x() == doctest::Approx(0.0).epsilon(1e-12));
+    CHECK(std::abs(r.jerk.x()) < 1e-12);
     CHECK(r.jerk.y() == doctest::Approx(3.0));
     CHECK(r.jerk.z() == doctest::Approx(-1.0));
     // A VC's own jerk passes through.
