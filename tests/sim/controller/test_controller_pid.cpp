@@ -4,6 +4,8 @@
 // ki 16.7); position loop dt 0.01 s, attitude and rate dt 0.002 s.
 #include <doctest/doctest.h>
 
+#include <cmath>
+
 #include "sim/controller/controller_pid.hpp"
 #include "tests/sim/controller/fixtures.hpp"
 
@@ -62,13 +64,14 @@ TEST_CASE("pid: a y error tilts roll negative (towards +y)") {
 TEST_CASE("pid: x and y are controlled in the body-yaw frame") {
   ControllerPid pid;
   // yaw 90: world +x is body -y. x error 0.1 -> body y error -0.1 -> vy target -0.2;
-  // 25 * -0.2 + 1 * -0.002 = -5.002; roll = +5.002; pitch 0
+  // 25 * -0.2 + 1 * -0.002 = -5.002; roll = +5.002; pitch 0, up to cosf(90 deg) = -4.4e-8
+  // (times 0.2 m/s, times ~5 deg)
   pid.update(position_setpoint(V3(0.1f, 0, 1), 90.0f), level_state(V3(0, 0, 1), 90.0f), {},
              both_loops);
-  CHECK(pid.velocity_target().x() == Approx(0.0f));
+  CHECK(std::abs(pid.velocity_target().x()) < 1e-7f);
   CHECK(pid.velocity_target().y() == Approx(-0.2f));
   CHECK(pid.attitude_desired().roll == Approx(5.002f));
-  CHECK(pid.attitude_desired().pitch == Approx(0.0f));
+  CHECK(std::abs(pid.attitude_desired().pitch) < 1e-6f);
 }
 
 TEST_CASE("pid: the position loop's velocity is clamped to 1.1 m/s, the tilt to 20 degrees") {
@@ -102,7 +105,8 @@ TEST_CASE("pid: velocity mode flies the setpoint's velocity, rotated into the bo
     // body vy = 0 * cos 90 - 0.4 * sin 90 = -0.4: 25 * -0.4 - 0.004 = -10.004; roll +10.004
     CHECK(pid.velocity_target().y() == Approx(-0.4f));
     CHECK(pid.attitude_desired().roll == Approx(10.004f));
-    CHECK(pid.attitude_desired().pitch == Approx(0.0f));
+    // 0, up to cosf(90 deg) = -4.4e-8 times ~10 deg
+    CHECK(std::abs(pid.attitude_desired().pitch) < 1e-6f);
   }
   SUBCASE("velocity_body: taken as it is") {
     ControllerPid pid;
