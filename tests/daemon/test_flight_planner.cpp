@@ -82,7 +82,7 @@ TEST_SUITE("flight_planner") {
     const auto vc = plan.trajectory().sample(0.0).pose();
     for (std::size_t i = 0; i < refs.size(); ++i) {
       const formation::Vec3 expected = vc * plan.slots()[i].offset;
-      CHECK((refs[i].position - expected).norm() == doctest::Approx(0.0).epsilon(1e-6));
+      CHECK((refs[i].position - expected).norm() < 1e-6);
     }
   }
 

@@ -838,7 +838,7 @@ TEST_SUITE("mission") {
                   }
                 });
     CHECK_FALSE(first);
-    CHECK(last_z == doctest::Approx(0.0).epsilon(1e-9));  // its ground z
+    CHECK(std::abs(last_z) < 1e-9);  // its ground z
     CHECK(stops >= 1);
     CHECK(f.count("landed", "cf2") == 1);
     CHECK(f.m.role(1) == DroneRole::ground);
@@ -1279,7 +1279,7 @@ TEST_SUITE("mission") {
     f.tick();
     std::vector<double> ys;
     for (std::size_t i = 0; i < 4; ++i) {
-      CHECK(f.out[i].reference.position.x() == doctest::Approx(0.0).epsilon(1e-9));
+      CHECK(std::abs(f.out[i].reference.position.x()) < 1e-9);
       ys.push_back(f.out[i].reference.position.y());
     }
     std::sort(ys.begin(), ys.end());

@@ -1265,7 +1265,7 @@ arena:
     // Caught while it could still stop short of half the margin (0.82), never past the wall.
     CHECK(std::abs(d.reference(i).y()) < 0.82 + 0.01 * v);
     MESSAGE("left at y = ", where.y(), ", landed at y = ", d.reference(i).y());
-    CHECK(d.reference(i).z() == doctest::Approx(0.0).epsilon(1e-3));
+    CHECK(std::abs(d.reference(i).z()) < 1e-3);
     CHECK(d.st->mission().state() != MissionState::emergency);
   }
 }

@@ -367,7 +367,7 @@ TEST_SUITE("flight_plan") {
     const auto e = column_exposure(build_ok(spec), 0.3, 0.6, 0.05);
     REQUIRE(e.has_value());
     CHECK(e->gap == doctest::Approx(0.8).epsilon(1e-6));
-    CHECK(e->lateral == doctest::Approx(0.0).epsilon(1e-6));
+    CHECK(std::abs(e->lateral) < 1e-6);
     CHECK(e->speed == doctest::Approx(1.0).epsilon(1e-6));
     CHECK(e->needed == doctest::Approx(0.9).epsilon(1e-6));
     // The one behind trails the one ahead: the leader's slot is further along +x.

@@ -159,7 +159,7 @@ TEST_SUITE("se3") {
     CHECK(std::abs(std::abs(wrap_angle(3.0 * kPi)) - kPi) < 1e-12);
     CHECK(std::abs(std::abs(wrap_angle(-3.0 * kPi)) - kPi) < 1e-12);
     CHECK(wrap_angle(0.0) == 0.0);
-    CHECK(wrap_angle(2.0 * kPi) == doctest::Approx(0.0).epsilon(1e-15));
+    CHECK(std::abs(wrap_angle(2.0 * kPi)) < 1e-15);
     CHECK(wrap_angle(kPi / 2.0 + 2.0 * kPi) == doctest::Approx(kPi / 2.0));
     CHECK(wrap_angle(-kPi / 2.0 - 4.0 * kPi) == doctest::Approx(-kPi / 2.0));
     CHECK(wrap_angle(deg2rad(270.0)) == doctest::Approx(deg2rad(-90.0)));
