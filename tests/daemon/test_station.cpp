@@ -249,7 +249,6 @@ TEST_SUITE("station") {
     REQUIRE(rs["completed_t"].is_number());
     const double fault_t = rs["fault_t"], detected_t = rs["detected_t"],
                  completed_t = rs["completed_t"];
-    CHECK(detected_t - fault_t == doctest::Approx(cfg.health.lost_after_s).epsilon(0.1));
     CHECK(std::abs(detected_t - fault_t - cfg.health.lost_after_s) <= 0.05);
     CHECK(completed_t - fault_t <= 2.0);
     CHECK(completed_t > detected_t);
