@@ -199,7 +199,7 @@ TEST_CASE("polling: an idle link polls with 0xFF every poll_period, and at once 
     CHECK((recs[i].tx[0] & 0xF3) == 0xF3);
   }
   for (std::size_t i = 2; i < recs.size(); ++i) {
-    CHECK(recs[i].t - recs[i - 1].t == doctest::Approx(0.010).epsilon(1e-4));
+    CHECK(recs[i].t - recs[i - 1].t == doctest::Approx(0.010).epsilon(1e-4).scale(0));
   }
   CHECK(link->stats().window.null_fraction == doctest::Approx(1.0));
   CHECK(link->stats().window.congestion == doctest::Approx(0.0));
@@ -362,14 +362,14 @@ TEST_CASE("echo latency: 15:0 with a timestamp every echo_period, percentiles of
   CHECK(st.counters.echoes_received == 11);
   CHECK(st.latency.samples == 11);
   // Echo out (0.7 ms), the reply on the next poll right after (0.7 ms).
-  CHECK(to_seconds(st.latency.p50) == doctest::Approx(0.0014).epsilon(0.01));
+  CHECK(to_seconds(st.latency.p50) == doctest::Approx(0.0014).epsilon(0.01).scale(0));
   CHECK(st.latency.max >= st.latency.p95);
   CHECK(st.latency.p95 >= st.latency.p50);
 
   cf.set_extra_latency(4ms);  // every exchange to it 4 ms longer
   s.run_until(t0 + 3005ms);
   st = link->stats();
-  CHECK(to_seconds(st.latency.p50) == doctest::Approx(0.0094).epsilon(0.01));
+  CHECK(to_seconds(st.latency.p50) == doctest::Approx(0.0094).epsilon(0.01).scale(0));
   CHECK(link->take_downlink().empty());  // our echoes never reach the downlink queue
 }
 

@@ -106,7 +106,7 @@ TEST_CASE("localization decoder") {
     REQUIRE(items.size() == 2);
     CHECK(items[0] == PackedPosition{0x0A, {1.0f, -2.0f, 0.5f}});
     CHECK(items[1].id == 0x0B);
-    CHECK(items[1].position.z == doctest::Approx(0.001));
+    CHECK(items[1].position.z == doctest::Approx(0.001).scale(0));
   }
   SUBCASE("packed poses") {
     auto d = decode_localization(packet(

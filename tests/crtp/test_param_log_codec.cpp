@@ -458,9 +458,9 @@ TEST_CASE("half_to_float") {
   CHECK(half_to_float(0x0000) == 0.0f);
   CHECK(half_to_float(0x3C00) == 1.0f);
   CHECK(half_to_float(0xC000) == -2.0f);
-  CHECK(half_to_float(0x3555) == doctest::Approx(0.333251953125));
+  CHECK(half_to_float(0x3555) == doctest::Approx(0.333251953125).scale(0));
   CHECK(half_to_float(0x7BFF) == 65504.0f);
-  CHECK(half_to_float(0x0001) == doctest::Approx(5.960464477539063e-08));
+  CHECK(half_to_float(0x0001) == doctest::Approx(5.960464477539063e-08).scale(0));
   CHECK(std::isinf(half_to_float(0x7C00)));
   CHECK(std::isnan(half_to_float(0x7E00)));
 }

@@ -173,12 +173,12 @@ TEST_CASE("generic setpoint decoders") {
     CHECK(fs.position.x == doctest::Approx(1.0));
     CHECK(fs.position.y == doctest::Approx(-2.0));
     CHECK(fs.position.z == doctest::Approx(0.5));
-    CHECK(fs.velocity.x == doctest::Approx(0.1));
-    CHECK(fs.velocity.z == doctest::Approx(-0.1));
+    CHECK(fs.velocity.x == doctest::Approx(0.1).scale(0));
+    CHECK(fs.velocity.z == doctest::Approx(-0.1).scale(0));
     CHECK(fs.acceleration.z == doctest::Approx(9.81));
     CHECK(fs.attitude == Quaternion{0.0f, 0.0f, 0.0f, 1.0f});
-    CHECK(fs.angular_rate.x == doctest::Approx(0.001));
-    CHECK(fs.angular_rate.y == doctest::Approx(-0.002));
+    CHECK(fs.angular_rate.x == doctest::Approx(0.001).scale(0));
+    CHECK(fs.angular_rate.y == doctest::Approx(-0.002).scale(0));
     CHECK(fs.angular_rate.z == doctest::Approx(1.5));
   }
   SUBCASE("notify setpoints stop") {
@@ -252,12 +252,12 @@ TEST_CASE("generic setpoints round-trip through encode and decode") {
   auto d = decode_generic_setpoint(*p);
   REQUIRE(d.has_value());
   const auto& out = std::get<FullStateSetpoint>(*d);
-  CHECK(out.position.x == doctest::Approx(1.234).epsilon(0.001));
-  CHECK(out.position.y == doctest::Approx(-0.567).epsilon(0.002));
+  CHECK(out.position.x == doctest::Approx(1.234).epsilon(0.001).scale(0));
+  CHECK(out.position.y == doctest::Approx(-0.567).epsilon(0.002).scale(0));
   CHECK(out.acceleration.y == doctest::Approx(2.5));
   CHECK(out.angular_rate.z == doctest::Approx(3.0));
-  CHECK(out.attitude.w == doctest::Approx(0.927362).epsilon(0.003));
-  CHECK(out.attitude.x == doctest::Approx(0.1).epsilon(0.03));
+  CHECK(out.attitude.w == doctest::Approx(0.927362).epsilon(0.003).scale(0));
+  CHECK(out.attitude.x == doctest::Approx(0.1).epsilon(0.03).scale(0));
 }
 
 TEST_CASE("GenericSetpointType and MetaCommandType to_string") {

@@ -372,7 +372,7 @@ TEST_SUITE("telemetry") {
     REQUIRE(st.run_until([&] { return is_running(t2) && t2.stats().samples > 0; }, 2s));
     CHECK(t2.stats().toc_items_fetched == 0);
     CHECK(t2.toc_crc() == t1.toc_crc());
-    CHECK(t2.latest()->position.x() == doctest::Approx(1.0).epsilon(0.01));
+    CHECK(t2.latest()->position.x() == doctest::Approx(1.0).epsilon(0.01).scale(0));
     CHECK(st.other_results == 0);
   }
 
