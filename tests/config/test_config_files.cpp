@@ -145,7 +145,7 @@ TEST_CASE("demo.yaml: three drones on the mock radio, a triangle, a 12-20 m path
     CHECK(c.drones[i].initial_position.z() == 0.0);
     if (i > 0) {
       const double gap = (c.drones[i].initial_position - c.drones[i - 1].initial_position).norm();
-      CHECK(gap == doctest::Approx(1.0).epsilon(0.2));
+      CHECK(gap == doctest::Approx(1.0).epsilon(0.2).scale(0));
     }
   }
   CHECK(c.formation.shape.kind == formation::ShapeKind::polygon);
@@ -182,7 +182,7 @@ TEST_CASE("demo.yaml: its script kills one drone 40 % into the trajectory and la
   auto traj = formation::VcTrajectory::build(r->trajectory);
   REQUIRE(traj.has_value());
   const double duration = traj->duration();
-  CHECK(*s[3].after_s == doctest::Approx(0.4 * duration).epsilon(0.05));
+  CHECK(*s[3].after_s == doctest::Approx(0.4 * duration).epsilon(0.05).scale(0));
   CHECK(duration - *s[3].after_s >= 8.0);
   // The two that are left are enough to fly on.
   CHECK(r->mission.min_drones <= 2);

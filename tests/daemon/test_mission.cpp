@@ -336,7 +336,7 @@ TEST_SUITE("mission") {
     }));
     // 1 m at 0.5 m/s with a quintic: 1.875 * 1 / 0.5 = 3.75 s.
     CHECK(f.t() - t0 == doctest::Approx(3.75).epsilon(0.01));
-    CHECK(max_vz == doctest::Approx(0.5).epsilon(0.02));
+    CHECK(max_vz == doctest::Approx(0.5).epsilon(0.02).scale(0));
     for (std::size_t i = 0; i < 4; ++i) {
       CHECK(f.out[i].reference.position.z() == doctest::Approx(1.0));
       CHECK(f.out[i].reference.velocity.norm() < 1e-9);
@@ -414,7 +414,7 @@ TEST_SUITE("mission") {
     REQUIRE(f.m.resume(f.t()));
     CHECK(f.m.state() == MissionState::flying);
     f.run_for(ramp + 0.5);
-    CHECK(f.m.vc(f.t()).velocity.norm() == doctest::Approx(0.5).epsilon(0.01));
+    CHECK(f.m.vc(f.t()).velocity.norm() == doctest::Approx(0.5).epsilon(0.01).scale(0));
     REQUIRE(f.run_until_state(MissionState::holding, 60.0));
     CHECK((f.m.vc(f.t()).position - Vec3(12, 0, 1)).norm() < 1e-6);
     CHECK(f.max_dp < 0.03);
@@ -557,7 +557,7 @@ TEST_SUITE("mission") {
       f.connect_all();
       f.to_flying();
       f.run_for(6.0);  // cruising at 0.5 m/s
-      REQUIRE(f.m.vc(f.t()).velocity.norm() == doctest::Approx(0.5).epsilon(0.01));
+      REQUIRE(f.m.vc(f.t()).velocity.norm() == doctest::Approx(0.5).epsilon(0.01).scale(0));
       const double t_lost = f.t();
       const Vec3 where = f.out[lost].reference.position;
       const std::size_t events_before = f.events.size();
@@ -1155,7 +1155,7 @@ TEST_SUITE("mission") {
                           doctest::Approx(std::sqrt(2.0)).epsilon(1e-6));
                   }
                 });
-    CHECK(f.t() - tl == doctest::Approx(ramp).epsilon(0.02));
+    CHECK(f.t() - tl == doctest::Approx(ramp).epsilon(0.02).scale(0));
     // Descending: from where each hovers, straight down to its ground z (0).
     f.tick();
     std::vector<Vec3> top(4);

@@ -22,7 +22,7 @@ TEST_SUITE("reference_setpoint") {
     REQUIRE(d.has_value());
     const auto& fs = std::get<crtp::FullStateSetpoint>(*d);
     CHECK(fs.angular_rate.x == doctest::Approx(0.0));
-    CHECK(fs.angular_rate.y == doctest::Approx(0.204).epsilon(0.003));  // 204 mrad/s
+    CHECK(fs.angular_rate.y == doctest::Approx(0.204).epsilon(0.003).scale(0));  // 204 mrad/s
     CHECK(fs.angular_rate.z == doctest::Approx(0.5));
   }
   TEST_CASE("rates beyond the packet's int16 are clamped, not refused") {

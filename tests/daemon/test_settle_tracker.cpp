@@ -23,7 +23,7 @@ TEST_SUITE("settle tracker") {
     CHECK(loose.within_for() == doctest::Approx(0.2));
     REQUIRE(tight.within_since().has_value());
     CHECK(*tight.within_since() == doctest::Approx(0.5));
-    CHECK(tight.farthest() == doctest::Approx(0.03));
+    CHECK(tight.farthest() == doctest::Approx(0.03).scale(0));
   }
 
   TEST_CASE("a member leaving again starts the run again; closing makes the answer final") {
@@ -39,7 +39,7 @@ TEST_SUITE("settle tracker") {
     t.add(1.4, 0.50);  // after the window: ignored
     CHECK(t.closed());
     CHECK(*t.within_since() == doctest::Approx(1.2));
-    CHECK(t.farthest() == doctest::Approx(0.02));
+    CHECK(t.farthest() == doctest::Approx(0.02).scale(0));
   }
 
   TEST_CASE("never within before the window closes: no settle time") {

@@ -34,11 +34,11 @@ TEST_SUITE("sim_flight") {
       CHECK(m.reference_error[i].count() > 3000);  // the whole steady-state window
       CHECK(m.reference_error[i].mean() < 0.05);
       CHECK(m.alignment[i].mean() < 0.05);
-      CHECK(m.cohesion[i].mean() == doctest::Approx(1.0).epsilon(0.02));  // d_max 1.0
+      CHECK(m.cohesion[i].mean() == doctest::Approx(1.0).epsilon(0.02).scale(0));  // d_max 1.0
       for (std::size_t j = 0; j < 3; ++j) {
         if (j == i) continue;
         // A triangle of circumradius 1: sides sqrt(3), within 2 %.
-        CHECK(m.separation[i][j].mean() == doctest::Approx(std::sqrt(3.0)).epsilon(0.02));
+        CHECK(m.separation[i][j].mean() == doctest::Approx(std::sqrt(3.0)).epsilon(0.02).scale(0));
       }
       CHECK(r.ack_rate[i] > 0.99);
       CHECK(r.setpoints_sent[i] > 4000);

@@ -216,7 +216,7 @@ TEST_SUITE("station") {
       REQUIRE(d["reference_error"].is_object());
       CHECK(d["reference_error"]["n"].get<int>() > 100);
       CHECK(d["reference_error"]["mean"].get<double>() < 0.05);
-      CHECK(d["cohesion"]["mean"].get<double>() == doctest::Approx(1.0).epsilon(0.05));
+      CHECK(d["cohesion"]["mean"].get<double>() == doctest::Approx(1.0).epsilon(0.05).scale(0));
     }
     REQUIRE(rep["metrics"]["min_separation"].is_object());
     CHECK(rep["metrics"]["min_separation"]["distance"].get<double>() >= cfg.formation.limits.d_min);
@@ -280,7 +280,7 @@ TEST_SUITE("station") {
     // Connecting took the whole timeout.
     for (const auto& e : ev) {
       if (e["kind"] == "state" && e["to"] == "ready") {
-        CHECK(e["t"].get<double>() == doctest::Approx(1.0).epsilon(0.02));
+        CHECK(e["t"].get<double>() == doctest::Approx(1.0).epsilon(0.02).scale(0));
       }
     }
   }
@@ -504,7 +504,7 @@ TEST_SUITE("station") {
       CHECK(dr["attached"] == true);
       CHECK(dr["role"] == "member");
       REQUIRE(dr["reference"].size() == 3);
-      CHECK(dr["reference"][2].get<double>() == doctest::Approx(1.0).epsilon(0.01));
+      CHECK(dr["reference"][2].get<double>() == doctest::Approx(1.0).epsilon(0.01).scale(0));
       CHECK(dr["ack_rate"].get<double>() > 0.95);
       CHECK(dr["position"].is_array());
     }
