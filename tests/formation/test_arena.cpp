@@ -76,7 +76,7 @@ TEST_CASE("arena_clearance: the nearest wall, ceiling, floor, polygon edge or ob
     CHECK(arena_clearance(o, {2.2, 2, 1}).clearance == doctest::Approx(-0.3));
     o.obstacles = {box("table", {1, 1, 0}, {2, 2, 0.8})};
     c = arena_clearance(o, {1.5, 1.5, 1.2});
-    CHECK(c.clearance == doctest::Approx(0.1));
+    CHECK(c.clearance == doctest::Approx(0.1).scale(0));
     CHECK(c.what == "obstacle table (box)");
   }
   SUBCASE("a short cylinder: the distance to its rim, diagonally") {
@@ -141,7 +141,7 @@ TEST_CASE("the plan against the arena, phase by phase") {
     // The first sample past 3.7; at 0.5 m/s, 10 ms is 5 mm.
     CHECK(v->point.x() > 3.7);
     CHECK(v->point.x() <= 3.705);
-    CHECK(v->depth == doctest::Approx(v->point.x() - 3.7));
+    CHECK(v->depth == doctest::Approx(v->point.x() - 3.7).scale(0));
   }
   SUBCASE("assemble: from above (3, 0) to the VC at (0, 0, 1), through a crate at x = 1.4..1.6") {
     FlightPlanSpec spec = one_drone({3, 0, 0});
@@ -220,7 +220,7 @@ TEST_CASE("a reshape treats obstacles as keep-outs") {
     CHECK(plan->keeps_clear());
     // The staged level is max(d_min, margin) + 0.05 = 0.55 m up, z = 1.55: over the top
     // (1.2) by 0.35, 0.15 beyond the margin. Elsewhere it is farther.
-    CHECK(plan->min_keep_out_clearance() == doctest::Approx(0.15).epsilon(1e-3));
+    CHECK(plan->min_keep_out_clearance() == doctest::Approx(0.15).epsilon(1e-3).scale(0));
   }
 }
 

@@ -17,13 +17,13 @@ TEST_SUITE("body_rates") {
     // z_b = z, x_b = x, y_b = y: h = (1, 0, 0) / 9.81, pitch = h . x_b.
     const auto w = body_rates(Vec3::Zero(), Vec3(1, 0, 0), 0.0, 0.0);
     CHECK(w.roll == doctest::Approx(0.0));
-    CHECK(w.pitch == doctest::Approx(1.0 / 9.81));
+    CHECK(w.pitch == doctest::Approx(1.0 / 9.81).scale(0));
     CHECK(w.yaw == doctest::Approx(0.0));
   }
   TEST_CASE("facing +y, the same jerk is a roll") {
     // x_c = (0, 1, 0): y_b = z x y = -x, x_b = y; roll = -h . y_b = 1 / 9.81.
     const auto w = body_rates(Vec3::Zero(), Vec3(1, 0, 0), kPi / 2.0, 0.0);
-    CHECK(w.roll == doctest::Approx(1.0 / 9.81));
+    CHECK(w.roll == doctest::Approx(1.0 / 9.81).scale(0));
     CHECK(std::abs(w.pitch) < 1e-12);
   }
   TEST_CASE("tilted 45 degrees toward +x, jerk along +y, turning") {
@@ -31,7 +31,7 @@ TEST_SUITE("body_rates") {
     // x_b = (1, 0, -1)/sqrt 2; h = (0, 1, 0) / 13.8734: roll = -0.072081, pitch 0;
     // yaw = z_b.z * 1 rad/s = 0.707107.
     const auto w = body_rates(Vec3(9.81, 0, 0), Vec3(0, 1, 0), 0.0, 1.0);
-    CHECK(w.roll == doctest::Approx(-1.0 / (9.81 * std::sqrt(2.0))));
+    CHECK(w.roll == doctest::Approx(-1.0 / (9.81 * std::sqrt(2.0))).scale(0));
     CHECK(std::abs(w.pitch) < 1e-12);
     CHECK(w.yaw == doctest::Approx(std::sqrt(0.5)));
   }

@@ -306,7 +306,7 @@ TEST_SUITE("references") {
       CHECK(((hi.velocity - lo.velocity) / (2.0 * h) - mid.acceleration).norm() < 1e-6);
       CHECK(((hi.acceleration - lo.acceleration) / (2.0 * h) - mid.jerk).norm() < 1e-6);
       CHECK(std::abs(wrap_angle(hi.yaw - lo.yaw) / (2.0 * h) - mid.yaw_rate) < 1e-7);
-      CHECK(mid.yaw_rate == doctest::Approx(w0 + al * t + 0.5 * yj * t * t + sw));
+      CHECK(mid.yaw_rate == doctest::Approx(w0 + al * t + 0.5 * yj * t * t + sw).scale(0));
     }
   }
 

@@ -204,7 +204,7 @@ TEST_SUITE("reynolds_metrics") {
       const double r_xy = kSlots[i].head<2>().norm();
       CHECK(static_metrics.summary().alignment[i].mean() == doctest::Approx(w * r_xy));
       CHECK(static_metrics.summary().alignment[i].stddev() < kTiny);
-      CHECK(sliding_metrics.summary().alignment[i].mean() == doctest::Approx(0.13));
+      CHECK(sliding_metrics.summary().alignment[i].mean() == doctest::Approx(0.13).scale(0));
       CHECK(sliding_metrics.summary().alignment[i].stddev() < kTiny);
     }
     // The apex (slot 3) sits on the rotation axis: w x r = 0 there.
@@ -245,8 +245,8 @@ TEST_SUITE("reynolds_metrics") {
       const RunningStat& e = metrics.summary().reference_error[0];
       CHECK(e.count() == 10);
       CHECK(e.mean() == doctest::Approx(0.2));
-      CHECK(e.stddev() == doctest::Approx(0.1));
-      CHECK(e.min() == doctest::Approx(0.1));
+      CHECK(e.stddev() == doctest::Approx(0.1).scale(0));
+      CHECK(e.min() == doctest::Approx(0.1).scale(0));
       CHECK(e.max() == doctest::Approx(0.3));
     }
     SUBCASE("0.1 three times, 0.5 once: population, not sample, std") {

@@ -77,7 +77,7 @@ TEST_SUITE("se3") {
     const Pose ab = a * b;
     CHECK(rad2deg(ab.yaw()) == doctest::Approx(75.0));
     // Translation: a.t + R(30) * b.t
-    CHECK(ab.translation.x() == doctest::Approx(1.0 - std::cos(deg2rad(30.0))));
+    CHECK(ab.translation.x() == doctest::Approx(1.0 - std::cos(deg2rad(30.0))).scale(0));
     CHECK(ab.translation.y() == doctest::Approx(2.0 - std::sin(deg2rad(30.0))));
     CHECK(ab.translation.z() == doctest::Approx(3.0));
   }

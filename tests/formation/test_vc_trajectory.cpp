@@ -244,7 +244,8 @@ TEST_SUITE("vc_trajectory") {
         const VcState s = t.sample(x);
         if (s.velocity.norm() > 0.05) {
           CHECK(std::abs(wrap_angle(s.yaw - std::atan2(s.velocity.y(), s.velocity.x()))) < 1e-3);
-          CHECK(s.yaw_rate == doctest::Approx(dir * s.velocity.norm() / 1.5).epsilon(1e-3));
+          CHECK(s.yaw_rate ==
+                doctest::Approx(dir * s.velocity.norm() / 1.5).epsilon(1e-3).scale(0));
         }
       }
       const VcState end = t.sample(t.duration());
@@ -492,7 +493,7 @@ TEST_SUITE("vc_trajectory") {
     CHECK(std::abs(wrap_angle(t.sample(t.duration()).yaw + kPi / 2.0)) < 1e-6);
     REQUIRE(t.segments().size() == 2);
     CHECK(t.segments()[0].inserted);
-    CHECK(t.segments()[0].length == doctest::Approx(0.1745).epsilon(1e-6));
+    CHECK(t.segments()[0].length == doctest::Approx(0.1745).epsilon(1e-6).scale(0));
 
     // A first waypoint yaw of 2 pi while facing 0: the same heading, nothing to turn.
     spec.start_yaw = 0.0;
@@ -541,7 +542,7 @@ TEST_SUITE("vc_trajectory") {
     // The turn happens in place, then the line is flown facing +y.
     const VcState mid_turn = t.sample(t.segments()[0].t_end / 2.0);
     CHECK((mid_turn.position - spec.start).norm() < 1e-12);
-    CHECK(mid_turn.yaw == doctest::Approx(kPi / 4.0).epsilon(1e-3));
+    CHECK(std::abs(mid_turn.yaw - kPi / 4.0) < 1e-3);  // rad
     for (double x = t.segments()[1].t_begin; x <= t.duration(); x += 0.05) {
       CHECK(t.sample(x).yaw == doctest::Approx(kPi / 2.0));
     }
@@ -580,7 +581,7 @@ TEST_SUITE("vc_trajectory") {
       CHECK(s.position.head<2>().norm() < 1e-12);
     }
     CHECK((t.sample(t.duration()).position - Vec3(0, 0, 3)).norm() < 1e-9);
-    CHECK(t.peak_speed() == doctest::Approx(0.5).epsilon(0.005));
+    CHECK(t.peak_speed() == doctest::Approx(0.5).epsilon(0.005).scale(0));
   }
 
   TEST_CASE("line by length follows the current heading") {
