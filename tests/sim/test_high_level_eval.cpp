@@ -44,7 +44,7 @@ TEST_SUITE("high-level evaluation") {
     const auto q = sim::evaluate(p, at(0.25));
     CHECK(q.acc.x() == doctest::Approx(5.625));
     CHECK(q.jerk.x() == doctest::Approx(-7.5));
-    CHECK(q.pitch_rate == doctest::Approx(-0.57536).epsilon(1e-4));
+    CHECK(q.pitch_rate == doctest::Approx(-0.57536).epsilon(1e-4).scale(0));
   }
   TEST_CASE("before and after the move: no jerk, no rates") {
     const auto p = go_x(1.0, 1.0);

@@ -32,10 +32,10 @@ TEST_CASE("mellinger: the x acceleration feed-forward tilts the desired thrust a
   sp.acceleration.x() = 1.0f;
   const Control c = mel.update(sp, level_state(V3(0, 0, 1)), {}, 2);
   // F = (0.027 * 1, 0, 0.26487): only F . z_body = 0.26487 is thrust: 34962.84, unchanged
-  CHECK(mel.target_thrust().x() == Approx(0.027f));
+  CHECK(mel.target_thrust().x() == Approx(0.027f).scale(0));
   CHECK(c.thrust == Approx(34962.84f));
   // |F| = sqrt(0.027^2 + 0.26487^2) = 0.2662426; z_d = (0.1014113, 0, 0.9948436)
-  CHECK(mel.z_axis_desired().x() == Approx(0.1014113f));
+  CHECK(mel.z_axis_desired().x() == Approx(0.1014113f).scale(0));
   // yaw 0: y_d = z_d x (1, 0, 0) normed = (0, 1, 0); x_d = y_d x z_d = (c, 0, -s).
   // R = I: R_d^T - R_d has (0, 2) = -s - s = -2s: vee y = -0.2028225, negated (legacy)
   // 0.2028225; M_y = -70000 * 0.2028225 = -14197.58 -> pitch -14197: nose down for +x
@@ -59,7 +59,7 @@ TEST_CASE("mellinger: position and velocity errors, and the velocity feed-forwar
     ControllerMellinger mel;
     mel.update(position_setpoint(V3(0.1f, 0, 1.2f)), level_state(V3(0, 0, 1)), {}, 2);
     // x: 0.4 * 0.1 + 0.05 * (0.1 * 0.002) = 0.04 + 0.00001 = 0.04001
-    CHECK(mel.target_thrust().x() == Approx(0.04001f));
+    CHECK(mel.target_thrust().x() == Approx(0.04001f).scale(0));
     // z: 0.26487 + 1.25 * 0.2 + 0.05 * (0.2 * 0.002) = 0.26487 + 0.25 + 0.00002 = 0.51489
     CHECK(mel.target_thrust().z() == Approx(0.51489f));
   }
@@ -69,7 +69,7 @@ TEST_CASE("mellinger: position and velocity errors, and the velocity feed-forwar
     sp.velocity = V3(0.5f, 0, 0);
     mel.update(sp, level_state(V3(0, 0, 1)), {}, 2);
     // 0.2 * 0.5 = 0.1 N towards +x
-    CHECK(mel.target_thrust().x() == Approx(0.1f));
+    CHECK(mel.target_thrust().x() == Approx(0.1f).scale(0));
   }
   SUBCASE("the thrust is not clamped here: 132000 * 0.51489 = 67965.48") {
     ControllerMellinger mel;
@@ -154,7 +154,7 @@ TEST_CASE("mellinger: attitude mode (x not absolute) holds z without acceleratio
   sp.acceleration.z() = 5.0f;
   const Control c = mel.update(sp, level_state(V3(0, 0, 1)), {}, 2);
   // F = (-sin(-5 deg), -sin 0, m g) = (0.0871557, 0, 0.26487); the 5 m/s^2 is ignored
-  CHECK(mel.target_thrust().x() == Approx(0.0871557f));
+  CHECK(mel.target_thrust().x() == Approx(0.0871557f).scale(0));
   CHECK(c.thrust == Approx(34962.84f));
 }
 

@@ -82,7 +82,7 @@ TEST_CASE("pid: the position loop's velocity is clamped to 1.1 m/s, the tilt to 
   // 25 * 1.1 + 1 * 0.011 = 27.511 -> the PID's limit 20 * 1.1 = 22 -> pitch -22 -> the
   // pitch limit 20
   CHECK(pid.attitude_desired().pitch == Approx(-20.0f));
-  CHECK(pid.velocity_pid(0).integral() == Approx(0.011f));
+  CHECK(pid.velocity_pid(0).integral() == Approx(0.011f).scale(0));
 }
 
 TEST_CASE("pid: z velocity is clamped to 1.1 m/s too") {
@@ -177,7 +177,7 @@ TEST_CASE("pid: thrust floor 20000 and ceiling 65535") {
     // 25 * 2 + 15 * 0.02 = 50.3 -> 32.767; 32767 + 36000 = 68767 -> 65535
     CHECK(pid.update(velocity_setpoint(V3(0, 0, 2)), at_1m, {}, both_loops).thrust ==
           Approx(65535.0f));
-    CHECK(pid.velocity_pid(2).integral() == Approx(0.02f));
+    CHECK(pid.velocity_pid(2).integral() == Approx(0.02f).scale(0));
   }
   SUBCASE("climbing from the position loop: 1.1 m/s is within range") {
     // 1.1 m/s: 25 * 1.1 + 15 * 0.011 = 27.665 -> 27665 + 36000 = 63665
@@ -355,12 +355,12 @@ TEST_CASE("pid: init restarts the position and velocity PIDs, not the attitude o
   sinking.velocity.z() = -0.1f;
   pid.update(attitude_setpoint(10, 0, 30000), sinking, {}, 10);
   // vz error 0 - -0.1 = 0.1 for one position step: 0.001
-  CHECK(pid.velocity_pid(2).integral() == Approx(0.001f));
+  CHECK(pid.velocity_pid(2).integral() == Approx(0.001f).scale(0));
   CHECK(pid.attitude_pid(0).integral() != 0.0f);
   pid.init();
   CHECK(pid.velocity_pid(2).integral() == 0.0f);
   // roll error 10 for one step: 0.02
-  CHECK(pid.attitude_pid(0).integral() == Approx(0.02f));
+  CHECK(pid.attitude_pid(0).integral() == Approx(0.02f).scale(0));
 }
 
 TEST_CASE("pid: a quaternion setpoint's yaw, when yaw itself is disabled") {

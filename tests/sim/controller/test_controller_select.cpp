@@ -80,14 +80,14 @@ TEST_CASE("select: writing 0 while PID flies re-initializes its position loop") 
   Controller c;
   // z error 1 m at step 10: the z position integral is 1 * 0.01 = 0.01
   c.update(position_setpoint(V3(0, 0, 2)), level_state(V3(0, 0, 1)), {}, 10);
-  CHECK(c.pid().position_pid(2).integral() == Approx(0.01f));
+  CHECK(c.pid().position_pid(2).integral() == Approx(0.01f).scale(0));
   c.set_param(0);  // 0 != 1: controllerInit(0) runs
   c.update(position_setpoint(V3(0, 0, 2)), level_state(V3(0, 0, 1)), {}, 11);  // no loop runs
   CHECK(c.pid().position_pid(2).integral() == 0.0f);
   c.set_param(1);  // the same as in use: nothing runs
   c.update(position_setpoint(V3(0, 0, 2)), level_state(V3(0, 0, 1)), {}, 20);
   c.update(position_setpoint(V3(0, 0, 2)), level_state(V3(0, 0, 1)), {}, 21);
-  CHECK(c.pid().position_pid(2).integral() == Approx(0.01f));
+  CHECK(c.pid().position_pid(2).integral() == Approx(0.01f).scale(0));
 }
 
 TEST_CASE("select: each controller keeps its own state across a switch") {
@@ -95,11 +95,11 @@ TEST_CASE("select: each controller keeps its own state across a switch") {
   c.set_param(2);
   c.update(position_setpoint(V3(0, 0, 2)), level_state(V3(0, 0, 1)), {}, 2);
   // Mellinger's z integral: 1 * 0.002
-  CHECK(c.mellinger().position_integral().z() == Approx(0.002f));
+  CHECK(c.mellinger().position_integral().z() == Approx(0.002f).scale(0));
   c.set_param(1);
   hover_step(c, 12);
   CHECK(c.type() == ControllerType::pid);
-  CHECK(c.mellinger().position_integral().z() == Approx(0.002f));
+  CHECK(c.mellinger().position_integral().z() == Approx(0.002f).scale(0));
   // back to Mellinger: its init clears the integrals
   c.set_param(2);
   hover_step(c, 13);

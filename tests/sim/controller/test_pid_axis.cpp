@@ -37,8 +37,8 @@ TEST_CASE("pid axis: the integral accumulates error * dt; ki multiplies it") {
   pid.update(0.0f);
   pid.update(0.0f);
   // three updates of error 1 at dt 0.01: integral 0.03; ki 0.5 -> 0.015
-  CHECK(pid.update(0.0f) == doctest::Approx(0.015f));
-  CHECK(pid.integral() == doctest::Approx(0.03f));
+  CHECK(pid.update(0.0f) == doctest::Approx(0.015f).scale(0));
+  CHECK(pid.integral() == doctest::Approx(0.03f).scale(0));
 }
 
 TEST_CASE("pid axis: the integral limit bounds the integral itself, not ki * integral") {
@@ -49,11 +49,11 @@ TEST_CASE("pid axis: the integral limit bounds the integral itself, not ki * int
   for (int i = 0; i < 2; ++i) pid.update(0.0f);
   // 0.01 + 0.01 + 0.01 = 0.03 -> clamped to 0.02; ki 10 -> 0.2 (not clamped to 0.02)
   CHECK(pid.update(0.0f) == doctest::Approx(0.2f));
-  CHECK(pid.integral() == doctest::Approx(0.02f));
+  CHECK(pid.integral() == doctest::Approx(0.02f).scale(0));
   pid.set_desired(-1.0f);
   for (int i = 0; i < 10; ++i) pid.update(0.0f);
   // error -1 for 10 updates: 0.02 - 0.10 -> clamped to -0.02; ki 10 -> -0.2
-  CHECK(pid.integral() == doctest::Approx(-0.02f));
+  CHECK(pid.integral() == doctest::Approx(-0.02f).scale(0));
 }
 
 TEST_CASE("pid axis: integral limit 0 means no limit") {
