@@ -43,8 +43,18 @@ def sitl_sets(tmp):
 
 
 def member_errors(report, names):
-    return {d["name"]: d["reference_error"]["mean"] for d in report["metrics"]["drones"]
-            if d["name"] in names}
+    errors = {}
+    for d in report["metrics"]["drones"]:
+        if d["name"] not in names:
+            continue
+        if d.get("reference_error") is None:
+            # Say why, with what the report knows of that drone: a flight that never measured
+            # a member is a failure to explain, not a TypeError.
+            events = [e for e in report["events"] if d["name"] in json.dumps(e)]
+            raise AssertionError("%s has no reference error: %s; its events: %s" %
+                                 (d["name"], json.dumps(d), json.dumps(events[:20])))
+        errors[d["name"]] = d["reference_error"]["mean"]
+    return errors
 
 
 def lost_drone_path(recording, name, t_fault):

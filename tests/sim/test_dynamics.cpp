@@ -407,21 +407,25 @@ TEST_CASE("sim dynamics: stabilizer.controller switches at run time") {
 
 // Free fall once the motors stop: the thrust decays with the motor lag tau = 0.03 s, so
 // it carries m g e^(-t / tau) for a moment: the fall lags free fall by g tau (t - tau) +
-// ..., 8 cm at 0.3 s: z(0.3) = 1 - 0.5 g 0.09 + 0.0795 = 0.64 m.
+// ..., 8 cm at 0.3 s: from 1 m at rest z(0.3) = 1 - 0.5 g 0.09 + 0.0795 = 0.64 m.
 TEST_CASE("sim dynamics: stop and none cut the motors; it falls and stays on the floor") {
   for (Kind k : {Kind::stop, Kind::none}) {
     for (std::uint8_t controller : {pid, mellinger}) {
       CAPTURE(to_string(k));
       CAPTURE(int(controller));
       SimulatedDynamics d = hovering(V3(0, 0, 1), controller, 10.0);
+      // From where the hover left it (it flies its noisy estimate: a centimetre or so off).
+      const double z0 = d.state().position.z(), vz0 = d.state().velocity.z();
       d.command(kind_sp(k));
       d.step(0.3);
       CHECK_FALSE(d.state().motors_on);
       const double tau = d.params().motor_time_constant;
-      const double expected = 1.0 - 0.5 * g * 0.09 + g * tau * (0.3 - tau);
-      // Within 3 cm: the formula leaves out the drag (0.1 / s: k g t^3 / 6 = 4 mm) and the
-      // hover's own error at the cut.
-      CHECK(std::abs(d.state().position.z() - expected) < 0.03);
+      const double expected = z0 + vz0 * 0.3 - 0.5 * g * 0.09 + g * tau * (0.3 - tau);
+      // The drag (0.1 / s) holds the fall back by about k g t^3 / 6 = 4 mm, which the
+      // formula leaves out: within 6 mm, above it.
+      const double z = d.state().position.z();
+      CHECK(z - expected > 0.0);
+      CHECK(z - expected < 0.006);
       d.step(1.0);
       CHECK(d.state().on_ground);
       CHECK(d.state().position.z() == 0.0);
