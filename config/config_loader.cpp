@@ -54,6 +54,8 @@ constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock, R
 constexpr std::array kLostPolicies{LostPolicy::land, LostPolicy::stop};
 constexpr std::array kPositioningSources{PositioningSource::onboard, PositioningSource::external};
 constexpr std::array kSimFirmwares{SimFirmware::modelled, SimFirmware::sitl};
+constexpr std::array kMocapProtocols{MocapProtocol::plain};
+constexpr std::array kPoseSends{PoseSend::positions, PoseSend::poses};
 constexpr std::array kLandingModes{formation::LandingMode::home, formation::LandingMode::in_place,
                                    formation::LandingMode::pads};
 constexpr std::array kShapeKinds{ShapeKind::polygon, ShapeKind::line,   ShapeKind::grid,
@@ -68,9 +70,9 @@ constexpr std::array kScriptActions{
     ScriptAction::land,    ScriptAction::estop,     ScriptAction::wait,   ScriptAction::fault};
 constexpr std::array kObstacleKinds{formation::ObstacleKind::box,
                                     formation::ObstacleKind::cylinder};
-constexpr std::array kSimFaults{SimFault::dead,    SimFault::alive,  SimFault::loss,
-                                SimFault::latency, SimFault::reboot, SimFault::unplug,
-                                SimFault::replug,  SimFault::stall};
+constexpr std::array kSimFaults{
+    SimFault::dead,   SimFault::alive,  SimFault::loss,  SimFault::latency,  SimFault::reboot,
+    SimFault::unplug, SimFault::replug, SimFault::stall, SimFault::occluded, SimFault::mocap_down};
 
 // Shortest arc radius, line, figure-eight (m): a 1e-300 m radius makes the speed cap 0.
 constexpr double kMinLength = 0.01;
@@ -144,6 +146,7 @@ std::vector<std::string> step_keys(ScriptAction a) {
 
 std::vector<std::string> fault_keys(SimFault f) {
   if (is_dongle_fault(f)) return {"after_s", "fault", "radio"};
+  if (is_mocap_fault(f)) return {"after_s", "fault", "value"};
   if (fault_takes_value(f)) return {"after_s", "fault", "drone", "value"};
   return {"after_s", "fault", "drone"};
 }
@@ -243,7 +246,10 @@ class ConfigReader {
     std::optional<crtp::RadioUri> uri;
     Field item;                        // drones[i]
     std::optional<Field> landing_pad;  // drones[i].landing_pad, when given
+    std::optional<Field> mocap_name;   // drones[i].mocap_name, when given
   };
+  std::optional<Field> source_field_;  // positioning.source, when given
+  std::optional<Field> mocap_field_;   // positioning.mocap, when given
 
   void read_stream(const Field& f, StreamConfig& s);
   void read_radios(const std::optional<Field>& f, std::vector<RadioConfig>& radios);
@@ -282,6 +288,10 @@ class ConfigReader {
   void read_control(const Field& f, ControlConfig& c);
   void read_recording(const Field& f, RecordingConfig& r);
   void read_positioning(const Field& f, PositioningConfig& p);
+  void read_mocap(const Field& f, MocapConfig& m);
+  // External positioning: a mocap section, every drone's body named once, and on each
+  // dongle the packed broadcasts' ids (the address's last byte) told apart.
+  void check_mocap(const FlightConfig& cfg, const std::optional<Field>& positioning);
   void read_simulation(const Field& f, SimulationConfig& s);
   // arena: the box, the polygon, the margin, the obstacles; then the drones' positions and
   // pads against them. Without one: the default sized from the flight.
@@ -355,7 +365,9 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
   if (auto f = top.get("telemetry")) read_telemetry(*f, cfg.telemetry);
   if (auto f = top.get("control")) read_control(*f, cfg.control);
   if (auto f = top.get("recording")) read_recording(*f, cfg.recording);
-  if (auto f = top.get("positioning")) read_positioning(*f, cfg.positioning);
+  const auto positioning = top.get("positioning");
+  if (positioning) read_positioning(*positioning, cfg.positioning);
+  check_mocap(cfg, positioning);
   if (auto f = top.get("simulation")) read_simulation(*f, cfg.simulation);
   // Last: the default arena is sized from a config that is otherwise valid.
   read_arena(top.get("arena"), cfg);
@@ -572,6 +584,16 @@ void ConfigReader::read_drones(const Field& f, std::vector<DroneConfig>& drones)
     m.vec3("initial_position", d.initial_position);
     m.angle("initial_yaw", d.initial_yaw, Range::closed(-360, 360));
     seen.item = item;
+    if (auto mn = m.get("mocap_name")) {
+      seen.mocap_name = *mn;
+      if (auto v = read_string(sink_, *mn)) {
+        if (v->empty() || v->size() > 64) {
+          sink_.error(mn->path, mn->mark(), "a mocap name is 1 to 64 bytes");
+        } else {
+          d.mocap_name = *v;
+        }
+      }
+    }
     if (auto pad = m.get("landing_pad")) {
       seen.landing_pad = *pad;
       if (auto v = read_vec3(sink_, *pad)) d.landing_pad = *v;
@@ -1178,6 +1200,12 @@ std::optional<ScriptStep> ConfigReader::read_step(const Field& item, const Fligh
         break;
       }
       step.fault = *fault;
+      if (is_mocap_fault(*fault)) {
+        // (Without positioning.source: external there is no mock mocap: the station refuses
+        // the step when it comes.)
+        if (auto v = required_number(m, "value", Range{0, 3600, true, false})) step.value = *v;
+        break;
+      }
       if (is_dongle_fault(*fault)) {
         auto r = m.require("radio");
         if (!r) break;
@@ -1208,7 +1236,9 @@ std::optional<ScriptStep> ConfigReader::read_step(const Field& item, const Fligh
           if (auto index = read_drone_name(*d, cfg, step.drone)) check_mock_drone(*d, cfg, *index);
         }
         if (fault_takes_value(*fault)) {
-          if (auto v = required_number(m, "value", Range::closed(0, 1))) step.value = *v;
+          const Range range =
+              *fault == SimFault::occluded ? Range{0, 3600, true, false} : Range::closed(0, 1);
+          if (auto v = required_number(m, "value", range)) step.value = *v;
         }
       }
       break;
@@ -1403,19 +1433,106 @@ void ConfigReader::read_recording(const Field& f, RecordingConfig& r) {
 void ConfigReader::read_positioning(const Field& f, PositioningConfig& p) {
   MapReader m(sink_, f);
   if (auto k = m.get("source")) {
-    if (auto v = read_enum<PositioningSource>(sink_, *k, kPositioningSources)) {
-      if (*v == PositioningSource::external) {
-        // Flown without poses, a Kalman filter drifts on the accelerometer alone: the
-        // drones would fly off. Refused until flockd has a pose source.
-        sink_.error(k->path, k->mark(),
-                    "external positioning needs a motion-capture source that sends each drone "
-                    "its pose, which flockd does not have yet; use onboard (Lighthouse, Loco)");
+    source_field_ = *k;
+    if (auto v = read_enum<PositioningSource>(sink_, *k, kPositioningSources)) p.source = *v;
+  }
+  if (auto mf = m.get("mocap")) {
+    mocap_field_ = *mf;
+    p.mocap.emplace();
+    read_mocap(*mf, *p.mocap);
+  }
+  m.finish();
+}
+
+void ConfigReader::read_mocap(const Field& f, MocapConfig& c) {
+  MapReader m(sink_, f);
+  m.enumeration("protocol", c.protocol, kMocapProtocols);
+  if (auto l = m.get("listen")) {
+    if (auto v = read_string(sink_, *l)) {
+      // host:port with a numeric address, as mocap/plain_udp_source.cpp reads it.
+      const auto colon = v->rfind(':');
+      bool ok = colon != std::string::npos && colon + 1 < v->size() && colon > 0;
+      long port = -1;
+      if (ok) {
+        const std::string digits = v->substr(colon + 1);
+        ok = digits.find_first_not_of("0123456789") == std::string::npos && digits.size() <= 5;
+        if (ok) port = std::stol(digits);
+      }
+      if (!ok || port > 65535) {
+        sink_.error(
+            l->path, l->mark(),
+            "expected address:port, e.g. 0.0.0.0:5005 or [::1]:5005, got " + describe(l->node));
       } else {
-        p.source = *v;
+        c.listen = *v;
       }
     }
   }
+  m.enumeration("send", c.send, kPoseSends);
+  m.number("rate_hz", c.rate_hz, Range::closed(0, 1000));
+  m.number("max_age_ms", c.max_age_ms, Range::closed(1, 1000));
+  m.number("lost_after_ms", c.lost_after_ms, Range::closed(10, 10000));
+  m.number("max_speed_m_s", c.max_speed_m_s, Range::positive(100));
+  if (c.lost_after_ms < c.max_age_ms) {
+    sink_.error(f.path, f.mark(),
+                "lost_after_ms (" + format_number(c.lost_after_ms) +
+                    ") must be at least max_age_ms (" + format_number(c.max_age_ms) + ")");
+  }
   m.finish();
+}
+
+void ConfigReader::check_mocap(const FlightConfig& cfg, const std::optional<Field>& positioning) {
+  if (!positioning) return;
+  const auto& p = cfg.positioning;
+  const Field source = source_field_ ? *source_field_ : *positioning;
+  if (p.source == PositioningSource::external && !p.mocap) {
+    // Flown without poses, a Kalman filter drifts on the accelerometer alone.
+    sink_.error(source.path, source.mark(),
+                "external positioning needs positioning.mocap: where the poses come from "
+                "(docs/mocap.md)");
+    return;
+  }
+  if (p.source != PositioningSource::external) {
+    if (p.mocap) {
+      const Field mf = mocap_field_ ? *mocap_field_ : *positioning;
+      sink_.error(mf.path, mf.mark(),
+                  "positioning.mocap is only used with source: external (the drones position "
+                  "themselves with onboard)");
+    }
+    return;
+  }
+  // Each body once: two drones on one body would both fly on its poses.
+  std::map<std::string, std::size_t> bodies;
+  for (std::size_t i = 0; i < cfg.drones.size() && i < seen_drones_.size(); ++i) {
+    const auto& d = cfg.drones[i];
+    const std::string body = d.mocap_name.empty() ? d.name : d.mocap_name;
+    if (auto [it, fresh] = bodies.emplace(body, i); !fresh) {
+      const Field& at =
+          seen_drones_[i].mocap_name ? *seen_drones_[i].mocap_name : seen_drones_[i].item;
+      sink_.error(at.path, at.mark(),
+                  "mocap body \"" + body + "\" is also " + cfg.drones[it->second].name +
+                      "'s; each drone needs its own rigid body");
+    }
+  }
+  // A packed broadcast names each drone by its address's last byte: two drones of one
+  // dongle with the same one would both take the other's pose.
+  std::map<std::pair<std::string, int>, std::size_t> ids;
+  for (std::size_t i = 0; i < seen_drones_.size() && i < cfg.drones.size(); ++i) {
+    const auto& u = seen_drones_[i].uri;
+    if (!u || u->udp) continue;  // udp:// links get their poses one by one
+    const std::string dongle = std::holds_alternative<int>(u->dongle)
+                                   ? std::to_string(std::get<int>(u->dongle))
+                                   : std::get<std::string>(u->dongle);
+    const int id = static_cast<int>(u->address & 0xFF);
+    if (auto [it, fresh] = ids.emplace(std::make_pair(dongle, id), i); !fresh) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "%02X", static_cast<unsigned>(id));
+      sink_.error(seen_drones_[i].uri_field.path, seen_drones_[i].uri_field.mark(),
+                  "its address ends in " + std::string(hex) + " like " +
+                      cfg.drones[it->second].name +
+                      "'s on the same radio: packed poses name a drone by that byte, so "
+                      "give each drone of a radio its own last address byte");
+    }
+  }
 }
 
 void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
@@ -1427,6 +1544,9 @@ void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
   m.number("position_noise_m", s.position_noise_m, Range::closed(0, 1));
   m.number("position_rate_hz", s.position_rate_hz, Range::closed(1, 1000));
   m.number("position_bias_m", s.position_bias_m, Range::closed(0, 1));
+  m.number("mocap_rate_hz", s.mocap_rate_hz, Range::closed(1, 1000));
+  m.number("mocap_noise_m", s.mocap_noise_m, Range::closed(0, 1));
+  m.number("mocap_latency_ms", s.mocap_latency_ms, Range::closed(0, 1000));
   m.vec3("wind", s.wind);
   m.number("gusts_m_s", s.gusts_m_s, Range::closed(0, 5));
   m.number("gust_time_s", s.gust_time_s, Range::closed(0.01, 60));

@@ -284,6 +284,7 @@ std::string print_config(const FlightConfig& c) {
     if (!d.type.empty()) w.key(4, "type", quoted(d.type));
     w.key(4, "initial_position", vec(d.initial_position));
     w.key(4, "initial_yaw", degrees(d.initial_yaw));
+    if (!d.mocap_name.empty()) w.key(4, "mocap_name", quoted(d.mocap_name));
     if (d.landing_pad) w.key(4, "landing_pad", vec(*d.landing_pad));
     if (!d.firmware_params.empty()) firmware_params(w, 4, d.firmware_params);
   }
@@ -354,6 +355,16 @@ std::string print_config(const FlightConfig& c) {
 
   w.section("positioning");
   w.key(2, "source", to_string(c.positioning.source));
+  if (const auto& mc = c.positioning.mocap) {
+    w.open(2, "mocap");
+    w.key(4, "protocol", to_string(mc->protocol));
+    w.key(4, "listen", quoted(mc->listen));
+    w.key(4, "send", to_string(mc->send));
+    w.key(4, "rate_hz", number(mc->rate_hz));
+    w.key(4, "max_age_ms", number(mc->max_age_ms));
+    w.key(4, "lost_after_ms", number(mc->lost_after_ms));
+    w.key(4, "max_speed_m_s", number(mc->max_speed_m_s));
+  }
 
   w.section("simulation");
   w.key(2, "seed", std::to_string(c.simulation.seed));
@@ -361,6 +372,9 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "position_noise_m", number(c.simulation.position_noise_m));
   w.key(2, "position_rate_hz", number(c.simulation.position_rate_hz));
   w.key(2, "position_bias_m", number(c.simulation.position_bias_m));
+  w.key(2, "mocap_rate_hz", number(c.simulation.mocap_rate_hz));
+  w.key(2, "mocap_noise_m", number(c.simulation.mocap_noise_m));
+  w.key(2, "mocap_latency_ms", number(c.simulation.mocap_latency_ms));
   w.key(2, "wind", vec(c.simulation.wind));
   w.key(2, "gusts_m_s", number(c.simulation.gusts_m_s));
   w.key(2, "gust_time_s", number(c.simulation.gust_time_s));

@@ -26,6 +26,24 @@ std::string_view to_string(RadioDriver d) {
   return "?";
 }
 
+std::string_view to_string(MocapProtocol p) {
+  switch (p) {
+    case MocapProtocol::plain:
+      return "plain";
+  }
+  return "unknown";
+}
+
+std::string_view to_string(PoseSend s) {
+  switch (s) {
+    case PoseSend::positions:
+      return "positions";
+    case PoseSend::poses:
+      return "poses";
+  }
+  return "unknown";
+}
+
 std::string_view to_string(PositioningSource s) {
   switch (s) {
     case PositioningSource::onboard:
@@ -104,6 +122,10 @@ std::string_view to_string(SimFault f) {
       return "replug";
     case SimFault::stall:
       return "stall";
+    case SimFault::occluded:
+      return "occluded";
+    case SimFault::mocap_down:
+      return "mocap_down";
   }
   return "?";
 }
@@ -112,8 +134,13 @@ bool is_dongle_fault(SimFault f) {
   return f == SimFault::unplug || f == SimFault::replug || f == SimFault::stall;
 }
 
+bool is_mocap_fault(SimFault f) {
+  return f == SimFault::mocap_down;
+}
+
 bool fault_takes_value(SimFault f) {
-  return f == SimFault::loss || f == SimFault::latency;
+  return f == SimFault::loss || f == SimFault::latency || f == SimFault::occluded ||
+         f == SimFault::mocap_down;
 }
 
 std::string_view to_string(ParamSource s) {
@@ -126,6 +153,8 @@ std::string_view to_string(ParamSource s) {
       return "drone";
     case ParamSource::full_state_default:
       return "full_state_default";
+    case ParamSource::external_default:
+      return "external_default";
   }
   return "?";
 }
@@ -155,6 +184,21 @@ std::vector<EffectiveParam> effective_firmware_params(const FlightConfig& config
   if (config.stream.setpoint == SetpointKind::full_state && !has_controller) {
     out.push_back(
         {std::string(kControllerParam), kMellingerController, ParamSource::full_state_default});
+  }
+  if (config.positioning.source == PositioningSource::external) {
+    // The firmware fuses an external position with std 0.01 m by default, a figure for a
+    // coarse system; a mocap is good to a millimetre, and with 1 cm the filter leans on its
+    // accelerometer and lags in every manoeuvre (flown: +55 % reference error on the HIL
+    // line, +9 % with 1 to 2 mm). Crazyswarm2 writes 1e-3 and 0.05 rad for the attitude.
+    const auto add = [&](std::string_view name, double value) {
+      const bool given = std::any_of(out.begin(), out.end(),
+                                     [&](const EffectiveParam& e) { return e.name == name; });
+      if (!given) out.push_back({std::string(name), value, ParamSource::external_default});
+    };
+    add(kExtPosStdDevParam, kExternalPosStdDev);
+    if (config.positioning.mocap && config.positioning.mocap->send == PoseSend::poses) {
+      add(kExtQuatStdDevParam, kExternalQuatStdDev);
+    }
   }
   return out;
 }

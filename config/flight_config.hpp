@@ -30,18 +30,43 @@ enum class LostPolicy { land, stop };
 std::string_view to_string(LostPolicy p);
 
 // Where the drones' estimators get their positions: onboard (Lighthouse, Loco: the drone
-// measures itself; flockd sends nothing) or external (motion capture: flockd must send each
-// drone its pose; not built yet, the config refuses it).
+// measures itself; flockd sends nothing) or external (motion capture: flockd receives the
+// poses, positioning.mocap, and sends each drone its own).
 enum class PositioningSource { onboard, external };
 std::string_view to_string(PositioningSource s);
+
+// The mocap's protocol (docs/mocap.md): the plain UDP input; NatNet and Qualisys RT are not
+// built yet.
+enum class MocapProtocol { plain };
+std::string_view to_string(MocapProtocol p);
+
+// What goes on the air to each drone: its position (packed, 4 drones a packet) or its pose
+// with the attitude (packed, 2 a packet). Positions by default: firmware older than 2025
+// mis-fuses a pose's quaternion once the yaw leaves +-90 degrees (crazyflie-firmware issue
+// 1292; docs/mock-radio.md).
+enum class PoseSend { positions, poses };
+std::string_view to_string(PoseSend s);
 
 // What flies each simulated Crazyflie: the firmware's modules as flockd models them, or the
 // real firmware (CrazySim's cf2 in a process, docs/mock-radio.md), in real time only.
 enum class SimFirmware { modelled, sitl };
 std::string_view to_string(SimFirmware f);
 
+struct MocapConfig {
+  MocapProtocol protocol = MocapProtocol::plain;
+  std::string listen = "0.0.0.0:5005";  // host:port (a multicast group is joined)
+  PoseSend send = PoseSend::positions;
+  double rate_hz = 0.0;      // on the air per dongle; 0: every frame as it arrives
+  double max_age_ms = 30.0;  // since exposure; an older pose is not sent (worse than none)
+  // No valid pose this long in flight: the drone cannot trust its estimate; it is treated
+  // like a lost link (detached, landed, the formation reshapes).
+  double lost_after_ms = 500.0;
+  double max_speed_m_s = 10.0;  // a jump faster than this is an outlier, dropped
+};
+
 struct PositioningConfig {
   PositioningSource source = PositioningSource::onboard;
+  std::optional<MocapConfig> mocap;  // required with source: external, refused otherwise
 };
 
 struct StreamConfig {
@@ -71,6 +96,11 @@ struct FirmwareParam {
 // PID ignores a setpoint's velocity and acceleration, Mellinger flies them as feed-forward.
 inline constexpr std::string_view kControllerParam = "stabilizer.controller";
 inline constexpr double kMellingerController = 2;
+// With positioning.source: external, unless firmware_params says otherwise.
+inline constexpr std::string_view kExtPosStdDevParam = "locSrv.extPosStdDev";
+inline constexpr std::string_view kExtQuatStdDevParam = "locSrv.extQuatStdDev";
+inline constexpr double kExternalPosStdDev = 1e-3;   // m
+inline constexpr double kExternalQuatStdDev = 0.05;  // rad
 
 // Settings shared by the drones that name this type (drones[].type), as Crazyswarm2's
 // robot_types.
@@ -85,6 +115,7 @@ struct DroneConfig {
   std::string uri;   // validated with crtp::parse_uri
   Vec3 initial_position = Vec3::Zero();
   double initial_yaw = 0.0;  // rad (degrees in YAML)
+  std::string mocap_name;    // its rigid body in the mocap; empty: its name
   // Where it lands with mission.landing: pads (required then, and only then).
   std::optional<Vec3> landing_pad;
   std::vector<FirmwareParam> firmware_params;  // over its type's and the top-level ones
@@ -114,10 +145,23 @@ std::string_view to_string(ScriptAction a);
 
 // Simulated faults (mock radio only). Drone faults: dead alive loss latency reboot; dongle
 // faults: unplug replug stall.
-enum class SimFault { dead, alive, loss, latency, reboot, unplug, replug, stall };
+enum class SimFault {
+  dead,
+  alive,
+  loss,
+  latency,
+  reboot,
+  unplug,
+  replug,
+  stall,
+  occluded,   // the mock mocap loses one drone for `value` s
+  mocap_down  // the mock mocap sends nothing for `value` s
+};
 std::string_view to_string(SimFault f);
 bool is_dongle_fault(SimFault f);
-// loss (a probability) and latency (seconds) take a value.
+// Faults of the mock mocap as a whole (no drone, no radio).
+bool is_mocap_fault(SimFault f);
+// loss (a probability), latency, occluded and mocap_down (seconds) take a value.
 bool fault_takes_value(SimFault f);
 
 struct ScriptStep {
@@ -131,7 +175,7 @@ struct ScriptStep {
   std::optional<int> radio;         // fault (dongle faults: required, a declared radio id)
   SimFault fault = SimFault::dead;  // fault (required)
   // fault loss: probability in [0, 1] (required for loss); latency: seconds in [0, 1]
-  // (required for latency)
+  // (required for latency); occluded, mocap_down: seconds in (0, 3600] (required)
   double value = 0.0;
   // formation (required): same keys and validation as formation.shape
   std::optional<formation::ShapeSpec> shape;
@@ -196,6 +240,11 @@ struct SimulationConfig {
   double mass_spread = 0.02;     // relative std of each drone's mass (27 g nominal)
   double motor_spread = 0.03;    // relative std of each motor's thrust
   double tilt_spread_deg = 0.5;  // std of each drone's thrust axis tilt, per body axis
+  // The mock mocap (positioning.source: external): every drone's truth served over the
+  // plain input at this rate, with this white noise and latency (exposure to send).
+  double mocap_rate_hz = 100.0;
+  double mocap_noise_m = 0.001;
+  double mocap_latency_ms = 5.0;
   SimFirmware firmware = SimFirmware::modelled;
   std::string sitl_binary;   // the cf2 executable; empty: $FLOCKD_SITL_CF2 at load
   std::string sitl_log_dir;  // each instance's output as NAME.log here; empty: discarded
@@ -223,7 +272,9 @@ struct FlightConfig {
 };
 
 // Which level of the config gave a drone's parameter (precedence drone > type > all).
-enum class ParamSource { all, type, drone, full_state_default };
+// Where an effective parameter comes from: a level of firmware_params, or a default flockd
+// adds: the Mellinger for full state, the external positions' std for motion capture.
+enum class ParamSource { all, type, drone, full_state_default, external_default };
 std::string_view to_string(ParamSource s);
 
 struct EffectiveParam {

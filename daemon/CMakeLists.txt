@@ -18,6 +18,8 @@ add_library(flockd_daemon STATIC
   # the station: radios, links, telemetry, the tick; recording and lateness
   station.cpp
   reference_setpoint.cpp
+  # motion capture to the drones' air (positioning.source: external)
+  pose_forwarder.cpp
   recorder.cpp
   tick_stats.cpp
   # the loop that drives it, and the mission script
@@ -29,7 +31,8 @@ add_library(flockd_daemon STATIC
   # systemd's notify protocol (READY, STATUS, WATCHDOG)
   service_notify.cpp)
 target_link_libraries(flockd_daemon
-  PUBLIC flockd_config flockd_formation flockd_crtp nlohmann_json::nlohmann_json Boost::headers
+  PUBLIC flockd_config flockd_formation flockd_crtp flockd_mocap nlohmann_json::nlohmann_json
+         Boost::headers
          spdlog::spdlog
   PRIVATE flockd_sim PkgConfig::LIBSYSTEMD)
 

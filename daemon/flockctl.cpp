@@ -565,14 +565,17 @@ int main(int argc, char** argv) {
   auto* sim = app.add_subcommand("sim", "inject faults into the simulation");
   sim->require_subcommand(1);
   std::string fault, fault_value, radio_id;
-  auto* sim_fault =
-      sim->add_subcommand("fault", "NAME FAULT [VALUE]: dead, alive, loss, latency, reboot");
+  auto* sim_fault = sim->add_subcommand(
+      "fault", "NAME FAULT [VALUE]: dead, alive, loss, latency, reboot, occluded");
   sim_fault->add_option("drone", drone, "the drone's name")->required();
-  sim_fault->add_option("fault", fault, "dead, alive, loss, latency, reboot")
+  sim_fault->add_option("fault", fault, "dead, alive, loss, latency, reboot, occluded")
       ->required()
-      ->check(CLI::IsMember({"dead", "alive", "loss", "latency", "reboot"}));
+      ->check(CLI::IsMember({"dead", "alive", "loss", "latency", "reboot", "occluded"}));
   sim_fault->add_option("value", fault_value,
-                        "a number (loss: probability 0..1, latency: seconds)");
+                        "a number (loss: probability 0..1, latency, occluded: seconds)");
+  std::string down_for;
+  auto* sim_mocap = sim->add_subcommand("mocap_down", "SECONDS: the mock mocap sends nothing");
+  sim_mocap->add_option("seconds", down_for, "for how long, (0, 3600]")->required();
   auto* sim_dongle = sim->add_subcommand("dongle", "ID FAULT: unplug, replug, stall");
   sim_dongle->add_option("radio", radio_id, "the dongle's radio id")->required();
   sim_dongle->add_option("fault", fault, "unplug, replug, stall")
@@ -624,6 +627,11 @@ int main(int argc, char** argv) {
           if (!v) fail(kExitUsage, "sim fault: VALUE must be a number, got '" + fault_value + "'");
           req["value"] = *v;
         }
+      } else if (sub == sim_mocap) {
+        const auto v = parse_number(down_for);
+        if (!v)
+          fail(kExitUsage, "sim mocap_down: SECONDS must be a number, got '" + down_for + "'");
+        req = {{"cmd", "sim.fault"}, {"fault", "mocap_down"}, {"value", *v}};
       } else {
         const json id = parse_value(radio_id);
         if (!id.is_number_integer()) {

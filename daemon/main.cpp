@@ -23,6 +23,7 @@
 #include "daemon/sim_flight.hpp"
 #include "daemon/station.hpp"
 #include "daemon/station_loop.hpp"
+#include "mocap/plain_udp_source.hpp"
 
 namespace {
 
@@ -135,6 +136,24 @@ int plan_only(const Options& o, const config::FlightConfig& cfg) {
   return flight->report.feasible ? 0 : kFailureExit;
 }
 
+// positioning.source: external: the pose source on the loop's io_context, feeding the
+// station (null without one). In simulation the mock mocap sends to the port it bound.
+Result<std::unique_ptr<mocap::PoseSource>> open_pose_source(boost::asio::io_context& io,
+                                                            daemon::Station& station) {
+  const auto& p = station.config().positioning;
+  if (p.source != config::PositioningSource::external || !p.mocap) {
+    return std::unique_ptr<mocap::PoseSource>();
+  }
+  auto source = mocap::PlainUdpSource::open(
+      io, p.mocap->listen, station.clock(),
+      [&station](const mocap::PoseFrame& f, Nanos t) { station.on_pose_frame(f, t); });
+  if (!source) return unexpected(source.error());
+  station.set_mock_mocap_target((*source)->port());
+  station.set_pose_source(source->get());
+  spdlog::info("mocap: {} input on {}", (*source)->protocol(), (*source)->endpoint());
+  return std::unique_ptr<mocap::PoseSource>(std::move(*source));
+}
+
 // Simulated clock, no socket: the script flown `runs` times with seeds seed, seed+1, ...
 int run_batch(const Options& o, const config::FlightConfig& base) {
   std::vector<json> reports;
@@ -155,6 +174,11 @@ int run_batch(const Options& o, const config::FlightConfig& base) {
     }
     daemon::MissionScript script(cfg.mission.script);
     boost::asio::io_context io;
+    auto pose_source = open_pose_source(io, **station);
+    if (!pose_source) {
+      spdlog::error("flockd: {}", pose_source.error());
+      return kUnavailableExit;
+    }
     daemon::LoopOptions lo;
     lo.exit_when_done = true;
     daemon::StationLoop loop(**station, io, &script, lo);
@@ -194,6 +218,11 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
   // otherwise keep for the whole flight.
   malloc_trim(0);
   boost::asio::io_context io;
+  auto pose_source = open_pose_source(io, station);
+  if (!pose_source) {
+    spdlog::error("flockd: {}", pose_source.error());
+    return kUnavailableExit;
+  }
 
   daemon::ControlServerConfig cc;
   cc.socket_path = cfg.control.socket_path;
@@ -270,6 +299,8 @@ std::string firmware_params_summary(const config::FlightConfig& cfg) {
       line += (line.empty() ? "" : ", ") + p.name + " = " + fmt::format("{:g}", p.value);
       if (p.source == config::ParamSource::full_state_default) {
         line += " (Mellinger: the default for full_state setpoints)";
+      } else if (p.source == config::ParamSource::external_default) {
+        line += " (the default for motion capture)";
       } else {
         line += " (" + std::string(config::to_string(p.source)) + ")";
       }

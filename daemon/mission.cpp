@@ -729,6 +729,20 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
   }
 }
 
+void Mission::on_tracking_lost(double t, std::size_t i) {
+  Drone& d = drones_[i];
+  if (d.role == DroneRole::member) {
+    start_solo_descent(t, i, true);
+    d.attached = false;
+    remove_member(t, i, std::nullopt, "tracking lost");  // solo drones are kept clear of
+    event(t, "tracking_lost", d.name, "no pose from the mocap: landing it where it is");
+  } else if (d.role == DroneRole::solo) {
+    const bool descending = !d.solo.empty() && d.solo.back().to.position.z() <= d.ground.z();
+    if (!descending) start_solo_descent(t, i, true);
+    event(t, "tracking_lost", d.name, "no pose from the mocap: landing it");
+  }
+}
+
 // ---- Formation ----
 
 bool Mission::reshape(double t, std::vector<std::size_t> members, const formation::ShapeSpec& shape,

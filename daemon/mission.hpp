@@ -148,6 +148,10 @@ class Mission {
   // A health change of drone i's link; `last_position` its last known position, if any.
   void on_link(double t, std::size_t drone, crtp::LinkHealth health,
                std::optional<formation::Vec3> last_position);
+  // Drone i's mocap tracking was lost (positioning.source: external): its estimate drifts
+  // from now on. In the formation it leaves it and lands where it is, the formation
+  // reshaping as for a lost link; flying alone it lands; on the ground nothing changes.
+  void on_tracking_lost(double t, std::size_t drone);
   // The drone's latest position (and velocity, when logged) estimate (telemetry), for
   // take-off and keep-outs.
   void on_position(std::size_t drone, const formation::Vec3& position,

@@ -79,6 +79,8 @@ void MissionScript::tick(double t, Station& station) {
       body["fault"] = std::string(config::to_string(step.fault));
       if (config::is_dongle_fault(step.fault)) {
         body["radio"] = step.radio.value_or(0);
+      } else if (config::is_mocap_fault(step.fault)) {
+        // the mock mocap as a whole
       } else {
         body["drone"] = step.drone;
       }

@@ -11,6 +11,7 @@
 
 #include "daemon/simulated_swarm.hpp"
 #include "sim/mock_crazyradio.hpp"
+#include "sim/mock_mocap.hpp"
 #include "sim/radio_medium.hpp"
 #include "sim/seeded_normal.hpp"
 
@@ -114,8 +115,56 @@ class MockSwarm final : public SimulatedSwarm {
     sim::SimulatedCrazyflie* cf = drones_.at(index);
     cf->advance_to(clock_.now());
     const auto snap = cf->snapshot();
-    return {snap.vehicle.position, snap.vehicle.velocity};
+    return {snap.vehicle.position, snap.vehicle.velocity, snap.vehicle.attitude};
   }
+
+  void set_mocap_target(std::uint16_t port) override {
+    if (!mocap_) {
+      const config::SimulationConfig& s = config_.simulation;
+      sim::MockMocapConfig mc;
+      mc.rate_hz = s.mocap_rate_hz;
+      mc.noise_m = s.mocap_noise_m;
+      mc.latency = from_seconds(s.mocap_latency_ms / 1000.0);
+      mc.attitude = true;  // a rigid body; what goes on the air is positioning.mocap.send's
+      mc.seed = s.seed;
+      std::vector<std::string> bodies;
+      mocap_drones_.clear();
+      for (const auto& [index, cf] : drones_) {
+        const auto& d = config_.drones[index];
+        bodies.push_back(d.mocap_name.empty() ? d.name : d.mocap_name);
+        mocap_drones_.push_back(index);
+      }
+      auto m = sim::MockMocap::open(mc, std::move(bodies), clock_.now());
+      if (!m) {
+        spdlog::error("mocap: {}", m.error());
+        return;
+      }
+      mocap_ = std::move(*m);
+    }
+    mocap_->set_target_port(port);
+  }
+  std::optional<Nanos> next_mocap_event() const override {
+    if (!mocap_) return std::nullopt;
+    return mocap_->next_event();
+  }
+  void step_mocap() override {
+    if (!mocap_) return;
+    mocap_->step(clock_.now(), [this](std::size_t body) {
+      const SimulatedTruth t = truth(mocap_drones_[body]);
+      return sim::MockBodyTruth{t.position, t.attitude};
+    });
+  }
+  void set_occluded(std::size_t index, Nanos until) override {
+    if (!mocap_) return;
+    const auto it = std::find(mocap_drones_.begin(), mocap_drones_.end(), index);
+    if (it != mocap_drones_.end()) {
+      mocap_->set_occluded(static_cast<std::size_t>(it - mocap_drones_.begin()), until);
+    }
+  }
+  void set_mocap_down(Nanos until) override {
+    if (mocap_) mocap_->set_down(until);
+  }
+  bool has_mocap() const override { return mocap_ != nullptr; }
 
   void unplug_radio(int id) override { backend_.unplug(dongles_.at(id)->info().serial); }
   void replug_radio(int id) override { backend_.replug(dongles_.at(id)->info().serial); }
@@ -137,6 +186,8 @@ class MockSwarm final : public SimulatedSwarm {
   sim::MockUsbBackend backend_;
   std::map<int, std::shared_ptr<sim::MockCrazyradio>> dongles_;  // radio id -> dongle
   std::map<std::size_t, sim::SimulatedCrazyflie*> drones_;       // drone index -> on the air
+  std::unique_ptr<sim::MockMocap> mocap_;
+  std::vector<std::size_t> mocap_drones_;  // body k of the mock mocap is this drone
 };
 
 }  // namespace

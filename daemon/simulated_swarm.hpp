@@ -4,8 +4,11 @@
 // `sim.fault` injects. The mock swarm (daemon/mock_swarm.hpp) implements it on the
 // simulator (sim/); the station sees only this, so it needs none of the simulator's headers.
 
+#include <Eigen/Geometry>
 #include <cstddef>
+#include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "base/clock.hpp"
@@ -21,8 +24,9 @@ namespace flockd::daemon {
 
 // Where a simulated drone really is, as the paper's Gazebo runs measured it (no estimate).
 struct SimulatedTruth {
-  formation::Vec3 position = formation::Vec3::Zero();  // world, m
-  formation::Vec3 velocity = formation::Vec3::Zero();  // world, m/s
+  formation::Vec3 position = formation::Vec3::Zero();            // world, m
+  formation::Vec3 velocity = formation::Vec3::Zero();            // world, m/s
+  Eigen::Quaterniond attitude = Eigen::Quaterniond::Identity();  // body -> world
 };
 
 // Radios are named by their config id, drones by their index in the config.
@@ -55,6 +59,19 @@ class SimulatedSwarm {
   virtual void set_packet_loss(std::size_t index, double uplink, double downlink) = 0;
   virtual void set_extra_latency(std::size_t index, Nanos latency) = 0;
   virtual void reboot(std::size_t index) = 0;
+
+  // The mock mocap (positioning.source: external; sim/mock_mocap.hpp): every simulated
+  // drone's truth, as simulation.mocap_* say, over the plain pose input to 127.0.0.1:port.
+  // Started by the first set_mocap_target; before that there is none.
+  virtual void set_mocap_target(std::uint16_t port) = 0;
+  // When it next exposes or sends a frame (nullopt: no mock mocap).
+  virtual std::optional<Nanos> next_mocap_event() const = 0;
+  // Exposes and sends what is due by the clock's time.
+  virtual void step_mocap() = 0;
+  // Mocap faults (no-ops without one): drone `index` occluded, or the system down, until.
+  virtual void set_occluded(std::size_t index, Nanos until) = 0;
+  virtual void set_mocap_down(Nanos until) = 0;
+  virtual bool has_mocap() const = 0;
 };
 
 // The swarm on the simulator, its air on `clock` (which must outlive it).

@@ -189,7 +189,98 @@ Result<void> Station::build() {
     }
     links_.push_back(std::move(dl));
   }
+  if (config_.positioning.source == config::PositioningSource::external &&
+      config_.positioning.mocap) {
+    std::vector<PoseTarget> targets;
+    for (std::size_t i = 0; i < config_.drones.size(); ++i) {
+      const auto& d = config_.drones[i];
+      targets.push_back({d.name, d.mocap_name.empty() ? d.name : d.mocap_name, drone_radios[i],
+                         crtp::packed_id(uris[i].address)});
+    }
+    poses_ = std::make_unique<PoseForwarder>(std::move(targets), *config_.positioning.mocap);
+    tracking_.assign(config_.drones.size(), mocap::TrackingState::never);
+    for (const auto& [id, r] : radios_) radio_by_id_[id] = r.get();
+  }
   return {};
+}
+
+json Station::mocap_json() const {
+  json j = poses_->json(clock_->now());
+  if (pose_source_) {
+    const auto& s = pose_source_->stats();
+    json kinds = json::object();
+    for (std::size_t k = 0; k < s.malformed_by_kind.size(); ++k) {
+      if (s.malformed_by_kind[k] > 0) {
+        kinds[std::string(mocap::to_string(static_cast<mocap::PlainError>(k)))] =
+            s.malformed_by_kind[k];
+      }
+    }
+    j["source"] = {{"endpoint", pose_source_->endpoint()},
+                   {"datagrams", s.datagrams},
+                   {"malformed", s.malformed},
+                   {"malformed_by_kind", kinds},
+                   {"receive_errors", s.receive_errors},
+                   {"last_error", s.last_error}};
+  }
+  return j;
+}
+
+void Station::on_pose_frame(const mocap::PoseFrame& frame, Nanos received) {
+  if (poses_) poses_->on_frame(frame, received, radio_by_id_);
+}
+
+void Station::set_mock_mocap_target(std::uint16_t port) {
+  if (sim_ && poses_) sim_->set_mocap_target(port);
+}
+
+std::optional<Nanos> Station::next_sim_event() const {
+  if (!sim_ || !options_.simulated_clock) return std::nullopt;
+  return sim_->next_mocap_event();
+}
+
+// Tracking health: a drone without a valid pose for lost_after cannot trust its estimate;
+// in the air it is treated like a drone whose link was lost, while its link still lets it
+// be told to land.
+void Station::check_tracking(double t, Nanos now) {
+  if (!poses_) return;
+  if (pose_source_ && t - malformed_reported_t_ >= kMalformedReport_s) {
+    // Dropped input, aggregated: one line per interval however much arrives.
+    const auto& s = pose_source_->stats();
+    if (s.malformed > malformed_reported_) {
+      spdlog::warn("mocap: {} malformed datagrams dropped in the last {:.0f} s (last: {})",
+                   s.malformed - malformed_reported_, kMalformedReport_s, s.last_error);
+      malformed_reported_ = s.malformed;
+    }
+    malformed_reported_t_ = t;
+  }
+  for (std::size_t i = 0; i < tracking_.size(); ++i) {
+    const mocap::TrackingState s = poses_->state(i, now);
+    const mocap::TrackingState before = tracking_[i];
+    if (s == before) continue;
+    tracking_[i] = s;
+    if (s == mocap::TrackingState::stale) continue;  // not an event: it may come back at once
+    if (s == mocap::TrackingState::lost) {
+      spdlog::warn("{}: mocap tracking lost (no valid pose for {:.0f} ms)", links_[i].name,
+                   config_.positioning.mocap->lost_after_ms);
+    } else if (s == mocap::TrackingState::tracked && before == mocap::TrackingState::lost) {
+      spdlog::info("{}: mocap tracking back", links_[i].name);
+    } else if (before == mocap::TrackingState::never || before == mocap::TrackingState::stale) {
+      continue;  // first poses, or a short gap: nothing to say
+    }
+    emit({{"t", t}, {"kind", "tracking"}, {"drone", links_[i].name}, {"to", to_string(s)}});
+    if (s != mocap::TrackingState::lost) continue;
+    if (is_airborne(mission_.state()) && mission_.role(i) == DroneRole::member) {
+      // The formation reshapes around it as around a lost link: its settle times count.
+      close_settles(links_[i].name + " untracked", false);
+      ReshapeRecord rec;
+      rec.drone = links_[i].name;
+      rec.detected_t = t;
+      const auto f = fault_t_.find(links_[i].name);
+      rec.fault_t = f == fault_t_.end() ? -1.0 : f->second;
+      reshapes_.push_back(rec);
+    }
+    mission_.on_tracking_lost(t, i);
+  }
 }
 
 void Station::start() {
@@ -211,7 +302,9 @@ void Station::start() {
 }
 
 void Station::advance_to(Nanos t) {
-  if (options_.simulated_clock) crtp::run_until(radio_list_, t);
+  if (!options_.simulated_clock) return;
+  crtp::run_until(radio_list_, t);
+  if (sim_) sim_->step_mocap();
 }
 
 void Station::shutdown() {
@@ -547,6 +640,8 @@ void Station::tick(Nanos deadline, Nanos now) {
   healthy_ = late < 2 * period;
 
   poll_radios(t);
+  if (sim_ && !options_.simulated_clock) sim_->step_mocap();  // real time: at the tick
+  check_tracking(t, now);
   if (mission_.state() == MissionState::connecting) finish_connecting(t);
   if (config_.health.estop_watchdog && t >= next_estop_watchdog_ &&
       mission_.state() != MissionState::emergency) {
@@ -853,6 +948,19 @@ Result<json, CommandError> Station::sim_fault(const json& body, double t) {
     if (!body["value"].is_number()) return unexpected(bad_request("value must be a number"));
     value = body["value"];
   }
+  if (fault == "mocap_down") {
+    if (!sim_->has_mocap()) {
+      return unexpected(CommandError{
+          "invalid_state", "mocap_down needs the mock mocap (positioning.source: external)"});
+    }
+    if (!(value > 0.0) || value > 3600.0) {
+      return unexpected(bad_request("mocap_down: value in (0, 3600] s"));
+    }
+    sim_->set_mocap_down(clock_->now() + from_seconds(value));
+    spdlog::warn("mocap: simulated fault mocap_down for {:.1f} s", value);
+    emit({{"t", t}, {"kind", "fault"}, {"fault", fault}, {"value", value}});
+    return json{{"fault", fault}, {"value", value}};
+  }
   if (body.contains("radio")) {
     if (!body["radio"].is_number_integer()) return unexpected(bad_request("radio: an integer id"));
     const int id = body["radio"];
@@ -898,9 +1006,18 @@ Result<json, CommandError> Station::sim_fault(const json& body, double t) {
     sim_->set_extra_latency(*i, from_seconds(value));
   } else if (fault == "reboot") {
     sim_->reboot(*i);
+  } else if (fault == "occluded") {
+    if (!sim_->has_mocap()) {
+      return unexpected(CommandError{
+          "invalid_state", "occluded needs the mock mocap (positioning.source: external)"});
+    }
+    if (!(value > 0.0) || value > 3600.0) {
+      return unexpected(bad_request("occluded: value in (0, 3600] s"));
+    }
+    sim_->set_occluded(*i, clock_->now() + from_seconds(value));
   } else {
     return unexpected(
-        bad_request("drone faults: dead, alive, loss, latency, reboot; got " + fault));
+        bad_request("drone faults: dead, alive, loss, latency, reboot, occluded; got " + fault));
   }
   if (fault != "alive") fault_t_[name] = t;
   spdlog::warn("{}: simulated fault {}", name, fault);
@@ -924,7 +1041,26 @@ Result<json, CommandError> Station::command(const std::string& cmd, const json& 
   };
   if (cmd == "status") return status();
   if (cmd == "metrics") return metrics();
-  if (cmd == "takeoff") return done(mission_.takeoff(t));
+  if (cmd == "takeoff") {
+    if (poses_) {
+      // Without poses an external-positioning drone's estimate is wherever its filter
+      // started: taking off would fly it on nothing.
+      std::string untracked;
+      const Nanos now = clock_->now();
+      for (std::size_t i = 0; i < links_.size(); ++i) {
+        if (!mission_.attached(i) || mission_.role(i) != DroneRole::ground) continue;
+        if (poses_->state(i, now) == mocap::TrackingState::tracked) continue;
+        untracked += (untracked.empty() ? "" : ", ") + links_[i].name + " (body \"" +
+                     poses_->table().name(i) +
+                     "\": " + std::string(to_string(poses_->state(i, now))) + ")";
+      }
+      if (!untracked.empty()) {
+        return unexpected(CommandError{
+            "untracked", "no fresh pose from the mocap for " + untracked + "; not taking off"});
+      }
+    }
+    return done(mission_.takeoff(t));
+  }
   if (cmd == "assemble") return done(mission_.assemble(t));
   if (cmd == "pause") return done(mission_.pause(t));
   if (cmd == "resume") return done(mission_.resume(t));
@@ -1013,6 +1149,8 @@ json Station::status() const {
   s["state"] = to_string(mission_.state());
   s["t"] = round4(t);
   s["simulated"] = sim_ != nullptr;
+  s["positioning"] = to_string(config_.positioning.source);
+  if (poses_) s["mocap"] = mocap_json();
   s["vc"] = {{"position", rvec(vcs.position)},
              {"yaw_deg", round4(formation::rad2deg(vcs.yaw))},
              {"velocity", rvec(vcs.velocity)},
@@ -1120,6 +1258,8 @@ json Station::report() const {
   r["simulated"] = sim_ != nullptr;
   r["simulated_clock"] = options_.simulated_clock;
   r["setpoint"] = config::to_string(config_.stream.setpoint);
+  r["positioning"] = to_string(config_.positioning.source);
+  if (poses_) r["mocap"] = mocap_json();
   r["d_min"] = config_.formation.limits.d_min;
   {
     // For the plots (scripts/plot_flight.py draws it).

@@ -30,11 +30,13 @@
 #include "crtp/radio_scheduler.hpp"
 #include "crtp/udp_radio.hpp"
 #include "daemon/mission.hpp"
+#include "daemon/pose_forwarder.hpp"
 #include "daemon/recorder.hpp"
 #include "daemon/reshape_planner.hpp"
 #include "daemon/settle_tracker.hpp"
 #include "daemon/tick_stats.hpp"
 #include "formation/reynolds_metrics.hpp"
+#include "mocap/pose_source.hpp"
 
 namespace flockd::crtp {
 class UsbBackend;
@@ -114,8 +116,21 @@ class Station {
 
   // Opens the dongles (workers start in real time) and begins the connect phase.
   void start();
-  // Simulated clock only: runs the radios until t.
+  // Simulated clock only: runs the radios until t, and the mock mocap.
   void advance_to(Nanos t);
+  // Simulated clock: the next moment before a tick that something outside the radios
+  // happens (the mock mocap exposes or sends a frame): the loop advances to it and polls
+  // its sockets, so a pose is received when it is sent, not at the next tick.
+  std::optional<Nanos> next_sim_event() const;
+
+  // A frame from the pose source (positioning.source: external), as it arrives.
+  void on_pose_frame(const mocap::PoseFrame& frame, Nanos received);
+  // Simulation: where the mock mocap sends its frames (the pose source's bound port).
+  void set_mock_mocap_target(std::uint16_t port);
+  // The pose source, for status and the report (what it received and dropped); it must
+  // outlive the station's use of it, or be set back to null.
+  void set_pose_source(const mocap::PoseSource* source) { pose_source_ = source; }
+  const PoseForwarder* poses() const { return poses_.get(); }
   // One tick. `deadline` is its absolute time; `now` when it actually runs.
   void tick(Nanos deadline, Nanos now);
   // Every way out ends here: puts the motors-off packets on the air and waits for their
@@ -191,6 +206,7 @@ class Station {
   // Logs the late ticks not logged yet (count and worst), and clears them.
   void report_late_ticks();
   void poll_radios(double t);
+  void check_tracking(double t, Nanos now);
   // Logs a drone's parameters once they verified or were refused; the full-state-to-PID
   // warning.
   void settle_params(double t, DroneLink& dl);
@@ -264,6 +280,14 @@ class Station {
   bool lost_seen_ = false;
   double next_estop_watchdog_ = 0.0;
   std::optional<FinalStop> final_stop_;
+  std::unique_ptr<PoseForwarder> poses_;        // positioning.source: external
+  std::vector<mocap::TrackingState> tracking_;  // per drone, as last seen by check_tracking
+  std::map<int, crtp::RadioScheduler*> radio_by_id_;
+  const mocap::PoseSource* pose_source_ = nullptr;
+  static constexpr double kMalformedReport_s = 5.0;
+  std::uint64_t malformed_reported_ = 0;
+  double malformed_reported_t_ = 0.0;
+  nlohmann::json mocap_json() const;
 };
 
 }  // namespace flockd::daemon

@@ -127,6 +127,12 @@ int StationLoop::run() {
     const Nanos period = from_seconds(station_.period_s());
     while (!done_) {
       const Nanos deadline = station_.epoch() + period * static_cast<std::int64_t>(k_);
+      // What happens between ticks outside the radios (the mock mocap's frames) at its own
+      // time, its sockets polled right after, as a lab's would be served.
+      for (auto e = station_.next_sim_event(); e && *e < deadline; e = station_.next_sim_event()) {
+        station_.advance_to(*e);
+        io_.poll();
+      }
       station_.advance_to(deadline);
       io_.poll();
       if (done_) break;

@@ -22,7 +22,9 @@ add_library(flockd_sim STATIC
   sitl_process.cpp
   sitl_firmware.cpp
   # ... and their composition
-  simulated_crazyflie.cpp)
+  simulated_crazyflie.cpp
+  # the mock mocap: the drones' truth over the plain pose input
+  mock_mocap.cpp)
 find_package(Threads REQUIRED)
-target_link_libraries(flockd_sim PUBLIC flockd_sim_controller flockd_crtp flockd_base Eigen3::Eigen
-                                        Threads::Threads)
+target_link_libraries(flockd_sim PUBLIC flockd_sim_controller flockd_crtp flockd_mocap_codec
+                                        flockd_base Eigen3::Eigen Threads::Threads)

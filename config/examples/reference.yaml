@@ -60,6 +60,7 @@ drones:
                           # [x, y, z] m where the drone sits before take-off; every position
                           # in the config has x, y, z in [-1000, 1000]; default [0, 0, 0]
     initial_yaw: 0        # deg, [-360, 360]; default 0
+    # mocap_name: cf1     # its rigid body in the mocap (external positioning); default: name
     # type: heavy         # a drone_types name: its firmware_params apply; default: none
     # firmware_params: {ctrlMel.mass: 0.036}
                           # this drone's, over its type's and the top level's; default {}
@@ -241,9 +242,22 @@ recording:
 
 # ---- positioning -------------------------------------------------------------------------
 positioning:
-  source: onboard         # onboard: the drones measure themselves (Lighthouse, Loco); external
-                          # (motion capture: flockd sends the poses) is not built yet and is
-                          # refused; default onboard
+  source: onboard         # onboard: the drones measure themselves (Lighthouse, Loco); external:
+                          # motion capture, flockd receives the poses (mocap, below) and sends
+                          # each drone its own on its dongle; default onboard
+  # mocap:                # required with source: external, refused otherwise (docs/mocap.md)
+  #   protocol: plain     # the plain UDP input, binary or JSON; default plain (natnet and
+  #                       # qualisys are not built yet)
+  #   listen: 0.0.0.0:5005  # address:port the poses arrive on; a multicast group is joined;
+  #                       # default 0.0.0.0:5005
+  #   send: positions     # positions (packed, 4 drones a packet) or poses (with the attitude,
+  #                       # 2 a packet; firmware from 2025 on); default positions
+  #   rate_hz: 0          # pose broadcasts per dongle per second at most; 0: every frame;
+  #                       # [0, 1000]; default 0
+  #   max_age_ms: 30      # an older pose is not sent, ms since exposure; [1, 1000]; default 30
+  #   lost_after_ms: 500  # a flying drone without a pose this long is treated like a lost
+  #                       # link; [10, 10000], >= max_age_ms; default 500
+  #   max_speed_m_s: 10   # a faster jump is an outlier, dropped; (0, 100]; default 10
 
 # ---- simulation (driver: mock) ----------------------------------------------------------
 simulation:
@@ -255,6 +269,10 @@ simulation:
                           # 0.002
   position_rate_hz: 100   # its measurements per second; [1, 1000]; default 100
   position_bias_m: 0      # std of each drone's constant offset per axis, m; [0, 1]; default 0
+  mocap_rate_hz: 100      # the mock mocap (positioning.source: external): frames per second of
+                          # every drone's truth over the plain input; [1, 1000]; default 100
+  mocap_noise_m: 0.001    # its white noise per axis, m; [0, 1]; default 0.001
+  mocap_latency_ms: 5     # exposure to send, ms; [0, 1000]; default 5
   wind: [0, 0, 0]         # steady wind, m/s, world; at most 10 m/s; default none
   gusts_m_s: 0.1          # gusts: std per horizontal axis, m/s; [0, 5]; default 0.1 (drafts)
   gust_time_s: 2          # their correlation time, s; [0.01, 60]; default 2

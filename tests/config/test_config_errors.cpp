@@ -141,7 +141,27 @@ const std::vector<BadConfig>& bad_configs() {
       {"a storm for wind", with("simulation:\n  wind: [8, 8, 0]\n"), 2, 9, "simulation.wind",
        "must be at most 10 m/s, got 11.3"},
       {"external positioning without a pose source", with("positioning:\n  source: external\n"), 2,
-       11, "positioning.source", "external positioning needs a motion-capture source"},
+       11, "positioning.source", "external positioning needs positioning.mocap"},
+      {"a mocap for drones that position themselves",
+       with("positioning:\n  mocap: {listen: \"1.2.3.4:5\"}\n"), 2, 10, "positioning.mocap",
+       "only used with source: external"},
+      {"a mocap listening nowhere",
+       with("positioning:\n  source: external\n  mocap:\n    listen: nowhere\n"), 4, 13,
+       "positioning.mocap.listen", "expected address:port"},
+      {"lost before stale",
+       with("positioning:\n  source: external\n  mocap: {max_age_ms: 100, "
+            "lost_after_ms: 50}\n"),
+       3, 10, "positioning.mocap", "lost_after_ms (50) must be at least max_age_ms (100)"},
+      {"two drones of one radio with the same packed id",
+       "drones:\n  - name: cf1\n    uri: radio://0/80/2M/E7E7E7E701\n  - name: cf2\n"
+       "    uri: radio://0/90/2M/E7E7E7E801\n" +
+           kPath + "positioning: {source: external, mocap: {}}\n",
+       5, 10, "drones[1].uri", "its address ends in 01 like cf1's on the same radio"},
+      {"two drones on one rigid body",
+       "drones:\n  - name: cf1\n    uri: radio://0/80/2M/E7E7E7E701\n  - name: cf2\n"
+       "    uri: radio://0/80/2M/E7E7E7E702\n    mocap_name: cf1\n" +
+           kPath + "positioning: {source: external, mocap: {}}\n",
+       6, 17, "drones[1].mocap_name", "mocap body \"cf1\" is also cf1's"},
       {"a positioning system of no known kind", with("positioning:\n  source: vicon\n"), 2, 11,
        "positioning.source", "unknown value \"vicon\" (expected one of: onboard, external)"},
       {"a spread beyond 30 %", with("simulation:\n  motor_spread: 0.5\n"), 2, 17,

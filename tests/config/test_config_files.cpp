@@ -215,6 +215,8 @@ std::vector<FlightConfig> printer_variants() {
       sets({"formation={shape: layers, layers: 2, layer_spacing: 1, layer_shape: wedge, "
             "spacing: 1, angle: 60, d_max: 3}"}),
       sets({"formation={shape: offsets, offsets: [[0, 0, 0], [1, 0, 0], [0, 1, 0, 90]]}"}),
+      sets({"positioning={source: external, mocap: {listen: \"127.0.0.1:5005\"}}",
+            "drones[1].mocap_name=body-2"}),
       sets({"mission.landing=pads", "drones[0].landing_pad=[0, -1, 0]",
             "drones[1].landing_pad=[0, 0, 0]", "drones[2].landing_pad=[0, 1, 0]"}),
       sets({"trajectory.segments=[{line: {to: [2, 0, 1]}}, {line: {length: 1}}, "

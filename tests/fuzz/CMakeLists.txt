@@ -74,3 +74,9 @@ flockd_fuzz_target(fuzz_control
   LIBS flockd_daemon_fuzz)
 target_compile_definitions(fuzz_control PRIVATE
   FLOCKD_FUZZ_CONTROL_CONFIG="${CMAKE_CURRENT_SOURCE_DIR}/fuzz_control.yaml")
+
+flockd_fuzz_library(flockd_mocap_codec)
+# The plain pose input: any datagram decodes or is refused; what decodes encodes back.
+flockd_fuzz_target(fuzz_mocap_plain
+  SOURCES fuzz_mocap_plain.cpp
+  LIBS flockd_mocap_codec_fuzz)

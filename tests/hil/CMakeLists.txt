@@ -41,6 +41,10 @@ set(_hil_tests
     arena_small    test_arena.py         ArenaTooSmallTest
     arena_pillar   test_arena.py         ArenaPillarTest
     firmware_params test_firmware_params.py FirmwareParamsTest
+    mocap_flight   test_mocap.py         MocapFlightTest
+    mocap_down     test_mocap.py         MocapDownTest
+    mocap_untracked test_mocap.py        UntrackedTakeoffTest
+    mocap_flood    test_mocap.py         MalformedFloodTest
     sitl_demo      test_sitl.py          SitlDemoTest
     sitl_controllers test_sitl.py        SitlControllersTest
     sitl_udp       test_sitl.py          SitlUdpTest)

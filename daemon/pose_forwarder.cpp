@@ -1,0 +1,135 @@
+#include "daemon/pose_forwarder.hpp"
+
+#include "crtp/localization_codec.hpp"
+#include "crtp/radio_scheduler.hpp"
+
+namespace flockd::daemon {
+
+namespace {
+
+std::vector<std::string> body_names(const std::vector<PoseTarget>& targets) {
+  std::vector<std::string> names;
+  names.reserve(targets.size());
+  for (const auto& t : targets) names.push_back(t.body);
+  return names;
+}
+
+mocap::PoseTableConfig table_config(const config::MocapConfig& c) {
+  mocap::PoseTableConfig t;
+  t.max_age = from_seconds(c.max_age_ms / 1000.0);
+  t.lost_after = from_seconds(c.lost_after_ms / 1000.0);
+  t.max_speed = c.max_speed_m_s;
+  return t;
+}
+
+crtp::Vec3f to_vec3f(const Eigen::Vector3d& p) {
+  return {static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())};
+}
+
+double ms(Nanos d) {
+  return std::chrono::duration<double, std::milli>(d).count();
+}
+
+nlohmann::json latency_json(const LatenessHistogram& h) {
+  if (h.count() == 0) return nullptr;
+  return {{"p50_ms", ms(h.percentile(0.5))},
+          {"p99_ms", ms(h.percentile(0.99))},
+          {"max_ms", ms(h.max())},
+          {"count", h.count()}};
+}
+
+}  // namespace
+
+PoseForwarder::PoseForwarder(std::vector<PoseTarget> targets, const config::MocapConfig& config)
+    : targets_(std::move(targets)),
+      config_(config),
+      table_(body_names(targets_), table_config(config)),
+      drone_latency_(targets_.size()) {}
+
+void PoseForwarder::on_frame(const mocap::PoseFrame& frame, Nanos received,
+                             const std::map<int, crtp::RadioScheduler*>& radios) {
+  ++stats_.frames;
+  if (table_.ingest(frame, received) == 0) return;  // nothing new for our drones
+  const Nanos now = received;
+  const bool poses = config_.send == config::PoseSend::poses;
+  const std::size_t per_packet = poses ? crtp::kMaxPackedPoses : crtp::kMaxPackedPositions;
+  for (const auto& [radio_id, radio] : radios) {
+    if (config_.rate_hz > 0.0) {
+      auto it = last_sent_.find(radio_id);
+      // A little early is fine: a mocap's frames jitter around their period.
+      const Nanos period = from_seconds(0.95 / config_.rate_hz);
+      if (it != last_sent_.end() && now - it->second < period) {
+        ++stats_.rate_limited;
+        continue;
+      }
+    }
+    std::vector<crtp::PackedPosition> positions;
+    std::vector<crtp::PackedPose> packed_poses;
+    std::vector<std::size_t> sent;
+    const auto flush = [&] {
+      Result<crtp::CrtpPacket> pkt = poses ? crtp::encode_packed_poses(packed_poses)
+                                           : crtp::encode_packed_positions(positions);
+      if (pkt) {
+        radio->broadcast(*pkt);
+        ++stats_.broadcasts;
+        for (std::size_t i : sent) {
+          const Nanos age = now - table_.latest(i)->exposure;
+          latency_.add(age);
+          drone_latency_[i].add(age);
+          ++stats_.poses_sent;
+        }
+      }
+      positions.clear();
+      packed_poses.clear();
+      sent.clear();
+    };
+    for (std::size_t i = 0; i < targets_.size(); ++i) {
+      if (targets_[i].radio != radio_id) continue;
+      const auto p = table_.fresh(i, now);
+      if (!p) continue;
+      if (poses) {
+        crtp::PackedPose item;
+        item.id = targets_[i].packed_id;
+        item.position = to_vec3f(p->position);
+        const Eigen::Quaterniond q = p->attitude.value_or(Eigen::Quaterniond::Identity());
+        item.attitude = {static_cast<float>(q.x()), static_cast<float>(q.y()),
+                         static_cast<float>(q.z()), static_cast<float>(q.w())};
+        packed_poses.push_back(item);
+      } else {
+        positions.push_back({targets_[i].packed_id, to_vec3f(p->position)});
+      }
+      sent.push_back(i);
+      if (sent.size() == per_packet) flush();
+    }
+    if (!sent.empty()) flush();
+    last_sent_[radio_id] = now;
+  }
+}
+
+nlohmann::json PoseForwarder::json(Nanos now) const {
+  nlohmann::json drones = nlohmann::json::array();
+  for (std::size_t i = 0; i < targets_.size(); ++i) {
+    const auto& s = table_.stats(i);
+    const auto age = table_.age(i, now);
+    drones.push_back({{"drone", targets_[i].drone},
+                      {"body", targets_[i].body},
+                      {"tracking", to_string(table_.state(i, now))},
+                      {"age_ms", age ? nlohmann::json(ms(*age)) : nlohmann::json(nullptr)},
+                      {"rate_hz", table_.rate_hz(i, now)},
+                      {"poses", s.poses},
+                      {"untracked", s.untracked},
+                      {"outliers", s.outliers},
+                      {"latency", latency_json(drone_latency_[i])}});
+  }
+  return {{"protocol", to_string(config_.protocol)},
+          {"send", to_string(config_.send)},
+          {"frames", stats_.frames},
+          {"broadcasts", stats_.broadcasts},
+          {"poses_sent", stats_.poses_sent},
+          {"rate_limited", stats_.rate_limited},
+          {"unknown_bodies", table_.unknown_bodies()},
+          {"latency", latency_json(latency_)},
+          {"drones", drones}};
+}
+
+}  // namespace flockd::daemon

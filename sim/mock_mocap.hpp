@@ -1,0 +1,95 @@
+#pragma once
+// The mock motion-capture system: every simulated Crazyflie's truth, exposed at the
+// configured rate, with white noise on each position, and sent after the configured latency
+// to flockd's pose input over the plain protocol (mocap/plain_codec.hpp) on a real UDP
+// socket on loopback, so the daemon's pose path is the one a lab's mocap drives. Faults: a
+// body occluded for a while (the frame says it is not tracked, as NatNet's tracking-valid
+// flag does) and the whole system down (no frames at all).
+//
+// Stepped by its owner: step(now) exposes every frame due by now (the truth as `truth`
+// gives it at that moment) and sends every exposed frame whose latency has passed. Exact
+// when the owner steps it at next_event() (the simulated clock); in real time it is stepped
+// at the station's tick, so a frame can leave up to a tick late and its exposure is sampled
+// at the step (said in docs/mock-radio.md).
+//
+// Not modelled: marker swaps, single-marker tracking, the camera's own frame jitter.
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "base/clock.hpp"
+#include "base/result.hpp"
+#include "base/unique_fd.hpp"
+#include "mocap/pose_frame.hpp"
+
+namespace flockd::sim {
+
+struct MockMocapConfig {
+  double rate_hz = 100.0;
+  double noise_m = 0.001;  // white noise per axis
+  Nanos latency = std::chrono::milliseconds(5);
+  bool attitude = true;  // send the attitude with each position (a rigid body)
+  std::uint64_t seed = 1;
+};
+
+struct MockBodyTruth {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond attitude = Eigen::Quaterniond::Identity();
+};
+
+struct MockMocapStats {
+  std::uint64_t frames_exposed = 0;
+  std::uint64_t frames_sent = 0;
+  std::uint64_t send_errors = 0;
+};
+
+class MockMocap {
+ public:
+  // Opens its sending socket; the first exposure is at `start`.
+  static Result<std::unique_ptr<MockMocap>> open(MockMocapConfig config,
+                                                 std::vector<std::string> bodies, Nanos start);
+  // Where frames go: 127.0.0.1:port (0: nowhere yet; frames due are then dropped).
+  void set_target_port(std::uint16_t port) { port_ = port; }
+  std::uint16_t target_port() const { return port_; }
+
+  // The next exposure or send time.
+  Nanos next_event() const;
+  void step(Nanos now, const std::function<MockBodyTruth(std::size_t body)>& truth);
+
+  // Faults.
+  void set_occluded(std::size_t body, Nanos until);
+  void set_down(Nanos until) { down_until_ = until; }
+
+  const MockMocapStats& stats() const { return stats_; }
+  const MockMocapConfig& config() const { return config_; }
+
+ private:
+  MockMocap(MockMocapConfig config, std::vector<std::string> bodies, Nanos start, UniqueFd fd);
+  Nanos exposure_time(std::uint64_t k) const;
+  void send(const mocap::PoseFrame& frame);
+
+  MockMocapConfig config_;
+  std::vector<std::string> bodies_;
+  std::vector<Nanos> occluded_until_;
+  Nanos start_;
+  Nanos down_until_{0};
+  std::uint64_t next_frame_ = 0;  // the next exposure's index
+  struct Pending {
+    Nanos send_at;
+    mocap::PoseFrame frame;
+  };
+  std::deque<Pending> pending_;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> normal_{0.0, 1.0};
+  UniqueFd fd_;
+  std::uint16_t port_ = 0;
+  MockMocapStats stats_;
+};
+
+}  // namespace flockd::sim

@@ -1,0 +1,3 @@
+flockd_unit_test(test_mocap
+  SOURCES test_plain_codec.cpp test_pose_table.cpp test_plain_udp_source.cpp
+  LIBS flockd_mocap)
