@@ -369,6 +369,15 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
   if (positioning) read_positioning(*positioning, cfg.positioning);
   check_mocap(cfg, positioning);
   if (auto f = top.get("simulation")) read_simulation(*f, cfg.simulation);
+  if (cfg.simulation.firmware == SimFirmware::sitl &&
+      cfg.positioning.source == PositioningSource::external && source_field_) {
+    // CrazySim's firmware gives every instance the compiled-in RADIO_ADDRESS
+    // (configblocksitl.c), so each takes the packed items for id E7 only: none of flockd's.
+    sink_.error(source_field_->path, source_field_->mark(),
+                "external positioning does not reach the SITL firmware: every cf2 instance "
+                "answers packed poses for address byte E7 only, and flockd sends no unicast "
+                "poses yet; fly SITL with onboard positioning");
+  }
   // Last: the default arena is sized from a config that is otherwise valid.
   read_arena(top.get("arena"), cfg);
   top.finish();

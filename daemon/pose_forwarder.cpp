@@ -53,7 +53,10 @@ void PoseForwarder::on_frame(const mocap::PoseFrame& frame, Nanos received,
   const Nanos now = received;
   const bool poses = config_.send == config::PoseSend::poses;
   const std::size_t per_packet = poses ? crtp::kMaxPackedPoses : crtp::kMaxPackedPositions;
-  for (const auto& [radio_id, radio] : radios) {
+  for (const auto& entry : radios) {
+    // Not a structured binding: clang 14 cannot capture one in the lambda below.
+    const int radio_id = entry.first;
+    crtp::RadioScheduler* const radio = entry.second;
     if (config_.rate_hz > 0.0) {
       auto it = last_sent_.find(radio_id);
       // A little early is fine: a mocap's frames jitter around their period.

@@ -157,6 +157,11 @@ const std::vector<BadConfig>& bad_configs() {
        "    uri: radio://0/90/2M/E7E7E7E801\n" +
            kPath + "positioning: {source: external, mocap: {}}\n",
        5, 10, "drones[1].uri", "its address ends in 01 like cf1's on the same radio"},
+      {"external positioning on the SITL firmware",
+       with("positioning:\n  source: external\n  mocap: {}\nsimulation:\n  realtime: true\n  "
+            "firmware: sitl\n"
+            "  sitl_binary: /bin/true\n"),
+       2, 11, "positioning.source", "does not reach the SITL firmware"},
       {"two drones on one rigid body",
        "drones:\n  - name: cf1\n    uri: radio://0/80/2M/E7E7E7E701\n  - name: cf2\n"
        "    uri: radio://0/80/2M/E7E7E7E702\n    mocap_name: cf1\n" +

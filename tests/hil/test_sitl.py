@@ -182,8 +182,8 @@ class SitlControllersTest(hil.HilTestCase):
             # where both fly within a centimetre (the positioning noise's order). One known
             # gap is held at its measured size instead: with the body rates' feed-forward
             # the modelled Mellinger flies the reshape's manoeuvre better than the firmware
-            # on positions alone (-30 % measured, docs/mock-radio.md "Known gap": the
-            # firmware's estimate lags the true velocity four times more in a manoeuvre).
+            # on positions alone (-15 to -27 % in six idle runs, docs/mock-radio.md "Known
+            # gap"; the cause left is not identified).
             tolerance = self.TOLERANCE.get(tag, 0.25)
             self.assertTrue(abs(m - s) <= max(tolerance * s, 0.003),
                             "%s: modelled %.4f m against sitl %.4f m" % (tag, m, s))
