@@ -204,6 +204,16 @@ Result<void> Station::build() {
   return {};
 }
 
+void Station::open_reshape_record(double t, const std::string& drone, std::string_view why) {
+  close_settles(drone + std::string(why), false);  // a loss during a reshape: the next one
+  ReshapeRecord rec;
+  rec.drone = drone;
+  rec.detected_t = t;
+  const auto f = fault_t_.find(drone);
+  rec.fault_t = f == fault_t_.end() ? -1.0 : f->second;
+  reshapes_.push_back(rec);
+}
+
 json Station::mocap_json() const {
   json j = poses_->json(clock_->now());
   if (pose_source_) {
@@ -271,13 +281,7 @@ void Station::check_tracking(double t, Nanos now) {
     if (s != mocap::TrackingState::lost) continue;
     if (is_airborne(mission_.state()) && mission_.role(i) == DroneRole::member) {
       // The formation reshapes around it as around a lost link: its settle times count.
-      close_settles(links_[i].name + " untracked", false);
-      ReshapeRecord rec;
-      rec.drone = links_[i].name;
-      rec.detected_t = t;
-      const auto f = fault_t_.find(links_[i].name);
-      rec.fault_t = f == fault_t_.end() ? -1.0 : f->second;
-      reshapes_.push_back(rec);
+      open_reshape_record(t, links_[i].name, " untracked");
     }
     mission_.on_tracking_lost(t, i);
   }
@@ -458,13 +462,7 @@ void Station::poll_radios(double t) {
             {"reason", e.reason}});
       if (e.to == crtp::LinkHealth::lost && is_airborne(mission_.state()) &&
           mission_.role(i) == DroneRole::member) {
-        close_settles(it->name + " lost", false);  // a loss during a reshape: the next one
-        ReshapeRecord rec;
-        rec.drone = it->name;
-        rec.detected_t = t;
-        const auto f = fault_t_.find(it->name);
-        rec.fault_t = f == fault_t_.end() ? -1.0 : f->second;
-        reshapes_.push_back(rec);
+        open_reshape_record(t, it->name, " lost");
         lost_seen_ = true;
       }
       if (e.from == crtp::LinkHealth::lost && it->telemetry) {

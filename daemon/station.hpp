@@ -207,6 +207,9 @@ class Station {
   void report_late_ticks();
   void poll_radios(double t);
   void check_tracking(double t, Nanos now);
+  // A member lost (link or tracking) in flight: the record its reshape's settle times go
+  // in; the previous reshape's window closes ("cf2" + `why`).
+  void open_reshape_record(double t, const std::string& drone, std::string_view why);
   // Logs a drone's parameters once they verified or were refused; the full-state-to-PID
   // warning.
   void settle_params(double t, DroneLink& dl);

@@ -33,12 +33,11 @@ std::vector<std::string> names_of(int n) {
 // Decode and ingest, as the source and the station do for each datagram.
 void BM_Frame(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
-  PoseFrame f = frame_of(n);
+  const auto bytes = encode_plain(frame_of(n)).value();
   PoseTable table(names_of(n), PoseTableConfig{});
   std::int64_t t = 0;
   for (auto _ : state) {
-    f.sequence++;
-    const auto bytes = encode_plain(f).value();  // counted too: a few hundred ns
+    // The same datagram, received 10 ms later each time: a newer exposure, always taken.
     auto decoded = decode_plain(std::span<const std::uint8_t>(bytes.data(), bytes.size()));
     t += 10'000'000;
     benchmark::DoNotOptimize(table.ingest(*decoded, flockd::Nanos(t)));
