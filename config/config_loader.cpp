@@ -21,6 +21,7 @@
 #include "formation/arena.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/vc_trajectory.hpp"
+#include "mocap/endpoint.hpp"
 
 namespace flockd::config {
 
@@ -1458,19 +1459,8 @@ void ConfigReader::read_mocap(const Field& f, MocapConfig& c) {
   m.enumeration("protocol", c.protocol, kMocapProtocols);
   if (auto l = m.get("listen")) {
     if (auto v = read_string(sink_, *l)) {
-      // host:port with a numeric address, as mocap/plain_udp_source.cpp reads it.
-      const auto colon = v->rfind(':');
-      bool ok = colon != std::string::npos && colon + 1 < v->size() && colon > 0;
-      long port = -1;
-      if (ok) {
-        const std::string digits = v->substr(colon + 1);
-        ok = digits.find_first_not_of("0123456789") == std::string::npos && digits.size() <= 5;
-        if (ok) port = std::stol(digits);
-      }
-      if (!ok || port > 65535) {
-        sink_.error(
-            l->path, l->mark(),
-            "expected address:port, e.g. 0.0.0.0:5005 or [::1]:5005, got " + describe(l->node));
+      if (auto a = mocap::parse_listen(*v); !a) {
+        sink_.error(l->path, l->mark(), a.error() + " (e.g. 0.0.0.0:5005 or [::1]:5005)");
       } else {
         c.listen = *v;
       }
@@ -1527,7 +1517,16 @@ void ConfigReader::check_mocap(const FlightConfig& cfg, const std::optional<Fiel
   std::map<std::pair<std::string, int>, std::size_t> ids;
   for (std::size_t i = 0; i < seen_drones_.size() && i < cfg.drones.size(); ++i) {
     const auto& u = seen_drones_[i].uri;
-    if (!u || u->udp) continue;  // udp:// links get their poses one by one
+    if (!u) continue;
+    if (u->udp) {
+      // The poses go out as packed broadcasts, which a udp:// link (one socket per drone)
+      // does not carry, and flockd sends no unicast poses yet.
+      sink_.error(seen_drones_[i].uri_field.path, seen_drones_[i].uri_field.mark(),
+                  "external positioning reaches drones as radio broadcasts, which udp:// links "
+                  "do not carry (no unicast poses yet); fly udp:// links with onboard "
+                  "positioning");
+      continue;
+    }
     const std::string dongle = std::holds_alternative<int>(u->dongle)
                                    ? std::to_string(std::get<int>(u->dongle))
                                    : std::get<std::string>(u->dongle);

@@ -3,8 +3,9 @@
 # formation (docs/architecture.md): the daemon puts the poses on the air.
 find_package(Boost 1.74 REQUIRED)
 
-# The codec and the table: no I/O (what the fuzz harness links).
-add_library(flockd_mocap_codec STATIC plain_codec.cpp pose_table.cpp)
+# The codec, the table and the listen address parser: no I/O (what the fuzz harness and the
+# config link).
+add_library(flockd_mocap_codec STATIC plain_codec.cpp pose_table.cpp endpoint.cpp)
 target_link_libraries(flockd_mocap_codec PUBLIC flockd_base Eigen3::Eigen
                       PRIVATE nlohmann_json::nlohmann_json)
 

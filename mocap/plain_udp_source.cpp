@@ -1,6 +1,6 @@
 #include "mocap/plain_udp_source.hpp"
 
-#include <charconv>
+#include "mocap/endpoint.hpp"
 
 namespace flockd::mocap {
 
@@ -8,31 +8,12 @@ namespace asio = boost::asio;
 using asio::ip::udp;
 
 Result<udp::endpoint> parse_endpoint(const std::string& text) {
-  std::string host, port;
-  if (!text.empty() && text.front() == '[') {
-    const auto close = text.find(']');
-    if (close == std::string::npos || close + 1 >= text.size() || text[close + 1] != ':') {
-      return unexpected(std::string("\"" + text + "\": expected [address]:port"));
-    }
-    host = text.substr(1, close - 1);
-    port = text.substr(close + 2);
-  } else {
-    const auto colon = text.rfind(':');
-    if (colon == std::string::npos) {
-      return unexpected(std::string("\"" + text + "\": expected host:port"));
-    }
-    host = text.substr(0, colon);
-    port = text.substr(colon + 1);
-  }
-  unsigned value = 0;
-  const auto [end, ec] = std::from_chars(port.data(), port.data() + port.size(), value);
-  if (ec != std::errc{} || end != port.data() + port.size() || port.empty() || value > 65535) {
-    return unexpected(std::string("\"" + text + "\": port must be 0..65535"));
-  }
+  auto a = parse_listen(text);
+  if (!a) return unexpected(a.error());
   boost::system::error_code bad;
-  const auto address = asio::ip::make_address(host, bad);
-  if (bad) return unexpected(std::string("\"" + text + "\": \"" + host + "\" is not an address"));
-  return udp::endpoint(address, static_cast<std::uint16_t>(value));
+  const auto address = asio::ip::make_address(a->address, bad);
+  if (bad) return unexpected("\"" + text + "\": " + bad.message());
+  return udp::endpoint(address, a->port);
 }
 
 PlainUdpSource::PlainUdpSource(asio::io_context& io, Clock& clock, FrameHandler on_frame)
