@@ -9,6 +9,7 @@
 #include <cstring>
 
 #include "mocap/plain_codec.hpp"
+#include "sim/seeded_normal.hpp"
 
 namespace flockd::sim {
 
@@ -61,8 +62,7 @@ void MockMocap::step(Nanos now, const std::function<MockBodyTruth(std::size_t)>&
       if (at < occluded_until_[i]) {
         b.tracked = false;  // named, flagged untracked, as a mocap reports a lost body
       } else {
-        b.position = t.position +
-                     config_.noise_m * Eigen::Vector3d(normal_(rng_), normal_(rng_), normal_(rng_));
+        b.position = t.position + config_.noise_m * normal3(rng_);
         if (config_.attitude) b.attitude = t.attitude;
       }
       f.bodies.push_back(std::move(b));

@@ -85,8 +85,7 @@ class MockMocap {
     mocap::PoseFrame frame;
   };
   std::deque<Pending> pending_;
-  std::mt19937_64 rng_;
-  std::normal_distribution<double> normal_{0.0, 1.0};
+  std::mt19937_64 rng_;  // drawn through seeded_normal.hpp: the same on every library
   UniqueFd fd_;
   std::uint16_t port_ = 0;
   MockMocapStats stats_;

@@ -157,6 +157,11 @@ const std::vector<BadConfig>& bad_configs() {
        "    uri: radio://0/90/2M/E7E7E7E801\n" +
            kPath + "positioning: {source: external, mocap: {}}\n",
        5, 10, "drones[1].uri", "its address ends in 01 like cf1's on the same radio"},
+      {"external positioning over udp:// links",
+       "radios:\n  - {id: 0, driver: udp}\ndrones:\n  - name: cf1\n"
+       "    uri: udp://127.0.0.1:19850\n" +
+           kPath + "positioning: {source: external, mocap: {}}\n",
+       5, 10, "drones[0].uri", "udp:// links do not carry"},
       {"external positioning on the SITL firmware",
        with("positioning:\n  source: external\n  mocap: {}\nsimulation:\n  realtime: true\n  "
             "firmware: sitl\n"
