@@ -22,6 +22,8 @@ std::string_view to_string(TransitionStrategy s) {
       return "vertical_staged";
     case TransitionStrategy::lateral_staged:
       return "lateral_staged";
+    case TransitionStrategy::make_way:
+      return "make_way";
     case TransitionStrategy::sequential:
       return "sequential";
   }
@@ -32,7 +34,8 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kTol = 1e-9;
-constexpr double kGravity = 9.81;  // m/s^2
+constexpr double kGravity = 9.81;            // m/s^2
+constexpr double kMakeWayPairMargin = 0.05;  // m over d_min
 
 std::string format(const char* fmt, auto... args) {
   char buf[256];
@@ -223,9 +226,13 @@ void check_keep_outs(const TransitionStage& st, bool last, const TransitionReque
           out.min_clearance = clearance;
           out.worst_keep_out = {static_cast<int>(i), -1, static_cast<int>(k), clearance, t};
         }
-        // Inside from the start: the radius's own growth is not the plan's doing.
+        // The radius grows after the plan's start, the plan is held to it as it was then:
+        // its growth (what the lost drone's last estimate does not say) sizes the staging and
+        // ranks best-effort plans, but enforced it would stage nearly every reshape near a
+        // lost drone for an uncertainty the simulated drones never show (docs/formation.md).
         const double b = bound[k * st.from.size() + i];
-        const double allowed = b < 0.0 ? b - ko.growth * std::max(0.0, t - req.t_start) : b;
+        const double grown = std::min(t, std::max(req.t_start, ko.down_at())) - req.t_start;
+        const double allowed = b - ko.growth * std::max(0.0, grown);
         if (clearance < allowed) out.offenders.insert(i);
       }
     }
@@ -310,6 +317,76 @@ std::vector<int> assign_levels(const std::set<std::size_t>& lifted, const Transi
 
 double total(const std::vector<TransitionStage>& s) {
   return s.back().t_end - s.front().t_begin;
+}
+
+// Where each drone waits, out of the way of the drifts (make_way), in the VC frame at the
+// request's start: none when nothing drifts or a drone would have to go far. In the VC
+// frame a drift's reach is a tube along the VC's motion through its forward end (a lost
+// drone that keeps its speed stays with the formation; one that slows falls back through
+// it), and below it once it falls. A drone behind or below that end, within its reach aside
+// and not above it, moves sideways to just outside it, on its own side (on the side away
+// from the formation's middle when right behind it); others it then crowds move on out.
+std::optional<std::vector<Slot>> make_way_slots(const TransitionRequest& req) {
+  if (!req.vc_at) return std::nullopt;
+  const VcState vc = req.vc_at(req.t_start);
+  const Pose pose = vc.pose();
+  const Pose to_vc = pose.inverse();
+  const Quat to_vc_rot = pose.rotation.conjugate();
+  const std::size_t n = req.from.size();
+  std::vector<Slot> away = rest_slots(req.from);
+  bool any = false;
+  for (const auto& k : req.keep_outs) {
+    // A drift that never lands (no motors-off time) has no reach to step out of.
+    const double reach = k.max_radius() + 0.1;
+    if (!k.drifts() || !std::isfinite(reach)) continue;
+    Vec3 axis = to_vc_rot * vc.velocity;
+    axis.z() = 0.0;
+    if (axis.norm() < 0.05) {
+      axis = to_vc_rot * k.velocity;
+      axis.z() = 0.0;
+    }
+    axis = axis.norm() < 0.05 ? Vec3(1, 0, 0) : Vec3(axis.normalized());
+    const Vec3 side = Vec3::UnitZ().cross(axis);
+    const Vec3 front = to_vc * k.ends_at(req.t_start).second;
+    double mean_l = 0.0;
+    for (std::size_t i = 0; i < n; ++i)
+      mean_l += (away[i].offset - front).dot(side) / static_cast<double>(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3 rel = away[i].offset - front;
+      const double s = rel.dot(axis), l = rel.dot(side), h = rel.z();
+      if (s >= reach || std::abs(l) >= reach || h >= reach) continue;
+      const double sign = l > 0.05 ? 1.0 : l < -0.05 ? -1.0 : (l >= mean_l ? 1.0 : -1.0);
+      away[i].offset += (sign * reach - l) * side;
+      any = true;
+    }
+    // Crowded neighbours move on outwards, the outer of each pair.
+    const double spacing = req.d_min + 2.0 * kMakeWayPairMargin;
+    for (int pass = 0; pass < 4 * static_cast<int>(n); ++pass) {
+      bool moved = false;
+      for (std::size_t i = 0; i < n; ++i) {
+        for (std::size_t j = 0; j < n; ++j) {
+          if (i == j) continue;
+          const Vec3 d = away[j].offset - away[i].offset;
+          const double dl = d.dot(side);
+          if (d.norm() >= spacing - 1e-9 || dl < 0.0 || (dl == 0.0 && j < i)) continue;
+          // j is the outer one on i's side of the tube: further out along its own side.
+          const double li = (away[i].offset - front).dot(side);
+          const double out = li >= 0.0 ? 1.0 : -1.0;
+          const Vec3 rest = d - dl * side;
+          const double need = std::sqrt(std::max(0.0, spacing * spacing - rest.squaredNorm()));
+          const std::size_t m = out > 0.0 ? j : i;
+          away[m].offset += out * (need - std::abs(dl) + 1e-3) * side;
+          moved = true;
+        }
+      }
+      if (!moved) break;
+    }
+  }
+  if (!any) return std::nullopt;
+  for (std::size_t i = 0; i < n; ++i) {
+    if ((away[i].offset - req.from[i].offset).norm() > 3.0) return std::nullopt;
+  }
+  return away;
 }
 
 }  // namespace
@@ -577,7 +654,40 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
     }
   }
 
-  // 4. Sequential: one drone at a time, the others holding still.
+  // 4. Making way: around a lost drone's drift, every drone in its way steps aside, away
+  // from it, holds there until the drift lies on the floor, then goes to its slot. The plans
+  // above cross the drift's line when the new slots are on its other side (a layer's
+  // drone behind it, given a slot across): in the VC frame a lost drone that slows down
+  // sweeps backwards through the whole formation, then falls through the layers below it.
+  // Its pairs keep a margin over d_min: every drone moves, twice, and the drones track
+  // their references only to a few millimetres.
+  if (const auto away = make_way_slots(req)) {
+    TransitionRequest spaced = req;
+    spaced.d_min += kMakeWayPairMargin;
+    std::vector<TransitionStage> staged;
+    push_stage(staged, req, *away, lim);
+    const std::size_t before_back = staged.size();
+    const Safety head = check_from(staged, 0, Safety{}, spaced, lim, /*ends_plan=*/false);
+    for (double wait = 0.0; wait <= lim.max_duration; wait += 0.2) {
+      staged.resize(before_back);
+      if (wait > 0.0) {
+        TransitionStage hold;
+        hold.t_begin = staged.back().t_end;
+        hold.t_end = hold.t_begin + wait;
+        hold.from = at_rest_states(*away);
+        hold.to = *away;
+        staged.push_back(std::move(hold));
+      }
+      push_stage(staged, req, plan.targets_, lim);
+      if (total(staged) > lim.max_duration) break;
+      s = check_from(staged, before_back, head, spaced, lim);
+      consider(staged, TransitionStrategy::make_way, s);
+      if (s.ok()) return accept(std::move(staged), TransitionStrategy::make_way, s);
+      if (staged.back().t_begin > last_until && !fixed_keep_outs) break;
+    }
+  }
+
+  // 5. Sequential: one drone at a time, the others holding still.
   {
     std::vector<TransitionStage> seq;
     std::vector<Slot> current = rest_slots(req.from);

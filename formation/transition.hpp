@@ -104,7 +104,14 @@ struct TransitionRequest {
   double floor = -std::numeric_limits<double>::infinity();
 };
 
-enum class TransitionStrategy { direct, lengthened, vertical_staged, lateral_staged, sequential };
+enum class TransitionStrategy {
+  direct,
+  lengthened,
+  vertical_staged,
+  lateral_staged,
+  make_way,
+  sequential
+};
 std::string_view to_string(TransitionStrategy s);
 
 struct TransitionStage {

@@ -217,4 +217,13 @@ TEST_SUITE("safety property") {
     // and the fall alike.
     flies_clear(layers_lose(3, 1.0, 5.74, 3));
   }
+
+  TEST_CASE("a drone lost in the upper layer: the ones in its way step aside, away from it") {
+    // Found by the random sweep (seed 11, flights 113 and 178): the reshape's new slots lay
+    // across the lost drone's line, and every plan to them crossed it (0.42 m and 0.24 m).
+    // Made way for (make_way: each drone in its way steps out on its own side, waits for
+    // it to lie on the floor, then takes its slot), they keep clear of all it can reach.
+    flies_clear(layers_lose(5, 1.0, 4.02, 2));
+    flies_clear(layers_lose(9, 1.5, 3.47, 3));
+  }
 }

@@ -253,6 +253,7 @@ TEST_SUITE("transition") {
     CHECK(to_string(TransitionStrategy::lengthened) == "lengthened");
     CHECK(to_string(TransitionStrategy::vertical_staged) == "vertical_staged");
     CHECK(to_string(TransitionStrategy::lateral_staged) == "lateral_staged");
+    CHECK(to_string(TransitionStrategy::make_way) == "make_way");
     CHECK(to_string(TransitionStrategy::sequential) == "sequential");
   }
 
@@ -418,6 +419,83 @@ TEST_SUITE("transition") {
       CHECK(d.max_speed <= lim.max_relative_speed * 1.001);
       CHECK(d.end_error < 1e-12);
     }
+  }
+
+  TEST_CASE("a lost drone in a layer: the drones in its way step aside, away from it") {
+    // Two layers 0.8 m apart flying +x at 1 m/s (the VC at 1.2 m): the top one's front
+    // drone is lost, 0.3 s before the plan starts, at (0.69, 0, 0.4) in the VC frame. In
+    // the VC frame it falls back through the top layer if it slows, then falls through the
+    // bottom one. The new slots (a square in the x-z plane) are on its line: every plan that
+    // goes there first crosses it (a 1-0-9 layered loss in a random sweep came 0.42 m).
+    TransitionRequest req;
+    req.t_start = 10.0;
+    req.d_min = 0.5;
+    req.vc_at = [](double t) {
+      VcState v;
+      v.position = {t, 0.0, 1.2};
+      v.velocity = {1.0, 0.0, 0.0};
+      return v;
+    };
+    req.from = at_rest({{{-0.35, -0.6, 0.4}, 0.0},
+                        {{-0.35, 0.6, 0.4}, 0.0},
+                        {{0.6, 0.0, -0.4}, 0.0},
+                        {{-0.6, 0.0, -0.4}, 0.0}});
+    req.to = {{{-0.6, 0.0, 0.4}, 0.0},
+              {{0.6, 0.0, 0.4}, 0.0},
+              {{0.6, 0.0, -0.4}, 0.0},
+              {{-0.6, 0.0, -0.4}, 0.0}};
+    KeepOut drift;
+    drift.t0 = 9.7;
+    drift.center = {9.7 + 0.69, 0.0, 1.6};
+    drift.velocity = {1.0, 0.0, 0.0};
+    drift.radius = 0.6;
+    drift.growth = 0.15;
+    drift.fall_at = 11.7;
+    drift.floor_z = 0.0;
+    drift.slow = [](double) { return 0.3; };
+    // On the floor at 11.7 + sqrt(2 * 1.6 / 9.81) = 12.2711 s, 2.5711 s after t0; its
+    // radius then is 0.6 + 0.15 * 2.5711 = 0.9857 m, and the drones wait 0.1 m outside it.
+    drift.until = 13.2711;
+    req.keep_outs = {drift};
+    req.best_effort = true;
+    TransitionLimits lim;
+    lim.max_relative_speed = 3.0;
+    lim.max_relative_accel = 4.8;
+    lim.max_duration = 6.0;
+    lim.check_step = 0.01;
+    const Transition plan = plan_ok(req, lim);
+    CAPTURE(to_string(plan.strategy()));
+    REQUIRE(plan.strategy() == TransitionStrategy::make_way);
+    CHECK(plan.keeps_clear());
+    // Where they wait, by hand: the line through the lost drone along the VC's motion is
+    // y = 0; each moves to 1.0857 m from it on its own side (the two right behind or below
+    // it, at y = 0, to the side away from the formation's middle: there, +y).
+    const double reach = 0.6 + 0.15 * (2.0 + std::sqrt(2.0 * 1.6 / 9.81)) + 0.1;
+    const std::vector<Vec3> wait = {
+        {-0.35, -reach, 0.4}, {-0.35, reach, 0.4}, {0.6, reach, -0.4}, {-0.6, reach, -0.4}};
+    REQUIRE(plan.stages().size() >= 2);
+    for (std::size_t i = 0; i < 4; ++i) {
+      CAPTURE(i);
+      CHECK((plan.stages()[0].to[i].offset - wait[i]).norm() < 1e-9);
+    }
+    // Checked here every millisecond against the drift's reach, every drone, until it stops
+    // mattering: clear of it (of the radius it has when the plan starts, 0.645 m: what the
+    // planner holds a plan to), and of each other.
+    double worst = kInf, closest = kInf;
+    std::vector<SlotState> s(4);
+    for (double t = req.t_start; t <= drift.until; t += 0.001) {
+      plan.sample_all(t, s);
+      const VcState v = req.vc_at(t);
+      const double grown = 0.15 * (std::min(t, 12.2711) - req.t_start);
+      for (std::size_t i = 0; i < 4; ++i) {
+        worst = std::min(worst, drift.clearance(v.pose() * s[i].offset, t) + grown);
+        for (std::size_t j = i + 1; j < 4; ++j)
+          closest = std::min(closest, (s[i].offset - s[j].offset).norm());
+      }
+    }
+    CHECK(worst >= -1e-3);
+    CHECK(closest >= 0.5 - 1e-3);
+    CHECK(plan.duration() <= 6.0);
   }
 
   TEST_CASE("a pair closer than d_min at the start may not get closer") {
