@@ -1355,6 +1355,7 @@ void ConfigReader::read_health(const std::optional<Field>& f, HealthConfig& h, d
   m.number("lost_after_s", h.lost_after_s, Range::positive(2));
   m.enumeration("on_link_back", h.on_link_back, kLostPolicies);
   m.boolean("estop_watchdog", h.estop_watchdog);
+  m.boolean("brace", h.brace);
   m.finish();
   if (sink_.count() != errors_before) return;
   const auto at = [&](std::string_view key) {

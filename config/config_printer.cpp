@@ -337,6 +337,7 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "lost_after_s", number(c.health.lost_after_s));
   w.key(2, "on_link_back", to_string(c.health.on_link_back));
   w.key(2, "estop_watchdog", boolean(c.health.estop_watchdog));
+  w.key(2, "brace", boolean(c.health.brace));
 
   w.section("telemetry");
   w.key(2, "period_s", number(c.telemetry.period_s));

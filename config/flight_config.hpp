@@ -207,6 +207,10 @@ struct HealthConfig {
   double lost_after_s = 0.3;
   LostPolicy on_link_back = LostPolicy::land;
   bool estop_watchdog = false;  // arm the firmware supervisor's emergency-stop watchdog
+  // A member's link DEGRADED in flight with a drone trailing it too close to stop short of
+  // it: the drones in its way step aside at once (it keeps its slot), and back if it
+  // recovers. 0.2 s earlier than at LOST is what a column 0.7 m apart at 1.5 m/s needs.
+  bool brace = true;
 };
 
 struct TelemetryConfig {

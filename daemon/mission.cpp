@@ -688,6 +688,25 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
   const crtp::LinkHealth before = d.link;
   d.link = health;
   if (last_position) d.position = last_position;
+  // The first sign of a loss, 0.2 s before it is declared: whoever it would be too late
+  // for steps aside now (one brace at a time, never during another plan).
+  if (config_.health.brace && health == crtp::LinkHealth::degraded &&
+      before == crtp::LinkHealth::ok && d.role == DroneRole::member &&
+      state_ == MissionState::flying && !descending_ && !braced_for_ && !pending_ &&
+      !(transition_active_ && t < transition_.t_end()) && brace(t, i)) {
+    braced_for_ = i;
+    return;
+  }
+  if (braced_for_ == i && health == crtp::LinkHealth::ok) {
+    // A false alarm: back into the shape, the same members.
+    braced_for_.reset();
+    if (formation_phase() && !descending_ && d.role == DroneRole::member) {
+      event(t, "unbrace", d.name, "link back before it was lost: back in the shape");
+      request_reshape(t, {}, "link back", false, -1.0);
+    }
+    return;
+  }
+  if (braced_for_ == i && health == crtp::LinkHealth::lost) braced_for_.reset();
   if (health == crtp::LinkHealth::lost && before != crtp::LinkHealth::lost) {
     // Last heard lost_after_s ago: its watchdog stops its motors 2 s after that, then it
     // falls from its height.
@@ -1006,6 +1025,69 @@ void Mission::remove_member(double t, std::size_t drone, std::optional<formation
     pending_.reset();  // nobody left to reshape
   }
   check_min_drones(t);
+}
+
+bool Mission::brace(double t, std::size_t i) {
+  // The drones make way (formation::make_way_slots) for the drift it would have if this is
+  // a loss, but only for a drone the column rule puts at risk: one trailing it closer than
+  // it could stop short of it once the loss is declared, not merely one beside it.
+  const auto it = std::find(members_.begin(), members_.end(), i);
+  if (it == members_.end() || members_.size() < 2) return false;
+  const std::size_t self = static_cast<std::size_t>(it - members_.begin());
+  // Where it can be if this is a loss: heard last degraded_after_s ago.
+  const double lead = config_.health.lost_after_s - config_.health.degraded_after_s;
+  formation::KeepOut ko = drift_keep_out(t + lead, i);
+  formation::TransitionRequest others;
+  others.t_start = t;
+  others.d_min = config_.formation.limits.d_min;
+  others.vc_at = [c = clock_](double tt) { return c.state(tt); };
+  others.keep_outs = {ko};
+  std::vector<formation::SlotState> now(members_.size());
+  for (std::size_t k = 0; k < members_.size(); ++k) now[k] = member_slot(k, t);
+  for (std::size_t k = 0; k < members_.size(); ++k) {
+    if (k != self) others.from.push_back(now[k]);
+  }
+  const auto away = formation::make_way_slots(others);
+  if (!away) return false;
+  const VcState vc = clock_.state(t);
+  const double speed = vc.velocity.norm();
+  if (speed < 0.05) return false;
+  const Vec3 ahead = vc.velocity / speed;
+  const Vec3 lost_at = vc.pose() * now[self].offset;
+  bool at_risk = false;
+  for (std::size_t k = 0; k < members_.size(); ++k) {
+    if (k == self) continue;
+    const Vec3 r = vc.pose() * now[k].offset - lost_at;
+    const double gap = -r.dot(ahead);
+    const double lateral = (r + gap * ahead).norm();
+    at_risk =
+        at_risk ||
+        (gap > 0.0 && gap < speed * config_.health.lost_after_s + config_.mission.keep_out_radius &&
+         lateral < config_.mission.keep_out_radius);
+  }
+  if (!at_risk) return false;
+  formation::TransitionRequest req;
+  req.t_start = t;
+  // A margin over d_min, as make_way's: the step is sudden, and the drones track to mm.
+  req.d_min = others.d_min + 0.05;
+  req.keep_assignment = true;
+  req.from = now;
+  std::size_t j = 0;
+  for (std::size_t k = 0; k < members_.size(); ++k) {
+    req.to.push_back(k == self ? formation::Slot{now[k].offset, now[k].yaw} : (*away)[j++]);
+  }
+  formation::TransitionLimits lim = config_.mission.transition;
+  lim.max_relative_speed = std::max(lim.max_relative_speed, kEvadeSpeed);
+  lim.max_relative_accel = std::max(lim.max_relative_accel, kEvadeAccel);
+  lim.max_duration = kMaxReshape_s;
+  // Member k is drone k of the plan (from member_slot(k)). Only a direct step: it is
+  // planned in the tick, and must be quick and clear of the others as it is.
+  auto plan = formation::plan_transition(req, lim);
+  if (!plan || plan->strategy() != formation::TransitionStrategy::direct) return false;
+  event(t, "brace", drones_[i].name,
+        "link degraded: the drones in its way step aside in case it is lost");
+  install(t, members_, std::move(*plan), "brace", 0.0);
+  return true;
 }
 
 void Mission::abandon_formation(double t, std::string_view why) {

@@ -308,6 +308,9 @@ class Mission {
   formation::Vec3 start_position(const Drone& d) const;
   // Every member on its own, then land all.
   void abandon_formation(double t, std::string_view why);
+  // Member i's link went DEGRADED: the members in its way should it be lost step aside
+  // now (it keeps its slot); false when none is, or no plan does it safely.
+  bool brace(double t, std::size_t i);
   bool formation_phase() const;
   formation::Reference solo_reference(const Drone& d, double t) const;
   std::size_t airborne_count() const;
@@ -343,6 +346,8 @@ class Mission {
   std::string landing_unsafe_;      // the reason last reported
   std::vector<MissionEvent> events_;
   double pending_reshape_at_ = -1.0;  // a deferred reshape's time (-1: none)
+  // The member whose link went DEGRADED and that the others stepped aside for (brace).
+  std::optional<std::size_t> braced_for_;
   struct OwnedKeepOut {
     formation::KeepOut keep_out;
     std::size_t owner = 0;  // the drone it is around

@@ -319,6 +319,8 @@ double total(const std::vector<TransitionStage>& s) {
   return s.back().t_end - s.front().t_begin;
 }
 
+}  // namespace
+
 // Where each drone waits, out of the way of the drifts (make_way), in the VC frame at the
 // request's start: none when nothing drifts or a drone would have to go far. In the VC
 // frame a drift's reach is a tube along the VC's motion through its forward end (a lost
@@ -388,8 +390,6 @@ std::optional<std::vector<Slot>> make_way_slots(const TransitionRequest& req) {
   }
   return away;
 }
-
-}  // namespace
 
 bool KeepOut::drifts() const {
   return velocity.head<2>().squaredNorm() > 0.0 || growth > 0.0 || std::isfinite(fall_at);

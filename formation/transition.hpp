@@ -158,6 +158,10 @@ class Transition {
 Result<Transition> plan_transition(const TransitionRequest& request,
                                    const TransitionLimits& limits);
 
+// Where each drone waits out of the way of the request's drifts (the first stage of a
+// make_way plan), in the VC frame at request.t_start; none when no drone is in their way.
+std::optional<std::vector<Slot>> make_way_slots(const TransitionRequest& request);
+
 // `first`, then `second`, as one transition: `second` must be planned for the same drones
 // from where and when `first` ends (its targets, at rest, at first.t_end()). Its strategy is
 // the later of the two in TransitionStrategy's order; its closest approaches, the closer.

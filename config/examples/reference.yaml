@@ -219,6 +219,9 @@ health:
                           # (motors off); default land
   estop_watchdog: false   # arm the firmware supervisor's emergency-stop watchdog: a drone that
                           # stops hearing the station stops its motors; default false
+  brace: true             # a member DEGRADED in flight with a drone trailing it too close: the
+                          # drones in its way step aside at once, and back if it recovers;
+                          # default true
 
 # ---- telemetry --------------------------------------------------------------------------
 telemetry:

@@ -614,6 +614,83 @@ TEST_SUITE("mission") {
     }
   }
 
+  TEST_CASE("a link DEGRADED with a drone too close behind: the ones in its way step aside") {
+    // A column 0.8 m apart at 1.5 m/s: a loss declared at lost_after_s 0.3 s is too late
+    // for the drone behind (speed x 0.3 + keep_out_radius 0.6 = 1.05 m > 0.8 m). At the
+    // first sign, DEGRADED, the two behind step aside; the leader keeps its slot.
+    const std::string column = R"(
+drones:
+  - { name: cf1, uri: radio://0/80/2M/E7E7E7E701, initial_position: [0, -1.5, 0] }
+  - { name: cf2, uri: radio://0/80/2M/E7E7E7E702, initial_position: [0, -0.5, 0] }
+  - { name: cf3, uri: radio://0/80/2M/E7E7E7E703, initial_position: [0, 0.5, 0] }
+formation: { shape: line, axis: longitudinal, spacing: 0.8, d_max: 2.0, d_min: 0.5 }
+trajectory: { max_speed: 1.5, waypoints: [[0, 0, 1.2], [40, 0, 1.2]] }
+mission:
+  min_drones: 2
+)";
+    for (const bool recovers : {true, false}) {
+      CAPTURE(recovers);
+      Flight f(load_ok(column));
+      f.cruise(8.0);
+      REQUIRE(f.m.vc(f.t()).velocity.norm() == doctest::Approx(1.5).epsilon(1e-3).scale(0));
+      // The leader: furthest along the path.
+      std::size_t lead = 0;
+      for (std::size_t i = 1; i < 3; ++i) {
+        if (f.out[i].reference.position.x() > f.out[lead].reference.position.x()) lead = i;
+      }
+      const Vec3 where = f.out[lead].reference.position;
+      f.m.on_link(f.t(), lead, crtp::LinkHealth::degraded, where);
+      f.collect();
+      REQUIRE(f.count("brace", f.cfg.drones[lead].name) == 1);
+      CHECK(f.m.members().size() == 3);
+      f.run_for(1.5);
+      // Where the other two wait, by hand: the reach of the drift it would have (heard last
+      // 0.1 s ago; motors off 2 s after that, then 1.2 m of fall, 0.4946 s), 0.6 m + 0.15 m/s
+      // x 2.4946 s = 0.9742 m, plus 0.1 m, aside of its path (y = 0), on the +y side (they
+      // are right behind it, and so is the formation's middle).
+      const double reach = 0.6 + 0.15 * (2.0 + std::sqrt(2.0 * 1.2 / 9.81)) + 0.1;
+      for (std::size_t i = 0; i < 3; ++i) {
+        CAPTURE(i);
+        const double y = f.out[i].reference.position.y();
+        CHECK(std::abs(y - (i == lead ? 0.0 : reach)) < 1e-6);
+      }
+      if (recovers) {
+        f.m.on_link(f.t(), lead, crtp::LinkHealth::ok, f.out[lead].reference.position);
+        f.collect();
+        CHECK(f.count("unbrace", f.cfg.drones[lead].name) == 1);
+        f.run_for(4.0);
+        // Back in the column, the same three.
+        CHECK(f.m.members().size() == 3);
+        for (std::size_t i = 0; i < 3; ++i) CHECK(std::abs(f.out[i].reference.position.y()) < 1e-6);
+        CHECK(min_pair_distance(f.positions({0, 1, 2})) ==
+              doctest::Approx(0.8).epsilon(1e-6).scale(0));
+      } else {
+        f.m.on_link(f.t(), lead, crtp::LinkHealth::lost, where);
+        f.collect();
+        CHECK(f.count("lost", f.cfg.drones[lead].name) == 1);
+        CHECK(f.m.members().size() == 2);
+        f.run_for(4.0);
+        CHECK(f.m.state() == MissionState::flying);
+        CHECK(f.count("unbrace") == 0);
+      }
+    }
+    // Off, or nobody trailing too close (the square at 0.5 m/s): no brace.
+    Flight off(load_ok(column + "health: { brace: false }\n"));
+    off.cruise(8.0);
+    for (std::size_t i = 0; i < 3; ++i) {
+      off.m.on_link(off.t(), i, crtp::LinkHealth::degraded, off.out[i].reference.position);
+    }
+    off.collect();
+    CHECK(off.count("brace") == 0);
+    Flight square(load_ok(kSquare));
+    square.cruise(6.0);
+    for (std::size_t i = 0; i < 4; ++i) {
+      square.m.on_link(square.t(), i, crtp::LinkHealth::degraded, square.out[i].reference.position);
+    }
+    square.collect();
+    CHECK(square.count("brace") == 0);
+  }
+
   TEST_CASE("a reshape planned elsewhere begins at its start; until then the others fly on") {
     using daemon::Mission;
     Flight f(load_ok(kSquare));  // the job taken and planned "on a worker"

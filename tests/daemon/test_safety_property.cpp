@@ -7,6 +7,7 @@
 #include <utility>  // before Asio: Boost 1.74's awaitable.hpp needs std::exchange
 
 #include <boost/asio.hpp>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
@@ -225,5 +226,48 @@ TEST_SUITE("safety property") {
     // it to lie on the floor, then takes its slot), they keep clear of all it can reach.
     flies_clear(layers_lose(5, 1.0, 4.02, 2));
     flies_clear(layers_lose(9, 1.5, 3.47, 3));
+  }
+
+  TEST_CASE("too close behind a drone at the first sign of its loss: the ones behind brace") {
+    // Inside the column rule (speed x lost_after_s + keep_out_radius = 1.05 m): a grid 0.8 m
+    // apart at 1.5 m/s (found by the sweep, seed 11, flight 131: 0.43 m) and a column 0.7 m
+    // apart (0.35 m). Stepping aside at DEGRADED, 0.2 s before the loss is declared, they
+    // keep clear of it.
+    const std::string fly =
+        "trajectory: { max_speed: 1.5, waypoints: [[0, 0, 1.2], [10, 0, 1.2]] }\n"
+        "mission:\n  min_drones: 2\n  script: [takeoff, assemble, go, {do: "
+        "fault, after_s: 3.15, drone: cf1, fault: dead}, land]\n";
+    flies_clear(on_three_dongles(4,
+                                 "formation: { shape: grid, spacing: 0.8, d_max: 3.0, "
+                                 "d_min: 0.5 }\n" +
+                                     fly));
+    flies_clear(on_three_dongles(4,
+                                 "formation: { shape: line, axis: longitudinal, spacing: "
+                                 "0.7, d_max: 3.0, d_min: 0.5 }\n" +
+                                     fly));
+  }
+
+  TEST_CASE("a link that only falters: the drones brace, come back, and all land") {
+    // The column's leader (cf2; cf1 behind it, then cf3) silent for 0.15 s: DEGRADED,
+    // never LOST.
+    const auto cfg = config::test::load_ok(on_three_dongles(
+        3,
+        "formation: { shape: line, axis: longitudinal, spacing: 0.8, d_max: 3.0, d_min: 0.5 }\n"
+        "trajectory: { max_speed: 1.5, waypoints: [[0, 0, 1.2], [12, 0, 1.2]] }\n"
+        "mission:\n  min_drones: 2\n  script: [takeoff, assemble, go, {do: fault, after_s: 3.0, "
+        "drone: cf2, fault: dead}, {do: fault, after_s: 0.15, drone: cf2, fault: alive}, "
+        "land]\n"));
+    int code = -1;
+    const json r = fly(cfg, code);
+    std::map<std::string, int> kinds;
+    for (const auto& e : r["events"]) ++kinds[e["kind"].get<std::string>()];
+    CAPTURE(r["events"].dump());
+    CHECK(kinds["brace"] == 1);
+    CHECK(kinds["unbrace"] == 1);
+    CHECK(kinds["lost"] == 0);
+    CHECK(kinds["landed"] == 3);
+    CHECK(r["final_state"] == "landed");
+    CHECK(code == 0);
+    CHECK(r["metrics"]["min_separation"]["distance"].get<double>() >= 0.5);
   }
 }
