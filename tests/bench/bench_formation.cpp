@@ -2,6 +2,10 @@
 //   References/N   one tick: sample sigma_VC(t) once, then P_i = sigma_VC * G_i with
 //                  feed-forward for N drones. Counters: ns_per_drone, allocs_per_tick.
 //   Reshape/N      plan_transition from N slots to N-1 with a keep-out, the VC flying.
+//   Brace/N        what the mission does in the tick when a member's link goes DEGRADED with
+//                  a drone close behind it: make_way_slots for the N-1 others, then the
+//                  direct step there (keep_assignment), N drones in a grid 0.8 m apart at
+//                  1.5 m/s, the front row's middle drone faltering.
 
 #include <benchmark/benchmark.h>
 
@@ -122,6 +126,78 @@ void Reshape(benchmark::State& state) {
   state.counters["planned_s"] = duration;
 }
 BENCHMARK(Reshape)->Arg(4)->Arg(12)->Arg(100)->Unit(benchmark::kMillisecond);
+
+void Brace(benchmark::State& state) {
+  const auto n = static_cast<std::size_t>(state.range(0));
+  ShapeSpec spec;
+  spec.kind = ShapeKind::grid;
+  spec.spacing = 0.8;
+  const auto slots = FormationShape(spec, {0.5, std::nullopt}).slots(n).value();
+  // The front row's middle drone: the largest x, then the smallest |y|.
+  std::size_t lead = 0;
+  for (std::size_t i = 1; i < n; ++i) {
+    const Vec3& a = slots[i].offset;
+    const Vec3& b = slots[lead].offset;
+    if (a.x() > b.x() + 1e-9 ||
+        (std::abs(a.x() - b.x()) < 1e-9 && std::abs(a.y()) < std::abs(b.y())))
+      lead = i;
+  }
+  const double t0 = 10.0;
+  const auto vc_at = [](double t) {
+    VcState v;
+    v.position = {1.5 * t, 0.0, 1.2};
+    v.velocity = {1.5, 0.0, 0.0};
+    return v;
+  };
+  KeepOut drift;  // as Mission::drift_keep_out makes it, heard last 0.1 s ago
+  drift.t0 = t0 - 0.1;
+  drift.center = vc_at(drift.t0).pose() * slots[lead].offset;
+  drift.velocity = {1.5, 0.0, 0.0};
+  drift.radius = 0.6;
+  drift.growth = 0.15;
+  drift.fall_at = drift.t0 + 2.0;
+  drift.until = drift.down_at() + 1.0;
+  TransitionRequest others;
+  others.t_start = t0;
+  others.d_min = 0.5;
+  others.vc_at = vc_at;
+  others.keep_outs = {drift};
+  for (std::size_t i = 0; i < n; ++i) {
+    if (i != lead) others.from.push_back(SlotState::at_rest(slots[i]));
+  }
+  TransitionLimits lim;
+  lim.max_relative_speed = 3.0;
+  lim.max_relative_accel = 4.8;
+  lim.max_duration = 6.0;
+  std::size_t moved = 0;
+  for (auto _ : state) {
+    const auto away = make_way_slots(others);
+    if (!away) {
+      state.SkipWithError("nobody in the way");
+      break;
+    }
+    TransitionRequest req;
+    req.t_start = t0;
+    req.d_min = 0.55;
+    req.keep_assignment = true;
+    std::size_t j = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      req.from.push_back(SlotState::at_rest(slots[i]));
+      req.to.push_back(i == lead ? slots[i] : (*away)[j++]);
+    }
+    auto plan = plan_transition(req, lim);
+    if (!plan) {
+      state.SkipWithError(plan.error().c_str());
+      break;
+    }
+    moved = 0;
+    for (std::size_t i = 0; i < n; ++i)
+      moved += (plan->targets()[i].offset - slots[i].offset).norm() > 1e-9 ? 1 : 0;
+    benchmark::DoNotOptimize(plan->duration());
+  }
+  state.counters["moved"] = static_cast<double>(moved);
+}
+BENCHMARK(Brace)->Arg(12)->Arg(50)->Arg(100)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
