@@ -1041,7 +1041,14 @@ bool Mission::brace(double t, std::size_t i) {
   others.t_start = t;
   others.d_min = config_.formation.limits.d_min;
   others.vc_at = [c = clock_](double tt) { return c.state(tt); };
-  others.keep_outs = {ko};
+  // The room's walls and obstacles, which the step must not enter (their margins included).
+  std::vector<formation::KeepOut> room;
+  for (const auto& o : config_.arena.obstacles) {
+    room.push_back(formation::KeepOut::around(o, config_.arena.margin));
+  }
+  if (!config_.arena.is_default) room.push_back(formation::KeepOut::outside(config_.arena));
+  others.keep_outs = room;
+  others.keep_outs.push_back(ko);
   std::vector<formation::SlotState> now(members_.size());
   for (std::size_t k = 0; k < members_.size(); ++k) now[k] = member_slot(k, t);
   for (std::size_t k = 0; k < members_.size(); ++k) {
@@ -1071,6 +1078,8 @@ bool Mission::brace(double t, std::size_t i) {
   // A margin over d_min, as make_way's: the step is sudden, and the drones track to mm.
   req.d_min = others.d_min + 0.05;
   req.keep_assignment = true;
+  req.keep_outs = std::move(room);
+  req.vc_at = others.vc_at;
   req.from = now;
   std::size_t j = 0;
   for (std::size_t k = 0; k < members_.size(); ++k) {

@@ -118,6 +118,9 @@ struct Violation {
 struct Safety {
   double min_separation = kInf;
   double min_clearance = kInf;
+  // The closest any drone comes to a wall, the ceiling or an obstacle itself (not its
+  // margin): below 0, through it.
+  double min_surface = kInf;
   Violation worst_pair, worst_keep_out;
   std::set<std::size_t> offenders;
   bool ok() const { return offenders.empty(); }
@@ -177,6 +180,15 @@ double distance_to_segment(const Vec3& q, const Vec3& a, const Vec3& b) {
   return (q - a - h * ab).norm();
 }
 
+// How far p is from the wall, the ceiling, the floor or the obstacle itself of a shaped
+// keep-out (its margin not counted): below 0, through it.
+double surface_clearance(const KeepOut& ko, const Vec3& p) {
+  if (ko.solid) return obstacle_distance(*ko.solid, p);
+  ArenaSpec bare = *ko.room;
+  bare.margin = 0.0;
+  return arena_clearance(bare, p).clearance;
+}
+
 // Where drone i is at the start of the request, in the world.
 Vec3 start_point(const TransitionRequest& req, std::size_t i) {
   return req.vc_at(req.t_start).pose() * req.from[i].offset;
@@ -222,6 +234,9 @@ void check_keep_outs(const TransitionStage& st, bool last, const TransitionReque
         const Vec3 offset = stage_sample(st, i, std::min(t, st.t_end)).offset;
         const double clearance =
             fixed ? (offset - centre_vc).norm() - ko.radius : ko.clearance(pose * offset, t);
+        if (ko.shaped() && clearance < 0.0) {
+          out.min_surface = std::min(out.min_surface, surface_clearance(ko, pose * offset));
+        }
         if (clearance < out.min_clearance) {
           out.min_clearance = clearance;
           out.worst_keep_out = {static_cast<int>(i), -1, static_cast<int>(k), clearance, t};
@@ -357,7 +372,18 @@ std::optional<std::vector<Slot>> make_way_slots(const TransitionRequest& req) {
       const Vec3 rel = away[i].offset - front;
       const double s = rel.dot(axis), l = rel.dot(side), h = rel.z();
       if (s >= reach || std::abs(l) >= reach || h >= reach) continue;
-      const double sign = l > 0.05 ? 1.0 : l < -0.05 ? -1.0 : (l >= mean_l ? 1.0 : -1.0);
+      double sign = l > 0.05 ? 1.0 : l < -0.05 ? -1.0 : (l >= mean_l ? 1.0 : -1.0);
+      if (std::abs(l) <= 0.05) {
+        // Right behind or below it: not towards a wall or an obstacle, if the other side
+        // is free of them.
+        const auto blocked = [&](double sg) {
+          const Vec3 p = pose * (away[i].offset + (sg * reach - l) * side);
+          return std::any_of(req.keep_outs.begin(), req.keep_outs.end(), [&](const KeepOut& o) {
+            return o.shaped() && o.clearance(p, req.t_start) < 0.0;
+          });
+        };
+        if (blocked(sign) && !blocked(-sign)) sign = -sign;
+      }
       away[i].offset += (sign * reach - l) * side;
       any = true;
     }
@@ -526,7 +552,9 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
   Safety best_safety;
   auto consider = [&](const std::vector<TransitionStage>& stages, TransitionStrategy strategy,
                       const Safety& sf) {
+    // The margin of a wall or an obstacle may be used to get away from a drift, never more.
     if (!req.best_effort || sf.worst_pair.distance < req.d_min - 1e-6) return;
+    if (sf.min_surface < 0.0) return;
     if (total(stages) > lim.max_duration + kTol) return;
     if (!best || sf.min_clearance > best_safety.min_clearance) {
       best.emplace(stages, strategy);

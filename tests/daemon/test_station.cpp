@@ -1206,12 +1206,12 @@ TEST_SUITE("station: the arena") {
 
   TEST_CASE("a drone whose slot leaves the arena after a reshape is landed where it is") {
     // Four drones on a square of radius 1 turned 45 degrees: |y| = 0.707, in a room with
-    // walls at y = +-0.92 and a margin of 0.2: 0.013 m to spare. cf4 goes dead: the three
+    // walls at y = +-1.05 and a margin of 0.2: 0.143 m to spare. cf4 goes dead: the three
     // left form a triangle of radius 1, and any triangle has a corner at |y| >= sin 60 =
-    // 0.866 (0.146 m into the margin, or more if the planner turns it around the lost drone).
-    // A loss's reshape is flown (the lost drone's drift is the greater danger); the drone
-    // that crosses half the margin (|y| > 0.82), or could no longer stop short of it, is
-    // landed where it is (from where its brake ends) and detached.
+    // 0.866, into the margin. A loss's reshape may use the margin (the lost drone's
+    // drift is the greater danger), never the wall itself; the drone that crosses half the
+    // margin (|y| > 0.95), or could no longer stop short of it, is landed where it is (from
+    // where its brake ends) and detached.
     const std::string yaml = R"(
 radios:
   - { id: 0, driver: mock }
@@ -1227,8 +1227,8 @@ trajectory:
 mission:
   min_drones: 2
 arena:
-  min: [-3, -0.92, 0]
-  max: [14, 0.92, 3]
+  min: [-3, -1.05, 0]
+  max: [14, 1.05, 3]
   margin: 0.2
 )";
     Driver d(load_ok(yaml));
@@ -1253,7 +1253,7 @@ arena:
     const formation::Vec3 where = d.reference(i);
     // Caught from its measured state (the brake starts there): the speed it braked from.
     const double v = d.st->mission().reference(i).velocity.norm();
-    CHECK(std::abs(where.y()) + 0.75 * v * v / 4.8 > 0.82 - 0.05);
+    CHECK(std::abs(where.y()) + 0.75 * v * v / 4.8 > 0.95 - 0.05);
     REQUIRE(d.run_until([&] { return d.st->mission().role(i) == DroneRole::ground; }, 20.0));
     CHECK(d.st->mission().members().size() == 2);
     // From where it was caught it brakes at the drones' limit (4.8 m/s^2, the quintic's
@@ -1261,8 +1261,8 @@ arena:
     // (It braked from its reference at half the reshape acceleration before: 0.30 m on.)
     CAPTURE(v);
     CHECK(std::abs(d.reference(i).y()) - std::abs(where.y()) < 0.75 * v * v / 4.8 + 0.01 * v);
-    // Caught while it could still stop short of half the margin (0.82), never past the wall.
-    CHECK(std::abs(d.reference(i).y()) < 0.82 + 0.01 * v);
+    // Caught while it could still stop short of half the margin (0.95), never past the wall.
+    CHECK(std::abs(d.reference(i).y()) < 0.95 + 0.01 * v);
     MESSAGE("left at y = ", where.y(), ", landed at y = ", d.reference(i).y());
     CHECK(std::abs(d.reference(i).z()) < 1e-3);
     CHECK(d.st->mission().state() != MissionState::emergency);

@@ -16,6 +16,7 @@ using flockd::formation::ArcSegment;
 using flockd::formation::FormationLimits;
 using flockd::formation::FormationShape;
 using flockd::formation::KeepOut;
+namespace formation = flockd::formation;
 using flockd::formation::kPi;
 using flockd::formation::LineAxis;
 using flockd::formation::LineSegment;
@@ -496,6 +497,64 @@ TEST_SUITE("transition") {
     CHECK(worst >= -1e-3);
     CHECK(closest >= 0.5 - 1e-3);
     CHECK(plan.duration() <= 6.0);
+  }
+
+  TEST_CASE("best effort around a drift: into the arena's margin at worst, never its walls") {
+    // A column flying +x at 1 m/s along y = 0, 0.5 m under the ceiling's margin, beside a
+    // wall at y = 0.9 (margin 0.3 m); its leader lost 0.3 s ago, its follower 0.55 m behind
+    // it and already inside its reach. No plan keeps clear of that: the one chosen may go
+    // into the margin, but no drone may pass the wall or the ceiling itself.
+    for (const double wall_y : {0.9, -0.9}) {
+      CAPTURE(wall_y);
+      formation::ArenaSpec room;
+      room.min = {-50.0, wall_y > 0 ? -20.0 : wall_y, 0.0};
+      room.max = {50.0, wall_y > 0 ? wall_y : 20.0, 2.0};
+      room.margin = 0.3;
+      TransitionRequest req;
+      req.t_start = 10.0;
+      req.d_min = 0.5;
+      req.best_effort = true;
+      req.vc_at = [](double t) {
+        VcState v;
+        v.position = {t, 0.0, 1.2};
+        v.velocity = {1.0, 0.0, 0.0};
+        return v;
+      };
+      req.from = at_rest({{{-0.55, 0.0, 0.0}, 0.0}, {{-1.35, 0.0, 0.0}, 0.0}});
+      req.to = {{{0.0, 0.0, 0.0}, 0.0}, {{-0.8, 0.0, 0.0}, 0.0}};
+      KeepOut drift;
+      drift.t0 = 9.7;
+      drift.center = {9.7, 0.0, 1.2};
+      drift.velocity = {1.0, 0.0, 0.0};
+      drift.radius = 0.6;
+      drift.growth = 0.15;
+      drift.fall_at = 11.7;
+      drift.slow = [](double) { return 0.3; };
+      drift.until = 13.2;
+      req.keep_outs = {drift, KeepOut::outside(room)};
+      TransitionLimits lim;
+      lim.max_relative_speed = 3.0;
+      lim.max_relative_accel = 4.8;
+      lim.max_duration = 6.0;
+      lim.check_step = 0.01;
+      const Transition plan = plan_ok(req, lim);
+      CAPTURE(to_string(plan.strategy()));
+      CHECK_FALSE(plan.keeps_clear());
+      // Every millisecond, every drone: inside the walls and under the ceiling (the margin
+      // may be used, not more).
+      double worst_wall = kInf, worst_ceiling = kInf;
+      std::vector<SlotState> s(2);
+      for (double t = req.t_start; t <= plan.t_end() + 1.0; t += 0.001) {
+        plan.sample_all(t, s);
+        for (std::size_t i = 0; i < 2; ++i) {
+          const Vec3 p = req.vc_at(t).pose() * s[i].offset;
+          worst_wall = std::min(worst_wall, wall_y > 0 ? wall_y - p.y() : p.y() - wall_y);
+          worst_ceiling = std::min(worst_ceiling, 2.0 - p.z());
+        }
+      }
+      CHECK(worst_wall >= -1e-9);
+      CHECK(worst_ceiling >= -1e-9);
+    }
   }
 
   TEST_CASE("a pair closer than d_min at the start may not get closer") {
