@@ -248,6 +248,17 @@ Vec3 rotz(const Vec3& v, double a) {
 
 }  // namespace
 
+// What the mission plans an evasion from a lost drone with (daemon/mission.cpp: the drones'
+// own limits, a reshape in flight's 6 s, checks every 10 ms around a drift).
+TransitionLimits evasion_limits() {
+  TransitionLimits lim;
+  lim.max_relative_speed = 3.0;
+  lim.max_relative_accel = 4.8;
+  lim.max_duration = 6.0;
+  lim.check_step = 0.01;
+  return lim;
+}
+
 TEST_SUITE("transition") {
   TEST_CASE("strategy names") {
     CHECK(to_string(TransitionStrategy::direct) == "direct");
@@ -459,12 +470,7 @@ TEST_SUITE("transition") {
     drift.until = 13.2711;
     req.keep_outs = {drift};
     req.best_effort = true;
-    TransitionLimits lim;
-    lim.max_relative_speed = 3.0;
-    lim.max_relative_accel = 4.8;
-    lim.max_duration = 6.0;
-    lim.check_step = 0.01;
-    const Transition plan = plan_ok(req, lim);
+    const Transition plan = plan_ok(req, evasion_limits());
     CAPTURE(to_string(plan.strategy()));
     REQUIRE(plan.strategy() == TransitionStrategy::make_way);
     CHECK(plan.keeps_clear());
@@ -532,12 +538,7 @@ TEST_SUITE("transition") {
       drift.slow = [](double) { return 0.3; };
       drift.until = 13.2;
       req.keep_outs = {drift, KeepOut::outside(room)};
-      TransitionLimits lim;
-      lim.max_relative_speed = 3.0;
-      lim.max_relative_accel = 4.8;
-      lim.max_duration = 6.0;
-      lim.check_step = 0.01;
-      const Transition plan = plan_ok(req, lim);
+      const Transition plan = plan_ok(req, evasion_limits());
       CAPTURE(to_string(plan.strategy()));
       CHECK_FALSE(plan.keeps_clear());
       // Every millisecond, every drone: inside the walls and under the ceiling (the margin
