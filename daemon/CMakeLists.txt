@@ -20,6 +20,8 @@ add_library(flockd_daemon STATIC
   reference_setpoint.cpp
   # motion capture to the drones' air (positioning.source: external)
   pose_forwarder.cpp
+  # the air each dongle is asked for (--check-config, status)
+  air_budget.cpp
   recorder.cpp
   tick_stats.cpp
   # the loop that drives it, and the mission script

@@ -15,6 +15,7 @@
 #include <iostream>
 
 #include "config/config_loader.hpp"
+#include "daemon/air_budget.hpp"
 #include "daemon/control_server.hpp"
 #include "daemon/flight_planner.hpp"
 #include "daemon/mission_script.hpp"
@@ -376,6 +377,15 @@ int main(int argc, char** argv) {
     std::cout << o.config_path << ": ok (" << cfg.drones.size() << " drones)\n";
     std::cout << firmware_params_summary(cfg);
     std::cout << daemon::describe_arena(cfg.arena) << '\n';
+    // The air each dongle is asked for; short even on a Crazyradio 2.0 (the faster kind, and
+    // the config does not say which is plugged in): a warning with what would fit.
+    const auto air = daemon::air_demand(cfg);
+    std::cout << daemon::describe_air_budget(air);
+    for (const auto& d : air) {
+      if (auto w = daemon::describe_air_shortage(cfg, d, daemon::DongleKind::crazyradio2_inline)) {
+        std::cerr << "flockd: warning: radio " << d.radio << ": " << *w << '\n';
+      }
+    }
     // The plan against the arena: a flight that leaves it is a config that cannot be flown.
     // (A plan that cannot be made at all is --dry-run's to explain.)
     auto flight = daemon::plan_flight(cfg);

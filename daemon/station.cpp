@@ -139,6 +139,7 @@ Result<void> Station::build() {
     radios_[rc.id] = std::make_unique<crtp::RadioScheduler>(*backend, *clock_, sc, capture_.get());
     radio_list_.push_back(radios_[rc.id].get());
   }
+  for (const AirDemand& d : air_demand(config_)) air_[d.radio].demand = d;
   toc_cache_ = std::make_unique<crtp::TocCache>();
   param_toc_cache_ = std::make_unique<crtp::TocCache>();
   std::vector<int> drone_radios;
@@ -420,6 +421,23 @@ std::optional<formation::Vec3> Station::known_position(std::size_t i) const {
 
 void Station::poll_radios(double t) {
   for (auto& [id, radio] : radios_) {
+    if (auto a = air_.find(id); a != air_.end() && t - a->second.sampled_t >= 1.0) {
+      RadioAir& air = a->second;
+      const auto st = radio->stats();
+      if (air.sampled_t >= 0.0) {
+        air.used = to_seconds(st.busy - air.sampled_busy) / (t - air.sampled_t);
+      }
+      air.sampled_t = t;
+      air.sampled_busy = st.busy;
+      if (!air.warned && st.state == crtp::DongleState::running && st.firmware) {
+        air.warned = true;
+        const DongleKind kind =
+            st.inline_mode ? DongleKind::crazyradio2_inline : DongleKind::crazyradio_pa;
+        if (auto w = describe_air_shortage(config_, air.demand, kind)) {
+          spdlog::warn("radio[{}]: {}", id, *w);
+        }
+      }
+    }
     for (auto& e : radio->take_dongle_events()) {
       if (e.to == crtp::DongleState::recovering) {
         spdlog::warn("radio[{}]: {} -> {}: {}", id, crtp::to_string(e.from), crtp::to_string(e.to),
@@ -1186,11 +1204,21 @@ json Station::status() const {
   json radios = json::array();
   for (const auto& [id, r] : radios_) {
     const auto st = r->stats();
+    json air = nullptr;
+    if (const auto a = air_.find(id); a != air_.end()) {
+      const DongleKind kind =
+          st.inline_mode ? DongleKind::crazyradio2_inline : DongleKind::crazyradio_pa;
+      const bool open = st.firmware.has_value();
+      air = {{"kind", open ? json(std::string(to_string(kind))) : json(nullptr)},
+             {"demand", open ? json(round4(a->second.demand.share(kind))) : json(nullptr)},
+             {"used", a->second.used ? json(round4(*a->second.used)) : json(nullptr)}};
+    }
     radios.push_back({{"id", id},
                       {"state", crtp::to_string(st.state)},
                       {"serial", r->config().serial},
                       {"exchanges", st.exchanges},
-                      {"faults", st.faults}});
+                      {"faults", st.faults},
+                      {"air", std::move(air)}});
   }
   s["radios"] = std::move(radios);
   s["min_separation"] = min_separation_json();

@@ -29,6 +29,7 @@
 #include "crtp/link.hpp"
 #include "crtp/radio_scheduler.hpp"
 #include "crtp/udp_radio.hpp"
+#include "daemon/air_budget.hpp"
 #include "daemon/mission.hpp"
 #include "daemon/pose_forwarder.hpp"
 #include "daemon/recorder.hpp"
@@ -245,6 +246,16 @@ class Station {
   std::unique_ptr<crtp::UdpRadioBackend> udp_;  // udp:// links, when a radio is driver: udp
   std::map<int, std::unique_ptr<crtp::RadioScheduler>> radios_;
   std::vector<crtp::RadioScheduler*> radio_list_;
+  // The air each radio is asked for (air_budget.hpp) and what it spends: its busy time
+  // over the last second, sampled once a second.
+  struct RadioAir {
+    AirDemand demand;
+    double sampled_t = -1.0;
+    Nanos sampled_busy{0};
+    std::optional<double> used;  // share of the last second
+    bool warned = false;         // the opened dongle's kind is short of air: said once
+  };
+  std::map<int, RadioAir> air_;
   std::unique_ptr<crtp::TocCache> toc_cache_;        // log TOCs
   std::unique_ptr<crtp::TocCache> param_toc_cache_;  // param TOCs
   std::vector<DroneLink> links_;

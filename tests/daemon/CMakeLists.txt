@@ -1,6 +1,7 @@
 flockd_unit_test(test_daemon
   SOURCES test_flight_planner.cpp test_flockd_cli.cpp test_sim_flight.cpp
         test_control_server.cpp test_service_notify.cpp test_reference_setpoint.cpp
+        test_air_budget.cpp
   LIBS flockd_daemon)
 add_dependencies(test_daemon flockd flockd-capture flockctl)
 target_compile_definitions(test_daemon PRIVATE FLOCKD_EXE="$<TARGET_FILE:flockd>"

@@ -76,6 +76,21 @@ class FullFlightTest(hil.HilTestCase):
         self.assertEqual(len(s["radios"]), 1)
         self.assertEqual(s["radios"][0]["id"], 0)
         self.assertEqual(s["radios"][0]["state"], "running")
+        # The air asked of it (3 drones x (100 setpoints + 1 echo) x 0.7 ms on the mock's
+        # Crazyradio 2.0) and what it spent over the last second (it polls when idle).
+        air = s["radios"][0]["air"]
+        self.assertEqual(air["kind"], "Crazyradio 2.0 (inline)", json.dumps(air))
+        self.assertAlmostEqual(air["demand"], 3 * 101 * 0.7e-3, places=4)
+        if state != "ready":  # sampled once a second: none yet right after start-up
+            self.assertIsNotNone(air["used"], json.dumps(air))
+        if air["used"] is not None:
+            self.assertGreater(air["used"], 0.0, json.dumps(air))
+            self.assertLess(air["used"], 1.0, json.dumps(air))
+        if state == "flying":
+            # Streaming: at least the model's demand, which leaves out what the exchanges
+            # wait on the host in real time (0.24 measured against 0.21 on an idle machine).
+            self.assertGreater(air["used"], 0.9 * air["demand"], json.dumps(air))
+            self.assertLess(air["used"], 2.0 * air["demand"], json.dumps(air))
 
     def test_full_flight_via_flockctl(self):
         d = self.started(CONFIG)

@@ -1,0 +1,193 @@
+#include "daemon/air_budget.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <set>
+#include <variant>
+
+#include "crtp/uri.hpp"
+
+namespace flockd::daemon {
+
+namespace {
+
+// What a transfer costs (the mock radio's timing model, sim/mock_crazyradio.cpp, from
+// crazyradio2-firmware issue #9; the PA's 1 ms control transfer from its protocol doc).
+constexpr double kExchange_s = 0.7e-3;          // bulk OUT + IN, one radio attempt
+constexpr double kBulkOut_s = 0.35e-3;          // an OUT alone (a legacy broadcast)
+constexpr double kPaControl_s = 1.0e-3;         // one vendor request on a Crazyradio PA
+constexpr double kEchoesPerDrone_s = 1.0;       // LinkConfig::echo_period_streaming
+constexpr double kWatchdogBroadcasts_s = 16.0;  // two encodings, twice each, every 0.25 s
+constexpr double kAssumedMocapHz = 100.0;       // a real mocap's frame rate, until it streams
+
+std::string fmt(const char* f, double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+// Air a second of one drone's stream (its setpoints and echoes) and of the rest.
+double per_drone_s(const AirDemand& d, DongleKind kind, double rate_hz) {
+  double exchange = kExchange_s;
+  if (kind == DongleKind::crazyradio_pa) {
+    // Legacy mode: the address changes between drones, the channel between channels.
+    exchange += (d.drones > 1 ? kPaControl_s : 0.0) + (d.channels > 1 ? kPaControl_s : 0.0);
+  }
+  return (rate_hz + kEchoesPerDrone_s) * exchange;
+}
+
+double broadcasts_s(const AirDemand& d, DongleKind kind) {
+  // Legacy: to the broadcast address with acks off, then acks on again for the next drone.
+  const double each =
+      kind == DongleKind::crazyradio_pa ? kBulkOut_s + 3.0 * kPaControl_s : kExchange_s;
+  return (d.pose_packets_s + d.watchdog_s) * each;
+}
+
+}  // namespace
+
+std::string_view to_string(DongleKind k) {
+  switch (k) {
+    case DongleKind::crazyradio2_inline:
+      return "Crazyradio 2.0 (inline)";
+    case DongleKind::crazyradio_pa:
+      return "Crazyradio PA";
+  }
+  return "?";
+}
+
+double AirDemand::share(DongleKind kind) const {
+  if (drones == 0) return broadcasts_s(*this, kind);
+  const double rate = setpoints_s / drones;
+  return drones * per_drone_s(*this, kind, rate) + broadcasts_s(*this, kind);
+}
+
+double AirDemand::setpoints_per_drone(DongleKind kind, double rate_hz) const {
+  if (drones == 0) return 0.0;
+  const double left = 1.0 - broadcasts_s(*this, kind);
+  if (left <= 0.0) return 0.0;
+  // What fits of the stream in the air the broadcasts leave.
+  const double exchange = per_drone_s(*this, kind, 1.0) / (1.0 + kEchoesPerDrone_s);
+  const double fit = left / (drones * exchange) - kEchoesPerDrone_s;
+  return std::clamp(fit, 0.0, rate_hz);
+}
+
+std::vector<AirDemand> air_demand(const config::FlightConfig& config) {
+  std::vector<AirDemand> out;
+  std::vector<std::set<int>> channels;
+  for (const auto& r : config.radios) {
+    if (r.driver == config::RadioDriver::udp) continue;
+    AirDemand d;
+    d.radio = r.id;
+    out.push_back(d);
+    channels.emplace_back();
+  }
+  for (const auto& drone : config.drones) {
+    const auto uri = crtp::parse_uri(drone.uri);
+    if (!uri || uri->udp) continue;
+    for (std::size_t k = 0; k < out.size(); ++k) {
+      const auto& rc =
+          *std::find_if(config.radios.begin(), config.radios.end(),
+                        [&](const config::RadioConfig& c) { return c.id == out[k].radio; });
+      const bool mine = std::holds_alternative<int>(uri->dongle)
+                            ? std::get<int>(uri->dongle) == rc.id
+                            : std::get<std::string>(uri->dongle) == rc.serial;
+      if (!mine) continue;
+      ++out[k].drones;
+      channels[k].insert(uri->channel);
+      break;
+    }
+  }
+  const bool external = config.positioning.source == config::PositioningSource::external &&
+                        config.positioning.mocap.has_value();
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    AirDemand& d = out[k];
+    d.channels = static_cast<int>(channels[k].size());
+    d.setpoints_s = d.drones * config.stream.rate_hz;
+    d.echoes_s = d.drones * kEchoesPerDrone_s;
+    d.watchdog_s = config.health.estop_watchdog ? kWatchdogBroadcasts_s : 0.0;
+    if (external && d.drones > 0) {
+      const auto& m = *config.positioning.mocap;
+      const int per_packet = m.send == config::PoseSend::positions ? 4 : 2;
+      const bool mock = std::all_of(config.radios.begin(), config.radios.end(), [](const auto& r) {
+        return r.driver == config::RadioDriver::mock;
+      });
+      const double frames = mock ? config.simulation.mocap_rate_hz : kAssumedMocapHz;
+      d.pose_rate_hz = m.rate_hz > 0.0 ? std::min(m.rate_hz, frames) : frames;
+      d.pose_rate_assumed = !mock && m.rate_hz <= 0.0;
+      d.pose_packets_s = std::ceil(d.drones / static_cast<double>(per_packet)) * d.pose_rate_hz;
+    }
+  }
+  return out;
+}
+
+std::optional<std::string> describe_air_shortage(const config::FlightConfig& config,
+                                                 const AirDemand& d, DongleKind kind) {
+  const double share = d.share(kind);
+  if (share <= kAirHeadroom) return std::nullopt;
+  std::string s = std::to_string(d.drones) + " drones ask for " + fmt("%.2f", share) +
+                  " s of air a second on a " + std::string(to_string(kind));
+  const double rate = config.stream.rate_hz;
+  if (share > 1.0) {
+    s += ": over its budget, each drone gets about " +
+         fmt("%.0f", d.setpoints_per_drone(kind, rate)) + " setpoints/s of " + fmt("%g", rate);
+  } else {
+    s += ": no room for the retransmissions of a lossy link (" + fmt("%.0f", kAirHeadroom * 100) +
+         " % at most)";
+  }
+  // What would fit: fewer drones on it, a lower stream rate, fewer poses.
+  AirDemand fewer = d;
+  while (fewer.drones > 1 && fewer.share(kind) > kAirHeadroom) {
+    --fewer.drones;
+    fewer.setpoints_s = fewer.drones * rate;
+    fewer.echoes_s = fewer.drones * kEchoesPerDrone_s;
+    if (d.pose_packets_s > 0.0) {
+      const double per_packet = std::round(d.drones * d.pose_rate_hz / d.pose_packets_s);
+      fewer.pose_packets_s = std::ceil(fewer.drones / per_packet) * d.pose_rate_hz;
+    }
+  }
+  if (fewer.drones < d.drones) {
+    s += "; fits with " + std::to_string(fewer.drones) +
+         " drones on it (the others on another dongle)";
+  }
+  for (double r : {50.0, 30.0, 20.0}) {
+    AirDemand slower = d;
+    slower.setpoints_s = d.drones * std::min(r, rate);
+    if (r < rate && slower.share(kind) <= kAirHeadroom) {
+      s += ", or with stream.rate_hz " + fmt("%g", r);
+      break;
+    }
+  }
+  if (d.pose_packets_s > 0.0) {
+    for (double p : {50.0, 30.0}) {
+      AirDemand fewer_poses = d;
+      fewer_poses.pose_packets_s = d.pose_packets_s * p / d.pose_rate_hz;
+      if (p < d.pose_rate_hz && fewer_poses.share(kind) <= kAirHeadroom) {
+        s += ", or with positioning.mocap.rate_hz " + fmt("%g", p);
+        break;
+      }
+    }
+  }
+  return s;
+}
+
+std::string describe_air_budget(const std::vector<AirDemand>& demands) {
+  std::string out;
+  for (const auto& d : demands) {
+    out += "air: radio " + std::to_string(d.radio) + ", " + std::to_string(d.drones) +
+           " drones: " + fmt("%.0f", d.setpoints_s) + " setpoints/s + " + fmt("%.0f", d.echoes_s) +
+           " echoes/s";
+    if (d.pose_packets_s > 0.0) {
+      out += " + " + fmt("%.0f", d.pose_packets_s) + " pose broadcasts/s (at " +
+             fmt("%g", d.pose_rate_hz) + " Hz" + (d.pose_rate_assumed ? ", assumed" : "") + ")";
+    }
+    if (d.watchdog_s > 0.0) out += " + " + fmt("%.0f", d.watchdog_s) + " watchdog broadcasts/s";
+    out += ": " + fmt("%.2f", d.share(DongleKind::crazyradio2_inline)) + " s a second on a " +
+           std::string(to_string(DongleKind::crazyradio2_inline)) + ", " +
+           fmt("%.2f", d.share(DongleKind::crazyradio_pa)) + " on a " +
+           std::string(to_string(DongleKind::crazyradio_pa)) + '\n';
+  }
+  return out;
+}
+
+}  // namespace flockd::daemon
