@@ -297,6 +297,18 @@ void push_stage(std::vector<TransitionStage>& stages, const TransitionRequest& r
   stages.push_back(std::move(st));
 }
 
+// Appends a stage that holds the drones at `at` (where the last stage left them) for `wait`
+// seconds; nothing for no wait.
+void push_hold(std::vector<TransitionStage>& stages, const std::vector<Slot>& at, double wait) {
+  if (wait <= 0.0) return;
+  TransitionStage hold;
+  hold.t_begin = stages.back().t_end;
+  hold.t_end = hold.t_begin + wait;
+  hold.from = at_rest_states(at);
+  hold.to = at;
+  stages.push_back(std::move(hold));
+}
+
 // Levels by greedy colouring, for the drones in `lifted`: two drones share a level only if
 // their straight crossings keep d_min; most conflicts need two levels, one on each side of
 // the plane (levels 1, -1, 2, ...). With `floor_below`, no level sinks a drone below
@@ -663,14 +675,7 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
       const double wait_step = ax.vertical ? 0.1 : 0.2;
       for (double wait = 0.0; wait <= lim.max_duration; wait += wait_step) {
         staged.resize(before_down);
-        if (wait > 0.0) {
-          TransitionStage hold;
-          hold.t_begin = staged.back().t_end;
-          hold.t_end = hold.t_begin + wait;
-          hold.from = at_rest_states(across);
-          hold.to = across;
-          staged.push_back(std::move(hold));
-        }
+        push_hold(staged, across, wait);
         push_stage(staged, req, plan.targets_, lim);
         if (total(staged) > lim.max_duration) break;
         s = check_from(staged, before_down, head, req, lim);
@@ -698,14 +703,7 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
     const Safety head = check_from(staged, 0, Safety{}, spaced, lim, /*ends_plan=*/false);
     for (double wait = 0.0; wait <= lim.max_duration; wait += 0.2) {
       staged.resize(before_back);
-      if (wait > 0.0) {
-        TransitionStage hold;
-        hold.t_begin = staged.back().t_end;
-        hold.t_end = hold.t_begin + wait;
-        hold.from = at_rest_states(*away);
-        hold.to = *away;
-        staged.push_back(std::move(hold));
-      }
+      push_hold(staged, *away, wait);
       push_stage(staged, req, plan.targets_, lim);
       if (total(staged) > lim.max_duration) break;
       s = check_from(staged, before_back, head, spaced, lim);
