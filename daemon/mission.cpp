@@ -1034,9 +1034,22 @@ bool Mission::brace(double t, std::size_t i) {
   const auto it = std::find(members_.begin(), members_.end(), i);
   if (it == members_.end() || members_.size() < 2) return false;
   const std::size_t self = static_cast<std::size_t>(it - members_.begin());
+  const VcState vc = clock_.state(t);
+  const double speed = vc.velocity.norm();
+  if (speed < 0.05) return false;
+  const Vec3 ahead = vc.velocity / speed;
+  std::vector<formation::SlotState> now(members_.size());
+  for (std::size_t k = 0; k < members_.size(); ++k) now[k] = member_slot(k, t);
+  const Vec3 lost_at = vc.pose() * now[self].offset;
+  bool at_risk = false;
+  for (std::size_t k = 0; k < members_.size() && !at_risk; ++k) {
+    at_risk = k != self && formation::inside_column_rule(
+                               formation::trail_of(lost_at, vc.pose() * now[k].offset, ahead),
+                               speed, config_.health.lost_after_s, config_.mission.keep_out_radius);
+  }
+  if (!at_risk) return false;
   // Where it can be if this is a loss: heard last degraded_after_s ago.
   const double lead = config_.health.lost_after_s - config_.health.degraded_after_s;
-  formation::KeepOut ko = drift_keep_out(t + lead, i);
   formation::TransitionRequest others;
   others.t_start = t;
   others.d_min = config_.formation.limits.d_min;
@@ -1048,31 +1061,12 @@ bool Mission::brace(double t, std::size_t i) {
   }
   if (!config_.arena.is_default) room.push_back(formation::KeepOut::outside(config_.arena));
   others.keep_outs = room;
-  others.keep_outs.push_back(ko);
-  std::vector<formation::SlotState> now(members_.size());
-  for (std::size_t k = 0; k < members_.size(); ++k) now[k] = member_slot(k, t);
+  others.keep_outs.push_back(drift_keep_out(t + lead, i));
   for (std::size_t k = 0; k < members_.size(); ++k) {
     if (k != self) others.from.push_back(now[k]);
   }
   const auto away = formation::make_way_slots(others);
   if (!away) return false;
-  const VcState vc = clock_.state(t);
-  const double speed = vc.velocity.norm();
-  if (speed < 0.05) return false;
-  const Vec3 ahead = vc.velocity / speed;
-  const Vec3 lost_at = vc.pose() * now[self].offset;
-  bool at_risk = false;
-  for (std::size_t k = 0; k < members_.size(); ++k) {
-    if (k == self) continue;
-    const Vec3 r = vc.pose() * now[k].offset - lost_at;
-    const double gap = -r.dot(ahead);
-    const double lateral = (r + gap * ahead).norm();
-    at_risk =
-        at_risk ||
-        (gap > 0.0 && gap < speed * config_.health.lost_after_s + config_.mission.keep_out_radius &&
-         lateral < config_.mission.keep_out_radius);
-  }
-  if (!at_risk) return false;
   formation::TransitionRequest req;
   req.t_start = t;
   // A margin over d_min, as make_way's: the step is sudden, and the drones track to mm.

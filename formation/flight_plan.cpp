@@ -772,6 +772,19 @@ FlightPlanReport analyse(const FlightPlan& plan, double d_min, double step) {
   return rep;
 }
 
+Trail trail_of(const Vec3& leader, const Vec3& follower, const Vec3& ahead) {
+  const Vec3 r = leader - follower;
+  Trail t;
+  t.gap = r.dot(ahead);
+  t.lateral = (r - t.gap * ahead).norm();
+  return t;
+}
+
+bool inside_column_rule(const Trail& trail, double speed, double detect_s, double keep_out_radius) {
+  return trail.gap > 0.0 && trail.gap < speed * detect_s + keep_out_radius &&
+         trail.lateral < keep_out_radius;
+}
+
 std::optional<ColumnExposure> column_exposure(const FlightPlan& plan, double detect_s,
                                               double keep_out_radius, double step) {
   // Below this a drone hovers: nothing flies into a lost neighbour.
@@ -789,12 +802,10 @@ std::optional<ColumnExposure> column_exposure(const FlightPlan& plan, double det
       const double needed = speed * detect_s + keep_out_radius;
       for (std::size_t i = 0; i < n; ++i) {
         if (i == j) continue;
-        const Vec3 r = refs[i].position - refs[j].position;
-        const double gap = r.dot(ahead);
-        const double lateral = (r - gap * ahead).norm();
-        if (gap <= 0.0 || gap >= needed || lateral >= keep_out_radius) continue;
-        if (!worst || needed - gap > worst->needed - worst->gap) {
-          worst = ColumnExposure{i, j, t, speed, gap, lateral, needed};
+        const Trail tr = trail_of(refs[i].position, refs[j].position, ahead);
+        if (!inside_column_rule(tr, speed, detect_s, keep_out_radius)) continue;
+        if (!worst || needed - tr.gap > worst->needed - worst->gap) {
+          worst = ColumnExposure{i, j, t, speed, tr.gap, tr.lateral, needed};
         }
       }
     }

@@ -208,6 +208,16 @@ struct ColumnExposure {
 std::optional<ColumnExposure> column_exposure(const FlightPlan& plan, double detect_s,
                                               double keep_out_radius, double step);
 
+// How far `follower` trails `leader` along the unit direction `ahead` (gap > 0: behind it)
+// and how far it is aside; the column rule's test for one pair: inside it when
+// 0 < gap < speed x detect_s + keep_out_radius and lateral < keep_out_radius.
+struct Trail {
+  double gap = 0.0;
+  double lateral = 0.0;
+};
+Trail trail_of(const Vec3& leader, const Vec3& follower, const Vec3& ahead);
+bool inside_column_rule(const Trail& trail, double speed, double detect_s, double keep_out_radius);
+
 // The first reference of a plan that leaves the arena (or comes within its margin of a wall,
 // the ceiling or an obstacle).
 struct ArenaViolation {
