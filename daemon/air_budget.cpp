@@ -74,24 +74,23 @@ double AirDemand::setpoints_per_drone(DongleKind kind, double rate_hz) const {
 
 std::vector<AirDemand> air_demand(const config::FlightConfig& config) {
   std::vector<AirDemand> out;
+  std::vector<const config::RadioConfig*> radio;  // per entry of out
   std::vector<std::set<int>> channels;
   for (const auto& r : config.radios) {
     if (r.driver == config::RadioDriver::udp) continue;
-    AirDemand d;
-    d.radio = r.id;
-    out.push_back(d);
+    out.push_back(AirDemand{});
+    out.back().radio = r.id;
+    radio.push_back(&r);
     channels.emplace_back();
   }
   for (const auto& drone : config.drones) {
     const auto uri = crtp::parse_uri(drone.uri);
     if (!uri || uri->udp) continue;
     for (std::size_t k = 0; k < out.size(); ++k) {
-      const auto& rc =
-          *std::find_if(config.radios.begin(), config.radios.end(),
-                        [&](const config::RadioConfig& c) { return c.id == out[k].radio; });
+      // A URI names its dongle by index or by serial.
       const bool mine = std::holds_alternative<int>(uri->dongle)
-                            ? std::get<int>(uri->dongle) == rc.id
-                            : std::get<std::string>(uri->dongle) == rc.serial;
+                            ? std::get<int>(uri->dongle) == radio[k]->id
+                            : std::get<std::string>(uri->dongle) == radio[k]->serial;
       if (!mine) continue;
       ++out[k].drones;
       channels[k].insert(uri->channel);
@@ -108,14 +107,15 @@ std::vector<AirDemand> air_demand(const config::FlightConfig& config) {
     d.watchdog_s = config.health.estop_watchdog ? kWatchdogBroadcasts_s : 0.0;
     if (external && d.drones > 0) {
       const auto& m = *config.positioning.mocap;
-      const int per_packet = m.send == config::PoseSend::positions ? 4 : 2;
+      d.poses_per_packet = m.send == config::PoseSend::positions ? 4 : 2;
       const bool mock = std::all_of(config.radios.begin(), config.radios.end(), [](const auto& r) {
         return r.driver == config::RadioDriver::mock;
       });
       const double frames = mock ? config.simulation.mocap_rate_hz : kAssumedMocapHz;
       d.pose_rate_hz = m.rate_hz > 0.0 ? std::min(m.rate_hz, frames) : frames;
       d.pose_rate_assumed = !mock && m.rate_hz <= 0.0;
-      d.pose_packets_s = std::ceil(d.drones / static_cast<double>(per_packet)) * d.pose_rate_hz;
+      d.pose_packets_s =
+          std::ceil(d.drones / static_cast<double>(d.poses_per_packet)) * d.pose_rate_hz;
     }
   }
   return out;
@@ -142,8 +142,8 @@ std::optional<std::string> describe_air_shortage(const config::FlightConfig& con
     fewer.setpoints_s = fewer.drones * rate;
     fewer.echoes_s = fewer.drones * kEchoesPerDrone_s;
     if (d.pose_packets_s > 0.0) {
-      const double per_packet = std::round(d.drones * d.pose_rate_hz / d.pose_packets_s);
-      fewer.pose_packets_s = std::ceil(fewer.drones / per_packet) * d.pose_rate_hz;
+      fewer.pose_packets_s =
+          std::ceil(fewer.drones / static_cast<double>(d.poses_per_packet)) * d.pose_rate_hz;
     }
   }
   if (fewer.drones < d.drones) {

@@ -32,6 +32,7 @@ struct AirDemand {
   double echoes_s = 0.0;           // latency echoes while streaming: one a second a drone
   double pose_packets_s = 0.0;     // packed pose broadcasts a second (external positioning)
   double pose_rate_hz = 0.0;       // the rate they were counted at
+  int poses_per_packet = 4;        // positions 4, poses 2
   bool pose_rate_assumed = false;  // the mocap's frame rate is not known from the config
   double watchdog_s = 0.0;         // e-stop watchdog broadcasts a second
   // Seconds of air a second on each kind of dongle.
