@@ -1,5 +1,7 @@
 #include "daemon/pose_forwarder.hpp"
 
+#include <algorithm>
+
 #include "crtp/localization_codec.hpp"
 #include "crtp/radio_scheduler.hpp"
 
@@ -44,7 +46,11 @@ PoseForwarder::PoseForwarder(std::vector<PoseTarget> targets, const config::Moca
     : targets_(std::move(targets)),
       config_(config),
       table_(body_names(targets_), table_config(config)),
-      drone_latency_(targets_.size()) {}
+      drone_latency_(targets_.size()) {
+  scratch_positions_.reserve(crtp::kMaxPackedPositions);
+  scratch_poses_.reserve(crtp::kMaxPackedPoses);
+  scratch_sent_.reserve(std::max(crtp::kMaxPackedPositions, crtp::kMaxPackedPoses));
+}
 
 void PoseForwarder::on_frame(const mocap::PoseFrame& frame, Nanos received,
                              const std::map<int, crtp::RadioScheduler*>& radios) {
@@ -66,9 +72,13 @@ void PoseForwarder::on_frame(const mocap::PoseFrame& frame, Nanos received,
         continue;
       }
     }
-    std::vector<crtp::PackedPosition> positions;
-    std::vector<crtp::PackedPose> packed_poses;
-    std::vector<std::size_t> sent;
+    // One packet's worth, in buffers kept across frames (reserved at construction).
+    auto& positions = scratch_positions_;
+    auto& packed_poses = scratch_poses_;
+    auto& sent = scratch_sent_;
+    positions.clear();
+    packed_poses.clear();
+    sent.clear();
     const auto flush = [&] {
       Result<crtp::CrtpPacket> pkt = poses ? crtp::encode_packed_poses(packed_poses)
                                            : crtp::encode_packed_positions(positions);

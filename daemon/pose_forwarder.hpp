@@ -19,6 +19,7 @@
 
 #include "base/clock.hpp"
 #include "config/flight_config.hpp"
+#include "crtp/localization_codec.hpp"
 #include "daemon/tick_stats.hpp"
 #include "mocap/pose_table.hpp"
 
@@ -67,6 +68,10 @@ class PoseForwarder {
   PoseForwarderStats stats_;
   LatenessHistogram latency_;
   std::vector<LatenessHistogram> drone_latency_;
+  // The packet being filled: no allocation per frame.
+  std::vector<crtp::PackedPosition> scratch_positions_;
+  std::vector<crtp::PackedPose> scratch_poses_;
+  std::vector<std::size_t> scratch_sent_;
 };
 
 }  // namespace flockd::daemon
