@@ -132,6 +132,8 @@ constexpr int kPhaseCandidates = 12;
 constexpr double kMaxReshape_s = 6.0;
 // After a keep-out expires, the deferred reshape waits this much more.
 constexpr double kDeferredReshapeDelay_s = 0.1;
+// How far above the floor a plan in flight keeps every drone.
+constexpr double kFloorClearance_m = 0.1;
 // A drone landing alone after its link came back: its motion checked against the others'
 // plans every this much, and the waits before its descent tried, shortest first.
 constexpr double kDescentSample_s = 0.05;
@@ -700,6 +702,11 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
   if (braced_for_ == i && health == crtp::LinkHealth::ok) {
     // A false alarm: back into the shape, the same members.
     braced_for_.reset();
+    if (pending_ && pending_->brace_for == i) {
+      pending_.reset();  // the step aside had not begun: nothing to undo
+      event(t, "unbrace", d.name, "link back before the step aside began");
+      return;
+    }
     if (formation_phase() && !descending_ && d.role == DroneRole::member) {
       event(t, "unbrace", d.name, "link back before it was lost: back in the shape");
       request_reshape(t, {}, "link back", false, -1.0);
@@ -802,6 +809,28 @@ bool Mission::reshape(double t, std::vector<std::size_t> members, const formatio
   return true;
 }
 
+std::vector<formation::KeepOut> Mission::room_keep_outs() const {
+  std::vector<formation::KeepOut> room;
+  // The arena's obstacles and (when one is given: a default one is no room's) its walls.
+  for (const auto& o : config_.arena.obstacles) {
+    room.push_back(formation::KeepOut::around(o, config_.arena.margin));
+  }
+  if (!config_.arena.is_default) room.push_back(formation::KeepOut::outside(config_.arena));
+  return room;
+}
+
+double Mission::flight_floor() const {
+  // A plan may not take a drone through the ground (a blend from a fast descent, lengthened,
+  // once sank a slot 1.2 m below it), nor within kFloorClearance_m of it.
+  double floor = config_.arena.min.z();
+  if (config_.arena.is_default) {
+    floor = std::numeric_limits<double>::infinity();
+    for (const Drone& d : drones_) floor = std::min(floor, d.ground.z());
+  }
+  return std::isfinite(floor) ? floor + kFloorClearance_m
+                              : -std::numeric_limits<double>::infinity();
+}
+
 ReshapeJob Mission::make_job(double t_start, const std::vector<std::size_t>& members,
                              const formation::ShapeSpec& shape,
                              std::vector<formation::KeepOut> keep_outs, ReshapeKind kind) {
@@ -845,12 +874,8 @@ ReshapeJob Mission::make_job(double t_start, const std::vector<std::size_t>& mem
           formation::KeepOut{r.position + u * (end - r.position), radius, until});
     }
   }
-  // The arena's obstacles and (when one is given: a default one is no room's) its walls.
-  for (const auto& o : config_.arena.obstacles) {
-    req.keep_outs.push_back(formation::KeepOut::around(o, config_.arena.margin));
-  }
-  if (!config_.arena.is_default)
-    req.keep_outs.push_back(formation::KeepOut::outside(config_.arena));
+  for (auto& k : room_keep_outs()) req.keep_outs.push_back(std::move(k));
+  req.ground = flight_floor();
   for (std::size_t i : members) {
     const auto k = std::find(members_.begin(), members_.end(), i);
     if (k != members_.end() && (transition_active_ || !slots_.empty())) {
@@ -860,9 +885,7 @@ ReshapeJob Mission::make_job(double t_start, const std::vector<std::size_t>& mem
       req.from.push_back(slot_state_from_world(vc, drones_[i].reference));
     }
   }
-  if (!req.keep_outs.empty()) {
-    req.vc_at = [c = clock_](double tt) { return c.state(tt); };
-  }
+  req.vc_at = [c = clock_](double tt) { return c.state(tt); };
   job.limits = config_.mission.transition;
   if (kind == ReshapeKind::assembly) {
     // The setup phase is not urgent: no faster than the VC itself may move.
@@ -954,6 +977,12 @@ void Mission::request_reshape(double t, std::vector<formation::KeepOut> keep_out
 
 void Mission::refresh_pending(double t) {
   if (!pending_) return;
+  if (pending_->brace_for) {
+    // Planned for the members as they were: a step aside made stale is not made.
+    if (braced_for_ == pending_->brace_for) braced_for_.reset();
+    pending_.reset();
+    return;
+  }
   PendingReshape p = std::move(*pending_);
   pending_.reset();
   request_reshape(t, {}, std::move(p.why), p.last_try, p.retry_at);
@@ -978,6 +1007,22 @@ void Mission::apply_pending(double t) {
   ReshapeOutcome& o = *p.outcome;
   const double late = t - p.job.t_start;
   if (plans_off_tick_) planning_s_ = std::max(o.planning_s, 0.8 * planning_s_);
+  if (p.brace_for) {
+    // A step aside that comes too late, or cannot be made, is dropped: the members stay on
+    // their plan, and a loss reshapes from there.
+    if (!o.plan || late > kLatePlanAccept_s) {
+      if (braced_for_ == p.brace_for) braced_for_.reset();
+      event(t, "reshape_failed", drones_[*p.brace_for].name,
+            "brace: " + (o.plan ? "the plan came " + seconds(late) + " s after its start"
+                                : o.plan.error()));
+      return;
+    }
+    event(t, "brace", drones_[*p.brace_for].name,
+          "link degraded: the drones in its way step aside in case it is lost (" +
+              std::string(formation::to_string(o.plan->strategy())) + ")");
+    install(t, std::move(p.members), std::move(*o.plan), "brace", o.planning_s);
+    return;
+  }
   if (!o.plan) {
     event(t, "reshape_failed", "", p.why + ": " + o.plan.error());
     if (p.last_try) {
@@ -1034,62 +1079,96 @@ bool Mission::brace(double t, std::size_t i) {
   const auto it = std::find(members_.begin(), members_.end(), i);
   if (it == members_.end() || members_.size() < 2) return false;
   const std::size_t self = static_cast<std::size_t>(it - members_.begin());
-  const VcState vc = clock_.state(t);
-  const double speed = vc.velocity.norm();
-  if (speed < 0.05) return false;
-  const Vec3 ahead = vc.velocity / speed;
-  std::vector<formation::SlotState> now(members_.size());
-  for (std::size_t k = 0; k < members_.size(); ++k) now[k] = member_slot(k, t);
-  const Vec3 lost_at = vc.pose() * now[self].offset;
-  bool at_risk = false;
-  for (std::size_t k = 0; k < members_.size() && !at_risk; ++k) {
-    at_risk = k != self && formation::inside_column_rule(
-                               formation::trail_of(lost_at, vc.pose() * now[k].offset, ahead),
-                               speed, config_.health.lost_after_s, config_.mission.keep_out_radius);
+  {
+    const VcState vc = clock_.state(t);
+    const double speed = vc.velocity.norm();
+    if (speed < 0.05) return false;
+    const Vec3 ahead = vc.velocity / speed;
+    const Vec3 lost_at = vc.pose() * member_slot(self, t).offset;
+    bool at_risk = false;
+    for (std::size_t k = 0; k < members_.size() && !at_risk; ++k) {
+      at_risk = k != self &&
+                formation::inside_column_rule(
+                    formation::trail_of(lost_at, vc.pose() * member_slot(k, t).offset, ahead),
+                    speed, config_.health.lost_after_s, config_.mission.keep_out_radius);
+    }
+    if (!at_risk) return false;
   }
-  if (!at_risk) return false;
   // Where it can be if this is a loss: heard last degraded_after_s ago.
   const double lead = config_.health.lost_after_s - config_.health.degraded_after_s;
-  formation::TransitionRequest others;
-  others.t_start = t;
-  others.d_min = config_.formation.limits.d_min;
-  others.vc_at = [c = clock_](double tt) { return c.state(tt); };
-  // The room's walls and obstacles, which the step must not enter (their margins included).
-  std::vector<formation::KeepOut> room;
-  for (const auto& o : config_.arena.obstacles) {
-    room.push_back(formation::KeepOut::around(o, config_.arena.margin));
+  const formation::KeepOut drift = drift_keep_out(t + lead, i);
+  // The step that starts at t0 from where the members' plan puts them then: aside
+  // (make_way's places), or up over the drift (rise).
+  struct Step {
+    formation::TransitionRequest request;
+    formation::TransitionLimits limits;
+  };
+  const auto step_at = [&](double t0, bool rise) -> std::optional<Step> {
+    std::vector<formation::SlotState> now(members_.size());
+    for (std::size_t k = 0; k < members_.size(); ++k) now[k] = member_slot(k, t0);
+    formation::TransitionRequest others;
+    others.t_start = t0;
+    others.d_min = config_.formation.limits.d_min;
+    others.vc_at = [c = clock_](double tt) { return c.state(tt); };
+    // The room, which the step must not enter (margins included).
+    std::vector<formation::KeepOut> room = room_keep_outs();
+    others.keep_outs = room;
+    others.keep_outs.push_back(drift);
+    for (std::size_t k = 0; k < members_.size(); ++k) {
+      if (k != self) others.from.push_back(now[k]);
+    }
+    const auto away = rise ? formation::rise_slots(others) : formation::make_way_slots(others);
+    if (!away) return std::nullopt;
+    Step s;
+    formation::TransitionRequest& req = s.request;
+    req.t_start = t0;
+    // A margin over d_min, as make_way's: the step is sudden, and the drones track to mm.
+    req.d_min = others.d_min + 0.05;
+    req.keep_assignment = true;
+    req.keep_outs = std::move(room);
+    req.ground = flight_floor();
+    req.vc_at = others.vc_at;
+    req.from = now;
+    std::size_t j = 0;
+    for (std::size_t k = 0; k < members_.size(); ++k) {
+      req.to.push_back(k == self ? formation::Slot{now[k].offset, now[k].yaw} : (*away)[j++]);
+    }
+    s.limits = config_.mission.transition;
+    s.limits.max_relative_speed = std::max(s.limits.max_relative_speed, kEvadeSpeed);
+    s.limits.max_relative_accel = std::max(s.limits.max_relative_accel, kEvadeAccel);
+    s.limits.max_duration = kMaxReshape_s;
+    return s;
+  };
+  // Member k is drone k of the plan (from member_slot(k)). A direct step is planned in the
+  // tick (its check is cheap) and begins at once: aside, else up (in a dense ring the
+  // drones aside crowd their neighbours; over the drift only those in its way move).
+  for (const bool rise : {false, true}) {
+    auto now = step_at(t, rise);
+    if (!now) continue;
+    auto direct = formation::plan_transition(now->request, now->limits);
+    if (!direct || direct->strategy() != formation::TransitionStrategy::direct) continue;
+    event(t, "brace", drones_[i].name,
+          rise ? "link degraded: the drones in its way climb over it in case it is lost"
+               : "link degraded: the drones in its way step aside in case it is lost");
+    install(t, members_, std::move(*direct), "brace", 0.0);
+    return true;
   }
-  if (!config_.arena.is_default) room.push_back(formation::KeepOut::outside(config_.arena));
-  others.keep_outs = room;
-  others.keep_outs.push_back(drift_keep_out(t + lead, i));
-  for (std::size_t k = 0; k < members_.size(); ++k) {
-    if (k != self) others.from.push_back(now[k]);
-  }
-  const auto away = formation::make_way_slots(others);
-  if (!away) return false;
-  formation::TransitionRequest req;
-  req.t_start = t;
-  // A margin over d_min, as make_way's: the step is sudden, and the drones track to mm.
-  req.d_min = others.d_min + 0.05;
-  req.keep_assignment = true;
-  req.keep_outs = std::move(room);
-  req.vc_at = others.vc_at;
-  req.from = now;
-  std::size_t j = 0;
-  for (std::size_t k = 0; k < members_.size(); ++k) {
-    req.to.push_back(k == self ? formation::Slot{now[k].offset, now[k].yaw} : (*away)[j++]);
-  }
-  formation::TransitionLimits lim = config_.mission.transition;
-  lim.max_relative_speed = std::max(lim.max_relative_speed, kEvadeSpeed);
-  lim.max_relative_accel = std::max(lim.max_relative_accel, kEvadeAccel);
-  lim.max_duration = kMaxReshape_s;
-  // Member k is drone k of the plan (from member_slot(k)). Only a direct step: it is
-  // planned in the tick, and must be quick and clear of the others as it is.
-  auto plan = formation::plan_transition(req, lim);
-  if (!plan || plan->strategy() != formation::TransitionStrategy::direct) return false;
-  event(t, "brace", drones_[i].name,
-        "link degraded: the drones in its way step aside in case it is lost");
-  install(t, members_, std::move(*plan), "brace", 0.0);
+  // Straight out, some would cross each other (a big grid): a staged step aside, planned
+  // off the tick as a reshape is, from where their plan puts them when it begins.
+  const double learned = std::min(kMaxPlanAhead_s, kPlanAheadMargin * planning_s_);
+  const double t_start = std::max(t, last_tick_t_) + std::max(kPlanAhead_s, learned);
+  auto later = step_at(t_start, false);
+  if (!later) return false;
+  PendingReshape p;
+  p.job.id = next_job_id_++;
+  p.job.t_start = t_start;
+  p.job.request = std::move(later->request);
+  p.job.limits = later->limits;
+  p.job.fixed_targets = true;
+  p.members = members_;
+  p.why = "brace";
+  p.brace_for = i;
+  pending_ = std::move(p);
   return true;
 }
 

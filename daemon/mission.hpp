@@ -311,6 +311,11 @@ class Mission {
   // Member i's link went DEGRADED: the members in its way should it be lost step aside
   // now (it keeps its slot); false when none is, or no plan does it safely.
   bool brace(double t, std::size_t i);
+  // What every plan in flight keeps out of: the arena's obstacles and walls (margins
+  // included).
+  std::vector<formation::KeepOut> room_keep_outs() const;
+  // The lowest a drone may go in flight (world z): the floor and a clearance.
+  double flight_floor() const;
   bool formation_phase() const;
   formation::Reference solo_reference(const Drone& d, double t) const;
   std::size_t airborne_count() const;
@@ -360,6 +365,7 @@ class Mission {
     std::string why;
     bool last_try = false;
     double retry_at = -1.0;
+    std::optional<std::size_t> brace_for;  // a step aside for this drone (brace), no reshape
     bool taken = false;
     std::optional<ReshapeOutcome> outcome;
   };

@@ -20,6 +20,12 @@ ReshapeOutcome plan_reshape(const ReshapeJob& job) {
   std::optional<formation::Transition> best;
   std::string last_error = "no candidate shape";
   formation::TransitionRequest req = job.request;
+  if (job.fixed_targets) {
+    out.plan = formation::plan_transition(req, job.limits);
+    out.planning_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    return out;
+  }
   for (const double phase : job.phases) {
     formation::ShapeSpec spec = job.shape;
     spec.phase += phase;

@@ -27,8 +27,11 @@ namespace flockd::daemon {
 struct ReshapeJob {
   std::uint64_t id = 0;
   double t_start = 0.0;  // request.t_start
-  // from: the members' slot states at t_start (VC frame); to: filled per candidate.
+  // from: the members' slot states at t_start (VC frame); to: filled per candidate, or
+  // request.to as given when `fixed_targets` (the brace: each member to its own place, no
+  // shape, no rotations).
   formation::TransitionRequest request;
+  bool fixed_targets = false;
   formation::ShapeSpec shape;
   formation::FormationLimits formation_limits;
   formation::TransitionLimits limits;

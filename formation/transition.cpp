@@ -122,6 +122,7 @@ struct Safety {
   // margin): below 0, through it.
   double min_surface = kInf;
   Violation worst_pair, worst_keep_out;
+  Violation worst_ground{-1, -1, -1, kInf, 0.0};  // how far above req.ground, at worst
   std::set<std::size_t> offenders;
   bool ok() const { return offenders.empty(); }
 };
@@ -254,6 +255,31 @@ void check_keep_outs(const TransitionStage& st, bool last, const TransitionReque
   }
 }
 
+// The ground (req.ground): no drone below it at any check, in the world frame, unless it
+// started below it, and then no lower. Counted as a surface: a best-effort plan may not
+// pass it either.
+void check_ground(const TransitionStage& st, const TransitionRequest& req,
+                  const TransitionLimits& lim, Safety& out) {
+  if (!std::isfinite(req.ground) || !req.vc_at) return;
+  const std::size_t n = st.from.size();
+  const double T = st.t_end - st.t_begin;
+  const auto steps =
+      std::max<std::size_t>(8, static_cast<std::size_t>(std::ceil(T / lim.check_step)));
+  for (std::size_t k = 0; k <= steps; ++k) {
+    const double t = st.t_begin + T * static_cast<double>(k) / static_cast<double>(steps);
+    const Pose pose = req.vc_at(t).pose();
+    for (std::size_t i = 0; i < n; ++i) {
+      const double above = (pose * stage_sample(st, i, t).offset).z() - req.ground;
+      if (above >= 0.0) continue;
+      const double start = start_point(req, i).z() - req.ground;
+      out.min_surface = std::min(out.min_surface, above);
+      if (above < out.worst_ground.distance)
+        out.worst_ground = {static_cast<int>(i), -1, -1, above, t};
+      if (above < std::min(0.0, start) - 1e-6) out.offenders.insert(i);
+    }
+  }
+}
+
 // Stages [first, end) on top of `s`, what stages [0, first) gave (none of them the last):
 // the checks only accumulate (minima, offenders), so a plan that varies only its tail
 // need not check its head again. `ends_plan`: the last of `stages` is the plan's last (its
@@ -265,6 +291,7 @@ Safety check_from(const std::vector<TransitionStage>& stages, std::size_t first,
   for (std::size_t k = first; k < stages.size(); ++k) {
     check_pairs(stages[k], req, lim, s);
     check_keep_outs(stages[k], ends_plan && k + 1 == stages.size(), req, lim, s);
+    check_ground(stages[k], req, lim, s);
   }
   return s;
 }
@@ -348,22 +375,30 @@ double total(const std::vector<TransitionStage>& s) {
 
 }  // namespace
 
-// Where each drone waits, out of the way of the drifts (make_way), in the VC frame at the
-// request's start: none when nothing drifts or a drone would have to go far. In the VC
-// frame a drift's reach is a tube along the VC's motion through its forward end (a lost
-// drone that keeps its speed stays with the formation; one that slows falls back through
-// it), and below it once it falls. A drone behind or below that end, within its reach aside
-// and not above it, moves sideways to just outside it, on its own side (on the side away
-// from the formation's middle when right behind it); others it then crowds move on out.
-std::optional<std::vector<Slot>> make_way_slots(const TransitionRequest& req) {
-  if (!req.vc_at) return std::nullopt;
+// A drift's reach in the VC frame at the request's start: a tube along the VC's motion
+// through its forward end (a lost drone that keeps its speed stays with the formation; one
+// that slows falls back through it), and below it once it falls.
+struct DriftTube {
+  Vec3 axis, side, front;  // VC frame: along the motion, to its left, the drift's forward end
+  double reach = 0.0;      // its largest radius and 0.1 m
+  // Where p (VC frame) is: along the axis from the front, aside, above.
+  Vec3 where(const Vec3& p) const {
+    const Vec3 rel = p - front;
+    return {rel.dot(axis), rel.dot(side), rel.z()};
+  }
+  // Behind or below the front, within its reach aside and not above it.
+  bool in_way(const Vec3& p) const {
+    const Vec3 w = where(p);
+    return w.x() < reach && std::abs(w.y()) < reach && w.z() < reach;
+  }
+};
+
+std::vector<DriftTube> drift_tubes(const TransitionRequest& req) {
+  std::vector<DriftTube> tubes;
+  if (!req.vc_at) return tubes;
   const VcState vc = req.vc_at(req.t_start);
-  const Pose pose = vc.pose();
-  const Pose to_vc = pose.inverse();
-  const Quat to_vc_rot = pose.rotation.conjugate();
-  const std::size_t n = req.from.size();
-  std::vector<Slot> away = rest_slots(req.from);
-  bool any = false;
+  const Pose to_vc = vc.pose().inverse();
+  const Quat to_vc_rot = vc.pose().rotation.conjugate();
   for (const auto& k : req.keep_outs) {
     // A drift that never lands (no motors-off time) has no reach to step out of.
     const double reach = k.max_radius() + 0.1;
@@ -374,16 +409,36 @@ std::optional<std::vector<Slot>> make_way_slots(const TransitionRequest& req) {
       axis = to_vc_rot * k.velocity;
       axis.z() = 0.0;
     }
-    axis = axis.norm() < 0.05 ? Vec3(1, 0, 0) : Vec3(axis.normalized());
-    const Vec3 side = Vec3::UnitZ().cross(axis);
-    const Vec3 front = to_vc * k.ends_at(req.t_start).second;
+    DriftTube t;
+    t.axis = axis.norm() < 0.05 ? Vec3(1, 0, 0) : Vec3(axis.normalized());
+    t.side = Vec3::UnitZ().cross(t.axis);
+    t.front = to_vc * k.ends_at(req.t_start).second;
+    t.reach = reach;
+    tubes.push_back(t);
+  }
+  return tubes;
+}
+
+// Where each drone waits, out of the way of the drifts (make_way), in the VC frame at the
+// request's start: none when nothing drifts or a drone would have to go far. A drone in a
+// drift's way (DriftTube::in_way) moves sideways to just outside its reach, on its own side
+// (on the side away from the formation's middle when right behind it); others it then
+// crowds move on out.
+std::optional<std::vector<Slot>> make_way_slots(const TransitionRequest& req) {
+  const auto tubes = drift_tubes(req);
+  if (tubes.empty()) return std::nullopt;
+  const Pose pose = req.vc_at(req.t_start).pose();
+  const std::size_t n = req.from.size();
+  std::vector<Slot> away = rest_slots(req.from);
+  bool any = false;
+  for (const DriftTube& tube : tubes) {
+    const double reach = tube.reach;
+    const Vec3& side = tube.side;
     double mean_l = 0.0;
-    for (std::size_t i = 0; i < n; ++i)
-      mean_l += (away[i].offset - front).dot(side) / static_cast<double>(n);
+    for (std::size_t i = 0; i < n; ++i) mean_l += tube.where(away[i].offset).y() / n;
     for (std::size_t i = 0; i < n; ++i) {
-      const Vec3 rel = away[i].offset - front;
-      const double s = rel.dot(axis), l = rel.dot(side), h = rel.z();
-      if (s >= reach || std::abs(l) >= reach || h >= reach) continue;
+      if (!tube.in_way(away[i].offset)) continue;
+      const double l = tube.where(away[i].offset).y();
       double sign = l > 0.05 ? 1.0 : l < -0.05 ? -1.0 : (l >= mean_l ? 1.0 : -1.0);
       if (std::abs(l) <= 0.05) {
         // Right behind or below it: not towards a wall or an obstacle, if the other side
@@ -410,7 +465,7 @@ std::optional<std::vector<Slot>> make_way_slots(const TransitionRequest& req) {
           const double dl = d.dot(side);
           if (d.norm() >= spacing - 1e-9 || dl < 0.0 || (dl == 0.0 && j < i)) continue;
           // j is the outer one on i's side of the tube: further out along its own side.
-          const double li = (away[i].offset - front).dot(side);
+          const double li = tube.where(away[i].offset).y();
           const double out = li >= 0.0 ? 1.0 : -1.0;
           const Vec3 rest = d - dl * side;
           const double need = std::sqrt(std::max(0.0, spacing * spacing - rest.squaredNorm()));
@@ -427,6 +482,25 @@ std::optional<std::vector<Slot>> make_way_slots(const TransitionRequest& req) {
     if ((away[i].offset - req.from[i].offset).norm() > 3.0) return std::nullopt;
   }
   return away;
+}
+
+std::optional<std::vector<Slot>> rise_slots(const TransitionRequest& req) {
+  const auto tubes = drift_tubes(req);
+  if (tubes.empty()) return std::nullopt;
+  std::vector<Slot> up = rest_slots(req.from);
+  bool any = false;
+  for (const DriftTube& tube : tubes) {
+    for (std::size_t i = 0; i < up.size(); ++i) {
+      if (!tube.in_way(up[i].offset)) continue;
+      const double h = tube.where(up[i].offset).z();
+      // Below it: it may fall on that drone, which climbing towards it cannot avoid.
+      if (h < -0.5 * req.d_min) return std::nullopt;
+      up[i].offset.z() += tube.reach - h;
+      any = true;
+    }
+  }
+  if (!any) return std::nullopt;
+  return up;
 }
 
 bool KeepOut::drifts() const {
@@ -750,6 +824,13 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
                                        : std::string();
     why += format("drone %d would enter keep-out %d (%.3f m inside%s)", first.worst_keep_out.i,
                   first.worst_keep_out.keep_out, -first.worst_keep_out.distance, what.c_str());
+  }
+  if (first.worst_ground.distance < 0.0) {
+    if (!why.empty()) why += "; ";
+    why += format(
+        "drone %d would go %.3f m below the lowest it may fly (the ground and a "
+        "clearance, z = %.3f m)",
+        first.worst_ground.i, -first.worst_ground.distance, req.ground);
   }
   return unexpected("no safe transition found: " + why);
 }

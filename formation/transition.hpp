@@ -102,6 +102,10 @@ struct TransitionRequest {
   // The lowest slot z (VC frame) a vertically staged plan may sink a drone to: with the VC at
   // rest over the ground, staging climbs instead of sinking towards it. -inf: no floor.
   double floor = -std::numeric_limits<double>::infinity();
+  // The lowest world z any drone may take during the plan (the ground and a clearance), as
+  // checked as a keep-out but not one: waiting or staging around it is not tried for it.
+  // A drone that starts below it may not go lower. -inf: none (needs vc_at otherwise).
+  double ground = -std::numeric_limits<double>::infinity();
 };
 
 enum class TransitionStrategy {
@@ -161,6 +165,11 @@ Result<Transition> plan_transition(const TransitionRequest& request,
 // Where each drone waits out of the way of the request's drifts (the first stage of a
 // make_way plan), in the VC frame at request.t_start; none when no drone is in their way.
 std::optional<std::vector<Slot>> make_way_slots(const TransitionRequest& request);
+
+// Or, for a brace: each drone in a drift's way (none below it) climbs to just above its
+// reach, the others stay where they are. None when no drone is in the way, or one is below
+// the drift (it could fall on it).
+std::optional<std::vector<Slot>> rise_slots(const TransitionRequest& request);
 
 // `first`, then `second`, as one transition: `second` must be planned for the same drones
 // from where and when `first` ends (its targets, at rest, at first.t_end()). Its strategy is

@@ -172,10 +172,10 @@ TEST_SUITE("safety property") {
 }
 
 namespace {
-// `drones` drones as the random sweep that found the next two cases placed them: on three
-// dongles in turn, pads in rows of four 1 m apart; then `rest` (formation, trajectory,
-// mission).
-std::string on_three_dongles(int drones, const std::string& rest) {
+// `drones` drones as the random sweeps that found the next cases placed them: on three
+// dongles in turn, pads in rows of `per_row` 1 m apart; then `rest` (formation,
+// trajectory, mission).
+std::string on_three_dongles(int drones, const std::string& rest, int per_row = 4) {
   std::ostringstream y;
   y << "radios:\n  - { id: 0, driver: mock }\n  - { id: 1, driver: mock }\n"
        "  - { id: 2, driver: mock }\ndrones:\n";
@@ -183,8 +183,8 @@ std::string on_three_dongles(int drones, const std::string& rest) {
     char addr[32];
     std::snprintf(addr, sizeof addr, "E7E7E7E7%02X", i + 1);
     y << "  - { name: cf" << i + 1 << ", uri: radio://" << i % 3 << "/" << 70 + 10 * (i % 3)
-      << "/2M/" << addr << ", initial_position: [" << -1.0 * (i / 4) << ", " << (i % 4) * 1.0 - 1.5
-      << ", 0] }\n";
+      << "/2M/" << addr << ", initial_position: [" << -1.0 * (i / per_row) << ", "
+      << (i % per_row) * 1.0 - 0.5 * (per_row - 1) << ", 0] }\n";
   }
   return y.str() + rest;
 }
@@ -269,5 +269,35 @@ TEST_SUITE("safety property") {
     CHECK(r["final_state"] == "landed");
     CHECK(code == 0);
     CHECK(r["metrics"]["min_separation"]["distance"].get<double>() >= 0.5);
+  }
+}
+
+TEST_SUITE("safety property") {
+  TEST_CASE("bigger swarms: a grid of 14 and a ring of 12 brace, and nobody goes underground") {
+    // Found by the sweep of 10 to 20 drones (seed 7, flights 39 and 52). A grid of 14, 0.8 m
+    // apart at 1.5 m/s, loses cf3: straight aside the drones in its way crossed their
+    // neighbours, so there was no brace, and cf2 passed it at 0.43 m. A ring of 12 (radius
+    // 1.5 m, 0.78 m apart) at 1.5 m/s loses cf6: with a staged brace (a step this test
+    // guards against) the brace sank cf11, and the reshape after the loss blended on from
+    // that descent, lengthened, to 1.2 m below the floor: cf11 hit the ground and cf6 fell
+    // 0.14 m from it. Now the drones in the way climb over the drift, and no plan in flight
+    // goes below the floor.
+    const auto fly_fault = [](double speed, double after, int victim) {
+      std::ostringstream y;
+      y << "trajectory: { max_speed: " << speed << ", waypoints: [[0, 0, 1.2], [14, 0, 1.2]] }\n"
+        << "mission:\n  min_drones: 2\n  script: [takeoff, assemble, go, {do: fault, after_s: "
+        << after << ", drone: cf" << victim << ", fault: dead}, land]\n";
+      return y.str();
+    };
+    flies_clear(
+        on_three_dongles(14,
+                         "formation: { shape: grid, spacing: 0.8, d_max: 3.0, d_min: 0.5 }\n" +
+                             fly_fault(1.5, 3.58, 3),
+                         5));
+    flies_clear(
+        on_three_dongles(12,
+                         "formation: { shape: polygon, radius: 1.5, d_max: 3.5, d_min: 0.5 }\n" +
+                             fly_fault(1.5, 1.43, 6),
+                         5));
   }
 }

@@ -259,6 +259,35 @@ TransitionLimits evasion_limits() {
   return lim;
 }
 
+// A request starting at t_start whose VC flies +x at 1 m/s at 1.2 m.
+TransitionRequest flying_along_x(double t_start) {
+  TransitionRequest req;
+  req.t_start = t_start;
+  req.d_min = 0.5;
+  req.vc_at = [](double t) {
+    VcState v;
+    v.position = {t, 0.0, 1.2};
+    v.velocity = {1.0, 0.0, 0.0};
+    return v;
+  };
+  return req;
+}
+
+// A lost drone's drift as the mission makes it (radius 0.6 m growing 0.15 m/s, 30 % of the
+// way braked, flying +x at 1 m/s), from `center` at t0, motors off at fall_at.
+KeepOut drift_from(const Vec3& center, double t0, double fall_at) {
+  KeepOut drift;
+  drift.t0 = t0;
+  drift.center = center;
+  drift.velocity = {1.0, 0.0, 0.0};
+  drift.radius = 0.6;
+  drift.growth = 0.15;
+  drift.fall_at = fall_at;
+  drift.floor_z = 0.0;
+  drift.slow = [](double) { return 0.3; };
+  return drift;
+}
+
 TEST_SUITE("transition") {
   TEST_CASE("strategy names") {
     CHECK(to_string(TransitionStrategy::direct) == "direct");
@@ -439,15 +468,7 @@ TEST_SUITE("transition") {
     // the VC frame it falls back through the top layer if it slows, then falls through the
     // bottom one. The new slots (a square in the x-z plane) are on its line: every plan that
     // goes there first crosses it (a 1-0-9 layered loss in a random sweep came 0.42 m).
-    TransitionRequest req;
-    req.t_start = 10.0;
-    req.d_min = 0.5;
-    req.vc_at = [](double t) {
-      VcState v;
-      v.position = {t, 0.0, 1.2};
-      v.velocity = {1.0, 0.0, 0.0};
-      return v;
-    };
+    TransitionRequest req = flying_along_x(10.0);
     req.from = at_rest({{{-0.35, -0.6, 0.4}, 0.0},
                         {{-0.35, 0.6, 0.4}, 0.0},
                         {{0.6, 0.0, -0.4}, 0.0},
@@ -456,15 +477,7 @@ TEST_SUITE("transition") {
               {{0.6, 0.0, 0.4}, 0.0},
               {{0.6, 0.0, -0.4}, 0.0},
               {{-0.6, 0.0, -0.4}, 0.0}};
-    KeepOut drift;
-    drift.t0 = 9.7;
-    drift.center = {9.7 + 0.69, 0.0, 1.6};
-    drift.velocity = {1.0, 0.0, 0.0};
-    drift.radius = 0.6;
-    drift.growth = 0.15;
-    drift.fall_at = 11.7;
-    drift.floor_z = 0.0;
-    drift.slow = [](double) { return 0.3; };
+    KeepOut drift = drift_from({9.7 + 0.69, 0.0, 1.6}, 9.7, 11.7);
     // On the floor at 11.7 + sqrt(2 * 1.6 / 9.81) = 12.2711 s, 2.5711 s after t0; its
     // radius then is 0.6 + 0.15 * 2.5711 = 0.9857 m, and the drones wait 0.1 m outside it.
     drift.until = 13.2711;
@@ -503,6 +516,69 @@ TEST_SUITE("transition") {
     CHECK(worst >= -1e-3);
     CHECK(closest >= 0.5 - 1e-3);
     CHECK(plan.duration() <= 6.0);
+  }
+
+  TEST_CASE("rise_slots: the drones in a drift's way climb just over its reach") {
+    // A flat ring's neighbours, flying +x at 1 m/s at 1.2 m: a drift (radius 0.6 m, growing
+    // 0.15 m/s, motors off 2 s after t0) at (0.4, 0.33, 0) in the VC frame. The drone 0.4 m
+    // behind it and 0.33 m aside is in its way (behind its front, 0.33 m < its reach aside,
+    // not above it); the one 1.2 m aside is not. By hand, its reach is
+    // 0.6 + 0.15 * (2 + sqrt(2 * 1.2 / 9.81)) + 0.1 = 1.0742 m: the one in the way climbs
+    // to that height over the drift, straight up; the other stays.
+    TransitionRequest req = flying_along_x(10.0);
+    req.from = at_rest({{{0.0, 0.0, 0.0}, 0.0}, {{0.4, -0.87, 0.0}, 0.0}});
+    req.keep_outs = {drift_from({10.4, 0.33, 1.2}, 10.0, 12.0)};
+    const double reach = 0.6 + 0.15 * (2.0 + std::sqrt(2.0 * 1.2 / 9.81)) + 0.1;
+    const auto up = rise_slots(req);
+    REQUIRE(up.has_value());
+    CHECK((up->at(0).offset - Vec3(0.0, 0.0, reach)).norm() < 1e-9);
+    CHECK((up->at(1).offset - Vec3(0.4, -0.87, 0.0)).norm() < 1e-9);
+    SUBCASE("one below the drift: climbing cannot help it") {
+      req.from[1].offset = {0.2, 0.3, -0.8};
+      CHECK_FALSE(rise_slots(req).has_value());
+    }
+    SUBCASE("nobody in its way") {
+      req.from[0].offset = {0.0, -1.5, 0.0};
+      CHECK_FALSE(rise_slots(req).has_value());
+    }
+  }
+
+  TEST_CASE("the ground: no plan takes a drone below it, however it starts") {
+    // One drone 0.5 m up (the VC at 1.2 m, the slot at -0.7), sinking at 3 m/s, to stop
+    // where it is. The shortest blend from that motion carries it below the VC frame's
+    // -1.2 (the floor at world z = 0) before it comes back; with the ground at 0.1 m, any
+    // plan returned keeps it above that, checked here every millisecond.
+    TransitionLimits lim;
+    lim.max_relative_speed = 3.0;
+    lim.max_relative_accel = 4.8;
+    TransitionRequest req;
+    req.t_start = 0.0;
+    req.d_min = 0.5;
+    req.vc_at = [](double) {
+      VcState v;
+      v.position = {0.0, 0.0, 1.2};
+      return v;
+    };
+    SlotState s = SlotState::at_rest({{0.0, 0.0, -0.7}, 0.0});
+    s.velocity = {0.0, 0.0, -3.0};
+    req.from = {s};
+    req.to = {{{0.0, 0.0, -0.7}, 0.0}};
+    const auto lowest = [&](const Transition& plan) {
+      double z = kInf;
+      for (double t = plan.t_start(); t <= plan.t_end(); t += 0.001)
+        z = std::min(z, 1.2 + plan.sample(0, t).offset.z());
+      return z;
+    };
+    const Transition free = plan_ok(req, lim);
+    CHECK(lowest(free) < 0.0);  // the check below can fail: without a ground it goes under
+    req.ground = 0.1;
+    const auto held = plan_transition(req, lim);
+    if (held) {
+      CHECK(lowest(*held) >= 0.1 - 1e-3);
+    } else {
+      CAPTURE(held.error());
+      CHECK(held.error().find("ground") != std::string::npos);
+    }
   }
 
   TEST_CASE("best effort around a drift: into the arena's margin at worst, never its walls") {
