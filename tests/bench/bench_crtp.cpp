@@ -11,9 +11,11 @@
 //       the simulated Crazyflie's uplink/downlink loss). With dead:1 one drone hears nothing
 //       (the others are measured).
 //       <scheduler>: `round_robin`, a plain baseline written below (the links in turn, one
-//       exchange each, on the same Crazyradio driver and mock); `flockd`, the
-//       RadioScheduler and CrazyflieLinks the daemon runs; `flockd_no_echo`, the same
-//       without the links' latency echoes (not the daemon: it tells what they cost).
+//       exchange each, on the same Crazyradio driver and mock, without safelink);
+//       `round_robin_safelink`, the same with safelink as crazyflie-link-cpp's radio thread
+//       runs it (the peers' pass); `flockd`, the RadioScheduler and CrazyflieLinks the
+//       daemon runs; `flockd_no_echo`, the same without the links' latency echoes (not the
+//       daemon: it tells what they cost).
 //       Measured in the simulated Crazyflies, not at the ground:
 //         age_p50_ms, age_p99_ms, age_max_ms
 //                   age of the setpoint the firmware flies on, sampled at every firmware
@@ -26,17 +28,19 @@
 //                   counts once), lowest and median over the live drones.
 //       and at the ground: telemetry_min (distinct log samples received per second, lowest
 //       live drone) and exchanges_s (unicast exchanges the dongle carried per second).
-//       flockd also reports the baseline's figures of the same scenario (rr_*), the ratios
-//       (p99_vs_rr, rate_min_vs_rr) and beats_rr; the program exits 1, naming the scenarios,
-//       unless in every scenario run flockd's lowest rate is above the baseline's and its p99
-//       age is not above it. Not "below": the ages are whole firmware ticks (2 ms), and at
-//       10 % loss no order of twelve exchanges gets under 18 ms (docs/performance.md), so
-//       there both sit on the floor.
+//       flockd also reports both baselines' figures of the same scenario (rr_*,
+//       rr_safelink_*), the ratios (rr_p99_ratio, rr_rate_min_ratio, ...) and beats_rr,
+//       beats_rr_safelink; the program exits 1, naming the scenarios, unless in every
+//       scenario run flockd's lowest rate is above each baseline's and its p99 age is not
+//       above it. Not "below": the ages are whole firmware ticks (2 ms), and at 10 % loss no
+//       order of twelve exchanges gets under 18 ms (docs/performance.md), so there all sit
+//       on the floor.
 // Wall time per iteration is the cost of simulating it (drones, dongle, scheduler).
 
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -250,15 +254,21 @@ class FlockdGround final : public Ground {
   std::vector<std::shared_ptr<CrazyflieLink>> links_;
 };
 
-// The baseline: a plain round robin over the same Crazyradio driver and mock dongle. The
+// The baselines: a plain round robin over the same Crazyradio driver and mock dongle. The
 // links in turn, one exchange each, whatever it carries: the newest setpoint posted for that
 // drone while it is not acked (an unacked one goes again in the link's next turn, unless a
 // newer one replaced it), else a null packet (a poll, which brings the telemetry down).
-// Broadcasts due go out before the next exchange. No safelink, no mailbox priority, no
-// stale-setpoint drop, no rationing of links that stop answering.
+// Broadcasts due go out before the next exchange. No mailbox priority, no stale-setpoint
+// drop, no rationing of links that stop answering.
+// Without safelink (`round_robin`) every packet the drone hears is taken. With it
+// (`round_robin_safelink`, the pass crazyflie-link-cpp's radio thread makes over its
+// connections, which Crazyswarm2's C++ backend flies on): the handshake first, the sequence
+// bits on every packet, an unacked packet goes again as it was (same bits) in the link's next
+// turn, and a downlink packet is taken once (its down bit).
 class RoundRobinGround final : public Ground {
  public:
-  explicit RoundRobinGround(World& w) : clock_(w.clock), pending_(kDrones) {
+  RoundRobinGround(World& w, bool safelink)
+      : clock_(w.clock), safelink_(safelink), links_(kDrones) {
     const auto found = w.backend.list(kCrazyradioVendorId, kCrazyradioProductId);
     radio_ = std::make_unique<Crazyradio>(w.backend.open(found.at(0)).value());
     bool ok = radio_->init().has_value();
@@ -271,9 +281,18 @@ class RoundRobinGround final : public Ground {
       t.address = address_of(i);
       targets_.push_back(t);
     }
+    if (!safelink_) return;
+    // As link-cpp: the enable packet until any ack (a dead drone never gives one).
+    const std::uint8_t enable[] = {0xFF, kSafelinkCommand, 0x01};
+    for (std::size_t i = 0; i < targets_.size(); ++i) {
+      for (int attempt = 0; attempt < 20; ++attempt) {
+        auto r = radio_->send(targets_[i], enable);
+        if (r && r->acked) break;
+      }
+    }
   }
   void post_setpoint(int drone, const CrtpPacket& p, Nanos) override {
-    pending_[static_cast<std::size_t>(drone)] = p.to_wire();
+    links_[static_cast<std::size_t>(drone)].pending = p.to_wire();
   }
   void broadcast(const CrtpPacket& p, int repeats) override {
     for (int k = 0; k < repeats; ++k) broadcasts_.push_back({clock_.now() + k * 1ms, p.to_wire()});
@@ -292,23 +311,54 @@ class RoundRobinGround final : public Ground {
       }
       const std::size_t i = cursor_;
       cursor_ = (cursor_ + 1) % targets_.size();
-      const bool setpoint = pending_[i].has_value();
-      const WireBytes bytes = setpoint ? *pending_[i] : null_packet_wire();
-      auto r = radio_->send(targets_[i], bytes.span());
-      if (!r || !r->acked) continue;
-      if (setpoint) pending_[i].reset();
-      if (!r->payload.empty() && !is_null_header(r->payload[0])) {
-        if (auto p = decode_packet(r->payload.span()))
-          on_downlink(static_cast<int>(i), *p, clock_.now());
+      Link& l = links_[i];
+      WireBytes bytes;
+      bool setpoint = false;
+      if (l.retry) {
+        bytes = *l.retry;  // exactly as it went: same bits
+      } else {
+        setpoint = l.pending.has_value();
+        bytes = setpoint ? *l.pending : null_packet_wire();
+        if (setpoint && safelink_) l.pending.reset();  // from now on it is the retry
+        if (safelink_) bytes = with_bits(bytes, l.up, l.down);
       }
+      auto r = radio_->send(targets_[i], bytes.span());
+      if (!r || !r->acked) {
+        if (safelink_) l.retry = bytes;
+        continue;
+      }
+      if (!safelink_ && setpoint) l.pending.reset();
+      l.retry.reset();
+      if (safelink_) l.up ^= 1;
+      if (r->payload.empty()) continue;
+      if (safelink_) {
+        if ((r->payload[0] & 0x04) != (l.down << 2)) continue;  // a downlink seen already
+        l.down ^= 1;
+      }
+      if (is_null_header(r->payload[0])) continue;
+      const auto masked = with_bits(r->payload, 0, 0);
+      if (auto p = decode_packet(masked.span())) on_downlink(static_cast<int>(i), *p, clock_.now());
     }
   }
 
  private:
+  struct Link {
+    std::optional<WireBytes> pending;  // the newest setpoint not yet sent
+    std::optional<WireBytes> retry;    // safelink: what went unacked, to go again as it was
+    std::uint8_t up = 0, down = 0;     // safelink's sequence bits (the host starts at 0, 0)
+  };
+  template <std::size_t N>
+  static SmallBytes<N> with_bits(const SmallBytes<N>& b, std::uint8_t up, std::uint8_t down) {
+    std::array<std::uint8_t, N> a{};
+    std::copy(b.span().begin(), b.span().end(), a.begin());
+    a[0] = static_cast<std::uint8_t>((a[0] & 0xF3) | (up << 3) | (down << 2));
+    return *SmallBytes<N>::from(std::span<const std::uint8_t>(a.data(), b.size()));
+  }
   SimulatedClock& clock_;
+  const bool safelink_;
   std::unique_ptr<Crazyradio> radio_;
   std::vector<RadioTarget> targets_;
-  std::vector<std::optional<WireBytes>> pending_;
+  std::vector<Link> links_;
   std::deque<std::pair<Nanos, WireBytes>> broadcasts_;
   std::size_t cursor_ = 0;
 };
@@ -328,15 +378,15 @@ double percentile(std::vector<double> v, double q) {
   return v[n];
 }
 
-enum class Scheduler { round_robin, flockd, flockd_no_echo };
+enum class Scheduler { round_robin, round_robin_safelink, flockd, flockd_no_echo };
 
 DroneSideResult run_drone_side(Scheduler s, double loss, bool one_dead) {
   World w(loss, one_dead);
   std::unique_ptr<Ground> ground;
-  if (s != Scheduler::round_robin) {
-    ground = std::make_unique<FlockdGround>(w, s == Scheduler::flockd);
+  if (s == Scheduler::round_robin || s == Scheduler::round_robin_safelink) {
+    ground = std::make_unique<RoundRobinGround>(w, s == Scheduler::round_robin_safelink);
   } else {
-    ground = std::make_unique<RoundRobinGround>(w);
+    ground = std::make_unique<FlockdGround>(w, s == Scheduler::flockd);
   }
   const int dead = one_dead ? kDrones / 2 : -1;
   const Nanos start = w.clock.now();
@@ -455,24 +505,29 @@ void DroneSide(benchmark::State& state, Scheduler s) {
     return;
   }
   if (s != Scheduler::flockd) return;
-  // The baseline of the same scenario (deterministic: computed once per scenario).
-  static std::map<std::tuple<std::int64_t, std::int64_t>, DroneSideResult> baseline;
-  const auto key = std::make_tuple(state.range(0), state.range(1));
-  if (!baseline.count(key)) baseline[key] = run_drone_side(Scheduler::round_robin, loss, dead);
-  const DroneSideResult& b = baseline[key];
-  report(state, b, "rr_");
-  state.counters["p99_vs_rr"] = b.age_p99_ms > 0 ? r.age_p99_ms / b.age_p99_ms : 0.0;
-  state.counters["rate_min_vs_rr"] = b.rate_min > 0 ? r.rate_min / b.rate_min : 0.0;
-  const bool beats = r.age_p99_ms <= b.age_p99_ms && r.rate_min > b.rate_min;
-  state.counters["beats_rr"] = beats ? 1.0 : 0.0;
-  if (!beats) {
-    char line[256];
-    std::snprintf(line, sizeof line,
-                  "loss %lld %%, %s: age p99 %.1f ms (round robin %.1f), lowest rate %.1f/s "
-                  "(round robin %.1f)",
-                  static_cast<long long>(state.range(0)), dead ? "one drone dead" : "all alive",
-                  r.age_p99_ms, b.age_p99_ms, r.rate_min, b.rate_min);
-    failures().insert(line);
+  // The baselines of the same scenario (deterministic: computed once per scenario).
+  static std::map<std::tuple<Scheduler, std::int64_t, std::int64_t>, DroneSideResult> baseline;
+  for (const auto& [base, prefix] :
+       {std::pair{Scheduler::round_robin, std::string("rr_")},
+        std::pair{Scheduler::round_robin_safelink, std::string("rr_safelink_")}}) {
+    const auto key = std::make_tuple(base, state.range(0), state.range(1));
+    if (!baseline.count(key)) baseline[key] = run_drone_side(base, loss, dead);
+    const DroneSideResult& b = baseline[key];
+    report(state, b, prefix);
+    state.counters[prefix + "p99_ratio"] = b.age_p99_ms > 0 ? r.age_p99_ms / b.age_p99_ms : 0.0;
+    state.counters[prefix + "rate_min_ratio"] = b.rate_min > 0 ? r.rate_min / b.rate_min : 0.0;
+    const bool beats = r.age_p99_ms <= b.age_p99_ms && r.rate_min > b.rate_min;
+    state.counters["beats_" + prefix.substr(0, prefix.size() - 1)] = beats ? 1.0 : 0.0;
+    if (!beats) {
+      char line[256];
+      std::snprintf(line, sizeof line,
+                    "loss %lld %%, %s: age p99 %.1f ms (%s %.1f), lowest rate %.1f/s (%.1f)",
+                    static_cast<long long>(state.range(0)), dead ? "one drone dead" : "all alive",
+                    r.age_p99_ms,
+                    base == Scheduler::round_robin ? "round robin" : "round robin with safelink",
+                    b.age_p99_ms, r.rate_min, b.rate_min);
+      failures().insert(line);
+    }
   }
 }
 
@@ -483,6 +538,8 @@ void drone_side_args(benchmark::internal::Benchmark* b) {
   b->Iterations(1)->Unit(benchmark::kMillisecond);
 }
 BENCHMARK_CAPTURE(DroneSide, round_robin, Scheduler::round_robin)->Apply(drone_side_args);
+BENCHMARK_CAPTURE(DroneSide, round_robin_safelink, Scheduler::round_robin_safelink)
+    ->Apply(drone_side_args);
 BENCHMARK_CAPTURE(DroneSide, flockd, Scheduler::flockd)->Apply(drone_side_args);
 // Not the daemon: flockd's scheduler and links without their latency probes (echo every
 // 100 ms per link), to tell what the probes cost from what the scheduling does.
@@ -497,7 +554,7 @@ int main(int argc, char** argv) {
   benchmark::Shutdown();
   if (failures().empty()) return 0;
   std::fprintf(stderr,
-               "FAILED: flockd does not beat the round-robin baseline (p99 setpoint age "
+               "FAILED: flockd does not beat a round-robin baseline (p99 setpoint age "
                "not above, lowest delivered rate above):\n");
   for (const auto& f : failures()) std::fprintf(stderr, "FAILED:   %s\n", f.c_str());
   return 1;
