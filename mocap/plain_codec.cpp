@@ -6,6 +6,8 @@
 #include <cstring>
 #include <nlohmann/json.hpp>
 
+#include "mocap/le_bytes.hpp"
+
 namespace flockd::mocap {
 
 std::string_view to_string(PlainError e) {
@@ -39,55 +41,6 @@ Unexpected<PlainDecodeError> fail(PlainError kind, std::string detail) {
   return unexpected(PlainDecodeError{kind, std::move(detail)});
 }
 
-// A reader over the datagram that never reads past its end.
-class Reader {
- public:
-  explicit Reader(std::span<const std::uint8_t> d) : d_(d) {}
-  std::size_t left() const { return d_.size() - at_; }
-  std::size_t at() const { return at_; }
-  std::uint8_t u8() { return d_[at_++]; }
-  std::uint16_t u16() {
-    const auto v = static_cast<std::uint16_t>(d_[at_] | (d_[at_ + 1] << 8));
-    at_ += 2;
-    return v;
-  }
-  std::uint32_t u32() {
-    std::uint32_t v = 0;
-    for (int i = 3; i >= 0; --i) v = (v << 8) | d_[at_ + static_cast<std::size_t>(i)];
-    at_ += 4;
-    return v;
-  }
-  std::uint64_t u64() {
-    const std::uint64_t lo = u32();
-    return lo | (static_cast<std::uint64_t>(u32()) << 32);
-  }
-  float f32() { return std::bit_cast<float>(u32()); }
-  std::string bytes(std::size_t n) {
-    std::string s(reinterpret_cast<const char*>(d_.data() + at_), n);
-    at_ += n;
-    return s;
-  }
-
- private:
-  std::span<const std::uint8_t> d_;
-  std::size_t at_ = 0;
-};
-
-void put_u16(std::vector<std::uint8_t>& out, std::uint16_t v) {
-  out.push_back(static_cast<std::uint8_t>(v & 0xFF));
-  out.push_back(static_cast<std::uint8_t>(v >> 8));
-}
-void put_u32(std::vector<std::uint8_t>& out, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i) out.push_back(static_cast<std::uint8_t>((v >> (8 * i)) & 0xFF));
-}
-void put_u64(std::vector<std::uint8_t>& out, std::uint64_t v) {
-  put_u32(out, static_cast<std::uint32_t>(v & 0xFFFFFFFFu));
-  put_u32(out, static_cast<std::uint32_t>(v >> 32));
-}
-void put_f32(std::vector<std::uint8_t>& out, double v) {
-  put_u32(out, std::bit_cast<std::uint32_t>(static_cast<float>(v)));
-}
-
 // A quaternion as received: finite and not zero; stored normalised.
 Result<Eigen::Quaterniond, PlainDecodeError> make_attitude(double x, double y, double z, double w,
                                                            const std::string& name) {
@@ -110,7 +63,7 @@ Result<PoseFrame, PlainDecodeError> decode_binary(std::span<const std::uint8_t> 
   if (!std::equal(kMagic.begin(), kMagic.end(), d.begin())) {
     return fail(PlainError::bad_magic, "not FLKP");
   }
-  Reader r(d);
+  LeReader r(d);
   r.bytes(4);
   const std::uint8_t version = r.u8();
   if (version != kVersion) {
