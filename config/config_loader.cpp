@@ -55,7 +55,8 @@ constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock, R
 constexpr std::array kLostPolicies{LostPolicy::land, LostPolicy::stop};
 constexpr std::array kPositioningSources{PositioningSource::onboard, PositioningSource::external};
 constexpr std::array kSimFirmwares{SimFirmware::modelled, SimFirmware::sitl};
-constexpr std::array kMocapProtocols{MocapProtocol::plain};
+constexpr std::array kMocapProtocols{MocapProtocol::plain, MocapProtocol::natnet};
+constexpr std::array kMocapUpAxes{MocapUpAxis::z, MocapUpAxis::y};
 constexpr std::array kPoseSends{PoseSend::positions, PoseSend::poses};
 constexpr std::array kLandingModes{formation::LandingMode::home, formation::LandingMode::in_place,
                                    formation::LandingMode::pads};
@@ -1467,6 +1468,19 @@ void ConfigReader::read_mocap(const Field& f, MocapConfig& c) {
       }
     }
   }
+  if (auto l = m.get("server")) {
+    if (auto v = read_string(sink_, *l)) {
+      if (auto a = mocap::parse_listen(*v); !a) {
+        sink_.error(l->path, l->mark(), a.error() + " (e.g. 192.168.1.10:1510)");
+      } else if (a->multicast || a->port == 0) {
+        sink_.error(l->path, l->mark(),
+                    "the server's own address and command port (1510), not a group or port 0");
+      } else {
+        c.server = *v;
+      }
+    }
+  }
+  m.enumeration("up_axis", c.up_axis, kMocapUpAxes);
   m.enumeration("send", c.send, kPoseSends);
   m.number("rate_hz", c.rate_hz, Range::closed(0, 1000));
   m.number("max_age_ms", c.max_age_ms, Range::closed(1, 1000));

@@ -360,6 +360,8 @@ std::string print_config(const FlightConfig& c) {
     w.open(2, "mocap");
     w.key(4, "protocol", to_string(mc->protocol));
     w.key(4, "listen", quoted(mc->listen));
+    w.key(4, "server", quoted(mc->server));
+    w.key(4, "up_axis", to_string(mc->up_axis));
     w.key(4, "send", to_string(mc->send));
     w.key(4, "rate_hz", number(mc->rate_hz));
     w.key(4, "max_age_ms", number(mc->max_age_ms));

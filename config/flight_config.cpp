@@ -30,6 +30,18 @@ std::string_view to_string(MocapProtocol p) {
   switch (p) {
     case MocapProtocol::plain:
       return "plain";
+    case MocapProtocol::natnet:
+      return "natnet";
+  }
+  return "unknown";
+}
+
+std::string_view to_string(MocapUpAxis a) {
+  switch (a) {
+    case MocapUpAxis::z:
+      return "z";
+    case MocapUpAxis::y:
+      return "y";
   }
   return "unknown";
 }

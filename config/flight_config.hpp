@@ -35,10 +35,14 @@ std::string_view to_string(LostPolicy p);
 enum class PositioningSource { onboard, external };
 std::string_view to_string(PositioningSource s);
 
-// The mocap's protocol (docs/mocap.md): the plain UDP input; NatNet and Qualisys RT are not
-// built yet.
-enum class MocapProtocol { plain };
+// The mocap's protocol (docs/mocap.md): the plain UDP input, or OptiTrack NatNet; Qualisys
+// RT is not built yet.
+enum class MocapProtocol { plain, natnet };
 std::string_view to_string(MocapProtocol p);
+
+// Which of the mocap's axes is up (NatNet: Motive streams y up unless told z).
+enum class MocapUpAxis { z, y };
+std::string_view to_string(MocapUpAxis a);
 
 // What goes on the air to each drone: its position (packed, 4 drones a packet) or its pose
 // with the attitude (packed, 2 a packet). Positions by default: firmware older than 2025
@@ -54,7 +58,9 @@ std::string_view to_string(SimFirmware f);
 
 struct MocapConfig {
   MocapProtocol protocol = MocapProtocol::plain;
-  std::string listen = "0.0.0.0:5005";  // host:port (a multicast group is joined)
+  std::string listen = "0.0.0.0:5005";    // plain: host:port (a multicast group is joined)
+  std::string server = "127.0.0.1:1510";  // natnet: the server's command port
+  MocapUpAxis up_axis = MocapUpAxis::z;   // natnet: y turns Motive's y-up frame to z up
   PoseSend send = PoseSend::positions;
   double rate_hz = 0.0;      // on the air per dongle; 0: every frame as it arrives
   double max_age_ms = 30.0;  // since exposure; an older pose is not sent (worse than none)

@@ -24,6 +24,7 @@
 #include "daemon/sim_flight.hpp"
 #include "daemon/station.hpp"
 #include "daemon/station_loop.hpp"
+#include "mocap/natnet_source.hpp"
 #include "mocap/plain_udp_source.hpp"
 
 namespace {
@@ -145,9 +146,25 @@ Result<std::unique_ptr<mocap::PoseSource>> open_pose_source(boost::asio::io_cont
   if (p.source != config::PositioningSource::external || !p.mocap) {
     return std::unique_ptr<mocap::PoseSource>();
   }
-  auto source = mocap::PlainUdpSource::open(
-      io, p.mocap->listen, station.clock(),
-      [&station](const mocap::PoseFrame& f, Nanos t) { station.on_pose_frame(f, t); });
+  const auto on_frame = [&station](const mocap::PoseFrame& f, Nanos t) {
+    station.on_pose_frame(f, t);
+  };
+  if (p.mocap->protocol == config::MocapProtocol::natnet) {
+    mocap::NatNetSourceConfig nc;
+    nc.server = p.mocap->server;
+    nc.up_axis = p.mocap->up_axis == config::MocapUpAxis::y ? mocap::UpAxis::y : mocap::UpAxis::z;
+    // In simulation the mock mocap is the server, on loopback.
+    if (const auto port = station.start_mock_natnet()) {
+      nc.server = "127.0.0.1:" + std::to_string(*port);
+      nc.up_axis = mocap::UpAxis::z;
+    }
+    auto source = mocap::NatNetSource::open(io, nc, station.clock(), on_frame);
+    if (!source) return unexpected(source.error());
+    station.set_pose_source(source->get());
+    spdlog::info("mocap: natnet client of {}", (*source)->endpoint());
+    return std::unique_ptr<mocap::PoseSource>(std::move(*source));
+  }
+  auto source = mocap::PlainUdpSource::open(io, p.mocap->listen, station.clock(), on_frame);
   if (!source) return unexpected(source.error());
   station.set_mock_mocap_target((*source)->port());
   station.set_pose_source(source->get());

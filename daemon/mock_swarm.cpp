@@ -119,7 +119,16 @@ class MockSwarm final : public SimulatedSwarm {
   }
 
   void set_mocap_target(std::uint16_t port) override {
-    if (!mocap_) {
+    if (!mocap_) start_mocap(false);
+    if (mocap_) mocap_->set_target_port(port);
+  }
+  std::optional<std::uint16_t> start_mock_natnet() override {
+    if (!mocap_) start_mocap(true);
+    if (!mocap_ || !mocap_->config().natnet) return std::nullopt;
+    return mocap_->command_port();
+  }
+  void start_mocap(bool natnet) {
+    {
       const config::SimulationConfig& s = config_.simulation;
       sim::MockMocapConfig mc;
       mc.rate_hz = s.mocap_rate_hz;
@@ -127,6 +136,7 @@ class MockSwarm final : public SimulatedSwarm {
       mc.latency = from_seconds(s.mocap_latency_ms / 1000.0);
       mc.attitude = true;  // a rigid body; what goes on the air is positioning.mocap.send's
       mc.seed = s.seed;
+      mc.natnet = natnet;
       std::vector<std::string> bodies;
       mocap_drones_.clear();
       for (const auto& [index, cf] : drones_) {
@@ -141,7 +151,6 @@ class MockSwarm final : public SimulatedSwarm {
       }
       mocap_ = std::move(*m);
     }
-    mocap_->set_target_port(port);
   }
   std::optional<Nanos> next_mocap_event() const override {
     if (!mocap_) return std::nullopt;

@@ -226,7 +226,8 @@ json Station::mocap_json() const {
             s.malformed_by_kind[k];
       }
     }
-    j["source"] = {{"endpoint", pose_source_->endpoint()},
+    j["source"] = {{"protocol", std::string(pose_source_->protocol())},
+                   {"endpoint", pose_source_->endpoint()},
                    {"datagrams", s.datagrams},
                    {"malformed", s.malformed},
                    {"malformed_by_kind", kinds},
@@ -242,6 +243,11 @@ void Station::on_pose_frame(const mocap::PoseFrame& frame, Nanos received) {
 
 void Station::set_mock_mocap_target(std::uint16_t port) {
   if (sim_ && poses_) sim_->set_mocap_target(port);
+}
+
+std::optional<std::uint16_t> Station::start_mock_natnet() {
+  if (!sim_ || !poses_) return std::nullopt;
+  return sim_->start_mock_natnet();
 }
 
 std::optional<Nanos> Station::next_sim_event() const {

@@ -128,6 +128,9 @@ class Station {
   void on_pose_frame(const mocap::PoseFrame& frame, Nanos received);
   // Simulation: where the mock mocap sends its frames (the pose source's bound port).
   void set_mock_mocap_target(std::uint16_t port);
+  // In simulation with protocol natnet: the mock mocap's NatNet command port (nullopt when
+  // there is no simulation or no mock).
+  std::optional<std::uint16_t> start_mock_natnet();
   // The pose source, for status and the report (what it received and dropped); it must
   // outlive the station's use of it, or be set back to null.
   void set_pose_source(const mocap::PoseSource* source) { pose_source_ = source; }

@@ -1,7 +1,7 @@
 #pragma once
 // What a motion-capture system tells flockd, as plain values: one frame of named rigid-body
 // poses, with how old the frame was when it was sent. Every pose source (the plain UDP input
-// now; NatNet and Qualisys RT next) turns its own wire format into these.
+// and NatNet now; Qualisys RT next) turns its own wire format into these.
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>

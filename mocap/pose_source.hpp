@@ -1,7 +1,8 @@
 #pragma once
 // The pose source seam: whatever speaks a mocap's protocol hands flockd frames of named
 // poses through a callback on the event loop's thread, and counts what it had to drop.
-// Sources: the plain UDP input (mocap/plain_udp_source.hpp); NatNet and Qualisys RT are
+// Sources: the plain UDP input (mocap/plain_udp_source.hpp), the NatNet client
+// (mocap/natnet_source.hpp); Qualisys RT is
 // not built yet (docs/mocap.md).
 
 #include <array>

@@ -12,13 +12,23 @@
 // at the station's tick, so a frame can leave up to a tick late and its exposure is sampled
 // at the step (said in docs/mock-radio.md).
 //
+// With `natnet` it is a NatNet server instead (mocap/natnet_codec.hpp, NatNet 4.1, unicast):
+// its socket is bound on loopback (command_port()), it answers a client's connect (server
+// info: clock in nanoseconds, unicast) and model request (body k is rigid body k + 1), learns
+// where to stream from the client's keep-alive (else its connect), and sends each frame
+// there with the exposure and transmit times on its clock; requests are answered at each
+// step.
+//
 // Not modelled: marker swaps, single-marker tracking, the camera's own frame jitter.
+
+#include <netinet/in.h>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -36,6 +46,7 @@ struct MockMocapConfig {
   Nanos latency = std::chrono::milliseconds(5);
   bool attitude = true;  // send the attitude with each position (a rigid body)
   std::uint64_t seed = 1;
+  bool natnet = false;  // a NatNet server on loopback instead of the plain input's sender
 };
 
 struct MockBodyTruth {
@@ -57,6 +68,8 @@ class MockMocap {
   // Where frames go: 127.0.0.1:port (0: nowhere yet; frames due are then dropped).
   void set_target_port(std::uint16_t port) { port_ = port; }
   std::uint16_t target_port() const { return port_; }
+  // NatNet: where it serves (127.0.0.1:command_port()).
+  std::uint16_t command_port() const;
 
   // The next exposure or send time.
   Nanos next_event() const;
@@ -72,7 +85,9 @@ class MockMocap {
  private:
   MockMocap(MockMocapConfig config, std::vector<std::string> bodies, Nanos start, UniqueFd fd);
   Nanos exposure_time(std::uint64_t k) const;
-  void send(const mocap::PoseFrame& frame);
+  void send(const mocap::PoseFrame& frame, Nanos exposed, Nanos now);
+  void serve_natnet();
+  void send_to(const std::vector<std::uint8_t>& bytes, const sockaddr_in& to);
 
   MockMocapConfig config_;
   std::vector<std::string> bodies_;
@@ -82,8 +97,11 @@ class MockMocap {
   std::uint64_t next_frame_ = 0;  // the next exposure's index
   struct Pending {
     Nanos send_at;
+    Nanos exposed;
     mocap::PoseFrame frame;
   };
+  // NatNet: the client's command and data addresses, once it has spoken.
+  std::optional<sockaddr_in> natnet_client_, natnet_data_;
   std::deque<Pending> pending_;
   std::mt19937_64 rng_;  // drawn through seeded_normal.hpp: the same on every library
   UniqueFd fd_;

@@ -249,10 +249,14 @@ positioning:
                           # motion capture, flockd receives the poses (mocap, below) and sends
                           # each drone its own on its dongle; default onboard
   # mocap:                # required with source: external, refused otherwise (docs/mocap.md)
-  #   protocol: plain     # the plain UDP input, binary or JSON; default plain (natnet and
-  #                       # qualisys are not built yet)
-  #   listen: 0.0.0.0:5005  # address:port the poses arrive on; a multicast group is joined;
-  #                       # default 0.0.0.0:5005
+  #   protocol: plain     # plain: flockd's UDP input, binary or JSON; natnet: OptiTrack
+  #                       # Motive (NatNet 3.0-4.x); default plain (qualisys not built yet)
+  #   listen: 0.0.0.0:5005  # plain: address:port the poses arrive on; a multicast group is
+  #                       # joined; default 0.0.0.0:5005
+  #   server: 127.0.0.1:1510  # natnet: Motive's address and command port; the data port,
+  #                       # multicast or unicast, come from it; default 127.0.0.1:1510
+  #   up_axis: z          # natnet: z if Motive streams z up, y for its default (y up,
+  #                       # turned into flockd's z up); default z
   #   send: positions     # positions (packed, 4 drones a packet) or poses (with the attitude,
   #                       # 2 a packet; firmware from 2025 on); default positions
   #   rate_hz: 0          # pose broadcasts per dongle per second at most; 0: every frame;

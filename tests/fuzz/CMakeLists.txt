@@ -80,3 +80,7 @@ flockd_fuzz_library(flockd_mocap_codec)
 flockd_fuzz_target(fuzz_mocap_plain
   SOURCES fuzz_mocap_plain.cpp
   LIBS flockd_mocap_codec_fuzz)
+# NatNet: any datagram in any version decodes or is refused; a frame encodes back.
+flockd_fuzz_target(fuzz_mocap_natnet
+  SOURCES fuzz_mocap_natnet.cpp
+  LIBS flockd_mocap_codec_fuzz)

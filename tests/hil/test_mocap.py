@@ -6,7 +6,8 @@ UDP input on loopback (100 Hz, 1 mm, 5 ms), and puts each dongle's own drones' p
 its air as packed broadcasts; the simulated Crazyflies' Kalman filters fuse them.
 
 MocapFlightTest: five drones on two dongles (configs/mocap.yaml); the mocap loses cf4 (radio
-1, not first on it) for 1 s in flight. Checked on what flockd wrote and what went on the air,
+1, not first on it) for 1 s in flight; over the plain input, and again over NatNet (the mock
+mocap a NatNet server, flockd its client). Checked on what flockd wrote and what went on the air,
 recomputed here: only cf4 is detached (its tracking lost) and landed, the others reshape;
 no two drones (landed ones included) came closer than d_min, from the recorded truth; each
 dongle's broadcasts carry only its own drones' ids, at the mocap's rate; the mocap-to-radio
@@ -79,9 +80,17 @@ def min_separation(recording):
 
 class MocapFlightTest(hil.HilTestCase):
     def test_a_drone_occluded_for_a_second(self):
+        self.occluded_flight([])
+
+    def test_a_drone_occluded_for_a_second_over_natnet(self):
+        # The same through NatNet: the mock mocap a NatNet 4.1 server on loopback, flockd its
+        # client (connect, model definitions, unicast after its keep-alive).
+        self.occluded_flight(["positioning.mocap.protocol=natnet"])
+
+    def occluded_flight(self, protocol):
         capture = os.path.join(self.tmp, "capture.jsonl")
         recording = os.path.join(self.tmp, "recording.csv")
-        d = self.daemon(CONFIG, sets=["recording.path=" + recording],
+        d = self.daemon(CONFIG, sets=["recording.path=" + recording] + protocol,
                         args=["--exit-when-done", "--capture", capture], report=True)
         self.assertExit(d, 0, scaled(60.0), "the mocap flight")
         r = d.report()
@@ -134,6 +143,8 @@ class MocapFlightTest(hil.HilTestCase):
 
         m = r["mocap"]
         hil.log("mocap flight: latency %s" % json.dumps(m["latency"]))
+        self.assertEqual(m["source"]["protocol"], "natnet" if protocol else "plain")
+        self.assertGreater(m["source"]["datagrams"], 1500)
         self.assertLessEqual(m["latency"]["p99_ms"], 10.0)
         self.assertEqual(m["source"]["malformed"], 0)
         cf4 = [x for x in m["drones"] if x["drone"] == "cf4"][0]
@@ -143,7 +154,8 @@ class MocapFlightTest(hil.HilTestCase):
         # (2 mm at 100 Hz, no latency): the mocap's within 20 %.
         plain = "mission.script=[takeoff, assemble, go, land]"
         runs = {}
-        for tag, sets in (("external", [plain]), ("onboard", [plain, "positioning={source: onboard}"])):
+        for tag, sets in (("external", [plain] + protocol),
+                          ("onboard", [plain, "positioning={source: onboard}"])):
             f = self.daemon(CONFIG, sets=sets, args=["--exit-when-done"], report=True,
                             name="flockd-" + tag)
             self.assertExit(f, 0, scaled(60.0), "the %s flight" % tag)
