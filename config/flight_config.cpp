@@ -167,6 +167,8 @@ std::string_view to_string(ParamSource s) {
       return "full_state_default";
     case ParamSource::external_default:
       return "external_default";
+    case ParamSource::initial_yaw:
+      return "initial_yaw";
   }
   return "?";
 }
@@ -210,6 +212,20 @@ std::vector<EffectiveParam> effective_firmware_params(const FlightConfig& config
     add(kExtPosStdDevParam, kExternalPosStdDev);
     if (config.positioning.mocap && config.positioning.mocap->send == PoseSend::poses) {
       add(kExtQuatStdDevParam, kExternalQuatStdDev);
+    }
+  }
+  if (d.initial_yaw != 0.0) {
+    // The Kalman filter starts at yaw 0 (kalmanCoreDefaultParams), and positions alone (a
+    // mocap's, a Loco's) make yaw only weakly observable: a drone set down at 90 degrees
+    // flew its first metres on a yaw estimate a quarter turn off (3.8 m from its reference
+    // in the simulator). Its heading as initialYaw, then a re-init that takes it; not
+    // initialX/Y/Z, which would make a positioning system that never converged look as if
+    // every drone stood on its pad (Mission::check_start_positions).
+    const bool given = std::any_of(
+        out.begin(), out.end(), [](const EffectiveParam& e) { return e.name == kInitialYawParam; });
+    if (!given) {
+      out.push_back({std::string(kInitialYawParam), d.initial_yaw, ParamSource::initial_yaw});
+      out.push_back({std::string(kResetEstimationParam), 1.0, ParamSource::initial_yaw});
     }
   }
   return out;

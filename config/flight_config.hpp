@@ -107,6 +107,9 @@ inline constexpr std::string_view kExtPosStdDevParam = "locSrv.extPosStdDev";
 inline constexpr std::string_view kExtQuatStdDevParam = "locSrv.extQuatStdDev";
 inline constexpr double kExternalPosStdDev = 1e-3;   // m
 inline constexpr double kExternalQuatStdDev = 0.05;  // rad
+// With drones[].initial_yaw not 0: the Kalman filter's initial heading, then its re-init.
+inline constexpr std::string_view kInitialYawParam = "kalman.initialYaw";
+inline constexpr std::string_view kResetEstimationParam = "kalman.resetEstimation";
 
 // Settings shared by the drones that name this type (drones[].type), as Crazyswarm2's
 // robot_types.
@@ -284,7 +287,7 @@ struct FlightConfig {
 // Which level of the config gave a drone's parameter (precedence drone > type > all).
 // Where an effective parameter comes from: a level of firmware_params, or a default flockd
 // adds: the Mellinger for full state, the external positions' std for motion capture.
-enum class ParamSource { all, type, drone, full_state_default, external_default };
+enum class ParamSource { all, type, drone, full_state_default, external_default, initial_yaw };
 std::string_view to_string(ParamSource s);
 
 struct EffectiveParam {

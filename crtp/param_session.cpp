@@ -348,7 +348,10 @@ void ParamSession::on_read_back(const CrtpPacket& reply, Nanos now) {
   const bool auto_select = to_double(*c.written) == 0.0 &&
                            std::find(config_.auto_select.begin(), config_.auto_select.end(),
                                      c.name) != config_.auto_select.end();
-  if (!same && !auto_select) {
+  const bool trigger =
+      to_double(*got) == 0.0 &&
+      std::find(config_.triggers.begin(), config_.triggers.end(), c.name) != config_.triggers.end();
+  if (!same && !auto_select && !trigger) {
     return refuse(c.name + ": wrote " + format_param_value(*c.written) + ", read back " +
                   format_param_value(*got));
   }

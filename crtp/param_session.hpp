@@ -26,6 +26,9 @@
 // stores controllerGetType() after controllerInit(0) picked the default), so any value
 // verifies it; the check keeps what was read.
 //
+// A trigger (kalman.resetEstimation: the Kalman task re-inits and clears it) reads back as
+// written or as 0, whichever the firmware got to first.
+//
 // Thread-compatible: every member is called from the owner's thread.
 
 #include <chrono>
@@ -57,6 +60,9 @@ struct ParamSessionConfig {
   std::size_t toc_window = 2;  // TOC item requests in flight at once
   // Parameters whose 0 means "auto select": the firmware reads back what it selected.
   std::vector<std::string> auto_select = {"stabilizer.controller", "stabilizer.estimator"};
+  // Parameters the firmware acts on and clears (estimator_kalman.c: resetEstimation):
+  // they read back as written or as 0.
+  std::vector<std::string> triggers = {"kalman.resetEstimation"};
   bool operator==(const ParamSessionConfig&) const = default;
 };
 

@@ -55,6 +55,13 @@ constexpr std::array<ParamDef, static_cast<std::size_t>(ParamId::count)> kParams
     // controller_mellinger.c; mass is CF_MASS (platform_defaults_cf2.h).
     {"ctrlMel", "kp_xy", ParamType::float32, kParamFlagCore | kPersistent, 0.4},
     {"ctrlMel", "mass", ParamType::float32, kParamFlagCore | kPersistent, 0.027},
+    // estimator_kalman.c: resetEstimation (the Kalman task re-inits and clears it), and
+    // kalmanCoreDefaultParams' initial state, used at the next init.
+    {"kalman", "resetEstimation", ParamType::uint8, kParamFlagCore, 0},
+    {"kalman", "initialX", ParamType::float32, kParamFlagCore, 0},
+    {"kalman", "initialY", ParamType::float32, kParamFlagCore, 0},
+    {"kalman", "initialZ", ParamType::float32, kParamFlagCore, 0},
+    {"kalman", "initialYaw", ParamType::float32, kParamFlagCore, 0},
 }};
 
 // controller.h and estimator.h (with CONFIG_ESTIMATOR_KALMAN_ENABLE, without UKF and OOT):

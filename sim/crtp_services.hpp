@@ -49,6 +49,11 @@ enum class ParamId : std::uint16_t {
   ext_quat_std_dev,
   mellinger_kp_xy,
   mellinger_mass,
+  kalman_reset,  // kalman.resetEstimation
+  kalman_initial_x,
+  kalman_initial_y,
+  kalman_initial_z,
+  kalman_initial_yaw,
   count,
 };
 std::string_view to_string(ParamId id);  // its name in the TOC (without the group)

@@ -224,6 +224,12 @@ class SimulatedDynamics {
   // truth^-1 * estimate (body frame, rad).
   Eigen::Vector3d attitude_estimate_error() const;
   const KalmanCore& filter() const { return filter_; }
+  // estimator_kalman.c: kalman.initialX/Y/Z/Yaw, for the next init; resetEstimation: the
+  // Kalman task's init from them (estimatorKalmanInit).
+  void set_estimator_initial(const Eigen::Vector3d& position, double yaw) {
+    filter_.set_initial(position, yaw);
+  }
+  void reset_estimation() { filter_.reset(); }
   // An external position (extPositionHandler, extPoseHandler, the packed forms), fused at
   // the next estimator loop with std `std_dev` (locSrv.extPosStdDev) as the firmware fuses
   // it: as of now, whatever its age.

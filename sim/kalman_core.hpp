@@ -28,8 +28,7 @@
 //     100 m on the position, kalman.maxVel 10 m/s on the body-frame velocity).
 //
 // Simplified: double precision (the firmware computes in float); no pose (attitude)
-// measurement (mm_pose.c), no barometer, flow or ranging updates; kalman.initialYaw is fixed
-// at its default 0, as flockd never writes it.
+// measurement (mm_pose.c), no barometer, flow or ranging updates.
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -67,6 +66,11 @@ class KalmanCore {
 
   // kalmanCoreInit.
   void reset();
+  // kalman.initialX/Y/Z and initialYaw: where the next reset() starts.
+  void set_initial(const Eigen::Vector3d& position, double yaw) {
+    params_.initial = position;
+    params_.initial_yaw = yaw;
+  }
   // predictDt over `dt` s. `accelerometer`: the interval's mean specific force (body frame,
   // m/s^2, what the accelerometer reads: 9.81 up at rest); `gyro`: its mean angular rate
   // (body frame, rad/s). `flying`: only the accelerometer's z axis counts.

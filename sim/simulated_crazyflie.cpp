@@ -188,6 +188,16 @@ struct SimulatedCrazyflie::Impl {
     supervisor.update(t, supervisor_inputs(t));
     // updateStateEstimatorAndControllerTypes: the stabilizer loop reads the parameter.
     dynamics.set_controller_param(static_cast<std::uint8_t>(params.value(ParamId::controller)));
+    // kalmanTask: the initial state is read at the init resetEstimation asks for, which
+    // then clears the parameter.
+    dynamics.set_estimator_initial(
+        {params.value(ParamId::kalman_initial_x), params.value(ParamId::kalman_initial_y),
+         params.value(ParamId::kalman_initial_z)},
+        params.value(ParamId::kalman_initial_yaw));
+    if (params.value(ParamId::kalman_reset) != 0.0) {
+      dynamics.reset_estimation();
+      params.write("kalman.resetEstimation", 0.0);
+    }
     dynamics.command(commander.controller_setpoint(supervisor.setpoint_override(), s.position.z()));
     counters.log_packets += log.run(
         t, boot_time, [this](LogVar v) { return log_value(v); }, tx);

@@ -85,6 +85,25 @@ TEST_CASE("firmware_params: Mellinger only for full-state setpoints and only whe
   CHECK(effective_firmware_params(given, 2) == std::vector<P>{{"stabilizer.controller", 0, kAll}});
 }
 
+TEST_CASE("initial_yaw: kalman.initialYaw and a re-init, unless the config sets the yaw") {
+  // 90 degrees is pi/2 rad; nothing for a drone at 0 (the filter's own default).
+  const FlightConfig c = load_ok(kMinimal, sets({"drones[1].initial_yaw=90"}));
+  CHECK(effective_firmware_params(c, 0) == std::vector<P>{{"stabilizer.controller", 2, kDefault}});
+  const auto p = effective_firmware_params(c, 1);
+  REQUIRE(p.size() == 3);
+  CHECK(p[0] == P{"stabilizer.controller", 2, kDefault});
+  CHECK(p[1].name == "kalman.initialYaw");
+  CHECK(p[1].value == doctest::Approx(1.5707963267948966).epsilon(1e-15));
+  CHECK(p[1].source == ParamSource::initial_yaw);
+  CHECK(p[2] == P{"kalman.resetEstimation", 1, ParamSource::initial_yaw});
+  // Given by the config: that value, and no re-init of flockd's.
+  const FlightConfig given = load_ok(
+      kMinimal,
+      sets({"drones[1].initial_yaw=90", "drones[1].firmware_params={kalman.initialYaw: 1}"}));
+  CHECK(effective_firmware_params(given, 1) ==
+        std::vector<P>{{"kalman.initialYaw", 1, kDrone}, {"stabilizer.controller", 2, kDefault}});
+}
+
 TEST_CASE("firmware_params: Crazyswarm2's group maps read as group.name") {
   const FlightConfig c = load_ok(std::string("firmware_params:\n  stabilizer: {estimator: 2, "
                                              "controller: 3}\n  locSrv.extQuatStdDev: 0.05\n") +

@@ -46,6 +46,19 @@ TEST_SUITE("sim_flight") {
     CHECK(m.min_separation >= 0.5);  // d_min over the whole flight, assembly included
   }
 
+  TEST_CASE("a drone set down at 90 degrees flies as well: its filter starts at its heading") {
+    // Positions alone make yaw only weakly observable to the Kalman filter, which starts at
+    // yaw 0 unless told (kalman.initialYaw). flockd writes it from initial_yaw; written 0
+    // instead (as before flockd did), cf2 flies its first metres on a yaw estimate a quarter
+    // turn off.
+    const auto told = fly({{"drones[1].initial_yaw", "90"}});
+    const auto untold = fly(
+        {{"drones[1].initial_yaw", "90"}, {"drones[1].firmware_params", "{kalman.initialYaw: 0}"}});
+    CHECK(told.max_reference_error < 0.05);
+    CHECK(told.metrics.reference_error[1].mean() < 0.05);
+    CHECK(untold.max_reference_error > 0.5);
+  }
+
   TEST_CASE("position-only setpoints lag as a real Crazyflie does") {
     const auto full = fly({});
     const auto pos = fly({{"stream.setpoint", "position"}});

@@ -331,6 +331,30 @@ TEST_SUITE("station") {
     CHECK(d.count("controller_warning") == 0);
   }
 
+  TEST_CASE("initial_yaw: the Kalman filter's initial heading, and its re-init, at connect") {
+    // cf2 set down facing +y (90 degrees): kalman.initialYaw = pi/2 (as a float32,
+    // 0x3FC90FDB = 1.5707963705062866), then kalman.resetEstimation = 1, which the firmware
+    // clears once its Kalman task has re-initialised: it reads back 0 and verifies.
+    auto cfg = load_ok(kThree, {{"drones[1].initial_yaw", "90"}});
+    Driver d(cfg);
+    REQUIRE(d.run_until_state(MissionState::ready, 2.0));
+    const json rep = d.st->report()["firmware_params"];
+    CAPTURE(rep.dump());
+    CHECK(rep[1]["state"] == "verified");
+    const json params = rep[1]["params"];
+    REQUIRE(params.size() == 3);
+    CHECK(params[1]["name"] == "kalman.initialYaw");
+    CHECK(params[1]["source"] == "initial_yaw");
+    CHECK(params[1]["read_back"].get<double>() == 1.5707963705062866);
+    CHECK(params[2]["name"] == "kalman.resetEstimation");
+    CHECK(params[2]["written"] == 1.0);
+    CHECK(params[2]["read_back"] == 0.0);
+    CHECK(params[2]["verified"] == true);
+    // The others keep the filter's default (nothing written for them).
+    CHECK(rep[0]["params"].size() == 1);
+    CHECK(rep[2]["params"].size() == 1);
+  }
+
   TEST_CASE("firmware_params: position setpoints write nothing unless asked") {
     Driver d(load_ok(kThree, {{"stream.setpoint", "position"}}));
     REQUIRE(d.run_until_state(MissionState::ready, 2.0));
@@ -347,7 +371,7 @@ TEST_SUITE("station") {
     REQUIRE(d.run_until_state(MissionState::ready, 5.0));
     CHECK(d.t() < 1.0);  // refused once the whole TOC was read, not at the timeout
     const std::string reason =
-        "firmware_params: the drone's param TOC has no ctrlMel.kp_xyz (13 parameters)";
+        "firmware_params: the drone's param TOC has no ctrlMel.kp_xyz (18 parameters)";
     CHECK(d.st->mission().role(2) == DroneRole::refused);
     REQUIRE(d.count("refused") == 1);
     CHECK(d.count("refused", [&](const json& e) {

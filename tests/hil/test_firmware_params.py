@@ -70,7 +70,7 @@ class FirmwareParamsTest(hil.HilTestCase):
 
     def test_unknown_param_refuses_that_drone_only(self):
         d, r = self.fly(sets=["drones[2].firmware_params={ctrlMel.kp_xyz: 0.5}"])
-        reason = "firmware_params: the drone's param TOC has no ctrlMel.kp_xyz (13 parameters)"
+        reason = "firmware_params: the drone's param TOC has no ctrlMel.kp_xyz (18 parameters)"
         self.assertTrue(r["completed"], r["final_state"])
         fp = {p["drone"]: p for p in r["firmware_params"]}
         self.assertEqual(fp["cf3"]["state"], "refused")

@@ -729,10 +729,26 @@ TEST_CASE("supervisor: state queries and arming on a brushless build") {
   CHECK(w.cf.snapshot().vehicle.motors_on);
 }
 
+TEST_CASE("kalman.initialYaw is taken at the re-init resetEstimation asks for, then cleared") {
+  // estimator_kalman.c kalmanTask: `if (resetEstimation) { estimatorKalmanInit();
+  // resetEstimation = false; }`; kalmanCoreInit starts the quaternion at initialYaw.
+  World w;
+  CHECK(w.cf.snapshot().attitude_error.norm() < 0.01);  // a little tilt noise
+  REQUIRE(w.cf.write_param("kalman.initialYaw", 1.0));
+  w.at(w.clock.now() + 50ms);
+  CHECK(std::abs(w.cf.snapshot().attitude_error.z()) < 0.01);  // nothing until a re-init
+  REQUIRE(w.cf.write_param("kalman.resetEstimation", 1));
+  w.at(w.clock.now() + 10ms);
+  // The drone stands at yaw 0: its estimate is now 1 rad to the left of it.
+  CHECK(w.cf.snapshot().attitude_error.z() == doctest::Approx(1.0).epsilon(0.01));
+  const auto read = w.request(encode_param_read_request(13), Port::param, kParamReadChannel);
+  CHECK(wire_of(read) == bytes({0x21, 0x0D, 0x00, 0x00, 0x00}));  // id 13, status 0, value 0
+}
+
 TEST_CASE("param: TOC v2, read, write and set-by-name") {
   World w;
   const auto info = w.request(encode_toc_info_request(TocKind::param), Port::param, kTocChannel);
-  CHECK(decode_toc_info_reply(TocKind::param, info).value().count == 13);
+  CHECK(decode_toc_info_reply(TocKind::param, info).value().count == 18);
   // PARAM_ADD_CORE(PARAM_UINT8, estimator, ...): uint8 0x08 | core 0x20.
   const auto item = w.request(encode_toc_item_request(TocKind::param, 0), Port::param, kTocChannel);
   CHECK(decode_toc_item_reply(TocKind::param, item).value() ==
@@ -742,7 +758,16 @@ TEST_CASE("param: TOC v2, read, write and set-by-name") {
   const auto mel = w.request(encode_toc_item_request(TocKind::param, 11), Port::param, kTocChannel);
   CHECK(decode_toc_item_reply(TocKind::param, mel).value() ==
         TocItem{11, 0x36, "ctrlMel", "kp_xy"});
-  const auto end = w.request(encode_toc_item_request(TocKind::param, 13), Port::param, kTocChannel);
+  // PARAM_ADD_CORE(PARAM_UINT8, resetEstimation, ...) and PARAM_ADD_CORE(PARAM_FLOAT,
+  // initialYaw, ...) (estimator_kalman.c): 0x28 and float 0x06 | core 0x20.
+  const auto reset =
+      w.request(encode_toc_item_request(TocKind::param, 13), Port::param, kTocChannel);
+  CHECK(decode_toc_item_reply(TocKind::param, reset).value() ==
+        TocItem{13, 0x28, "kalman", "resetEstimation"});
+  const auto yaw = w.request(encode_toc_item_request(TocKind::param, 17), Port::param, kTocChannel);
+  CHECK(decode_toc_item_reply(TocKind::param, yaw).value() ==
+        TocItem{17, 0x26, "kalman", "initialYaw"});
+  const auto end = w.request(encode_toc_item_request(TocKind::param, 18), Port::param, kTocChannel);
   CHECK_FALSE(decode_toc_item_reply(TocKind::param, end).value().has_value());
 
   // stabilizer.estimator = 2 (EKF): [id 0x0000, status 0, value 0x02].
