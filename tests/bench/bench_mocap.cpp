@@ -1,5 +1,6 @@
 // The pose input's cost per datagram (docs/performance.md, "Motion capture"): a frame of 12
-// and of 49 bodies decoded and taken into the pose table, and the malformed datagrams a
+// and of 49 bodies decoded and taken into the pose table (plain input), decoded (NatNet 4.1),
+// and the malformed datagrams a
 // broken or hostile sender can flood the port with, which are read on the station's loop
 // thread: at 10 000 a second, what they cost is that thread's time taken from the tick.
 #include <benchmark/benchmark.h>
@@ -7,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "mocap/natnet_codec.hpp"
 #include "mocap/plain_codec.hpp"
 #include "mocap/pose_table.hpp"
 
@@ -72,6 +74,41 @@ void BM_Malformed(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_Malformed)->DenseRange(0, 3);
+
+// NatNet (4.1): a frame of n rigid bodies decoded, as the NatNet source reads each one, and
+// the same frame one byte short (read to its end, then refused).
+flockd::mocap::NatNetFrame natnet_frame_of(int n) {
+  NatNetFrame f;
+  f.frame_number = 7;
+  for (int i = 0; i < n; ++i) {
+    NatNetRigidBody b;
+    b.id = i + 1;
+    b.position = {0.1f * static_cast<float>(i), -0.2f * static_cast<float>(i), 1.0f};
+    b.tracked = true;
+    f.bodies.push_back(b);
+  }
+  return f;
+}
+
+void BM_NatNetFrame(benchmark::State& state) {
+  const auto bytes = encode_frame(natnet_frame_of(static_cast<int>(state.range(0))), {4, 1});
+  for (auto _ : state) {
+    auto p = decode_natnet_packet(std::span<const std::uint8_t>(bytes.data(), bytes.size()));
+    auto decoded = decode_frame(p.value().payload, {4, 1});
+    benchmark::DoNotOptimize(decoded);
+  }
+}
+BENCHMARK(BM_NatNetFrame)->Arg(12)->Arg(49);
+
+void BM_NatNetTruncated(benchmark::State& state) {
+  auto bytes = encode_frame(natnet_frame_of(12), {4, 1});
+  const std::span<const std::uint8_t> payload(bytes.data() + 4, bytes.size() - 5);
+  for (auto _ : state) {
+    auto decoded = decode_frame(payload, {4, 1});
+    benchmark::DoNotOptimize(decoded);
+  }
+}
+BENCHMARK(BM_NatNetTruncated);
 
 }  // namespace
 
