@@ -51,7 +51,12 @@ std::unique_ptr<SitlFirmware> boot_firmware(const Eigen::Vector3d& at) {
     return nullptr;
   }
   auto fw = std::make_unique<SitlFirmware>(sitl_config(), SimDynamicsParams{}, at, 0.0);
-  REQUIRE(fw->wait_until_running(6s));
+  // It boots in a second or two; with ctest -j2 beside the SITL HIL line (five more cf2
+  // processes on two cores) one boot took over 6 s: a generous bound, and why if it fails.
+  const bool running = fw->wait_until_running(30s);
+  const SitlStatus st = fw->status();
+  REQUIRE_MESSAGE(running, "cf2 not running: " << to_string(st.state) << " " << st.error << " (pid "
+                                               << st.pid << ")");
   std::this_thread::sleep_for(500ms);
   return fw;
 }
