@@ -22,10 +22,6 @@ WireBytes wire_of(const CrtpPacket& p) {
   return p.to_wire();
 }
 
-WireBytes bytes_of(std::span<const std::uint8_t> b) {
-  return WireBytes::from(b).value();
-}
-
 CrtpPacket echo_packet(Nanos sent) {
   std::array<std::uint8_t, kEchoPayload> payload{};
   std::copy(kEchoTag.begin(), kEchoTag.end(), payload.begin());
@@ -561,11 +557,7 @@ WireBytes CrazyflieLink::stamped(const Outgoing& out) const {
   if (safelink_ != SafelinkState::active || out.kind == ExchangeKind::safelink_probe) {
     return out.bytes;
   }
-  std::array<std::uint8_t, kMaxWireSize> b{};
-  const auto src = out.bytes.span();
-  std::copy(src.begin(), src.end(), b.begin());
-  b[0] = static_cast<std::uint8_t>((b[0] & 0xF3) | (up_ << 3) | (down_ << 2));
-  return bytes_of(std::span(b).first(src.size()));
+  return with_link_bits(out.bytes, up_, down_);
 }
 
 void CrazyflieLink::emit_locked(std::optional<HealthChange> change, Nanos t,

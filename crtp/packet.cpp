@@ -1,5 +1,7 @@
 #include "crtp/packet.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cassert>
 #include <cmath>
 #include <cstdlib>
@@ -82,6 +84,15 @@ CrtpHeader decode_header(std::uint8_t header) {
   h.link_bits = static_cast<std::uint8_t>((header >> 2) & 0x03);
   h.channel = static_cast<std::uint8_t>(header & 0x03);
   return h;
+}
+
+WireBytes with_link_bits(const WireBytes& wire, std::uint8_t up, std::uint8_t down) {
+  if (wire.empty()) return wire;
+  std::array<std::uint8_t, kMaxWireSize> b{};
+  const auto src = wire.span();
+  std::copy(src.begin(), src.end(), b.begin());
+  b[0] = static_cast<std::uint8_t>((b[0] & 0xF3) | ((up & 1) << 3) | ((down & 1) << 2));
+  return *WireBytes::from(std::span<const std::uint8_t>(b.data(), src.size()));
 }
 
 Result<CrtpPacket> decode_packet(std::span<const std::uint8_t> wire) {

@@ -106,6 +106,10 @@ CrtpHeader decode_header(std::uint8_t header);
 // port 15 channel 3 packet; callers normally drop it first.
 Result<CrtpPacket> decode_packet(std::span<const std::uint8_t> wire);
 
+// `wire` with its header's link bits set (safelink's sequence bits: bit 3 the uplink's, bit
+// 2 the downlink's); an empty one as it is.
+WireBytes with_link_bits(const WireBytes& wire, std::uint8_t up, std::uint8_t down);
+
 // Port 15 channel 3 with any link bits: the link-level "null" packet (polls, empty acks).
 inline bool is_null_header(std::uint8_t header) {
   return (header & 0xF3) == 0xF3;

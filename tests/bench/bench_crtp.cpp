@@ -283,10 +283,10 @@ class RoundRobinGround final : public Ground {
     }
     if (!safelink_) return;
     // As link-cpp: the enable packet until any ack (a dead drone never gives one).
-    const std::uint8_t enable[] = {0xFF, kSafelinkCommand, 0x01};
+    const WireBytes enable = safelink_probe_wire(true);
     for (std::size_t i = 0; i < targets_.size(); ++i) {
       for (int attempt = 0; attempt < 20; ++attempt) {
-        auto r = radio_->send(targets_[i], enable);
+        auto r = radio_->send(targets_[i], enable.span());
         if (r && r->acked) break;
       }
     }
@@ -320,7 +320,7 @@ class RoundRobinGround final : public Ground {
         setpoint = l.pending.has_value();
         bytes = setpoint ? *l.pending : null_packet_wire();
         if (setpoint && safelink_) l.pending.reset();  // from now on it is the retry
-        if (safelink_) bytes = with_bits(bytes, l.up, l.down);
+        if (safelink_) bytes = with_link_bits(bytes, l.up, l.down);
       }
       auto r = radio_->send(targets_[i], bytes.span());
       if (!r || !r->acked) {
@@ -336,8 +336,9 @@ class RoundRobinGround final : public Ground {
         l.down ^= 1;
       }
       if (is_null_header(r->payload[0])) continue;
-      const auto masked = with_bits(r->payload, 0, 0);
-      if (auto p = decode_packet(masked.span())) on_downlink(static_cast<int>(i), *p, clock_.now());
+      // decode_packet drops the link bits.
+      if (auto p = decode_packet(r->payload.span()))
+        on_downlink(static_cast<int>(i), *p, clock_.now());
     }
   }
 
@@ -347,13 +348,6 @@ class RoundRobinGround final : public Ground {
     std::optional<WireBytes> retry;    // safelink: what went unacked, to go again as it was
     std::uint8_t up = 0, down = 0;     // safelink's sequence bits (the host starts at 0, 0)
   };
-  template <std::size_t N>
-  static SmallBytes<N> with_bits(const SmallBytes<N>& b, std::uint8_t up, std::uint8_t down) {
-    std::array<std::uint8_t, N> a{};
-    std::copy(b.span().begin(), b.span().end(), a.begin());
-    a[0] = static_cast<std::uint8_t>((a[0] & 0xF3) | (up << 3) | (down << 2));
-    return *SmallBytes<N>::from(std::span<const std::uint8_t>(a.data(), b.size()));
-  }
   SimulatedClock& clock_;
   const bool safelink_;
   std::unique_ptr<Crazyradio> radio_;
