@@ -128,29 +128,27 @@ class MockSwarm final : public SimulatedSwarm {
     return mocap_->command_port();
   }
   void start_mocap(bool natnet) {
-    {
-      const config::SimulationConfig& s = config_.simulation;
-      sim::MockMocapConfig mc;
-      mc.rate_hz = s.mocap_rate_hz;
-      mc.noise_m = s.mocap_noise_m;
-      mc.latency = from_seconds(s.mocap_latency_ms / 1000.0);
-      mc.attitude = true;  // a rigid body; what goes on the air is positioning.mocap.send's
-      mc.seed = s.seed;
-      mc.natnet = natnet;
-      std::vector<std::string> bodies;
-      mocap_drones_.clear();
-      for (const auto& [index, cf] : drones_) {
-        const auto& d = config_.drones[index];
-        bodies.push_back(d.mocap_name.empty() ? d.name : d.mocap_name);
-        mocap_drones_.push_back(index);
-      }
-      auto m = sim::MockMocap::open(mc, std::move(bodies), clock_.now());
-      if (!m) {
-        spdlog::error("mocap: {}", m.error());
-        return;
-      }
-      mocap_ = std::move(*m);
+    const config::SimulationConfig& s = config_.simulation;
+    sim::MockMocapConfig mc;
+    mc.rate_hz = s.mocap_rate_hz;
+    mc.noise_m = s.mocap_noise_m;
+    mc.latency = from_seconds(s.mocap_latency_ms / 1000.0);
+    mc.attitude = true;  // a rigid body; what goes on the air is positioning.mocap.send's
+    mc.seed = s.seed;
+    mc.natnet = natnet;
+    std::vector<std::string> bodies;
+    mocap_drones_.clear();
+    for (const auto& [index, cf] : drones_) {
+      const auto& d = config_.drones[index];
+      bodies.push_back(d.mocap_name.empty() ? d.name : d.mocap_name);
+      mocap_drones_.push_back(index);
     }
+    auto m = sim::MockMocap::open(mc, std::move(bodies), clock_.now());
+    if (!m) {
+      spdlog::error("mocap: {}", m.error());
+      return;
+    }
+    mocap_ = std::move(*m);
   }
   std::optional<Nanos> next_mocap_event() const override {
     if (!mocap_) return std::nullopt;

@@ -107,10 +107,12 @@ void MockMocap::serve_natnet() {
   }
 }
 
-void MockMocap::send_to(const std::vector<std::uint8_t>& bytes, const sockaddr_in& to) {
+bool MockMocap::send_to(const std::vector<std::uint8_t>& bytes, const sockaddr_in& to) {
   const ssize_t n = ::sendto(fd_.get(), bytes.data(), bytes.size(), 0,
                              reinterpret_cast<const sockaddr*>(&to), sizeof to);
-  if (n != static_cast<ssize_t>(bytes.size())) ++stats_.send_errors;
+  if (n == static_cast<ssize_t>(bytes.size())) return true;
+  ++stats_.send_errors;
+  return false;
 }
 
 void MockMocap::step(Nanos now, const std::function<MockBodyTruth(std::size_t)>& truth) {
@@ -165,9 +167,7 @@ void MockMocap::send(const mocap::PoseFrame& frame, Nanos exposed, Nanos now) {
       }
       f.bodies.push_back(r);
     }
-    const auto before = stats_.send_errors;
-    send_to(mocap::encode_frame(f, kNatNet), *to);
-    if (stats_.send_errors == before) ++stats_.frames_sent;
+    if (send_to(mocap::encode_frame(f, kNatNet), *to)) ++stats_.frames_sent;
     return;
   }
   if (port_ == 0) return;
@@ -180,13 +180,7 @@ void MockMocap::send(const mocap::PoseFrame& frame, Nanos exposed, Nanos now) {
   to.sin_family = AF_INET;
   to.sin_port = htons(port_);
   to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  const ssize_t n = ::sendto(fd_.get(), bytes->data(), bytes->size(), 0,
-                             reinterpret_cast<const sockaddr*>(&to), sizeof to);
-  if (n != static_cast<ssize_t>(bytes->size())) {
-    ++stats_.send_errors;
-    return;
-  }
-  ++stats_.frames_sent;
+  if (send_to(*bytes, to)) ++stats_.frames_sent;
 }
 
 }  // namespace flockd::sim

@@ -87,7 +87,7 @@ class MockMocap {
   Nanos exposure_time(std::uint64_t k) const;
   void send(const mocap::PoseFrame& frame, Nanos exposed, Nanos now);
   void serve_natnet();
-  void send_to(const std::vector<std::uint8_t>& bytes, const sockaddr_in& to);
+  bool send_to(const std::vector<std::uint8_t>& bytes, const sockaddr_in& to);  // false: counted
 
   MockMocapConfig config_;
   std::vector<std::string> bodies_;
