@@ -972,14 +972,19 @@ void Mission::request_reshape(double t, std::vector<formation::KeepOut> keep_out
   p.why = std::move(why);
   p.last_try = last_try;
   p.retry_at = retry_at;
+  if (pending_) drop_brace(*pending_);  // replaced before it began
   pending_ = std::move(p);
+}
+
+void Mission::drop_brace(const PendingReshape& p) {
+  if (p.brace_for && braced_for_ == p.brace_for) braced_for_.reset();
 }
 
 void Mission::refresh_pending(double t) {
   if (!pending_) return;
   if (pending_->brace_for) {
     // Planned for the members as they were: a step aside made stale is not made.
-    if (braced_for_ == pending_->brace_for) braced_for_.reset();
+    drop_brace(*pending_);
     pending_.reset();
     return;
   }
@@ -1003,7 +1008,10 @@ void Mission::reshape_planned(double t, ReshapeOutcome outcome) {
 void Mission::apply_pending(double t) {
   PendingReshape p = std::move(*pending_);
   pending_.reset();
-  if (!formation_phase() || descending_ || p.members != members_) return;
+  if (!formation_phase() || descending_ || p.members != members_) {
+    drop_brace(p);
+    return;
+  }
   ReshapeOutcome& o = *p.outcome;
   const double late = t - p.job.t_start;
   if (plans_off_tick_) planning_s_ = std::max(o.planning_s, 0.8 * planning_s_);
@@ -1011,7 +1019,7 @@ void Mission::apply_pending(double t) {
     // A step aside that comes too late, or cannot be made, is dropped: the members stay on
     // their plan, and a loss reshapes from there.
     if (!o.plan || late > kLatePlanAccept_s) {
-      if (braced_for_ == p.brace_for) braced_for_.reset();
+      drop_brace(p);
       event(t, "reshape_failed", drones_[*p.brace_for].name,
             "brace: " + (o.plan ? "the plan came " + seconds(late) + " s after its start"
                                 : o.plan.error()));
@@ -1140,11 +1148,12 @@ bool Mission::brace(double t, std::size_t i) {
     return s;
   };
   // Member k is drone k of the plan (from member_slot(k)). A direct step is planned in the
-  // tick (its check is cheap) and begins at once: aside, else up (in a dense ring the
+  // tick (its check alone: direct_only) and begins at once: aside, else up (in a dense ring the
   // drones aside crowd their neighbours; over the drift only those in its way move).
   for (const bool rise : {false, true}) {
     auto now = step_at(t, rise);
     if (!now) continue;
+    now->request.direct_only = true;
     auto direct = formation::plan_transition(now->request, now->limits);
     if (!direct || direct->strategy() != formation::TransitionStrategy::direct) continue;
     event(t, "brace", drones_[i].name,

@@ -370,6 +370,8 @@ class Mission {
     std::optional<ReshapeOutcome> outcome;
   };
   std::optional<PendingReshape> pending_;
+  // A pending step aside that will not be made: the member it was for is braced no more.
+  void drop_brace(const PendingReshape& p);
   std::uint64_t next_job_id_ = 1;
   double last_tick_t_ = 0.0;
   bool plans_off_tick_ = false;

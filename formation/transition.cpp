@@ -262,6 +262,11 @@ void check_ground(const TransitionStage& st, const TransitionRequest& req,
                   const TransitionLimits& lim, Safety& out) {
   if (!std::isfinite(req.ground) || !req.vc_at) return;
   const std::size_t n = st.from.size();
+  // How low each may go: the ground, or where it started when that was lower.
+  std::vector<double> bound(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    bound[i] = std::min(0.0, start_point(req, i).z() - req.ground) - 1e-6;
+  }
   const double T = st.t_end - st.t_begin;
   const auto steps =
       std::max<std::size_t>(8, static_cast<std::size_t>(std::ceil(T / lim.check_step)));
@@ -270,12 +275,11 @@ void check_ground(const TransitionStage& st, const TransitionRequest& req,
     const Pose pose = req.vc_at(t).pose();
     for (std::size_t i = 0; i < n; ++i) {
       const double above = (pose * stage_sample(st, i, t).offset).z() - req.ground;
-      if (above >= 0.0) continue;
-      const double start = start_point(req, i).z() - req.ground;
+      if (above >= bound[i]) continue;
       out.min_surface = std::min(out.min_surface, above);
       if (above < out.worst_ground.distance)
         out.worst_ground = {static_cast<int>(i), -1, -1, above, t};
-      if (above < std::min(0.0, start) - 1e-6) out.offenders.insert(i);
+      out.offenders.insert(i);
     }
   }
 }
@@ -375,6 +379,8 @@ double total(const std::vector<TransitionStage>& s) {
 
 }  // namespace
 
+namespace {
+
 // A drift's reach in the VC frame at the request's start: a tube along the VC's motion
 // through its forward end (a lost drone that keeps its speed stays with the formation; one
 // that slows falls back through it), and below it once it falls.
@@ -418,6 +424,8 @@ std::vector<DriftTube> drift_tubes(const TransitionRequest& req) {
   }
   return tubes;
 }
+
+}  // namespace
 
 // Where each drone waits, out of the way of the drifts (make_way), in the VC frame at the
 // request's start: none when nothing drifts or a drone would have to go far. A drone in a
@@ -654,6 +662,7 @@ Result<Transition> plan_transition(const TransitionRequest& req, const Transitio
   Safety s = check(direct, req, lim);
   consider(direct, TransitionStrategy::direct, s);
   if (s.ok()) return accept(std::move(direct), TransitionStrategy::direct, s);
+  if (req.direct_only) return unexpected(std::string("the direct blend is not clear"));
   const Safety first = s;
 
   // Waiting (a longer blend, a hold) helps against keep-outs the VC flies away from, or that

@@ -106,6 +106,9 @@ struct TransitionRequest {
   // checked as a keep-out but not one: waiting or staging around it is not tried for it.
   // A drone that starts below it may not go lower. -inf: none (needs vc_at otherwise).
   double ground = -std::numeric_limits<double>::infinity();
+  // Only the direct blend (a plan made in the tick): an error when it is not clear, no
+  // search for a longer one.
+  bool direct_only = false;
 };
 
 enum class TransitionStrategy {

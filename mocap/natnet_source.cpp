@@ -86,6 +86,7 @@ void NatNetSource::tick() {
     send_command(NatNetMessage::request_model_def);
     models_wanted_ = false;
   }
+  if (info_ && !data_.is_open()) open_data_socket();  // a failed open is tried again
   if (info_ && !info_->multicast && data_.is_open()) send_command(NatNetMessage::keep_alive);
   timer_.expires_after(kRetry);
   timer_.async_wait([this, alive = alive_](const boost::system::error_code& ec) {

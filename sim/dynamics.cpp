@@ -218,6 +218,7 @@ void SimulatedDynamics::reset(const Eigen::Vector3d& position, double yaw) {
   controller_ = Controller(params_.controller);  // a boot: stabilizerInit
   stabilizer_step_ = 1;
   filter_.reset();  // estimatorKalmanInit: from kalman.initialX/Y/Z, not from where it is
+  reset_requested_ = false;
   // sensorsBmi088Bmp3xx / sensors_sitl.c: lpf2pInit(1000 Hz, GYRO_LPF_CUTOFF_FREQ 80).
   for (auto& f : gyro_lpf_) f = LowPass2(1000.0f, 80.0f);
   // sensors_bmi088_bmp3xx.c / sensors_sitl.c: lpf2pInit(1000 Hz, ACCEL_LPF_CUTOFF_FREQ 30).
@@ -337,6 +338,13 @@ void SimulatedDynamics::read_accelerometer() {
 // process noise, the queued measurements, the finalize, then the bounds.
 void SimulatedDynamics::run_estimator() {
   if (params_.estimate_model == SimDynamicsParams::EstimateModel::truth) return;
+  if (reset_requested_) {
+    reset_requested_ = false;
+    filter_.reset();
+    accelerometer_sum_.setZero();
+    gyro_sum_.setZero();
+    accelerometer_samples_ = 0;
+  }
   read_accelerometer();
   gyro_sum_ += gyro_deg_s_.cast<double>() * (pi / 180.0);
   if ((ticks_ + 1) % ticks_per_prediction == 0) {

@@ -225,11 +225,12 @@ class SimulatedDynamics {
   Eigen::Vector3d attitude_estimate_error() const;
   const KalmanCore& filter() const { return filter_; }
   // estimator_kalman.c: kalman.initialX/Y/Z/Yaw, for the next init; resetEstimation: the
-  // Kalman task's init from them (estimatorKalmanInit).
+  // Kalman task's init from them (estimatorKalmanInit), at the top of its next loop (1 kHz),
+  // its accelerometer and gyro sums started afresh.
   void set_estimator_initial(const Eigen::Vector3d& position, double yaw) {
     filter_.set_initial(position, yaw);
   }
-  void reset_estimation() { filter_.reset(); }
+  void reset_estimation() { reset_requested_ = true; }
   // An external position (extPositionHandler, extPoseHandler, the packed forms), fused at
   // the next estimator loop with std `std_dev` (locSrv.extPosStdDev) as the firmware fuses
   // it: as of now, whatever its age.
@@ -285,6 +286,7 @@ class SimulatedDynamics {
   Setpoint firmware_setpoint_;
   Controller controller_;
   KalmanCore filter_;
+  bool reset_requested_ = false;  // resetEstimation, taken at the next estimator loop
   // The filtered accelerometer (body frame, m/s^2) summed over the prediction interval.
   Eigen::Vector3d accelerometer_sum_ = Eigen::Vector3d::Zero();
   int accelerometer_samples_ = 0;

@@ -2,6 +2,7 @@
 // NatNet version: a message or an error, never a crash, a hang or a read out of bounds; a
 // frame that decodes encodes back to one with the same rigid bodies. The first byte picks
 // the version (3.0, 3.1, 4.0, 4.1, 4.2), the rest is the datagram.
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
@@ -35,8 +36,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const auto again = decode_frame(again_packet->payload, v);
   if (!again || again->bodies.size() != frame->bodies.size()) std::abort();
   for (std::size_t i = 0; i < frame->bodies.size(); ++i) {
-    if (again->bodies[i].id != frame->bodies[i].id ||
-        again->bodies[i].tracked != frame->bodies[i].tracked) {
+    const auto& a = again->bodies[i];
+    const auto& b = frame->bodies[i];
+    // The same floats (a NaN as a NaN: a signalling one may come back quiet).
+    const auto same = [](float x, float y) { return x == y || (std::isnan(x) && std::isnan(y)); };
+    bool equal = a.id == b.id && a.tracked == b.tracked;
+    for (std::size_t k = 0; k < 3; ++k) equal = equal && same(a.position[k], b.position[k]);
+    for (std::size_t k = 0; k < 4; ++k) equal = equal && same(a.quaternion[k], b.quaternion[k]);
+    if (!equal) {
       std::abort();
     }
   }
