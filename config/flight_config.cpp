@@ -193,25 +193,25 @@ std::vector<EffectiveParam> effective_firmware_params(const FlightConfig& config
     if (t.name == d.type) apply(t.firmware_params, ParamSource::type);
   }
   apply(d.firmware_params, ParamSource::drone);
-  const bool has_controller = std::any_of(
-      out.begin(), out.end(), [](const EffectiveParam& e) { return e.name == kControllerParam; });
-  if (config.stream.setpoint == SetpointKind::full_state && !has_controller) {
-    out.push_back(
-        {std::string(kControllerParam), kMellingerController, ParamSource::full_state_default});
+  // Whether a level of the config already sets `name` (flockd's defaults then stay out).
+  const auto given = [&](std::string_view name) {
+    return std::any_of(out.begin(), out.end(),
+                       [&](const EffectiveParam& e) { return e.name == name; });
+  };
+  const auto add = [&](std::string_view name, double value, ParamSource source) {
+    if (!given(name)) out.push_back({std::string(name), value, source});
+  };
+  if (config.stream.setpoint == SetpointKind::full_state) {
+    add(kControllerParam, kMellingerController, ParamSource::full_state_default);
   }
   if (config.positioning.source == PositioningSource::external) {
     // The firmware fuses an external position with std 0.01 m by default, a figure for a
     // coarse system; a mocap is good to a millimetre, and with 1 cm the filter leans on its
     // accelerometer and lags in every manoeuvre (flown: +55 % reference error on the HIL
     // line, +9 % with 1 to 2 mm). Crazyswarm2 writes 1e-3 and 0.05 rad for the attitude.
-    const auto add = [&](std::string_view name, double value) {
-      const bool given = std::any_of(out.begin(), out.end(),
-                                     [&](const EffectiveParam& e) { return e.name == name; });
-      if (!given) out.push_back({std::string(name), value, ParamSource::external_default});
-    };
-    add(kExtPosStdDevParam, kExternalPosStdDev);
+    add(kExtPosStdDevParam, kExternalPosStdDev, ParamSource::external_default);
     if (config.positioning.mocap && config.positioning.mocap->send == PoseSend::poses) {
-      add(kExtQuatStdDevParam, kExternalQuatStdDev);
+      add(kExtQuatStdDevParam, kExternalQuatStdDev, ParamSource::external_default);
     }
   }
   if (d.initial_yaw != 0.0) {
@@ -221,11 +221,10 @@ std::vector<EffectiveParam> effective_firmware_params(const FlightConfig& config
     // in the simulator). Its heading as initialYaw, then a re-init that takes it; not
     // initialX/Y/Z, which would make a positioning system that never converged look as if
     // every drone stood on its pad (Mission::check_start_positions).
-    const bool given = std::any_of(
-        out.begin(), out.end(), [](const EffectiveParam& e) { return e.name == kInitialYawParam; });
-    if (!given) {
-      out.push_back({std::string(kInitialYawParam), d.initial_yaw, ParamSource::initial_yaw});
-      out.push_back({std::string(kResetEstimationParam), 1.0, ParamSource::initial_yaw});
+    // The re-init last, so that it takes the yaw (a reset the config asks for is its own).
+    if (!given(kInitialYawParam)) {
+      add(kInitialYawParam, d.initial_yaw, ParamSource::initial_yaw);
+      add(kResetEstimationParam, 1.0, ParamSource::initial_yaw);
     }
   }
   return out;
