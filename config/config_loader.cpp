@@ -1497,15 +1497,10 @@ void ConfigReader::read_mocap(const Field& f, MocapConfig& c) {
   const auto tracking = m.get("tracking");
   m.enumeration("tracking", c.tracking, kMocapTrackings);
   if (c.tracking == MocapTracking::single_marker && tracking) {
-    // One marker gives a position, not an attitude; and only the plain input carries
-    // unlabelled markers so far.
+    // One marker gives a position, not an attitude.
     if (c.send == PoseSend::poses) {
       sink_.error(tracking->path, tracking->mark(),
                   "single_marker measures no attitude: use send: positions");
-    } else if (c.protocol != MocapProtocol::plain) {
-      sink_.error(tracking->path, tracking->mark(),
-                  "single_marker reads unlabelled markers from the plain input only (NatNet "
-                  "and Qualisys markers are not read yet); use protocol: plain");
     }
   }
   m.number("rate_hz", c.rate_hz, Range::closed(0, 1000));

@@ -151,10 +151,12 @@ Result<std::unique_ptr<mocap::PoseSource>> open_pose_source(boost::asio::io_cont
     station.on_pose_frame(f, t);
   };
   const auto up = p.mocap->up_axis == config::MocapUpAxis::y ? mocap::UpAxis::y : mocap::UpAxis::z;
+  const bool markers = p.mocap->tracking == config::MocapTracking::single_marker;
   if (p.mocap->protocol == config::MocapProtocol::qualisys) {
     mocap::QtmSourceConfig qc;
     qc.server = p.mocap->server;
     qc.up_axis = up;
+    qc.read_markers = markers;
     qc.stream =
         p.mocap->stream == config::MocapStream::tcp ? mocap::QtmStream::tcp : mocap::QtmStream::udp;
     // In simulation the mock mocap is QTM, on loopback.
@@ -173,6 +175,7 @@ Result<std::unique_ptr<mocap::PoseSource>> open_pose_source(boost::asio::io_cont
     mocap::NatNetSourceConfig nc;
     nc.server = p.mocap->server;
     nc.up_axis = up;
+    nc.read_markers = markers;
     // In simulation the mock mocap is the server, on loopback.
     if (const auto port = station.start_mock_server(sim::MockMocapWire::natnet)) {
       nc.server = "127.0.0.1:" + std::to_string(*port);

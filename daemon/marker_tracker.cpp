@@ -11,8 +11,17 @@ namespace {
 // Above any real cost: "this marker is not in this drone's gate". Finite: the assignment
 // asserts finite costs.
 constexpr double kFar = 1e12;
-// Unseen this long, a drone's velocity says nothing of where it is now.
+// Unseen this long, a drone's velocity says nothing more of where it is now.
 constexpr double kForgetVelocity_s = 0.5;
+
+// The squared distance from x to the segment [a, b].
+double squared_distance_to_segment(const Eigen::Vector3d& x, const Eigen::Vector3d& a,
+                                   const Eigen::Vector3d& b) {
+  const Eigen::Vector3d ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double u = len2 > 0 ? std::clamp((x - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return (x - (a + u * ab)).squaredNorm();
+}
 }  // namespace
 
 MarkerTracker::MarkerTracker(std::vector<std::string> bodies, std::vector<Eigen::Vector3d> start,
@@ -39,14 +48,15 @@ void MarkerTracker::name(mocap::PoseFrame& frame, Nanos exposure) {
   for (std::size_t i = 0; i < n; ++i) {
     const Track& t = tracks_[i];
     dt[i] = std::max(0.0, to_seconds(exposure - t.seen));
-    const bool moving = t.ever && dt[i] < kForgetVelocity_s;
-    const Eigen::Vector3d predicted =
-        moving ? Eigen::Vector3d(t.position + t.velocity * dt[i]) : t.position;
+    // Where it can be: between where it was (it stopped at once) and where its velocity
+    // takes it (it kept going, for half a second at most), within the gate. A drone hidden
+    // while it flies is found where it went, and one that stopped where it stopped.
+    const Eigen::Vector3d kept_going = t.position + t.velocity * std::min(dt[i], kForgetVelocity_s);
     gate[i] = std::min(config_.max_gate_m, config_.margin_m + config_.max_speed_m_s * dt[i]);
     const double g2 = gate[i] * gate[i];
     const auto row = static_cast<Eigen::Index>(i);
     for (std::size_t j = 0; j < m; ++j) {
-      const double d2 = (frame.markers[j] - predicted).squaredNorm();
+      const double d2 = squared_distance_to_segment(frame.markers[j], t.position, kept_going);
       if (d2 <= g2) cost(row, static_cast<Eigen::Index>(j)) = d2;
     }
     // Its own "not seen" column: no cheaper than a marker at its gate's edge.

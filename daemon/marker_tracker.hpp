@@ -1,13 +1,14 @@
 #pragma once
 // Single-marker tracking (positioning.mocap.tracking: single_marker), as Crazyswarm's object
 // tracker does it for big swarms: each drone carries one marker, the mocap sends unlabelled
-// points, and the identities are kept here. Each frame every drone's position is predicted
-// from its last one and its velocity; the markers are assigned to the drones by the optimal
-// assignment of squared distances (formation/assignment.hpp), each drone allowed only the
-// markers within its gate (the distance max_speed allows since its last marker, plus a
-// margin, at most max_gate); a drone with none in its gate, or whose best is taken by a
-// nearer claim, is untracked this frame. Markers assigned to no drone (reflections, other
-// objects) are counted. A drone starts at its pad.
+// points, and the identities are kept here. Each frame every drone may be anywhere on the
+// segment from its last position (it stopped at once) to where its velocity takes it (it
+// kept going, for half a second at most); the markers are assigned to the drones by the
+// optimal assignment of squared distances to those segments (formation/assignment.hpp),
+// each drone allowed only the markers within its gate of it (the distance max_speed allows
+// since its last marker, plus a margin, at most max_gate); a drone with none in its gate,
+// or whose best is taken by a nearer claim, is untracked this frame. Markers assigned to no drone
+// (reflections, other objects) are counted. A drone starts at its pad.
 //
 // No attitude: one marker does not give one (the drones' estimators keep their own yaw,
 // positioning.mocap.send must be positions). Identity holds while no two drones come within

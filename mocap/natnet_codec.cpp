@@ -42,6 +42,7 @@ namespace {
 constexpr std::size_t kNameField = 256;  // the server info's fixed name field
 constexpr std::size_t kMaxNatNetName = 255;
 constexpr std::int32_t kMaxItems = 100000;  // no section of a real frame has more
+constexpr std::size_t kLabeledMarkerBytes = 4 + 12 + 4 + 2 + 4;
 
 Unexpected<PlainDecodeError> fail(PlainError kind, std::string detail) {
   return unexpected(PlainDecodeError{kind, std::move(detail)});
@@ -314,7 +315,11 @@ Result<NatNetFrame, PlainDecodeError> decode_frame(std::span<const std::uint8_t>
   {
     auto s = section(r, v, "other markers");
     if (!s) return unexpected(s.error());
-    if (auto e = skip_items(r, s->count, 12, "other markers")) return unexpected(*e);
+    if (!has(r, static_cast<std::size_t>(s->count) * 12)) return short_of(r, "other markers");
+    f.other_markers.resize(static_cast<std::size_t>(s->count));
+    for (auto& m : f.other_markers) {
+      for (auto& c : m) c = r.f32();
+    }
     if (auto e = ends_right(r, *s, "other markers")) return unexpected(*e);
   }
   {
@@ -354,7 +359,17 @@ Result<NatNetFrame, PlainDecodeError> decode_frame(std::span<const std::uint8_t>
     // Labeled markers: i32 id, x, y, z, size, i16 params, f32 residual.
     auto s = section(r, v, "labeled markers");
     if (!s) return unexpected(s.error());
-    if (auto e = skip_items(r, s->count, 4 + 16 + 2 + 4, "labeled markers")) return unexpected(*e);
+    if (!has(r, static_cast<std::size_t>(s->count) * kLabeledMarkerBytes)) {
+      return short_of(r, "labeled markers");
+    }
+    f.labeled_markers.resize(static_cast<std::size_t>(s->count));
+    for (auto& m : f.labeled_markers) {
+      m.id = r.i32();
+      for (auto& c : m.position) c = r.f32();
+      m.size = r.f32();
+      m.params = r.u16();
+      m.residual = r.f32();
+    }
     if (auto e = ends_right(r, *s, "labeled markers")) return unexpected(*e);
   }
   for (const char* what : {"force plates", "devices"}) {
@@ -387,7 +402,11 @@ std::vector<std::uint8_t> encode_frame(const NatNetFrame& f, NatNetVersion v) {
   };
   put_i32(p, f.frame_number);
   empty();  // marker sets
-  empty();  // other markers
+  put_i32(p, static_cast<std::int32_t>(f.other_markers.size()));
+  if (sized) put_i32(p, static_cast<std::int32_t>(f.other_markers.size() * 12));
+  for (const auto& m : f.other_markers) {
+    for (float c : m) put_f32(p, c);
+  }
   put_i32(p, static_cast<std::int32_t>(f.bodies.size()));
   if (sized) put_i32(p, static_cast<std::int32_t>(f.bodies.size() * kRigidBodyBytes));
   for (const auto& b : f.bodies) {
@@ -399,11 +418,19 @@ std::vector<std::uint8_t> encode_frame(const NatNetFrame& f, NatNetVersion v) {
   }
   empty();             // skeletons
   if (sized) empty();  // assets
-  empty();             // labeled markers
-  empty();             // force plates
-  empty();             // devices
-  put_u32(p, 0);       // timecode
-  put_u32(p, 0);       // subframe
+  put_i32(p, static_cast<std::int32_t>(f.labeled_markers.size()));
+  if (sized) put_i32(p, static_cast<std::int32_t>(f.labeled_markers.size() * kLabeledMarkerBytes));
+  for (const auto& m : f.labeled_markers) {
+    put_i32(p, m.id);
+    for (float c : m.position) put_f32(p, c);
+    put_f32(p, m.size);
+    put_u16(p, m.params);
+    put_f32(p, m.residual);
+  }
+  empty();        // force plates
+  empty();        // devices
+  put_u32(p, 0);  // timecode
+  put_u32(p, 0);  // subframe
   put_f64(p, f.timestamp_s);
   put_u64(p, f.mid_exposure);
   put_u64(p, f.data_received);

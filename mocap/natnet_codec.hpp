@@ -15,7 +15,11 @@
 //                     (4.1 on) assets, labeled markers, force plates, devices: each an i32
 //                     count, (4.1 on) an i32 byte count, the items; a rigid body is i32 id,
 //                     f32 x, y, z, qx, qy, qz, qw, f32 mean error, i16 params (bit 0:
-//                     tracked); then u32 timecode, u32 subframe, f64 timestamp, u64 mid-
+//                     tracked); "other markers" f32 x, y, z (unlabelled points, deprecated
+//                     since 3.0 but still sent by older servers); a labeled marker is i32 id
+//                     (model id << 16 | marker id; model 0: no asset), f32 x, y, z, f32
+//                     size, i16 params (bit 0 occluded, bit 4 unlabelled), f32 residual;
+//                     then u32 timecode, u32 subframe, f64 timestamp, u64 mid-
 //                     exposure, u64 data received, u64 transmit (clock ticks), (4.1 on) u32
 //                     precision seconds, u32 fraction, i16 params (bit 1: models changed),
 //                     i32 end of data.
@@ -81,9 +85,25 @@ struct NatNetRigidBody {
   bool tracked = false;
 };
 
+struct NatNetMarker {
+  std::int32_t id = 0;  // model id << 16 | marker id
+  std::array<float, 3> position{};
+  float size = 0;
+  std::uint16_t params = 0;
+  float residual = 0;
+  static constexpr std::uint16_t kOccluded = 0x01, kUnlabeled = 0x10;
+  std::uint16_t model_id() const {
+    return static_cast<std::uint16_t>(static_cast<std::uint32_t>(id) >> 16);
+  }
+  bool occluded() const { return (params & kOccluded) != 0; }
+  bool unlabeled() const { return (params & kUnlabeled) != 0; }
+};
+
 struct NatNetFrame {
   std::int32_t frame_number = 0;
+  std::vector<std::array<float, 3>> other_markers;  // the deprecated unlabelled list
   std::vector<NatNetRigidBody> bodies;
+  std::vector<NatNetMarker> labeled_markers;
   double timestamp_s = 0;                                           // Motive's, since its start
   std::uint64_t mid_exposure = 0, data_received = 0, transmit = 0;  // clock ticks
   bool models_changed = false;
@@ -111,7 +131,7 @@ std::vector<std::uint8_t> encode_model_def(const std::vector<NatNetRigidBodyDef>
 // Versions before 3.0 are refused (bad_version).
 Result<NatNetFrame, PlainDecodeError> decode_frame(std::span<const std::uint8_t> p,
                                                    NatNetVersion v);
-// Rigid bodies only (every other section empty).
+// Other markers, rigid bodies and labeled markers (every other section empty).
 std::vector<std::uint8_t> encode_frame(const NatNetFrame& f, NatNetVersion v);
 
 }  // namespace flockd::mocap

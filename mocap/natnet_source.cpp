@@ -180,6 +180,20 @@ void NatNetSource::on_datagram(std::span<const std::uint8_t> d) {
     }
     out.bodies.push_back(std::move(p));
   }
+  out.markers.clear();
+  if (config_.read_markers) {
+    const auto add = [&](const std::array<float, 3>& m) {
+      const Eigen::Vector3d at(m[0], m[1], m[2]);
+      if (at.allFinite()) out.markers.push_back(to_flockd_frame(at, config_.up_axis));
+    };
+    if (!frame->labeled_markers.empty()) {
+      for (const auto& m : frame->labeled_markers) {
+        if ((m.model_id() == 0 || m.unlabeled()) && !m.occluded()) add(m.position);
+      }
+    } else {
+      for (const auto& m : frame->other_markers) add(m);
+    }
+  }
   ++stats_.frames;
   if (on_frame_) on_frame_(out, clock_.now());
 }

@@ -34,6 +34,11 @@ namespace flockd::mocap {
 struct NatNetSourceConfig {
   std::string server = "127.0.0.1:1510";  // the server's command port
   UpAxis up_axis = UpAxis::z;
+  // Single-marker tracking: each frame's unlabelled points become PoseFrame::markers. They
+  // are the labeled-marker list's points that belong to no asset (model 0) or are flagged
+  // unlabelled, not occluded; a frame whose list is empty (a server before Motive 2) gives
+  // its deprecated "other markers" instead, so a point is never read twice.
+  bool read_markers = false;
 };
 
 class NatNetSource final : public PoseSource {

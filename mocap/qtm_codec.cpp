@@ -63,9 +63,12 @@ std::string_view to_string(QtmEvent e) {
 
 namespace {
 
-constexpr std::int32_t kMaxQtmBodies = 10000;  // QTM's own limit is far below
-constexpr std::size_t kBodyBytes = 48;         // x, y, z, rotation[9]
+constexpr std::uint32_t kMaxQtmBodies = 10000;  // QTM's own limit is far below
+constexpr std::size_t kBodyBytes = 48;          // x, y, z, rotation[9]
 constexpr std::size_t kBodyResidualBytes = 52;
+constexpr std::uint32_t kMaxQtmMarkers = 100000;
+constexpr std::size_t kMarkerBytes = 16;  // x, y, z, id
+constexpr std::size_t kMarkerResidualBytes = 20;
 
 Unexpected<PlainDecodeError> fail(PlainError kind, std::string detail) {
   return unexpected(PlainDecodeError{kind, std::move(detail)});
@@ -156,36 +159,56 @@ Result<QtmFrame, PlainDecodeError> decode_qtm_data(std::span<const std::uint8_t>
                                              std::to_string(r.left() + 8) + " left");
     }
     const bool six_d = type == static_cast<std::uint32_t>(QtmComponent::six_d);
-    const bool residual = type == static_cast<std::uint32_t>(QtmComponent::six_d_residual);
-    if (!six_d && !residual) {
+    const bool six_d_res = type == static_cast<std::uint32_t>(QtmComponent::six_d_residual);
+    const bool points = type == static_cast<std::uint32_t>(QtmComponent::three_d_no_labels);
+    const bool points_res =
+        type == static_cast<std::uint32_t>(QtmComponent::three_d_no_labels_residual);
+    if (!six_d && !six_d_res && !points && !points_res) {
       r.skip(size - 8);
       continue;
     }
-    if (f.has_6d) return fail(PlainError::bad_field, "a second 6D component");
-    f.has_6d = true;
-    if (size - 8 < 8) return fail(PlainError::truncated, "6D component header");
-    const std::int32_t count = r.i32();
+    const bool is_6d = six_d || six_d_res;
+    const bool residual = six_d_res || points_res;
+    const char* what = is_6d ? "6D" : "3D without labels";
+    if (is_6d ? f.has_6d : f.has_markers) {
+      return fail(PlainError::bad_field, std::string("a second ") + what + " component");
+    }
+    (is_6d ? f.has_6d : f.has_markers) = true;
+    if (size - 8 < 8) return fail(PlainError::truncated, std::string(what) + " component header");
+    const std::uint32_t count = r.u32();
     f.drop_rate_2d = r.u16();
     f.out_of_sync_rate = r.u16();
-    if (count < 0 || count > kMaxQtmBodies) {
-      return fail(PlainError::bad_field, "6D body count " + std::to_string(count));
+    const std::uint32_t most = is_6d ? kMaxQtmBodies : kMaxQtmMarkers;
+    if (count > most) {
+      return fail(PlainError::bad_field,
+                  std::string(what) + " count " + std::to_string(static_cast<std::int32_t>(count)));
     }
-    const std::size_t each = residual ? kBodyResidualBytes : kBodyBytes;
+    const std::size_t each = is_6d ? (residual ? kBodyResidualBytes : kBodyBytes)
+                                   : (residual ? kMarkerResidualBytes : kMarkerBytes);
     const std::size_t want = 16 + static_cast<std::size_t>(count) * each;
     if (size != want) {
       return fail(size < want ? PlainError::truncated : PlainError::trailing,
-                  "6D component of " + std::to_string(count) + " bodies: " + std::to_string(size) +
-                      " bytes, " + std::to_string(want) + " expected");
+                  std::string(what) + " component of " + std::to_string(count) + " items: " +
+                      std::to_string(size) + " bytes, " + std::to_string(want) + " expected");
     }
-    f.bodies.resize(static_cast<std::size_t>(count));
-    for (auto& b : f.bodies) {
-      for (auto& v : b.position_mm) v = r.f32();
-      for (auto& v : b.rotation) v = r.f32();
-      // A NaN in a tracked body's rotation is that body's problem, not the frame's: its
-      // reader keeps the position and leaves the attitude (mocap/qtm_source.cpp).
-      if (residual) b.residual = r.f32();
+    if (is_6d) {
+      f.bodies.resize(count);
+      for (auto& b : f.bodies) {
+        for (auto& v : b.position_mm) v = r.f32();
+        for (auto& v : b.rotation) v = r.f32();
+        // A NaN in a tracked body's rotation is that body's problem, not the frame's: its
+        // reader keeps the position and leaves the attitude (mocap/qtm_source.cpp).
+        if (residual) b.residual = r.f32();
+      }
+    } else {
+      f.markers.resize(count);
+      for (auto& m : f.markers) {
+        for (auto& v : m.position_mm) v = r.f32();
+        m.id = r.u32();
+        if (residual) m.residual = r.f32();
+      }
     }
-    if (r.at() != begins + size) return fail(PlainError::bad_field, "6D component size");
+    if (r.at() != begins + size) return fail(PlainError::bad_field, "component size");
   }
   if (r.left() != 0) {
     return fail(PlainError::trailing, std::to_string(r.left()) + " bytes after the components");
@@ -195,21 +218,36 @@ Result<QtmFrame, PlainDecodeError> decode_qtm_data(std::span<const std::uint8_t>
 
 std::vector<std::uint8_t> encode_qtm_data(const QtmFrame& f, bool residual) {
   std::vector<std::uint8_t> out;
-  const std::size_t each = residual ? kBodyResidualBytes : kBodyBytes;
-  out.reserve(16 + 16 + f.bodies.size() * each);
+  const std::size_t body = residual ? kBodyResidualBytes : kBodyBytes;
+  const std::size_t marker = residual ? kMarkerResidualBytes : kMarkerBytes;
+  out.reserve(16 + 32 + f.bodies.size() * body + f.markers.size() * marker);
   put_u64(out, static_cast<std::uint64_t>(f.timestamp_us));
   put_u32(out, f.frame_number);
-  put_u32(out, 1);  // one component
-  put_u32(out, static_cast<std::uint32_t>(16 + f.bodies.size() * each));
-  put_u32(out, static_cast<std::uint32_t>(residual ? QtmComponent::six_d_residual
-                                                   : QtmComponent::six_d));
-  put_i32(out, static_cast<std::int32_t>(f.bodies.size()));
-  put_u16(out, f.drop_rate_2d);
-  put_u16(out, f.out_of_sync_rate);
-  for (const auto& b : f.bodies) {
-    for (const float v : b.position_mm) put_u32(out, std::bit_cast<std::uint32_t>(v));
-    for (const float v : b.rotation) put_u32(out, std::bit_cast<std::uint32_t>(v));
-    if (residual) put_u32(out, std::bit_cast<std::uint32_t>(b.residual.value_or(0.0f)));
+  put_u32(out, (f.has_6d ? 1u : 0u) + (f.has_markers ? 1u : 0u));
+  const auto header = [&](std::size_t items, std::size_t each, QtmComponent type) {
+    put_u32(out, static_cast<std::uint32_t>(16 + items * each));
+    put_u32(out, static_cast<std::uint32_t>(type));
+    put_u32(out, static_cast<std::uint32_t>(items));
+    put_u16(out, f.drop_rate_2d);
+    put_u16(out, f.out_of_sync_rate);
+  };
+  const auto f32 = [&](float v) { put_u32(out, std::bit_cast<std::uint32_t>(v)); };
+  if (f.has_6d) {
+    header(f.bodies.size(), body, residual ? QtmComponent::six_d_residual : QtmComponent::six_d);
+    for (const auto& b : f.bodies) {
+      for (const float v : b.position_mm) f32(v);
+      for (const float v : b.rotation) f32(v);
+      if (residual) f32(b.residual.value_or(0.0f));
+    }
+  }
+  if (f.has_markers) {
+    header(f.markers.size(), marker,
+           residual ? QtmComponent::three_d_no_labels_residual : QtmComponent::three_d_no_labels);
+    for (const auto& m : f.markers) {
+      for (const float v : m.position_mm) f32(v);
+      put_u32(out, m.id);
+      if (residual) f32(m.residual.value_or(0.0f));
+    }
   }
   return out;
 }

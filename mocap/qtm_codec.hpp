@@ -13,9 +13,12 @@
 // count, then each component: u32 size (its 8 header bytes included), u32 type, the data.
 // Read here: 6D (type 5) and 6D with residuals (11): i32 body count, u16 2D drop rate, u16
 // out-of-sync rate, then per body f32 x, y, z (mm), f32 rotation[9] (column by column),
-// and (11) f32 residual. An untracked body is sent with NaN in its position. Any other
-// component is skipped by its size. A NaN in a tracked body's rotation is not an error
-// here: the reader keeps that body's position and drops its attitude.
+// and (11) f32 residual. An untracked body is sent with NaN in its position. 3D without
+// labels (type 2) and with residuals (10): u32 marker count, u16 2D drop rate, u16 out-of-
+// sync rate, then per marker f32 x, y, z (mm), u32 id (QTM's trajectory number, kept while
+// it tracks the point), and (10) f32 residual. Any other component is skipped by its size. A NaN in
+// a tracked body's rotation is not an error here: the reader keeps that body's position and drops
+// its attitude.
 //
 // The 6D parameters (the XML reply to "GetParameters 6D") name the bodies, in the order the
 // data lists them: <The_6D> <Body> <Name>cf1</Name> ... </Body> ... </The_6D>.
@@ -55,7 +58,12 @@ inline constexpr std::size_t kQtmHeaderBytes = 8;
 // is a broken stream, not a packet to wait for.
 inline constexpr std::size_t kQtmMaxPacketBytes = 4u << 20;
 
-enum class QtmComponent : std::uint32_t { six_d = 5, six_d_residual = 11 };
+enum class QtmComponent : std::uint32_t {
+  three_d_no_labels = 2,
+  six_d = 5,
+  three_d_no_labels_residual = 10,
+  six_d_residual = 11,
+};
 
 struct QtmPacket {
   QtmPacketType type = QtmPacketType::error;
@@ -84,16 +92,25 @@ struct QtmBody {
   void set_rotation(const Eigen::Matrix3d& r);
 };
 
+struct QtmMarker {
+  std::array<float, 3> position_mm{};
+  std::uint32_t id = 0;
+  std::optional<float> residual;  // 3D without labels with residuals only
+};
+
 struct QtmFrame {
   std::int64_t timestamp_us = 0;
   std::uint32_t frame_number = 0;
-  std::uint16_t drop_rate_2d = 0, out_of_sync_rate = 0;
-  bool has_6d = false;  // the frame carried a 6D component (with or without residuals)
+  std::uint16_t drop_rate_2d = 0, out_of_sync_rate = 0;  // of the last component read
+  bool has_6d = false;       // the frame carried a 6D component (with or without residuals)
+  bool has_markers = false;  // ... a 3D-without-labels component (with or without residuals)
   std::vector<QtmBody> bodies;
+  std::vector<QtmMarker> markers;
 };
 
 Result<QtmFrame, PlainDecodeError> decode_qtm_data(std::span<const std::uint8_t> payload);
-// One 6D component (with residuals when `residual`), as a data payload.
+// A data payload of a 6D component when `has_6d` and a 3D-without-labels component when
+// `has_markers`, each with residuals when `residual`.
 std::vector<std::uint8_t> encode_qtm_data(const QtmFrame& f, bool residual);
 
 // The body names of a 6D parameters XML, in order; XML entities (&amp; &lt; &gt; &quot;

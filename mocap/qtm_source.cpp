@@ -248,6 +248,13 @@ void QtmSource::receive_udp() {
       });
 }
 
+void QtmSource::start_streaming() {
+  std::string cmd = "StreamFrames AllFrames ";
+  if (config_.stream == QtmStream::udp) cmd += "UDP:" + std::to_string(udp_port()) + " ";
+  state_ = QtmState::streaming;
+  send(cmd + (config_.read_markers ? "3DNoLabels" : "6DRes"));
+}
+
 void QtmSource::ask_parameters() {
   parameters_asked_ = Steady::now();
   parameters_wanted_ = false;
@@ -272,8 +279,12 @@ bool QtmSource::on_packet(const QtmPacket& p, bool from_tcp) {
           drop_connection("qualisys: version " + std::string(kVersion) + " refused: " + *text);
           return false;
         }
-        state_ = QtmState::parameters;
-        ask_parameters();
+        if (config_.read_markers) {
+          start_streaming();  // points have no names to ask for
+        } else {
+          state_ = QtmState::parameters;
+          ask_parameters();
+        }
         return true;
       }
       return true;  // other replies carry nothing flockd needs
@@ -291,12 +302,7 @@ bool QtmSource::on_packet(const QtmPacket& p, bool from_tcp) {
       }
       names_ = std::move(*names);
       holding_frames_ = false;
-      if (state_ == QtmState::parameters) {
-        std::string cmd = "StreamFrames AllFrames ";
-        if (config_.stream == QtmStream::udp) cmd += "UDP:" + std::to_string(udp_port()) + " ";
-        state_ = QtmState::streaming;
-        send(cmd + "6DRes");
-      }
+      if (state_ == QtmState::parameters) start_streaming();
       return true;
     }
     case QtmPacketType::error: {
@@ -323,7 +329,7 @@ bool QtmSource::on_packet(const QtmPacket& p, bool from_tcp) {
       if ((e == QtmEvent::connected || e == QtmEvent::camera_settings_changed ||
            e == QtmEvent::capture_started || e == QtmEvent::rt_from_file_started ||
            e == QtmEvent::calibration_stopped) &&
-          state_ == QtmState::streaming) {
+          state_ == QtmState::streaming && !config_.read_markers) {
         holding_frames_ = true;
         ask_parameters();
       }
@@ -338,6 +344,7 @@ void QtmSource::on_frame(std::span<const std::uint8_t> payload) {
   if (state_ != QtmState::streaming) return;  // names first
   auto frame = decode_qtm_data(payload);
   if (!frame) return stats_.count_malformed(frame.error());
+  if (config_.read_markers) return on_markers(*frame);
   if (!frame->has_6d) return;
   if (holding_frames_) {
     ++held_frames_;
@@ -368,6 +375,22 @@ void QtmSource::on_frame(std::span<const std::uint8_t> payload) {
       }
     }
     out.bodies.push_back(std::move(p));
+  }
+  ++stats_.frames;
+  if (on_frame_) on_frame_(out, clock_.now());
+}
+
+void QtmSource::on_markers(const QtmFrame& frame) {
+  if (!frame.has_markers) return;
+  PoseFrame& out = scratch_;
+  out.sequence = frame.frame_number;
+  out.latency_us = 0;
+  out.bodies.clear();
+  out.markers.clear();
+  for (const QtmMarker& m : frame.markers) {
+    const Eigen::Vector3d mm(m.position_mm[0], m.position_mm[1], m.position_mm[2]);
+    if (mm.allFinite())
+      out.markers.push_back(to_flockd_frame(Eigen::Vector3d(mm / 1000.0), config_.up_axis));
   }
   ++stats_.frames;
   if (on_frame_) on_frame_(out, clock_.now());

@@ -19,7 +19,9 @@
 // a body QTM did not track (NaN position) is flagged untracked. QTM's 6D stream carries no
 // latency field, so the frame's latency is 0: flockd's mocap-to-air latency with Qualisys
 // counts from the frame's arrival (docs/mocap.md). Malformed packets are counted by kind
-// and dropped. Never throws after open().
+// and dropped. With read_markers (single-marker tracking) it streams QTM's unlabelled 3D
+// points instead (no 6D parameters, no names to hold frames for) into PoseFrame::markers,
+// mm to m, a non-finite point dropped. Never throws after open().
 
 #include <utility>  // before Asio: Boost 1.74's awaitable.hpp needs std::exchange
 
@@ -45,6 +47,9 @@ struct QtmSourceConfig {
   std::string server = "127.0.0.1:22223";  // the server's little-endian RT port
   QtmStream stream = QtmStream::udp;
   UpAxis up_axis = UpAxis::z;
+  // Single-marker tracking: stream 3D points without labels (StreamFrames ... 3DNoLabels)
+  // into PoseFrame::markers instead of 6D bodies; no 6D parameters are asked.
+  bool read_markers = false;
 };
 
 // Where the client is in its conversation with QTM.
@@ -76,12 +81,14 @@ class QtmSource final : public PoseSource {
   void tick();
   void connect();
   void ask_parameters();
+  void start_streaming();
   void read();
   void on_tcp_bytes(std::size_t n);
   void receive_udp();
   // One packet from either channel; false when the connection must close.
   bool on_packet(const QtmPacket& p, bool from_tcp);
   void on_frame(std::span<const std::uint8_t> payload);
+  void on_markers(const QtmFrame& frame);
   void send(std::string_view command);  // queued, written in order
   void write_next();
   void drop_connection(const std::string& why);

@@ -165,20 +165,43 @@ void MockMocap::serve_qtm() {
     } else if (cmd == "GetParameters 6D") {
       qtm_write(
           mocap::encode_qtm_text(QtmPacketType::xml, mocap::encode_qtm_6d_parameters(bodies_)));
-    } else if (cmd.rfind("StreamFrames ", 0) == 0 && cmd.find("6D") != std::string::npos) {
-      // "StreamFrames AllFrames [UDP:port ]6DRes": the client's port on this host.
-      const auto at = cmd.find("UDP:");
-      qtm_udp_.reset();
-      qtm_tcp_stream_ = at == std::string::npos;
-      qtm_residual_ = cmd.find("6DRes") != std::string::npos;
-      if (!qtm_tcp_stream_) {
-        const long port = std::strtol(cmd.c_str() + at + 4, nullptr, 10);
-        if (port <= 0 || port > 65535) {
-          qtm_write(mocap::encode_qtm_text(QtmPacketType::error, "Bad UDP port"));
-          continue;
+    } else if (cmd.rfind("StreamFrames AllFrames", 0) == 0) {
+      // "StreamFrames AllFrames [UDP:port ]components": the client's port on this host; the
+      // components 6D, 6DRes, 3DNoLabels, 3DNoLabelsRes (anything else QTM would refuse).
+      bool six_d = false, markers = false, residual = false, bad = false;
+      std::optional<long> port;
+      std::size_t from = 22;
+      while (from < cmd.size()) {
+        const std::size_t sp = cmd.find(' ', from);
+        const std::string word = cmd.substr(from, sp == std::string::npos ? sp : sp - from);
+        from = sp == std::string::npos ? cmd.size() : sp + 1;
+        if (word.empty()) continue;
+        if (word.rfind("UDP:", 0) == 0) {
+          port = std::strtol(word.c_str() + 4, nullptr, 10);
+        } else if (word == "6D" || word == "6DRes") {
+          six_d = true;
+          residual = residual || word == "6DRes";
+        } else if (word == "3DNoLabels" || word == "3DNoLabelsRes") {
+          markers = true;
+          residual = residual || word == "3DNoLabelsRes";
+        } else {
+          bad = true;
         }
-        qtm_udp_ = loopback(static_cast<std::uint16_t>(port));
       }
+      if (bad || (!six_d && !markers)) {
+        qtm_write(mocap::encode_qtm_text(QtmPacketType::error, "Parse error"));
+        continue;
+      }
+      if (port && (*port <= 0 || *port > 65535)) {
+        qtm_write(mocap::encode_qtm_text(QtmPacketType::error, "Bad UDP port"));
+        continue;
+      }
+      qtm_udp_.reset();
+      qtm_tcp_stream_ = !port;
+      qtm_6d_ = six_d;
+      qtm_markers_ = markers;
+      qtm_residual_ = residual;
+      if (port) qtm_udp_ = loopback(static_cast<std::uint16_t>(*port));
     } else {
       qtm_write(mocap::encode_qtm_text(QtmPacketType::error, "Parse error"));
     }
@@ -190,6 +213,18 @@ void MockMocap::send_qtm(const mocap::PoseFrame& frame, Nanos exposed) {
   mocap::QtmFrame f;
   f.timestamp_us = std::chrono::duration_cast<std::chrono::microseconds>(exposed - start_).count();
   f.frame_number = static_cast<std::uint32_t>(frame.sequence);
+  f.has_6d = qtm_6d_;
+  f.has_markers = qtm_markers_;
+  // QTM numbers each unlabelled trajectory; the mock's points are numbered in the frame's
+  // (shuffled) order, so an id says nothing about which drone it is (flockd reads none).
+  for (std::size_t k = 0; k < frame.markers.size() && qtm_markers_; ++k) {
+    mocap::QtmMarker m;
+    for (int c = 0; c < 3; ++c)
+      m.position_mm[static_cast<std::size_t>(c)] = static_cast<float>(1000.0 * frame.markers[k][c]);
+    m.id = static_cast<std::uint32_t>(k + 1);
+    if (qtm_residual_) m.residual = static_cast<float>(1000.0 * config_.noise_m);
+    f.markers.push_back(m);
+  }
   f.bodies.reserve(frame.bodies.size());
   for (const auto& b : frame.bodies) {
     mocap::QtmBody q;
@@ -324,6 +359,20 @@ void MockMocap::send(const mocap::PoseFrame& frame, Nanos exposed, Nanos now) {
                         static_cast<float>(b.attitude->z()), static_cast<float>(b.attitude->w())};
       }
       f.bodies.push_back(r);
+    }
+    // Unlabelled points in the labeled-marker list with no model and the unlabelled flag,
+    // and again in the deprecated "other markers" list: a client must read them once.
+    for (std::size_t k = 0; k < frame.markers.size(); ++k) {
+      mocap::NatNetMarker m;
+      m.id = static_cast<std::int32_t>(k + 1);  // model 0, marker k + 1
+      for (int c = 0; c < 3; ++c) {
+        m.position[static_cast<std::size_t>(c)] = static_cast<float>(frame.markers[k][c]);
+      }
+      m.size = 0.014f;
+      m.params = mocap::NatNetMarker::kUnlabeled;
+      m.residual = static_cast<float>(config_.noise_m);
+      f.labeled_markers.push_back(m);
+      f.other_markers.push_back(m.position);
     }
     if (send_to(mocap::encode_frame(f, kNatNet), *to)) ++stats_.frames_sent;
     return;

@@ -22,13 +22,19 @@
 // With `qtm` it is a Qualisys Track Manager RT server instead (mocap/qtm_codec.hpp, protocol
 // 1.19, little-endian): it listens on loopback (server_port()) for one TCP client at a time,
 // welcomes it, answers Version, GetParameters 6D (body k is the k-th 6D body) and
-// StreamFrames (6D, or 6D with residuals as asked; to the UDP port the command names, else
-// on the TCP connection), and refuses any other command with an error packet, as QTM refuses what
-// it cannot parse. Frames carry the exposure's time since the mock started in microseconds; an
-// occluded body is NaN, as QTM sends it. QTM's RT stream has no latency field, so the
-// client sees none (docs/mocap.md).
+// StreamFrames (6D and/or 3D without labels, with residuals or not, as asked; to the UDP port the
+// command names, else on the TCP connection), and refuses any other command with an error packet,
+// as QTM refuses what it cannot parse. Frames carry the exposure's time since the mock started in
+// microseconds; an occluded body is NaN, as QTM sends it. QTM's RT stream has no latency field, so
+// the client sees none (docs/mocap.md).
 //
-// Not modelled: marker swaps, single-marker tracking, the camera's own frame jitter.
+// With single_marker the frame carries unlabelled points instead of bodies: the plain
+// input's markers; NatNet's labeled-marker list (model 0, the unlabelled flag) and its
+// deprecated other-markers list, both (Motive's streaming settings can fill both, and a
+// client must not count a point twice); QTM's 3D without labels, when
+// StreamFrames asks for it (its ids numbered in the frame's order, not kept per point).
+//
+// Not modelled: marker swaps, the camera's own frame jitter, stray reflections.
 
 #include <netinet/in.h>
 
@@ -60,7 +66,7 @@ struct MockMocapConfig {
   bool attitude = true;  // send the attitude with each position (a rigid body)
   std::uint64_t seed = 1;
   MockMocapWire wire = MockMocapWire::plain;
-  // One unlabelled marker a drone instead of named bodies (plain wire only): the tracked
+  // One unlabelled marker a drone instead of named bodies: the tracked
   // bodies' positions, noisy, in a fresh random order each frame (a mocap's point cloud has
   // no order); an occluded body's marker is missing.
   bool single_marker = false;
@@ -129,7 +135,8 @@ class MockMocap {
   std::vector<std::uint8_t> qtm_in_, qtm_out_;
   std::optional<sockaddr_in> qtm_udp_;
   bool qtm_tcp_stream_ = false;
-  bool qtm_residual_ = true;  // 6DRes asked (else plain 6D)
+  bool qtm_6d_ = true, qtm_markers_ = false;  // the components StreamFrames asked for
+  bool qtm_residual_ = true;                  // ... with residuals
   std::deque<Pending> pending_;
   std::mt19937_64 rng_;  // drawn through seeded_normal.hpp: the same on every library
   UniqueFd fd_;

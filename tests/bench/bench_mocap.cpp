@@ -114,6 +114,7 @@ BENCHMARK(BM_NatNetTruncated);
 
 void BM_QtmFrame(benchmark::State& state) {
   QtmFrame f;
+  f.has_6d = true;
   for (int i = 0; i < state.range(0); ++i) {
     QtmBody b;
     b.position_mm = {100.0f * static_cast<float>(i), -200.0f, 1000.0f};

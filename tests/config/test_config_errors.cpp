@@ -158,10 +158,6 @@ const std::vector<BadConfig>& bad_configs() {
       {"single markers with attitudes",
        with("positioning:\n  source: external\n  mocap: {send: poses, tracking: single_marker}\n"),
        3, 34, "positioning.mocap.tracking", "single_marker measures no attitude"},
-      {"single markers over NatNet",
-       with("positioning:\n  source: external\n  mocap: {protocol: natnet, tracking: "
-            "single_marker}\n"),
-       3, 39, "positioning.mocap.tracking", "from the plain input only"},
       {"single markers for drones that all start at the origin",
        kTwoDrones + kPath + "positioning: {source: external, mocap: {tracking: single_marker}}\n",
        4, 5, "drones[1]", "cf2's is 0 m from cf1's (at least 0.2 m)"},

@@ -106,6 +106,32 @@ TEST_SUITE("marker tracker") {
     CHECK(t.stats().missed == 30);
   }
 
+  TEST_CASE("hidden for a second: found whether it stopped at once or went on 0.6 m") {
+    // Both fly +x at 1.2 m/s, 2 m apart; hidden from 0.5 s to 1.5 s. `a` stops dead as it
+    // is hidden; `b` brakes evenly to rest over that second (0.6 m on, beyond the 0.5 m
+    // gate around where it was last seen).
+    MarkerTracker t({"a", "b"}, {{0, 0, 1}, {0, 2, 1}}, {});
+    std::mt19937_64 rng(5);
+    for (int k = 0; k < 200; ++k) {
+      const double s = k / kRate;
+      const double hidden_for = std::clamp(s - 0.5, 0.0, 1.0);
+      const double a = 1.2 * std::min(s, 0.5);
+      const double b = 1.2 * std::min(s, 0.5) + 1.2 * hidden_for - 0.6 * hidden_for * hidden_for;
+      const std::vector<Vector3d> truth{{a, 0, 1}, {b, 2, 1}};
+      const bool hidden = k >= 50 && k < 150;
+      auto f = markers_of(truth, rng, 0.001, {hidden, hidden});
+      t.name(f, at(k));
+      for (std::size_t i = 0; i < 2; ++i) {
+        CAPTURE(k);
+        CAPTURE(i);
+        REQUIRE(f.bodies[i].tracked == !hidden);
+        if (!hidden) CHECK((f.bodies[i].position - truth[i]).norm() < 0.01);
+      }
+    }
+    CHECK(t.stats().missed == 200);
+    CHECK(t.stats().stray == 0);
+  }
+
   TEST_CASE("a reflection beside a drone is not taken; nor alone outside the gate") {
     MarkerTracker t({"cf1"}, {{0, 0, 1}}, {});
     mocap::PoseFrame f;

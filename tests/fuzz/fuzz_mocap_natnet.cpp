@@ -1,7 +1,7 @@
 // libFuzzer: the NatNet decoders (mocap/natnet_codec.hpp) must take any datagram, in any
 // NatNet version: a message or an error, never a crash, a hang or a read out of bounds; a
-// frame that decodes encodes back to one with the same rigid bodies. The first byte picks
-// the version (3.0, 3.1, 4.0, 4.1, 4.2), the rest is the datagram.
+// frame that decodes encodes back to one with the same rigid bodies and markers. The first byte
+// picks the version (3.0, 3.1, 4.0, 4.1, 4.2), the rest is the datagram.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -34,12 +34,29 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const auto again_packet = decode_natnet_packet(std::span<const std::uint8_t>(bytes));
   if (!again_packet) std::abort();
   const auto again = decode_frame(again_packet->payload, v);
-  if (!again || again->bodies.size() != frame->bodies.size()) std::abort();
+  if (!again || again->bodies.size() != frame->bodies.size() ||
+      again->other_markers.size() != frame->other_markers.size() ||
+      again->labeled_markers.size() != frame->labeled_markers.size()) {
+    std::abort();
+  }
+  // The same floats (a NaN as a NaN: a signalling one may come back quiet).
+  const auto same = [](float x, float y) { return x == y || (std::isnan(x) && std::isnan(y)); };
+  for (std::size_t i = 0; i < frame->other_markers.size(); ++i) {
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (!same(again->other_markers[i][k], frame->other_markers[i][k])) std::abort();
+    }
+  }
+  for (std::size_t i = 0; i < frame->labeled_markers.size(); ++i) {
+    const auto& a = again->labeled_markers[i];
+    const auto& b = frame->labeled_markers[i];
+    bool equal = a.id == b.id && a.params == b.params && same(a.size, b.size) &&
+                 same(a.residual, b.residual);
+    for (std::size_t k = 0; k < 3; ++k) equal = equal && same(a.position[k], b.position[k]);
+    if (!equal) std::abort();
+  }
   for (std::size_t i = 0; i < frame->bodies.size(); ++i) {
     const auto& a = again->bodies[i];
     const auto& b = frame->bodies[i];
-    // The same floats (a NaN as a NaN: a signalling one may come back quiet).
-    const auto same = [](float x, float y) { return x == y || (std::isnan(x) && std::isnan(y)); };
     bool equal = a.id == b.id && a.tracked == b.tracked;
     for (std::size_t k = 0; k < 3; ++k) equal = equal && same(a.position[k], b.position[k]);
     for (std::size_t k = 0; k < 4; ++k) equal = equal && same(a.quaternion[k], b.quaternion[k]);

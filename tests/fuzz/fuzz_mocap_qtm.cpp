@@ -32,10 +32,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       }
       case QtmPacketType::data: {
         const auto frame = decode_qtm_data(packet.payload);
-        if (!frame || !frame->has_6d) break;
-        const bool residual = !frame->bodies.empty() && frame->bodies[0].residual.has_value();
+        if (!frame || (!frame->has_6d && !frame->has_markers)) break;
+        const bool residual = (!frame->bodies.empty() && frame->bodies[0].residual.has_value()) ||
+                              (!frame->markers.empty() && frame->markers[0].residual.has_value());
         const auto again = decode_qtm_data(encode_qtm_data(*frame, residual));
-        if (!again || again->bodies.size() != frame->bodies.size()) std::abort();
+        if (!again || again->bodies.size() != frame->bodies.size() ||
+            again->markers.size() != frame->markers.size() || again->has_6d != frame->has_6d ||
+            again->has_markers != frame->has_markers) {
+          std::abort();
+        }
         const auto same = [](float x, float y) {
           return x == y || (std::isnan(x) && std::isnan(y));
         };
@@ -47,6 +52,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
           }
           for (std::size_t k = 0; k < 9; ++k) {
             if (!same(a.rotation[k], b.rotation[k])) std::abort();
+          }
+        }
+        for (std::size_t i = 0; i < frame->markers.size(); ++i) {
+          const auto& a = again->markers[i];
+          const auto& b = frame->markers[i];
+          if (a.id != b.id) std::abort();
+          for (std::size_t k = 0; k < 3; ++k) {
+            if (!same(a.position_mm[k], b.position_mm[k])) std::abort();
           }
         }
         break;

@@ -98,6 +98,17 @@ class MocapFlightTest(hil.HilTestCase):
         # every frame): flockd keeps the identities; cf4's marker vanishes.
         self.occluded_flight(["positioning.mocap.tracking=single_marker"])
 
+    def test_single_markers_over_natnet_and_qualisys(self):
+        # Unlabelled points as the real servers send them: NatNet's labeled-marker list (model
+        # 0, flagged unlabelled; the same points again in its deprecated other-markers list,
+        # which must not count twice) and QTM's 3D without labels. The occlusion flight
+        # only: its accuracy against onboard is the plain single-marker test's.
+        for protocol in ("natnet", "qualisys"):
+            with self.subTest(protocol=protocol):
+                self.occluded_flight(["positioning.mocap.protocol=" + protocol,
+                                      "positioning.mocap.tracking=single_marker"],
+                                     compare=False, name="flockd-" + protocol)
+
     def test_qualisys_streaming_on_its_tcp_connection(self):
         d = self.daemon(CONFIG, sets=["positioning.mocap.protocol=qualisys",
                                       "positioning.mocap.stream=tcp",
@@ -150,11 +161,11 @@ class MocapFlightTest(hil.HilTestCase):
             self.assertLess(math.hypot(x - pads[name][0], y - pads[name][1]), 0.05, name)
             self.assertLess(abs(z), 0.05, name)
 
-    def occluded_flight(self, protocol):
-        capture = os.path.join(self.tmp, "capture.jsonl")
-        recording = os.path.join(self.tmp, "recording.csv")
+    def occluded_flight(self, protocol, compare=True, name="flockd"):
+        capture = os.path.join(self.tmp, name + "-capture.jsonl")
+        recording = os.path.join(self.tmp, name + "-recording.csv")
         d = self.daemon(CONFIG, sets=["recording.path=" + recording] + protocol,
-                        args=["--exit-when-done", "--capture", capture], report=True)
+                        args=["--exit-when-done", "--capture", capture], report=True, name=name)
         self.assertExit(d, 0, scaled(60.0), "the mocap flight")
         r = d.report()
         self.assertTrue(r["completed"], r["final_state"])
@@ -225,6 +236,8 @@ class MocapFlightTest(hil.HilTestCase):
         self.assertEqual(m["source"]["malformed"], 0)
         cf4 = [x for x in m["drones"] if x["drone"] == "cf4"][0]
         self.assertGreater(cf4["untracked"], 90)  # a second of frames at 100 Hz said so
+        if not compare:
+            return
 
         # Accuracy: the same flight without the fault, on the mocap and on onboard positioning
         # (2 mm at 100 Hz, no latency): the mocap's within 20 %.

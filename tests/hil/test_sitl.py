@@ -41,7 +41,11 @@ LINE = hil.config_path("scripted.yaml")
 
 
 def sitl_sets(tmp):
+    # The cf2 processes boot, fill their log TOCs and converge their estimators in real
+    # time: on a loaded machine that can take longer than the shipped 3 s to connect. The
+    # mission starts as soon as every drone is ready, so a longer bound costs nothing.
     return ["simulation.realtime=true", "simulation.firmware=sitl",
+            "mission.connect_timeout_s=20",
             "simulation.sitl_binary=" + CF2, "simulation.sitl_log_dir=" + tmp,
             "recording.path=" + os.path.join(tmp, "recording.csv")]
 

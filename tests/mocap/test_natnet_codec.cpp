@@ -34,9 +34,12 @@ void section(Bytes& b, bool sized, std::int32_t count, const Bytes& items) {
   b.insert(b.end(), items.begin(), items.end());
 }
 
-// The payload of frame 42: a marker set "all" of one marker, no other markers, rigid body 1
+// The payload of frame 42: a marker set "all" of one marker, one other marker at (0.5, 1.0,
+// -2.0), rigid body 1
 // tracked at (1.0, -0.5, 0.25), identity, error 0.25; rigid body 2 not tracked at 0; a
-// skeleton with one bone; (4.1) an asset section of 3 opaque bytes; one labeled marker; no
+// skeleton with one bone; (4.1) an asset section of 3 opaque bytes; two labeled markers (one
+// of 0x22 bytes; model 3's marker 5 at (0.25, 0, 1.0), size 0.5, occluded and unlabelled,
+// residual 0.25); no
 // force plate; one device of one channel of one sample; Motive's timestamp 1.5 s, mid-
 // exposure 1000, received 1200, transmit 1500 ticks; models changed.
 Bytes frame_payload(bool v41) {
@@ -47,7 +50,7 @@ Bytes frame_payload(bool v41) {
   i32(sets, 1);
   raw(sets, {0, 0, 0x80, 0x3F, 0, 0, 0, 0, 0, 0, 0, 0});
   section(p, v41, 1, sets);
-  section(p, v41, 0, {});
+  section(p, v41, 1, {0, 0, 0, 0x3F, 0, 0, 0x80, 0x3F, 0, 0, 0, 0xC0});  // 0.5, 1.0, -2.0
   Bytes bodies;
   i32(bodies, 1);
   raw(bodies, {0, 0, 0x80, 0x3F, 0, 0, 0, 0xBF, 0, 0, 0x80, 0x3E});     // 1.0, -0.5, 0.25
@@ -64,8 +67,13 @@ Bytes frame_payload(bool v41) {
   for (int k = 0; k < 38; ++k) skeletons.push_back(0x11);
   section(p, v41, 1, skeletons);
   if (v41) section(p, true, 1, {0xAA, 0xBB, 0xCC});
-  Bytes labeled(26, 0x22);  // id, x, y, z, size, params, residual
-  section(p, v41, 1, labeled);
+  Bytes labeled(26, 0x22);                 // id, x, y, z, size, params, residual
+  raw(labeled, {0x05, 0x00, 0x03, 0x00});  // model 3, marker 5
+  raw(labeled, {0, 0, 0x80, 0x3E, 0, 0, 0, 0, 0, 0, 0x80, 0x3F});  // 0.25, 0, 1.0
+  raw(labeled, {0, 0, 0, 0x3F});                                   // size 0.5
+  raw(labeled, {0x11, 0x00});                                      // occluded, unlabelled
+  raw(labeled, {0, 0, 0x80, 0x3E});                                // residual 0.25
+  section(p, v41, 2, labeled);
   section(p, v41, 0, {});  // force plates
   Bytes devices;
   i32(devices, 5);  // id
@@ -114,6 +122,19 @@ TEST_SUITE("natnet codec") {
       CHECK(f->data_received == 1200);
       CHECK(f->transmit == 1500);
       CHECK(f->models_changed);
+      REQUIRE(f->other_markers.size() == 1);
+      CHECK(f->other_markers[0] == std::array<float, 3>{0.5f, 1.0f, -2.0f});
+      REQUIRE(f->labeled_markers.size() == 2);
+      CHECK(f->labeled_markers[0].id == 0x22222222);
+      CHECK(f->labeled_markers[0].params == 0x2222);
+      const NatNetMarker& m = f->labeled_markers[1];
+      CHECK(m.id == 0x00030005);
+      CHECK(m.model_id() == 3);
+      CHECK(m.position == std::array<float, 3>{0.25f, 0.0f, 1.0f});
+      CHECK(m.size == 0.5f);
+      CHECK(m.occluded());
+      CHECK(m.unlabeled());
+      CHECK(m.residual == 0.25f);
       // Every shorter payload is refused, none read past its end.
       for (std::size_t n = 0; n < p.size(); ++n) {
         const Bytes cut(p.begin(), p.begin() + static_cast<std::ptrdiff_t>(n));
@@ -131,10 +152,12 @@ TEST_SUITE("natnet codec") {
 
   TEST_CASE("4.1: a section whose byte count disagrees with its items is refused") {
     Bytes p = frame_payload(true);
-    // The other markers' section (after frame number 4 and the marker sets 8 + 19 bytes):
-    // count 0 but 12 bytes said, swallowing what follows.
+    // The other markers' section (after frame number 4 and the marker sets 8 + 20 bytes):
+    // one marker but 24 bytes said, swallowing what follows.
     const std::size_t other = 4 + 8 + 4 + 4 + 12;
-    p[other + 4] = 12;
+    REQUIRE(p[other] == 1);
+    REQUIRE(p[other + 4] == 12);
+    p[other + 4] = 24;
     CHECK_FALSE(decode_frame(view(p), {4, 1}).has_value());
   }
 
@@ -221,6 +244,13 @@ TEST_SUITE("natnet codec") {
       b.quaternion = {0.0f, 0.0f, 0.70710677f, 0.70710677f};
       b.tracked = true;
       f.bodies = {b};
+      f.other_markers = {{1.0f, 2.0f, 3.0f}};
+      NatNetMarker m;
+      m.id = 17;
+      m.position = {1.0f, 2.0f, 3.0f};
+      m.params = NatNetMarker::kUnlabeled;
+      m.residual = 0.001f;
+      f.labeled_markers = {m};
       const Bytes wire = encode_frame(f, v);
       const auto pk = decode_natnet_packet(view(wire));
       REQUIRE(pk.has_value());
@@ -232,6 +262,13 @@ TEST_SUITE("natnet codec") {
       CHECK(back->bodies[0].position[2] == -2.0f);
       CHECK(back->bodies[0].quaternion[2] == 0.70710677f);
       CHECK(back->transmit == 9);
+      REQUIRE(back->other_markers.size() == 1);
+      CHECK(back->other_markers[0][1] == 2.0f);
+      REQUIRE(back->labeled_markers.size() == 1);
+      CHECK(back->labeled_markers[0].id == 17);
+      CHECK(back->labeled_markers[0].model_id() == 0);
+      CHECK(back->labeled_markers[0].unlabeled());
+      CHECK(back->labeled_markers[0].position[2] == 3.0f);
       const Bytes defs = encode_model_def({{4, "cf4"}}, v);
       const auto dp = decode_natnet_packet(view(defs));
       REQUIRE(dp.has_value());

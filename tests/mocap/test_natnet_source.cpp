@@ -8,6 +8,7 @@
 #include <utility>  // before Asio
 
 #include <boost/asio.hpp>
+#include <cmath>
 #include <thread>
 
 #include "mocap/natnet_source.hpp"
@@ -75,10 +76,11 @@ struct Rig {
   std::vector<PoseFrame> got;
   std::unique_ptr<NatNetSource> source;
 
-  explicit Rig(UpAxis up = UpAxis::z) {
+  explicit Rig(UpAxis up = UpAxis::z, bool markers = false) {
     NatNetSourceConfig c;
     c.server = "127.0.0.1:" + std::to_string(server.port());
     c.up_axis = up;
+    c.read_markers = markers;
     auto s =
         NatNetSource::open(io, c, clock, [this](const PoseFrame& f, Nanos) { got.push_back(f); });
     REQUIRE_MESSAGE(s.has_value(), (s ? std::string() : s.error()));
@@ -149,6 +151,54 @@ TEST_SUITE("natnet source") {
     REQUIRE(b.attitude.has_value());
     const Eigen::Vector3d x_axis = *b.attitude * Eigen::Vector3d::UnitX();
     CHECK(x_axis.isApprox(Eigen::Vector3d(0.0, 1.0, 0.0), 1e-6));
+  }
+
+  TEST_CASE("single markers: the labeled list's unlabelled points once, else other markers") {
+    Rig r(UpAxis::y, true);
+    REQUIRE(
+        r.until([&] { return r.server.data_client.has_value() && r.source->known_bodies() == 2; }));
+    NatNetFrame f = r.frame(3, 0.0f, 1.0f, 0.0f);
+    const auto marker = [](std::int32_t id, std::uint16_t params, float x) {
+      NatNetMarker m;
+      m.id = id;
+      m.position = {x, 1.0f, 2.0f};  // y up: 1 m up
+      m.params = params;
+      return m;
+    };
+    f.labeled_markers = {
+        marker(1, NatNetMarker::kUnlabeled, 0.5f),  // an unlabelled point
+        marker(2, 0, 0.75f),                        // model 0: no asset, read
+        marker((3 << 16) | 1, 0, 9.0f),             // cf1's own marker: not read
+        marker(4, NatNetMarker::kUnlabeled | NatNetMarker::kOccluded, 9.0f),  // occluded
+        marker((5 << 16) | 2, NatNetMarker::kUnlabeled, 1.5f),  // flagged unlabelled: read
+    };
+    f.other_markers = {{0.5f, 1.0f, 2.0f}, {0.75f, 1.0f, 2.0f}};  // the same points again
+    r.server.send(encode_frame(f, r.server.version), *r.server.data_client);
+    REQUIRE(r.until([&] { return !r.got.empty(); }));
+    REQUIRE(r.got[0].bodies.size() == 1);  // the bodies still read
+    REQUIRE(r.got[0].markers.size() == 3);
+    // y up: (x, y, z) -> (x, -z, y).
+    CHECK(r.got[0].markers[0].isApprox(Eigen::Vector3d(0.5, -2.0, 1.0)));
+    CHECK(r.got[0].markers[1].isApprox(Eigen::Vector3d(0.75, -2.0, 1.0)));
+    CHECK(r.got[0].markers[2].isApprox(Eigen::Vector3d(1.5, -2.0, 1.0)));
+    // A server with no labeled list: the other markers, a NaN one dropped.
+    f.labeled_markers.clear();
+    f.other_markers = {{0.25f, 1.0f, 2.0f}, {std::nanf(""), 0.0f, 0.0f}};
+    r.server.send(encode_frame(f, r.server.version), *r.server.data_client);
+    REQUIRE(r.until([&] { return r.got.size() == 2; }));
+    REQUIRE(r.got[1].markers.size() == 1);
+    CHECK(r.got[1].markers[0].isApprox(Eigen::Vector3d(0.25, -2.0, 1.0)));
+  }
+
+  TEST_CASE("without single markers, no points are read") {
+    Rig r;
+    REQUIRE(
+        r.until([&] { return r.server.data_client.has_value() && r.source->known_bodies() == 2; }));
+    NatNetFrame f = r.frame(3, 0.0f, 0.0f, 1.0f);
+    f.other_markers = {{0.25f, 1.0f, 2.0f}};
+    r.server.send(encode_frame(f, r.server.version), *r.server.data_client);
+    REQUIRE(r.until([&] { return !r.got.empty(); }));
+    CHECK(r.got[0].markers.empty());
   }
 
   TEST_CASE("an unknown id asks the models again; malformed datagrams are counted") {

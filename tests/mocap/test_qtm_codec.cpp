@@ -1,7 +1,8 @@
 // Qualisys RT packets, against bytes written out by hand from the protocol description
 // (docs/mocap.md, "Qualisys"): little-endian u32 size (header included) and type, a data
 // payload's i64 timestamp, u32 frame, u32 component count, each component's u32 size and
-// type, 6D with residuals: i32 bodies, u16 drop rate, u16 out-of-sync, 13 floats a body.
+// type, 6D with residuals: i32 bodies, u16 drop rate, u16 out-of-sync, 13 floats a body;
+// 3D without labels (with residuals): u32 markers, the same rates, x, y, z, id (, residual).
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -32,6 +33,22 @@ const Bytes kOneBody{
     0x00, 0x00, 0x80, 0xBF, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,  // column y
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3F,  // column z
     0x00, 0x00, 0x00, 0x3F,                                                  // residual 0.5
+};
+
+// Two unlabelled points with residuals (3D without labels, 10), frame 9 at 0 s: (100, 200,
+// -300) mm as trajectory 5, residual 0.25; (0, 0, 1000) mm as trajectory 6, residual 1.
+const Bytes kTwoPoints{
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,  // timestamp 0
+    0x09, 0x00, 0x00, 0x00,                          // frame 9
+    0x01, 0x00, 0x00, 0x00,                          // one component
+    0x38, 0x00, 0x00, 0x00,                          // its size: 8 + 8 + 2 x 20 = 56
+    0x0A, 0x00, 0x00, 0x00,                          // 3D without labels, residuals (10)
+    0x02, 0x00, 0x00, 0x00,                          // two markers
+    0x00, 0x00, 0x00, 0x00,                          // drop rate 0, out of sync 0
+    0x00, 0x00, 0xC8, 0x42, 0x00, 0x00, 0x48, 0x43, 0x00, 0x00, 0x96, 0xC3,  // 100, 200, -300
+    0x05, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3E,                          // id 5, 0.25
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x7A, 0x44,  // 0, 0, 1000
+    0x06, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3F,                          // id 6, 1.0
 };
 
 std::span<const std::uint8_t> view(const Bytes& b) {
@@ -97,6 +114,48 @@ TEST_SUITE("qtm codec") {
     CHECK(encode_qtm_data(g, true) == kOneBody);
   }
 
+  TEST_CASE("3D without labels, with and without residuals, field by field") {
+    const auto f = decode_qtm_data(view(kTwoPoints));
+    REQUIRE_MESSAGE(f.has_value(), (f ? "" : f.error().detail));
+    CHECK(f->frame_number == 9);
+    CHECK(f->has_markers);
+    CHECK_FALSE(f->has_6d);
+    REQUIRE(f->markers.size() == 2);
+    CHECK(f->markers[0].position_mm == std::array<float, 3>{100.0f, 200.0f, -300.0f});
+    CHECK(f->markers[0].id == 5);
+    CHECK(f->markers[0].residual == 0.25f);
+    CHECK(f->markers[1].position_mm == std::array<float, 3>{0.0f, 0.0f, 1000.0f});
+    CHECK(f->markers[1].id == 6);
+    CHECK(encode_qtm_data(*f, true) == kTwoPoints);
+    // Without residuals (type 2): 16 bytes a marker.
+    const Bytes plain = encode_qtm_data(*f, false);
+    CHECK(plain.size() == kTwoPoints.size() - 8);
+    CHECK(plain[20] == 0x02);
+    CHECK(plain[16] == 0x30);  // 8 + 8 + 2 x 16 = 48
+    const auto g = decode_qtm_data(view(plain));
+    REQUIRE(g.has_value());
+    REQUIRE(g->markers.size() == 2);
+    CHECK_FALSE(g->markers[0].residual.has_value());
+    CHECK(g->markers[1].id == 6);
+    // With the 6D in the same frame, both read; a second 3D-without-labels is an error.
+    Bytes both(kOneBody.begin(), kOneBody.begin() + 12);
+    both.insert(both.end(), {0x02, 0x00, 0x00, 0x00});
+    both.insert(both.end(), kOneBody.begin() + 16, kOneBody.end());
+    both.insert(both.end(), kTwoPoints.begin() + 16, kTwoPoints.end());
+    const auto h = decode_qtm_data(view(both));
+    REQUIRE(h.has_value());
+    CHECK(h->bodies.size() == 1);
+    CHECK(h->markers.size() == 2);
+    Bytes twice(kTwoPoints.begin(), kTwoPoints.begin() + 12);
+    twice.insert(twice.end(), {0x02, 0x00, 0x00, 0x00});
+    twice.insert(twice.end(), kTwoPoints.begin() + 16, kTwoPoints.end());
+    twice.insert(twice.end(), kTwoPoints.begin() + 16, kTwoPoints.end());
+    CHECK_FALSE(decode_qtm_data(view(twice)).has_value());
+    Bytes short_one(kTwoPoints.begin(), kTwoPoints.end() - 4);
+    short_one[16] = 0x34;  // 52 bytes say 2 markers of 20 = 56
+    CHECK(decode_qtm_data(view(short_one)).error().kind == flockd::mocap::PlainError::truncated);
+  }
+
   TEST_CASE("an untracked body is NaN; its rotation is not checked") {
     QtmFrame f;
     QtmBody b;
@@ -105,6 +164,7 @@ TEST_SUITE("qtm codec") {
                      std::numeric_limits<float>::quiet_NaN()};
     b.rotation.fill(std::numeric_limits<float>::quiet_NaN());
     f.bodies = {b};
+    f.has_6d = true;
     const auto d = decode_qtm_data(view(encode_qtm_data(f, false)));
     REQUIRE(d.has_value());
     REQUIRE(d->bodies.size() == 1);

@@ -115,6 +115,7 @@ struct Server {
 QtmFrame two_bodies(std::uint32_t frame) {
   QtmFrame f;
   f.frame_number = frame;
+  f.has_6d = true;
   QtmBody a;
   a.position_mm = {1000.0f, -500.0f, 250.0f};
   a.rotation = {0, 1, 0, -1, 0, 0, 0, 0, 1};
@@ -133,11 +134,12 @@ struct Rig {
   std::vector<PoseFrame> got;
   std::unique_ptr<QtmSource> source;
 
-  explicit Rig(QtmStream stream = QtmStream::udp, UpAxis up = UpAxis::z) {
+  explicit Rig(QtmStream stream = QtmStream::udp, UpAxis up = UpAxis::z, bool markers = false) {
     QtmSourceConfig c;
     c.server = "127.0.0.1:" + std::to_string(server.port());
     c.stream = stream;
     c.up_axis = up;
+    c.read_markers = markers;
     auto s = QtmSource::open(io, c, clock, [this](const PoseFrame& f, Nanos) { got.push_back(f); });
     REQUIRE_MESSAGE(s.has_value(), (s ? std::string() : s.error()));
     source = std::move(*s);
@@ -193,6 +195,46 @@ TEST_SUITE("qtm source") {
     check_two_bodies(r.got[0]);
   }
 
+  TEST_CASE("single markers: no 6D parameters, 3D without labels, points in metres") {
+    Rig r(QtmStream::udp, UpAxis::y, true);
+    REQUIRE(r.streaming());
+    CHECK(r.server.commands ==
+          std::vector<std::string>{
+              "Version 1.19", "StreamFrames AllFrames UDP:" + std::to_string(r.source->udp_port()) +
+                                  " 3DNoLabels"});
+    QtmFrame f;
+    f.frame_number = 11;
+    f.has_6d = true;  // a 6D component too (another client's): not read
+    f.bodies = two_bodies(11).bodies;
+    f.has_markers = true;
+    QtmMarker a;
+    a.position_mm = {500.0f, 1250.0f, 2000.0f};  // y up: 1.25 m up, 2 m along QTM's z
+    QtmMarker lost;
+    lost.position_mm = {std::numeric_limits<float>::quiet_NaN(), 0.0f, 0.0f};
+    QtmMarker b;
+    b.position_mm = {-100.0f, 300.0f, 0.0f};
+    f.markers = {a, lost, b};
+    r.server.send_frame(f);
+    REQUIRE(r.until([&] { return !r.got.empty(); }));
+    const PoseFrame& got = r.got[0];
+    CHECK(got.sequence == 11);
+    CHECK(got.bodies.empty());
+    REQUIRE(got.markers.size() == 2);  // the NaN point dropped
+    // y up, +90 degrees about x: (x, y, z) -> (x, -z, y).
+    CHECK(got.markers[0].isApprox(Eigen::Vector3d(0.5, -2.0, 1.25)));
+    CHECK((got.markers[1] - Eigen::Vector3d(-0.1, 0.0, 0.3)).norm() < 1e-9);
+    // A settings change holds nothing: points have no names to wait for.
+    r.server.write(encode_qtm_packet(
+        QtmPacketType::event,
+        std::vector<std::uint8_t>{static_cast<std::uint8_t>(QtmEvent::camera_settings_changed)}));
+    f.frame_number = 12;
+    r.server.send_frame(f);
+    REQUIRE(r.until([&] { return r.got.size() == 2; }));
+    CHECK(r.got[1].sequence == 12);
+    CHECK(r.source->held_frames() == 0);
+    CHECK(r.server.commands.size() == 2);  // no GetParameters
+  }
+
   TEST_CASE("streamed on the TCP connection, one byte at a time") {
     Rig r(QtmStream::tcp);
     REQUIRE(r.streaming());
@@ -212,6 +254,7 @@ TEST_SUITE("qtm source") {
     Rig r(QtmStream::udp, UpAxis::y);
     REQUIRE(r.streaming());
     QtmFrame f;
+    f.has_6d = true;
     QtmBody b;
     b.position_mm = {500.0f, 1250.0f, 2000.0f};  // 1.25 m up (y), 2 m along z
     f.bodies = {b};
