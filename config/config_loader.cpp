@@ -46,9 +46,9 @@ std::string to_string(const std::vector<Diagnostic>& diagnostics) {
 namespace {
 
 const std::vector<std::string> kSections = {
-    "stream",    "radios",     "firmware_params", "drone_types", "drones",
-    "formation", "trajectory", "mission",         "health",      "telemetry",
-    "control",   "recording",  "positioning",     "simulation",  "arena"};
+    "stream",     "radios",    "firmware_params", "drone_types", "drones",  "formation",
+    "trajectory", "mission",   "health",          "telemetry",   "battery", "preflight",
+    "control",    "recording", "positioning",     "simulation",  "arena"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock, RadioDriver::udp};
@@ -76,9 +76,10 @@ constexpr std::array kScriptActions{
     ScriptAction::land,    ScriptAction::estop,     ScriptAction::wait,   ScriptAction::fault};
 constexpr std::array kObstacleKinds{formation::ObstacleKind::box,
                                     formation::ObstacleKind::cylinder};
-constexpr std::array kSimFaults{
-    SimFault::dead,   SimFault::alive,  SimFault::loss,  SimFault::latency,  SimFault::reboot,
-    SimFault::unplug, SimFault::replug, SimFault::stall, SimFault::occluded, SimFault::mocap_down};
+constexpr std::array kSimFaults{SimFault::dead,       SimFault::alive,  SimFault::loss,
+                                SimFault::latency,    SimFault::reboot, SimFault::unplug,
+                                SimFault::replug,     SimFault::stall,  SimFault::occluded,
+                                SimFault::mocap_down, SimFault::battery};
 
 // Shortest arc radius, line, figure-eight (m): a 1e-300 m radius makes the speed cap 0.
 constexpr double kMinLength = 0.01;
@@ -291,6 +292,12 @@ class ConfigReader {
   void check_mock_drone(const Field& f, const FlightConfig& cfg, std::size_t drone);
   void read_health(const std::optional<Field>& f, HealthConfig& h, double rate_hz);
   void read_telemetry(const Field& f, TelemetryConfig& t);
+  void read_battery(const Field& f, BatteryConfig& b);
+  void read_preflight(const Field& f, PreflightConfig& p);
+  // `period_s`: 0 (meaning `zero_means`) or within `range`.
+  void read_period_or_zero(MapReader& m, double& out, const Range& range,
+                           std::string_view zero_means);
+  void read_battery_levels(MapReader& m, const Field& f, BatteryLevels& levels);
   void read_control(const Field& f, ControlConfig& c);
   void read_recording(const Field& f, RecordingConfig& r);
   void read_positioning(const Field& f, PositioningConfig& p);
@@ -369,6 +376,8 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
   check_landing_pads(cfg, landing_field_);
   read_health(top.get("health"), cfg.health, cfg.stream.rate_hz);
   if (auto f = top.get("telemetry")) read_telemetry(*f, cfg.telemetry);
+  if (auto f = top.get("battery")) read_battery(*f, cfg.battery);
+  if (auto f = top.get("preflight")) read_preflight(*f, cfg.preflight);
   if (auto f = top.get("control")) read_control(*f, cfg.control);
   if (auto f = top.get("recording")) read_recording(*f, cfg.recording);
   const auto positioning = top.get("positioning");
@@ -535,6 +544,12 @@ void ConfigReader::read_drone_types(const Field& f, std::vector<DroneTypeConfig>
     }
     MapReader m(sink_, item);
     if (auto fp = m.get("firmware_params")) read_firmware_params(*fp, t.firmware_params);
+    if (auto b = m.get("battery")) {
+      MapReader bm(sink_, *b);
+      t.battery = BatteryLevels{};
+      read_battery_levels(bm, *b, *t.battery);
+      bm.finish();
+    }
     m.finish();
     drone_type_names_.push_back(t.name);
     types.push_back(std::move(t));
@@ -1252,8 +1267,9 @@ std::optional<ScriptStep> ConfigReader::read_step(const Field& item, const Fligh
           if (auto index = read_drone_name(*d, cfg, step.drone)) check_mock_drone(*d, cfg, *index);
         }
         if (fault_takes_value(*fault)) {
-          const Range range =
-              *fault == SimFault::occluded ? Range{0, 3600, true, false} : Range::closed(0, 1);
+          const Range range = *fault == SimFault::occluded  ? Range{0, 3600, true, false}
+                              : *fault == SimFault::battery ? Range::closed(0, 4)
+                                                            : Range::closed(0, 1);
           if (auto v = required_number(m, "value", range)) step.value = *v;
         }
       }
@@ -1381,20 +1397,52 @@ void ConfigReader::read_health(const std::optional<Field>& f, HealthConfig& h, d
   }
 }
 
+void ConfigReader::read_battery_levels(MapReader& m, const Field& f, BatteryLevels& levels) {
+  m.number("warning_v", levels.warning_v, Range::positive(10));
+  m.number("critical_v", levels.critical_v, Range::positive(10));
+  m.number("takeoff_min_v", levels.takeoff_min_v, Range::positive(10));
+  if (levels.critical_v >= levels.warning_v) {
+    sink_.error(f.path, f.mark(),
+                "critical_v (" + format_number(levels.critical_v) + ") must be below warning_v (" +
+                    format_number(levels.warning_v) + ")");
+  }
+}
+
+void ConfigReader::read_period_or_zero(MapReader& m, double& out, const Range& range,
+                                       std::string_view zero_means) {
+  auto p = m.get("period_s");
+  if (!p) return;
+  auto v = read_number(sink_, *p);
+  if (!v) return;
+  if (*v == 0.0 || range.contains(*v)) {
+    out = *v;
+  } else {
+    sink_.error(p->path, p->mark(),
+                "must be 0 (" + std::string(zero_means) + ") or in " + range.to_string() +
+                    ", got " + format_number(*v));
+  }
+}
+
+void ConfigReader::read_battery(const Field& f, BatteryConfig& b) {
+  MapReader m(sink_, f);
+  read_period_or_zero(m, b.period_s, Range::closed(0.1, 2.5), "not watched");
+  m.number("hold_s", b.hold_s, Range::closed(0, 10));
+  read_battery_levels(m, f, b.levels);
+  m.finish();
+}
+
+void ConfigReader::read_preflight(const Field& f, PreflightConfig& p) {
+  MapReader m(sink_, f);
+  m.boolean("on_takeoff", p.on_takeoff);
+  m.number("min_ack_rate", p.min_ack_rate, Range::closed(0, 1));
+  m.number("max_latency_ms", p.max_latency_ms, Range::positive(1000));
+  m.number("max_retries", p.max_retries, Range::closed(0, 100));
+  m.finish();
+}
+
 void ConfigReader::read_telemetry(const Field& f, TelemetryConfig& t) {
   MapReader m(sink_, f);
-  if (auto p = m.get("period_s")) {
-    const Range range = Range::closed(0.01, 1);
-    if (auto v = read_number(sink_, *p)) {
-      if (*v == 0.0 || range.contains(*v)) {
-        t.period_s = *v;
-      } else {
-        sink_.error(
-            p->path, p->mark(),
-            "must be 0 (no telemetry) or in " + range.to_string() + ", got " + format_number(*v));
-      }
-    }
-  }
+  read_period_or_zero(m, t.period_s, Range::closed(0.01, 1), "no telemetry");
   m.finish();
 }
 

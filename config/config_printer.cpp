@@ -274,6 +274,12 @@ std::string print_config(const FlightConfig& c) {
     for (const auto& t : c.drone_types) {
       w.open(2, quoted(t.name));
       firmware_params(w, 4, t.firmware_params);
+      if (t.battery) {
+        w.open(4, "battery");
+        w.key(6, "warning_v", number(t.battery->warning_v));
+        w.key(6, "critical_v", number(t.battery->critical_v));
+        w.key(6, "takeoff_min_v", number(t.battery->takeoff_min_v));
+      }
     }
   }
 
@@ -341,6 +347,19 @@ std::string print_config(const FlightConfig& c) {
 
   w.section("telemetry");
   w.key(2, "period_s", number(c.telemetry.period_s));
+
+  w.section("battery");
+  w.key(2, "period_s", number(c.battery.period_s));
+  w.key(2, "hold_s", number(c.battery.hold_s));
+  w.key(2, "warning_v", number(c.battery.levels.warning_v));
+  w.key(2, "critical_v", number(c.battery.levels.critical_v));
+  w.key(2, "takeoff_min_v", number(c.battery.levels.takeoff_min_v));
+
+  w.section("preflight");
+  w.key(2, "on_takeoff", boolean(c.preflight.on_takeoff));
+  w.key(2, "min_ack_rate", number(c.preflight.min_ack_rate));
+  w.key(2, "max_latency_ms", number(c.preflight.max_latency_ms));
+  w.key(2, "max_retries", number(c.preflight.max_retries));
 
   char mode[16];
   std::snprintf(mode, sizeof mode, "\"%04o\"", static_cast<unsigned>(c.control.mode));

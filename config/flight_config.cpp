@@ -170,6 +170,8 @@ std::string_view to_string(SimFault f) {
       return "occluded";
     case SimFault::mocap_down:
       return "mocap_down";
+    case SimFault::battery:
+      return "battery";
   }
   return "?";
 }
@@ -184,7 +186,7 @@ bool is_mocap_fault(SimFault f) {
 
 bool fault_takes_value(SimFault f) {
   return f == SimFault::loss || f == SimFault::latency || f == SimFault::occluded ||
-         f == SimFault::mocap_down;
+         f == SimFault::mocap_down || f == SimFault::battery;
 }
 
 std::string_view to_string(ParamSource s) {
@@ -260,6 +262,14 @@ std::vector<EffectiveParam> effective_firmware_params(const FlightConfig& config
     }
   }
   return out;
+}
+
+BatteryLevels battery_levels(const FlightConfig& config, std::size_t drone) {
+  const std::string& type = config.drones.at(drone).type;
+  for (const auto& t : config.drone_types) {
+    if (t.name == type && t.battery) return *t.battery;
+  }
+  return config.battery.levels;
 }
 
 }  // namespace flockd::config

@@ -136,11 +136,43 @@ inline constexpr double kExternalQuatStdDev = 0.05;  // rad
 inline constexpr std::string_view kInitialYawParam = "kalman.initialYaw";
 inline constexpr std::string_view kResetEstimationParam = "kalman.resetEstimation";
 
+// The battery watch in flight (docs/configuration.md, "battery"): each drone's pm.vbat,
+// logged in a second block. Below warning_v for hold_s: an event. Below critical_v for
+// hold_s: the drone leaves the formation and lands where it is, the others reshape. The
+// voltages are under load (a hovering Crazyflie 2.1 sags 0.2-0.4 V from rest); the
+// defaults sit at and above the firmware's own low level (pm.lowVoltage, 3.2 V,
+// platform_defaults_cf2.h), where the firmware only blinks its LEDs.
+struct BatteryLevels {
+  double warning_v = 3.4;
+  double critical_v = 3.2;
+  // At rest (motors off), before a take-off: below, preflight keeps the drone on the
+  // ground. A charged 1S LiPo rests at 4.2 V; Crazyswarm2's cf21 type warns below 3.8 V.
+  double takeoff_min_v = 3.8;
+  bool operator==(const BatteryLevels&) const = default;
+};
+
+struct BatteryConfig {
+  double period_s = 0.5;  // 0 or in [0.1, 2.5]: the pm log block's period; 0: not watched
+  double hold_s = 1.0;    // below a level this long before it counts (a climb's sag is not)
+  BatteryLevels levels;   // for drones whose type sets none
+};
+
+// The checks before a take-off (daemon/preflight.hpp; docs/operations.md, "Preflight").
+struct PreflightConfig {
+  bool on_takeoff = true;        // run on every takeoff: a no-go drone stays on the ground
+  double min_ack_rate = 0.9;     // the link's acks over its last second
+  double max_latency_ms = 10.0;  // the link's median latency
+  // Retransmissions per acked packet over its last second: a link that loses packets
+  // still gets its acks, after retries (30 % loss each way: about 1 retry a packet).
+  double max_retries = 0.5;
+};
+
 // Settings shared by the drones that name this type (drones[].type), as Crazyswarm2's
 // robot_types.
 struct DroneTypeConfig {
   std::string name;
   std::vector<FirmwareParam> firmware_params;
+  std::optional<BatteryLevels> battery;  // over the top-level battery levels
 };
 
 struct DroneConfig {
@@ -188,14 +220,16 @@ enum class SimFault {
   unplug,
   replug,
   stall,
-  occluded,   // the mock mocap loses one drone for `value` s
-  mocap_down  // the mock mocap sends nothing for `value` s
+  occluded,    // the mock mocap loses one drone for `value` s
+  mocap_down,  // the mock mocap sends nothing for `value` s
+  battery      // one drone's battery sags by `value` V from now on (modelled firmware)
 };
 std::string_view to_string(SimFault f);
 bool is_dongle_fault(SimFault f);
 // Faults of the mock mocap as a whole (no drone, no radio).
 bool is_mocap_fault(SimFault f);
-// loss (a probability), latency, occluded and mocap_down (seconds) take a value.
+// loss (a probability), latency, occluded and mocap_down (seconds), battery (volts) take a
+// value.
 bool fault_takes_value(SimFault f);
 
 struct ScriptStep {
@@ -209,7 +243,8 @@ struct ScriptStep {
   std::optional<int> radio;         // fault (dongle faults: required, a declared radio id)
   SimFault fault = SimFault::dead;  // fault (required)
   // fault loss: probability in [0, 1] (required for loss); latency: seconds in [0, 1]
-  // (required for latency); occluded, mocap_down: seconds in (0, 3600] (required)
+  // (required for latency); occluded, mocap_down: seconds in (0, 3600] (required);
+  // battery: volts in [0, 4] (required)
   double value = 0.0;
   // formation (required): same keys and validation as formation.shape
   std::optional<formation::ShapeSpec> shape;
@@ -300,6 +335,8 @@ struct FlightConfig {
   MissionConfig mission;
   HealthConfig health;
   TelemetryConfig telemetry;
+  BatteryConfig battery;
+  PreflightConfig preflight;
   ControlConfig control;
   RecordingConfig recording;
   PositioningConfig positioning;
@@ -328,5 +365,8 @@ struct EffectiveParam {
 // stabilizer.controller = 2 (Mellinger) last.
 std::vector<EffectiveParam> effective_firmware_params(const FlightConfig& config,
                                                       std::size_t drone);
+
+// Drone `drone`'s battery levels: its type's, else the top-level ones.
+BatteryLevels battery_levels(const FlightConfig& config, std::size_t drone);
 
 }  // namespace flockd::config

@@ -21,6 +21,8 @@ add_library(flockd_daemon STATIC
   # motion capture to the drones' air (positioning.source: external)
   pose_forwarder.cpp
   marker_tracker.cpp
+  battery_monitor.cpp
+  preflight.cpp
   # the air each dongle is asked for (--check-config, status)
   air_budget.cpp
   recorder.cpp

@@ -40,6 +40,7 @@ constexpr int kExitOk = 0;
 constexpr int kExitErrorReply = 1;
 constexpr int kExitUnavailable = 2;
 constexpr int kExitUsage = 64;
+constexpr int kExitNoGo = 3;  // preflight: a drone is a no-go
 
 constexpr const char* kDefaultSocket = "/run/flockd/control.sock";
 constexpr std::size_t kMaxLine = 64u << 20;  // a reply longer than this is not a reply
@@ -362,6 +363,35 @@ void print_status(const json& s) {
   }
 }
 
+// One row per drone: its verdict and each check's value and verdict, then the reasons of
+// every no-go.
+void print_preflight(const json& r) {
+  std::vector<std::vector<std::string>> rows;
+  std::vector<std::string> reasons;
+  const json* drones = field(r, "drones");
+  if (drones == nullptr || !drones->is_array()) return print_status(r);
+  for (const json& d : *drones) {
+    std::vector<std::string> row{
+        text(field(d, "drone")),
+        field(d, "go") != nullptr && *field(d, "go") == true ? "GO" : "NO-GO"};
+    const json* checks = field(d, "checks");
+    for (const json& c : checks != nullptr && checks->is_array() ? *checks : json::array()) {
+      const std::string verdict = text(field(c, "verdict"));
+      const std::string mark = verdict == "go" ? "" : verdict == "no_go" ? " (no-go)" : " (?)";
+      row.push_back(text(field(c, "check")) + " " + text(field(c, "value")) + mark);
+      if (verdict != "go" && field(c, "detail") != nullptr) {
+        reasons.push_back(text(field(d, "drone")) + " " + text(field(c, "check")) + ": " +
+                          text(field(c, "detail")) + (verdict == "no_go" ? "" : " (unchecked)"));
+      }
+    }
+    rows.push_back(std::move(row));
+  }
+  print_table(rows);
+  for (const auto& line : reasons) std::cout << "  " << line << '\n';
+  std::cout << "  " << text(field(r, "go")) << " go, " << text(field(r, "no_go"))
+            << " no-go (mission.min_drones " << text(field(r, "min_drones")) << ")\n";
+}
+
 void print_result(const json& result) {
   std::cout << "ok\n";
   if (result.is_object()) {
@@ -429,7 +459,8 @@ struct Invocation {
   double timeout = 5.0;
   json request;  // without an id unless `raw` gave one
   bool watch = false;
-  bool status = false;  // human output: the status block
+  bool status = false;     // human output: the status block
+  bool preflight = false;  // human output: the preflight table; exit 3 on a no-go
 };
 
 int run(const Invocation& inv) {
@@ -489,10 +520,13 @@ int run(const Invocation& inv) {
         std::cout << compact(result) << '\n';
       } else if (inv.status) {
         print_status(result);
+      } else if (inv.preflight) {
+        print_preflight(result);
       } else {
         print_result(result);
       }
       std::cout.flush();
+      if (inv.preflight && result.value("no_go", 0) > 0) return kExitNoGo;
       return kExitOk;
     }
     break;
@@ -537,6 +571,9 @@ int main(int argc, char** argv) {
   auto simple = [&](const char* name, const char* help) { return app.add_subcommand(name, help); };
   simple("status", "mission state, virtual centroid, stream and drones");
   simple("metrics", "the flight's metrics so far");
+  simple("preflight",
+         "check every drone on the ground (link, params, position, battery): go or no-go; "
+         "exit 3 on a no-go");
   simple("takeoff", "take off every attached drone");
   simple("assemble", "move the drones into the formation");
   simple("pause", "hold the virtual centroid where it is");
@@ -566,11 +603,11 @@ int main(int argc, char** argv) {
   sim->require_subcommand(1);
   std::string fault, fault_value, radio_id;
   auto* sim_fault = sim->add_subcommand(
-      "fault", "NAME FAULT [VALUE]: dead, alive, loss, latency, reboot, occluded");
+      "fault", "NAME FAULT [VALUE]: dead, alive, loss, latency, reboot, battery, occluded");
   sim_fault->add_option("drone", drone, "the drone's name")->required();
-  sim_fault->add_option("fault", fault, "dead, alive, loss, latency, reboot, occluded")
+  sim_fault->add_option("fault", fault, "dead, alive, loss, latency, reboot, battery, occluded")
       ->required()
-      ->check(CLI::IsMember({"dead", "alive", "loss", "latency", "reboot", "occluded"}));
+      ->check(CLI::IsMember({"dead", "alive", "loss", "latency", "reboot", "battery", "occluded"}));
   sim_fault->add_option("value", fault_value,
                         "a number (loss: probability 0..1, latency, occluded: seconds)");
   std::string down_for;
@@ -650,6 +687,7 @@ int main(int argc, char** argv) {
     } else {
       req = {{"cmd", name}};
       inv.status = name == "status";
+      inv.preflight = name == "preflight";
     }
     return run(inv);
   } catch (const Exit& e) {

@@ -769,6 +769,21 @@ void Mission::on_tracking_lost(double t, std::size_t i) {
   }
 }
 
+void Mission::on_battery_critical(double t, std::size_t i, std::string_view detail) {
+  Drone& d = drones_[i];
+  const std::string why = "battery critical (" + std::string(detail) + "): landing it where it is";
+  if (d.role == DroneRole::member) {
+    start_solo_descent(t, i, true);
+    d.attached = false;
+    remove_member(t, i, std::nullopt, "battery critical");  // solo drones are kept clear of
+    event(t, "battery_critical", d.name, why);
+  } else if (d.role == DroneRole::solo) {
+    const bool descending = !d.solo.empty() && d.solo.back().to.position.z() <= d.ground.z();
+    if (!descending) start_solo_descent(t, i, true);
+    event(t, "battery_critical", d.name, why);
+  }
+}
+
 // ---- Formation ----
 
 bool Mission::reshape(double t, std::vector<std::size_t> members, const formation::ShapeSpec& shape,

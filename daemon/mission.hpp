@@ -109,6 +109,9 @@ class Mission {
   // What it was last told to fly (its setpoint, or its solo motion).
   const formation::Reference& reference(std::size_t i) const { return drones_[i].reference; }
   bool attached(std::size_t i) const { return drones_[i].attached; }
+  bool present(std::size_t i) const { return drones_[i].present; }
+  // Where drone i takes off from: its initial position, or where it was landed.
+  formation::Vec3 start_of(std::size_t i) const { return start_position(drones_[i]); }
   crtp::LinkHealth link(std::size_t i) const { return drones_[i].link; }
   std::optional<std::size_t> find(std::string_view name) const;
   const std::vector<std::size_t>& members() const { return members_; }
@@ -152,6 +155,10 @@ class Mission {
   // from now on. In the formation it leaves it and lands where it is, the formation
   // reshaping as for a lost link; flying alone it lands; on the ground nothing changes.
   void on_tracking_lost(double t, std::size_t drone);
+  // Drone i's battery crossed its critical level in flight (`detail` says how low): in the
+  // formation it leaves it and lands where it is, the formation reshaping around it; flying
+  // alone it lands; on the ground nothing changes.
+  void on_battery_critical(double t, std::size_t drone, std::string_view detail);
   // The drone's latest position (and velocity, when logged) estimate (telemetry), for
   // take-off and keep-outs.
   void on_position(std::size_t drone, const formation::Vec3& position,

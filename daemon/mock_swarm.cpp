@@ -187,6 +187,11 @@ class MockSwarm final : public SimulatedSwarm {
     drones_.at(index)->set_extra_latency(latency);
   }
   void reboot(std::size_t index) override { drones_.at(index)->reboot(); }
+  bool set_battery_sag(std::size_t index, double volts) override {
+    if (config_.simulation.firmware == config::SimFirmware::sitl) return false;
+    drones_.at(index)->set_battery_sag(volts);
+    return true;
+  }
 
  private:
   const config::FlightConfig& config_;  // the station's, which outlives its swarm

@@ -60,6 +60,9 @@ class SimulatedSwarm {
   virtual void set_packet_loss(std::size_t index, double uplink, double downlink) = 0;
   virtual void set_extra_latency(std::size_t index, Nanos latency) = 0;
   virtual void reboot(std::size_t index) = 0;
+  // Takes `volts` off the battery's pm.vbat from now on (0: none); false where the
+  // firmware's power management is its own (SITL).
+  virtual bool set_battery_sag(std::size_t index, double volts) = 0;
 
   // The mock mocap (positioning.source: external; sim/mock_mocap.hpp): every simulated
   // drone's truth, as simulation.mocap_* say, over the plain pose input to 127.0.0.1:port.

@@ -31,6 +31,8 @@ constexpr std::size_t kMaxReportEvents = 10000;
 constexpr int kModernProtocol = 12;
 constexpr int kLegacyProtocol = 11;
 constexpr double kEstopWatchdogPeriod_s = 0.25;
+// supervisor.info, for preflight: a state that changes on the ground only by events.
+constexpr Nanos kSupervisorLogPeriod = std::chrono::milliseconds(500);
 // Late ticks are logged at most this often (with their count and the worst).
 constexpr double kLateReportInterval_s = 10.0;
 
@@ -182,6 +184,26 @@ Result<void> Station::build() {
       tc.period = from_seconds(config_.telemetry.period_s);
       dl.telemetry = std::make_unique<crtp::TelemetrySession>(dl.link, tc, *toc_cache_);
     }
+    if (config_.battery.period_s > 0.0) {
+      crtp::TelemetryConfig pc;
+      pc.variables = {"pm.vbat", "pm.state"};
+      pc.period = from_seconds(config_.battery.period_s);
+      pc.block_id = 2;
+      pc.reset_all_blocks = false;  // block 1 is telemetry's
+      // Three periods without a sample: the block was lost (a reboot, telemetry's reset).
+      pc.sample_timeout = std::max(pc.sample_timeout, 3 * pc.period);
+      dl.power = std::make_unique<crtp::TelemetrySession>(dl.link, pc, *toc_cache_);
+      dl.battery.emplace(config::battery_levels(config_, i), config_.battery.hold_s);
+    }
+    if (dl.telemetry) {
+      crtp::TelemetryConfig sc;
+      sc.variables = {"supervisor.info"};
+      sc.period = kSupervisorLogPeriod;
+      sc.block_id = 3;
+      sc.reset_all_blocks = false;
+      sc.sample_timeout = std::max(sc.sample_timeout, 3 * sc.period);
+      dl.supervisor = std::make_unique<crtp::TelemetrySession>(dl.link, sc, *toc_cache_);
+    }
     dl.wanted_params = config::effective_firmware_params(config_, i);
     if (!dl.wanted_params.empty()) {
       crtp::ParamSessionConfig pc;
@@ -328,6 +350,7 @@ void Station::start() {
   for (auto& dl : links_) {
     if (dl.params) dl.params->start(clock_->now());
     if (dl.telemetry) dl.telemetry->start(clock_->now());
+    dl.side_blocks_pending = true;
   }
   handle_mission_events();
 }
@@ -511,6 +534,7 @@ void Station::poll_radios(double t) {
       }
       if (e.from == crtp::LinkHealth::lost && it->telemetry) {
         it->telemetry->start(clock_->now());  // the drone may have rebooted
+        it->side_blocks_pending = true;
       }
       mission_.on_link(t, i, e.to, known_position(i));
     }
@@ -521,20 +545,171 @@ void Station::poll_radios(double t) {
     if (!dl.connected && dl.link->stats().counters.acked > 0) dl.connected = true;
     for (const auto& r : dl.link->take_results()) {
       if (dl.params && dl.params->on_result(r, now)) continue;
-      if (dl.telemetry) dl.telemetry->on_result(r, now);
+      if (dl.telemetry && dl.telemetry->on_result(r, now)) continue;
+      if (dl.power && dl.power->on_result(r, now)) continue;
+      if (dl.supervisor) dl.supervisor->on_result(r, now);
     }
     if (dl.params) {
       dl.params->tick(now);
       if (dl.params->done() && !dl.params_settled) settle_params(t, dl);
     }
-    if (!dl.telemetry) {
-      dl.link->take_downlink();
+    for (const auto& p : dl.link->take_downlink()) {
+      if (dl.telemetry && dl.telemetry->on_downlink(p)) continue;
+      if (dl.power && dl.power->on_downlink(p)) continue;
+      if (dl.supervisor) dl.supervisor->on_downlink(p);
+    }
+    if (dl.telemetry) {
+      dl.telemetry->tick(now);
+      if (auto s = dl.telemetry->latest()) mission_.on_position(i, s->position, s->velocity);
+    }
+    // The other blocks start once telemetry's reset of every block is done.
+    if (dl.side_blocks_pending &&
+        (!dl.telemetry || dl.telemetry->state() == crtp::TelemetryState::running)) {
+      dl.side_blocks_pending = false;
+      if (dl.power) dl.power->start(now);
+      if (dl.supervisor) dl.supervisor->start(now);
+    }
+    if (dl.supervisor) dl.supervisor->tick(now);
+    if (dl.power) {
+      dl.power->tick(now);
+      watch_battery(t, i);
+    }
+  }
+}
+
+std::vector<DronePreflight> Station::preflight() const {
+  std::vector<DronePreflight> rows;
+  for (std::size_t i = 0; i < links_.size(); ++i) {
+    if (!mission_.present(i) || mission_.role(i) != DroneRole::ground) continue;
+    const auto& dl = links_[i];
+    const auto st = dl.link->stats();
+    PreflightFacts f;
+    f.name = dl.name;
+    f.health = st.health;
+    f.ack_rate = st.window.ack_rate;
+    f.mean_retries = st.window.mean_retries;
+    if (st.latency.samples) f.latency_ms = ms(st.latency.p50);
+    f.params = dl.params ? std::string(crtp::to_string(dl.params->state())) : "none";
+    f.refusal = dl.refusal;
+    f.has_telemetry = dl.telemetry != nullptr;
+    f.position = known_position(i);
+    f.start = mission_.start_of(i);
+    f.battery_watched = dl.battery.has_value();
+    if (dl.battery) {
+      f.battery_v = dl.battery->volts();
+      f.battery_level = dl.battery->level();
+      f.battery_log_error = dl.power->last_error();
+      f.takeoff_min_v = dl.battery->levels().takeoff_min_v;
+    }
+    f.supervisor_watched = dl.supervisor != nullptr;
+    if (dl.supervisor) {
+      if (const auto s = dl.supervisor->latest(); s && !s->values.empty()) {
+        f.supervisor_info = static_cast<std::uint16_t>(s->values[0]);
+      }
+      f.supervisor_log_error = dl.supervisor->last_error();
+    }
+    rows.push_back(run_preflight(f, config_.preflight, config_.mission.start_tolerance_m));
+  }
+  return rows;
+}
+
+json Station::preflight_json(const std::vector<DronePreflight>& rows) const {
+  json drones = json::array();
+  std::size_t go = 0;
+  for (const auto& r : rows) {
+    json checks = json::array();
+    for (const auto& c : r.checks) {
+      json cj{
+          {"check", c.name}, {"value", c.value}, {"verdict", std::string(to_string(c.verdict))}};
+      if (!c.detail.empty()) cj["detail"] = c.detail;
+      checks.push_back(std::move(cj));
+    }
+    go += r.go();
+    drones.push_back({{"drone", r.drone}, {"go", r.go()}, {"checks", std::move(checks)}});
+  }
+  return json{{"drones", std::move(drones)},
+              {"go", go},
+              {"no_go", rows.size() - go},
+              {"min_drones", config_.mission.min_drones}};
+}
+
+Result<std::string, CommandError> Station::gate_takeoff(double t) {
+  if (!config_.preflight.on_takeoff) return std::string();
+  auto rows = preflight();
+  // Only the drones that would fly: one the operator detached, or whose link is lost,
+  // stays out anyway (the mission leaves it out, and counts min_drones without it).
+  std::erase_if(rows, [this](const DronePreflight& r) {
+    const auto i = mission_.find(r.drone);
+    return !i || !mission_.attached(*i) || mission_.link(*i) == crtp::LinkHealth::lost;
+  });
+  std::size_t go = 0;
+  std::string refused;
+  for (const auto& r : rows) {
+    // Off its start: the mission refuses the whole take-off (two drones swapped).
+    if (r.go() || r.misplaced_only()) {
+      ++go;
       continue;
     }
-    for (const auto& p : dl.link->take_downlink()) dl.telemetry->on_downlink(p);
-    dl.telemetry->tick(now);
-    if (auto s = dl.telemetry->latest()) mission_.on_position(i, s->position, s->velocity);
+    refused += (refused.empty() ? "" : "; ") + r.drone + " (" + r.reasons() + ")";
   }
+  if (refused.empty()) return std::string();
+  if (static_cast<int>(go) < config_.mission.min_drones) {
+    return unexpected(CommandError{"preflight", std::to_string(go) + " drones pass preflight, " +
+                                                    "mission.min_drones is " +
+                                                    std::to_string(config_.mission.min_drones) +
+                                                    ": " + refused + "; not taking off"});
+  }
+  for (const auto& r : rows) {
+    if (r.go() || r.misplaced_only()) continue;
+    spdlog::warn("{}: preflight no-go, stays on the ground: {}", r.drone, r.reasons());
+    emit({{"t", t}, {"kind", "preflight"}, {"drone", r.drone}, {"detail", r.reasons()}});
+    (void)mission_.detach(t, r.drone, "preflight: " + r.reasons());
+  }
+  return "preflight keeps on the ground: " + refused;
+}
+
+void Station::watch_battery(double t, std::size_t i) {
+  auto& dl = links_[i];
+  const auto s = dl.power->latest();
+  if (!s || s->received == dl.power_sample || s->values.size() < 2) return;
+  dl.power_sample = s->received;
+  const double volts = s->values[0];
+  dl.pm_state = static_cast<int>(s->values[1]);
+  const auto level = dl.battery->sample(mission_time(s->received), volts);
+  if (!level) return;
+  const std::string v = std::isfinite(volts) ? fmt::format("{:.2f} V", volts) : "no reading";
+  const auto& lv = dl.battery->levels();
+  switch (*level) {
+    case BatteryLevel::ok:
+      if (dl.battery->volts() && dl.power->stats().samples > 1) {
+        spdlog::info("{}: battery back above {:.2f} V ({})", dl.name, lv.warning_v, v);
+      }
+      break;
+    case BatteryLevel::unmeasured:
+      spdlog::warn("{}: battery reads {}: not a battery it flies on; not watched", dl.name, v);
+      break;
+    case BatteryLevel::warning:
+      spdlog::warn("{}: battery low: {} (warning below {:.2f} V)", dl.name, v, lv.warning_v);
+      break;
+    case BatteryLevel::critical:
+      spdlog::error("{}: battery critical: {} (below {:.2f} V for {:.1f} s)", dl.name, v,
+                    lv.critical_v, config_.battery.hold_s);
+      break;
+    case BatteryLevel::unknown:
+      break;
+  }
+  // The first reading of a good battery is no news.
+  if (*level == BatteryLevel::ok && dl.power->stats().samples <= 1) return;
+  emit({{"t", t},
+        {"kind", "battery"},
+        {"drone", dl.name},
+        {"to", std::string(to_string(*level))},
+        {"volts", std::isfinite(volts) ? json(round4(volts)) : json(nullptr)}});
+  if (*level != BatteryLevel::critical || !is_airborne(mission_.state())) return;
+  if (mission_.role(i) == DroneRole::member) {
+    open_reshape_record(t, dl.name, " battery");
+  }
+  mission_.on_battery_critical(t, i, v);
 }
 
 void Station::settle_params(double t, DroneLink& dl) {
@@ -1048,6 +1223,12 @@ Result<json, CommandError> Station::sim_fault(const json& body, double t) {
     sim_->set_extra_latency(*i, from_seconds(value));
   } else if (fault == "reboot") {
     sim_->reboot(*i);
+  } else if (fault == "battery") {
+    if (value < 0.0 || value > 4.0) return unexpected(bad_request("battery: value in [0, 4] V"));
+    if (!sim_->set_battery_sag(*i, value)) {
+      return unexpected(CommandError{"invalid_state",
+                                     "battery: the SITL firmware's power management is its own"});
+    }
   } else if (fault == "occluded") {
     if (!sim_->has_mocap()) {
       return unexpected(CommandError{
@@ -1058,8 +1239,8 @@ Result<json, CommandError> Station::sim_fault(const json& body, double t) {
     }
     sim_->set_occluded(*i, clock_->now() + from_seconds(value));
   } else {
-    return unexpected(
-        bad_request("drone faults: dead, alive, loss, latency, reboot, occluded; got " + fault));
+    return unexpected(bad_request(
+        "drone faults: dead, alive, loss, latency, reboot, battery, occluded; got " + fault));
   }
   if (fault != "alive") fault_t_[name] = t;
   spdlog::warn("{}: simulated fault {}", name, fault);
@@ -1083,6 +1264,7 @@ Result<json, CommandError> Station::command(const std::string& cmd, const json& 
   };
   if (cmd == "status") return status();
   if (cmd == "metrics") return metrics();
+  if (cmd == "preflight") return preflight_json(preflight());
   if (cmd == "takeoff") {
     if (poses_) {
       // Without poses an external-positioning drone's estimate is wherever its filter
@@ -1101,7 +1283,11 @@ Result<json, CommandError> Station::command(const std::string& cmd, const json& 
             "untracked", "no fresh pose from the mocap for " + untracked + "; not taking off"});
       }
     }
-    return done(mission_.takeoff(t));
+    auto gate = gate_takeoff(t);
+    if (!gate) return unexpected(gate.error());
+    auto r = mission_.takeoff(t);
+    if (r && !gate->empty()) r = *r + "; " + *gate;
+    return done(std::move(r));
   }
   if (cmd == "assemble") return done(mission_.assemble(t));
   if (cmd == "pause") return done(mission_.pause(t));
@@ -1221,6 +1407,20 @@ json Station::status() const {
       d["position"] = nullptr;
     }
     if (dl.telemetry) d["telemetry"] = crtp::to_string(dl.telemetry->state());
+    if (dl.battery) {
+      const auto v = dl.battery->volts();
+      d["battery"] = {{"volts", v && std::isfinite(*v) ? json(round4(*v)) : json(nullptr)},
+                      {"level", std::string(to_string(dl.battery->level()))},
+                      {"pm_state", dl.pm_state ? json(*dl.pm_state) : json(nullptr)},
+                      {"log", std::string(crtp::to_string(dl.power->state()))}};
+      if (!dl.power->last_error().empty()) d["battery"]["log_error"] = dl.power->last_error();
+    }
+    if (dl.supervisor) {
+      const auto sv = dl.supervisor->latest();
+      d["supervisor"] = {{"info", sv && !sv->values.empty() ? json(static_cast<int>(sv->values[0]))
+                                                            : json(nullptr)},
+                         {"log", std::string(crtp::to_string(dl.supervisor->state()))}};
+    }
     d["params"] = dl.params ? json(crtp::to_string(dl.params->state())) : json("none");
     if (!dl.refusal.empty()) d["refusal"] = dl.refusal;
     d["warnings"] = dl.warnings;

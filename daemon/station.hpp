@@ -30,9 +30,11 @@
 #include "crtp/radio_scheduler.hpp"
 #include "crtp/udp_radio.hpp"
 #include "daemon/air_budget.hpp"
+#include "daemon/battery_monitor.hpp"
 #include "daemon/marker_tracker.hpp"
 #include "daemon/mission.hpp"
 #include "daemon/pose_forwarder.hpp"
+#include "daemon/preflight.hpp"
 #include "daemon/recorder.hpp"
 #include "daemon/reshape_planner.hpp"
 #include "daemon/settle_tracker.hpp"
@@ -191,6 +193,15 @@ class Station {
     std::shared_ptr<crtp::CrazyflieLink> link;
     bool simulated = false;  // on a mock radio: a drone of sim_
     std::unique_ptr<crtp::TelemetrySession> telemetry;
+    // The battery's log block (config battery) and its watch; null when not watched. The
+    // block starts once telemetry runs: telemetry's start resets every block.
+    std::unique_ptr<crtp::TelemetrySession> power;
+    std::optional<BatteryMonitor> battery;
+    // The supervisor's state bits (supervisor.info), for preflight; null without telemetry.
+    std::unique_ptr<crtp::TelemetrySession> supervisor;
+    bool side_blocks_pending = false;  // power and supervisor, to start once telemetry runs
+    Nanos power_sample{-1};            // the last sample fed to the watch
+    std::optional<int> pm_state;       // the firmware's pm.state, as last logged
     // Its firmware_params (effective_firmware_params), written and read back at connect;
     // null when it has none.
     std::vector<config::EffectiveParam> wanted_params;
@@ -213,6 +224,14 @@ class Station {
   void report_late_ticks();
   void poll_radios(double t);
   void check_tracking(double t, Nanos now);
+  // Drone i's battery sample, if a new one came: events, and a landing when critical.
+  void watch_battery(double t, std::size_t i);
+  // The preflight rows of the drones that could take off (present, on the ground).
+  std::vector<DronePreflight> preflight() const;
+  nlohmann::json preflight_json(const std::vector<DronePreflight>& rows) const;
+  // On takeoff (preflight.on_takeoff): keeps the no-go drones on the ground (detached; what
+  // it says of them, for the reply); an error when too few are left to fly.
+  Result<std::string, CommandError> gate_takeoff(double t);
   // A member lost (link or tracking) in flight: the record its reshape's settle times go
   // in; the previous reshape's window closes ("cf2" + `why`).
   void open_reshape_record(double t, const std::string& drone, std::string_view why);

@@ -18,8 +18,17 @@ double Battery::vbat(bool motors_on) const {
   return v;
 }
 
-PowerState Battery::state(bool motors_on) const {
-  return vbat(motors_on) < config_.low_voltage ? PowerState::low_power : PowerState::battery;
+void Battery::boot(Nanos t) {
+  low_stamp_ = t;
+  next_update_ = t;
+  state_ = PowerState::battery;
+}
+
+void Battery::update(Nanos t, bool motors_on) {
+  if (t < next_update_) return;
+  next_update_ = t + std::chrono::milliseconds(100);  // vTaskDelay(100)
+  if (vbat(motors_on) > config_.low_voltage) low_stamp_ = t;
+  state_ = t - low_stamp_ > config_.low_duration ? PowerState::low_power : PowerState::battery;
 }
 
 }  // namespace flockd::sim

@@ -34,7 +34,12 @@ RadioChipConfig radio_chip_config(const SimulatedCrazyflieConfig& c) {
 }
 
 PowerConfig power_config(const SimulatedCrazyflieConfig& c) {
-  return {c.vbat_full, c.vbat_load_sag, c.vbat_drain_per_s, c.low_voltage};
+  PowerConfig p;
+  p.vbat_full = c.vbat_full;
+  p.vbat_load_sag = c.vbat_load_sag;
+  p.vbat_drain_per_s = c.vbat_drain_per_s;
+  p.low_voltage = c.low_voltage;
+  return p;
 }
 
 void validate(const SimulatedCrazyflieConfig& c) {
@@ -155,6 +160,7 @@ struct SimulatedCrazyflie::Impl {
     halted = false;
     ++boots;
     boot_time = t;
+    battery.boot(t);
     radio.reset();
     tx.clear();
     commander.reset(t);
@@ -178,6 +184,7 @@ struct SimulatedCrazyflie::Impl {
     if (halted) return;
     const auto& s = dynamics.state();
     if (s.motors_on) battery.add_motor_time(to_seconds(config.firmware_tick));
+    battery.update(t, s.motors_on);
 
     high_level.block(!supervisor.motors_allowed());
     // crtpCommanderHighLevelGetSetpoint runs at RATE_HL_COMMANDER, 100 Hz.
@@ -385,7 +392,7 @@ struct SimulatedCrazyflie::Impl {
       case LogVar::vbat:
         return battery.vbat(s.motors_on);
       case LogVar::pm_state:
-        return static_cast<double>(battery.state(s.motors_on));
+        return static_cast<double>(battery.state());
       case LogVar::supervisor_info:
         return supervisor.info_bits();
       case LogVar::rssi:

@@ -228,6 +228,26 @@ telemetry:
   period_s: 0.02          # period of each drone's telemetry log block, s; 0 or [0.01, 1];
                           # 0 = no telemetry log block; default 0.02
 
+# ---- battery ------------------------------------------------------------------------------
+# Each drone's pm.vbat in a second log block, watched in flight (under load).
+battery:
+  period_s: 0.5           # the pm log block's period, s; 0 or [0.1, 2.5]; 0 = not watched
+  hold_s: 1.0             # below a level this long before it counts, s; [0, 10]
+  warning_v: 3.4          # below: a battery event (warning); (0, 10]
+  critical_v: 3.2         # below: the drone lands where it is, the others reshape; below
+                          # warning_v
+  takeoff_min_v: 3.8      # at rest, before a take-off: below, preflight keeps it grounded.
+                          # drone_types.<type>.battery: {warning_v, critical_v,
+                          # takeoff_min_v} overrides them for a type's drones
+
+# ---- preflight -----------------------------------------------------------------------------
+preflight:
+  on_takeoff: true        # check every drone on each takeoff; a no-go stays on the ground
+  min_ack_rate: 0.9       # a link with fewer acks over its last second is a no-go; [0, 1]
+  max_latency_ms: 10      # a link with a higher median latency is a no-go, ms; (0, 1000]
+  max_retries: 0.5        # a link with more retransmissions per acked packet over its last
+                          # second is a no-go (a lossy link still gets acks); [0, 100]
+
 # ---- control socket ---------------------------------------------------------------------
 control:
   socket: /run/flockd/control.sock

@@ -473,5 +473,22 @@ TEST_CASE("docs: telemetry.period_s is 0 or in [0.01, 1], as documented") {
   }
 }
 
+TEST_CASE("battery levels: a drone's type's, else the top-level ones") {
+  auto r = load_config(kReference,
+                       sets({"drone_types={big: {battery: {warning_v: 3.7, takeoff_min_v: 3.9, "
+                             "critical_v: 3.5}}}",
+                             "drones[1].type=big", "battery.warning_v=3.45"}));
+  INFO(all(r));
+  REQUIRE(r.has_value());
+  CHECK(battery_levels(*r, 0) == BatteryLevels{3.45, 3.2, 3.8});
+  CHECK(battery_levels(*r, 1) == BatteryLevels{3.7, 3.5, 3.9});
+  // The printer writes the type's levels back, and they load again the same.
+  auto again = load_config_from_string(print_config(*r), "printed.yaml");
+  INFO(all(again));
+  REQUIRE(again.has_value());
+  CHECK(battery_levels(*again, 1) == BatteryLevels{3.7, 3.5, 3.9});
+  CHECK(again->battery.levels.warning_v == 3.45);
+}
+
 }  // namespace
 }  // namespace flockd::config::test

@@ -193,6 +193,8 @@ const std::vector<BadScript>& bad_scripts() {
        12, 51, "mission.script[0].value", "must be in [0, 1], got 1.5"},
       {"latency: value in [0, 1] s", "    - {do: fault, fault: latency, drone: cf1, value: -0.1}\n",
        12, 54, "mission.script[0].value", "must be in [0, 1], got -0.1"},
+      {"battery: value in [0, 4] V", "    - {do: fault, fault: battery, drone: cf1, value: 4.5}\n",
+       12, 54, "mission.script[0].value", "must be in [0, 4], got 4.5"},
       {"radio must be declared", "    - {do: fault, fault: unplug, radio: 5}\n", 12, 41,
        "mission.script[0].radio", "radio 5 is not declared in radios (declared: 0, 1)"},
       {"radio out of range", "    - {do: fault, fault: unplug, radio: 32}\n", 12, 41,

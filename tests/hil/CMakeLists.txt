@@ -45,6 +45,9 @@ set(_hil_tests
     mocap_down     test_mocap.py         MocapDownTest
     mocap_untracked test_mocap.py        UntrackedTakeoffTest
     mocap_flood    test_mocap.py         MalformedFloodTest
+    battery_sag    test_battery.py       BatterySagTest
+    battery_status test_battery.py       BatteryStatusTest
+    preflight      test_preflight.py     PreflightTest
     sitl_demo      test_sitl.py          SitlDemoTest
     sitl_controllers test_sitl.py        SitlControllersTest
     sitl_udp       test_sitl.py          SitlUdpTest

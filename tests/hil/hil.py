@@ -22,6 +22,7 @@ test process if that is killed (PR_SET_PDEATHSIG).
 
 import ctypes
 import json
+import math
 import os
 import shutil
 import signal
@@ -208,6 +209,29 @@ class Client:
                 self.events.append(m)
                 if predicate(m):
                     return m
+
+
+def min_separation(recording):
+    """The closest any two drones were, on the recorded truth (px, py, pz), at any time."""
+    by_t = {}
+    with open(recording) as f:
+        header = f.readline().strip().split(",")
+        col = {k: i for i, k in enumerate(header)}
+        for line in f:
+            v = line.rstrip("\n").split(",")
+            if v[col["who"]] == "vc" or not v[col["px"]]:
+                continue
+            by_t.setdefault(v[col["t"]], {})[v[col["who"]]] = tuple(
+                float(v[col[k]]) for k in ("px", "py", "pz"))
+    best = (float("inf"), None, None)
+    for t, at in by_t.items():
+        names = sorted(at)
+        for i in range(len(names)):
+            for j in range(i + 1, len(names)):
+                d = math.dist(at[names[i]], at[names[j]])
+                if d < best[0]:
+                    best = (d, t, (names[i], names[j]))
+    return best
 
 
 def link_is(drone, health):

@@ -56,29 +56,6 @@ def packed_ids(tx):
     return [items[k] for k in range(0, len(items) - len(items) % 7, 7)]
 
 
-def min_separation(recording):
-    """The closest any two drones were, on the recorded truth (px, py, pz), at any time."""
-    by_t = {}
-    with open(recording) as f:
-        header = f.readline().strip().split(",")
-        col = {k: i for i, k in enumerate(header)}
-        for line in f:
-            v = line.rstrip("\n").split(",")
-            if v[col["who"]] == "vc" or not v[col["px"]]:
-                continue
-            by_t.setdefault(v[col["t"]], {})[v[col["who"]]] = tuple(
-                float(v[col[k]]) for k in ("px", "py", "pz"))
-    best = (float("inf"), None, None)
-    for t, at in by_t.items():
-        names = sorted(at)
-        for i in range(len(names)):
-            for j in range(i + 1, len(names)):
-                d = math.dist(at[names[i]], at[names[j]])
-                if d < best[0]:
-                    best = (d, t, (names[i], names[j]))
-    return best
-
-
 class MocapFlightTest(hil.HilTestCase):
     def test_a_drone_occluded_for_a_second(self):
         self.occluded_flight([])
@@ -187,7 +164,7 @@ class MocapFlightTest(hil.HilTestCase):
         self.assertAlmostEqual(lost_t - fault_t, 0.5, delta=0.02)
 
         # No two drones closer than d_min, every drone counted, from the truth.
-        sep, t, pair = min_separation(recording)
+        sep, t, pair = hil.min_separation(recording)
         hil.log("mocap flight: closest pair %s %.3f m at t = %s" % (pair, sep, t))
         self.assertGreaterEqual(sep, r["d_min"], "%s at t = %s" % (pair, t))
 

@@ -44,8 +44,11 @@ def sitl_sets(tmp):
     # The cf2 processes boot, fill their log TOCs and converge their estimators in real
     # time: on a loaded machine that can take longer than the shipped 3 s to connect. The
     # mission starts as soon as every drone is ready, so a longer bound costs nothing.
+    # In their first second they answer only 80-84 % of the packets, 10 ms late: preflight
+    # would rightly keep them on the ground at the script's take-off. This tier tests how
+    # the firmware flies; preflight is tested on the mock radio (test_preflight.py).
     return ["simulation.realtime=true", "simulation.firmware=sitl",
-            "mission.connect_timeout_s=20",
+            "mission.connect_timeout_s=20", "preflight.on_takeoff=false",
             "simulation.sitl_binary=" + CF2, "simulation.sitl_log_dir=" + tmp,
             "recording.path=" + os.path.join(tmp, "recording.csv")]
 
@@ -268,7 +271,9 @@ class SitlUdpTest(hil.HilTestCase):
         self.procs.append(sitl)
         line = sitl.stdout.readline()
         self.assertEqual(line.strip(), "ready: 3 drones", sitl.stderr.read() if not line else line)
-        d = self.daemon(config, args=["--exit-when-done"], report=True)
+        # As sitl_sets says: the cf2 processes' first second is no preflight for a take-off.
+        d = self.daemon(config, sets=["preflight.on_takeoff=false"], args=["--exit-when-done"],
+                        report=True)
         self.assertExit(d, 0, hil.scaled(60.0), "the udp line")
         r = d.report()
         self.assertTrue(r["completed"], r["final_state"])

@@ -14,6 +14,7 @@
 #include "crtp/platform_codec.hpp"
 #include "crtp/setpoint_codec.hpp"
 #include "crtp/supervisor_codec.hpp"
+#include "sim/power.hpp"
 #include "sim_test_support.hpp"
 
 namespace {
@@ -902,6 +903,32 @@ TEST_CASE("log: a block of state estimate, battery and supervisor state arrives 
   CHECK(w.link.downlink.empty());
   CHECK(control(encode_log_reset()).result == 0);
   CHECK(control(encode_log_start_block(1, 10)).result == kEnoent);
+}
+
+TEST_CASE("pm.state: low power after 5 s at or below pm.lowVoltage, as pmTask decides") {
+  // pm_stm32f4.c: every 100 ms the low timestamp follows the clock while pm.vbat is above
+  // 3.2 V; lowPower once it is more than 5 s old (platform_defaults_cf2.h).
+  flockd::sim::Battery b(flockd::sim::PowerConfig{});
+  b.boot(Nanos(0));
+  auto run = [&b](int from_ms, int to_ms, bool motors) {
+    for (int ms = from_ms; ms <= to_ms; ms += 10)
+      b.update(Nanos(std::chrono::milliseconds(ms)), motors);
+  };
+  run(0, 1000, true);
+  CHECK(b.vbat(true) == approx(3.9).epsilon(1e-9));  // 4.15 less the 0.25 V load sag
+  CHECK(b.state() == flockd::sim::PowerState::battery);
+  // 0.75 V more sag from 1.05 s: 3.15 V. The last update above was at 1.0 s.
+  b.set_injected_sag(0.75);
+  run(1010, 5990, true);
+  CHECK(b.vbat(true) < 3.2);
+  CHECK(b.state() == flockd::sim::PowerState::battery);  // 4.9 s since 1.0 s
+  run(6000, 6090, true);
+  CHECK(b.state() == flockd::sim::PowerState::battery);  // exactly 5 s is not more than 5 s
+  run(6100, 6100, true);
+  CHECK(b.state() == flockd::sim::PowerState::low_power);
+  // Motors off (landed): 0.25 V back, above 3.2 V: battery again at the next update.
+  run(6110, 6200, false);
+  CHECK(b.state() == flockd::sim::PowerState::battery);
 }
 
 TEST_CASE("platform version, firmware and device strings, echo, source") {

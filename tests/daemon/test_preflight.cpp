@@ -1,0 +1,158 @@
+// Preflight's verdicts from facts written out by hand: each check's go, no-go and
+// unchecked, and the reasons a no-go gives.
+#include <doctest/doctest.h>
+
+#include "daemon/preflight.hpp"
+
+namespace {
+
+using namespace flockd;
+using daemon::BatteryLevel;
+using daemon::PreflightFacts;
+using daemon::run_preflight;
+using daemon::Verdict;
+
+// A drone that passes everything: a clean link, verified parameters, on its pad, charged.
+PreflightFacts good() {
+  PreflightFacts f;
+  f.name = "cf2";
+  f.ack_rate = 0.99;
+  f.latency_ms = 1.2;
+  f.params = "verified";
+  f.position = formation::Vec3(1.0, 0.02, 0.0);
+  f.start = formation::Vec3(1.0, 0.0, 0.0);
+  f.battery_watched = true;
+  f.battery_v = 4.15;
+  f.battery_level = BatteryLevel::ok;
+  f.supervisor_watched = true;
+  f.supervisor_info = 0x020E;  // armed, auto-armed, can fly, trajectory finished
+  return f;
+}
+
+Verdict verdict_of(const daemon::DronePreflight& d, const std::string& check) {
+  for (const auto& c : d.checks) {
+    if (c.name == check) return c.verdict;
+  }
+  FAIL("no check " << check);
+  return Verdict::go;
+}
+
+const config::PreflightConfig kLimits{};  // 0.9 acks, 10 ms
+constexpr double kTolerance = 0.25;
+
+}  // namespace
+
+TEST_SUITE("preflight") {
+  TEST_CASE("a good drone: go on every check") {
+    const auto d = run_preflight(good(), kLimits, kTolerance);
+    CHECK(d.go());
+    CHECK(d.reasons().empty());
+    REQUIRE(d.checks.size() == 6);
+    for (const auto& c : d.checks) CHECK_MESSAGE(c.verdict == Verdict::go, c.name);
+    CHECK(d.checks[0].value == "OK, 0.99 acks, 0.00 retries, 1.2 ms");
+    CHECK(d.checks[4].value == "4.15 V at rest");
+    CHECK(d.checks[5].value == "can fly");
+  }
+
+  TEST_CASE("an unacked, a retrying, a slow and a lost link are no-go") {
+    auto f = good();
+    f.ack_rate = 0.71;  // 30 % injected loss
+    auto d = run_preflight(f, kLimits, kTolerance);
+    CHECK_FALSE(d.go());
+    CHECK(d.reasons() == "link: 0.71 of its packets acked, fewer than 0.90");
+    f = good();
+    f.mean_retries = 1.04;  // 30 % loss each way: acked, after a retry a packet
+    CHECK(run_preflight(f, kLimits, kTolerance).reasons() ==
+          "link: 1.04 retransmissions per acked packet, more than 0.50");
+    f = good();
+    f.latency_ms = 12.5;
+    CHECK(run_preflight(f, kLimits, kTolerance).reasons() ==
+          "link: median latency 12.5 ms, above 10.0 ms");
+    f = good();
+    f.health = crtp::LinkHealth::lost;
+    CHECK(run_preflight(f, kLimits, kTolerance).reasons() == "link: the link is lost");
+    // Exactly at the limits: go.
+    f = good();
+    f.ack_rate = 0.9;
+    f.mean_retries = 0.5;
+    f.latency_ms = 10.0;
+    CHECK(run_preflight(f, kLimits, kTolerance).go());
+  }
+
+  TEST_CASE("a battery below takeoff_min_v at rest is no-go; one never read is unchecked") {
+    auto f = good();
+    f.battery_v = 3.61;
+    auto d = run_preflight(f, kLimits, kTolerance);
+    CHECK(verdict_of(d, "battery") == Verdict::no_go);
+    CHECK(d.reasons() == "battery: 3.61 V at rest, below 3.80 V");
+    f.takeoff_min_v = 3.6;  // its type's, a smaller margin
+    CHECK(run_preflight(f, kLimits, kTolerance).go());
+    // Critical in an earlier flight: no-go even after it recovered at rest.
+    f = good();
+    f.battery_level = BatteryLevel::critical;
+    CHECK(verdict_of(run_preflight(f, kLimits, kTolerance), "battery") == Verdict::no_go);
+    // SITL: no pm variables. Unchecked, not a no-go.
+    f = good();
+    f.battery_v.reset();
+    f.battery_level = BatteryLevel::unknown;
+    f.battery_log_error = "the drone has no log variable pm.vbat, pm.state";
+    d = run_preflight(f, kLimits, kTolerance);
+    CHECK(verdict_of(d, "battery") == Verdict::unchecked);
+    CHECK(d.go());
+    CHECK(d.checks[4].detail == "the drone has no log variable pm.vbat, pm.state");
+    f.battery_watched = false;
+    CHECK(run_preflight(f, kLimits, kTolerance).checks[4].value == "off");
+  }
+
+  TEST_CASE("the supervisor: locked, tumbled, crashed, not armed are no-go; none is unchecked") {
+    // Bit n-1 is query n: 0x40 locked, 0x20 tumbled, 0x80 crashed, 0x08 can fly, 0x02 armed.
+    auto f = good();
+    f.supervisor_info = 0x0046;  // armed, auto-armed, locked (an e-stop), cannot fly
+    auto d = run_preflight(f, kLimits, kTolerance);
+    CHECK(d.reasons() == "supervisor: the supervisor says locked (an emergency stop: reboot it)");
+    f.supervisor_info = 0x002E;  // can fly, but tumbled
+    CHECK(run_preflight(f, kLimits, kTolerance).reasons() ==
+          "supervisor: the supervisor says tumbled");
+    f.supervisor_info = 0x00A6;  // tumbled and crashed
+    CHECK(run_preflight(f, kLimits, kTolerance).reasons() ==
+          "supervisor: the supervisor says tumbled, crashed");
+    f.supervisor_info = 0x0001;  // can be armed, not armed (a firmware that needs arming)
+    CHECK(run_preflight(f, kLimits, kTolerance).reasons() ==
+          "supervisor: the supervisor says cannot fly: not armed");
+    f.supervisor_info.reset();
+    f.supervisor_log_error = "the drone has no log variable supervisor.info";
+    d = run_preflight(f, kLimits, kTolerance);
+    CHECK(d.go());
+    CHECK(d.checks[5].verdict == Verdict::unchecked);
+  }
+
+  TEST_CASE("parameters not verified, no telemetry, off its pad") {
+    auto f = good();
+    f.params = "refused";
+    f.refusal = "firmware_params: stabilizer.controller wrote 2, read back 1";
+    CHECK(run_preflight(f, kLimits, kTolerance).reasons() ==
+          "params: firmware_params: stabilizer.controller wrote 2, read back 1");
+    f = good();
+    f.params = "writing";
+    CHECK(run_preflight(f, kLimits, kTolerance).reasons() == "params: not verified yet (writing)");
+    f = good();
+    f.params = "none";
+    CHECK(run_preflight(f, kLimits, kTolerance).go());
+
+    f = good();
+    f.position.reset();
+    auto d = run_preflight(f, kLimits, kTolerance);
+    CHECK(verdict_of(d, "telemetry") == Verdict::no_go);
+    CHECK(verdict_of(d, "position") == Verdict::unchecked);
+    CHECK_FALSE(d.misplaced_only());
+
+    f = good();
+    f.position = formation::Vec3(1.3, 0.4, 0.0);  // 0.5 m off: on another's pad
+    d = run_preflight(f, kLimits, kTolerance);
+    CHECK(verdict_of(d, "position") == Verdict::no_go);
+    CHECK(d.misplaced_only());
+    CHECK(d.reasons() == "position: 0.50 m from (1.00, 0.00, 0.00), more than 0.25 m");
+    f.battery_v = 3.5;
+    CHECK_FALSE(run_preflight(f, kLimits, kTolerance).misplaced_only());
+  }
+}
