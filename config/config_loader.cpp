@@ -1437,6 +1437,7 @@ void ConfigReader::read_preflight(const Field& f, PreflightConfig& p) {
   m.number("min_ack_rate", p.min_ack_rate, Range::closed(0, 1));
   m.number("max_latency_ms", p.max_latency_ms, Range::positive(1000));
   m.number("max_retries", p.max_retries, Range::closed(0, 100));
+  m.integer("min_protocol", p.min_protocol, 0, 100);
   m.finish();
 }
 
@@ -1666,6 +1667,7 @@ void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
   m.number("gusts_m_s", s.gusts_m_s, Range::closed(0, 5));
   m.number("gust_time_s", s.gust_time_s, Range::closed(0.01, 60));
   m.number("mass_spread", s.mass_spread, Range::closed(0, 0.3));
+  m.integer("protocol_version", s.protocol_version, 1, 100);
   m.number("motor_spread", s.motor_spread, Range::closed(0, 0.3));
   m.number("tilt_spread_deg", s.tilt_spread_deg, Range::closed(0, 5));
   std::optional<Field> firmware = m.get("firmware");

@@ -360,6 +360,7 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "min_ack_rate", number(c.preflight.min_ack_rate));
   w.key(2, "max_latency_ms", number(c.preflight.max_latency_ms));
   w.key(2, "max_retries", number(c.preflight.max_retries));
+  w.key(2, "min_protocol", std::to_string(c.preflight.min_protocol));
 
   char mode[16];
   std::snprintf(mode, sizeof mode, "\"%04o\"", static_cast<unsigned>(c.control.mode));
@@ -404,6 +405,7 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "gusts_m_s", number(c.simulation.gusts_m_s));
   w.key(2, "gust_time_s", number(c.simulation.gust_time_s));
   w.key(2, "mass_spread", number(c.simulation.mass_spread));
+  w.key(2, "protocol_version", std::to_string(c.simulation.protocol_version));
   w.key(2, "motor_spread", number(c.simulation.motor_spread));
   w.key(2, "tilt_spread_deg", number(c.simulation.tilt_spread_deg));
   w.key(2, "firmware", to_string(c.simulation.firmware));

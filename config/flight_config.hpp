@@ -165,6 +165,9 @@ struct PreflightConfig {
   // Retransmissions per acked packet over its last second: a link that loses packets
   // still gets its acks, after retries (30 % loss each way: about 1 retry a packet).
   double max_retries = 0.5;
+  // The oldest CRTP protocol flockd flies: 7, firmware 2023.11, just before the oldest it
+  // has flown (the SITL tier's, April 2024). Older firmware is a no-go.
+  int min_protocol = 7;
 };
 
 // Settings shared by the drones that name this type (drones[].type), as Crazyswarm2's
@@ -311,6 +314,7 @@ struct SimulationConfig {
   double gusts_m_s = 0.1;        // std of the gusts per horizontal axis (indoor drafts)
   double gust_time_s = 2.0;      // their correlation time
   double mass_spread = 0.02;     // relative std of each drone's mass (27 g nominal)
+  int protocol_version = 12;     // what the simulated drones' platform service answers
   double motor_spread = 0.03;    // relative std of each motor's thrust
   double tilt_spread_deg = 0.5;  // std of each drone's thrust axis tilt, per body axis
   // The mock mocap (positioning.source: external): every drone's truth served over the

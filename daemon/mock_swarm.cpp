@@ -30,6 +30,7 @@ sim::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightCon
   c.initial_position = d.initial_position;
   c.initial_yaw = d.initial_yaw;
   const config::SimulationConfig& s = config.simulation;
+  c.protocol_version = s.protocol_version;
   c.dynamics.positioning = config.positioning.source == config::PositioningSource::external
                                ? sim::SimDynamicsParams::Positioning::external
                                : sim::SimDynamicsParams::Positioning::onboard;

@@ -126,6 +126,24 @@ PreflightCheck battery_check(const PreflightFacts& f) {
   return c;
 }
 
+PreflightCheck firmware_check(const PreflightFacts& f) {
+  if (!f.protocol_version) {
+    return unchecked(
+        "firmware", "no answer",
+        f.version_error.empty() ? "no answer to the version request yet" : f.version_error);
+  }
+  PreflightCheck c{"firmware", fmt::format("protocol {}", *f.protocol_version), Verdict::go, ""};
+  if (f.firmware_version) c.value += ", " + *f.firmware_version;
+  if (*f.protocol_version < f.min_protocol) {
+    c.verdict = Verdict::no_go;
+    c.detail = fmt::format(
+        "CRTP protocol {}, older than {} (preflight.min_protocol): update its "
+        "firmware",
+        *f.protocol_version, f.min_protocol);
+  }
+  return c;
+}
+
 PreflightCheck supervisor_check(const PreflightFacts& f) {
   using crtp::SupervisorInfo;
   if (!f.supervisor_watched) return unchecked("supervisor", "off", "no telemetry");
@@ -163,6 +181,7 @@ DronePreflight run_preflight(const PreflightFacts& f, const config::PreflightCon
   d.checks.push_back(telemetry_check(f));
   d.checks.push_back(position_check(f, start_tolerance_m));
   d.checks.push_back(battery_check(f));
+  d.checks.push_back(firmware_check(f));
   d.checks.push_back(supervisor_check(f));
   return d;
 }

@@ -11,6 +11,8 @@
 //              (a no-go here refuses the whole take-off: two drones swapped endanger both);
 //   battery    at rest (motors off), pm.vbat >= takeoff_min_v; a drone whose battery is
 //              not read (no pm log variables, as the SITL firmware) is `unchecked`;
+//   firmware   the CRTP protocol version (platform 13:1) >= min_protocol; no answer is
+//              `unchecked` (the link check says whether the drone is heard);
 //   supervisor supervisor.info (supervisor.c updateLogData): can fly, and not locked (an
 //              emergency stop latches until a reboot), tumbled or crashed; a firmware
 //              without the variable (before 2024) is `unchecked`.
@@ -34,7 +36,7 @@ enum class Verdict { go, no_go, unchecked };
 std::string_view to_string(Verdict v);
 
 struct PreflightCheck {
-  std::string name;   // link, params, telemetry, position, battery
+  std::string name;   // link, params, telemetry, position, battery, firmware, supervisor
   std::string value;  // what was measured, as text ("0.97 acks, 1.2 ms", "4.15 V")
   Verdict verdict = Verdict::go;
   std::string detail;  // why, for a no-go or unchecked
@@ -60,6 +62,10 @@ struct PreflightFacts {
   bool supervisor_watched = false;               // its supervisor.info log block is asked for
   std::optional<std::uint16_t> supervisor_info;  // bit n-1: query n (crtp/supervisor_codec)
   std::string supervisor_log_error;
+  std::optional<int> protocol_version;  // the platform service's answer
+  std::optional<std::string> firmware_version;
+  std::string version_error;  // why it did not answer, if it did not
+  int min_protocol = 7;
 };
 
 struct DronePreflight {

@@ -9,6 +9,7 @@
 #include "config/config_loader.hpp"
 #include "crtp/libusb_backend.hpp"
 #include "crtp/param_session.hpp"
+#include "crtp/platform_codec.hpp"
 #include "crtp/setpoint_codec.hpp"
 #include "crtp/supervisor_codec.hpp"
 #include "crtp/telemetry.hpp"
@@ -351,6 +352,7 @@ void Station::start() {
     if (dl.params) dl.params->start(clock_->now());
     if (dl.telemetry) dl.telemetry->start(clock_->now());
     dl.side_blocks_pending = true;
+    ask_versions(dl);
   }
   handle_mission_events();
 }
@@ -535,6 +537,7 @@ void Station::poll_radios(double t) {
       if (e.from == crtp::LinkHealth::lost && it->telemetry) {
         it->telemetry->start(clock_->now());  // the drone may have rebooted
         it->side_blocks_pending = true;
+        ask_versions(*it);
       }
       mission_.on_link(t, i, e.to, known_position(i));
     }
@@ -544,6 +547,7 @@ void Station::poll_radios(double t) {
     auto& dl = links_[i];
     if (!dl.connected && dl.link->stats().counters.acked > 0) dl.connected = true;
     for (const auto& r : dl.link->take_results()) {
+      if (on_version_result(dl, r)) continue;
       if (dl.params && dl.params->on_result(r, now)) continue;
       if (dl.telemetry && dl.telemetry->on_result(r, now)) continue;
       if (dl.power && dl.power->on_result(r, now)) continue;
@@ -577,6 +581,40 @@ void Station::poll_radios(double t) {
   }
 }
 
+void Station::ask_versions(DroneLink& dl) {
+  using crtp::VersionCommand;
+  const auto p = crtp::encode_version_request(VersionCommand::protocol_version);
+  const auto f = crtp::encode_version_request(VersionCommand::firmware_version);
+  dl.protocol_request = dl.link->request(p, crtp::ExpectedReply::echoing(p, 1));
+  dl.firmware_request = dl.link->request(f, crtp::ExpectedReply::echoing(f, 1));
+  dl.versions_asked = clock_->now();
+}
+
+bool Station::on_version_result(DroneLink& dl, const crtp::RequestResult& r) {
+  const bool protocol = r.id == dl.protocol_request && r.id != 0;
+  const bool firmware = r.id == dl.firmware_request && r.id != 0;
+  if (!protocol && !firmware) return false;
+  (protocol ? dl.protocol_request : dl.firmware_request) = 0;
+  if (!r.outcome || !*r.outcome) {
+    dl.version_error =
+        "no reply to the version request: " + crtp::why_no_reply(dl.versions_asked, r);
+    return true;
+  }
+  const crtp::CrtpPacket& reply = **r.outcome;
+  if (protocol) {
+    if (auto v = crtp::decode_protocol_version_reply(reply)) {
+      dl.protocol_version = *v;
+    } else {
+      dl.version_error = "protocol version: " + v.error();
+    }
+  } else if (auto v = crtp::decode_version_text_reply(reply)) {
+    dl.firmware_version = v->text;
+  } else {
+    dl.version_error = "firmware version: " + v.error();
+  }
+  return true;
+}
+
 std::vector<DronePreflight> Station::preflight() const {
   std::vector<DronePreflight> rows;
   for (std::size_t i = 0; i < links_.size(); ++i) {
@@ -601,6 +639,10 @@ std::vector<DronePreflight> Station::preflight() const {
       f.battery_log_error = dl.power->last_error();
       f.takeoff_min_v = dl.battery->levels().takeoff_min_v;
     }
+    f.protocol_version = dl.protocol_version;
+    f.firmware_version = dl.firmware_version;
+    f.version_error = dl.version_error;
+    f.min_protocol = config_.preflight.min_protocol;
     f.supervisor_watched = dl.supervisor != nullptr;
     if (dl.supervisor) {
       if (const auto s = dl.supervisor->latest(); s && !s->values.empty()) {
@@ -1415,6 +1457,8 @@ json Station::status() const {
                       {"log", std::string(crtp::to_string(dl.power->state()))}};
       if (!dl.power->last_error().empty()) d["battery"]["log_error"] = dl.power->last_error();
     }
+    d["firmware"] = {{"protocol", dl.protocol_version ? json(*dl.protocol_version) : json(nullptr)},
+                     {"version", dl.firmware_version ? json(*dl.firmware_version) : json(nullptr)}};
     if (dl.supervisor) {
       const auto sv = dl.supervisor->latest();
       d["supervisor"] = {{"info", sv && !sv->values.empty() ? json(static_cast<int>(sv->values[0]))

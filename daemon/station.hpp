@@ -200,8 +200,15 @@ class Station {
     // The supervisor's state bits (supervisor.info), for preflight; null without telemetry.
     std::unique_ptr<crtp::TelemetrySession> supervisor;
     bool side_blocks_pending = false;  // power and supervisor, to start once telemetry runs
-    Nanos power_sample{-1};            // the last sample fed to the watch
-    std::optional<int> pm_state;       // the firmware's pm.state, as last logged
+    // Its firmware, as the platform service answers (13:1), asked at start and after a
+    // link comes back; for preflight and status.
+    crtp::RequestId protocol_request = 0, firmware_request = 0;
+    Nanos versions_asked{0};
+    std::optional<int> protocol_version;
+    std::optional<std::string> firmware_version;
+    std::string version_error;
+    Nanos power_sample{-1};       // the last sample fed to the watch
+    std::optional<int> pm_state;  // the firmware's pm.state, as last logged
     // Its firmware_params (effective_firmware_params), written and read back at connect;
     // null when it has none.
     std::vector<config::EffectiveParam> wanted_params;
@@ -226,6 +233,10 @@ class Station {
   void check_tracking(double t, Nanos now);
   // Drone i's battery sample, if a new one came: events, and a landing when critical.
   void watch_battery(double t, std::size_t i);
+  // Asks drone i's firmware for its protocol and firmware versions.
+  void ask_versions(DroneLink& dl);
+  // A reply (or its failure) to one of them; false if `r` is not one.
+  bool on_version_result(DroneLink& dl, const crtp::RequestResult& r);
   // The preflight rows of the drones that could take off (present, on the ground).
   std::vector<DronePreflight> preflight() const;
   nlohmann::json preflight_json(const std::vector<DronePreflight>& rows) const;

@@ -247,6 +247,7 @@ preflight:
   max_latency_ms: 10      # a link with a higher median latency is a no-go, ms; (0, 1000]
   max_retries: 0.5        # a link with more retransmissions per acked packet over its last
                           # second is a no-go (a lossy link still gets acks); [0, 100]
+  min_protocol: 7         # an older CRTP protocol (firmware before 2023.11) is a no-go
 
 # ---- control socket ---------------------------------------------------------------------
 control:
@@ -313,6 +314,7 @@ simulation:
   wind: [0, 0, 0]         # steady wind, m/s, world; at most 10 m/s; default none
   gusts_m_s: 0.1          # gusts: std per horizontal axis, m/s; [0, 5]; default 0.1 (drafts)
   gust_time_s: 2          # their correlation time, s; [0.01, 60]; default 2
+  protocol_version: 12    # what the simulated drones answer for their CRTP protocol
   mass_spread: 0.02       # relative std of each drone's mass; [0, 0.3]; default 0.02
   motor_spread: 0.03      # relative std of each motor's thrust; [0, 0.3]; default 0.03
   tilt_spread_deg: 0.5    # std of each drone's thrust axis tilt per body axis, deg; [0, 5];

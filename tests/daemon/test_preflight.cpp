@@ -26,7 +26,17 @@ PreflightFacts good() {
   f.battery_level = BatteryLevel::ok;
   f.supervisor_watched = true;
   f.supervisor_info = 0x020E;  // armed, auto-armed, can fly, trajectory finished
+  f.protocol_version = 12;
+  f.firmware_version = "2026.04";
   return f;
+}
+
+const daemon::PreflightCheck& check_of(const daemon::DronePreflight& d, const std::string& name) {
+  for (const auto& c : d.checks) {
+    if (c.name == name) return c;
+  }
+  FAIL("no check " << name);
+  return d.checks.front();
 }
 
 Verdict verdict_of(const daemon::DronePreflight& d, const std::string& check) {
@@ -47,11 +57,12 @@ TEST_SUITE("preflight") {
     const auto d = run_preflight(good(), kLimits, kTolerance);
     CHECK(d.go());
     CHECK(d.reasons().empty());
-    REQUIRE(d.checks.size() == 6);
+    REQUIRE(d.checks.size() == 7);
     for (const auto& c : d.checks) CHECK_MESSAGE(c.verdict == Verdict::go, c.name);
-    CHECK(d.checks[0].value == "OK, 0.99 acks, 0.00 retries, 1.2 ms");
-    CHECK(d.checks[4].value == "4.15 V at rest");
-    CHECK(d.checks[5].value == "can fly");
+    CHECK(check_of(d, "link").value == "OK, 0.99 acks, 0.00 retries, 1.2 ms");
+    CHECK(check_of(d, "battery").value == "4.15 V at rest");
+    CHECK(check_of(d, "firmware").value == "protocol 12, 2026.04");
+    CHECK(check_of(d, "supervisor").value == "can fly");
   }
 
   TEST_CASE("an unacked, a retrying, a slow and a lost link are no-go") {
@@ -99,9 +110,9 @@ TEST_SUITE("preflight") {
     d = run_preflight(f, kLimits, kTolerance);
     CHECK(verdict_of(d, "battery") == Verdict::unchecked);
     CHECK(d.go());
-    CHECK(d.checks[4].detail == "the drone has no log variable pm.vbat, pm.state");
+    CHECK(check_of(d, "battery").detail == "the drone has no log variable pm.vbat, pm.state");
     f.battery_watched = false;
-    CHECK(run_preflight(f, kLimits, kTolerance).checks[4].value == "off");
+    CHECK(check_of(run_preflight(f, kLimits, kTolerance), "battery").value == "off");
   }
 
   TEST_CASE("the supervisor: locked, tumbled, crashed, not armed are no-go; none is unchecked") {
@@ -123,7 +134,26 @@ TEST_SUITE("preflight") {
     f.supervisor_log_error = "the drone has no log variable supervisor.info";
     d = run_preflight(f, kLimits, kTolerance);
     CHECK(d.go());
-    CHECK(d.checks[5].verdict == Verdict::unchecked);
+    CHECK(check_of(d, "supervisor").verdict == Verdict::unchecked);
+  }
+
+  TEST_CASE("the firmware: an older CRTP protocol is no-go; no answer is unchecked") {
+    auto f = good();
+    f.protocol_version = 6;  // firmware before 2023.11
+    f.firmware_version = "2023.06";
+    auto d = run_preflight(f, kLimits, kTolerance);
+    CHECK(check_of(d, "firmware").value == "protocol 6, 2023.06");
+    CHECK(d.reasons() ==
+          "firmware: CRTP protocol 6, older than 7 (preflight.min_protocol): update its firmware");
+    f.protocol_version = 7;  // 2023.11: the oldest let fly
+    CHECK(run_preflight(f, kLimits, kTolerance).go());
+    f.protocol_version.reset();
+    f.firmware_version.reset();
+    f.version_error = "no reply to the version request: no reply in 1.000 s (5 transmissions)";
+    d = run_preflight(f, kLimits, kTolerance);
+    CHECK(d.go());
+    CHECK(check_of(d, "firmware").verdict == Verdict::unchecked);
+    CHECK(check_of(d, "firmware").detail == f.version_error);
   }
 
   TEST_CASE("parameters not verified, no telemetry, off its pad") {

@@ -70,7 +70,7 @@ const config::FlightConfig& flight() {
 const std::set<std::string, std::less<>>& station_codes() {
   static const std::set<std::string, std::less<>> codes = {
       "bad_request", "unknown_command", "invalid_state", "not_found",
-      "infeasible",  "outside_arena",   "misplaced"};
+      "infeasible",  "outside_arena",   "misplaced",     "preflight"};
   return codes;
 }
 

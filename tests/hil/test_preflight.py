@@ -7,7 +7,9 @@ every row GO). Then cf2's battery sags 0.5 V (3.65 V at rest, below takeoff_min_
 the reply says so, a `preflight` event names it, cf2 stays on the ground detached while cf1
 and cf3 hover. With a second bad drone (cf3 on a link losing 30 % of its packets each way:
 acked, but after about one retransmission a packet) only one drone passes, below min_drones: the take-off is refused with code
-`preflight` and nothing flies.
+`preflight` and nothing flies. A swarm whose firmware answers CRTP protocol 6 (before
+2023.11) is refused the same way; a drone whose supervisor is locked (stabilizer.stop
+written at connect, as after an e-stop) stays on the ground.
 """
 
 import json
@@ -26,6 +28,12 @@ def preflight(test, d, rc, what):
     return p.stdout
 
 
+def wait_verdicts(d, c, want, what):
+    """Until the preflight command's go per drone is `want`."""
+    d.wait_for(lambda s: [x["go"] for x in c.ok("preflight")["drones"]] == want, scaled(5.0),
+               what, c)
+
+
 class PreflightTest(hil.HilTestCase):
     def test_a_low_battery_stays_on_the_ground_and_too_few_refuse_the_takeoff(self):
         d = self.started(CONFIG)
@@ -38,7 +46,7 @@ class PreflightTest(hil.HilTestCase):
             self.assertEqual([x["go"] for x in r["drones"]], [True, True, True])
             self.assertEqual([ch["check"] for ch in r["drones"][0]["checks"]],
                              ["link", "params", "telemetry", "position", "battery",
-                              "supervisor"])
+                              "firmware", "supervisor"])
 
             c.ok("subscribe", events=["preflight", "detach"])
             c.ok("sim.fault", drone="cf2", fault="battery", value=0.5)
@@ -66,17 +74,26 @@ class PreflightTest(hil.HilTestCase):
         # emergency stop and locks (supervisor.c), as after an e-stop, until a reboot.
         d = self.started(CONFIG, sets=["drones[2].firmware_params={stabilizer.stop: 1}"])
         with d.client() as c:
-            def cf3_locked(s):
-                r = c.ok("preflight")
-                return [x["go"] for x in r["drones"]] == [True, True, False]
-
-            d.wait_for(cf3_locked, scaled(5.0), "cf3's supervisor locked", c)
+            wait_verdicts(d, c, [True, True, False], "cf3's supervisor locked")
             out = preflight(self, d, 3, "cf3 locked")
             self.assertIn("cf3 supervisor: the supervisor says locked", out)
             t = c.ok("takeoff")
             self.assertIn("cf3 (supervisor: the supervisor says locked", t["message"])
             s = d.wait_state("hovering", scaled(6.0), c)
             self.assertEqual(hil.drone_by_name(s, "cf3")["role"], "ground")
+
+    def test_an_old_firmware_refuses_the_takeoff(self):
+        # Every simulated drone answers CRTP protocol 6 (firmware before 2023.11): no-go.
+        d = self.started(CONFIG, sets=["simulation.protocol_version=6"])
+        with d.client() as c:
+            wait_verdicts(d, c, [False, False, False], "every drone's old firmware")
+            out = preflight(self, d, 3, "old firmware")
+            self.assertIn("cf1 firmware: CRTP protocol 6, older than 7", out)
+            self.assertEqual(hil.drone_by_name(c.ok("status"), "cf1")["firmware"]["protocol"], 6)
+            r = c.request("takeoff")
+            self.assertFalse(r["ok"], json.dumps(r))
+            self.assertEqual(r["error"]["code"], "preflight")
+            self.assertIn("0 drones pass preflight", r["error"]["message"])
 
     def test_below_min_drones_the_takeoff_is_refused(self):
         d = self.started(CONFIG)
@@ -86,11 +103,7 @@ class PreflightTest(hil.HilTestCase):
             c.ok("sim.fault", drone="cf2", fault="battery", value=0.5)
             c.ok("sim.fault", drone="cf3", fault="loss", value=0.3)
 
-            def both_bad(s):
-                r = c.ok("preflight")
-                return [x["go"] for x in r["drones"]] == [True, False, False]
-
-            d.wait_for(both_bad, scaled(5.0), "cf2 and cf3 no-go", c)
+            wait_verdicts(d, c, [True, False, False], "cf2 and cf3 no-go")
             r = c.request("takeoff")
             self.assertFalse(r["ok"], json.dumps(r))
             self.assertEqual(r["error"]["code"], "preflight")
