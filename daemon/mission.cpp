@@ -756,31 +756,29 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
 }
 
 void Mission::on_tracking_lost(double t, std::size_t i) {
-  Drone& d = drones_[i];
-  if (d.role == DroneRole::member) {
-    start_solo_descent(t, i, true);
-    d.attached = false;
-    remove_member(t, i, std::nullopt, "tracking lost");  // solo drones are kept clear of
-    event(t, "tracking_lost", d.name, "no pose from the mocap: landing it where it is");
-  } else if (d.role == DroneRole::solo) {
-    const bool descending = !d.solo.empty() && d.solo.back().to.position.z() <= d.ground.z();
-    if (!descending) start_solo_descent(t, i, true);
-    event(t, "tracking_lost", d.name, "no pose from the mocap: landing it");
-  }
+  land_where_it_is(t, i, "tracking_lost", "tracking lost",
+                   "no pose from the mocap: landing it where it is",
+                   "no pose from the mocap: landing it");
 }
 
 void Mission::on_battery_critical(double t, std::size_t i, std::string_view detail) {
-  Drone& d = drones_[i];
   const std::string why = "battery critical (" + std::string(detail) + "): landing it where it is";
+  land_where_it_is(t, i, "battery_critical", "battery critical", why, why);
+}
+
+void Mission::land_where_it_is(double t, std::size_t i, std::string_view kind,
+                               std::string_view reason, std::string_view member_detail,
+                               std::string_view solo_detail) {
+  Drone& d = drones_[i];
   if (d.role == DroneRole::member) {
     start_solo_descent(t, i, true);
     d.attached = false;
-    remove_member(t, i, std::nullopt, "battery critical");  // solo drones are kept clear of
-    event(t, "battery_critical", d.name, why);
+    remove_member(t, i, std::nullopt, reason);  // solo drones are kept clear of
+    event(t, std::string(kind), d.name, std::string(member_detail));
   } else if (d.role == DroneRole::solo) {
     const bool descending = !d.solo.empty() && d.solo.back().to.position.z() <= d.ground.z();
     if (!descending) start_solo_descent(t, i, true);
-    event(t, "battery_critical", d.name, why);
+    event(t, std::string(kind), d.name, std::string(solo_detail));
   }
 }
 

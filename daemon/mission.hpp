@@ -313,6 +313,10 @@ class Mission {
   std::optional<std::string> check_start_positions(const std::vector<std::size_t>& flyers) const;
   // Where a drone taking off should stand: its pad when ready, where it was landed after.
   formation::Vec3 start_position(const Drone& d) const;
+  // Out of the formation (which reshapes) and down where it is; alone, down if not already
+  // descending; on the ground nothing. `kind` the event, `reason` the detach's.
+  void land_where_it_is(double t, std::size_t i, std::string_view kind, std::string_view reason,
+                        std::string_view member_detail, std::string_view solo_detail);
   // Every member on its own, then land all.
   void abandon_formation(double t, std::string_view why);
   // Member i's link went DEGRADED: the members in its way should it be lost step aside

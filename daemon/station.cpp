@@ -37,6 +37,19 @@ constexpr Nanos kSupervisorLogPeriod = std::chrono::milliseconds(500);
 // Late ticks are logged at most this often (with their count and the worst).
 constexpr double kLateReportInterval_s = 10.0;
 
+// A log block beside telemetry's (block 1): it must not reset the others, and three periods
+// without a sample mean the block was lost (a reboot, telemetry's reset).
+crtp::TelemetryConfig side_block(std::vector<std::string> variables, Nanos period,
+                                 std::uint8_t block_id) {
+  crtp::TelemetryConfig c;
+  c.variables = std::move(variables);
+  c.period = period;
+  c.block_id = block_id;
+  c.reset_all_blocks = false;
+  c.sample_timeout = std::max(c.sample_timeout, 3 * period);
+  return c;
+}
+
 double ms(Nanos n) {
   return std::chrono::duration<double, std::milli>(n).count();
 }
@@ -186,24 +199,14 @@ Result<void> Station::build() {
       dl.telemetry = std::make_unique<crtp::TelemetrySession>(dl.link, tc, *toc_cache_);
     }
     if (config_.battery.period_s > 0.0) {
-      crtp::TelemetryConfig pc;
-      pc.variables = {"pm.vbat", "pm.state"};
-      pc.period = from_seconds(config_.battery.period_s);
-      pc.block_id = 2;
-      pc.reset_all_blocks = false;  // block 1 is telemetry's
-      // Three periods without a sample: the block was lost (a reboot, telemetry's reset).
-      pc.sample_timeout = std::max(pc.sample_timeout, 3 * pc.period);
-      dl.power = std::make_unique<crtp::TelemetrySession>(dl.link, pc, *toc_cache_);
+      dl.power = std::make_unique<crtp::TelemetrySession>(
+          dl.link, side_block({"pm.vbat", "pm.state"}, from_seconds(config_.battery.period_s), 2),
+          *toc_cache_);
       dl.battery.emplace(config::battery_levels(config_, i), config_.battery.hold_s);
     }
     if (dl.telemetry) {
-      crtp::TelemetryConfig sc;
-      sc.variables = {"supervisor.info"};
-      sc.period = kSupervisorLogPeriod;
-      sc.block_id = 3;
-      sc.reset_all_blocks = false;
-      sc.sample_timeout = std::max(sc.sample_timeout, 3 * sc.period);
-      dl.supervisor = std::make_unique<crtp::TelemetrySession>(dl.link, sc, *toc_cache_);
+      dl.supervisor = std::make_unique<crtp::TelemetrySession>(
+          dl.link, side_block({"supervisor.info"}, kSupervisorLogPeriod, 3), *toc_cache_);
     }
     dl.wanted_params = config::effective_firmware_params(config_, i);
     if (!dl.wanted_params.empty()) {
@@ -684,17 +687,15 @@ Result<std::string, CommandError> Station::gate_takeoff(double t) {
     const auto i = mission_.find(r.drone);
     return !i || !mission_.attached(*i) || mission_.link(*i) == crtp::LinkHealth::lost;
   });
-  std::size_t go = 0;
+  const std::size_t before = rows.size();
+  // Off its start only: the mission refuses the whole take-off (two drones swapped).
+  std::erase_if(rows, [](const DronePreflight& r) { return r.go() || r.misplaced_only(); });
+  if (rows.empty()) return std::string();
+  const std::size_t go = before - rows.size();
   std::string refused;
   for (const auto& r : rows) {
-    // Off its start: the mission refuses the whole take-off (two drones swapped).
-    if (r.go() || r.misplaced_only()) {
-      ++go;
-      continue;
-    }
     refused += (refused.empty() ? "" : "; ") + r.drone + " (" + r.reasons() + ")";
   }
-  if (refused.empty()) return std::string();
   if (static_cast<int>(go) < config_.mission.min_drones) {
     return unexpected(CommandError{"preflight", std::to_string(go) + " drones pass preflight, " +
                                                     "mission.min_drones is " +
@@ -702,7 +703,6 @@ Result<std::string, CommandError> Station::gate_takeoff(double t) {
                                                     ": " + refused + "; not taking off"});
   }
   for (const auto& r : rows) {
-    if (r.go() || r.misplaced_only()) continue;
     spdlog::warn("{}: preflight no-go, stays on the ground: {}", r.drone, r.reasons());
     emit({{"t", t}, {"kind", "preflight"}, {"drone", r.drone}, {"detail", r.reasons()}});
     (void)mission_.detach(t, r.drone, "preflight: " + r.reasons());
@@ -712,9 +712,12 @@ Result<std::string, CommandError> Station::gate_takeoff(double t) {
 
 void Station::watch_battery(double t, std::size_t i) {
   auto& dl = links_[i];
+  // Each tick: look at the counter, copy the sample only when a new one came.
+  const std::uint64_t samples = dl.power->stats().samples;
+  if (samples == dl.power_samples_seen) return;
+  dl.power_samples_seen = samples;
   const auto s = dl.power->latest();
-  if (!s || s->received == dl.power_sample || s->values.size() < 2) return;
-  dl.power_sample = s->received;
+  if (!s || s->values.size() < 2) return;
   const double volts = s->values[0];
   dl.pm_state = static_cast<int>(s->values[1]);
   const auto level = dl.battery->sample(mission_time(s->received), volts);

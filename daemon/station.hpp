@@ -207,8 +207,8 @@ class Station {
     std::optional<int> protocol_version;
     std::optional<std::string> firmware_version;
     std::string version_error;
-    Nanos power_sample{-1};       // the last sample fed to the watch
-    std::optional<int> pm_state;  // the firmware's pm.state, as last logged
+    std::uint64_t power_samples_seen = 0;  // samples the watch has been fed
+    std::optional<int> pm_state;           // the firmware's pm.state, as last logged
     // Its firmware_params (effective_firmware_params), written and read back at connect;
     // null when it has none.
     std::vector<config::EffectiveParam> wanted_params;
