@@ -591,6 +591,7 @@ void Station::ask_versions(DroneLink& dl) {
   dl.protocol_request = dl.link->request(p, crtp::ExpectedReply::echoing(p, 1));
   dl.firmware_request = dl.link->request(f, crtp::ExpectedReply::echoing(f, 1));
   dl.versions_asked = clock_->now();
+  dl.version_error.clear();  // a failure before the drone came back says nothing now
 }
 
 bool Station::on_version_result(DroneLink& dl, const crtp::RequestResult& r) {
