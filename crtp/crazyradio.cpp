@@ -18,6 +18,7 @@ constexpr std::uint8_t kStatusAck = 0x01;
 constexpr std::uint8_t kStatusPower = 0x02;
 constexpr std::uint8_t kStatusInvalidSettings = 0x04;
 constexpr std::uint64_t kMaxAddress = 0xFFFFFFFFFF;  // 40 bits
+constexpr std::size_t kMaxScanResult = 63;           // channels one scan lists
 
 // The open-time values (crazyflie-protocol.md 1.3), as cflib and link-cpp send them.
 constexpr int kInitChannel = 2;
@@ -270,6 +271,69 @@ Result<void, UsbError> Crazyradio::init() {
     }
   }
   return {};
+}
+
+Result<std::vector<int>, UsbError> Crazyradio::scan_channels(const ChannelScanRequest& request) {
+  if (dead_) return unexpected(UsbError::no_device);
+  if ((request.rate == DataRate::rate_250k && !firmware_.rate_250k) || request.first < 0 ||
+      request.last > 125 || request.first > request.last || request.arc < 0 || request.arc > 15 ||
+      request.address > kMaxAddress) {
+    ++stats_.rejected;
+    return unexpected(UsbError::other);
+  }
+  std::vector<int> found;
+  const int last = std::min(request.last, firmware_.max_channel);
+  if (request.first > last) return found;
+
+  const bool was_inline = inline_;
+  if (inline_) {
+    // Inline packets moved the dongle's settings; the vendor requests below leave inline
+    // mode, and the cache starts from nothing.
+    inline_ = false;
+    current_ = {};
+  }
+  const int arc_before = arc_;
+  RadioTarget target{request.first, request.rate, request.address};
+  if (auto r = apply(target, true); !r) return unexpected(r.error());
+  if (auto r = set_arc(request.arc); !r) return unexpected(r.error());
+
+  const bool pa = firmware_.model == RadioModel::crazyradio_pa ||
+                  firmware_.model == RadioModel::crazyradio_pa_old;
+  const int passes = pa && request.rate == DataRate::rate_2m && request.first < last ? 2 : 1;
+  // The control transfer lasts as long as the scan: every channel may take all its tries.
+  const auto per_try = request.rate == DataRate::rate_250k ? std::chrono::milliseconds(3)
+                                                           : std::chrono::milliseconds(1);
+  const int channels = last - request.first + 1;
+  const UsbTimeout scan_timeout{timeouts_.control.count() +
+                                channels * (request.arc + 1) * per_try.count()};
+  static constexpr std::array<std::uint8_t, 1> kProbe{0xFF};
+  for (int pass = 0; pass < passes; ++pass) {
+    ++stats_.control_transfers;
+    current_.channel.reset();  // the dongle is left on a scanned channel, even on failure
+    auto out = device_->control_out(static_cast<std::uint8_t>(RadioRequest::channel_scan),
+                                    static_cast<std::uint16_t>(request.first + pass),
+                                    static_cast<std::uint16_t>(last), kProbe, scan_timeout);
+    if (!out) return unexpected(failed(out.error()));
+    std::array<std::uint8_t, 64> result{};
+    ++stats_.control_transfers;
+    auto in = device_->control_in(static_cast<std::uint8_t>(RadioRequest::channel_scan), 0, 0,
+                                  result, timeouts_.control);
+    if (!in) return unexpected(failed(in.error()));
+    if (*in > kMaxScanResult) continue;  // crazyradio-firmware issue #9: an empty scan
+    for (std::size_t i = 0; i < *in; ++i) found.push_back(result[i]);
+  }
+  std::sort(found.begin(), found.end());
+  found.erase(std::unique(found.begin(), found.end()), found.end());
+
+  if (auto r = set_arc(arc_before); !r) return unexpected(r.error());
+  if (was_inline) {
+    ++stats_.control_transfers;
+    auto r = device_->control_out(static_cast<std::uint8_t>(RadioRequest::set_inline_mode), 1, 0,
+                                  {}, timeouts_.control);
+    if (!r) return unexpected(failed(r.error()));
+    inline_ = true;
+  }
+  return found;
 }
 
 Result<void, UsbError> Crazyradio::set_power(int level) {

@@ -11,6 +11,7 @@
 #include <optional>
 #include <span>
 #include <string_view>
+#include <vector>
 
 #include "base/result.hpp"
 #include "crtp/packet.hpp"
@@ -102,6 +103,18 @@ struct RadioAck {
   bool invalid_settings = false;  // inline status bit 2: the dongle refused rate/channel
 };
 
+// One firmware channel scan (START_SCAN_CHANNELS then GET_SCAN_CHANNELS): the dongle sends
+// the probe on every channel of [first, last] at `rate` to `address` and lists the channels
+// on which something acked.
+struct ChannelScanRequest {
+  DataRate rate = DataRate::rate_2m;
+  std::uint64_t address = 0xE7E7E7E7E7;
+  int first = 0;
+  int last = 125;  // clamped to the dongle's max_channel
+  int arc = 1;     // retries per channel while scanning (cflib scans with 1)
+  bool operator==(const ChannelScanRequest&) const = default;
+};
+
 struct CrazyradioStats {
   std::uint64_t control_transfers = 0;
   std::uint64_t bulk_out = 0;
@@ -147,6 +160,21 @@ class Crazyradio {
   // splits only transfers longer than 32); otherwise two transfers.
   Result<void, UsbError> broadcast(const RadioTarget& to, std::span<const std::uint8_t> packet,
                                    std::optional<std::span<const std::uint8_t>> second = {});
+
+  // A firmware channel scan with the CRTP null packet [0xFF] as probe; the answering
+  // channels in increasing order. What the firmwares do, and how the driver evens it out
+  // (docs: crazyflie-protocol.md 1.3; crazyradio-firmware main.c, crazyradio2 legacy_usb.c):
+  //   - the PA steps by 2 channels at 2M, so the driver scans twice (even, then odd);
+  //   - the 2.0 keeps transmitting on channel 100 for channels above it, so the range is
+  //     clamped to firmware().max_channel;
+  //   - a result longer than 63 bytes is a host bug on an empty scan (firmware issue #9):
+  //     nothing found;
+  //   - both leave the radio on the last scanned channel (the 2.0 without saying so), so the
+  //     cached channel is forgotten; the ARC is set back, and inline mode (left for the
+  //     scan, which runs on the legacy settings) is switched on again.
+  // Rejected without any transfer: 250K where the dongle cannot send it, a range outside
+  // 0..125 or reversed, an ARC outside 0..15, an address above 40 bits.
+  Result<std::vector<int>, UsbError> scan_channels(const ChannelScanRequest& request);
 
   Result<void, UsbError> set_power(int level);      // 0..3
   Result<void, UsbError> set_arc(int retries);      // 0..15

@@ -65,6 +65,8 @@ std::string_view to_string(StepResult::Kind k) {
       return "exchange";
     case StepResult::Kind::broadcast:
       return "broadcast";
+    case StepResult::Kind::scan:
+      return "scan";
     case StepResult::Kind::open:
       return "open";
     case StepResult::Kind::idle:
@@ -591,21 +593,87 @@ StepResult RadioScheduler::step() {
     std::vector<LinkEvent> events;
     for (const auto& l : links_) l->tick(now, events);
     push_link_events_locked(events);
+    if (state_ == DongleState::recovering) {
+      for (auto& job : scans_pending_) {
+        job.error = "dongle " + std::string(to_string(state_));
+        scans_done_.push_back(std::move(job));
+      }
+      scans_pending_.clear();
+    }
     if (state_ != DongleState::running) {
       if (now < reopen_at_) return StepResult{StepResult::Kind::idle, next_due_locked(now)};
       lock.unlock();
       return open_dongle();
     }
-    if (!emergency_due_locked(now)) {
+    const bool emergency = emergency_due_locked(now);
+    if (!emergency && !scans_pending_.empty() && !scan_served_last_) {
+      ChannelScanResult job = std::move(scans_pending_.front());
+      scans_pending_.pop_front();
+      scan_served_last_ = true;
+      lock.unlock();
+      return run_scan(std::move(job));
+    }
+    scan_served_last_ = false;
+    if (!emergency) {
       refill_probe_budget_locked(now);
       const bool broadcast = broadcast_due_locked(now);
       link = pick_link_locked(
           now, rationed, broadcast ? std::optional<Nanos>(broadcasts_.front().due) : std::nullopt);
-      if (!link && !broadcast) return StepResult{StepResult::Kind::idle, next_due_locked(now)};
+      if (!link && !broadcast) {
+        if (scans_pending_.empty()) return StepResult{StepResult::Kind::idle, next_due_locked(now)};
+        ChannelScanResult job = std::move(scans_pending_.front());  // nothing else wants air
+        scans_pending_.pop_front();
+        scan_served_last_ = true;
+        lock.unlock();
+        return run_scan(std::move(job));
+      }
     }
   }
   if (!link) return send_broadcast(now);
   return exchange(link, rationed, now);
+}
+
+std::uint64_t RadioScheduler::request_scan(const ChannelScanRequest& request) {
+  std::uint64_t id = 0;
+  {
+    std::lock_guard lock(mutex_);
+    id = next_scan_id_++;
+    ChannelScanResult job;
+    job.id = id;
+    job.request = request;
+    scans_pending_.push_back(std::move(job));
+  }
+  wake_->notify();
+  return id;
+}
+
+std::vector<ChannelScanResult> RadioScheduler::take_scan_results() {
+  std::lock_guard lock(mutex_);
+  return std::exchange(scans_done_, {});
+}
+
+StepResult RadioScheduler::run_scan(ChannelScanResult job) {
+  const Nanos start = clock_.now();
+  auto r = radio_->scan_channels(job.request);
+  const Nanos end = clock_.now();
+  job.took = end - start;
+  std::vector<LinkEvent> events;
+  std::lock_guard lock(mutex_);
+  stats_.busy += job.took;
+  ++stats_.scans;
+  if (r) {
+    job.channels = std::move(*r);
+  } else if (r.error() == UsbError::other) {
+    ++stats_.rejected;
+    job.error = "rejected by the driver (rate, channels or address out of the dongle's range)";
+  } else {
+    ++stats_.usb_errors;
+    job.error = "usb error: " + std::string(to_string(r.error()));
+    fault_locked(end, job.error, events);
+  }
+  if (radio_) stats_.driver = radio_->stats();
+  scans_done_.push_back(std::move(job));
+  return StepResult{StepResult::Kind::scan, end};
 }
 
 void RadioScheduler::run_until(Nanos t) {
@@ -667,6 +735,7 @@ DongleStats RadioScheduler::stats() const {
   const Nanos now = clock_.now();
   std::lock_guard lock(mutex_);
   DongleStats s = stats_;
+  s.serial = serial_;
   s.control_transfers = control_transfers_closed_ + stats_.driver.control_transfers;
   Nanos covered{0};
   s.window = window_rates(window_.sum(now, &covered), covered);

@@ -98,8 +98,18 @@ struct BroadcastOptions {
   std::optional<DataRate> rate;
 };
 
+// One channel scan asked of a dongle (request_scan) and what came of it.
+struct ChannelScanResult {
+  std::uint64_t id = 0;
+  ChannelScanRequest request;
+  std::vector<int> channels;  // where something acked, increasing
+  std::string error;          // empty: done; else why not ("usb error: pipe", ...)
+  Nanos took{0};
+};
+
 struct DongleStats {
   DongleState state = DongleState::closed;
+  std::string serial;  // as configured, or learned at the first open
   std::optional<RadioFirmware> firmware;
   bool inline_mode = false;
   std::uint64_t exchanges = 0;  // unicast exchanges
@@ -119,12 +129,13 @@ struct DongleStats {
   std::uint64_t opens = 0;
   std::uint64_t control_transfers = 0;  // every driver so far
   std::uint64_t events_dropped = 0;
-  CrazyradioStats driver;  // the current driver, since it was opened
-  WindowRates window;      // unicast exchanges over the last second
+  std::uint64_t scans = 0;  // channel scans run
+  CrazyradioStats driver;   // the current driver, since it was opened
+  WindowRates window;       // unicast exchanges over the last second
 };
 
 struct StepResult {
-  enum class Kind { exchange, broadcast, open, idle };
+  enum class Kind { exchange, broadcast, scan, open, idle };
   Kind kind = Kind::idle;
   Nanos next_due{0};  // idle: when something is due next (Nanos::max(): nothing)
 };
@@ -155,6 +166,14 @@ class RadioScheduler {
   void broadcast(const CrtpPacket& packet, const BroadcastOptions& options = {});
   // Served before anything else, never expired, and sent again after a dongle fault.
   void emergency_broadcast(const CrtpPacket& packet, const BroadcastOptions& options = {});
+
+  // ---- Channel scans (docs/radio.md "Scan") ----
+  // Queued; served one per slot, alternating with the links' work, after the emergency
+  // lane: a scan holds the dongle for its whole sweep (about 1 ms per channel and try), so
+  // links wait that long. A dongle that is not running fails the scans it holds (they are
+  // not kept for a reopen: a scan answers "now").
+  std::uint64_t request_scan(const ChannelScanRequest& request);
+  std::vector<ChannelScanResult> take_scan_results();
 
   // ---- Running ----
   // One action: open the dongle, one broadcast transfer or one link exchange; or nothing.
@@ -197,6 +216,7 @@ class RadioScheduler {
   StepResult open_dongle();
   StepResult send_broadcast(Nanos now);
   StepResult exchange(const std::shared_ptr<CrazyflieLink>& link, bool rationed, Nanos now);
+  StepResult run_scan(ChannelScanResult job);
   // Under the lock.
   bool emergency_due_locked(Nanos now) const;
   bool broadcast_due_locked(Nanos now);
@@ -241,6 +261,10 @@ class RadioScheduler {
   Nanos probe_refilled_{0};
   std::vector<LinkEvent> link_events_;
   std::vector<DongleEvent> dongle_events_;
+  std::deque<ChannelScanResult> scans_pending_;
+  std::vector<ChannelScanResult> scans_done_;
+  std::uint64_t next_scan_id_ = 1;
+  bool scan_served_last_ = false;  // alternate scans with the links' work
   DongleStats stats_;
   std::uint64_t control_transfers_closed_ = 0;  // of drivers already dropped
   ExchangeWindow window_;

@@ -129,6 +129,7 @@ MockCrazyradio::MockCrazyradio(std::uint16_t bcd_device, std::string serial, Rad
 void MockCrazyradio::power_on_locked() {
   settings_ = MockRadioSettings{};
   settings_.channel = features_.default_channel;
+  tuned_channel_ = settings_.channel;
   ep0_ = settings_.address;
   answer_.reset();
   radio_busy_until_ = Nanos(0);
@@ -257,6 +258,11 @@ MockRadioSettings MockCrazyradio::settings() const {
   return settings_;
 }
 
+int MockCrazyradio::tuned_channel() const {
+  std::lock_guard lock(mutex_);
+  return tuned_channel_;
+}
+
 MockRadioCounters MockCrazyradio::counters() const {
   std::lock_guard lock(mutex_);
   return counters_;
@@ -359,10 +365,11 @@ bool MockCrazyradio::vendor_request_locked(std::uint8_t request, std::uint16_t v
   switch (static_cast<RadioRequest>(request)) {
     case RadioRequest::set_radio_channel:
       if (pa) {
-        if (value <= 125) settings_.channel = value;
+        if (value <= 125) settings_.channel = tuned_channel_ = value;
       } else if (no_data) {
         // Stored even above 100: the radio is not retuned and packets are not sent.
         settings_.channel = std::min<int>(value, 255);
+        if (value <= features_.max_channel) tuned_channel_ = value;  // esb_set_channel
         leave_inline();
       }
       return true;
@@ -443,18 +450,25 @@ Nanos MockCrazyradio::scan_locked(int start, int stop, std::span<const std::uint
   scan_result_.clear();
   Nanos air{0};
   if (stop < start) return air;
-  const int step = pa && settings_.data_rate == 2 ? 2 : 1;  // 2M channels are 2 MHz wide
+  // crazyradio-firmware main.c: 2M channels are 2 MHz wide, so the PA steps by 2 there.
+  const int step = pa && settings_.data_rate == 2 ? 2 : 1;
   const auto probe = payload.first(std::min(payload.size(), kMaxRadioPacket));
-  const int stored_channel = settings_.channel;
+  const bool rate_ok = settings_.data_rate != 0 || features_.rate_250k;
   for (int ch = start; ch <= stop && scan_result_.size() < kMaxScanResult; ch += step) {
-    settings_.channel = ch;
+    // PA: radioSetChannel() moves the one channel setting. CR2 (legacy_usb.c fw_scan):
+    // esb_set_channel() retunes only up to 100, so above 100 it keeps sending on the last
+    // channel it could tune, and it leaves the stored channel alone (the next legacy packet
+    // goes out on the scan's last frequency).
+    if (pa) {
+      settings_.channel = tuned_channel_ = ch;
+    } else if (ch <= features_.max_channel) {
+      tuned_channel_ = ch;
+    }
     Nanos t{0};
-    const bool acked = settings_sendable() && send_locked(probe, true, t).acked;
+    const bool acked = rate_ok && send_locked(probe, true, t).acked;
     air += t + timing_.extra_packet;
     if (acked) scan_result_.push_back(static_cast<std::uint8_t>(ch));
   }
-  // The PA stays on the last scanned channel; the 2.0 keeps its stored one.
-  if (!pa) settings_.channel = stored_channel;
   return air;
 }
 
@@ -575,6 +589,7 @@ Nanos MockCrazyradio::inline_out_locked(std::span<const std::uint8_t> data) {
   const int rate = data[1] & 0x03;
   settings_.ack_enabled = (data[1] & 0x10) != 0;
   settings_.channel = data[2];
+  if (data[2] <= features_.max_channel) tuned_channel_ = data[2];
   if (rate <= 2) settings_.data_rate = rate;
   std::copy(data.begin() + 3, data.begin() + 8, settings_.address.begin());
   const auto payload =
@@ -601,7 +616,7 @@ Nanos MockCrazyradio::inline_out_locked(std::span<const std::uint8_t> data) {
 AirResult MockCrazyradio::send_locked(std::span<const std::uint8_t> payload, bool ack, Nanos& air) {
   ++counters_.packets;
   AirPacket p;
-  p.channel = settings_.channel;
+  p.channel = tuned_channel_;
   p.rate = data_rate(settings_.data_rate);
   p.address = settings_.address_value();
   p.ack = ack;

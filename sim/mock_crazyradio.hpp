@@ -174,6 +174,9 @@ class MockCrazyradio final : public crtp::UsbDevice {
   const MockRadioFeatures& features() const { return features_; }
   const MockRadioTiming& timing() const { return timing_; }
   MockRadioSettings settings() const;
+  // The channel the radio transmits on. Usually settings().channel; on a Crazyradio 2.0
+  // in legacy mode a scan leaves it on the scan's last channel (legacy_usb.c).
+  int tuned_channel() const;
   MockRadioCounters counters() const;
   // Per retransmission: the PA's ARD for its data rate, 500 us on the 2.0.
   Nanos retry_delay() const;
@@ -221,6 +224,7 @@ class MockCrazyradio final : public crtp::UsbDevice {
   mutable std::mutex mutex_;
   SimRng rng_;
   MockRadioSettings settings_;
+  int tuned_channel_ = 2;              // the frequency the radio is on (CR2: not above 100)
   std::array<std::uint8_t, 5> ep0_{};  // PA: a short address write keeps the old tail
   std::optional<Answer> answer_;
   Nanos radio_busy_until_{0};

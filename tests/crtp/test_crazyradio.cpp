@@ -56,6 +56,7 @@ struct Script {
   std::optional<UsbError> next_bulk_out_error;      // once
   std::optional<UsbError> every_transfer;           // e.g. no_device after an unplug
   bool short_writes = false;
+  std::deque<Bytes> control_in_answers;  // empty: a STALL
 };
 
 class FakeDevice final : public UsbDevice {
@@ -70,8 +71,10 @@ class FakeDevice final : public UsbDevice {
   Result<void, UsbError> control_out(std::uint8_t request, std::uint16_t value, std::uint16_t index,
                                      std::span<const std::uint8_t> data,
                                      UsbTimeout timeout) override {
-    CHECK(index == 0);
-    script_->log.push_back("C " + hex2(request) + " " + hex4(value) + " [" +
+    // Only START_SCAN_CHANNELS has a wIndex (the last channel), logged after wValue.
+    CHECK((index == 0 || request == 0x21));
+    script_->log.push_back("C " + hex2(request) + " " + hex4(value) +
+                           (request == 0x21 ? " " + hex4(index) : std::string()) + " [" +
                            hex(Bytes(data.begin(), data.end())) + "] " +
                            std::to_string(timeout.count()));
     if (script_->every_transfer) return unexpected(*script_->every_transfer);
@@ -81,9 +84,16 @@ class FakeDevice final : public UsbDevice {
     return {};
   }
   Result<std::size_t, UsbError> control_in(std::uint8_t request, std::uint16_t, std::uint16_t,
-                                           std::span<std::uint8_t>, UsbTimeout) override {
-    script_->log.push_back("CI " + hex2(request));
-    return unexpected(UsbError::pipe);
+                                           std::span<std::uint8_t> data,
+                                           UsbTimeout timeout) override {
+    script_->log.push_back("CI " + hex2(request) + " " + std::to_string(data.size()) + " " +
+                           std::to_string(timeout.count()));
+    if (script_->control_in_answers.empty()) return unexpected(UsbError::pipe);
+    const Bytes answer = std::move(script_->control_in_answers.front());
+    script_->control_in_answers.pop_front();
+    REQUIRE(answer.size() <= data.size());
+    std::copy(answer.begin(), answer.end(), data.begin());
+    return answer.size();
   }
   Result<std::size_t, UsbError> bulk_out(std::uint8_t endpoint, std::span<const std::uint8_t> data,
                                          UsbTimeout timeout) override {
@@ -628,6 +638,72 @@ TEST_CASE("arguments the dongle cannot take are refused without a transfer") {
   CHECK(pa.radio->send(ch125, Bytes(32, 0x01))->acked);
   cr2.answer({0x02, 0x01});
   CHECK(cr2.radio->send(ch100, kNull)->acked);
+}
+
+TEST_CASE("channel scan on a PA at 2M: two passes (the firmware steps by 2), then restored") {
+  Rig rig(kPa);
+  rig.script->control_in_answers.push_back(bytes({80}));
+  rig.script->control_in_answers.push_back(bytes({81, 97}));
+  const auto found = rig.radio->scan_channels({DataRate::rate_2m, 0xE7E7E7E701, 0, 125, /*arc=*/1});
+  REQUIRE(found.has_value());
+  CHECK(*found == std::vector<int>{80, 81, 97});
+  // 126 channels x 2 tries x 1 ms on top of the control timeout.
+  CHECK(rig.take_log() == Log{
+                              "C 01 0000 [] 1000",                // SET_RADIO_CHANNEL 0
+                              "C 02 0000 [E7 E7 E7 E7 01] 1000",  // SET_RADIO_ADDRESS
+                              "C 06 0001 [] 1000",                // SET_RADIO_ARC 1
+                              "C 21 0000 007D [FF] 1252",         // even channels
+                              "CI 21 64 1000",
+                              "C 21 0001 007D [FF] 1252",  // odd channels
+                              "CI 21 64 1000",
+                              "C 06 0003 [] 1000",  // ARC back to 3
+                          });
+  // The dongle was left on a scanned channel: the next packet sets its channel again.
+  rig.answer({0x01, 0xF3});
+  REQUIRE(rig.radio->send(kDrone1, kNull).has_value());
+  CHECK(rig.take_log() == Log{"C 01 0050 [] 1000", "O 01 [FF] 100", "I 81 64 14"});
+}
+
+TEST_CASE("channel scan on a 2.0 in inline mode: clamped to 100, inline mode back on") {
+  Rig rig(kCr2);
+  REQUIRE(rig.radio->inline_active());
+  std::vector<int> many(64, 7);  // crazyradio-firmware issue #9: 64 bytes = an empty scan
+  rig.script->control_in_answers.push_back(Bytes(many.begin(), many.end()));
+  const auto found = rig.radio->scan_channels({DataRate::rate_1m, 0xE7E7E7E7E7, 0, 125, 1});
+  REQUIRE(found.has_value());
+  CHECK(found->empty());
+  CHECK(rig.take_log() == Log{
+                              "C 01 0000 [] 1000",
+                              "C 03 0001 [] 1000",  // SET_DATA_RATE 1M
+                              "C 02 0000 [E7 E7 E7 E7 E7] 1000",
+                              "C 10 0001 [] 1000",  // ACK_ENABLE: unknown after inline
+                              "C 06 0001 [] 1000",
+                              "C 21 0000 0064 [FF] 1202",  // one pass, 0..100
+                              "CI 21 64 1000", "C 06 0003 [] 1000",
+                              "C 23 0001 [] 1000",  // SET_INLINE_MODE on again
+                          });
+  CHECK(rig.radio->inline_active());
+}
+
+TEST_CASE("channel scan: arguments the dongle cannot take, no transfer") {
+  Rig cr2(kCr2);
+  CHECK(cr2.radio->scan_channels({DataRate::rate_250k, 0xE7E7E7E7E7, 0, 100, 1}).error() ==
+        UsbError::other);
+  CHECK(cr2.radio->scan_channels({DataRate::rate_2m, 0xE7E7E7E7E7, 10, 9, 1}).error() ==
+        UsbError::other);
+  CHECK(cr2.radio->scan_channels({DataRate::rate_2m, 0xE7E7E7E7E7, 0, 126, 1}).error() ==
+        UsbError::other);
+  CHECK(cr2.radio->scan_channels({DataRate::rate_2m, 0x1E7E7E7E7E7, 0, 100, 1}).error() ==
+        UsbError::other);
+  CHECK(cr2.radio->scan_channels({DataRate::rate_2m, 0xE7E7E7E7E7, 0, 100, 16}).error() ==
+        UsbError::other);
+  CHECK(cr2.take_log().empty());
+  CHECK(cr2.radio->stats().rejected == 5);
+  // Above the 2.0's last channel: nothing to scan, nothing sent.
+  const auto none = cr2.radio->scan_channels({DataRate::rate_2m, 0xE7E7E7E7E7, 101, 125, 1});
+  REQUIRE(none.has_value());
+  CHECK(none->empty());
+  CHECK(cr2.take_log().empty());
 }
 
 TEST_CASE("custom timeouts are the ones passed to the device") {

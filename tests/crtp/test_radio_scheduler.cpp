@@ -395,6 +395,70 @@ TEST_CASE("a dongle that is absent at start: recovering, links LOST, then found"
   CHECK(link->health() == LinkHealth::ok);
 }
 
+TEST_CASE("channel scans: served between the links' work, every channel found, links unharmed") {
+  SimSwarm s;
+  auto& pa = s.add_dongle(kPa, "PA0");
+  auto& cr2 = s.add_dongle(kCr2, "CR2");
+  s.add_drone("cf1", address_of(1));      // streamed on both dongles during the scans
+  s.add_drone("cf5", address_of(5), 90);  // on the 2.0
+  s.add_drone("odd", address_of(2), 97);  // odd channel: the PA's 2M scan steps by 2
+  s.add_drone("twin", address_of(2), 40);
+  s.add_drone("high", address_of(2), 110);  // out of the 2.0's reach
+  auto l1 = s.add_link(pa, "cf1", address_of(1));
+  auto l5 = s.add_link(cr2, "cf5", address_of(5), 90);
+  s.connect();
+  s.run_for(100ms);
+
+  const ChannelScanRequest all{DataRate::rate_2m, address_of(2), 0, 125, 1};
+  const auto id_pa = pa.request_scan(all);
+  const auto id_cr2 = cr2.request_scan(all);
+  const auto id_250k = cr2.request_scan({DataRate::rate_250k, address_of(2), 0, 100, 1});
+  const double t_scan = to_seconds(s.clock.now());
+  s.run_for(1s);
+
+  const auto rp = pa.take_scan_results();
+  REQUIRE(rp.size() == 1);
+  CHECK(rp[0].id == id_pa);
+  CHECK(rp[0].error.empty());
+  CHECK(rp[0].channels == std::vector<int>{40, 97, 110});
+  const auto rc = cr2.take_scan_results();
+  REQUIRE(rc.size() == 2);
+  CHECK(rc[0].id == id_cr2);
+  CHECK(rc[0].channels == std::vector<int>{40, 97});  // 0..100 only
+  CHECK(rc[1].id == id_250k);
+  CHECK_FALSE(rc[1].error.empty());
+  CHECK(rc[1].channels.empty());
+  CHECK(pa.stats().scans == 1);
+  CHECK(cr2.stats().scans == 2);
+  CHECK(pa.state() == DongleState::running);  // a refused scan is no dongle fault
+  CHECK(cr2.state() == DongleState::running);
+  // Mock timing: at least one 0.5 ms retry on each of the 126 channels nobody answers.
+  CHECK(to_seconds(rp[0].took) > 0.063);
+  CHECK(to_seconds(rp[0].took) < 0.4);
+
+  // The links kept going, and their drones still ack after the scans moved the radios: as
+  // many acked exchanges per 100 ms as before the scans.
+  const auto before = exchanges_by_link(s.records(), t_scan - 0.1, t_scan);
+  const auto after = exchanges_by_link(s.records(), t_scan + 0.9, t_scan + 1.0);
+  for (const char* name : {"cf1", "cf5"}) {
+    CAPTURE(name);
+    CHECK(before.at(name) >= 5);
+    CHECK(after.at(name) >= before.at(name) - 1);
+  }
+  CHECK(l1->health() == LinkHealth::ok);
+  CHECK(l5->health() == LinkHealth::ok);
+
+  SUBCASE("a dongle that is gone fails its scans at once") {
+    s.backend.unplug("PA0");
+    s.run_for(10ms);
+    pa.request_scan(all);
+    s.run_for(10ms);
+    const auto r = pa.take_scan_results();
+    REQUIRE(r.size() == 1);
+    CHECK(r[0].error == "dongle recovering");
+  }
+}
+
 TEST_CASE("add_link refuses what the dongle cannot do") {
   SimSwarm s;
   auto& radio = s.add_dongle(kCr2, "CR2A");

@@ -361,6 +361,39 @@ TEST_CASE("scan: the channels on which a Crazyflie acked") {
   }
 }
 
+TEST_CASE("scan: where each firmware leaves the radio, and a 2.0 scanning above 100") {
+  std::array<std::uint8_t, 64> buf{};
+  SUBCASE("PA: the channel setting is the last channel scanned (main.c radioSetChannel)") {
+    Rig rig(kPa);
+    rig.air.add(cf_config("a", 0xE7E7E7E7E7, 80));
+    REQUIRE(rig.vendor(kChannel, 80).has_value());
+    REQUIRE(rig.vendor(kScan, 10, kNull, 20).has_value());
+    CHECK(rig.radio.settings().channel == 20);
+    CHECK(rig.radio.tuned_channel() == 20);
+    CHECK((rig.exchange(kNull).at(0) & 0x01) == 0);  // sent on 20: nobody there
+  }
+  SUBCASE("2.0: the stored channel stays, the radio stays tuned to the scan's last") {
+    Rig rig(kCr2);
+    rig.air.add(cf_config("a", 0xE7E7E7E7E7, 80));
+    REQUIRE(rig.vendor(kChannel, 80).has_value());
+    REQUIRE(rig.vendor(kScan, 10, kNull, 20).has_value());
+    CHECK(rig.radio.settings().channel == 80);
+    CHECK(rig.radio.tuned_channel() == 20);
+    CHECK((rig.exchange(kNull).at(0) & 0x01) == 0);  // legacy packet on 20, not 80
+    REQUIRE(rig.vendor(kChannel, 80).has_value());
+    CHECK((rig.exchange(kNull).at(0) & 0x01) == 1);
+  }
+  SUBCASE("2.0: above 100 it keeps sending on 100, so a drone there acks every channel") {
+    Rig rig(kCr2);
+    rig.air.add(cf_config("a", 0xE7E7E7E7E7, 100));
+    REQUIRE(rig.vendor(kScan, 98, kNull, 103).has_value());
+    const auto n = rig.radio.control_in(kScan, 0, 0, buf, kControlTimeout);
+    REQUIRE(n.has_value());
+    CHECK(Bytes(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(*n)) ==
+          bytes({100, 101, 102, 103}));
+  }
+}
+
 TEST_CASE("timing model: every transfer moves the simulated clock by its cost") {
   SUBCASE("control transfers: 2.5 ms on CR2, 1 ms on PA") {
     Rig cr2(kCr2);
