@@ -46,9 +46,9 @@ std::string to_string(const std::vector<Diagnostic>& diagnostics) {
 namespace {
 
 const std::vector<std::string> kSections = {
-    "stream",     "radios",    "firmware_params", "drone_types", "drones",  "formation",
-    "trajectory", "mission",   "health",          "telemetry",   "battery", "preflight",
-    "control",    "recording", "positioning",     "simulation",  "arena"};
+    "stream",     "radios",  "firmware_params", "drone_types", "drones",     "formation",
+    "trajectory", "mission", "health",          "telemetry",   "battery",    "preflight",
+    "scan",       "control", "recording",       "positioning", "simulation", "arena"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock, RadioDriver::udp};
@@ -294,6 +294,9 @@ class ConfigReader {
   void read_telemetry(const Field& f, TelemetryConfig& t);
   void read_battery(const Field& f, BatteryConfig& b);
   void read_preflight(const Field& f, PreflightConfig& p);
+  void read_scan(const Field& f, ScanConfig& sc);
+  std::optional<std::uint64_t> read_address(const Field& f);
+  void read_sim_places(MapReader& m, const std::vector<DroneConfig>& drones, SimulationConfig& s);
   // `period_s`: 0 (meaning `zero_means`) or within `range`.
   void read_period_or_zero(MapReader& m, double& out, const Range& range,
                            std::string_view zero_means);
@@ -305,7 +308,7 @@ class ConfigReader {
   // External positioning: a mocap section, every drone's body named once, and on each
   // dongle the packed broadcasts' ids (the address's last byte) told apart.
   void check_mocap(const FlightConfig& cfg, const std::optional<Field>& positioning);
-  void read_simulation(const Field& f, SimulationConfig& s);
+  void read_simulation(const Field& f, const std::vector<DroneConfig>& drones, SimulationConfig& s);
   // arena: the box, the polygon, the margin, the obstacles; then the drones' positions and
   // pads against them. Without one: the default sized from the flight.
   void read_arena(const std::optional<Field>& f, FlightConfig& cfg);
@@ -378,12 +381,13 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
   if (auto f = top.get("telemetry")) read_telemetry(*f, cfg.telemetry);
   if (auto f = top.get("battery")) read_battery(*f, cfg.battery);
   if (auto f = top.get("preflight")) read_preflight(*f, cfg.preflight);
+  if (auto f = top.get("scan")) read_scan(*f, cfg.scan);
   if (auto f = top.get("control")) read_control(*f, cfg.control);
   if (auto f = top.get("recording")) read_recording(*f, cfg.recording);
   const auto positioning = top.get("positioning");
   if (positioning) read_positioning(*positioning, cfg.positioning);
   check_mocap(cfg, positioning);
-  if (auto f = top.get("simulation")) read_simulation(*f, cfg.simulation);
+  if (auto f = top.get("simulation")) read_simulation(*f, cfg.drones, cfg.simulation);
   if (cfg.simulation.firmware == SimFirmware::sitl &&
       cfg.positioning.source == PositioningSource::external && cfg.positioning.mocap &&
       cfg.positioning.mocap->delivery == PoseDelivery::broadcast && source_field_) {
@@ -1441,6 +1445,96 @@ void ConfigReader::read_preflight(const Field& f, PreflightConfig& p) {
   m.finish();
 }
 
+std::optional<std::uint64_t> ConfigReader::read_address(const Field& f) {
+  auto v = read_string(sink_, f);
+  if (!v) return std::nullopt;
+  std::string_view hex = *v;
+  if (hex.starts_with("0x") || hex.starts_with("0X")) hex.remove_prefix(2);
+  std::uint64_t a = 0;
+  bool ok = !hex.empty() && hex.size() <= 10;
+  for (char c : hex) {
+    const int d = std::isdigit(static_cast<unsigned char>(c)) ? c - '0'
+                  : (c >= 'a' && c <= 'f')                    ? c - 'a' + 10
+                  : (c >= 'A' && c <= 'F')                    ? c - 'A' + 10
+                                                              : -1;
+    if (d < 0) ok = false;
+    a = a << 4 | static_cast<std::uint64_t>(d < 0 ? 0 : d);
+  }
+  if (!ok) {
+    sink_.error(f.path, f.mark(),
+                "a radio address is 1 to 10 hex digits (E7E7E7E701), got " + describe(f.node));
+    return std::nullopt;
+  }
+  return a;
+}
+
+void ConfigReader::read_scan(const Field& f, ScanConfig& sc) {
+  MapReader m(sink_, f);
+  if (auto c = m.get("channels")) {
+    const std::array ranges{Range::closed(0, crtp::kMaxRadioChannel)};
+    if (auto v = read_numbers(sink_, *c, 2, 2, "[first, last]", ranges)) {
+      if ((*v)[0] != std::floor((*v)[0]) || (*v)[1] != std::floor((*v)[1]) || (*v)[0] > (*v)[1]) {
+        sink_.error(
+            c->path, c->mark(),
+            "expected whole channels [first, last] with first <= last, got " + describe(c->node));
+      } else {
+        sc.first_channel = static_cast<int>((*v)[0]);
+        sc.last_channel = static_cast<int>((*v)[1]);
+      }
+    }
+  }
+  if (auto r = m.get("rates")) {
+    if (auto items = read_sequence(sink_, *r, 3)) {
+      std::vector<crtp::DataRate> rates;
+      constexpr std::array kRates{crtp::DataRate::rate_2m, crtp::DataRate::rate_1m,
+                                  crtp::DataRate::rate_250k};
+      for (const auto& item : *items) {
+        auto v = read_enum<crtp::DataRate>(sink_, item, kRates);
+        if (!v) continue;
+        if (std::find(rates.begin(), rates.end(), *v) != rates.end()) {
+          sink_.error(item.path, item.mark(), "rate " + describe(item.node) + " is listed twice");
+        } else {
+          rates.push_back(*v);
+        }
+      }
+      if (items->empty())
+        sink_.error(r->path, r->mark(), "lists no rate: nothing would be scanned");
+      sc.rates = rates;
+    }
+  }
+  if (auto a = m.get("addresses")) {
+    if (auto items = read_sequence(sink_, *a, kMaxScanRange)) {
+      sc.addresses.clear();
+      for (const auto& item : *items) {
+        if (auto v = read_address(item)) sc.addresses.push_back(*v);
+      }
+    }
+  }
+  if (auto r = m.get("address_range")) {
+    if (auto items = read_sequence(sink_, *r, 2)) {
+      if (items->size() != 2) {
+        sink_.error(r->path, r->mark(),
+                    "expected [first, last] addresses, got " + describe(r->node));
+      } else {
+        const auto lo = read_address((*items)[0]);
+        const auto hi = read_address((*items)[1]);
+        if (lo && hi && *lo > *hi) {
+          sink_.error(r->path, r->mark(), "first address is above the last");
+        } else if (lo && hi && *hi - *lo >= kMaxScanRange) {
+          sink_.error(r->path, r->mark(),
+                      "spans " + std::to_string(*hi - *lo + 1) + " addresses; at most " +
+                          std::to_string(kMaxScanRange) +
+                          " (each costs a sweep of every channel at every rate)");
+        } else if (lo && hi) {
+          sc.address_range = std::make_pair(*lo, *hi);
+        }
+      }
+    }
+  }
+  m.integer("arc", sc.arc, 0, 15);
+  m.finish();
+}
+
 void ConfigReader::read_telemetry(const Field& f, TelemetryConfig& t) {
   MapReader m(sink_, f);
   read_period_or_zero(m, t.period_s, Range::closed(0.01, 1), "no telemetry");
@@ -1651,8 +1745,69 @@ void ConfigReader::check_mocap(const FlightConfig& cfg, const std::optional<Fiel
   }
 }
 
-void ConfigReader::read_simulation(const Field& f, SimulationConfig& s) {
+void ConfigReader::read_sim_places(MapReader& m, const std::vector<DroneConfig>& drones,
+                                   SimulationConfig& s) {
+  // A simulated drone heard at a configured drone's place would be a second drone answering
+  // for it: both ack, and the link cannot tell.
+  const auto place = [](const crtp::RadioUri& u) {
+    return std::tuple(u.channel, u.rate, u.address);
+  };
+  const auto read_uri = [&](const Field& item) -> std::optional<crtp::RadioUri> {
+    auto v = read_string(sink_, item);
+    if (!v) return std::nullopt;
+    auto u = crtp::parse_uri(*v);
+    if (!u) {
+      sink_.error(item.path, item.mark(), u.error());
+      return std::nullopt;
+    }
+    if (u->udp) {
+      sink_.error(item.path, item.mark(), "a simulated drone listens on a radio:// URI");
+      return std::nullopt;
+    }
+    return *u;
+  };
+  if (auto l = m.get("listen_at")) {
+    if (!l->node.IsMap()) {
+      sink_.error(l->path, l->mark(),
+                  "expected a map of drone names to URIs ({cf3: radio://0/60/2M/E7E7E7E703}), "
+                  "got " +
+                      describe(l->node));
+    } else {
+      for (auto it = l->node.begin(); it != l->node.end(); ++it) {
+        const std::string name = it->first.Scalar();
+        const Field item{it->second, l->path + "." + name, it->first.Mark()};
+        const bool known = std::any_of(drones.begin(), drones.end(),
+                                       [&](const DroneConfig& d) { return d.name == name; });
+        if (!known) {
+          sink_.error(item.path, item.key_mark, "no drone is named \"" + name + "\"");
+          continue;
+        }
+        if (auto u = read_uri(item)) s.listen_at.emplace_back(name, *u);
+      }
+    }
+  }
+  if (auto u = m.get("unconfigured")) {
+    if (auto items = read_sequence(sink_, *u, kMaxDrones)) {
+      for (const auto& item : *items) {
+        auto uri = read_uri(item);
+        if (!uri) continue;
+        for (const auto& d : drones) {
+          auto own = crtp::parse_uri(d.uri);
+          if (own && place(*own) == place(*uri)) {
+            sink_.error(item.path, item.mark(),
+                        "is where drone " + d.name + " listens: two drones would answer as one");
+          }
+        }
+        s.unconfigured.push_back(*uri);
+      }
+    }
+  }
+}
+
+void ConfigReader::read_simulation(const Field& f, const std::vector<DroneConfig>& drones,
+                                   SimulationConfig& s) {
   MapReader m(sink_, f);
+  read_sim_places(m, drones, s);
   if (auto seed = m.get("seed")) {
     if (auto v = read_unsigned(sink_, *seed)) s.seed = *v;
   }

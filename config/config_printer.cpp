@@ -362,6 +362,28 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "max_retries", number(c.preflight.max_retries));
   w.key(2, "min_protocol", std::to_string(c.preflight.min_protocol));
 
+  const auto address = [](std::uint64_t a) {
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "\"%010llX\"", static_cast<unsigned long long>(a));
+    return std::string(buf);
+  };
+  w.section("scan");
+  w.key(2, "channels",
+        "[" + std::to_string(c.scan.first_channel) + ", " + std::to_string(c.scan.last_channel) +
+            "]");
+  std::string rates;
+  for (auto r : c.scan.rates) rates += (rates.empty() ? "" : ", ") + std::string(to_string(r));
+  w.key(2, "rates", "[" + rates + "]");
+  std::string addresses;
+  for (auto a : c.scan.addresses) addresses += (addresses.empty() ? "" : ", ") + address(a);
+  w.key(2, "addresses", "[" + addresses + "]");
+  if (c.scan.address_range) {
+    w.key(2, "address_range",
+          "[" + address(c.scan.address_range->first) + ", " +
+              address(c.scan.address_range->second) + "]");
+  }
+  w.key(2, "arc", std::to_string(c.scan.arc));
+
   char mode[16];
   std::snprintf(mode, sizeof mode, "\"%04o\"", static_cast<unsigned>(c.control.mode));
   w.section("control");
@@ -412,6 +434,17 @@ std::string print_config(const FlightConfig& c) {
   if (!c.simulation.sitl_binary.empty()) w.key(2, "sitl_binary", quoted(c.simulation.sitl_binary));
   if (!c.simulation.sitl_log_dir.empty()) {
     w.key(2, "sitl_log_dir", quoted(c.simulation.sitl_log_dir));
+  }
+  if (!c.simulation.listen_at.empty()) {
+    w.raw("  listen_at:\n");
+    for (const auto& [name, uri] : c.simulation.listen_at) w.key(4, name, quoted(uri.to_string()));
+  }
+  if (!c.simulation.unconfigured.empty()) {
+    std::string list;
+    for (const auto& u : c.simulation.unconfigured) {
+      list += (list.empty() ? "" : ", ") + quoted(u.to_string());
+    }
+    w.key(2, "unconfigured", "[" + list + "]");
   }
 
   // A default arena is not printed: it is sized from the rest, and follows it.

@@ -6,8 +6,10 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
+#include "crtp/uri.hpp"
 #include "formation/arena.hpp"
 #include "formation/flight_plan.hpp"
 #include "formation/formation_shape.hpp"
@@ -170,6 +172,22 @@ struct PreflightConfig {
   int min_protocol = 7;
 };
 
+// Where flockctl scan and flockd --scan look (docs/operations.md, "Scan"): every configured
+// drone's address, and these, on every channel of the range at every rate listed. The
+// configured places are always looked at.
+struct ScanConfig {
+  int first_channel = 0;  // channels: [first, last]
+  int last_channel = crtp::kMaxRadioChannel;
+  std::vector<crtp::DataRate> rates = {crtp::DataRate::rate_2m, crtp::DataRate::rate_1m,
+                                       crtp::DataRate::rate_250k};
+  // Besides the drones' own: the factory default, a Crazyflie fresh from the box.
+  std::vector<std::uint64_t> addresses = {crtp::kDefaultAddress};
+  // [first, last], at most kMaxScanRange addresses (each costs a sweep per rate).
+  std::optional<std::pair<std::uint64_t, std::uint64_t>> address_range;
+  int arc = 1;  // retries per channel while scanning (cflib scans with 1)
+};
+inline constexpr std::uint64_t kMaxScanRange = 256;
+
 // Settings shared by the drones that name this type (drones[].type), as Crazyswarm2's
 // robot_types.
 struct DroneTypeConfig {
@@ -325,6 +343,12 @@ struct SimulationConfig {
   SimFirmware firmware = SimFirmware::modelled;
   std::string sitl_binary;   // the cf2 executable; empty: $FLOCKD_SITL_CF2 at load
   std::string sitl_log_dir;  // each instance's output as NAME.log here; empty: discarded
+  // Where a simulated drone really listens, when not where its URI says (a drone flashed
+  // with another channel or address): drone name -> URI. For scan's tests and demos.
+  std::vector<std::pair<std::string, crtp::RadioUri>> listen_at;
+  // Simulated Crazyflies in the room that no drone of the config is (one fresh from the
+  // box): their URIs. They stay on the ground, off every pad.
+  std::vector<crtp::RadioUri> unconfigured;
 };
 
 struct FlightConfig {
@@ -341,6 +365,7 @@ struct FlightConfig {
   TelemetryConfig telemetry;
   BatteryConfig battery;
   PreflightConfig preflight;
+  ScanConfig scan;
   ControlConfig control;
   RecordingConfig recording;
   PositioningConfig positioning;

@@ -548,6 +548,7 @@ StepResult RadioScheduler::exchange(const std::shared_ptr<CrazyflieLink>& link, 
   }
   if (r) {
     ++stats_.exchanges;
+    ++exchanges_since_scan_;
     ExchangeCounts c;
     c.sent = 1;
     c.acked = ack.acked ? 1 : 0;
@@ -606,14 +607,14 @@ StepResult RadioScheduler::step() {
       return open_dongle();
     }
     const bool emergency = emergency_due_locked(now);
-    if (!emergency && !scans_pending_.empty() && !scan_served_last_) {
+    // Between two sweeps: every link served once, and the links' work as long as a sweep.
+    if (!emergency && !scans_pending_.empty() && now >= scan_not_before_ &&
+        exchanges_since_scan_ >= links_.size()) {
       ChannelScanResult job = std::move(scans_pending_.front());
       scans_pending_.pop_front();
-      scan_served_last_ = true;
       lock.unlock();
       return run_scan(std::move(job));
     }
-    scan_served_last_ = false;
     if (!emergency) {
       refill_probe_budget_locked(now);
       const bool broadcast = broadcast_due_locked(now);
@@ -623,7 +624,6 @@ StepResult RadioScheduler::step() {
         if (scans_pending_.empty()) return StepResult{StepResult::Kind::idle, next_due_locked(now)};
         ChannelScanResult job = std::move(scans_pending_.front());  // nothing else wants air
         scans_pending_.pop_front();
-        scan_served_last_ = true;
         lock.unlock();
         return run_scan(std::move(job));
       }
@@ -659,6 +659,8 @@ StepResult RadioScheduler::run_scan(ChannelScanResult job) {
   job.took = end - start;
   std::vector<LinkEvent> events;
   std::lock_guard lock(mutex_);
+  scan_not_before_ = end + job.took;  // the links' work gets as much air again
+  exchanges_since_scan_ = 0;
   stats_.busy += job.took;
   ++stats_.scans;
   if (r) {

@@ -168,10 +168,13 @@ class RadioScheduler {
   void emergency_broadcast(const CrtpPacket& packet, const BroadcastOptions& options = {});
 
   // ---- Channel scans (docs/radio.md "Scan") ----
-  // Queued; served one per slot, alternating with the links' work, after the emergency
-  // lane: a scan holds the dongle for its whole sweep (about 1 ms per channel and try), so
-  // links wait that long. A dongle that is not running fails the scans it holds (they are
-  // not kept for a reopen: a scan answers "now").
+  // Queued; served one at a time after the emergency lane. A scan holds the dongle for its
+  // whole sweep (about 1 ms per channel and try), so links wait that long; after it, the
+  // links' work has the dongle for as long again, and every link one exchange, before the
+  // next one (at most half of the air goes to scans while links want it; all of it when
+  // they do not). A dongle that
+  // is not running fails the scans it holds (they are not kept for a reopen: a scan
+  // answers "now").
   std::uint64_t request_scan(const ChannelScanRequest& request);
   std::vector<ChannelScanResult> take_scan_results();
 
@@ -264,7 +267,8 @@ class RadioScheduler {
   std::deque<ChannelScanResult> scans_pending_;
   std::vector<ChannelScanResult> scans_done_;
   std::uint64_t next_scan_id_ = 1;
-  bool scan_served_last_ = false;  // alternate scans with the links' work
+  Nanos scan_not_before_{0};              // after a sweep, as long again for the links' work
+  std::size_t exchanges_since_scan_ = 0;  // and a round of the links
   DongleStats stats_;
   std::uint64_t control_transfers_closed_ = 0;  // of drivers already dropped
   ExchangeWindow window_;

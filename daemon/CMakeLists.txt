@@ -23,6 +23,10 @@ add_library(flockd_daemon STATIC
   marker_tracker.cpp
   battery_monitor.cpp
   preflight.cpp
+  # finding the drones: which sweeps, and what their answers say (flockctl scan)
+  channel_scan.cpp
+  station_scan.cpp
+  scan_table.cpp
   # the air each dongle is asked for (--check-config, status)
   air_budget.cpp
   recorder.cpp
@@ -50,7 +54,7 @@ target_link_libraries(flockd-sitl PRIVATE flockd_daemon flockd_sim)
 add_executable(flockd-capture capture_tool.cpp)
 target_link_libraries(flockd-capture PRIVATE flockd_crtp)
 # The control socket's client.
-add_executable(flockctl flockctl.cpp)
+add_executable(flockctl flockctl.cpp scan_table.cpp)
 target_link_libraries(flockctl PRIVATE flockd_base nlohmann_json::nlohmann_json CLI11::CLI11)
 
 include(GNUInstallDirs)

@@ -31,6 +31,8 @@
 #include <thread>
 #include <vector>
 
+#include "daemon/scan_table.hpp"
+
 namespace {
 
 using json = nlohmann::json;
@@ -270,19 +272,7 @@ std::string vector3(const json* j) {
 }
 
 void print_table(const std::vector<std::vector<std::string>>& rows) {
-  std::vector<std::size_t> width;
-  for (const auto& r : rows) {
-    width.resize(std::max(width.size(), r.size()), 0);
-    for (std::size_t i = 0; i < r.size(); ++i) width[i] = std::max(width[i], r[i].size());
-  }
-  for (const auto& r : rows) {
-    std::string line = "  ";
-    for (std::size_t i = 0; i < r.size(); ++i) {
-      line += r[i];
-      if (i + 1 < r.size()) line += std::string(width[i] - r[i].size() + 2, ' ');
-    }
-    std::cout << line << '\n';
-  }
+  std::cout << flockd::daemon::text_table(rows);
 }
 
 void print_status(const json& s) {
@@ -461,7 +451,65 @@ struct Invocation {
   bool watch = false;
   bool status = false;     // human output: the status block
   bool preflight = false;  // human output: the preflight table; exit 3 on a no-go
+  bool scan = false;       // waits for the scan's event; its table; exit 3 unless all found
 };
+
+// The reply to the request with this id (skipping events); fails on an error reply.
+json wait_reply(Connection& conn, const Invocation& inv, const json& id,
+                Clock::time_point deadline) {
+  for (;;) {
+    auto msg = conn.read_message(deadline);
+    if (!msg) fail(kExitUnavailable, "timed out waiting for the reply from " + inv.socket);
+    const json& m = msg->first;
+    if (m.value("type", json()) != "reply") continue;
+    const bool ok = m.value("ok", json(false)) == true;
+    const json rid = m.contains("id") ? m["id"] : json();
+    // A reply without id is the server's answer to a request it could not read.
+    if (rid != id && !(rid.is_null() && !ok)) continue;
+    if (!ok) {
+      const json* e = field(m, "error");
+      if (inv.json_output) std::cout << compact(m) << std::endl;
+      fail(kExitErrorReply,
+           text(e ? field(*e, "code") : nullptr) + ": " + text(e ? field(*e, "message") : nullptr));
+    }
+    return m.contains("result") ? m["result"] : json::object();
+  }
+}
+
+// flockctl scan: subscribed to `scan` events before asking, so the result cannot pass by;
+// then waits for the event of this scan, as long as the daemon said the sweeps take.
+int run_scan(Connection& conn, const Invocation& inv, Clock::time_point deadline) {
+  conn.send_line(
+      compact(json{{"cmd", "subscribe"}, {"events", {"scan"}}, {"id", "subscribe"}}) + "\n",
+      deadline);
+  wait_reply(conn, inv, "subscribe", deadline);
+  conn.send_line(compact(json{{"cmd", "scan"}, {"id", 1}}) + "\n", deadline);
+  const json started = wait_reply(conn, inv, 1, deadline);
+  const json number = started.value("scan", json());
+  const double eta = started.value("eta_s", 0.0);
+  const auto until = std::max(
+      deadline, Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                   std::chrono::duration<double>(std::min(3.0 * eta + 10.0, 1e5))));
+  for (;;) {
+    auto msg = conn.read_message(until);
+    if (!msg) fail(kExitUnavailable, "timed out waiting for scan " + text(&number) + "'s result");
+    const json& m = msg->first;
+    if (m.value("type", json()) != "event" || m.value("kind", json()) != "scan" ||
+        m.value("scan", json()) != number) {
+      continue;
+    }
+    const json result = m.value("result", json::object());
+    if (inv.json_output) {
+      std::cout << compact(result) << '\n';
+    } else {
+      std::cout << flockd::daemon::scan_table(result);
+    }
+    std::cout.flush();
+    const json* summary = field(result, "summary");
+    const json* all = summary ? field(*summary, "all_found") : nullptr;
+    return all != nullptr && *all == true ? kExitOk : kExitNoGo;
+  }
+}
 
 int run(const Invocation& inv) {
   const auto deadline =
@@ -488,6 +536,8 @@ int run(const Invocation& inv) {
          "unsupported protocol version " + text(proto) + " (flockctl speaks 1.x)");
   }
 
+  if (inv.scan) return run_scan(conn, inv, deadline);
+
   json request = inv.request;
   json id = 1;
   if (request.is_object()) {
@@ -498,38 +548,20 @@ int run(const Invocation& inv) {
     }
   }
   conn.send_line(compact(request) + "\n", deadline);
-
-  for (;;) {
-    auto msg = conn.read_message(deadline);
-    if (!msg) fail(kExitUnavailable, "timed out waiting for the reply from " + inv.socket);
-    const json& m = msg->first;
-    if (m.value("type", json()) != "reply") continue;
-    const bool ok = m.value("ok", json(false)) == true;
-    const json rid = m.contains("id") ? m["id"] : json();
-    // A reply without id is the server's answer to a request it could not read.
-    if (rid != id && !(rid.is_null() && !ok)) continue;
-    if (!ok) {
-      const json* e = field(m, "error");
-      if (inv.json_output) std::cout << compact(m) << std::endl;
-      fail(kExitErrorReply,
-           text(e ? field(*e, "code") : nullptr) + ": " + text(e ? field(*e, "message") : nullptr));
+  const json result = wait_reply(conn, inv, id, deadline);
+  if (!inv.watch) {
+    if (inv.json_output) {
+      std::cout << compact(result) << '\n';
+    } else if (inv.status) {
+      print_status(result);
+    } else if (inv.preflight) {
+      print_preflight(result);
+    } else {
+      print_result(result);
     }
-    const json result = m.contains("result") ? m["result"] : json::object();
-    if (!inv.watch) {
-      if (inv.json_output) {
-        std::cout << compact(result) << '\n';
-      } else if (inv.status) {
-        print_status(result);
-      } else if (inv.preflight) {
-        print_preflight(result);
-      } else {
-        print_result(result);
-      }
-      std::cout.flush();
-      if (inv.preflight && result.value("no_go", 0) > 0) return kExitNoGo;
-      return kExitOk;
-    }
-    break;
+    std::cout.flush();
+    if (inv.preflight && result.value("no_go", 0) > 0) return kExitNoGo;
+    return kExitOk;
   }
 
   // watch: events until a signal or the daemon goes away.
@@ -574,6 +606,10 @@ int main(int argc, char** argv) {
   simple("preflight",
          "check every drone on the ground (link, params, position, battery): go or no-go; "
          "exit 3 on a no-go");
+  simple("scan",
+         "find the dongles and the drones: each drone where its URI says, elsewhere (wrong "
+         "channel, rate), or silent; Crazyflies the config does not know; exit 3 unless every "
+         "drone is found");
   simple("takeoff", "take off every attached drone");
   simple("assemble", "move the drones into the formation");
   simple("pause", "hold the virtual centroid where it is");
@@ -688,6 +724,7 @@ int main(int argc, char** argv) {
       req = {{"cmd", name}};
       inv.status = name == "status";
       inv.preflight = name == "preflight";
+      inv.scan = name == "scan";
     }
     return run(inv);
   } catch (const Exit& e) {

@@ -20,6 +20,7 @@
 #include "daemon/flight_planner.hpp"
 #include "daemon/mission_script.hpp"
 #include "daemon/report.hpp"
+#include "daemon/scan_table.hpp"
 #include "daemon/service_notify.hpp"
 #include "daemon/sim_flight.hpp"
 #include "daemon/station.hpp"
@@ -42,6 +43,7 @@ struct Options {
   std::string config_path;
   std::vector<std::string> sets;
   bool check = false, print = false, dry_run = false, simulate = false;
+  bool scan = false, json_output = false;
   std::string out_path, capture_path, report_path;
   bool exit_when_done = false;
   int runs = 1;
@@ -243,18 +245,26 @@ int run_batch(const Options& o, const config::FlightConfig& base) {
   return failures == 0 ? 0 : kFailureExit;
 }
 
-// Real time: the event loop with the control socket, systemd notification and signals.
-int run_station(const Options& o, const config::FlightConfig& cfg) {
-  apply_realtime(cfg);
+// The station with the command line's capture; null (logged) when it cannot be built.
+std::unique_ptr<daemon::Station> create_station(const Options& o, const config::FlightConfig& cfg,
+                                                bool simulated_clock) {
   daemon::StationOptions so;
-  so.simulated_clock = false;
+  so.simulated_clock = simulated_clock;
   so.capture_path = o.capture_path;
   auto created = daemon::Station::create(cfg, so);
   if (!created) {
     spdlog::error("flockd: {}", created.error());
-    return kUnavailableExit;
+    return nullptr;
   }
-  daemon::Station& station = **created;
+  return std::move(*created);
+}
+
+// Real time: the event loop with the control socket, systemd notification and signals.
+int run_station(const Options& o, const config::FlightConfig& cfg) {
+  apply_realtime(cfg);
+  auto created = create_station(o, cfg, false);
+  if (!created) return kUnavailableExit;
+  daemon::Station& station = *created;
   // Validating and building the trajectory freed megabytes of temporaries that glibc would
   // otherwise keep for the whole flight.
   malloc_trim(0);
@@ -329,6 +339,56 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
   return code;
 }
 
+// --scan: the station without its socket or mission; once its dongles are open (or 3 s
+// have passed), one scan; its table (or JSON) on stdout. Exit 0 when every drone answered
+// where its URI says, 3 otherwise (as flockctl scan).
+constexpr int kScanNotAllFound = 3;
+int scan_only(const Options& o, const config::FlightConfig& cfg, bool simulated_clock) {
+  auto created = create_station(o, cfg, simulated_clock);
+  if (!created) return kUnavailableExit;
+  daemon::Station& station = *created;
+  boost::asio::io_context io;
+  daemon::LoopOptions lo;
+  lo.max_simulated_s = 120.0;
+  daemon::StationLoop* loop = nullptr;
+  bool asked = false, failed = false;
+  lo.after_tick = [&](const daemon::Station& s, Nanos) {
+    if (!asked) {
+      const json st = s.status();
+      bool open = true;
+      for (const auto& r : st.value("radios", json::array()))
+        open = open && r.value("state", "") == "running";
+      if (!open && st.value("t", 0.0) < 3.0) return;
+      asked = true;
+      auto r = station.command("scan", json::object(), daemon::CommandOrigin{"flockd --scan"});
+      if (!r) {
+        spdlog::error("flockd: scan: {}", r.error().message);
+        failed = true;
+        loop->request_stop("scan refused");
+      }
+      return;
+    }
+    if (!failed && !station.scanning() && !station.last_scan().is_null()) {
+      loop->request_stop("scan done");
+    }
+  };
+  daemon::StationLoop runner(station, io, nullptr, lo);
+  loop = &runner;
+  runner.run();
+  const json& result = station.last_scan();
+  if (result.is_null()) {
+    std::cerr << "flockd: the scan did not finish\n";
+    return kFailureExit;
+  }
+  if (o.json_output) {
+    std::cout << result.dump() << '\n';
+  } else {
+    std::cout << daemon::scan_table(result);
+  }
+  const bool all = result.value("summary", json::object()).value("all_found", false);
+  return all ? 0 : kScanNotAllFound;
+}
+
 // --check-config: the parameters each drone gets at connect, where each comes from, and
 // what the setpoint kind implies for the controller.
 std::string firmware_params_summary(const config::FlightConfig& cfg) {
@@ -367,6 +427,10 @@ int main(int argc, char** argv) {
   app.add_flag("--check-config", o.check, "validate the config and exit (78 on errors)");
   app.add_flag("--print-config", o.print, "print the merged, defaulted config and exit");
   app.add_flag("--dry-run", o.dry_run, "plan the flight, print its figures, fly nothing");
+  app.add_flag("--scan", o.scan,
+               "open the dongles, find the drones (as flockctl scan), print them and exit: 0 when "
+               "every drone answers where its URI says, 3 otherwise");
+  app.add_flag("--json", o.json_output, "with --scan: the result as JSON");
   app.add_option("--out", o.out_path, "with --dry-run: write the references as CSV")
       ->type_name("FILE");
   app.add_flag(
@@ -446,6 +510,7 @@ int main(int argc, char** argv) {
 
   const bool simulated_clock = all_mock(cfg) && !cfg.simulation.realtime;
   setup_logging(o, simulated_clock);
+  if (o.scan) return scan_only(o, cfg, simulated_clock);
   if (o.exit_when_done && cfg.mission.script.empty()) {
     std::cerr << "flockd: --exit-when-done needs a mission.script in the config\n";
     return kUsageExit;

@@ -79,7 +79,15 @@ class MockSwarm final : public SimulatedSwarm {
   bool has_radio(int id) const override { return dongles_.count(id) != 0; }
 
   void add_drone(std::size_t index, const crtp::RadioUri& uri) override {
-    drones_[index] = &medium_.add(simulated_crazyflie_config(config_, index, uri));
+    crtp::RadioUri where = uri;
+    for (const auto& [name, u] : config_.simulation.listen_at) {
+      if (name != config_.drones[index].name) continue;
+      where.channel = u.channel;
+      where.rate = u.rate;
+      where.address = u.address;
+    }
+    drones_[index] = &medium_.add(simulated_crazyflie_config(config_, index, where));
+    if (!unconfigured_added_) add_unconfigured();
   }
 
   void wait_booted(Nanos timeout) override {
@@ -200,7 +208,23 @@ class MockSwarm final : public SimulatedSwarm {
   sim::RadioMedium medium_;
   sim::MockUsbBackend backend_;
   std::map<int, std::shared_ptr<sim::MockCrazyradio>> dongles_;  // radio id -> dongle
-  std::map<std::size_t, sim::SimulatedCrazyflie*> drones_;       // drone index -> on the air
+  // simulation.unconfigured: in the room, on the modelled firmware (a SITL process each
+  // would cost seconds for drones nobody flies), on a shelf far off every pad.
+  void add_unconfigured() {
+    unconfigured_added_ = true;
+    const auto& list = config_.simulation.unconfigured;
+    for (std::size_t k = 0; k < list.size(); ++k) {
+      auto c = simulated_crazyflie_config(config_, 0, list[k]);
+      c.name = "unconfigured" + std::to_string(k);
+      c.seed = config_.simulation.seed * 1000 + 900 + k;
+      c.initial_position = formation::Vec3(-100.0 - static_cast<double>(k), -100.0, 0.0);
+      c.initial_yaw = 0.0;
+      c.sitl.reset();
+      medium_.add(c);
+    }
+  }
+  bool unconfigured_added_ = false;
+  std::map<std::size_t, sim::SimulatedCrazyflie*> drones_;  // drone index -> on the air
   std::unique_ptr<sim::MockMocap> mocap_;
   std::vector<std::size_t> mocap_drones_;  // body k of the mock mocap is this drone
 };

@@ -903,6 +903,7 @@ void Station::tick(Nanos deadline, Nanos now) {
   healthy_ = late < 2 * period;
 
   poll_radios(t);
+  poll_scan(t);
   if (sim_ && !options_.simulated_clock) sim_->step_mocap();  // real time: at the tick
   check_tracking(t, now);
   if (mission_.state() == MissionState::connecting) finish_connecting(t);
@@ -1311,7 +1312,18 @@ Result<json, CommandError> Station::command(const std::string& cmd, const json& 
   if (cmd == "status") return status();
   if (cmd == "metrics") return metrics();
   if (cmd == "preflight") return preflight_json(preflight());
+  if (cmd == "scan") return start_scan(t);
+  if (cmd == "scan_result") {
+    if (scan_) return json{{"running", true}, {"scan", scan_->number}};
+    if (last_scan_.is_null()) return unexpected(CommandError{"not_found", "no scan has run yet"});
+    return last_scan_;
+  }
   if (cmd == "takeoff") {
+    if (scan_) {
+      return unexpected(CommandError{"invalid_state",
+                                     "a scan holds the dongles; take off when "
+                                     "its `scan` event has come"});
+    }
     if (poses_) {
       // Without poses an external-positioning drone's estimate is wherever its filter
       // started: taking off would fly it on nothing.

@@ -31,6 +31,7 @@
 #include "crtp/udp_radio.hpp"
 #include "daemon/air_budget.hpp"
 #include "daemon/battery_monitor.hpp"
+#include "daemon/channel_scan.hpp"
 #include "daemon/marker_tracker.hpp"
 #include "daemon/mission.hpp"
 #include "daemon/pose_forwarder.hpp"
@@ -168,6 +169,11 @@ class Station {
   // Called with every event (state changes, link changes, detach, reshape, faults...).
   void set_event_sink(std::function<void(const nlohmann::json&)> sink) { sink_ = std::move(sink); }
 
+  // flockctl scan (docs/operations.md "Scan"): a scan runs, or the last one's result (null
+  // before the first).
+  bool scanning() const { return scan_.has_value(); }
+  const nlohmann::json& last_scan() const { return last_scan_; }
+
   bool healthy_tick() const { return healthy_; }
   const LatenessHistogram& lateness() const { return lateness_; }
   std::uint64_t ticks() const { return ticks_; }
@@ -262,6 +268,15 @@ class Station {
   // not begun).
   void close_settles(std::string_view why, bool all);
   Result<nlohmann::json, CommandError> sim_fault(const nlohmann::json& body, double t);
+  // The scan command (daemon/station_scan.cpp): on the ground only; the sweeps are planned
+  // and queued at a later tick (after the connect phase), so the reply always comes before
+  // the `scan` event.
+  Result<nlohmann::json, CommandError> start_scan(double t);
+  struct ScanRun;
+  void plan_scan_sweeps(ScanRun& run);
+  // Each tick while a scan runs: its finished sweeps; the report and the `scan` event once
+  // the last one is in.
+  void poll_scan(double t);
   Result<formation::ShapeSpec, CommandError> parse_shape(const nlohmann::json& shape) const;
   Result<formation::VcTrajectory, CommandError> parse_trajectory(const nlohmann::json& traj,
                                                                  double t) const;
@@ -334,6 +349,20 @@ class Station {
   mocap::PoseFrame named_;                      // the tracker's frame, kept across frames
   std::vector<mocap::TrackingState> tracking_;  // per drone, as last seen by check_tracking
   std::map<int, crtp::RadioScheduler*> radio_by_id_;
+  struct ScanRun {
+    std::uint64_t number = 0;
+    double started_t = 0.0;
+    std::vector<ScanDrone> drones;
+    std::vector<ScanDongle> dongles;
+    ScanPlan plan;
+    bool planned = false;
+    double planned_t = 0.0;
+    std::map<std::pair<int, std::uint64_t>, std::size_t> pending;  // (radio, id) -> sweep
+    std::vector<ScanSweepOutcome> outcomes;
+  };
+  std::optional<ScanRun> scan_;
+  std::uint64_t scans_started_ = 0;
+  nlohmann::json last_scan_;
   const mocap::PoseSource* pose_source_ = nullptr;
   static constexpr double kMalformedReport_s = 5.0;
   std::uint64_t malformed_reported_ = 0;

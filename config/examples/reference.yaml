@@ -249,6 +249,14 @@ preflight:
                           # second is a no-go (a lossy link still gets acks); [0, 100]
   min_protocol: 7         # an older CRTP protocol (firmware before 2023.11) is a no-go
 
+# ---- scan (docs/operations.md, "Scan") --------------------------------------------------
+scan:
+  channels: [0, 125]      # swept at every address; a Crazyradio 2.0 reaches 100
+  rates: [2M, 1M, 250K]   # a Crazyradio 2.0 does not send 250K
+  addresses: ["E7E7E7E7E7"]   # besides the drones' own; default the factory address
+  # address_range: ["E7E7E7E700", "E7E7E7E7FF"]   # every address between, at most 256
+  arc: 1                  # retries per channel while sweeping; [0, 15]
+
 # ---- control socket ---------------------------------------------------------------------
 control:
   socket: /run/flockd/control.sock
@@ -323,6 +331,8 @@ simulation:
                           # a cf2 process per drone (needs realtime: true); default modelled
   # sitl_binary: build/sitl/cf2   # the cf2 executable; default $FLOCKD_SITL_CF2
   # sitl_log_dir: /tmp/cf2-logs   # each instance's output as NAME.log; default discarded
+  # listen_at: {cf3: "radio://0/60/2M/E7E7E7E703"}   # a drone listening elsewhere
+  # unconfigured: ["radio://0/80/2M/E7E7E7E7E7"]     # a drone no entry of drones is
 
 # ---- arena (docs/configuration.md, "Arena") ---------------------------------------------
 # Left out: a default box around the drones, their pads and the trajectory with its slots
