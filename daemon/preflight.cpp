@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "crtp/supervisor_codec.hpp"
+#include "daemon/air_budget.hpp"
 
 namespace flockd::daemon {
 
@@ -170,6 +171,24 @@ PreflightCheck supervisor_check(const PreflightFacts& f) {
   return c;
 }
 
+PreflightCheck air_check(const PreflightFacts& f) {
+  if (!f.air_share) return unchecked("air", "unknown", "its dongle is not open");
+  PreflightCheck c{
+      "air",
+      fmt::format("radio {}: {:.2f} s a second on a {}", f.radio, *f.air_share, f.dongle_kind),
+      Verdict::go, ""};
+  if (*f.air_share > 1.0) {
+    c.verdict = Verdict::no_go;
+    c.detail = fmt::format(
+        "radio {} is asked for {:.2f} s of air a second: it cannot stream this (flockd "
+        "--check-config says what fits)",
+        f.radio, *f.air_share);
+  } else if (*f.air_share > kAirHeadroom) {
+    c.value += ", no room for retransmissions";
+  }
+  return c;
+}
+
 }  // namespace
 
 DronePreflight run_preflight(const PreflightFacts& f, const config::PreflightConfig& limits,
@@ -183,6 +202,7 @@ DronePreflight run_preflight(const PreflightFacts& f, const config::PreflightCon
   d.checks.push_back(battery_check(f));
   d.checks.push_back(firmware_check(f));
   d.checks.push_back(supervisor_check(f));
+  d.checks.push_back(air_check(f));
   return d;
 }
 

@@ -15,7 +15,11 @@
 //              `unchecked` (the link check says whether the drone is heard);
 //   supervisor supervisor.info (supervisor.c updateLogData): can fly, and not locked (an
 //              emergency stop latches until a reboot), tumbled or crashed; a firmware
-//              without the variable (before 2024) is `unchecked`.
+//              without the variable (before 2024) is `unchecked`;
+//   air        the share of its dongle's air time the config asks for (daemon/air_budget),
+//              for the kind of dongle that is open: above 1 it cannot be streamed at all,
+//              a no-go; above kAirHeadroom a go, said in the value; dongle not open:
+//              `unchecked`.
 // A no-go keeps that drone on the ground; `unchecked` does not.
 //
 // Pure: the station gathers the facts, this decides.
@@ -36,7 +40,7 @@ enum class Verdict { go, no_go, unchecked };
 std::string_view to_string(Verdict v);
 
 struct PreflightCheck {
-  std::string name;   // link, params, telemetry, position, battery, firmware, supervisor
+  std::string name;   // link, params, telemetry, position, battery, firmware, supervisor, air
   std::string value;  // what was measured, as text ("0.97 acks, 1.2 ms", "4.15 V")
   Verdict verdict = Verdict::go;
   std::string detail;  // why, for a no-go or unchecked
@@ -66,6 +70,9 @@ struct PreflightFacts {
   std::optional<std::string> firmware_version;
   std::string version_error;  // why it did not answer, if it did not
   int min_protocol = 7;
+  int radio = 0;
+  std::optional<double> air_share;  // its dongle's, for the kind open; nullopt: not open
+  std::string dongle_kind;          // "Crazyradio 2.0 (inline)", "Crazyradio PA"
 };
 
 struct DronePreflight {

@@ -654,6 +654,16 @@ std::vector<DronePreflight> Station::preflight() const {
       }
       f.supervisor_log_error = dl.supervisor->last_error();
     }
+    f.radio = dl.radio;
+    if (const auto a = air_.find(dl.radio); a != air_.end()) {
+      const auto rs = radios_.at(dl.radio)->stats();
+      if (rs.state == crtp::DongleState::running && rs.firmware) {
+        const DongleKind kind =
+            rs.inline_mode ? DongleKind::crazyradio2_inline : DongleKind::crazyradio_pa;
+        f.air_share = a->second.demand.share(kind);
+        f.dongle_kind = std::string(to_string(kind));
+      }
+    }
     rows.push_back(run_preflight(f, config_.preflight, config_.mission.start_tolerance_m));
   }
   return rows;

@@ -61,15 +61,18 @@ void KalmanCore::reset() {
 }
 
 void KalmanCore::bound() {
+  // On the raw column-major array: this runs after every update of every simulated drone,
+  // and the checked accessors cost more than the arithmetic in unoptimised builds.
+  double* P = P_.data();
   for (int i = 0; i < kDim; ++i) {
     for (int j = i; j < kDim; ++j) {
-      double p = 0.5 * P_(i, j) + 0.5 * P_(j, i);
+      double p = 0.5 * P[j * kDim + i] + 0.5 * P[i * kDim + j];
       if (std::isnan(p) || p > KalmanCoreParams::max_covariance) {
         p = KalmanCoreParams::max_covariance;
       } else if (i == j && p < KalmanCoreParams::min_covariance) {
         p = KalmanCoreParams::min_covariance;
       }
-      P_(i, j) = P_(j, i) = p;
+      P[j * kDim + i] = P[i * kDim + j] = p;
     }
   }
 }

@@ -28,6 +28,9 @@ PreflightFacts good() {
   f.supervisor_info = 0x020E;  // armed, auto-armed, can fly, trajectory finished
   f.protocol_version = 12;
   f.firmware_version = "2026.04";
+  f.radio = 1;
+  f.air_share = 0.42;  // six drones at 100 Hz on a Crazyradio 2.0 (paper-12's radio 1)
+  f.dongle_kind = "Crazyradio 2.0 (inline)";
   return f;
 }
 
@@ -57,12 +60,35 @@ TEST_SUITE("preflight") {
     const auto d = run_preflight(good(), kLimits, kTolerance);
     CHECK(d.go());
     CHECK(d.reasons().empty());
-    REQUIRE(d.checks.size() == 7);
+    REQUIRE(d.checks.size() == 8);
     for (const auto& c : d.checks) CHECK_MESSAGE(c.verdict == Verdict::go, c.name);
     CHECK(check_of(d, "link").value == "OK, 0.99 acks, 0.00 retries, 1.2 ms");
     CHECK(check_of(d, "battery").value == "4.15 V at rest");
     CHECK(check_of(d, "firmware").value == "protocol 12, 2026.04");
     CHECK(check_of(d, "supervisor").value == "can fly");
+    CHECK(check_of(d, "air").value == "radio 1: 0.42 s a second on a Crazyradio 2.0 (inline)");
+  }
+
+  TEST_CASE("air: more than the dongle has is a no-go; near it, a go that says so") {
+    // paper-12's radio on a Crazyradio PA: 600 setpoints/s + 6 echoes/s need 1.03 s a second
+    // (flockd --check-config).
+    auto f = good();
+    f.air_share = 1.03;
+    f.dongle_kind = "Crazyradio PA";
+    auto d = run_preflight(f, kLimits, kTolerance);
+    CHECK_FALSE(d.go());
+    CHECK(d.reasons() ==
+          "air: radio 1 is asked for 1.03 s of air a second: it cannot stream this (flockd "
+          "--check-config says what fits)");
+    f.air_share = 0.9;  // above the 0.85 headroom (air_budget.hpp)
+    d = run_preflight(f, kLimits, kTolerance);
+    CHECK(d.go());
+    CHECK(check_of(d, "air").value ==
+          "radio 1: 0.90 s a second on a Crazyradio PA, no room for retransmissions");
+    f.air_share.reset();  // its dongle not open
+    d = run_preflight(f, kLimits, kTolerance);
+    CHECK(d.go());
+    CHECK(verdict_of(d, "air") == Verdict::unchecked);
   }
 
   TEST_CASE("an unacked, a retrying, a slow and a lost link are no-go") {

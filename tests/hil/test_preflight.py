@@ -46,7 +46,7 @@ class PreflightTest(hil.HilTestCase):
             self.assertEqual([x["go"] for x in r["drones"]], [True, True, True])
             self.assertEqual([ch["check"] for ch in r["drones"][0]["checks"]],
                              ["link", "params", "telemetry", "position", "battery",
-                              "firmware", "supervisor"])
+                              "firmware", "supervisor", "air"])
 
             c.ok("subscribe", events=["preflight", "detach"])
             c.ok("sim.fault", drone="cf2", fault="battery", value=0.5)

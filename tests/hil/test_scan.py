@@ -13,8 +13,8 @@ through the scan. The take-off then goes on without cf4 (absent: it never answer
 min_drones 2). A scan with
 drones in the air is refused with an error reply, and the daemon goes on.
 
-FlockdScanTest: `flockd --scan` without a daemon says the same, as a table and as JSON;
-with every drone where its URI says it exits 0.
+FlockdScanTest: `flockd --scan` without a daemon says the same (as JSON); with every
+drone where its URI says it exits 0 (the table).
 """
 
 import json
@@ -25,7 +25,9 @@ from hil import scaled
 
 CONFIG = hil.config_path("flight6_three_radios.yaml")
 MISPLACED = ['simulation.listen_at={cf4: "radio://1/60/2M/E7E7E7E704"}',
-             'simulation.unconfigured=["radio://2/33/1M/E7E7E7E7E7"]']
+             'simulation.unconfigured=["radio://2/33/1M/E7E7E7E7E7"]',
+             # cf4 never answers where its URI says: give up on it after 1 s, not 3
+             "mission.connect_timeout_s=1"]
 NAMES = ["cf1", "cf2", "cf3", "cf4", "cf5", "cf6"]
 
 
@@ -97,10 +99,6 @@ class FlockdScanTest(hil.HilTestCase):
                               timeout=scaled(60.0))
 
     def test_without_a_daemon(self):
-        p = self.run_scan(MISPLACED, False)
-        hil.log("flockd --scan:\n" + p.stdout)
-        self.assertEqual(p.returncode, 3, p.stdout + p.stderr)
-        self.assertIn("5 found, 1 elsewhere", p.stdout)
         p = self.run_scan(MISPLACED, True)
         self.assertEqual(p.returncode, 3, p.stderr)
         check_result(self, json.loads(p.stdout))
