@@ -171,6 +171,37 @@ PreflightCheck supervisor_check(const PreflightFacts& f) {
   return c;
 }
 
+PreflightCheck mocap_check(const PreflightFacts& f, double tolerance) {
+  if (!f.mocap_position) {
+    PreflightCheck c{"mocap", f.mocap_state.empty() ? "not tracked" : f.mocap_state, Verdict::no_go,
+                     ""};
+    c.detail = "the motion capture does not track it (" + c.value + ")";
+    return c;
+  }
+  const double from_start = (*f.mocap_position - f.start).norm();
+  PreflightCheck c{"mocap", fmt::format("{:.2f} m from its start", from_start), Verdict::go, ""};
+  std::vector<std::string> bad;
+  if (from_start > tolerance) {
+    bad.push_back(fmt::format("the mocap sees it {:.2f} m from its start, more than {:.2f}",
+                              from_start, tolerance));
+  }
+  if (f.position) {
+    const double off = (*f.position - *f.mocap_position).norm();
+    c.value += fmt::format(", estimate {:.2f} m off", off);
+    if (off > tolerance) {
+      bad.push_back(fmt::format(
+          "its estimate is {:.2f} m from the mocap's pose: its filter has not converged, or "
+          "its body is another drone's",
+          off));
+    }
+  }
+  if (!bad.empty()) {
+    c.verdict = Verdict::no_go;
+    for (const auto& b : bad) c.detail += (c.detail.empty() ? "" : "; ") + b;
+  }
+  return c;
+}
+
 PreflightCheck air_check(const PreflightFacts& f) {
   if (!f.air_share) return unchecked("air", "unknown", "its dongle is not open");
   PreflightCheck c{
@@ -202,6 +233,7 @@ DronePreflight run_preflight(const PreflightFacts& f, const config::PreflightCon
   d.checks.push_back(battery_check(f));
   d.checks.push_back(firmware_check(f));
   d.checks.push_back(supervisor_check(f));
+  if (f.mocap_used) d.checks.push_back(mocap_check(f, start_tolerance_m));
   d.checks.push_back(air_check(f));
   return d;
 }

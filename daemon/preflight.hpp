@@ -16,6 +16,10 @@
 //   supervisor supervisor.info (supervisor.c updateLogData): can fly, and not locked (an
 //              emergency stop latches until a reboot), tumbled or crashed; a firmware
 //              without the variable (before 2024) is `unchecked`;
+//   mocap      with positioning.source: external only: the motion capture tracks it, sees
+//              it within mission.start_tolerance_m of its start, and its estimate agrees
+//              with the mocap's pose as closely (a filter that has not converged, or a
+//              body named for another drone, is a no-go);
 //   air        the share of its dongle's air time the config asks for (daemon/air_budget),
 //              for the kind of dongle that is open: above 1 it cannot be streamed at all,
 //              a no-go; above kAirHeadroom a go, said in the value; dongle not open:
@@ -40,7 +44,9 @@ enum class Verdict { go, no_go, unchecked };
 std::string_view to_string(Verdict v);
 
 struct PreflightCheck {
-  std::string name;   // link, params, telemetry, position, battery, firmware, supervisor, air
+  // link, params, telemetry, position, battery, firmware, supervisor, mocap (external
+  // positioning only), air
+  std::string name;
   std::string value;  // what was measured, as text ("0.97 acks, 1.2 ms", "4.15 V")
   Verdict verdict = Verdict::go;
   std::string detail;  // why, for a no-go or unchecked
@@ -70,6 +76,9 @@ struct PreflightFacts {
   std::optional<std::string> firmware_version;
   std::string version_error;  // why it did not answer, if it did not
   int min_protocol = 7;
+  bool mocap_used = false;                        // positioning.source: external
+  std::optional<formation::Vec3> mocap_position;  // its fresh tracked pose
+  std::string mocap_state;                        // the tracking state, when not tracked
   int radio = 0;
   std::optional<double> air_share;  // its dongle's, for the kind open; nullopt: not open
   std::string dongle_kind;          // "Crazyradio 2.0 (inline)", "Crazyradio PA"

@@ -9,7 +9,7 @@ Result<std::unique_ptr<Recorder>> Recorder::open(const std::string& path, double
   std::FILE* f = std::fopen(path.c_str(), "w");
   if (!f) return unexpected("cannot write " + path + ": " + std::strerror(errno));
   std::unique_ptr<Recorder> r(new Recorder(f, path, flush_interval_s));
-  const char* header = "t,who,state,role,link,x,y,z,yaw,vx,vy,vz,px,py,pz,pvx,pvy,pvz\n";
+  const char* header = "t,who,state,role,link,x,y,z,yaw,vx,vy,vz,px,py,pz,pvx,pvy,pvz,vbat\n";
   r->row(header, static_cast<int>(std::strlen(header)));
   r->flush();
   return r;
@@ -43,15 +43,15 @@ void Recorder::row(const char* line, int length) {
 void Recorder::vc(double t, std::string_view state, const formation::VcState& v) {
   char buf[320];
   const int n =
-      std::snprintf(buf, sizeof buf, "%.3f,vc,%.*s,,,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,,,,,,\n", t,
-                    static_cast<int>(state.size()), state.data(), v.position.x(), v.position.y(),
+      std::snprintf(buf, sizeof buf, "%.3f,vc,%.*s,,,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,,,,,,,\n",
+                    t, static_cast<int>(state.size()), state.data(), v.position.x(), v.position.y(),
                     v.position.z(), v.yaw, v.velocity.x(), v.velocity.y(), v.velocity.z());
   row(buf, n < static_cast<int>(sizeof buf) ? n : -1);
 }
 
 void Recorder::drone(double t, std::string_view name, std::string_view role, std::string_view link,
                      const formation::Reference& r, const std::optional<formation::Vec3>& p,
-                     const std::optional<formation::Vec3>& v) {
+                     const std::optional<formation::Vec3>& v, std::optional<double> vbat) {
   char buf[400];
   int n = std::snprintf(buf, sizeof buf, "%.3f,%.*s,,%.*s,%.*s,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,",
                         t, static_cast<int>(name.size()), name.data(),
@@ -62,15 +62,21 @@ void Recorder::drone(double t, std::string_view name, std::string_view role, std
     const int room = static_cast<int>(sizeof buf) - n;
     int m = 0;
     if (p && v) {
-      m = std::snprintf(buf + n, static_cast<std::size_t>(room), "%.4f,%.4f,%.4f,%.4f,%.4f,%.4f\n",
+      m = std::snprintf(buf + n, static_cast<std::size_t>(room), "%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,",
                         p->x(), p->y(), p->z(), v->x(), v->y(), v->z());
     } else if (p) {
-      m = std::snprintf(buf + n, static_cast<std::size_t>(room), "%.4f,%.4f,%.4f,,,\n", p->x(),
+      m = std::snprintf(buf + n, static_cast<std::size_t>(room), "%.4f,%.4f,%.4f,,,,", p->x(),
                         p->y(), p->z());
     } else {
-      m = std::snprintf(buf + n, static_cast<std::size_t>(room), ",,,,,\n");
+      m = std::snprintf(buf + n, static_cast<std::size_t>(room), ",,,,,,");
     }
     n = (m > 0 && m < room) ? n + m : -1;
+    if (n > 0) {
+      const int left = static_cast<int>(sizeof buf) - n;
+      const int k = vbat ? std::snprintf(buf + n, static_cast<std::size_t>(left), "%.3f\n", *vbat)
+                         : std::snprintf(buf + n, static_cast<std::size_t>(left), "\n");
+      n = (k > 0 && k < left) ? n + k : -1;
+    }
   } else {
     n = -1;
   }

@@ -3,9 +3,10 @@
 // least every flush_interval (so a crash loses at most that much; the file is written with
 // stdio and fflush, so what was flushed survives the process).
 //
-//   t,who,state,role,link,x,y,z,yaw,vx,vy,vz,px,py,pz,pvx,pvy,pvz
+//   t,who,state,role,link,x,y,z,yaw,vx,vy,vz,px,py,pz,pvx,pvy,pvz,vbat
 //   who = "vc" (x.. is the VC pose and velocity) or a drone's name (x.. its reference,
-//   p.. its last known position and velocity, empty when unknown).
+//   p.. its last known position and velocity, vbat its last battery voltage (pm.vbat, V),
+//   each empty when unknown).
 
 #include <cstdio>
 #include <memory>
@@ -29,7 +30,8 @@ class Recorder {
   void vc(double t, std::string_view state, const formation::VcState& vc);
   void drone(double t, std::string_view name, std::string_view role, std::string_view link,
              const formation::Reference& reference, const std::optional<formation::Vec3>& position,
-             const std::optional<formation::Vec3>& velocity);
+             const std::optional<formation::Vec3>& velocity,
+             std::optional<double> vbat = std::nullopt);
   // Flushes when flush_interval has passed since the last flush (mission time t).
   void end_tick(double t);
   void flush();

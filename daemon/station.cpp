@@ -654,6 +654,15 @@ std::vector<DronePreflight> Station::preflight() const {
       }
       f.supervisor_log_error = dl.supervisor->last_error();
     }
+    if (poses_) {
+      f.mocap_used = true;
+      const Nanos now = clock_->now();
+      if (const auto pose = poses_->table().fresh(i, now)) {
+        f.mocap_position = pose->position;
+      } else {
+        f.mocap_state = std::string(mocap::to_string(poses_->state(i, now)));
+      }
+    }
     f.radio = dl.radio;
     if (const auto a = air_.find(dl.radio); a != air_.end()) {
       const auto rs = radios_.at(dl.radio)->stats();
@@ -1035,8 +1044,10 @@ void Station::sample_metrics(double t) {
         p = kp;
         v = links_[i].telemetry->latest()->velocity;
       }
+      const std::optional<double> vbat =
+          links_[i].battery ? links_[i].battery->volts() : std::nullopt;
       recorder_->drone(t, links_[i].name, to_string(mission_.role(i)),
-                       link_health_name(mission_.link(i)), outputs_[i].reference, p, v);
+                       link_health_name(mission_.link(i)), outputs_[i].reference, p, v, vbat);
     }
     recorder_->end_tick(t);
   }

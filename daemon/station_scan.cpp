@@ -36,8 +36,12 @@ Result<json, CommandError> Station::start_scan(double t) {
                                                         "`scan` event"});
   }
   bool flying = is_airborne(mission_.state());
-  for (std::size_t i = 0; i < mission_.drones(); ++i)
-    flying |= mission_.role(i) != DroneRole::ground;
+  for (std::size_t i = 0; i < mission_.drones(); ++i) {
+    const DroneRole r = mission_.role(i);
+    // Absent, refused, on the ground or e-stopped: not flown; the others have been.
+    flying |= r == DroneRole::member || r == DroneRole::solo || r == DroneRole::lost ||
+              r == DroneRole::stopping;
+  }
   if (flying) {
     // A sweep holds its dongle for up to kMaxSweep_s: setpoints would wait that long.
     return unexpected(CommandError{"invalid_state",
@@ -64,8 +68,8 @@ Result<json, CommandError> Station::start_scan(double t) {
       2.0 * sweeping / static_cast<double>(std::max<std::size_t>(1, any.size())) + connecting;
   scan_ = std::move(run);
   spdlog::info("scan {}: asked", scan_->number);
-  // Planned at the next tick (once every dongle has been opened, or has failed to): the
-  // reply goes out first, then the result as the `scan` event.
+  // Planned at a later tick (after the connect phase, see poll_scan): the reply goes out
+  // first, then the result as the `scan` event.
   return json{{"scan", scan_->number},
               {"eta_s", std::round(eta * 10.0) / 10.0},
               {"message", "scan " + std::to_string(scan_->number) +

@@ -69,6 +69,29 @@ TEST_SUITE("preflight") {
     CHECK(check_of(d, "air").value == "radio 1: 0.42 s a second on a Crazyradio 2.0 (inline)");
   }
 
+  TEST_CASE("mocap (external positioning): tracked on its pad, its estimate agreeing") {
+    auto f = good();  // estimate (1, 0.02, 0), start (1, 0, 0)
+    CHECK(run_preflight(f, kLimits, kTolerance).checks.size() == 8);  // onboard: no mocap row
+    f.mocap_used = true;
+    f.mocap_position = formation::Vec3(1.0, 0.01, 0.0);
+    auto d = run_preflight(f, kLimits, kTolerance);
+    CHECK(d.go());
+    CHECK(check_of(d, "mocap").value == "0.01 m from its start, estimate 0.01 m off");
+    // Its body is another drone's, half a metre away: both distances are 0.50 m.
+    f.mocap_position = formation::Vec3(1.5, 0.0, 0.0);
+    d = run_preflight(f, kLimits, kTolerance);
+    CHECK_FALSE(d.go());
+    CHECK(d.reasons() ==
+          "mocap: the mocap sees it 0.50 m from its start, more than 0.25; its estimate is "
+          "0.50 m from the mocap's pose: its filter has not converged, or its body is another "
+          "drone's");
+    CHECK_FALSE(d.misplaced_only());  // a per-drone no-go, not the whole take-off
+    f.mocap_position.reset();
+    f.mocap_state = "lost";
+    d = run_preflight(f, kLimits, kTolerance);
+    CHECK(d.reasons() == "mocap: the motion capture does not track it (lost)");
+  }
+
   TEST_CASE("air: more than the dongle has is a no-go; near it, a go that says so") {
     // paper-12's radio on a Crazyradio PA: 600 setpoints/s + 6 echoes/s need 1.03 s a second
     // (flockd --check-config).

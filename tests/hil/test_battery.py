@@ -14,6 +14,7 @@ pm.state 0); a sag makes the level a warning, with its event, and lands nobody; 
 of range is refused with an error reply and the daemon goes on.
 """
 
+import csv
 import json
 import os
 
@@ -70,6 +71,15 @@ class BatterySagTest(hil.HilTestCase):
         sep, t, pair = hil.min_separation(recording)
         hil.log("battery: closest pair %s %.3f m at t = %s" % (pair, sep, t))
         self.assertGreaterEqual(sep, r["d_min"], "%s at t = %s" % (pair, t))
+
+        # The recording's vbat column: drone8's voltage before and after its sag.
+        with open(recording, newline="") as f:
+            rows = [row for row in csv.DictReader(f) if row["who"] == "drone8" and row["vbat"]]
+        before = [float(row["vbat"]) for row in rows if float(row["t"]) < sag_t]
+        after = [float(row["vbat"]) for row in rows if float(row["t"]) > sag_t + 1.0]
+        self.assertTrue(before and after, "drone8 has no vbat in the recording")
+        self.assertGreater(min(before), 3.4)  # above the warning level until the sag
+        self.assertLess(min(after), 3.2)  # below critical after it
 
 
 class BatteryStatusTest(hil.HilTestCase):

@@ -53,11 +53,11 @@ def check_result(test, r):
 
 class ScanTest(hil.HilTestCase):
     def test_a_drone_on_the_wrong_channel_of_the_second_dongle_is_found_there(self):
-        d = self.daemon(CONFIG, sets=MISPLACED)
-        d.wait_socket()
+        # Scanned once start-up is over: cf4 is absent (it never answered), the others'
+        # links are up and must stay up.
+        d = self.started(CONFIG, sets=MISPLACED)
         with d.client() as c:
-            d.wait_for(lambda s: all(x["link"] == "ok" for x in s["drones"] if x["name"] != "cf4"),
-                       scaled(8.0), "the five links", c)
+            self.assertEqual(hil.drone_by_name(c.ok("status"), "cf4")["role"], "absent")
             c.ok("subscribe", events=["link"])
             p = d.ctl("scan", check=False, timeout=scaled(30.0))
             hil.log("flockctl scan:\n" + p.stdout)
@@ -75,7 +75,6 @@ class ScanTest(hil.HilTestCase):
                     e.get("to") == "lost" and e.get("drone") != "cf4"]
             self.assertEqual(lost, [])
 
-            d.wait_state("ready", scaled(8.0), c)
             t = c.ok("takeoff")
             hil.log("takeoff: " + t["message"])
             s = d.wait_state("hovering", scaled(8.0), c)
