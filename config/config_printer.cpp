@@ -362,11 +362,7 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "max_retries", number(c.preflight.max_retries));
   w.key(2, "min_protocol", std::to_string(c.preflight.min_protocol));
 
-  const auto address = [](std::uint64_t a) {
-    char buf[16];
-    std::snprintf(buf, sizeof buf, "\"%010llX\"", static_cast<unsigned long long>(a));
-    return std::string(buf);
-  };
+  const auto address = [](std::uint64_t a) { return quoted(crtp::address_text(a)); };
   w.section("scan");
   w.key(2, "channels",
         "[" + std::to_string(c.scan.first_channel) + ", " + std::to_string(c.scan.last_channel) +

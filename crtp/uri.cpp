@@ -262,6 +262,14 @@ std::string_view to_string(DataRate r) {
   return "?";
 }
 
+std::string address_text(std::uint64_t address) {
+  // Most significant first: the order the dongle is given the bytes.
+  constexpr std::string_view kHex = "0123456789ABCDEF";
+  std::string s;
+  for (int shift = 36; shift >= 0; shift -= 4) s += kHex[(address >> shift) & 0xF];
+  return s;
+}
+
 std::string RadioUri::to_string() const {
   if (udp) return std::string(kUdpScheme) + udp->host + ":" + std::to_string(udp->port);
   std::string s(kScheme);
@@ -275,11 +283,7 @@ std::string RadioUri::to_string() const {
   s += '/';
   s += crtp::to_string(rate);
   s += '/';
-  // Ten upper-case hex digits, most significant first (the order the dongle is given them).
-  constexpr std::string_view kHex = "0123456789ABCDEF";
-  for (int shift = 36; shift >= 0; shift -= 4) {
-    s += kHex[(address >> shift) & 0xF];
-  }
+  s += address_text(address);
   std::string opts;
   auto add = [&opts](std::string_view name, bool value, bool def) {
     if (value == def) return;

@@ -69,4 +69,8 @@ struct RadioUri {
 // Error text says which part is wrong and why.
 Result<RadioUri> parse_uri(std::string_view uri);
 
+// Ten upper-case hex digits, most significant first, as a URI writes an address
+// (E7E7E7E701).
+std::string address_text(std::uint64_t address);
+
 }  // namespace flockd::crtp

@@ -38,15 +38,13 @@ std::string_view to_string(ScanVerdict v) {
   return "?";
 }
 
-std::string address_text(std::uint64_t a) {
-  char buf[16];
-  std::snprintf(buf, sizeof buf, "%010llX", static_cast<unsigned long long>(a));
-  return buf;
-}
-
 std::string place_uri(int radio, const ScanPlace& p) {
-  return "radio://" + std::to_string(radio) + "/" + std::to_string(p.channel) + "/" +
-         std::string(crtp::to_string(p.rate)) + "/" + address_text(p.address);
+  crtp::RadioUri u;
+  u.dongle = radio;
+  u.channel = p.channel;
+  u.rate = p.rate;
+  u.address = p.address;
+  return u.to_string();
 }
 
 double sweep_seconds(const crtp::ChannelScanRequest& r) {
@@ -159,9 +157,9 @@ ScanReport summarize_scan(std::span<const ScanDrone> drones, const ScanPlan& pla
     const auto& r = o.result.request;
     if (!o.result.error.empty()) {
       report.errors.push_back(
-          "radio " + std::to_string(o.radio) + ": sweep of " + address_text(r.address) + " at " +
-          std::string(crtp::to_string(r.rate)) + ", channels " + std::to_string(r.first) + "-" +
-          std::to_string(r.last) + ": " + o.result.error);
+          "radio " + std::to_string(o.radio) + ": sweep of " + crtp::address_text(r.address) +
+          " at " + std::string(crtp::to_string(r.rate)) + ", channels " + std::to_string(r.first) +
+          "-" + std::to_string(r.last) + ": " + o.result.error);
       continue;
     }
     covered.push_back(r);

@@ -75,8 +75,6 @@ struct ScanPlace {
   std::uint64_t address = 0;
   auto operator<=>(const ScanPlace&) const = default;
 };
-// Ten upper-case hex digits, as URIs write an address: E7E7E7E701.
-std::string address_text(std::uint64_t address);
 // radio://<radio>/<channel>/<rate>/<address>, as a drone's uri would be written.
 std::string place_uri(int radio, const ScanPlace& p);
 

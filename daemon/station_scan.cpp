@@ -24,7 +24,7 @@ json place_json(int radio, const ScanPlace& p) {
   return {{"uri", place_uri(radio, p)},
           {"channel", p.channel},
           {"rate", crtp::to_string(p.rate)},
-          {"address", address_text(p.address)}};
+          {"address", crtp::address_text(p.address)}};
 }
 
 }  // namespace
