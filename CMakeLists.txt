@@ -26,6 +26,11 @@ if(FLOCKD_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
                       -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    # UBSan is kept out of Eigen's internals only (the file says why).
+    add_compile_options(
+      -fsanitize-ignorelist=${PROJECT_SOURCE_DIR}/tests/sanitizer-ignorelist.txt)
+  endif()
 endif()
 if(FLOCKD_FUZZ)
   # Coverage hooks everywhere, so the fuzz harnesses link the same libraries as the tests

@@ -89,7 +89,10 @@ void KalmanCore::predict(const Eigen::Vector3d& accelerometer, const Eigen::Vect
   A.block<3, 3>(px, px) = Eigen::Matrix3d::Identity() - cross_matrix(gyro) * dt;  // -[w]x p
   A.block<3, 3>(px, d0) = -kGravity * cross_matrix(r) * dt;                       // g [d]x R' e3
   A.block<3, 3>(d0, d0) = attitude_turn(gyro * dt / 2.0);
-  P_ = A * P_ * A.transpose();
+  // Coefficient-wise products: for 9 x 9, Eigen's blocked matrix product spends more time
+  // packing than multiplying.
+  const Covariance AP = A.lazyProduct(P_);
+  P_ = AP.lazyProduct(A.transpose());
 
   // The state, forward Euler with this R; in flight the thrust is along body z only.
   const Eigen::Vector3d acc = flying ? Eigen::Vector3d(0.0, 0.0, accelerometer.z()) : accelerometer;
@@ -125,9 +128,11 @@ void KalmanCore::scalar_update(const State& h, double error, double std_dev) {
   const double hphr = R + h.dot(PHt);
   const State K = PHt / hphr;
   S_ += K * error;
-  Covariance M = K * h.transpose();  // KH - I
-  M.diagonal().array() -= 1.0;
-  P_ = M * P_ * M.transpose() + K * R * K.transpose();
+  // The firmware's Joseph form (KH - I) P (KH - I)' + K R K', expanded for a scalar
+  // measurement with this gain K = P h / (h' P h + R): it is P - K (P h)', one outer
+  // product instead of two 9 x 9 matrix products (equal up to rounding; bound() restores
+  // the symmetry the Joseph form would keep).
+  P_.noalias() -= K * PHt.transpose();
   bound();
   updated_ = true;
 }
@@ -146,9 +151,12 @@ bool KalmanCore::finalize() {
   const double largest = v.cwiseAbs().maxCoeff();
   if (largest > 0.1e-3 && largest < 10.0) {
     q_ = normalized_eps(turned(q_, v));
-    Covariance A = Covariance::Identity();
-    A.block<3, 3>(d0, d0) = attitude_turn(v / 2.0);
-    P_ = A * P_ * A.transpose();
+    // P = A P A' with A the identity but for its attitude block T: only the attitude rows
+    // and columns change.
+    const Eigen::Matrix3d T = attitude_turn(v / 2.0);
+    P_.block<3, 3>(d0, d0) = T * P_.block<3, 3>(d0, d0) * T.transpose();
+    P_.block<6, 3>(0, d0) = P_.block<6, 3>(0, d0) * T.transpose();
+    P_.block<3, 6>(d0, 0) = T * P_.block<3, 6>(d0, 0);
   }
   R_ = q_.toRotationMatrix();
   S_.segment<3>(d0).setZero();

@@ -4,6 +4,8 @@ add_executable(bench_formation bench_formation.cpp)
 target_link_libraries(bench_formation PRIVATE flockd_formation flockd_alloc_counter benchmark::benchmark)
 add_executable(bench_crtp bench_crtp.cpp)
 target_link_libraries(bench_crtp PRIVATE flockd_crtp flockd_sim benchmark::benchmark)
+add_executable(bench_sim bench_sim.cpp)
+target_link_libraries(bench_sim PRIVATE flockd_sim benchmark::benchmark)
 add_executable(bench_mocap bench_mocap.cpp)
 target_link_libraries(bench_mocap PRIVATE flockd_mocap_codec flockd_daemon benchmark::benchmark)
 # The daemon in real time: spawns the flockd built here (and flies the same in-process).
