@@ -52,6 +52,7 @@ const std::vector<std::string> kSections = {
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock, RadioDriver::udp};
+constexpr std::array kMockDongles{MockDongle::crazyradio2, MockDongle::crazyradio_pa};
 constexpr std::array kLostPolicies{LostPolicy::land, LostPolicy::stop};
 constexpr std::array kPositioningSources{PositioningSource::onboard, PositioningSource::external};
 constexpr std::array kSimFirmwares{SimFirmware::modelled, SimFirmware::sitl};
@@ -76,10 +77,10 @@ constexpr std::array kScriptActions{
     ScriptAction::land,    ScriptAction::estop,     ScriptAction::wait,   ScriptAction::fault};
 constexpr std::array kObstacleKinds{formation::ObstacleKind::box,
                                     formation::ObstacleKind::cylinder};
-constexpr std::array kSimFaults{SimFault::dead,       SimFault::alive,  SimFault::loss,
-                                SimFault::latency,    SimFault::reboot, SimFault::unplug,
-                                SimFault::replug,     SimFault::stall,  SimFault::occluded,
-                                SimFault::mocap_down, SimFault::battery};
+constexpr std::array kSimFaults{SimFault::dead,       SimFault::alive,   SimFault::loss,
+                                SimFault::latency,    SimFault::reboot,  SimFault::unplug,
+                                SimFault::replug,     SimFault::stall,   SimFault::occluded,
+                                SimFault::mocap_down, SimFault::battery, SimFault::signal};
 
 // Shortest arc radius, line, figure-eight (m): a 1e-300 m radius makes the speed cap 0.
 constexpr double kMinLength = 0.01;
@@ -461,6 +462,14 @@ void ConfigReader::read_radios(const std::optional<Field>& f, std::vector<RadioC
         }
       }
     }
+    if (auto kind = m.get("mock_dongle")) {
+      if (r.driver != RadioDriver::mock) {
+        sink_.error(kind->path, kind->mark(),
+                    "mock_dongle is for driver: mock, this radio's driver is " +
+                        std::string(to_string(r.driver)));
+      }
+    }
+    m.enumeration("mock_dongle", r.mock_dongle, kMockDongles);
     m.finish();
     if (r.driver == RadioDriver::udp) {
       // The virtual dongle of every udp:// link: one, named UDP.
@@ -1273,6 +1282,7 @@ std::optional<ScriptStep> ConfigReader::read_step(const Field& item, const Fligh
         if (fault_takes_value(*fault)) {
           const Range range = *fault == SimFault::occluded  ? Range{0, 3600, true, false}
                               : *fault == SimFault::battery ? Range::closed(0, 4)
+                              : *fault == SimFault::signal  ? Range::closed(-127, 0)
                                                             : Range::closed(0, 1);
           if (auto v = required_number(m, "value", range)) step.value = *v;
         }
@@ -1441,6 +1451,7 @@ void ConfigReader::read_preflight(const Field& f, PreflightConfig& p) {
   m.number("min_ack_rate", p.min_ack_rate, Range::closed(0, 1));
   m.number("max_latency_ms", p.max_latency_ms, Range::positive(1000));
   m.number("max_retries", p.max_retries, Range::closed(0, 100));
+  m.number("min_rssi_dbm", p.min_rssi_dbm, Range::closed(-127, 0));
   m.integer("min_protocol", p.min_protocol, 0, 100);
   m.finish();
 }

@@ -264,6 +264,7 @@ std::string print_config(const FlightConfig& c) {
     w.item(2, "id", std::to_string(r.id));
     w.key(4, "driver", to_string(r.driver));
     w.key(4, "serial", quoted(r.serial));
+    if (r.driver == RadioDriver::mock) w.key(4, "mock_dongle", to_string(r.mock_dongle));
   }
 
   firmware_params(w, 0, c.firmware_params);
@@ -360,6 +361,7 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "min_ack_rate", number(c.preflight.min_ack_rate));
   w.key(2, "max_latency_ms", number(c.preflight.max_latency_ms));
   w.key(2, "max_retries", number(c.preflight.max_retries));
+  w.key(2, "min_rssi_dbm", number(c.preflight.min_rssi_dbm));
   w.key(2, "min_protocol", std::to_string(c.preflight.min_protocol));
 
   const auto address = [](std::uint64_t a) { return quoted(crtp::address_text(a)); };

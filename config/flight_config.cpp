@@ -26,6 +26,16 @@ std::string_view to_string(RadioDriver d) {
   return "?";
 }
 
+std::string_view to_string(MockDongle d) {
+  switch (d) {
+    case MockDongle::crazyradio2:
+      return "crazyradio2";
+    case MockDongle::crazyradio_pa:
+      return "crazyradio_pa";
+  }
+  return "?";
+}
+
 std::string_view to_string(MocapProtocol p) {
   switch (p) {
     case MocapProtocol::plain:
@@ -172,6 +182,8 @@ std::string_view to_string(SimFault f) {
       return "mocap_down";
     case SimFault::battery:
       return "battery";
+    case SimFault::signal:
+      return "signal";
   }
   return "?";
 }
@@ -186,7 +198,7 @@ bool is_mocap_fault(SimFault f) {
 
 bool fault_takes_value(SimFault f) {
   return f == SimFault::loss || f == SimFault::latency || f == SimFault::occluded ||
-         f == SimFault::mocap_down || f == SimFault::battery;
+         f == SimFault::mocap_down || f == SimFault::battery || f == SimFault::signal;
 }
 
 std::string_view to_string(ParamSource s) {

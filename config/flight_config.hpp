@@ -28,6 +28,11 @@ std::string_view to_string(SetpointKind k);
 enum class RadioDriver { crazyradio, mock, udp };
 std::string_view to_string(RadioDriver d);
 
+// Which dongle a mock radio is: a Crazyradio 2.0 (firmware 5.4: inline mode with RSSI) or a
+// Crazyradio PA (99.55: legacy mode, two broadcasts a transfer, 250K).
+enum class MockDongle { crazyradio2, crazyradio_pa };
+std::string_view to_string(MockDongle d);
+
 enum class LostPolicy { land, stop };
 std::string_view to_string(LostPolicy p);
 
@@ -113,7 +118,8 @@ struct StreamConfig {
 struct RadioConfig {
   int id = 0;  // the dongle index used in drone URIs
   RadioDriver driver = RadioDriver::crazyradio;
-  std::string serial;  // optional: bind this id to a dongle serial
+  std::string serial;                                // optional: bind this id to a dongle serial
+  MockDongle mock_dongle = MockDongle::crazyradio2;  // driver: mock only
 };
 
 // One firmware parameter flockd sets at connect, by its TOC name (docs/configuration.md,
@@ -167,6 +173,10 @@ struct PreflightConfig {
   // Retransmissions per acked packet over its last second: a link that loses packets
   // still gets its acks, after retries (30 % loss each way: about 1 retry a packet).
   double max_retries = 0.5;
+  // The acks' mean signal over the last second, where the dongle measures it (a Crazyradio
+  // 2.0 from firmware 5.3): weaker is a no-go. 5 dB above the Crazyflie nRF51's sensitivity
+  // at 2 Mbit/s (-85 dBm): a link this weak drops packets when a body or a prop turns.
+  double min_rssi_dbm = -80.0;
   // The oldest CRTP protocol flockd flies: 7, firmware 2023.11, just before the oldest it
   // has flown (the SITL tier's, April 2024). Older firmware is a no-go.
   int min_protocol = 7;
@@ -243,7 +253,8 @@ enum class SimFault {
   stall,
   occluded,    // the mock mocap loses one drone for `value` s
   mocap_down,  // the mock mocap sends nothing for `value` s
-  battery      // one drone's battery sags by `value` V from now on (modelled firmware)
+  battery,     // one drone's battery sags by `value` V from now on (modelled firmware)
+  signal       // one drone's signal to its dongle is `value` dBm from now on (-40 at start)
 };
 std::string_view to_string(SimFault f);
 bool is_dongle_fault(SimFault f);
@@ -265,7 +276,7 @@ struct ScriptStep {
   SimFault fault = SimFault::dead;  // fault (required)
   // fault loss: probability in [0, 1] (required for loss); latency: seconds in [0, 1]
   // (required for latency); occluded, mocap_down: seconds in (0, 3600] (required);
-  // battery: volts in [0, 4] (required)
+  // battery: volts in [0, 4] (required); signal: dBm in [-127, 0] (required)
   double value = 0.0;
   // formation (required): same keys and validation as formation.shape
   std::optional<formation::ShapeSpec> shape;

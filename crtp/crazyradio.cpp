@@ -11,8 +11,9 @@ namespace flockd::crtp {
 namespace {
 
 constexpr std::size_t kMaxRadioPayload = 32;
-constexpr std::size_t kInlineOutHeader = 8;  // length, flags, channel, 5 address bytes
-constexpr std::size_t kInlineInHeader = 2;   // length, status
+constexpr std::size_t kInlineOutHeader = 8;     // length, flags, channel, 5 address bytes
+constexpr std::size_t kInlineInHeader = 2;      // length, status
+constexpr std::size_t kInlineInHeaderRssi = 3;  // length, status, RSSI (inline mode 2)
 constexpr std::uint8_t kInlineFlagAck = 0x10;
 constexpr std::uint8_t kStatusAck = 0x01;
 constexpr std::uint8_t kStatusPower = 0x02;
@@ -139,6 +140,7 @@ RadioFirmware classify_firmware(std::uint16_t bcd_device) {
     f.rate_250k = false;
     f.packet_loss_simulation = true;
     f.inline_mode = std::make_pair(major, minor) >= std::make_pair(5, 1);
+    f.inline_rssi = std::make_pair(major, minor) >= std::make_pair(5, 3);
   }
   return f;
 }
@@ -242,7 +244,7 @@ Result<void, UsbError> Crazyradio::set_cached(RadioRequest request, std::optiona
 Result<void, UsbError> Crazyradio::init() {
   if (dead_) return unexpected(UsbError::no_device);
   current_ = {};
-  inline_ = false;
+  inline_ = inline_rssi_ = false;
 
   if (auto r = control(RadioRequest::set_data_rate, rate_code(DataRate::rate_2m)); !r) return r;
   current_.rate = DataRate::rate_2m;
@@ -258,17 +260,24 @@ Result<void, UsbError> Crazyradio::init() {
   if (auto r = control(RadioRequest::ack_enable, 1); !r) return r;
   current_.ack = true;
 
-  if (firmware_.inline_mode && !inline_refused_) {
+  if (firmware_.inline_mode && !inline_refused_) return enable_inline();
+  return {};
+}
+
+Result<void, UsbError> Crazyradio::enable_inline() {
+  for (int mode = firmware_.inline_rssi && !rssi_refused_ ? 2 : 1; mode >= 1; --mode) {
     ++stats_.control_transfers;
-    auto r = device_->control_out(static_cast<std::uint8_t>(RadioRequest::set_inline_mode), 1, 0,
-                                  {}, timeouts_.control);
+    auto r = device_->control_out(static_cast<std::uint8_t>(RadioRequest::set_inline_mode),
+                                  static_cast<std::uint16_t>(mode), 0, {}, timeouts_.control);
     if (r) {
       inline_ = true;
-    } else if (r.error() == UsbError::pipe) {
-      inline_refused_ = true;  // not supported after all: legacy mode, no error
-    } else {
-      return unexpected(failed(r.error()));
+      inline_rssi_ = mode == 2;
+      return {};
     }
+    if (r.error() != UsbError::pipe) return unexpected(failed(r.error()));
+    // Not supported after all (a stall is the firmware's "unknown value"): one mode less,
+    // no error.
+    (mode == 2 ? rssi_refused_ : inline_refused_) = true;
   }
   return {};
 }
@@ -327,11 +336,7 @@ Result<std::vector<int>, UsbError> Crazyradio::scan_channels(const ChannelScanRe
 
   if (auto r = set_arc(arc_before); !r) return unexpected(r.error());
   if (was_inline) {
-    ++stats_.control_transfers;
-    auto r = device_->control_out(static_cast<std::uint8_t>(RadioRequest::set_inline_mode), 1, 0,
-                                  {}, timeouts_.control);
-    if (!r) return unexpected(failed(r.error()));
-    inline_ = true;
+    if (auto r = enable_inline(); !r) return unexpected(r.error());
   }
   return found;
 }
@@ -419,7 +424,8 @@ Result<RadioAck, UsbError> Crazyradio::exchange_inline(const RadioTarget& to,
   result.retries = arc_;
   if (!*n) return result;
   const std::size_t size = **n;
-  if (size < kInlineInHeader || in[0] != size || size > kInlineInHeader + kMaxRadioPayload) {
+  const std::size_t header = inline_rssi_ ? kInlineInHeaderRssi : kInlineInHeader;
+  if (size < header || in[0] != size || size > header + kMaxRadioPayload) {
     ++stats_.malformed_answers;
     return result;
   }
@@ -429,7 +435,9 @@ Result<RadioAck, UsbError> Crazyradio::exchange_inline(const RadioTarget& to,
     result.acked = true;
     result.power_detector = (status & kStatusPower) != 0;
     result.retries = status >> 4;
-    result.payload = *SmallBytes<32>::from(std::span(in).subspan(kInlineInHeader, size - 2));
+    // The magnitude: 60 is -60 dBm (legacy_usb.c; valid only on an acked packet).
+    if (inline_rssi_) result.rssi_dbm = -static_cast<int>(in[2]);
+    result.payload = *SmallBytes<32>::from(std::span(in).subspan(header, size - header));
   }
   return result;
 }

@@ -35,6 +35,7 @@ struct RadioFirmware {
   int major = 0, minor = 0;  // as printed: 99.55, 0.53, 5.4
   bool broadcast_two_per_transfer = false;
   bool inline_mode = false;             // CR2 >= 5.1
+  bool inline_rssi = false;             // CR2 >= 5.3: inline mode 2 gives each ack's RSSI
   bool packet_loss_simulation = false;  // CR2 >= 5.0
   int max_channel = 125;                // 100 on CR2
   // CR2 accepts SET_DATA_RATE 250K but then never transmits (and, in legacy mode, leaves a
@@ -98,6 +99,7 @@ struct RadioTarget {
 struct RadioAck {
   bool acked = false;
   bool power_detector = false;    // status bit 1
+  std::optional<int> rssi_dbm;    // inline mode 2 (CR2 >= 5.3): the ack's signal, -60 dBm
   int retries = 0;                // status bits 4..7 (the configured ARC when not acked)
   SmallBytes<32> payload;         // ack payload (CRTP header first), possibly empty
   bool invalid_settings = false;  // inline status bit 2: the dongle refused rate/channel
@@ -140,16 +142,18 @@ class Crazyradio {
   explicit Crazyradio(std::unique_ptr<UsbDevice> device, CrazyradioTimeouts timeouts = {});
 
   // The open-time sequence (data rate, channel, carrier off, address, power, ARC, ARD, ack
-  // enable), then inline mode on a Crazyradio 2.0 that has it (a stall there falls back to
-  // legacy mode, remembered for later init() calls). Forgets all cached settings first, so
-  // calling it again after a fault re-applies everything.
+  // enable), then inline mode on a Crazyradio 2.0 that has it: mode 2, with each ack's RSSI,
+  // from firmware 5.3, else mode 1 (a stall of mode 2 falls back to mode 1, a stall of mode
+  // 1 to legacy mode; both remembered for later init() calls). Forgets all cached settings first,
+  // so calling it again after a fault re-applies everything.
   Result<void, UsbError> init();
 
   const RadioFirmware& firmware() const { return firmware_; }
   const UsbDeviceInfo& info() const { return device_->info(); }
   const CrazyradioStats& stats() const { return stats_; }
   bool inline_active() const { return inline_; }
-  bool device_lost() const { return dead_; }  // no_device was seen
+  bool rssi_active() const { return inline_ && inline_rssi_; }  // acks carry rssi_dbm
+  bool device_lost() const { return dead_; }                    // no_device was seen
 
   // One packet (1..32 bytes, CRTP header first) with ack. Settings are changed only when
   // they differ from the dongle's current ones (or travel inline).
@@ -201,6 +205,7 @@ class Crazyradio {
   Result<std::optional<std::size_t>, UsbError> bulk_in(std::span<std::uint8_t> data,
                                                        UsbTimeout timeout);
   Result<void, UsbError> drain();
+  Result<void, UsbError> enable_inline();
   Result<RadioAck, UsbError> exchange_inline(const RadioTarget& to,
                                              std::span<const std::uint8_t> packet, bool ack);
   Result<void, UsbError> set_cached(RadioRequest request, std::optional<int>& cached, int value,
@@ -214,6 +219,8 @@ class Crazyradio {
   Settings current_;
   bool inline_ = false;
   bool inline_refused_ = false;  // SET_INLINE_MODE stalled once: stay in legacy mode
+  bool inline_rssi_ = false;     // inline mode 2: the IN header has the RSSI byte
+  bool rssi_refused_ = false;    // SET_INLINE_MODE 2 stalled once: mode 1 from then on
   bool dead_ = false;
   bool drain_pending_ = false;
   int arc_ = 3;

@@ -675,6 +675,11 @@ void CrazyflieLink::on_exchange(const Outgoing& out, const RadioAck& ack, Nanos 
 
   c.acked = 1;
   c.retries = static_cast<std::uint64_t>(std::max(0, ack.retries));
+  c.power_detected = ack.power_detector ? 1 : 0;
+  if (ack.rssi_dbm) {
+    c.rssi_samples = 1;
+    c.rssi_sum_dbm = *ack.rssi_dbm;
+  }
   ++counters_.acked;
   consecutive_failures_ = 0;
   const bool was_lost = health_.health() == LinkHealth::lost;

@@ -104,10 +104,13 @@ class LatencyWindow {
 struct ExchangeCounts {
   std::uint64_t sent = 0;  // unicast packets put on air (each USB exchange)
   std::uint64_t acked = 0;
-  std::uint64_t nulls = 0;      // of the sent, null packets (polls)
-  std::uint64_t downlink = 0;   // accepted downlink packets that carried data
-  std::uint64_t setpoints = 0;  // acked setpoints
-  std::uint64_t retries = 0;    // radio retransmissions (status byte)
+  std::uint64_t nulls = 0;           // of the sent, null packets (polls)
+  std::uint64_t downlink = 0;        // accepted downlink packets that carried data
+  std::uint64_t setpoints = 0;       // acked setpoints
+  std::uint64_t retries = 0;         // radio retransmissions (status byte)
+  std::uint64_t power_detected = 0;  // of the acked, with the power-detector bit (> -64 dBm)
+  std::uint64_t rssi_samples = 0;    // of the acked, with an RSSI (CR2 inline mode 2)
+  std::int64_t rssi_sum_dbm = 0;     // their sum
   ExchangeCounts& operator+=(const ExchangeCounts& o);
 };
 
@@ -142,6 +145,11 @@ struct WindowRates {
   double null_fraction = 0.0;  // null packets / sent
   double congestion = 0.0;     // 1 - null_fraction (cflib's uplink congestion)
   double mean_retries = 0.0;   // per acked packet
+  // The signal: every dongle sets the power-detector bit on an ack stronger than -64 dBm
+  // (the PA's nRF24 RPD; the 2.0 compares its RSSI); a 2.0 from firmware 5.3 also measures
+  // each ack (inline mode 2).
+  double power_detector_rate = 0.0;  // per acked packet
+  std::optional<double> rssi_dbm;    // mean over the acks that had one; nullopt: none did
 };
 WindowRates window_rates(const ExchangeCounts& c, Nanos covered);
 

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "base/unique_fd.hpp"
+#include "crtp/crazyradio.hpp"
 #include "crtp/packet.hpp"
 #include "crtp/uri.hpp"
 
@@ -163,9 +164,14 @@ class UdpCrazyradio final : public UsbDevice {
 
   const UsbDeviceInfo& info() const override { return info_; }
 
-  // Settings only matter on the air: every one is taken.
-  Result<void, UsbError> control_out(std::uint8_t, std::uint16_t, std::uint16_t,
+  // Settings only matter on the air: every one is taken, but for inline mode 2: a UDP
+  // link measures no signal strength, so it stalls as a firmware before 5.3 would and the
+  // driver keeps to mode 1.
+  Result<void, UsbError> control_out(std::uint8_t request, std::uint16_t value, std::uint16_t,
                                      std::span<const std::uint8_t>, UsbTimeout) override {
+    if (request == static_cast<std::uint8_t>(RadioRequest::set_inline_mode) && value > 1) {
+      return unexpected(UsbError::pipe);
+    }
     return {};
   }
   Result<std::size_t, UsbError> control_in(std::uint8_t, std::uint16_t, std::uint16_t,

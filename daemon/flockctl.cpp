@@ -639,13 +639,17 @@ int main(int argc, char** argv) {
   sim->require_subcommand(1);
   std::string fault, fault_value, radio_id;
   auto* sim_fault = sim->add_subcommand(
-      "fault", "NAME FAULT [VALUE]: dead, alive, loss, latency, reboot, battery, occluded");
+      "fault", "NAME FAULT [VALUE]: dead, alive, loss, latency, reboot, battery, signal, occluded");
   sim_fault->add_option("drone", drone, "the drone's name")->required();
-  sim_fault->add_option("fault", fault, "dead, alive, loss, latency, reboot, battery, occluded")
+  sim_fault
+      ->add_option("fault", fault, "dead, alive, loss, latency, reboot, battery, signal, occluded")
       ->required()
-      ->check(CLI::IsMember({"dead", "alive", "loss", "latency", "reboot", "battery", "occluded"}));
-  sim_fault->add_option("value", fault_value,
-                        "a number (loss: probability 0..1, latency, occluded: seconds)");
+      ->check(CLI::IsMember(
+          {"dead", "alive", "loss", "latency", "reboot", "battery", "signal", "occluded"}));
+  sim_fault->add_option(
+      "value", fault_value,
+      "a number (loss: probability 0..1, latency, occluded: seconds, battery: volts, "
+      "signal: dBm)");
   std::string down_for;
   auto* sim_mocap = sim->add_subcommand("mocap_down", "SECONDS: the mock mocap sends nothing");
   sim_mocap->add_option("seconds", down_for, "for how long, (0, 3600]")->required();

@@ -70,8 +70,11 @@ class MockSwarm final : public SimulatedSwarm {
       : config_(config), clock_(clock), medium_(clock) {}
 
   crtp::UsbBackend& add_radio(int id, const std::string& serial) override {
-    auto dongle =
-        std::make_shared<sim::MockCrazyradio>(kMockCrazyradioBcd, serial, &medium_, clock_);
+    std::uint16_t bcd = kMockCrazyradioBcd;
+    for (const auto& r : config_.radios) {
+      if (r.id == id) bcd = mock_dongle_bcd(r.mock_dongle);
+    }
+    auto dongle = std::make_shared<sim::MockCrazyradio>(bcd, serial, &medium_, clock_);
     backend_.add(dongle);
     dongles_[id] = dongle;
     return backend_;
@@ -196,6 +199,7 @@ class MockSwarm final : public SimulatedSwarm {
     drones_.at(index)->set_extra_latency(latency);
   }
   void reboot(std::size_t index) override { drones_.at(index)->reboot(); }
+  void set_signal(std::size_t index, int dbm) override { drones_.at(index)->set_signal(dbm); }
   bool set_battery_sag(std::size_t index, double volts) override {
     if (config_.simulation.firmware == config::SimFirmware::sitl) return false;
     drones_.at(index)->set_battery_sag(volts);

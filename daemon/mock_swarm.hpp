@@ -12,8 +12,13 @@
 
 namespace flockd::daemon {
 
-// A Crazyradio 2.0 with firmware 5.4 (inline mode), the dongle every mock radio is.
+// The dongle a mock radio is (radios[].mock_dongle): by default a Crazyradio 2.0 with
+// firmware 5.4 (inline mode with RSSI), or a Crazyradio PA with 99.55 (legacy mode).
 inline constexpr std::uint16_t kMockCrazyradioBcd = 0x0504;
+inline constexpr std::uint16_t kMockCrazyradioPaBcd = 0x9955;
+inline std::uint16_t mock_dongle_bcd(config::MockDongle d) {
+  return d == config::MockDongle::crazyradio_pa ? kMockCrazyradioPaBcd : kMockCrazyradioBcd;
+}
 
 // Drone `index` of the config, listening where its URI says, on the ground at its initial
 // pose, with the simulation's noise and a seed of its own.

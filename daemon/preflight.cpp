@@ -57,6 +57,11 @@ PreflightCheck link_check(const PreflightFacts& f, const config::PreflightConfig
   c.value = fmt::format("{}, {:.2f} acks, {:.2f} retries", crtp::to_string(f.health), f.ack_rate,
                         f.mean_retries);
   if (f.latency_ms) c.value += fmt::format(", {:.1f} ms", *f.latency_ms);
+  if (f.rssi_dbm) {
+    c.value += fmt::format(", {:.0f} dBm", *f.rssi_dbm);
+  } else if (f.ack_rate > 0.0) {
+    c.value += fmt::format(", {:.2f} above -64 dBm", f.power_detector_rate);
+  }
   if (f.health == crtp::LinkHealth::lost) {
     c.verdict = Verdict::no_go;
     c.detail = "the link is lost";
@@ -72,6 +77,10 @@ PreflightCheck link_check(const PreflightFacts& f, const config::PreflightConfig
     c.verdict = Verdict::no_go;
     c.detail =
         fmt::format("median latency {:.1f} ms, above {:.1f} ms", *f.latency_ms, l.max_latency_ms);
+  } else if (f.rssi_dbm && *f.rssi_dbm < l.min_rssi_dbm) {
+    c.verdict = Verdict::no_go;
+    c.detail = fmt::format("its acks arrive at {:.0f} dBm, weaker than {:.0f} dBm", *f.rssi_dbm,
+                           l.min_rssi_dbm);
   }
   return c;
 }

@@ -4,7 +4,10 @@
 // what the station already knows of each drone:
 //   link       health not lost, ack rate over the last second >= min_ack_rate, radio
 //              retransmissions per acked packet <= max_retries, median latency <=
-//              max_latency_ms (Crazyswarm2 warns at 0.9 acks and 10 ms);
+//              max_latency_ms (Crazyswarm2 warns at 0.9 acks and 10 ms), the acks' mean
+//              RSSI >= min_rssi_dbm where the dongle measures it (a Crazyradio 2.0 from
+//              5.3); elsewhere the share of acks above the power detector's -64 dBm is
+//              shown, not judged (a weak but clean link flies);
 //   params     its firmware_params verified (or none to write);
 //   telemetry  a position estimate is coming;
 //   position   the estimate within mission.start_tolerance_m of where it should start
@@ -59,6 +62,8 @@ struct PreflightFacts {
   double ack_rate = 1.0;                    // over the link's window
   double mean_retries = 0.0;                // retransmissions per acked packet, same window
   std::optional<double> latency_ms;         // median; nullopt: no sample yet
+  double power_detector_rate = 0.0;         // acks above -64 dBm, same window
+  std::optional<double> rssi_dbm;           // the acks' mean; nullopt: not measured
   std::string params;                       // none, verified, refused, or a state in between
   std::string refusal;                      // why it was refused at connect
   bool has_telemetry = true;                // telemetry.period_s > 0

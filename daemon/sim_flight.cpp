@@ -51,7 +51,8 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
   std::vector<std::shared_ptr<sim::MockCrazyradio>> dongles;
   for (const auto& r : cfg.radios) {
     const std::string serial = "MOCK" + std::to_string(r.id);
-    auto dongle = std::make_shared<sim::MockCrazyradio>(kMockCrazyradioBcd, serial, &medium, clock);
+    auto dongle = std::make_shared<sim::MockCrazyradio>(mock_dongle_bcd(r.mock_dongle), serial,
+                                                        &medium, clock);
     backend.add(dongle);
     dongles.push_back(dongle);
     crtp::RadioSchedulerConfig rc;

@@ -63,6 +63,8 @@ class SimulatedSwarm {
   // Takes `volts` off the battery's pm.vbat from now on (0: none); false where the
   // firmware's power management is its own (SITL).
   virtual bool set_battery_sag(std::size_t index, double volts) = 0;
+  // The signal between the drone and its dongle, both ways (dBm; -40 at the start).
+  virtual void set_signal(std::size_t index, int dbm) = 0;
 
   // The mock mocap (positioning.source: external; sim/mock_mocap.hpp): every simulated
   // drone's truth, as simulation.mocap_* say, over the plain pose input to 127.0.0.1:port.

@@ -630,6 +630,8 @@ std::vector<DronePreflight> Station::preflight() const {
     f.health = st.health;
     f.ack_rate = st.window.ack_rate;
     f.mean_retries = st.window.mean_retries;
+    f.power_detector_rate = st.window.power_detector_rate;
+    f.rssi_dbm = st.window.rssi_dbm;
     if (st.latency.samples) f.latency_ms = ms(st.latency.p50);
     f.params = dl.params ? std::string(crtp::to_string(dl.params->state())) : "none";
     f.refusal = dl.refusal;
@@ -1297,6 +1299,11 @@ Result<json, CommandError> Station::sim_fault(const json& body, double t) {
       return unexpected(CommandError{"invalid_state",
                                      "battery: the SITL firmware's power management is its own"});
     }
+  } else if (fault == "signal") {
+    if (!(value >= -127.0 && value <= 0.0)) {
+      return unexpected(bad_request("signal: value in [-127, 0] dBm"));
+    }
+    sim_->set_signal(*i, static_cast<int>(std::lround(value)));
   } else if (fault == "occluded") {
     if (!sim_->has_mocap()) {
       return unexpected(CommandError{
@@ -1308,7 +1315,8 @@ Result<json, CommandError> Station::sim_fault(const json& body, double t) {
     sim_->set_occluded(*i, clock_->now() + from_seconds(value));
   } else {
     return unexpected(bad_request(
-        "drone faults: dead, alive, loss, latency, reboot, battery, occluded; got " + fault));
+        "drone faults: dead, alive, loss, latency, reboot, battery, signal, occluded; got " +
+        fault));
   }
   if (fault != "alive") fault_t_[name] = t;
   spdlog::warn("{}: simulated fault {}", name, fault);
@@ -1479,7 +1487,9 @@ json Station::status() const {
            {"link_id", dl.link->id()},
            {"reference", rvec(outputs_[i].reference.position)},
            {"ack_rate", round4(st.window.ack_rate)},
-           {"latency_ms", st.latency.samples ? json(round4(ms(st.latency.p50))) : json(nullptr)}};
+           {"latency_ms", st.latency.samples ? json(round4(ms(st.latency.p50))) : json(nullptr)},
+           {"rssi_dbm", st.window.rssi_dbm ? json(round4(*st.window.rssi_dbm)) : json(nullptr)},
+           {"power_detector_rate", round4(st.window.power_detector_rate)}};
     if (auto p = known_position(i)) {
       d["position"] = rvec(*p);
     } else {

@@ -59,6 +59,9 @@ class RadioChip {
  public:
   explicit RadioChip(RadioChipConfig config) : config_(config) {}
 
+  // The uplink's signal as this chip measures it (the empty ack's RSSI byte).
+  void set_rssi(int dbm) { config_.rssi_dbm = dbm; }
+
   // Power-on state (boot and reboot): safelink off, queue empty, no exchange remembered.
   // The connection window (is_connected) is not reset, as on the STM32 side.
   void reset();
@@ -82,7 +85,7 @@ class RadioChip {
   RadioBytes receive_new(const RadioBytes& b, Nanos t, bool& forward);
   RadioBytes setup_tx(bool retry);
 
-  const RadioChipConfig config_;
+  RadioChipConfig config_;  // only its rssi_dbm changes (set_rssi)
   bool safelink_ = false;
   int curr_up_ = 1;
   int curr_down_ = 1;

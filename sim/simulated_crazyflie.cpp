@@ -133,6 +133,9 @@ struct SimulatedCrazyflie::Impl {
       start_reboot(t);
     } else if (const auto* b = std::get_if<CrazyflieBatterySag>(&f)) {
       battery.set_injected_sag(b->volts);
+    } else if (const auto* g = std::get_if<CrazyflieSignal>(&f)) {
+      rssi_dbm = g->dbm;
+      radio.set_rssi(g->dbm);
     } else if (const auto* k = std::get_if<CrazyflieKnockedOver>(&f)) {
       if (sitl) {
         sitl->knock_over(k->roll);
@@ -396,7 +399,7 @@ struct SimulatedCrazyflie::Impl {
       case LogVar::supervisor_info:
         return supervisor.info_bits();
       case LogVar::rssi:
-        return -config.rssi_dbm;
+        return -rssi_dbm;
       case LogVar::is_connected:
         return radio.is_connected(now);
       case LogVar::num_rx_bc:
@@ -477,7 +480,8 @@ struct SimulatedCrazyflie::Impl {
 
   const SimulatedCrazyflieConfig config;
   mutable std::mutex mutex;
-  SimRng rng;  // the injected packet loss
+  int rssi_dbm = config.rssi_dbm;  // the signal now (the signal fault changes it)
+  SimRng rng;                      // the injected packet loss
   SimulatedDynamics dynamics;
 
   // The firmware's modules.
@@ -551,7 +555,8 @@ Nanos SimulatedCrazyflie::extra_latency() const {
 }
 
 int SimulatedCrazyflie::rssi_dbm() const {
-  return impl_->config.rssi_dbm;
+  std::lock_guard lock(impl_->mutex);
+  return impl_->rssi_dbm;
 }
 
 void SimulatedCrazyflie::apply_fault(const CrazyflieFault& fault) {

@@ -62,6 +62,13 @@ struct CrazyflieExtraLatency {
   Nanos latency{0};  // added to the air time of every exchange addressed to this Crazyflie
 };
 struct CrazyflieReboot {};  // motors off, silent for reboot_duration, then a fresh boot
+// The signal between it and the dongle weakens (or recovers) to `dbm`, both ways: what the
+// dongle measures on its acks (Crazyradio 2.0 inline mode 2, the power-detector bit), what
+// the nRF51 measures (radio.rssi, the empty ack's RSSI). Loss is separate (the packet loss
+// fault): the simulator does not lose packets for a weak signal (docs/mock-radio.md).
+struct CrazyflieSignal {
+  int dbm = -40;
+};
 struct CrazyflieBatterySag {
   double volts = 0.0;  // subtracted from pm.vbat
 };
@@ -71,8 +78,9 @@ struct CrazyflieBatterySag {
 struct CrazyflieKnockedOver {
   double roll = 1.5707963267948966;
 };
-using CrazyflieFault = std::variant<CrazyflieDead, CrazyfliePacketLoss, CrazyflieExtraLatency,
-                                    CrazyflieReboot, CrazyflieBatterySag, CrazyflieKnockedOver>;
+using CrazyflieFault =
+    std::variant<CrazyflieDead, CrazyfliePacketLoss, CrazyflieExtraLatency, CrazyflieReboot,
+                 CrazyflieBatterySag, CrazyflieKnockedOver, CrazyflieSignal>;
 
 struct ScheduledCrazyflieFault {
   Nanos at{0};  // simulated time
@@ -229,6 +237,7 @@ class SimulatedCrazyflie {
   void set_extra_latency(Nanos latency) { apply_fault(CrazyflieExtraLatency{latency}); }
   void reboot() { apply_fault(CrazyflieReboot{}); }
   void set_battery_sag(double volts) { apply_fault(CrazyflieBatterySag{volts}); }
+  void set_signal(int dbm) { apply_fault(CrazyflieSignal{dbm}); }
   void knock_over(double roll) { apply_fault(CrazyflieKnockedOver{roll}); }
   // ... or when simulated time reaches `at`.
   void schedule_fault(Nanos at, CrazyflieFault fault);

@@ -32,6 +32,8 @@ radios:
     serial: ""            # optional: bind this id to the dongle with this USB serial; a URI
                           # may also name a dongle by serial (radio://<serial>/...); unique
                           # when not empty; default "" (the id-th dongle found)
+    # mock_dongle: crazyradio2   # driver: mock only: crazyradio2 (a Crazyradio 2.0, 5.4) |
+                                 # crazyradio_pa (a Crazyradio PA, 99.55)
 
 # ---- firmware parameters (docs/configuration.md, "Firmware parameters") ---------------
 # group.name: number, by the firmware's param TOC name; written and read back at connect
@@ -247,6 +249,8 @@ preflight:
   max_latency_ms: 10      # a link with a higher median latency is a no-go, ms; (0, 1000]
   max_retries: 0.5        # a link with more retransmissions per acked packet over its last
                           # second is a no-go (a lossy link still gets acks); [0, 100]
+  min_rssi_dbm: -80       # a link whose acks arrive weaker is a no-go, dBm (only a
+                          # Crazyradio 2.0 >= 5.3 measures it); [-127, 0]
   min_protocol: 7         # an older CRTP protocol (firmware before 2023.11) is a no-go
 
 # ---- scan (docs/operations.md, "Scan") --------------------------------------------------

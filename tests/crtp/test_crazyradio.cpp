@@ -51,10 +51,11 @@ std::string hex4(unsigned v) {
 // What the fake answers; shared with the test after the device moved into the driver.
 struct Script {
   Log log;
-  std::deque<Result<Bytes, UsbError>> in_answers;   // empty: the IN times out
-  std::map<std::uint8_t, UsbError> control_errors;  // per request, every time
-  std::optional<UsbError> next_bulk_out_error;      // once
-  std::optional<UsbError> every_transfer;           // e.g. no_device after an unplug
+  std::deque<Result<Bytes, UsbError>> in_answers;        // empty: the IN times out
+  std::map<std::uint8_t, UsbError> control_errors;       // per request, every time
+  std::map<std::uint8_t, UsbError> control_errors_once;  // per request, the next time only
+  std::optional<UsbError> next_bulk_out_error;           // once
+  std::optional<UsbError> every_transfer;                // e.g. no_device after an unplug
   bool short_writes = false;
   std::deque<Bytes> control_in_answers;  // empty: a STALL
 };
@@ -78,6 +79,12 @@ class FakeDevice final : public UsbDevice {
                            hex(Bytes(data.begin(), data.end())) + "] " +
                            std::to_string(timeout.count()));
     if (script_->every_transfer) return unexpected(*script_->every_transfer);
+    if (auto it = script_->control_errors_once.find(request);
+        it != script_->control_errors_once.end()) {
+      const UsbError e = it->second;
+      script_->control_errors_once.erase(it);
+      return unexpected(e);
+    }
     if (auto it = script_->control_errors.find(request); it != script_->control_errors.end()) {
       return unexpected(it->second);
     }
@@ -124,7 +131,8 @@ class FakeDevice final : public UsbDevice {
 
 constexpr std::uint16_t kPa = 0x9955;
 constexpr std::uint16_t kPaOld = 0x0053;
-constexpr std::uint16_t kCr2 = 0x0504;
+constexpr std::uint16_t kCr2 = 0x0502;      // inline mode 1 (>= 5.1), no RSSI
+constexpr std::uint16_t kCr2Rssi = 0x0504;  // inline mode 2: each ack's RSSI (>= 5.3)
 constexpr std::uint16_t kCr2NoInline = 0x0500;
 
 struct Rig {
@@ -177,6 +185,8 @@ TEST_CASE("classify_firmware reads bcdDevice as two BCD bytes") {
       {0x0302, RadioModel::crazyradio2_early, 3, 2, true, false, false, 100, false},
       {0x0500, RadioModel::crazyradio2, 5, 0, true, false, true, 100, false},
       {0x0501, RadioModel::crazyradio2, 5, 1, true, true, true, 100, false},
+      {0x0502, RadioModel::crazyradio2, 5, 2, true, true, true, 100, false},
+      {0x0503, RadioModel::crazyradio2, 5, 3, true, true, true, 100, false},
       {0x0504, RadioModel::crazyradio2, 5, 4, true, true, true, 100, false},
       {0x0510, RadioModel::crazyradio2, 5, 10, true, true, true, 100, false},
       {0x0600, RadioModel::crazyradio2, 6, 0, true, true, true, 100, false},
@@ -193,6 +203,7 @@ TEST_CASE("classify_firmware reads bcdDevice as two BCD bytes") {
     CHECK(f.minor == row.minor);
     CHECK(f.broadcast_two_per_transfer == row.two);
     CHECK(f.inline_mode == row.inl);
+    CHECK(f.inline_rssi == (row.model == RadioModel::crazyradio2 && row.bcd >= 0x0503));
     CHECK(f.packet_loss_simulation == row.loss);
     CHECK(f.max_channel == row.max_channel);
     CHECK(f.rate_250k == row.r250k);
@@ -212,7 +223,7 @@ TEST_CASE("init: the open-time sequence on a Crazyradio PA 99.55") {
   CHECK(rig.radio->stats().errors == 0);
 }
 
-TEST_CASE("init: Crazyradio 2.0 5.4 adds SET_INLINE_MODE(1); 5.0 does not") {
+TEST_CASE("init: Crazyradio 2.0 5.2 adds SET_INLINE_MODE(1); 5.0 does not") {
   {
     Rig rig(kCr2, false);
     REQUIRE(rig.radio->init().has_value());
@@ -255,6 +266,49 @@ TEST_CASE("init: another error on SET_INLINE_MODE is returned") {
   CHECK(r.error() == UsbError::timeout);
   CHECK_FALSE(rig.radio->inline_active());
   CHECK(rig.radio->stats().errors == 1);
+}
+
+TEST_CASE("init: Crazyradio 2.0 5.4 asks for inline mode 2, with each ack's RSSI") {
+  Rig rig(kCr2Rssi, false);
+  REQUIRE(rig.radio->init().has_value());
+  CHECK(rig.take_log() == with(kLegacyInit, {"C 23 0002 [] 1000"}));
+  CHECK(rig.radio->inline_active());
+  CHECK(rig.radio->rssi_active());
+  CHECK(rig.radio->stats().control_transfers == 9);
+
+  // A 5.2 stays in mode 1: its IN header has no RSSI byte.
+  Rig mode1(kCr2);
+  CHECK(mode1.radio->inline_active());
+  CHECK_FALSE(mode1.radio->rssi_active());
+}
+
+TEST_CASE("init: a stalled inline mode 2 falls back to mode 1, remembered") {
+  Rig rig(kCr2Rssi, false);
+  rig.script->control_errors_once[0x23] = UsbError::pipe;  // 2 stalls, 1 is taken
+  REQUIRE(rig.radio->init().has_value());
+  CHECK(rig.take_log() == with(kLegacyInit, {"C 23 0002 [] 1000", "C 23 0001 [] 1000"}));
+  CHECK(rig.radio->inline_active());
+  CHECK_FALSE(rig.radio->rssi_active());
+  CHECK(rig.radio->stats().errors == 0);
+  // Mode 1's answers: no RSSI byte.
+  rig.answer({0x03, 0x01, 0x55});
+  auto ack = rig.radio->send(kDrone1, kNull);
+  REQUIRE(ack.has_value());
+  CHECK(ack->acked);
+  CHECK_FALSE(ack->rssi_dbm.has_value());
+  CHECK(Bytes(ack->payload.span().begin(), ack->payload.span().end()) == bytes({0x55}));
+  rig.take_log();
+  // Re-init asks for mode 1 only.
+  REQUIRE(rig.radio->init().has_value());
+  CHECK(rig.take_log() == with(kLegacyInit, {"C 23 0001 [] 1000"}));
+
+  // Both stalling: legacy mode, as on a firmware without inline mode.
+  Rig legacy(kCr2Rssi, false);
+  legacy.script->control_errors[0x23] = UsbError::pipe;
+  REQUIRE(legacy.radio->init().has_value());
+  CHECK(legacy.take_log() == with(kLegacyInit, {"C 23 0002 [] 1000", "C 23 0001 [] 1000"}));
+  CHECK_FALSE(legacy.radio->inline_active());
+  CHECK_FALSE(legacy.radio->rssi_active());
 }
 
 TEST_CASE("legacy settings cache: a setting is sent only when it changes") {
@@ -412,35 +466,55 @@ TEST_CASE("inline mode: settings travel in the 8-byte OUT header, no control tra
   CHECK(rig.radio->stats().control_transfers == 9);  // init's only
 }
 
-TEST_CASE("inline mode: IN status and length parsing") {
+TEST_CASE("inline mode: IN status and length parsing, mode 1 and mode 2 (RSSI)") {
+  // Mode 1 (a 5.2): [length, status, payload...]. Mode 2 (a 5.4; compatible-usb-protocol.md,
+  // legacy_usb.c): [length, status, rssi, payload...], the RSSI valid only on an acked
+  // packet; 42 is -42 dBm.
   struct Row {
+    std::uint16_t dongle;
     Bytes answer;
     bool acked, power, invalid;
+    std::optional<int> rssi;
     int retries;
     Bytes payload;
     bool malformed;
   };
+  const std::optional<int> none;
   const Row rows[] = {
-      {bytes({0x02, 0x01}), true, false, false, 0, {}, false},
-      {bytes({0x03, 0x33, 0x55}), true, true, false, 3, bytes({0x55}), false},
-      {bytes({0x02, 0x00}), false, false, false, 3, {}, false},
-      {bytes({0x02, 0x04}), false, false, true, 3, {}, false},  // invalid settings
-      {bytes({0x05, 0x01}), false, false, false, 3, {}, true},  // length says 5, got 2
-      {bytes({0x01}), false, false, false, 3, {}, true},
+      {kCr2, bytes({0x02, 0x01}), true, false, false, none, 0, {}, false},
+      {kCr2, bytes({0x03, 0x33, 0x55}), true, true, false, none, 3, bytes({0x55}), false},
+      {kCr2, bytes({0x02, 0x00}), false, false, false, none, 3, {}, false},
+      {kCr2, bytes({0x02, 0x04}), false, false, true, none, 3, {}, false},  // invalid settings
+      {kCr2, bytes({0x05, 0x01}), false, false, false, none, 3, {}, true},  // says 5, got 2
+      {kCr2, bytes({0x01}), false, false, false, none, 3, {}, true},
+      {kCr2Rssi, bytes({0x03, 0x03, 0x2A}), true, true, false, -42, 0, {}, false},
+      {kCr2Rssi, bytes({0x05, 0x11, 0x4B, 0xAA, 0xBB}), true, false, false, -75, 1,
+       bytes({0xAA, 0xBB}), false},
+      {kCr2Rssi, bytes({0x03, 0x00, 0x50}), false, false, false, none, 3, {}, false},
+      {kCr2Rssi, bytes({0x03, 0x04, 0x00}), false, false, true, none, 3, {}, false},
+      {kCr2Rssi, bytes({0x02, 0x01}), false, false, false, none, 3, {}, true},  // mode 1's
+      {kCr2Rssi, bytes({0x06, 0x01, 0x30, 0xAA}), false, false, false, none, 3, {}, true},
   };
   for (const auto& row : rows) {
+    CAPTURE(row.dongle);
     CAPTURE(hex(row.answer));
-    Rig rig(kCr2);
+    Rig rig(row.dongle);
     rig.script->in_answers.push_back(row.answer);
     auto ack = rig.radio->send(kDrone1, kNull);
     REQUIRE(ack.has_value());
     CHECK(ack->acked == row.acked);
     CHECK(ack->power_detector == row.power);
     CHECK(ack->invalid_settings == row.invalid);
+    CHECK(ack->rssi_dbm == row.rssi);
     CHECK(ack->retries == row.retries);
     CHECK(Bytes(ack->payload.span().begin(), ack->payload.span().end()) == row.payload);
     CHECK(rig.radio->stats().malformed_answers == (row.malformed ? 1u : 0u));
   }
+  // A broadcast's answer in mode 2 has the same three-byte header: read, nothing malformed.
+  Rig rig(kCr2Rssi);
+  rig.answer({0x03, 0x00, 0x00});
+  REQUIRE(rig.radio->broadcast({80, DataRate::rate_2m, kBroadcastAddress}, kNull).has_value());
+  CHECK(rig.radio->stats().malformed_answers == 0);
 }
 
 TEST_CASE("broadcast on a PA 99.55: ack off once, two equal packets in one transfer") {
@@ -683,6 +757,15 @@ TEST_CASE("channel scan on a 2.0 in inline mode: clamped to 100, inline mode bac
                               "C 23 0001 [] 1000",  // SET_INLINE_MODE on again
                           });
   CHECK(rig.radio->inline_active());
+
+  // A 5.4 goes back to mode 2, with the RSSI.
+  Rig rssi(kCr2Rssi);
+  rssi.script->control_in_answers.push_back(Bytes(many.begin(), many.end()));
+  REQUIRE(rssi.radio->scan_channels({DataRate::rate_2m, 0xE7E7E7E7E7, 0, 100, 1}).has_value());
+  const Log log = rssi.take_log();
+  REQUIRE_FALSE(log.empty());
+  CHECK(log.back() == "C 23 0002 [] 1000");
+  CHECK(rssi.radio->rssi_active());
 }
 
 TEST_CASE("channel scan: arguments the dongle cannot take, no transfer") {

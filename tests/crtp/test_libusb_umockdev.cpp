@@ -265,11 +265,11 @@ UsbmonCapture cr2_capture() {
   UsbmonCapture c(kCr2.devnum);
   c.serial_read(kCr2.serial);
   legacy_init(c);
-  c.control_out(0x23, 1);
+  c.control_out(0x23, 2);  // inline mode with RSSI (5.3 and later)
   c.bulk_out({0x0B, 0x12, 0x50, 0xE7, 0xE7, 0xE7, 0xE7, 0x01, 0x30, 0x01, 0x02});
-  c.bulk_in(64, Bytes{0x04, 0x21, 0xAA, 0xBB});
+  c.bulk_in(64, Bytes{0x05, 0x21, 0x2D, 0xAA, 0xBB});  // acked at -45 dBm
   c.bulk_out({0x09, 0x02, 0x50, 0xFF, 0xE7, 0xE7, 0xE7, 0xE7, 0xFF});
-  c.bulk_in(64, Bytes{0x02, 0x00});
+  c.bulk_in(64, Bytes{0x03, 0x00, 0x00});
   return c;
 }
 
@@ -277,7 +277,8 @@ UsbmonCapture cr2_stall_capture() {
   UsbmonCapture c(kCr2Stall.devnum);
   c.serial_read(kCr2Stall.serial);
   legacy_init(c);
-  c.control_out(0x23, 1, {}, kEpipe);  // STALL: no inline mode after all
+  c.control_out(0x23, 2, {}, kEpipe);  // STALL: no inline mode after all, neither 2 ...
+  c.control_out(0x23, 1, {}, kEpipe);  // ... nor 1
   c.control_out(0x01, 80);
   c.control_out(0x02, 0, kDrone1Address);
   c.bulk_out({0xFF});
@@ -436,6 +437,7 @@ TEST_CASE("libusb child: driver over LibusbBackend on emulated dongles") {
     REQUIRE(ack.has_value());
     CHECK(ack->acked);
     CHECK(ack->retries == 2);
+    CHECK(ack->rssi_dbm == -45);
     CHECK(ack->payload.size() == 2);
     REQUIRE(radio.broadcast(bc, null_packet).has_value());
     CHECK(radio.stats().errors == 0);

@@ -568,6 +568,43 @@ TEST_CASE("health: DEGRADED and LOST at the thresholds, OK again when acks retur
   CHECK(link->safelink() == SafelinkState::active);
 }
 
+TEST_CASE("signal: a 2.0 from 5.3 measures every ack; every dongle has the power detector") {
+  // The mock's 2.0 (5.4) answers in inline mode 2 with the ack's RSSI, and sets the
+  // power-detector bit above -64 dBm (legacy_usb.c); the PA has the bit only (nRF24 RPD).
+  SimSwarm s;
+  auto& cr2 = s.add_dongle(kCr2, "CR2A");
+  auto& pa = s.add_dongle(kPa, "PA1");
+  auto& cf1 = s.add_drone("cf1", kCf1);
+  auto& cf2 = s.add_drone("cf2", 0xE7E7E7E702);
+  auto on_cr2 = s.add_link(cr2, "cf1", kCf1);
+  auto on_pa = s.add_link(pa, "cf2", 0xE7E7E7E702);
+  s.connect();
+  s.run_for(1s);
+  auto w = on_cr2->stats().window;
+  REQUIRE(w.rssi_dbm.has_value());
+  CHECK(*w.rssi_dbm == doctest::Approx(-40.0));  // the simulated drones' default signal
+  CHECK(w.power_detector_rate == doctest::Approx(1.0));
+  w = on_pa->stats().window;
+  CHECK_FALSE(w.rssi_dbm.has_value());
+  CHECK(w.power_detector_rate == doctest::Approx(1.0));
+
+  // Weaker than -64 dBm: the bit goes, the 2.0 reports the value; a second later the
+  // window holds only the new signal.
+  cf1.set_signal(-71);
+  cf2.set_signal(-71);
+  s.run_for(300ms);
+  w = on_cr2->stats().window;
+  REQUIRE(w.rssi_dbm.has_value());
+  CHECK(*w.rssi_dbm < -47.0);  // part old (-40), part new (-71)
+  CHECK(*w.rssi_dbm > -71.0);
+  s.run_for(1100ms);
+  w = on_cr2->stats().window;
+  CHECK(*w.rssi_dbm == doctest::Approx(-71.0));
+  CHECK(w.power_detector_rate == doctest::Approx(0.0));
+  CHECK(w.ack_rate == doctest::Approx(1.0));  // a weak signal alone loses nothing here
+  CHECK(on_pa->stats().window.power_detector_rate == doctest::Approx(0.0));
+}
+
 TEST_CASE("health: a reboot is survived (silent 1.5 s, safelink made again)") {
   SimSwarm s;
   auto& radio = s.add_dongle(kCr2, "CR2A");

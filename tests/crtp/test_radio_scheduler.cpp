@@ -312,7 +312,7 @@ TEST_CASE("dongle unplug: links LOST with the reason, back-off, replug, settings
   CHECK(l2->safelink() == SafelinkState::active);
   // The replug reset the dongle to its power-on settings; the reopen re-applied them.
   const auto settings = s.dongles[0]->settings();
-  CHECK(settings.inline_mode == 1);
+  CHECK(settings.inline_mode == 2);  // with RSSI: the mock is a 5.4
   CHECK(settings.arc == 3);
   CHECK(settings.power == 3);
 

@@ -18,6 +18,8 @@ PreflightFacts good() {
   f.name = "cf2";
   f.ack_rate = 0.99;
   f.latency_ms = 1.2;
+  f.power_detector_rate = 1.0;
+  f.rssi_dbm = -42.4;  // a Crazyradio 2.0 from 5.3 measures it
   f.params = "verified";
   f.position = formation::Vec3(1.0, 0.02, 0.0);
   f.start = formation::Vec3(1.0, 0.0, 0.0);
@@ -62,7 +64,7 @@ TEST_SUITE("preflight") {
     CHECK(d.reasons().empty());
     REQUIRE(d.checks.size() == 8);
     for (const auto& c : d.checks) CHECK_MESSAGE(c.verdict == Verdict::go, c.name);
-    CHECK(check_of(d, "link").value == "OK, 0.99 acks, 0.00 retries, 1.2 ms");
+    CHECK(check_of(d, "link").value == "OK, 0.99 acks, 0.00 retries, 1.2 ms, -42 dBm");
     CHECK(check_of(d, "battery").value == "4.15 V at rest");
     CHECK(check_of(d, "firmware").value == "protocol 12, 2026.04");
     CHECK(check_of(d, "supervisor").value == "can fly");
@@ -137,6 +139,31 @@ TEST_SUITE("preflight") {
     f.mean_retries = 0.5;
     f.latency_ms = 10.0;
     CHECK(run_preflight(f, kLimits, kTolerance).go());
+  }
+
+  TEST_CASE("the signal: weaker than min_rssi_dbm is a no-go; without a measure, only shown") {
+    auto f = good();
+    f.rssi_dbm = -83.0;
+    f.power_detector_rate = 0.0;
+    auto d = run_preflight(f, kLimits, kTolerance);
+    CHECK_FALSE(d.go());
+    CHECK(d.reasons() == "link: its acks arrive at -83 dBm, weaker than -80 dBm");
+    CHECK(check_of(d, "link").value == "OK, 0.99 acks, 0.00 retries, 1.2 ms, -83 dBm");
+    f.rssi_dbm = -80.0;  // at the limit: go
+    CHECK(run_preflight(f, kLimits, kTolerance).go());
+    config::PreflightConfig strict;
+    strict.min_rssi_dbm = -60.0;
+    f.rssi_dbm = -61.0;
+    CHECK(run_preflight(f, strict, kTolerance).reasons() ==
+          "link: its acks arrive at -61 dBm, weaker than -60 dBm");
+
+    // A PA or a 2.0 before 5.3: the power detector's share, no verdict on it.
+    f = good();
+    f.rssi_dbm.reset();
+    f.power_detector_rate = 0.25;
+    d = run_preflight(f, strict, kTolerance);
+    CHECK(d.go());
+    CHECK(check_of(d, "link").value == "OK, 0.99 acks, 0.00 retries, 1.2 ms, 0.25 above -64 dBm");
   }
 
   TEST_CASE("a battery below takeoff_min_v at rest is no-go; one never read is unchecked") {

@@ -48,6 +48,7 @@ set(_hil_tests
     battery_sag    test_battery.py       BatterySagTest
     battery_status test_battery.py       BatteryStatusTest
     preflight      test_preflight.py     PreflightTest
+    preflight_dongles test_preflight.py  PreflightThreeDonglesTest
     scan           test_scan.py          ScanTest
     scan_offline   test_scan.py          FlockdScanTest
     sitl_demo      test_sitl.py          SitlDemoTest

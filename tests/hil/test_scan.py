@@ -14,7 +14,9 @@ min_drones 2). A scan with
 drones in the air is refused with an error reply, and the daemon goes on.
 
 FlockdScanTest: `flockd --scan` without a daemon says the same (as JSON); with every
-drone where its URI says it exits 0 (the table).
+drone where its URI says it exits 0 (the table); with radio 1 a Crazyradio PA it finds a
+drone on an odd channel at 2M (the PA steps by two) and a stranger at 250K on channel 110,
+which only the PA reaches.
 """
 
 import json
@@ -104,6 +106,26 @@ class FlockdScanTest(hil.HilTestCase):
         p = self.run_scan([], False)
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
         self.assertIn("6 found, 0 elsewhere, 0 silent, 0 not scanned; 0 unconfigured", p.stdout)
+
+    def test_with_a_crazyradio_pa(self):
+        # Radio 1 a PA: its 2M scan steps by two channels (main.c), so cf4 on the odd
+        # channel 61 needs the driver's second pass; the PA alone sends 250K and reaches
+        # channels above 100, so a stranger at 110/250K is found and nothing is left
+        # unscanned.
+        p = self.run_scan(["radios[1].mock_dongle=crazyradio_pa",
+                           'simulation.listen_at={cf4: "radio://1/61/2M/E7E7E7E704"}',
+                           'simulation.unconfigured=["radio://1/110/250K/E7E7E7E7E7"]',
+                           "mission.connect_timeout_s=1"], True)
+        self.assertEqual(p.returncode, 3, p.stderr)
+        r = json.loads(p.stdout)
+        cf4 = [d for d in r["drones"] if d["drone"] == "cf4"][0]
+        self.assertEqual(cf4["verdict"], "elsewhere")
+        self.assertEqual([e["uri"] for e in cf4["elsewhere"]], ["radio://1/61/2M/E7E7E7E704"])
+        self.assertEqual([(u["channel"], u["rate"]) for u in r["unconfigured"]], [(110, "250K")])
+        self.assertEqual(r["not_scanned"], [])
+        self.assertEqual([(d["kind"], d["inline"]) for d in r["dongles"]],
+                         [("crazyradio2", True), ("crazyradio_pa", False), ("crazyradio2", True)])
+        self.assertEqual(r["summary"]["found"], 5)
 
 
 if __name__ == "__main__":
