@@ -19,6 +19,11 @@ namespace flockd::daemon {
 
 enum class DongleKind { crazyradio2_inline, crazyradio_pa };
 std::string_view to_string(DongleKind k);
+// What an open dongle costs on the air: inline mode's, or legacy mode's (a PA, and a 2.0
+// whose firmware has no inline mode, pay a control transfer for each setting change).
+inline DongleKind dongle_kind(bool inline_mode) {
+  return inline_mode ? DongleKind::crazyradio2_inline : DongleKind::crazyradio_pa;
+}
 
 // Above this share of the air a dongle has nothing left for the retransmissions of a lossy
 // link (at 10 % loss an exchange takes 1.23 attempts, about 14 % more air).

@@ -485,8 +485,7 @@ void Station::poll_radios(double t) {
       air.sampled_busy = st.busy;
       if (!air.warned && st.state == crtp::DongleState::running && st.firmware) {
         air.warned = true;
-        const DongleKind kind =
-            st.inline_mode ? DongleKind::crazyradio2_inline : DongleKind::crazyradio_pa;
+        const DongleKind kind = dongle_kind(st.inline_mode);
         if (auto w = describe_air_shortage(config_, air.demand, kind)) {
           spdlog::warn("radio[{}]: {}", id, *w);
         }
@@ -669,8 +668,7 @@ std::vector<DronePreflight> Station::preflight() const {
     if (const auto a = air_.find(dl.radio); a != air_.end()) {
       const auto rs = radios_.at(dl.radio)->stats();
       if (rs.state == crtp::DongleState::running && rs.firmware) {
-        const DongleKind kind =
-            rs.inline_mode ? DongleKind::crazyradio2_inline : DongleKind::crazyradio_pa;
+        const DongleKind kind = dongle_kind(rs.inline_mode);
         f.air_share = a->second.demand.share(kind);
         f.dongle_kind = std::string(to_string(kind));
       }
@@ -1523,8 +1521,7 @@ json Station::status() const {
     const auto st = r->stats();
     json air = nullptr;
     if (const auto a = air_.find(id); a != air_.end()) {
-      const DongleKind kind =
-          st.inline_mode ? DongleKind::crazyradio2_inline : DongleKind::crazyradio_pa;
+      const DongleKind kind = dongle_kind(st.inline_mode);
       const bool open = st.firmware.has_value();
       air = {{"kind", open ? json(std::string(to_string(kind))) : json(nullptr)},
              {"demand", open ? json(round4(a->second.demand.share(kind))) : json(nullptr)},
