@@ -13,7 +13,8 @@ set(crtp_codec_sources
   supervisor_codec.cpp
   localization_codec.cpp
   param_log_codec.cpp
-  platform_codec.cpp)
+  platform_codec.cpp
+  mem_codec.cpp)
 
 # Crazyradio driver and the libusb backend.
 set(crtp_driver_sources

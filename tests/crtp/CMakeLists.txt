@@ -7,6 +7,7 @@ set(crtp_test_sources
   test_localization_codec.cpp
   test_param_log_codec.cpp
   test_platform_codec.cpp
+  test_mem_codec.cpp
   test_decoder_robustness.cpp)
 set(crtp_test_libs flockd_crtp)
 # The allocation counter lives in tests/support (shared); use it when it is there.

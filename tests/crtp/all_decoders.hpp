@@ -10,6 +10,7 @@
 
 #include "crtp/high_level_codec.hpp"
 #include "crtp/localization_codec.hpp"
+#include "crtp/mem_codec.hpp"
 #include "crtp/packet.hpp"
 #include "crtp/param_log_codec.hpp"
 #include "crtp/platform_codec.hpp"
@@ -75,8 +76,12 @@ inline int run_decoders_for_port(const CrtpPacket& p) {
       return accepted(decode_echo(p)) + accepted(decode_source_reply(p));
     case Port::console:
       return accepted(decode_console(p));
-    case Port::setpoint_rpyt:
     case Port::mem:
+      return accepted(decode_mem_count_request(p)) + accepted(decode_mem_count_reply(p)) +
+             accepted(decode_mem_info_request(p)) + accepted(decode_mem_info_reply(p)) +
+             accepted(decode_mem_read_request(p)) + accepted(decode_mem_read_reply(p)) +
+             accepted(decode_mem_write_request(p)) + accepted(decode_mem_write_reply(p));
+    case Port::setpoint_rpyt:
       return 0;
   }
   return 0;  // unassigned ports
@@ -103,6 +108,10 @@ inline int run_all_decoders(const CrtpPacket& p) {
   ok += accepted(decode_version_request(p)) + accepted(decode_protocol_version_reply(p));
   ok += accepted(decode_version_text_reply(p)) + accepted(decode_echo(p));
   ok += accepted(decode_source_reply(p)) + accepted(decode_console(p));
+  ok += accepted(decode_mem_count_request(p)) + accepted(decode_mem_count_reply(p));
+  ok += accepted(decode_mem_info_request(p)) + accepted(decode_mem_info_reply(p));
+  ok += accepted(decode_mem_read_request(p)) + accepted(decode_mem_read_reply(p));
+  ok += accepted(decode_mem_write_request(p)) + accepted(decode_mem_write_reply(p));
   return ok;
 }
 

@@ -136,6 +136,14 @@ std::vector<CrtpPacket> good_packets() {
   add(encode_version_text_reply({VersionCommand::firmware_version, "2026.04"}));
   add(encode_source_reply("Bitcraze Crazyflie"));
   add(encode_console("hello\n"));
+  v.push_back(encode_mem_count_request());
+  v.push_back(encode_mem_count_reply(4));
+  v.push_back(encode_mem_info_request(2));
+  v.push_back(encode_mem_info_reply({2, MemInfo{MemType::trajectory, kTrajectoryMemorySize, {}}}));
+  add(encode_mem_read_request({2, 0x40, 24}));
+  add(encode_mem_read_reply({2, 0x40, 0, *SmallBytes<kMemMaxRead>::from(bytes({1, 2, 3}))}));
+  add(encode_mem_write_request({2, 0x40, *SmallBytes<kMemMaxWrite>::from(bytes({4, 5, 6}))}));
+  v.push_back(encode_mem_write_reply({2, 0x40, 0}));
   return v;
 }
 
@@ -698,6 +706,67 @@ std::vector<Probe> probes() {
                [](const CrtpPacket& p) { return exact_size(p, 30); },
                round_trip(decode_source_reply,
                           [](const std::string& s) { return encode_source_reply(s); })});
+  // 4:0 [1] and [2, id]; replies [1, count] and [2, id] or [2, id, type, size, serial].
+  const auto mem_lead = [](std::uint8_t cmd, std::size_t size) {
+    return [cmd, size](const CrtpPacket& p) {
+      return by_lead(p, [cmd, size](std::uint8_t c) -> std::optional<std::size_t> {
+        if (c == cmd) return size;
+        return std::nullopt;
+      });
+    };
+  };
+  v.push_back({"mem count request",
+               {addr(Port::mem, kMemInfoChannel)},
+               error_of(decode_mem_count_request),
+               mem_lead(0x01, 1),
+               {}});
+  v.push_back({"mem count reply",
+               {addr(Port::mem, kMemInfoChannel)},
+               error_of(decode_mem_count_reply),
+               mem_lead(0x01, 2),
+               round_trip(decode_mem_count_reply, encode_mem_count_reply, {.canonical = true})});
+  v.push_back({"mem info request",
+               {addr(Port::mem, kMemInfoChannel)},
+               error_of(decode_mem_info_request),
+               mem_lead(0x02, 2),
+               round_trip(decode_mem_info_request, encode_mem_info_request, {.canonical = true})});
+  v.push_back({"mem info reply",
+               {addr(Port::mem, kMemInfoChannel)},
+               error_of(decode_mem_info_reply),
+               [](const CrtpPacket& p) {
+                 if (p.size() == 0) return Outcome::size;
+                 if (lead(p) != 0x02) return Outcome::content;
+                 return p.size() == 2 || p.size() == 15 ? Outcome::accept : Outcome::size;
+               },
+               round_trip(decode_mem_info_reply, encode_mem_info_reply, {.canonical = true})});
+  // 4:1 [id, address, n] and [id, address, status, data when 0]; 4:2 [id, address, data]
+  // and [id, address, status].
+  v.push_back({"mem read request",
+               {addr(Port::mem, kMemReadChannel)},
+               error_of(decode_mem_read_request),
+               [](const CrtpPacket& p) { return exact_size(p, 6); },
+               // The firmware does not bound n; the encoder refuses what would overrun it.
+               round_trip(decode_mem_read_request, encode_mem_read_request,
+                          {.canonical = true, .refusals = {"expected 1 to 24"}})});
+  v.push_back({"mem read reply",
+               {addr(Port::mem, kMemReadChannel)},
+               error_of(decode_mem_read_reply),
+               [](const CrtpPacket& p) {
+                 if (p.size() < 6) return Outcome::size;
+                 return p.payload()[5] != 0 && p.size() > 6 ? Outcome::content : Outcome::accept;
+               },
+               round_trip(decode_mem_read_reply, encode_mem_read_reply, {.canonical = true})});
+  v.push_back(
+      {"mem write request",
+       {addr(Port::mem, kMemWriteChannel)},
+       error_of(decode_mem_write_request),
+       [](const CrtpPacket& p) { return p.size() >= 6 ? Outcome::accept : Outcome::size; },
+       round_trip(decode_mem_write_request, encode_mem_write_request, {.canonical = true})});
+  v.push_back({"mem write reply",
+               {addr(Port::mem, kMemWriteChannel)},
+               error_of(decode_mem_write_reply),
+               [](const CrtpPacket& p) { return exact_size(p, 6); },
+               round_trip(decode_mem_write_reply, encode_mem_write_reply, {.canonical = true})});
   v.push_back({"console",
                {addr(Port::console, kConsoleChannel)},
                error_of(decode_console),
