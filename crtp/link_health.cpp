@@ -150,8 +150,9 @@ WindowRates window_rates(const ExchangeCounts& c, Nanos covered) {
   r.null_fraction = c.sent ? static_cast<double>(c.nulls) / static_cast<double>(c.sent) : 0.0;
   r.congestion = c.sent ? 1.0 - r.null_fraction : 0.0;
   r.mean_retries = c.acked ? static_cast<double>(c.retries) / static_cast<double>(c.acked) : 0.0;
-  r.power_detector_rate =
-      c.acked ? static_cast<double>(c.power_detected) / static_cast<double>(c.acked) : 0.0;
+  if (c.acked) {
+    r.power_detector_rate = static_cast<double>(c.power_detected) / static_cast<double>(c.acked);
+  }
   if (c.rssi_samples) {
     r.rssi_dbm = static_cast<double>(c.rssi_sum_dbm) / static_cast<double>(c.rssi_samples);
   }

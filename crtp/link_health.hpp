@@ -148,8 +148,8 @@ struct WindowRates {
   // The signal: every dongle sets the power-detector bit on an ack stronger than -64 dBm
   // (the PA's nRF24 RPD; the 2.0 compares its RSSI); a 2.0 from firmware 5.3 also measures
   // each ack (inline mode 2).
-  double power_detector_rate = 0.0;  // per acked packet
-  std::optional<double> rssi_dbm;    // mean over the acks that had one; nullopt: none did
+  std::optional<double> power_detector_rate;  // per acked packet; nullopt: none acked
+  std::optional<double> rssi_dbm;             // mean over the acks that had one; nullopt: none did
 };
 WindowRates window_rates(const ExchangeCounts& c, Nanos covered);
 

@@ -59,8 +59,8 @@ PreflightCheck link_check(const PreflightFacts& f, const config::PreflightConfig
   if (f.latency_ms) c.value += fmt::format(", {:.1f} ms", *f.latency_ms);
   if (f.rssi_dbm) {
     c.value += fmt::format(", {:.0f} dBm", *f.rssi_dbm);
-  } else if (f.ack_rate > 0.0) {
-    c.value += fmt::format(", {:.2f} above -64 dBm", f.power_detector_rate);
+  } else if (f.power_detector_rate) {
+    c.value += fmt::format(", {:.2f} above -64 dBm", *f.power_detector_rate);
   }
   if (f.health == crtp::LinkHealth::lost) {
     c.verdict = Verdict::no_go;

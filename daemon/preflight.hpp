@@ -59,15 +59,15 @@ struct PreflightCheck {
 struct PreflightFacts {
   std::string name;
   crtp::LinkHealth health = crtp::LinkHealth::ok;
-  double ack_rate = 1.0;                    // over the link's window
-  double mean_retries = 0.0;                // retransmissions per acked packet, same window
-  std::optional<double> latency_ms;         // median; nullopt: no sample yet
-  double power_detector_rate = 0.0;         // acks above -64 dBm, same window
-  std::optional<double> rssi_dbm;           // the acks' mean; nullopt: not measured
-  std::string params;                       // none, verified, refused, or a state in between
-  std::string refusal;                      // why it was refused at connect
-  bool has_telemetry = true;                // telemetry.period_s > 0
-  std::optional<formation::Vec3> position;  // its estimate
+  double ack_rate = 1.0;                      // over the link's window
+  double mean_retries = 0.0;                  // retransmissions per acked packet, same window
+  std::optional<double> latency_ms;           // median; nullopt: no sample yet
+  std::optional<double> power_detector_rate;  // acks above -64 dBm; nullopt: none acked
+  std::optional<double> rssi_dbm;             // the acks' mean; nullopt: not measured
+  std::string params;                         // none, verified, refused, or a state in between
+  std::string refusal;                        // why it was refused at connect
+  bool has_telemetry = true;                  // telemetry.period_s > 0
+  std::optional<formation::Vec3> position;    // its estimate
   formation::Vec3 start = formation::Vec3::Zero();  // where it should be
   bool battery_watched = false;                     // battery.period_s > 0
   std::optional<double> battery_v;                  // the last pm.vbat, at rest

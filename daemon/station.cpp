@@ -1316,7 +1316,9 @@ Result<json, CommandError> Station::sim_fault(const json& body, double t) {
         "drone faults: dead, alive, loss, latency, reboot, battery, signal, occluded; got " +
         fault));
   }
-  if (fault != "alive") fault_t_[name] = t;
+  // A fault that takes a drone out (not a weaker signal, not the cure) starts the clock the
+  // report measures its reshape by.
+  if (fault != "alive" && fault != "signal") fault_t_[name] = t;
   spdlog::warn("{}: simulated fault {}", name, fault);
   emit({{"t", t}, {"kind", "fault"}, {"drone", name}, {"fault", fault}, {"value", value}});
   return json{{"drone", name}, {"fault", fault}};
@@ -1487,7 +1489,9 @@ json Station::status() const {
            {"ack_rate", round4(st.window.ack_rate)},
            {"latency_ms", st.latency.samples ? json(round4(ms(st.latency.p50))) : json(nullptr)},
            {"rssi_dbm", st.window.rssi_dbm ? json(round4(*st.window.rssi_dbm)) : json(nullptr)},
-           {"power_detector_rate", round4(st.window.power_detector_rate)}};
+           {"power_detector_rate", st.window.power_detector_rate
+                                       ? json(round4(*st.window.power_detector_rate))
+                                       : json(nullptr)}};
     if (auto p = known_position(i)) {
       d["position"] = rvec(*p);
     } else {

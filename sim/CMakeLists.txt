@@ -29,8 +29,3 @@ find_package(Threads REQUIRED)
 target_link_libraries(flockd_sim PUBLIC flockd_sim_controller flockd_crtp flockd_mocap_codec
                                         flockd_base Eigen3::Eigen Threads::Threads)
 
-if(FLOCKD_SANITIZE)
-  # A quarter of a sanitized flight's time is the simulated estimator's 9 x 9 Kalman steps
-  # (1 kHz a drone); at -O2 they run 5-10 % faster. Still instrumented, only optimised.
-  set_source_files_properties(kalman_core.cpp PROPERTIES COMPILE_OPTIONS -O2)
-endif()

@@ -583,10 +583,10 @@ TEST_CASE("signal: a 2.0 from 5.3 measures every ack; every dongle has the power
   auto w = on_cr2->stats().window;
   REQUIRE(w.rssi_dbm.has_value());
   CHECK(*w.rssi_dbm == doctest::Approx(-40.0));  // the simulated drones' default signal
-  CHECK(w.power_detector_rate == doctest::Approx(1.0));
+  CHECK(*w.power_detector_rate == doctest::Approx(1.0));
   w = on_pa->stats().window;
   CHECK_FALSE(w.rssi_dbm.has_value());
-  CHECK(w.power_detector_rate == doctest::Approx(1.0));
+  CHECK(*w.power_detector_rate == doctest::Approx(1.0));
 
   // Weaker than -64 dBm: the bit goes, the 2.0 reports the value; a second later the
   // window holds only the new signal.
@@ -600,9 +600,9 @@ TEST_CASE("signal: a 2.0 from 5.3 measures every ack; every dongle has the power
   s.run_for(1100ms);
   w = on_cr2->stats().window;
   CHECK(*w.rssi_dbm == doctest::Approx(-71.0));
-  CHECK(w.power_detector_rate == doctest::Approx(0.0));
+  CHECK(*w.power_detector_rate == doctest::Approx(0.0));
   CHECK(w.ack_rate == doctest::Approx(1.0));  // a weak signal alone loses nothing here
-  CHECK(on_pa->stats().window.power_detector_rate == doctest::Approx(0.0));
+  CHECK(on_pa->stats().window.power_detector_rate.value() == doctest::Approx(0.0));
 }
 
 TEST_CASE("health: a reboot is survived (silent 1.5 s, safelink made again)") {

@@ -164,6 +164,10 @@ TEST_SUITE("preflight") {
     d = run_preflight(f, strict, kTolerance);
     CHECK(d.go());
     CHECK(check_of(d, "link").value == "OK, 0.99 acks, 0.00 retries, 1.2 ms, 0.25 above -64 dBm");
+    // Nothing acked yet: no share to show (and no 0.00 that reads as a weak signal).
+    f.power_detector_rate.reset();
+    CHECK(check_of(run_preflight(f, strict, kTolerance), "link").value ==
+          "OK, 0.99 acks, 0.00 retries, 1.2 ms");
   }
 
   TEST_CASE("a battery below takeoff_min_v at rest is no-go; one never read is unchecked") {

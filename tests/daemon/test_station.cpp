@@ -263,6 +263,21 @@ TEST_SUITE("station") {
     CHECK(path.back() == "landed");
   }
 
+  TEST_CASE("a weaker signal is not the fault a reshape is timed from") {
+    // cf2's signal drops 1.5 s before it goes dead: the reshape's clock starts at the death.
+    auto cfg = load_ok(kThree, {{"mission.script",
+                                 "[takeoff, assemble, go, {do: fault, after_s: 1.5, drone: cf2, "
+                                 "fault: signal, value: -70}, {do: fault, after_s: 1.5, drone: "
+                                 "cf2, fault: dead}, land]"}});
+    const auto r = fly_script(cfg);
+    CHECK(r.code == 0);
+    REQUIRE(r.report["reshapes"].size() == 1);
+    const json& rs = r.report["reshapes"][0];
+    CAPTURE(rs.dump());
+    const double fault_t = rs["fault_t"], detected_t = rs["detected_t"];
+    CHECK(std::abs(detected_t - fault_t - cfg.health.lost_after_s) <= 0.05);
+  }
+
   TEST_CASE("a drone that never answers at start-up is left out; the others fly") {
     auto cfg = load_ok(kThree, {{"mission.connect_timeout_s", "1.0"}});
     const auto r = fly_script(cfg, [](daemon::Station& s) {
