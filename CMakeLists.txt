@@ -54,6 +54,7 @@ endif()
 add_subdirectory(base)
 add_subdirectory(formation)
 add_subdirectory(crtp)
+add_subdirectory(trajectory)
 add_subdirectory(mocap)
 add_subdirectory(sim)
 # The firmware's controllers (docs/controllers.md); not flown by the simulator yet.

@@ -28,6 +28,7 @@ set(FLOCKD_SITL_CF2 "" CACHE FILEPATH "cf2 of the Crazyflie firmware's SITL buil
 
 add_subdirectory(formation)
 add_subdirectory(crtp)
+add_subdirectory(trajectory)
 add_subdirectory(mocap)
 add_subdirectory(sim)
 # The firmware's controllers (docs/controllers.md); not flown by the simulator yet.

@@ -1,0 +1,3 @@
+flockd_unit_test(test_trajectory
+  SOURCES test_poly4d_format.cpp test_compressed_format.cpp
+  LIBS flockd_trajectory)
