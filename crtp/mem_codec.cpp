@@ -1,5 +1,6 @@
 #include "crtp/mem_codec.hpp"
 
+#include <algorithm>
 #include <string>
 
 #include "crtp/wire.hpp"
@@ -12,7 +13,8 @@ using wire::PayloadWriter;
 
 constexpr std::uint8_t kCmdCount = 0x01;  // MEM_CMD_GET_NBR
 constexpr std::uint8_t kCmdInfo = 0x02;   // MEM_CMD_GET_INFO
-constexpr std::size_t kInfoReplySize = 15;
+constexpr std::size_t kInfoReplyMin = 7 + kMemSerialMin;
+constexpr std::size_t kInfoReplyMax = 7 + kMemSerialMax;
 constexpr std::size_t kAddressedHeader = 5;  // id, address u32
 
 Status expect_command(const CrtpPacket& p, std::uint8_t cmd, std::string_view what) {
@@ -57,6 +59,10 @@ std::string_view to_string(MemType t) {
       return "app";
     case MemType::deck:
       return "deck";
+    case MemType::deckctrl_dfu:
+      return "deckctrl_dfu";
+    case MemType::deckctrl:
+      return "deckctrl";
   }
   return "unknown";
 }
@@ -108,7 +114,9 @@ CrtpPacket encode_mem_info_reply(const MemInfoReply& r) {
   if (r.info) {
     w.u8(static_cast<std::uint8_t>(r.info->type));
     w.u32(r.info->size);
-    w.bytes(r.info->serial);
+    const std::size_t n =
+        std::clamp<std::size_t>(r.info->serial_size, kMemSerialMin, kMemSerialMax);
+    w.bytes(std::span(r.info->serial).first(n));
   }
   return wire::fixed_packet(Port::mem, kMemInfoChannel, w);
 }
@@ -116,20 +124,21 @@ CrtpPacket encode_mem_info_reply(const MemInfoReply& r) {
 Result<MemInfoReply> decode_mem_info_reply(const CrtpPacket& p) {
   constexpr std::string_view what = "memory info reply";
   if (auto st = expect_command(p, kCmdInfo, what); !st) return unexpected(st.error());
-  if (p.size() != 2 && p.size() != kInfoReplySize) {
+  if (p.size() != 2 && (p.size() < kInfoReplyMin || p.size() > kInfoReplyMax)) {
     return unexpected(std::string(what) + ": " + std::to_string(p.size()) +
-                      " payload bytes, expected 2 (no such memory) or 15");
+                      " payload bytes, expected 2 (no such memory) or 15 to 19");
   }
   PayloadReader r(p.payload());
   r.u8();
   MemInfoReply out;
   out.id = r.u8();
-  if (p.size() == kInfoReplySize) {
+  if (p.size() >= kInfoReplyMin) {
     MemInfo info;
     info.type = static_cast<MemType>(r.u8());
     info.size = r.u32();
-    const auto serial = r.bytes(kMemSerialSize);
+    const auto serial = r.rest();
     std::copy(serial.begin(), serial.end(), info.serial.begin());
+    info.serial_size = static_cast<std::uint8_t>(serial.size());
     out.info = info;
   }
   return out;

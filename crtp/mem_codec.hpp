@@ -8,8 +8,10 @@
 // (TRAJECTORY_MEMORY_SIZE, handleMemRead/handleMemWrite); cflib cflib/crazyflie/mem/.
 //
 //   4:0 [0x01]                  -> [0x01, count]
-//   4:0 [0x02, id]              -> [0x02, id, type, size u32, serial 8 bytes]  (15 bytes)
-//                                  or [0x02, id] when no memory has that id (2 bytes)
+//   4:0 [0x02, id]              -> [0x02, id, type, size u32, serial 8-12 bytes]  (15-19)
+//                                  or [0x02, id] when no memory has that id (2 bytes; firmware
+//                                  from 2026 asserts and resets instead: never ask for an id
+//                                  at or above the count)
 //   4:1 [id, address u32, n]    -> [id, address u32, status, n bytes]  (status 0)
 //                                  or [id, address u32, status]        (status EIO, 5)
 //   4:2 [id, address u32, data] -> [id, address u32, status]
@@ -33,7 +35,8 @@ inline constexpr std::size_t kMemMaxRead = 24;   // 6-byte reply header + 24 = 3
 inline constexpr std::size_t kMemMaxWrite = 25;  // 5-byte request header + 25 = 30
 inline constexpr std::uint8_t kMemStatusOk = 0;
 inline constexpr std::uint8_t kMemStatusIoError = 5;  // EIO: out of range, or refused
-inline constexpr std::size_t kMemSerialSize = 8;      // MEMORY_SERIAL_LENGTH
+inline constexpr std::size_t kMemSerialMin = 8;       // sent even for a memory without one
+inline constexpr std::size_t kMemSerialMax = 12;      // MEMORY_SERIAL_LENGTH (8 before 2026)
 // The high-level commander's trajectory memory (crtp_commander_high_level.c).
 inline constexpr std::uint32_t kTrajectoryMemorySize = 4096;
 
@@ -51,6 +54,8 @@ enum class MemType : std::uint8_t {
   led_timing = 0x17,
   app = 0x18,
   deck = 0x19,
+  deckctrl_dfu = 0x20,  // from 2026
+  deckctrl = 0x21,
 };
 std::string_view to_string(MemType t);
 
@@ -63,8 +68,9 @@ Result<std::uint8_t> decode_mem_count_reply(const CrtpPacket& p);
 // 4:0 info.
 struct MemInfo {
   MemType type = MemType::eeprom;
-  std::uint32_t size = 0;                             // bytes
-  std::array<std::uint8_t, kMemSerialSize> serial{};  // a one-wire memory's; zeros otherwise
+  std::uint32_t size = 0;                            // bytes
+  std::array<std::uint8_t, kMemSerialMax> serial{};  // a deck's; zeros otherwise
+  std::uint8_t serial_size = kMemSerialMin;          // kMemSerialMin..kMemSerialMax
   bool operator==(const MemInfo&) const = default;
 };
 struct MemInfoReply {

@@ -10,6 +10,8 @@ add_library(flockd_sim STATIC
   crtp_services.cpp
   commander.cpp
   high_level_commander.cpp
+  onboard_trajectory.cpp
+  memory_subsystem.cpp
   supervisor.cpp
   estimator.cpp
   kalman_core.cpp

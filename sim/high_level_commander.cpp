@@ -1,6 +1,7 @@
 #include "sim/high_level_commander.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <variant>
 
@@ -50,7 +51,35 @@ void set_body_rates(HighLevelEval& ev) {
   ev.body_yaw_rate = z_body.z() * static_cast<float>(ev.yaw_rate);
 }
 
+// FwTrajEval in the simulation's units; the firmware hands these to the controller.
+HighLevelEval from_firmware(const FwTrajEval& fw, bool finished) {
+  HighLevelEval ev;
+  ev.pos = fw.pos.cast<double>();
+  ev.vel = fw.vel.cast<double>();
+  ev.acc = fw.acc.cast<double>();
+  ev.jerk = fw.jerk.cast<double>();
+  ev.yaw = fw.yaw;  // not wrapped: the setpoint takes degrees(ev.yaw) as it is
+  ev.yaw_rate = fw.omega.z();
+  ev.roll_rate = fw.omega.x();
+  ev.pitch_rate = fw.omega.y();
+  ev.body_yaw_rate = fw.omega.z();
+  ev.finished = finished;
+  return ev;
+}
+
 }  // namespace
+
+std::string_view to_string(PlanType t) {
+  switch (t) {
+    case PlanType::move:
+      return "move";
+    case PlanType::poly4d:
+      return "poly4d";
+    case PlanType::compressed:
+      return "compressed";
+  }
+  return "?";
+}
 
 HighLevelEval evaluate(const HighLevelPlan& p, Nanos t) {
   const double tau = std::clamp(to_seconds(t - p.t0) / p.duration, 0.0, 1.0);
@@ -78,10 +107,38 @@ HighLevelEval evaluate(const HighLevelPlan& p, Nanos t) {
   return ev;
 }
 
-void HighLevelCommander::reset() {
+void HighLevelCommander::reset(Nanos boot) {
   state_ = HighLevelState::stopped;
+  type_ = PlanType::move;
   blocked_ = false;
   have_plan_ = false;
+  faulted_ = false;
+  boot_ = boot;
+  memory_.fill(0);
+  descriptions_.fill({});
+}
+
+float HighLevelCommander::firmware_time(Nanos t) const {
+  const auto us = std::chrono::duration_cast<std::chrono::microseconds>(t - boot_).count();
+  return static_cast<float>(static_cast<double>(us) / 1e6);
+}
+
+HighLevelEval HighLevelCommander::current(Nanos t, bool* valid) const {
+  if (valid) *valid = true;
+  if (type_ == PlanType::move) return evaluate(plan_, t);
+  const float ft = firmware_time(t);
+  FwTrajEval fw;
+  bool finished = false;
+  if (type_ == PlanType::poly4d) {
+    fw = reversed_ ? piecewise_eval_reversed(memory_, piecewise_, ft)
+                   : piecewise_eval(memory_, piecewise_, ft);
+    finished = piecewise_is_finished(memory_, piecewise_, ft);
+  } else {
+    fw = compressed_.eval(memory_, ft);
+    finished = compressed_.is_finished(ft);
+  }
+  if (valid) *valid = fw.valid();
+  return from_firmware(fw, finished);
 }
 
 void HighLevelCommander::block(bool blocked) {
@@ -100,7 +157,13 @@ void HighLevelCommander::run(Nanos t, Commander& commander, const Eigen::Vector3
   if (following_plan()) {
     // plan_current_goal: a landing whose plan is over stops the planner, and the same
     // call already hands out the null setpoint.
-    const HighLevelEval ev = evaluate(plan_, t);
+    bool valid = true;
+    const HighLevelEval ev = current(t, &valid);
+    if (!valid) {
+      // An invalid evaluation: plan_disable, and the setpoint is left as it was.
+      state_ = HighLevelState::disabled;
+      return;
+    }
     if (state_ == HighLevelState::landing && ev.finished) {
       state_ = HighLevelState::stopped;
     } else {
@@ -125,7 +188,7 @@ void HighLevelCommander::run(Nanos t, Commander& commander, const Eigen::Vector3
 }
 
 bool HighLevelCommander::finished(Nanos now) const {
-  return !have_plan_ || evaluate(plan_, now).finished;
+  return !have_plan_ || current(now).finished;
 }
 
 Handling HighLevelCommander::on_packet(const crtp::CrtpPacket& p, Nanos t, std::uint8_t group_mask,
@@ -133,14 +196,13 @@ Handling HighLevelCommander::on_packet(const crtp::CrtpPacket& p, Nanos t, std::
   const auto pl = p.payload();
   crtp::HlReply reply{pl.empty() ? std::uint8_t{0} : pl[0], pl.size() > 1 ? pl[1] : std::uint8_t{0},
                       pl.size() > 2 ? pl[2] : std::uint8_t{0}, 0};
-  Handling handling = Handling::handled;
-  reply.result = command(p, t, group_mask, handling);
+  reply.result = command(p, t, group_mask);
   out.send(crtp::encode_hl_reply(reply));
-  return handling;
+  return Handling::handled;
 }
 
 std::uint8_t HighLevelCommander::command(const crtp::CrtpPacket& p, Nanos t,
-                                         std::uint8_t group_mask, Handling& handling) {
+                                         std::uint8_t group_mask) {
   using namespace fw_errno;
   auto in_group = [group_mask](std::uint8_t mask) {
     return mask == crtp::kAllGroups || (mask & group_mask) != 0;
@@ -177,12 +239,58 @@ std::uint8_t HighLevelCommander::command(const crtp::CrtpPacket& p, Nanos t,
       yaw += plan_origin_yaw(t);
     }
     start_plan(t, to, yaw, go->duration_s, go->linear, HighLevelState::flying);
-  } else if (std::holds_alternative<crtp::HlStartTrajectory>(*cmd)) {
+  } else if (const auto* start = std::get_if<crtp::HlStartTrajectory>(&*cmd)) {
     if (blocked_) return kEbusy;
-    handling = Handling::unsupported;  // no trajectory memory: accepted, nothing flown
+    if (!in_group(start->group_mask)) return 0;
+    return start_trajectory(*start, t);
   } else if (const auto* define = std::get_if<crtp::HlDefineTrajectory>(&*cmd)) {
     if (define->trajectory_id >= kHlTrajectoryDefinitions) return kEnoexec;
+    descriptions_[define->trajectory_id] =
+        TrajectoryDescription{true, define->type == crtp::TrajectoryType::poly4d_compressed,
+                              define->offset, define->n_pieces};
   }
+  return 0;
+}
+
+std::uint8_t HighLevelCommander::start_trajectory(const crtp::HlStartTrajectory& c, Nanos t) {
+  // start_trajectory2: an id past the table, or one never defined, plays nothing (0).
+  if (c.trajectory_id >= kHlTrajectoryDefinitions) return 0;
+  const TrajectoryDescription& d = descriptions_[c.trajectory_id];
+  if (!d.defined) return 0;
+  const float ft = firmware_time(t);
+  // The start is the last known setpoint (pos, yaw): the estimate while no plan runs.
+  const Eigen::Vector3f start_from = plan_origin(t).cast<float>();
+  const auto start_yaw = static_cast<float>(plan_origin_yaw(t));
+  if (!d.compressed) {
+    if (d.offset % 4 != 0) {
+      faulted_ = true;  // the first float load from the pieces faults (see the header)
+      return 0;
+    }
+    piecewise_ = FwPiecewise{ft, c.timescale, Eigen::Vector3f::Zero(), 0.0f, d.offset, d.n_pieces};
+    reversed_ = c.reversed;
+    if (c.relative_position) {
+      // plan_start_trajectory: shifted so that it starts at start_from; turned (forward
+      // only) by the shortest angle from its start yaw to start_yaw.
+      const FwTrajEval init = reversed_ ? piecewise_eval_reversed(memory_, piecewise_, ft)
+                                        : piecewise_eval(memory_, piecewise_, ft);
+      piecewise_.shift = start_from - init.pos;
+      if (c.relative_yaw) {
+        piecewise_.shift_yaw = shortest_signed_angle_radians(normalize_radians(init.yaw),
+                                                             normalize_radians(start_yaw));
+      }
+    }
+    type_ = PlanType::poly4d;
+  } else {
+    if (c.timescale != 1.0f || c.reversed) return fw_errno::kEnoexec;
+    compressed_.load(memory_, d.offset);
+    compressed_.t_begin = ft;
+    if (c.relative_position) {
+      compressed_.shift = start_from - compressed_.eval(memory_, ft).pos;
+    }
+    type_ = PlanType::compressed;
+  }
+  have_plan_ = true;
+  state_ = HighLevelState::flying;
   return 0;
 }
 
@@ -191,21 +299,22 @@ void HighLevelCommander::start_plan(Nanos t, const Eigen::Vector3d& to, double y
   Eigen::Vector3d from = position_;
   double yaw_from = yaw_;
   if (following_plan()) {
-    const HighLevelEval ev = evaluate(plan_, t);
+    const HighLevelEval ev = current(t);
     from = ev.pos;
     yaw_from = ev.yaw;
   }
   plan_ = HighLevelPlan{t, std::max(duration, 1e-3), from, to, yaw_from, yaw_to, linear};
+  type_ = PlanType::move;
   have_plan_ = true;
   state_ = state;
 }
 
 Eigen::Vector3d HighLevelCommander::plan_origin(Nanos t) const {
-  return following_plan() ? evaluate(plan_, t).pos : position_;
+  return following_plan() ? current(t).pos : position_;
 }
 
 double HighLevelCommander::plan_origin_yaw(Nanos t) const {
-  return following_plan() ? evaluate(plan_, t).yaw : yaw_;
+  return following_plan() ? current(t).yaw : yaw_;
 }
 
 }  // namespace flockd::sim

@@ -10,18 +10,30 @@
 // every run: a CRTP setpoint outranks it, and after notify-setpoints-stop it is what the
 // controller gets unless a high-level command starts a plan.
 //
+// Trajectories (firmware 2026.08): define_trajectory fills one of 10 descriptions, and
+// start_trajectory plays poly4d or compressed pieces from the 4096-byte trajectory memory
+// (sim/onboard_trajectory.hpp) from the moment it is handled, with the timescale, reversed,
+// relative position and relative yaw of plan_start_trajectory; a compressed one only forward
+// at timescale 1 (ENOEXEC otherwise). The time is the firmware's: float seconds since boot
+// (usecTimestamp() / 1e6). A poly4d definition at an offset that is not 4-byte aligned makes
+// the Cortex-M4 fault on its first float load (unaligned VLDR): the Crazyflie resets.
+//
 // Simplified: a move is a quintic rest-to-rest polynomial (or linear for a linear go_to)
-// straight to its goal, where the planner fits a 7th-order piece; no trajectory memory
-// (start_trajectory is accepted and flies nothing); the deprecated command forms and the
-// velocity-based takeoff and land are not modelled.
+// straight to its goal, where the planner fits a 7th-order piece; a definition with a
+// location or type the firmware does not know is answered ENOEXEC (the firmware stores it
+// and later plays nothing); the deprecated command forms and the velocity-based takeoff and
+// land are not modelled.
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <string_view>
 
 #include "base/clock.hpp"
+#include "crtp/high_level_codec.hpp"
 #include "crtp/packet.hpp"
 #include "sim/commander.hpp"
+#include "sim/onboard_trajectory.hpp"
 #include "sim/packet_handling.hpp"
 #include "sim/transmit_queue.hpp"
 
@@ -65,10 +77,23 @@ HighLevelEval evaluate(const HighLevelPlan& p, Nanos t);
 // landing (planner.c returns 1, which the reply carries as its result byte).
 inline constexpr std::uint8_t kPlannerRefused = 1;
 
+// trajectoryDescription: what define_trajectory stored for an id.
+struct TrajectoryDescription {
+  bool defined = false;  // TRAJECTORY_LOCATION_MEM (else INVALID: start plays nothing)
+  bool compressed = false;
+  std::uint32_t offset = 0;
+  std::uint8_t n_pieces = 0;
+};
+
+// What the planner follows: a straight move (takeoff, land, go_to) or a trajectory.
+enum class PlanType { move, poly4d, compressed };
+std::string_view to_string(PlanType t);
+
 class HighLevelCommander {
  public:
-  // A fresh boot (plan_init): stopped, not blocked, no plan flown yet.
-  void reset();
+  // A fresh boot at `boot` (plan_init, and the zeroed RAM): stopped, not blocked, no plan
+  // flown yet, the trajectory memory and the definitions cleared.
+  void reset(Nanos boot = Nanos{0});
   // plan_stop: from the stop command, and from every setpoint above the high-level priority
   // (commander.c, commanderSetSetpoint calls crtpCommanderHighLevelStop).
   void stop() { state_ = HighLevelState::stopped; }
@@ -89,16 +114,33 @@ class HighLevelCommander {
                      TransmitQueue& out);
 
   HighLevelState state() const { return state_; }
+  PlanType plan_type() const { return type_; }
   bool blocked() const { return blocked_; }
+  // The trajectory memory the memory subsystem reads and writes (trajectories_memory).
+  TrajectoryMemory& memory() { return memory_; }
+  const TrajectoryMemory& memory() const { return memory_; }
+  const TrajectoryDescription& description(std::size_t id) const { return descriptions_.at(id); }
+  // The plan evaluated at t (what run() would hand out while following it).
+  HighLevelEval evaluate_at(Nanos t) const { return current(t); }
+  // An unaligned poly4d start faulted the firmware since the last call (the Crazyflie
+  // resets).
+  bool take_fault() {
+    const bool f = faulted_;
+    faulted_ = false;
+    return f;
+  }
   // supervisor.info's hlTrajFinished (plan_is_finished): no plan yet, or the last plan's
   // time is over at `now`, whatever stopped it.
   bool finished(Nanos now) const;
 
  private:
-  std::uint8_t command(const crtp::CrtpPacket& p, Nanos t, std::uint8_t group_mask,
-                       Handling& handling);
+  std::uint8_t command(const crtp::CrtpPacket& p, Nanos t, std::uint8_t group_mask);
   void start_plan(Nanos t, const Eigen::Vector3d& to, double yaw_to, double duration, bool linear,
                   HighLevelState state);
+  std::uint8_t start_trajectory(const crtp::HlStartTrajectory& c, Nanos t);
+  // The plan at t, whatever its type; `valid` false: a trajectory that cannot be evaluated.
+  HighLevelEval current(Nanos t, bool* valid = nullptr) const;
+  float firmware_time(Nanos t) const;
   bool following_plan() const {
     return state_ == HighLevelState::flying || state_ == HighLevelState::landing;
   }
@@ -106,10 +148,18 @@ class HighLevelCommander {
   double plan_origin_yaw(Nanos t) const;
 
   HighLevelState state_ = HighLevelState::stopped;
+  PlanType type_ = PlanType::move;
   bool blocked_ = false;
   bool have_plan_ = false;
+  bool faulted_ = false;
+  Nanos boot_{0};
   HighLevelPlan plan_;
-  Eigen::Vector3d position_ = Eigen::Vector3d::Zero();  // the planner's current position
+  FwPiecewise piecewise_;
+  bool reversed_ = false;
+  mutable FwCompressed compressed_;  // its playhead moves as it is evaluated, as the firmware's
+  TrajectoryMemory memory_{};
+  std::array<TrajectoryDescription, 10> descriptions_{};  // NUM_TRAJECTORY_DEFINITIONS
+  Eigen::Vector3d position_ = Eigen::Vector3d::Zero();    // the planner's current position
   double yaw_ = 0.0;
 };
 

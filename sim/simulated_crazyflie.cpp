@@ -10,11 +10,13 @@
 
 #include "crtp/high_level_codec.hpp"
 #include "crtp/localization_codec.hpp"
+#include "crtp/mem_codec.hpp"
 #include "crtp/platform_codec.hpp"
 #include "crtp/setpoint_codec.hpp"
 #include "crtp/supervisor_codec.hpp"
 #include "sim/crtp_services.hpp"
 #include "sim/estimator.hpp"
+#include "sim/memory_subsystem.hpp"
 #include "sim/power.hpp"
 #include "sim/random.hpp"
 #include "sim/transmit_queue.hpp"
@@ -145,6 +147,16 @@ struct SimulatedCrazyflie::Impl {
     }
   }
 
+  // A failed ASSERT or a hard fault: assertFail stops the motors and resets the STM32
+  // (cfassert.c, NVIC_SystemReset), which boots again after reboot_duration. The nRF51 is
+  // not reset: it keeps acking meanwhile, and keeps its link state.
+  void firmware_reset(Nanos t) {
+    ++counters.firmware_resets;
+    halted = true;
+    halt_end = t + config.reboot_duration;
+    dynamics.kill();
+  }
+
   void start_reboot(Nanos t) {
     rebooting = true;
     reboot_end = t + config.reboot_duration;
@@ -154,7 +166,7 @@ struct SimulatedCrazyflie::Impl {
   }
 
   // A fresh firmware at t; the vehicle stays where it is (on the floor after a reboot).
-  void boot(Nanos t) {
+  void boot(Nanos t, bool radio_too = true) {
     if (rebooting || boots > 0) {
       const auto& s = dynamics.state();
       dynamics.reset(s.position, s.yaw);
@@ -164,10 +176,10 @@ struct SimulatedCrazyflie::Impl {
     ++boots;
     boot_time = t;
     battery.boot(t);
-    radio.reset();
+    if (radio_too) radio.reset();
     tx.clear();
     commander.reset(t);
-    high_level.reset();
+    high_level.reset(t);
     next_high_level_run = t;
     supervisor.reset(t);
     params.reset();
@@ -184,7 +196,10 @@ struct SimulatedCrazyflie::Impl {
       if (t < reboot_end) return;
       boot(t);
     }
-    if (halted) return;
+    if (halted) {
+      if (t < halt_end) return;
+      boot(t, false);
+    }
     const auto& s = dynamics.state();
     if (s.motors_on) battery.add_motor_time(to_seconds(config.firmware_tick));
     battery.update(t, s.motors_on);
@@ -300,7 +315,20 @@ struct SimulatedCrazyflie::Impl {
       case Port::setpoint_hl:
         if (p.channel() == kHighLevelChannel) {
           const auto mask = static_cast<std::uint8_t>(params.value(ParamId::group_mask));
-          return high_level.on_packet(p, t, mask, tx);
+          const Handling h = high_level.on_packet(p, t, mask, tx);
+          if (high_level.take_fault()) firmware_reset(t);
+          return h;
+        }
+        break;
+      case Port::mem:
+        switch (memory.on_packet(p, tx)) {
+          case MemoryOutcome::handled:
+            return Handling::handled;
+          case MemoryOutcome::assert_failed:
+            firmware_reset(t);
+            return Handling::handled;
+          case MemoryOutcome::unsupported:
+            break;
         }
         break;
       case Port::supervisor:
@@ -339,8 +367,7 @@ struct SimulatedCrazyflie::Impl {
     const DecodedSetpoint d = decode_generic_setpoint(p, dynamics.state());
     switch (d.outcome) {
       case DecodedSetpoint::Outcome::halt:
-        halted = true;
-        dynamics.kill();
+        firmware_reset(t);  // the decoder's ASSERT on the length
         return Handling::handled;
       case DecodedSetpoint::Outcome::unsupported:
         return Handling::unsupported;
@@ -423,6 +450,8 @@ struct SimulatedCrazyflie::Impl {
     c.forwarded = r.forwarded;
     c.downlink_dropped = tx.dropped();
     c.radio_queue_dropped = r.queue_full_dropped;
+    c.trajectory_writes = memory.counters().writes;
+    c.trajectory_reads = memory.counters().reads;
     return c;
   }
 
@@ -459,6 +488,7 @@ struct SimulatedCrazyflie::Impl {
     s.supervisor_state = supervisor.state();
     s.priority = commander.priority();
     s.high_level = high_level.state();
+    s.high_level_plan = high_level.plan_type();
     s.setpoint_age = commander.setpoint_age(now);
     s.armed = supervisor.armed();
     s.crashed = supervisor.crashed();
@@ -489,6 +519,7 @@ struct SimulatedCrazyflie::Impl {
   TransmitQueue tx;
   Commander commander;
   HighLevelCommander high_level;
+  MemorySubsystem memory{high_level.memory()};
   Supervisor supervisor;
   Estimator estimator;
   Battery battery;
@@ -509,7 +540,8 @@ struct SimulatedCrazyflie::Impl {
   Nanos extra_latency{0};
   bool rebooting = false;
   Nanos reboot_end{0};
-  bool halted = false;  // firmware assertion: reboot needed
+  bool halted = false;  // the STM32 resetting after a failed ASSERT or a hard fault
+  Nanos halt_end{0};
 
   std::unique_ptr<SitlFirmware> sitl;  // the real firmware, when config.sitl
 
@@ -577,6 +609,16 @@ bool SimulatedCrazyflie::write_param(std::string_view full_name, double value) {
 SimCrazyflieSnapshot SimulatedCrazyflie::snapshot() const {
   std::lock_guard lock(impl_->mutex);
   return impl_->snapshot();
+}
+
+TrajectoryMemory SimulatedCrazyflie::trajectory_memory() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->high_level.memory();
+}
+
+HighLevelEval SimulatedCrazyflie::high_level_eval(Nanos t) const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->high_level.evaluate_at(t);
 }
 
 std::vector<SimReceivedPacket> SimulatedCrazyflie::received() const {

@@ -147,7 +147,10 @@ struct SimCrazyflieCounters {
   std::uint64_t radio_queue_dropped = 0;  // handed to a full nRF51 queue (main.c drops it)
   std::uint64_t setpoints = 0;
   std::uint64_t log_packets = 0;
-  std::uint64_t unsupported = 0;  // packets the simulation does not model (ignored)
+  std::uint64_t unsupported = 0;        // packets the simulation does not model (ignored)
+  std::uint64_t firmware_resets = 0;    // failed ASSERTs and hard faults (the MCU reset)
+  std::uint64_t trajectory_writes = 0;  // memory writes into the trajectory memory
+  std::uint64_t trajectory_reads = 0;
   bool operator==(const SimCrazyflieCounters&) const = default;
 };
 
@@ -167,13 +170,14 @@ struct SimCrazyflieSnapshot {
   SupervisorState supervisor_state = SupervisorState::not_initialized;
   CommanderPriority priority = CommanderPriority::disable;
   HighLevelState high_level = HighLevelState::stopped;
+  PlanType high_level_plan = PlanType::move;  // what the planner follows
   Nanos setpoint_age{0};
   bool armed = false;
   bool crashed = false;  // supervisor.info isCrashed: a crash recovery request is needed
   bool tumbled = false;  // the supervisor's tumble check, at its last update
   bool emergency_stopped = false;
   bool emergency_watchdog_running = false;
-  bool halted = false;  // firmware assertion (a setpoint of a wrong length): reboot needed
+  bool halted = false;  // the STM32 resets (a failed ASSERT, a hard fault); the nRF51 acks
   bool rebooting = false;
   bool dead = false;
   bool safelink = false;
@@ -252,6 +256,10 @@ class SimulatedCrazyflie {
   SimCrazyflieSnapshot snapshot() const;
   std::vector<SimReceivedPacket> received() const;  // oldest first, at most kReceivedLogSize
   void clear_received();
+  // A copy of the high-level commander's trajectory memory (what an upload wrote).
+  TrajectoryMemory trajectory_memory() const;
+  // The high-level setpoint the planner would hand out at `t` (its plan, evaluated).
+  HighLevelEval high_level_eval(Nanos t) const;
 
  private:
   struct Impl;

@@ -706,7 +706,7 @@ std::vector<Probe> probes() {
                [](const CrtpPacket& p) { return exact_size(p, 30); },
                round_trip(decode_source_reply,
                           [](const std::string& s) { return encode_source_reply(s); })});
-  // 4:0 [1] and [2, id]; replies [1, count] and [2, id] or [2, id, type, size, serial].
+  // 4:0 [1] and [2, id]; replies [1, count] and [2, id] or [2, id, type, size, serial 8-12].
   const auto mem_lead = [](std::uint8_t cmd, std::size_t size) {
     return [cmd, size](const CrtpPacket& p) {
       return by_lead(p, [cmd, size](std::uint8_t c) -> std::optional<std::size_t> {
@@ -736,7 +736,8 @@ std::vector<Probe> probes() {
                [](const CrtpPacket& p) {
                  if (p.size() == 0) return Outcome::size;
                  if (lead(p) != 0x02) return Outcome::content;
-                 return p.size() == 2 || p.size() == 15 ? Outcome::accept : Outcome::size;
+                 return p.size() == 2 || (p.size() >= 15 && p.size() <= 19) ? Outcome::accept
+                                                                            : Outcome::size;
                },
                round_trip(decode_mem_info_reply, encode_mem_info_reply, {.canonical = true})});
   // 4:1 [id, address, n] and [id, address, status, data when 0]; 4:2 [id, address, data]

@@ -28,6 +28,7 @@ TEST_CASE("memory encoders: exact bytes") {
   };
   MemInfo traj{MemType::trajectory, kTrajectoryMemorySize, {}};
   MemInfo one_wire{MemType::one_wire, 112, {1, 2, 3, 4, 5, 6, 7, 8}};
+  MemInfo deck_ctrl{MemType::deckctrl, 256, {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12}, 12};
   MemReadReply read_ok{2, 0x100, kMemStatusOk, *SmallBytes<kMemMaxRead>::from(bytes({0xAA, 0xBB}))};
   const std::vector<Row> rows = {
       {"count request 4:0 [GET_NBR]", encode_mem_count_request(), bytes({0x40, 0x01})},
@@ -37,6 +38,10 @@ TEST_CASE("memory encoders: exact bytes") {
        cat(bytes({0x40, 0x02, 0x02, 0x12, 0x00, 0x10, 0x00, 0x00}), Bytes(8, 0))},
       {"info reply: a one-wire memory with its serial", encode_mem_info_reply({4, one_wire}),
        bytes({0x40, 0x02, 0x04, 0x01, 0x70, 0x00, 0x00, 0x00, 1, 2, 3, 4, 5, 6, 7, 8})},
+      {"info reply: a 12-byte serial (MEMORY_SERIAL_LENGTH from 2026)",
+       encode_mem_info_reply({5, deck_ctrl}),
+       bytes({0x40, 0x02, 0x05, 0x21, 0x00, 0x01, 0x00, 0x00, 1,  2,
+              3,    4,    5,    6,    7,    8,    9,    10,   11, 12})},
       {"info reply: no such memory", encode_mem_info_reply({9, std::nullopt}),
        bytes({0x40, 0x02, 0x09})},
       {"read request: 24 bytes of memory 2 at 0x100", encode_mem_read_request({2, 0x100, 24}),
@@ -88,6 +93,15 @@ TEST_CASE("memory decoders: round trips, and what a malformed packet gets") {
   const MemWriteReply wr{3, 0x10, kMemStatusIoError};
   CHECK(decode_mem_write_reply(encode_mem_write_reply(wr)).value() == wr);
 
+  const MemInfoReply twelve{5,
+                            MemInfo{MemType::deck, 64, {9, 8, 7, 6, 5, 4, 3, 2, 1, 0, 1, 2}, 12}};
+  CHECK(decode_mem_info_reply(encode_mem_info_reply(twelve)).value() == twelve);
+  CHECK(decode_mem_info_reply(
+            packet(cat(bytes({0x40, 0x02, 0x01, 0x12, 0x00, 0x10, 0x00, 0x00}), Bytes(10, 0))))
+            ->info->serial_size == 10);
+  CHECK_FALSE(decode_mem_info_reply(
+      packet(cat(bytes({0x40, 0x02, 0x01, 0x12, 0x00, 0x10, 0x00, 0x00}), Bytes(13, 0)))));
+
   // A type this firmware list does not name is kept, and named "unknown".
   auto odd = decode_mem_info_reply(
       packet(cat(bytes({0x40, 0x02, 0x01, 0x7F, 0x20, 0x00, 0x00, 0x00}), Bytes(8, 0))));
@@ -96,6 +110,7 @@ TEST_CASE("memory decoders: round trips, and what a malformed packet gets") {
   CHECK(to_string(odd->info->type) == "unknown");
   CHECK(to_string(MemType::trajectory) == "trajectory");
   CHECK(to_string(MemType::deck) == "deck");
+  CHECK(to_string(MemType::deckctrl) == "deckctrl");
 
   // Malformed: each names what it is.
   auto e = decode_mem_info_reply(packet(bytes({0x40, 0x02, 0x01, 0x12, 0x00})));

@@ -72,7 +72,8 @@ TEST_CASE("generic setpoint encoders: exact bytes") {
 }
 
 TEST_CASE("generic setpoint payload sizes match the firmware's ASSERTed struct sizes") {
-  // Payload = type byte + sizeof(struct ...Packet_s): a wrong size halts the Crazyflie.
+  // Payload = type byte + sizeof(struct ...Packet_s): a wrong size fails an ASSERT and resets the
+  // Crazyflie.
   CHECK(encode_stop_setpoint().size() == 1);
   CHECK(encode_position_setpoint({}).value().size() == 1 + 16);
   CHECK(encode_velocity_world_setpoint({}, 12).value().size() == 1 + 16);

@@ -4,9 +4,11 @@ set(sim_test_sources
   test_kalman_core.cpp
   test_mock_crazyradio.cpp
   test_simulated_crazyflie.cpp
-  test_high_level_eval.cpp)
+  test_high_level_eval.cpp
+  test_onboard_trajectory.cpp
+  test_high_level_trajectories.cpp)
 
-flockd_unit_test(test_sim SOURCES ${sim_test_sources} LIBS flockd_sim)
+flockd_unit_test(test_sim SOURCES ${sim_test_sources} LIBS flockd_sim flockd_trajectory)
 # Among the longest under ASan: started first (ctest orders a fresh tree by COST).
 set_tests_properties(test_sim PROPERTIES COST 500)
 

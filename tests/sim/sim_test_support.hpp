@@ -12,6 +12,7 @@
 
 #include "../crtp/test_helpers.hpp"
 #include "base/clock.hpp"
+#include "crtp/high_level_codec.hpp"
 #include "crtp/packet.hpp"
 #include "crtp/platform_codec.hpp"
 #include "sim/radio_medium.hpp"
@@ -136,6 +137,58 @@ class AirLink {
   SimulatedClock& clock_;
   std::uint64_t address_;
   int channel_;
+};
+
+inline constexpr std::uint64_t kCf1 = 0xE7E7E7E701;
+
+// One simulated Crazyflie on the air and a host link to it, on the simulated clock.
+struct World {
+  SimulatedClock clock;
+  RadioMedium air{clock};
+  SimulatedCrazyflie& cf;
+  AirLink link;
+  // Starts 100 ms after boot: the supervisor (25 Hz, supervisor.c supervisorUpdate) has
+  // gone not initialized -> pre-flight checks not passed (0 ms) -> passed, auto-armed on
+  // brushed builds (40 ms) -> ready to fly (80 ms). Before that it lets no motor run and
+  // the planner answers EBUSY (crtpCommanderBlock).
+  explicit World(SimulatedCrazyflieConfig c = cf_config("cf1", kCf1))
+      : cf(air.add(std::move(c))), link(air, clock, kCf1) {
+    at(kBooted);
+  }
+  static constexpr Nanos kBooted = 100ms;
+
+  SimCrazyflieSnapshot at(Nanos t) {
+    clock.advance_to(t);
+    air.advance_to(t);
+    return cf.snapshot();
+  }
+  // Keeps the link polled (every 10 ms) while simulated time passes, collecting downlink.
+  void fly_for(Nanos d) {
+    const Nanos end = clock.now() + d;
+    while (clock.now() < end) {
+      clock.advance(10ms);
+      link.poll();
+    }
+  }
+  void stream(const CrtpPacket& sp, Nanos d, Nanos period = 10ms) {
+    const Nanos end = clock.now() + d;
+    while (clock.now() < end) {
+      link.send(sp);
+      clock.advance(period);
+    }
+  }
+  CrtpPacket request(const CrtpPacket& p, Port port, std::uint8_t channel) {
+    link.send(p);
+    auto reply = link.await(port, channel);
+    REQUIRE_MESSAGE(reply.has_value(), "no reply on port ", to_string(port));
+    return *reply;
+  }
+  void take_off(float height = 1.0f) {
+    const auto r = request(encode_hl_takeoff({kAllGroups, height, 0.0f, false, 2.0f}).value(),
+                           Port::setpoint_hl, kHighLevelChannel);
+    REQUIRE(decode_hl_reply(r).value().result == 0);
+    fly_for(3s);
+  }
 };
 
 }  // namespace flockd::sim::test

@@ -31,7 +31,6 @@ constexpr std::uint16_t kCr2v50 = 0x0500;
 constexpr std::uint16_t kCr2 = 0x0504;
 constexpr UsbTimeout kControlTimeout{1000};
 constexpr UsbTimeout kInTimeout{10};
-constexpr std::uint64_t kCf1 = 0xE7E7E7E701;
 const Bytes kCf1Address = bytes({0xE7, 0xE7, 0xE7, 0xE7, 0x01});
 const Bytes kBroadcast = bytes({0xFF, 0xE7, 0xE7, 0xE7, 0xE7});
 const Bytes kNull = bytes({0xFF});

@@ -30,61 +30,11 @@ using namespace flockd::crtp;
 using namespace flockd::sim;
 using namespace flockd::sim::test;
 
-constexpr std::uint64_t kCf1 = 0xE7E7E7E701;
 constexpr std::uint8_t kEnoent = 2;
 constexpr std::uint8_t kEbusy = 16;
 constexpr std::uint8_t kEacces = 13;
 constexpr std::uint8_t kEexist = 17;
 constexpr std::uint8_t kE2big = 7;
-
-struct World {
-  SimulatedClock clock;
-  RadioMedium air{clock};
-  SimulatedCrazyflie& cf;
-  AirLink link;
-  // Starts 100 ms after boot: the supervisor (25 Hz, supervisor.c supervisorUpdate) has
-  // gone not initialized -> pre-flight checks not passed (0 ms) -> passed, auto-armed on
-  // brushed builds (40 ms) -> ready to fly (80 ms). Before that it lets no motor run and
-  // the planner answers EBUSY (crtpCommanderBlock).
-  explicit World(SimulatedCrazyflieConfig c = cf_config("cf1", kCf1))
-      : cf(air.add(std::move(c))), link(air, clock, kCf1) {
-    at(kBooted);
-  }
-  static constexpr Nanos kBooted = 100ms;
-
-  SimCrazyflieSnapshot at(Nanos t) {
-    clock.advance_to(t);
-    air.advance_to(t);
-    return cf.snapshot();
-  }
-  // Keeps the link polled (every 10 ms) while simulated time passes, collecting downlink.
-  void fly_for(Nanos d) {
-    const Nanos end = clock.now() + d;
-    while (clock.now() < end) {
-      clock.advance(10ms);
-      link.poll();
-    }
-  }
-  void stream(const CrtpPacket& sp, Nanos d, Nanos period = 10ms) {
-    const Nanos end = clock.now() + d;
-    while (clock.now() < end) {
-      link.send(sp);
-      clock.advance(period);
-    }
-  }
-  CrtpPacket request(const CrtpPacket& p, Port port, std::uint8_t channel) {
-    link.send(p);
-    auto reply = link.await(port, channel);
-    REQUIRE_MESSAGE(reply.has_value(), "no reply on port ", to_string(port));
-    return *reply;
-  }
-  void take_off(float height = 1.0f) {
-    const auto r = request(encode_hl_takeoff({kAllGroups, height, 0.0f, false, 2.0f}).value(),
-                           Port::setpoint_hl, kHighLevelChannel);
-    REQUIRE(decode_hl_reply(r).value().result == 0);
-    fly_for(3s);
-  }
-};
 
 CrtpPacket position(float x, float y, float z) {
   return encode_position_setpoint({{x, y, z}, 0.0f}).value();
@@ -946,14 +896,22 @@ TEST_CASE("platform version, firmware and device strings, echo, source") {
   CHECK(is_crazyflie_source(decode_source_reply(source).value()));
 }
 
-TEST_CASE("a setpoint of the wrong length halts the firmware; the radio chip still acks") {
+TEST_CASE("a setpoint of the wrong length fails an ASSERT: the STM32 resets, the nRF51 acks") {
   World w;
   const auto e = w.link.send(shorter(position(0.0f, 0.0f, 1.0f)));
   CHECK(e.acked);
   CHECK(w.cf.snapshot().halted);
+  CHECK(w.cf.snapshot().counters.firmware_resets == 1);
   w.link.send(encode_version_request(VersionCommand::protocol_version));
   CHECK_FALSE(w.link.await(Port::platform, kPlatformVersionChannel, 20).has_value());
   CHECK(w.link.poll().acked);
+  // assertFail resets (NVIC_SystemReset): after the boot the firmware answers again.
+  w.fly_for(2s);
+  const auto s = w.cf.snapshot();
+  CHECK_FALSE(s.halted);
+  CHECK(s.boots == 2);
+  w.link.send(encode_version_request(VersionCommand::protocol_version));
+  CHECK(w.link.await(Port::platform, kPlatformVersionChannel, 20).has_value());
 }
 
 TEST_CASE("faults: dead, packet loss, extra latency, reboot, scheduled") {
