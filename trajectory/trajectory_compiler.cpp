@@ -1,0 +1,527 @@
+#include "trajectory/trajectory_compiler.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include "trajectory/compressed_format.hpp"
+#include "trajectory/poly4d_format.hpp"
+
+namespace flockd::trajectory {
+
+std::string_view to_string(TrajectoryFormat f) {
+  switch (f) {
+    case TrajectoryFormat::poly4d:
+      return "poly4d";
+    case TrajectoryFormat::compressed:
+      return "compressed";
+  }
+  return "?";
+}
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+using Poly = std::array<double, 8>;  // ascending powers
+
+double wrap(double a) {
+  a = std::fmod(a + kPi, 2.0 * kPi);
+  if (a < 0) a += 2.0 * kPi;
+  return a - kPi;
+}
+
+double polyval(const Poly& p, double x) {
+  double v = 0.0;
+  for (int i = 7; i >= 0; --i) v = v * x + p[static_cast<std::size_t>(i)];
+  return v;
+}
+
+Poly derivative(const Poly& p) {
+  Poly d{};
+  for (std::size_t i = 1; i < 8; ++i) d[i - 1] = static_cast<double>(i) * p[i];
+  return d;
+}
+
+// A piece in double: x, y, z, yaw polynomials of the time since the piece began.
+struct Piece {
+  double duration = 0.0;
+  std::array<Poly, 4> p{};
+};
+
+struct State {  // one axis's value and derivatives
+  double x = 0.0, v = 0.0, a = 0.0;
+};
+
+State axis_at(const Poly& p, double t) {
+  const Poly d = derivative(p);
+  return {polyval(p, t), polyval(d, t), polyval(derivative(d), t)};
+}
+
+// Power basis in tau: the quintic meeting both ends' value, first and second derivatives
+// (in tau units), plus alpha tau^3 (1 - tau)^3 + beta tau^4 (1 - tau)^3 fitted to `x` at
+// the interior `tau` samples by least squares.
+Poly fit_axis(const State& s, const State& e, const std::vector<double>& tau,
+              const std::vector<double>& x) {
+  Poly c{};
+  c[0] = s.x;
+  c[1] = s.v;
+  c[2] = s.a / 2.0;
+  c[3] = (20.0 * (e.x - s.x) - (8.0 * e.v + 12.0 * s.v) + (e.a - 3.0 * s.a)) / 2.0;
+  c[4] = (30.0 * (s.x - e.x) + (14.0 * e.v + 16.0 * s.v) + (3.0 * s.a - 2.0 * e.a)) / 2.0;
+  c[5] = (12.0 * (e.x - s.x) - 6.0 * (e.v + s.v) + (e.a - s.a)) / 2.0;
+  double s11 = 0, s12 = 0, s22 = 0, r1 = 0, r2 = 0;
+  for (std::size_t k = 0; k < tau.size(); ++k) {
+    const double t = tau[k];
+    const double b = t * t * t * (1 - t) * (1 - t) * (1 - t);
+    const double f1 = b, f2 = b * t;
+    const double r = x[k] - polyval(c, t);
+    s11 += f1 * f1;
+    s12 += f1 * f2;
+    s22 += f2 * f2;
+    r1 += f1 * r;
+    r2 += f2 * r;
+  }
+  const double det = s11 * s22 - s12 * s12;
+  if (std::abs(det) > 1e-300) {
+    const double alpha = (s22 * r1 - s12 * r2) / det;
+    const double beta = (s11 * r2 - s12 * r1) / det;
+    // tau^3 (1-tau)^3 = tau^3 - 3 tau^4 + 3 tau^5 - tau^6; times tau for beta.
+    const std::array<double, 4> w{1.0, -3.0, 3.0, -1.0};
+    for (std::size_t i = 0; i < 4; ++i) {
+      c[3 + i] += alpha * w[i];
+      c[4 + i] += beta * w[i];
+    }
+  }
+  return c;
+}
+
+// From tau in [0, 1] to t in [0, T].
+Poly in_seconds(Poly c, double T) {
+  double scale = 1.0;
+  for (auto& v : c) {
+    v /= scale;
+    scale *= T;
+  }
+  return c;
+}
+
+constexpr std::array<double, 8> kBinomial7{1, 7, 21, 35, 35, 21, 7, 1};
+
+double binomial(int n, int k) {
+  double r = 1.0;
+  for (int i = 1; i <= k; ++i) r = r * (n - k + i) / i;
+  return r;
+}
+
+// Bezier control points of a degree-7 power-basis polynomial in tau.
+std::array<double, 8> bezier_of(const Poly& c) {
+  std::array<double, 8> b{};
+  for (int k = 0; k <= 7; ++k) {
+    double v = 0.0;
+    for (int j = 0; j <= k; ++j)
+      v +=
+          binomial(k, j) / kBinomial7[static_cast<std::size_t>(j)] * c[static_cast<std::size_t>(j)];
+    b[static_cast<std::size_t>(k)] = v;
+  }
+  return b;
+}
+
+// The power-basis polynomial in tau of Bezier control points b[0..n] (degree n).
+Poly power_of(const std::vector<double>& b) {
+  Poly c{};
+  const int n = static_cast<int>(b.size()) - 1;
+  if (n < 0) return c;
+  for (int j = 0; j <= n; ++j) {
+    double v = 0.0;
+    for (int i = 0; i <= j; ++i) {
+      v += ((j - i) % 2 ? -1.0 : 1.0) * binomial(j, i) * b[static_cast<std::size_t>(i)];
+    }
+    c[static_cast<std::size_t>(j)] = binomial(n, j) * v;
+  }
+  return c;
+}
+
+double scale_of(std::size_t axis) {
+  return axis < 3 ? kCompressedDistanceScale : kCompressedAngleScale;
+}
+
+// A compressed piece back in double, from its start (the previous piece's end).
+Piece decode_compressed_piece(const CompressedPiece& cp, const std::array<double, 4>& start) {
+  Piece p;
+  p.duration = cp.duration_ms / 1000.0;
+  for (std::size_t a = 0; a < 4; ++a) {
+    std::vector<double> b{start[a]};
+    for (std::int16_t v : cp.axes[a].points) b.push_back(v / scale_of(a));
+    p.p[a] = in_seconds(power_of(b), p.duration);
+  }
+  return p;
+}
+
+std::array<double, 4> end_of(const Piece& p) {
+  return {polyval(p.p[0], p.duration), polyval(p.p[1], p.duration), polyval(p.p[2], p.duration),
+          polyval(p.p[3], p.duration)};
+}
+
+Piece decode_poly4d_piece(const Poly4dPiece& f) {
+  Piece p;
+  p.duration = f.duration;
+  for (std::size_t a = 0; a < 4; ++a) {
+    for (std::size_t i = 0; i < 8; ++i) p.p[a][i] = f.coeffs[a][i];
+  }
+  return p;
+}
+
+Result<std::vector<Piece>> decode_pieces(const CompiledTrajectory& c) {
+  std::vector<Piece> out;
+  if (c.format == TrajectoryFormat::poly4d) {
+    auto pieces = decode_poly4d(c.bytes, c.n_pieces);
+    if (!pieces) return unexpected(pieces.error());
+    for (const auto& f : *pieces) out.push_back(decode_poly4d_piece(f));
+    return out;
+  }
+  auto t = decode_compressed(c.bytes);
+  if (!t) return unexpected(t.error());
+  std::array<double, 4> start{};
+  for (std::size_t a = 0; a < 4; ++a) start[a] = t->start[a] / scale_of(a);
+  for (const auto& cp : t->pieces) {
+    out.push_back(decode_compressed_piece(cp, start));
+    start = end_of(out.back());
+  }
+  return out;
+}
+
+struct Errors {
+  double position = 0.0, velocity = 0.0, yaw = 0.0;
+};
+
+// The piece against the reference from t_start, on the check grid.
+Errors piece_errors(const Piece& p, double t_start, const ReferenceFunction& ref, double step) {
+  Errors e;
+  const std::array<Poly, 3> d{derivative(p.p[0]), derivative(p.p[1]), derivative(p.p[2])};
+  const int n = std::max(2, static_cast<int>(std::ceil(p.duration / step)));
+  for (int k = 0; k <= n; ++k) {
+    const double t = p.duration * k / n;
+    const ReferencePoint r = ref(t_start + t);
+    const Eigen::Vector3d pos(polyval(p.p[0], t), polyval(p.p[1], t), polyval(p.p[2], t));
+    const Eigen::Vector3d vel(polyval(d[0], t), polyval(d[1], t), polyval(d[2], t));
+    e.position = std::max(e.position, (pos - r.position).norm());
+    e.velocity = std::max(e.velocity, (vel - r.velocity).norm());
+    e.yaw = std::max(e.yaw, std::abs(wrap(polyval(p.p[3], t) - r.yaw)));
+  }
+  return e;
+}
+
+bool within(const Errors& e, const FitTolerance& tol) {
+  return e.position <= tol.position_m && e.velocity <= tol.velocity_m_s && e.yaw <= tol.yaw_rad;
+}
+
+class Compiler {
+ public:
+  Compiler(const ReferenceFunction& ref, const CompileOptions& o) : ref_(ref), o_(o) {}
+
+  Result<CompiledTrajectory> run(double t0, double t1) {
+    const ReferencePoint r0 = ref_(t0);
+    for (int a = 0; a < 3; ++a)
+      start_[static_cast<std::size_t>(a)] = {r0.position[a], r0.velocity[a], r0.acceleration[a]};
+    start_[3] = {r0.yaw, r0.yaw_rate, 0.0};
+    if (o_.format == TrajectoryFormat::compressed) {
+      if (auto st = begin_compressed(r0); !st) return unexpected(st.error());
+    }
+    const auto total_ms = static_cast<std::int64_t>(std::llround((t1 - t0) * 1000.0));
+    const auto min_ms = std::max<std::int64_t>(1, std::llround(o_.min_piece_s * 1000.0));
+    const auto max_ms = std::max<std::int64_t>(min_ms, std::llround(o_.max_piece_s * 1000.0));
+    std::int64_t at_ms = 0;
+    while (at_ms < total_ms) {
+      const std::int64_t left = total_ms - at_ms;
+      const double t_start = t0 + at_ms / 1000.0;
+      auto fits = [&](std::int64_t ms) {
+        if (left - ms != 0 && left - ms < min_ms) return false;  // no sliver at the end
+        candidate_ = build(t_start, ms / 1000.0);
+        return candidate_ok_ &&
+               within(piece_errors(candidate_.piece, t_start, ref_, o_.check_step_s), o_.tolerance);
+      };
+      std::int64_t best = 0;
+      Candidate best_piece;
+      const std::int64_t first = std::min(max_ms, left);
+      if (fits(first)) {
+        best = first;
+        best_piece = candidate_;
+      } else {
+        std::int64_t lo = min_ms, hi = first;  // hi fails
+        if (fits(lo)) {
+          best = lo;
+          best_piece = candidate_;
+          while (hi - lo > 1) {
+            const std::int64_t mid = (lo + hi) / 2;
+            if (fits(mid)) {
+              lo = mid;
+              best = mid;
+              best_piece = candidate_;
+            } else {
+              hi = mid;
+            }
+          }
+        } else if (left <= 2 * min_ms && fits(left)) {
+          best = left;
+          best_piece = candidate_;
+        }
+      }
+      if (best == 0) {
+        if (!error_.empty()) return unexpected(error_);
+        return unexpected(fmt::format(
+            "compile: no piece of {} ms or more fits the reference at t = {:.3f} s within "
+            "{:.1f} mm, {:.2f} m/s, {:.1f} deg",
+            min_ms, t_start, o_.tolerance.position_m * 1000.0, o_.tolerance.velocity_m_s,
+            o_.tolerance.yaw_rad * 180.0 / kPi));
+      }
+      accept(best_piece);
+      at_ms += best;
+      if (bytes_used() > o_.max_bytes) {
+        return unexpected(fmt::format(
+            "compile: {} bytes after {:.2f} s of {:.2f}, more than the {} this upload may use",
+            bytes_used(), at_ms / 1000.0, total_ms / 1000.0, o_.max_bytes));
+      }
+    }
+    return finish();
+  }
+
+ private:
+  struct Candidate {
+    Piece piece;  // as it decodes
+    Poly4dPiece poly4d;
+    CompressedPiece compressed;
+  };
+
+  static std::string yaw_error(double yaw, double t) {
+    return fmt::format(
+        "compile: the yaw is {:.2f} deg at t = {:.3f} s; the compressed format "
+        "carries only a zero yaw (use poly4d)",
+        wrap(yaw) * 180.0 / kPi, t);
+  }
+
+  Status begin_compressed(const ReferencePoint& r0) {
+    if (std::abs(wrap(r0.yaw)) > 0.5 / kCompressedAngleScale) {
+      return unexpected(yaw_error(r0.yaw, t0_));
+    }
+    for (int a = 0; a < 3; ++a) {
+      const double mm = std::round(r0.position[a] * kCompressedDistanceScale);
+      if (std::abs(mm) > 32767.0) {
+        return unexpected(
+            fmt::format("compile: a position of {:.3f} m, outside the compressed "
+                        "format's +-32.767 m",
+                        r0.position[a]));
+      }
+      compressed_.start[static_cast<std::size_t>(a)] = static_cast<std::int16_t>(mm);
+      decoded_start_[static_cast<std::size_t>(a)] = mm / kCompressedDistanceScale;
+    }
+    compressed_.start[3] = 0;
+    decoded_start_[3] = 0.0;
+    // The piece fits start from the decoded start point.
+    for (std::size_t a = 0; a < 3; ++a) start_[a].x = decoded_start_[a];
+    start_[3] = {0.0, 0.0, 0.0};
+    return {};
+  }
+
+  Candidate build(double t_start, double T) {
+    candidate_ok_ = true;
+    Candidate c;
+    const ReferencePoint re = ref_(t_start + T);
+    const int n = std::max(16, static_cast<int>(T / 0.01));
+    std::vector<double> tau(static_cast<std::size_t>(n - 1));
+    std::array<std::vector<double>, 4> x;
+    double yaw = start_[3].x;
+    for (int k = 1; k < n; ++k) {
+      const double u = static_cast<double>(k) / n;
+      tau[static_cast<std::size_t>(k - 1)] = u;
+      const ReferencePoint r = ref_(t_start + u * T);
+      for (int a = 0; a < 3; ++a) x[static_cast<std::size_t>(a)].push_back(r.position[a]);
+      yaw += wrap(r.yaw - yaw);  // unwrapped along the piece
+      x[3].push_back(yaw);
+    }
+    const double yaw_end = yaw + wrap(re.yaw - yaw);
+    std::array<State, 4> e;
+    for (int a = 0; a < 3; ++a)
+      e[static_cast<std::size_t>(a)] = {re.position[a], re.velocity[a], re.acceleration[a]};
+    e[3] = {yaw_end, re.yaw_rate, 0.0};
+    if (o_.format == TrajectoryFormat::poly4d) {
+      c.poly4d.duration = static_cast<float>(T);
+      for (std::size_t a = 0; a < 4; ++a) {
+        const State s{start_[a].x, start_[a].v * T, start_[a].a * T * T};
+        const State en{e[a].x, e[a].v * T, e[a].a * T * T};
+        const Poly p = in_seconds(fit_axis(s, en, tau, x[a]), T);
+        for (std::size_t i = 0; i < 8; ++i) c.poly4d.coeffs[a][i] = static_cast<float>(p[i]);
+      }
+      c.piece = decode_poly4d_piece(c.poly4d);
+      return c;
+    }
+    // Compressed: yaw must stay zero (see the header); an axis at rest stays constant.
+    for (std::size_t k = 0; k < x[3].size(); ++k) {
+      if (std::abs(wrap(x[3][k])) > 0.5 / kCompressedAngleScale) {
+        candidate_ok_ = false;
+        error_ = yaw_error(x[3][k], t_start + tau[k] * T);
+        return c;
+      }
+    }
+    c.compressed.duration_ms = static_cast<std::uint16_t>(std::llround(T * 1000.0));
+    for (std::size_t a = 0; a < 3; ++a) {
+      bool rest = std::abs(e[a].x - decoded_start_[a]) < 0.25e-3 && std::abs(e[a].v) < 1e-4 &&
+                  std::abs(start_[a].v) < 1e-4 && std::abs(e[a].a) < 1e-3 &&
+                  std::abs(start_[a].a) < 1e-3;
+      for (double v : x[a]) rest = rest && std::abs(v - decoded_start_[a]) < 0.25e-3;
+      if (rest) {
+        c.compressed.axes[a] = {CompressedCurve::constant, {}};
+        continue;
+      }
+      const State s{start_[a].x, start_[a].v * T, start_[a].a * T * T};
+      const State en{e[a].x, e[a].v * T, e[a].a * T * T};
+      const auto b = bezier_of(fit_axis(s, en, tau, x[a]));
+      CompressedAxis axis{CompressedCurve::septic, {}};
+      for (std::size_t k = 1; k < 8; ++k) {
+        const double mm = std::round(b[k] * kCompressedDistanceScale);
+        if (std::abs(mm) > 32767.0) {
+          candidate_ok_ = false;
+          error_ = "compile: a control point outside the compressed format's +-32.767 m";
+          return c;
+        }
+        axis.points.push_back(static_cast<std::int16_t>(mm));
+      }
+      c.compressed.axes[a] = std::move(axis);
+    }
+    c.compressed.axes[3] = {CompressedCurve::constant, {}};
+    c.piece = decode_compressed_piece(c.compressed, decoded_start_);
+    return c;
+  }
+
+  void accept(const Candidate& c) {
+    pieces_.push_back(c.piece);
+    if (o_.format == TrajectoryFormat::poly4d) {
+      poly4d_.push_back(c.poly4d);
+    } else {
+      compressed_.pieces.push_back(c.compressed);
+      decoded_start_ = end_of(c.piece);
+    }
+    // The next piece starts from this one's decoded end: continuity in what was encoded.
+    for (std::size_t a = 0; a < 4; ++a) {
+      const State s = axis_at(c.piece.p[a], c.piece.duration);
+      start_[a] = s;
+    }
+    error_.clear();
+  }
+
+  std::size_t bytes_used() const {
+    return o_.format == TrajectoryFormat::poly4d ? poly4d_.size() * kPoly4dPieceSize
+                                                 : compressed_size(compressed_);
+  }
+
+  Result<CompiledTrajectory> finish() {
+    CompiledTrajectory out;
+    out.format = o_.format;
+    if (o_.format == TrajectoryFormat::poly4d) {
+      if (poly4d_.size() > 255) {
+        return unexpected(
+            fmt::format("compile: {} poly4d pieces, more than a definition holds "
+                        "(255)",
+                        poly4d_.size()));
+      }
+      out.bytes = encode_poly4d(poly4d_);
+      out.n_pieces = static_cast<std::uint8_t>(poly4d_.size());
+    } else {
+      auto bytes = encode_compressed(compressed_);
+      if (!bytes) return unexpected(bytes.error());
+      out.bytes = std::move(*bytes);
+      out.n_pieces =
+          static_cast<std::uint8_t>(std::min<std::size_t>(255, compressed_.pieces.size()));
+    }
+    if (out.bytes.size() > o_.max_bytes) {
+      return unexpected(fmt::format("compile: {} bytes, more than the {} this upload may use",
+                                    out.bytes.size(), o_.max_bytes));
+    }
+    // The report, from the bytes.
+    auto decoded = decode_pieces(out);
+    if (!decoded)
+      return unexpected("compile: the encoded trajectory does not decode: " + decoded.error());
+    FitReport& rep = out.report;
+    double t = t0_;
+    for (std::size_t i = 0; i < decoded->size(); ++i) {
+      const Piece& p = (*decoded)[i];
+      const Errors e = piece_errors(p, t, ref_, o_.check_step_s);
+      rep.max_position_error_m = std::max(rep.max_position_error_m, e.position);
+      rep.max_velocity_error_m_s = std::max(rep.max_velocity_error_m_s, e.velocity);
+      rep.max_yaw_error_rad = std::max(rep.max_yaw_error_rad, e.yaw);
+      if (i + 1 < decoded->size()) {
+        const Piece& q = (*decoded)[i + 1];
+        Eigen::Vector3d dp, dv, da;
+        for (int a = 0; a < 3; ++a) {
+          const State se = axis_at(p.p[static_cast<std::size_t>(a)], p.duration);
+          const State ss = axis_at(q.p[static_cast<std::size_t>(a)], 0.0);
+          dp[a] = ss.x - se.x;
+          dv[a] = ss.v - se.v;
+          da[a] = ss.a - se.a;
+        }
+        rep.max_joint_position_jump_m = std::max(rep.max_joint_position_jump_m, dp.norm());
+        rep.max_joint_velocity_jump_m_s = std::max(rep.max_joint_velocity_jump_m_s, dv.norm());
+        rep.max_joint_acceleration_jump_m_s2 =
+            std::max(rep.max_joint_acceleration_jump_m_s2, da.norm());
+      }
+      t += p.duration;
+    }
+    rep.pieces = decoded->size();
+    rep.bytes = out.bytes.size();
+    rep.duration_s = t - t0_;
+    return out;
+  }
+
+ public:
+  double t0_ = 0.0;
+
+ private:
+  const ReferenceFunction& ref_;
+  const CompileOptions& o_;
+  std::array<State, 4> start_{};
+  std::array<double, 4> decoded_start_{};
+  Candidate candidate_;
+  bool candidate_ok_ = true;
+  std::string error_;
+  std::vector<Piece> pieces_;
+  std::vector<Poly4dPiece> poly4d_;
+  CompressedTrajectory compressed_;
+};
+
+}  // namespace
+
+Result<CompiledTrajectory> compile_trajectory(const ReferenceFunction& reference, double t0,
+                                              double t1, const CompileOptions& options) {
+  if (!(t1 > t0)) return unexpected(std::string("compile: an empty window"));
+  Compiler c(reference, options);
+  c.t0_ = t0;
+  return c.run(t0, t1);
+}
+
+Result<std::function<DecodedPoint(double)>> decoded_trajectory(const CompiledTrajectory& c) {
+  auto pieces = decode_pieces(c);
+  if (!pieces) return unexpected(pieces.error());
+  if (pieces->empty()) return unexpected(std::string("decoded: no pieces"));
+  return std::function<DecodedPoint(double)>([p = std::move(*pieces)](double t) {
+    std::size_t i = 0;
+    while (i + 1 < p.size() && t > p[i].duration) {
+      t -= p[i].duration;
+      ++i;
+    }
+    const Piece& q = p[i];
+    const bool ended = t > q.duration;
+    t = std::clamp(t, 0.0, q.duration);
+    DecodedPoint d;
+    for (int a = 0; a < 3; ++a) {
+      const State s = axis_at(q.p[static_cast<std::size_t>(a)], t);
+      d.position[a] = s.x;
+      d.velocity[a] = ended ? 0.0 : s.v;
+      d.acceleration[a] = ended ? 0.0 : s.a;
+    }
+    d.yaw = polyval(q.p[3], t);
+    return d;
+  });
+}
+
+}  // namespace flockd::trajectory
