@@ -30,7 +30,8 @@ set(crtp_link_sources
   radio_scheduler.cpp
   capture.cpp
   telemetry.cpp
-  param_session.cpp)
+  param_session.cpp
+  trajectory_upload.cpp)
 
 add_library(flockd_crtp STATIC
   ${crtp_codec_sources} ${crtp_driver_sources} ${crtp_link_sources})

@@ -32,11 +32,13 @@ set(link_test_sources
   test_capture.cpp
   test_swarm_end_to_end.cpp
   test_telemetry.cpp
+  test_trajectory_upload.cpp
   test_param_session.cpp)
 
 if(radio_test_sources)
   flockd_unit_test(test_radio SOURCES ${radio_test_sources} LIBS flockd_crtp)
 endif()
 if(link_test_sources)
-  flockd_unit_test(test_link SOURCES ${link_test_sources} LIBS flockd_crtp flockd_sim)
+  flockd_unit_test(test_link SOURCES ${link_test_sources} LIBS flockd_crtp flockd_sim
+                   flockd_trajectory)
 endif()
