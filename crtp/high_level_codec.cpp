@@ -15,9 +15,10 @@ using wire::PayloadWriter;
 
 constexpr std::size_t kTakeoffLandSize = 1 + 1 + 4 + 4 + 1 + 4;  // 15
 constexpr std::size_t kStopSize = 1 + 1;
-constexpr std::size_t kGoToSize = 1 + 1 + 1 + 1 + 5 * 4;                 // 24
-constexpr std::size_t kStartTrajectorySize = 1 + 1 + 1 + 1 + 1 + 1 + 4;  // 10
-constexpr std::size_t kDefineTrajectorySize = 1 + 1 + 1 + 1 + 4 + 1;     // 9
+constexpr std::size_t kGoToSize = 1 + 1 + 1 + 1 + 5 * 4;                   // 24
+constexpr std::size_t kStartTrajectorySize = 1 + 1 + 1 + 1 + 1 + 1 + 4;    // 10
+constexpr std::size_t kStartTrajectoryLegacySize = 1 + 1 + 1 + 1 + 1 + 4;  // 9
+constexpr std::size_t kDefineTrajectorySize = 1 + 1 + 1 + 1 + 4 + 1;       // 9
 constexpr std::size_t kReplySize = 4;
 
 Status check_floats(std::string_view what,
@@ -148,6 +149,18 @@ Result<CrtpPacket> encode_hl_start_trajectory(const HlStartTrajectory& c) {
     return unexpected(st.error());
   }
   PayloadWriter w;
+  if (c.legacy_form) {
+    if (c.relative_yaw) {
+      return unexpected(std::string(what) + ": the legacy form has no relative yaw");
+    }
+    w.u8(static_cast<std::uint8_t>(HlCommandId::start_trajectory));
+    w.u8(c.group_mask);
+    w.boolean(c.relative_position);
+    w.boolean(c.reversed);
+    w.u8(c.trajectory_id);
+    w.f32(c.timescale);
+    return wire::fixed_packet(Port::setpoint_hl, kHighLevelChannel, w);
+  }
   w.u8(static_cast<std::uint8_t>(HlCommandId::start_trajectory_2));
   w.u8(c.group_mask);
   w.boolean(c.relative_position);
@@ -246,6 +259,17 @@ Result<HlCommand> decode_hl_command(const CrtpPacket& p) {
       c.timescale = r.f32();
       return HlCommand(c);
     }
+    case HlCommandId::start_trajectory: {
+      if (auto st = sized(kStartTrajectoryLegacySize); !st) return unexpected(st.error());
+      HlStartTrajectory c;
+      c.legacy_form = true;
+      c.group_mask = r.u8();
+      c.relative_position = r.boolean();
+      c.reversed = r.boolean();
+      c.trajectory_id = r.u8();
+      c.timescale = r.f32();
+      return HlCommand(c);
+    }
     case HlCommandId::define_trajectory: {
       if (auto st = sized(kDefineTrajectorySize); !st) return unexpected(st.error());
       HlDefineTrajectory c;
@@ -269,7 +293,6 @@ Result<HlCommand> decode_hl_command(const CrtpPacket& p) {
     case HlCommandId::takeoff:
     case HlCommandId::land:
     case HlCommandId::go_to:
-    case HlCommandId::start_trajectory:
     case HlCommandId::takeoff_with_velocity:
     case HlCommandId::land_with_velocity:
     case HlCommandId::spiral:

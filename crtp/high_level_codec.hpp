@@ -5,7 +5,8 @@
 // cflib cflib/crazyflie/high_level_commander.py.
 //
 // Payload sizes: takeoff_2/land_2 15, stop 2, go_to_2 24, start_trajectory_2 10,
-// define_trajectory 9. Yaw is in radians. Every command is answered with a 4-byte reply.
+// start_trajectory (the legacy form, 5) 9, define_trajectory 9. Yaw is in radians. Every command is
+// answered with a 4-byte reply.
 
 #include <cstdint>
 #include <string_view>
@@ -86,6 +87,9 @@ struct HlStartTrajectory {
   bool reversed = false;
   std::uint8_t trajectory_id = 0;
   float timescale = 1.0f;  // >1 slower, <1 faster
+  // The deprecated command 5 (data_start_trajectory: no relative yaw), which firmware
+  // before protocol 10 needs; today's still handles it.
+  bool legacy_form = false;
   bool operator==(const HlStartTrajectory&) const = default;
 };
 

@@ -393,8 +393,9 @@ std::vector<Probe> probes() {
                             return encode_notify_setpoints_stop(m.remain_valid_ms);
                           },
                           {.canonical = true})});
-  // 8:0: takeoff_2 / land_2 15, stop 2, go_to_2 24, start_trajectory_2 10,
-  // define_trajectory 9 (memory location 1, type 0 or 1); deprecated forms are not decoded.
+  // 8:0: takeoff_2 / land_2 15, stop 2, go_to_2 24, start_trajectory_2 10, the legacy
+  // start_trajectory 9, define_trajectory 9 (memory location 1, type 0 or 1); the other
+  // deprecated forms are not decoded.
   v.push_back(
       {"hl command",
        {addr(Port::setpoint_hl, kHighLevelChannel)},
@@ -411,6 +412,7 @@ std::vector<Probe> probes() {
                return 24;
              case 13:
                return 10;
+             case 5:
              case 6:
                return 9;
              default:

@@ -39,6 +39,10 @@ TEST_CASE("high-level commander encoders: exact bytes") {
       {"start_trajectory_2 id 5 relative position, reversed",
        encode_hl_start_trajectory({0x00, true, false, true, 5, 1.0f}),
        cat(bytes({0x80, 0x0D, 0x00, 0x01, 0x00, 0x01, 0x05}), f32_1)},
+      // The legacy form (data_start_trajectory): [5, group, relative, reversed, id, timescale]
+      {"start_trajectory (legacy, command 5) id 3 group 2 relative",
+       encode_hl_start_trajectory({0x02, true, false, false, 3, 1.0f, true}),
+       cat(bytes({0x80, 0x05, 0x02, 0x01, 0x00, 0x03}), f32_1)},
       // [6, id, location 1 (mem), type, offset u32, n_pieces]
       {"define_trajectory id 2, compressed, offset 256, 10 pieces",
        encode_hl_define_trajectory({2, TrajectoryType::poly4d_compressed, 256, 10}),
@@ -58,6 +62,13 @@ TEST_CASE("high-level commander encoders: exact bytes") {
     CHECK(encode_hl_stop({}).size() == 2);
     CHECK(encode_hl_go_to({0, false, false, 0, 0, 0, 0, 1.0f}).value().size() == 24);
     CHECK(encode_hl_start_trajectory({}).value().size() == 10);
+    HlStartTrajectory legacy;
+    legacy.legacy_form = true;
+    CHECK(encode_hl_start_trajectory(legacy).value().size() == 9);
+    CHECK(decode_hl_command(encode_hl_start_trajectory(legacy).value()).value() ==
+          HlCommand(legacy));
+    legacy.relative_yaw = true;  // not in the legacy form
+    CHECK_FALSE(encode_hl_start_trajectory(legacy).has_value());
     CHECK(encode_hl_define_trajectory({}).size() == 9);
   }
 }
@@ -137,6 +148,7 @@ TEST_CASE("high-level commander decoders reject malformed packets") {
       {"stop 3 bytes", bytes({0x80, 0x03, 0x00, 0x00}), "expected 2"},
       {"go_to_2 23 bytes", cat(bytes({0x80, 0x0C, 0x00, 0x00}), Bytes(20, 0)), "expected 24"},
       {"start_trajectory_2 11 bytes", cat(bytes({0x80, 0x0D}), Bytes(10, 0)), "expected 10"},
+      {"start_trajectory (legacy) 10 bytes", cat(bytes({0x80, 0x05}), Bytes(9, 0)), "expected 9"},
       {"define_trajectory bad location",
        bytes({0x80, 0x06, 0x02, 0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x01}), "unknown location 2"},
       {"define_trajectory bad type",

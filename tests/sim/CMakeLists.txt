@@ -13,7 +13,7 @@ flockd_unit_test(test_sim SOURCES ${sim_test_sources} LIBS flockd_sim flockd_tra
 set_tests_properties(test_sim PROPERTIES COST 500)
 
 # The real firmware behind the physics (real time): tests/sim/test_sitl_firmware.cpp.
-flockd_unit_test(test_sitl_firmware SOURCES test_sitl_firmware.cpp LIBS flockd_sim)
+flockd_unit_test(test_sitl_firmware SOURCES test_sitl_firmware.cpp LIBS flockd_sim flockd_trajectory)
 # Alone on the machine: the firmware's FreeRTOS clock lags the wall clock the physics runs
 # on when other tests starve it (under ASan with -j2 a yaw ramp ended 17 degrees off). The
 # real firmware's flights run once, in the unsanitized build; under the sanitizers the

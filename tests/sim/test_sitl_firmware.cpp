@@ -19,9 +19,12 @@
 #include <thread>
 
 #include "crtp/high_level_codec.hpp"
+#include "crtp/mem_codec.hpp"
 #include "crtp/setpoint_codec.hpp"
 #include "sim/sitl_codec.hpp"
 #include "sim/sitl_firmware.hpp"
+#include "sim_test_support.hpp"
+#include "trajectory/trajectory_compiler.hpp"
 
 using namespace flockd;
 using namespace flockd::sim;
@@ -348,4 +351,171 @@ TEST_CASE("sitl: notify-setpoints-stop, then a high-level land takes over where 
   CHECK(fastest_descent < 2.0);
   CHECK(down.position.z() < 0.05);
   CHECK(std::abs(down.position.x() - 0.3) < 0.1);
+}
+
+namespace {
+
+// Sends `p` and waits (real time) for the firmware's reply on the same port and channel
+// whose payload repeats the request's first `echo` bytes; one request at a time, as the
+// firmware's receive queue holds five packets.
+std::optional<crtp::CrtpPacket> request(SitlFirmware& fw, const crtp::CrtpPacket& p,
+                                        std::size_t echo, std::chrono::milliseconds timeout = 1s) {
+  send(fw, p);
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    while (auto d = fw.pop_downlink()) {
+      auto r = crtp::decode_packet(d->span());
+      if (!r || r->port() != p.port() || r->channel() != p.channel()) continue;
+      const auto a = r->payload();
+      const auto b = p.payload();
+      if (a.size() >= echo &&
+          std::equal(b.begin(), b.begin() + static_cast<long>(echo), a.begin())) {
+        return *r;
+      }
+    }
+    std::this_thread::sleep_for(2ms);
+  }
+  return std::nullopt;
+}
+
+// The same flight on the modelled firmware (simulated clock): take-off to 0.5 m, the
+// trajectory uploaded into memory id 1 (the bare Crazyflie's, sim/memory_subsystem.hpp),
+// defined, started; the worst distance to the reference over 5 s, sampled every 100 ms.
+double modelled_worst(const std::vector<std::uint8_t>& bytes, std::uint8_t n_pieces,
+                      const trajectory::ReferenceFunction& ref, Eigen::Vector3d* end) {
+  test::World w;
+  crtp::HlTakeoff t;
+  t.height_m = 0.5f;
+  t.duration_s = 1.5f;
+  w.request(*crtp::encode_hl_takeoff(t), crtp::Port::setpoint_hl, crtp::kHighLevelChannel);
+  w.fly_for(3s);
+  for (std::size_t at = 0; at < bytes.size(); at += crtp::kMemMaxWrite) {
+    const auto len = std::min(crtp::kMemMaxWrite, bytes.size() - at);
+    w.request(crtp::encode_mem_write_request(
+                  {1, static_cast<std::uint32_t>(at),
+                   *crtp::SmallBytes<crtp::kMemMaxWrite>::from(std::span(bytes).subspan(at, len))})
+                  .value(),
+              crtp::Port::mem, crtp::kMemWriteChannel);
+  }
+  w.request(crtp::encode_hl_define_trajectory({1, crtp::TrajectoryType::poly4d, 0, n_pieces}),
+            crtp::Port::setpoint_hl, crtp::kHighLevelChannel);
+  crtp::HlStartTrajectory st;
+  st.trajectory_id = 1;
+  st.legacy_form = true;
+  w.request(crtp::encode_hl_start_trajectory(st).value(), crtp::Port::setpoint_hl,
+            crtp::kHighLevelChannel);
+  const Nanos t0 = w.clock.now();
+  double worst = 0.0;
+  for (int i = 0; i < 50; ++i) {
+    w.fly_for(100ms);
+    const auto v = w.cf.snapshot().vehicle;
+    worst = std::max(worst, (v.position - ref(to_seconds(w.clock.now() - t0)).position).norm());
+  }
+  *end = w.cf.snapshot().vehicle.position;
+  return worst;
+}
+
+}  // namespace
+
+TEST_CASE("sitl: a compiled poly4d trajectory uploaded through the memory port flies as planned") {
+  auto booted = boot_firmware(Eigen::Vector3d::Zero());
+  if (!booted) return;
+  SitlFirmware& fw = *booted;
+  // The trajectory memory, found by its type as flockd's upload finds it.
+  const auto count = request(fw, crtp::encode_mem_count_request(), 1);
+  REQUIRE(count);
+  const auto n = crtp::decode_mem_count_reply(*count).value();
+  std::optional<std::uint8_t> traj_id;
+  for (std::uint8_t id = 0; id < n && !traj_id; ++id) {
+    const auto info = request(fw, crtp::encode_mem_info_request(id), 2);
+    REQUIRE(info);
+    const auto r = crtp::decode_mem_info_reply(*info).value();
+    REQUIRE(r.info);
+    if (r.info->type == crtp::MemType::trajectory) {
+      CHECK(r.info->size == 4096);
+      traj_id = id;
+    }
+  }
+  MESSAGE("the firmware has ", int(n), " memories; the trajectory memory is id ",
+          traj_id ? int(*traj_id) : -1);
+  REQUIRE(traj_id);
+
+  // From the hover at (0, 0, 0.5): 1 m along x in 4 s, x = 0.5 (1 - cos(pi t / 4)).
+  const trajectory::ReferenceFunction ref = [](double t) {
+    constexpr double w = 3.14159265358979323846 / 4.0;
+    trajectory::ReferencePoint p;
+    t = std::clamp(t, 0.0, 4.0);
+    p.position = {0.5 * (1.0 - std::cos(w * t)), 0.0, 0.5};
+    p.velocity = {0.5 * w * std::sin(w * t), 0.0, 0.0};
+    p.acceleration = {0.5 * w * w * std::cos(w * t), 0.0, 0.0};
+    return p;
+  };
+  trajectory::CompileOptions o;
+  o.format = trajectory::TrajectoryFormat::poly4d;
+  const auto compiled = trajectory::compile_trajectory(ref, 0.0, 4.0, o);
+  REQUIRE(compiled);
+  const auto& bytes = compiled->bytes;
+  for (std::size_t at = 0; at < bytes.size(); at += crtp::kMemMaxWrite) {
+    const auto len = std::min(crtp::kMemMaxWrite, bytes.size() - at);
+    const auto w = crtp::encode_mem_write_request(
+        {*traj_id, static_cast<std::uint32_t>(at),
+         *crtp::SmallBytes<crtp::kMemMaxWrite>::from(std::span(bytes).subspan(at, len))});
+    const auto reply = request(fw, w.value(), 5);
+    REQUIRE(reply);
+    REQUIRE(crtp::decode_mem_write_reply(*reply).value().status == crtp::kMemStatusOk);
+  }
+  for (std::size_t at = 0; at < bytes.size(); at += crtp::kMemMaxRead) {
+    const auto len = std::min(crtp::kMemMaxRead, bytes.size() - at);
+    const auto reply =
+        request(fw,
+                crtp::encode_mem_read_request(
+                    {*traj_id, static_cast<std::uint32_t>(at), static_cast<std::uint8_t>(len)})
+                    .value(),
+                5);
+    REQUIRE(reply);
+    const auto rd = crtp::decode_mem_read_reply(*reply).value();
+    REQUIRE(rd.status == crtp::kMemStatusOk);
+    CHECK(std::equal(rd.data.span().begin(), rd.data.span().end(),
+                     bytes.begin() + static_cast<long>(at)));
+  }
+
+  crtp::HlTakeoff t;
+  t.height_m = 0.5f;
+  t.duration_s = 1.5f;
+  send(fw, *crtp::encode_hl_takeoff(t));
+  std::this_thread::sleep_for(3s);
+  const auto define = request(
+      fw,
+      crtp::encode_hl_define_trajectory({1, crtp::TrajectoryType::poly4d, 0, compiled->n_pieces}),
+      2);
+  REQUIRE(define);
+  CHECK(crtp::decode_hl_reply(*define).value().result == 0);
+  // This firmware speaks protocol 7: start_trajectory_2 (13) is newer; the legacy form.
+  crtp::HlStartTrajectory st;
+  st.trajectory_id = 1;
+  st.legacy_form = true;
+  const auto start = std::chrono::steady_clock::now();
+  const auto started = request(fw, crtp::encode_hl_start_trajectory(st).value(), 2);
+  REQUIRE(started);
+  CHECK(crtp::decode_hl_reply(*started).value().result == 0);
+  double worst = 0.0;
+  for (int i = 0; i < 50; ++i) {
+    std::this_thread::sleep_for(100ms);
+    const double tt =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const auto v = fw.vehicle();
+    worst = std::max(worst, (v.position - ref(tt).position).norm());
+  }
+  const auto end = fw.vehicle();
+  Eigen::Vector3d modelled_end;
+  const double modelled = modelled_worst(bytes, compiled->n_pieces, ref, &modelled_end);
+  MESSAGE("poly4d, ", int(compiled->n_pieces), " pieces: the real firmware flew it ", worst,
+          " m off at worst, ended at ", end.position.transpose(), "; the modelled one ", modelled,
+          " m, ended at ", modelled_end.transpose());
+  CHECK(std::abs(end.position.x() - 1.0) < 0.1);
+  CHECK(std::abs(end.position.z() - 0.5) < 0.1);
+  CHECK(worst < 0.3);  // the stock PID lags a moving position (docs/controllers.md)
+  CHECK(std::abs(modelled_end.x() - 1.0) < 0.1);
+  // The tier's target: the model within 25 % of the firmware.
+  CHECK(std::abs(modelled - worst) <= 0.25 * worst);
 }
