@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <span>
 
 #include "trajectory/compressed_format.hpp"
 #include "trajectory/poly4d_format.hpp"
@@ -196,14 +197,20 @@ struct Errors {
   double position = 0.0, velocity = 0.0, yaw = 0.0;
 };
 
-// The piece against the reference from t_start, on the check grid.
-Errors piece_errors(const Piece& p, double t_start, const ReferenceFunction& ref, double step) {
+// The reference, sampled every step from the start of the window.
+struct Samples {
+  std::span<const ReferencePoint> at;
+  double step = 0.005;
+  double time(std::size_t k) const { return static_cast<double>(k) * step; }
+};
+
+// Piece p against the samples a..a + n (its start at sample a).
+Errors piece_errors(const Piece& p, const Samples& s, std::size_t a, std::size_t n) {
   Errors e;
   const std::array<Poly, 3> d{derivative(p.p[0]), derivative(p.p[1]), derivative(p.p[2])};
-  const int n = std::max(2, static_cast<int>(std::ceil(p.duration / step)));
-  for (int k = 0; k <= n; ++k) {
-    const double t = p.duration * k / n;
-    const ReferencePoint r = ref(t_start + t);
+  for (std::size_t k = 0; k <= n; ++k) {
+    const double t = static_cast<double>(k) * s.step;
+    const ReferencePoint& r = s.at[a + k];
     const Eigen::Vector3d pos(polyval(p.p[0], t), polyval(p.p[1], t), polyval(p.p[2], t));
     const Eigen::Vector3d vel(polyval(d[0], t), polyval(d[1], t), polyval(d[2], t));
     e.position = std::max(e.position, (pos - r.position).norm());
@@ -217,44 +224,53 @@ bool within(const Errors& e, const FitTolerance& tol) {
   return e.position <= tol.position_m && e.velocity <= tol.velocity_m_s && e.yaw <= tol.yaw_rad;
 }
 
+std::string yaw_error(double yaw, double t) {
+  return fmt::format(
+      "compile: the yaw is {:.2f} deg at t = {:.3f} s; the compressed format "
+      "carries only a zero yaw (use poly4d)",
+      wrap(yaw) * 180.0 / kPi, t);
+}
+
 class Compiler {
  public:
-  Compiler(const ReferenceFunction& ref, const CompileOptions& o) : ref_(ref), o_(o) {}
+  Compiler(const Samples& s, const CompileOptions& o) : s_(s), o_(o) {}
 
-  Result<CompiledTrajectory> run(double t0, double t1) {
-    const ReferencePoint r0 = ref_(t0);
-    for (int a = 0; a < 3; ++a)
+  Result<CompiledTrajectory> run() {
+    const ReferencePoint& r0 = s_.at.front();
+    for (int a = 0; a < 3; ++a) {
       start_[static_cast<std::size_t>(a)] = {r0.position[a], r0.velocity[a], r0.acceleration[a]};
+    }
     start_[3] = {r0.yaw, r0.yaw_rate, 0.0};
     if (o_.format == TrajectoryFormat::compressed) {
       if (auto st = begin_compressed(r0); !st) return unexpected(st.error());
     }
-    const auto total_ms = static_cast<std::int64_t>(std::llround((t1 - t0) * 1000.0));
-    const auto min_ms = std::max<std::int64_t>(1, std::llround(o_.min_piece_s * 1000.0));
-    const auto max_ms = std::max<std::int64_t>(min_ms, std::llround(o_.max_piece_s * 1000.0));
-    std::int64_t at_ms = 0;
-    while (at_ms < total_ms) {
-      const std::int64_t left = total_ms - at_ms;
-      const double t_start = t0 + at_ms / 1000.0;
-      auto fits = [&](std::int64_t ms) {
-        if (left - ms != 0 && left - ms < min_ms) return false;  // no sliver at the end
-        candidate_ = build(t_start, ms / 1000.0);
-        return candidate_ok_ &&
-               within(piece_errors(candidate_.piece, t_start, ref_, o_.check_step_s), o_.tolerance);
+    const std::size_t total = s_.at.size() - 1;  // steps
+    const auto steps_of = [this](double seconds) {
+      return std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(seconds / s_.step)));
+    };
+    const std::size_t min_n = steps_of(o_.min_piece_s);
+    const std::size_t max_n = std::max(min_n, steps_of(o_.max_piece_s));
+    std::size_t at = 0;
+    while (at < total) {
+      const std::size_t left = total - at;
+      auto fits = [&](std::size_t n) {
+        if (left - n != 0 && left - n < min_n) return false;  // no sliver at the end
+        candidate_ = build(at, n);
+        return candidate_ok_ && within(piece_errors(candidate_.piece, s_, at, n), o_.tolerance);
       };
-      std::int64_t best = 0;
+      std::size_t best = 0;
       Candidate best_piece;
-      const std::int64_t first = std::min(max_ms, left);
+      const std::size_t first = std::min(max_n, left);
       if (fits(first)) {
         best = first;
         best_piece = candidate_;
       } else {
-        std::int64_t lo = min_ms, hi = first;  // hi fails
-        if (fits(lo)) {
+        std::size_t lo = std::min(min_n, first), hi = first;  // hi fails
+        if (lo < hi && fits(lo)) {
           best = lo;
           best_piece = candidate_;
           while (hi - lo > 1) {
-            const std::int64_t mid = (lo + hi) / 2;
+            const std::size_t mid = (lo + hi) / 2;
             if (fits(mid)) {
               lo = mid;
               best = mid;
@@ -263,7 +279,7 @@ class Compiler {
               hi = mid;
             }
           }
-        } else if (left <= 2 * min_ms && fits(left)) {
+        } else if (left <= 2 * min_n && left != first && fits(left)) {
           best = left;
           best_piece = candidate_;
         }
@@ -271,17 +287,18 @@ class Compiler {
       if (best == 0) {
         if (!error_.empty()) return unexpected(error_);
         return unexpected(fmt::format(
-            "compile: no piece of {} ms or more fits the reference at t = {:.3f} s within "
+            "compile: no piece of {:.0f} ms or more fits the reference at t = {:.3f} s within "
             "{:.1f} mm, {:.2f} m/s, {:.1f} deg",
-            min_ms, t_start, o_.tolerance.position_m * 1000.0, o_.tolerance.velocity_m_s,
+            static_cast<double>(min_n) * s_.step * 1000.0, s_.time(at),
+            o_.tolerance.position_m * 1000.0, o_.tolerance.velocity_m_s,
             o_.tolerance.yaw_rad * 180.0 / kPi));
       }
       accept(best_piece);
-      at_ms += best;
+      at += best;
       if (bytes_used() > o_.max_bytes) {
         return unexpected(fmt::format(
             "compile: {} bytes after {:.2f} s of {:.2f}, more than the {} this upload may use",
-            bytes_used(), at_ms / 1000.0, total_ms / 1000.0, o_.max_bytes));
+            bytes_used(), s_.time(at), s_.time(total), o_.max_bytes));
       }
     }
     return finish();
@@ -294,16 +311,9 @@ class Compiler {
     CompressedPiece compressed;
   };
 
-  static std::string yaw_error(double yaw, double t) {
-    return fmt::format(
-        "compile: the yaw is {:.2f} deg at t = {:.3f} s; the compressed format "
-        "carries only a zero yaw (use poly4d)",
-        wrap(yaw) * 180.0 / kPi, t);
-  }
-
   Status begin_compressed(const ReferencePoint& r0) {
     if (std::abs(wrap(r0.yaw)) > 0.5 / kCompressedAngleScale) {
-      return unexpected(yaw_error(r0.yaw, t0_));
+      return unexpected(yaw_error(r0.yaw, 0.0));
     }
     for (int a = 0; a < 3; ++a) {
       const double mm = std::round(r0.position[a] * kCompressedDistanceScale);
@@ -324,59 +334,66 @@ class Compiler {
     return {};
   }
 
-  Candidate build(double t_start, double T) {
+  // The piece over samples a..a + n.
+  Candidate build(std::size_t a, std::size_t n) {
     candidate_ok_ = true;
     Candidate c;
-    const ReferencePoint re = ref_(t_start + T);
-    const int n = std::max(16, static_cast<int>(T / 0.01));
-    std::vector<double> tau(static_cast<std::size_t>(n - 1));
+    const double T = static_cast<double>(n) * s_.step;
+    const ReferencePoint& re = s_.at[a + n];
+    std::vector<double> tau;
     std::array<std::vector<double>, 4> x;
     double yaw = start_[3].x;
-    for (int k = 1; k < n; ++k) {
-      const double u = static_cast<double>(k) / n;
-      tau[static_cast<std::size_t>(k - 1)] = u;
-      const ReferencePoint r = ref_(t_start + u * T);
-      for (int a = 0; a < 3; ++a) x[static_cast<std::size_t>(a)].push_back(r.position[a]);
+    for (std::size_t k = 1; k < n; ++k) {
+      tau.push_back(static_cast<double>(k) / static_cast<double>(n));
+      const ReferencePoint& r = s_.at[a + k];
+      for (int i = 0; i < 3; ++i) x[static_cast<std::size_t>(i)].push_back(r.position[i]);
       yaw += wrap(r.yaw - yaw);  // unwrapped along the piece
       x[3].push_back(yaw);
     }
     const double yaw_end = yaw + wrap(re.yaw - yaw);
     std::array<State, 4> e;
-    for (int a = 0; a < 3; ++a)
-      e[static_cast<std::size_t>(a)] = {re.position[a], re.velocity[a], re.acceleration[a]};
+    for (int i = 0; i < 3; ++i) {
+      e[static_cast<std::size_t>(i)] = {re.position[i], re.velocity[i], re.acceleration[i]};
+    }
     e[3] = {yaw_end, re.yaw_rate, 0.0};
+    auto fit = [&](std::size_t i) {
+      const State st{start_[i].x, start_[i].v * T, start_[i].a * T * T};
+      const State en{e[i].x, e[i].v * T, e[i].a * T * T};
+      return fit_axis(st, en, tau, x[i]);
+    };
     if (o_.format == TrajectoryFormat::poly4d) {
       c.poly4d.duration = static_cast<float>(T);
-      for (std::size_t a = 0; a < 4; ++a) {
-        const State s{start_[a].x, start_[a].v * T, start_[a].a * T * T};
-        const State en{e[a].x, e[a].v * T, e[a].a * T * T};
-        const Poly p = in_seconds(fit_axis(s, en, tau, x[a]), T);
-        for (std::size_t i = 0; i < 8; ++i) c.poly4d.coeffs[a][i] = static_cast<float>(p[i]);
+      for (std::size_t i = 0; i < 4; ++i) {
+        const Poly p = in_seconds(fit(i), T);
+        for (std::size_t j = 0; j < 8; ++j) c.poly4d.coeffs[i][j] = static_cast<float>(p[j]);
       }
       c.piece = decode_poly4d_piece(c.poly4d);
       return c;
     }
     // Compressed: yaw must stay zero (see the header); an axis at rest stays constant.
+    if (std::abs(wrap(re.yaw)) > 0.5 / kCompressedAngleScale) {
+      candidate_ok_ = false;
+      error_ = yaw_error(re.yaw, s_.time(a + n));
+    }
     for (std::size_t k = 0; k < x[3].size(); ++k) {
       if (std::abs(wrap(x[3][k])) > 0.5 / kCompressedAngleScale) {
         candidate_ok_ = false;
-        error_ = yaw_error(x[3][k], t_start + tau[k] * T);
-        return c;
+        error_ = yaw_error(x[3][k], s_.time(a + k + 1));
+        break;
       }
     }
+    if (!candidate_ok_) return c;
     c.compressed.duration_ms = static_cast<std::uint16_t>(std::llround(T * 1000.0));
-    for (std::size_t a = 0; a < 3; ++a) {
-      bool rest = std::abs(e[a].x - decoded_start_[a]) < 0.25e-3 && std::abs(e[a].v) < 1e-4 &&
-                  std::abs(start_[a].v) < 1e-4 && std::abs(e[a].a) < 1e-3 &&
-                  std::abs(start_[a].a) < 1e-3;
-      for (double v : x[a]) rest = rest && std::abs(v - decoded_start_[a]) < 0.25e-3;
+    for (std::size_t i = 0; i < 3; ++i) {
+      bool rest = std::abs(e[i].x - decoded_start_[i]) < 0.25e-3 && std::abs(e[i].v) < 1e-4 &&
+                  std::abs(start_[i].v) < 1e-4 && std::abs(e[i].a) < 1e-3 &&
+                  std::abs(start_[i].a) < 1e-3;
+      for (double v : x[i]) rest = rest && std::abs(v - decoded_start_[i]) < 0.25e-3;
       if (rest) {
-        c.compressed.axes[a] = {CompressedCurve::constant, {}};
+        c.compressed.axes[i] = {CompressedCurve::constant, {}};
         continue;
       }
-      const State s{start_[a].x, start_[a].v * T, start_[a].a * T * T};
-      const State en{e[a].x, e[a].v * T, e[a].a * T * T};
-      const auto b = bezier_of(fit_axis(s, en, tau, x[a]));
+      const auto b = bezier_of(fit(i));
       CompressedAxis axis{CompressedCurve::septic, {}};
       for (std::size_t k = 1; k < 8; ++k) {
         const double mm = std::round(b[k] * kCompressedDistanceScale);
@@ -387,7 +404,7 @@ class Compiler {
         }
         axis.points.push_back(static_cast<std::int16_t>(mm));
       }
-      c.compressed.axes[a] = std::move(axis);
+      c.compressed.axes[i] = std::move(axis);
     }
     c.compressed.axes[3] = {CompressedCurve::constant, {}};
     c.piece = decode_compressed_piece(c.compressed, decoded_start_);
@@ -395,7 +412,6 @@ class Compiler {
   }
 
   void accept(const Candidate& c) {
-    pieces_.push_back(c.piece);
     if (o_.format == TrajectoryFormat::poly4d) {
       poly4d_.push_back(c.poly4d);
     } else {
@@ -403,10 +419,7 @@ class Compiler {
       decoded_start_ = end_of(c.piece);
     }
     // The next piece starts from this one's decoded end: continuity in what was encoded.
-    for (std::size_t a = 0; a < 4; ++a) {
-      const State s = axis_at(c.piece.p[a], c.piece.duration);
-      start_[a] = s;
-    }
+    for (std::size_t i = 0; i < 4; ++i) start_[i] = axis_at(c.piece.p[i], c.piece.duration);
     error_.clear();
   }
 
@@ -420,10 +433,8 @@ class Compiler {
     out.format = o_.format;
     if (o_.format == TrajectoryFormat::poly4d) {
       if (poly4d_.size() > 255) {
-        return unexpected(
-            fmt::format("compile: {} poly4d pieces, more than a definition holds "
-                        "(255)",
-                        poly4d_.size()));
+        return unexpected(fmt::format(
+            "compile: {} poly4d pieces, more than a definition holds (255)", poly4d_.size()));
       }
       out.bytes = encode_poly4d(poly4d_);
       out.n_pieces = static_cast<std::uint8_t>(poly4d_.size());
@@ -440,13 +451,15 @@ class Compiler {
     }
     // The report, from the bytes.
     auto decoded = decode_pieces(out);
-    if (!decoded)
+    if (!decoded) {
       return unexpected("compile: the encoded trajectory does not decode: " + decoded.error());
+    }
     FitReport& rep = out.report;
-    double t = t0_;
+    std::size_t at = 0;
     for (std::size_t i = 0; i < decoded->size(); ++i) {
       const Piece& p = (*decoded)[i];
-      const Errors e = piece_errors(p, t, ref_, o_.check_step_s);
+      const auto n = static_cast<std::size_t>(std::llround(p.duration / s_.step));
+      const Errors e = piece_errors(p, s_, at, std::min(n, s_.at.size() - 1 - at));
       rep.max_position_error_m = std::max(rep.max_position_error_m, e.position);
       rep.max_velocity_error_m_s = std::max(rep.max_velocity_error_m_s, e.velocity);
       rep.max_yaw_error_rad = std::max(rep.max_yaw_error_rad, e.yaw);
@@ -465,38 +478,49 @@ class Compiler {
         rep.max_joint_acceleration_jump_m_s2 =
             std::max(rep.max_joint_acceleration_jump_m_s2, da.norm());
       }
-      t += p.duration;
+      at += n;
+      rep.duration_s += p.duration;
     }
     rep.pieces = decoded->size();
     rep.bytes = out.bytes.size();
-    rep.duration_s = t - t0_;
     return out;
   }
 
- public:
-  double t0_ = 0.0;
-
- private:
-  const ReferenceFunction& ref_;
+  const Samples& s_;
   const CompileOptions& o_;
   std::array<State, 4> start_{};
   std::array<double, 4> decoded_start_{};
   Candidate candidate_;
   bool candidate_ok_ = true;
   std::string error_;
-  std::vector<Piece> pieces_;
   std::vector<Poly4dPiece> poly4d_;
   CompressedTrajectory compressed_;
 };
 
 }  // namespace
 
+Result<CompiledTrajectory> compile_samples(std::span<const ReferencePoint> samples, double step_s,
+                                           const CompileOptions& options) {
+  const double ms = step_s * 1000.0;
+  if (!(step_s > 0.0) || std::abs(ms - std::round(ms)) > 1e-9) {
+    return unexpected(std::string("compile: the sample step must be a whole number of ms"));
+  }
+  if (samples.size() < 2) return unexpected(std::string("compile: an empty window"));
+  const Samples s{samples, step_s};
+  Compiler c(s, options);
+  return c.run();
+}
+
 Result<CompiledTrajectory> compile_trajectory(const ReferenceFunction& reference, double t0,
                                               double t1, const CompileOptions& options) {
   if (!(t1 > t0)) return unexpected(std::string("compile: an empty window"));
-  Compiler c(reference, options);
-  c.t0_ = t0;
-  return c.run(t0, t1);
+  const double step = options.sample_step_s;
+  const auto n = static_cast<std::size_t>(std::llround((t1 - t0) / step));
+  std::vector<ReferencePoint> samples;
+  samples.reserve(n + 1);
+  for (std::size_t k = 0; k <= n; ++k)
+    samples.push_back(reference(t0 + static_cast<double>(k) * step));
+  return compile_samples(samples, step, options);
 }
 
 Result<std::function<DecodedPoint(double)>> decoded_trajectory(const CompiledTrajectory& c) {

@@ -6,15 +6,16 @@
 // ends (so consecutive pieces join with C2 continuity, up to the format's quantization) and
 // fits the reference in between by least squares with the two degree-7 terms left free
 // (tau^3 (1 - tau)^3 and tau^4 (1 - tau)^3, which leave the ends alone). Pieces are as long
-// as the tolerance allows, found by bisection, in whole milliseconds.
+// as the tolerance allows, found by bisection, in whole sample steps (5 ms by default).
 //
 // The report is measured on what was encoded: the bytes are decoded again and evaluated
-// against the reference on a dense grid, so float rounding (poly4d) and the millimetre
+// against the reference on every sample, so float rounding (poly4d) and the millimetre
 // control points (compressed) are in it.
 
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <string_view>
 #include <vector>
 
@@ -47,7 +48,9 @@ struct CompileOptions {
   FitTolerance tolerance;
   double max_piece_s = 4.0;
   double min_piece_s = 0.02;
-  double check_step_s = 0.005;   // the grid the report is measured on
+  // compile_trajectory samples the reference this often (a whole number of ms); pieces are
+  // whole steps long, fitted to and checked on the samples.
+  double sample_step_s = 0.005;
   std::size_t max_bytes = 4096;  // the part of the trajectory memory this upload may use
 };
 
@@ -78,6 +81,10 @@ struct CompiledTrajectory {
 // compressed_format.hpp).
 Result<CompiledTrajectory> compile_trajectory(const ReferenceFunction& reference, double t0,
                                               double t1, const CompileOptions& options);
+// The same from samples of the reference, samples[k] at k step_s from the trajectory's start
+// (step_s a whole number of ms): what the daemon passes, sampled once per drone.
+Result<CompiledTrajectory> compile_samples(std::span<const ReferencePoint> samples, double step_s,
+                                           const CompileOptions& options);
 
 // The encoded trajectory evaluated in double at t (seconds from its start), from its
 // bytes: what the report measures. After the end, the end.
