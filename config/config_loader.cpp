@@ -51,6 +51,10 @@ const std::vector<std::string> kSections = {
     "scan",       "control", "recording",       "positioning", "simulation", "arena"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
+constexpr std::array kStreamModes{StreamMode::streaming, StreamMode::onboard,
+                                  StreamMode::auto_select};
+constexpr std::array kOnboardFormats{OnboardFormat::auto_select, OnboardFormat::compressed,
+                                     OnboardFormat::poly4d};
 constexpr std::array kRadioDrivers{RadioDriver::crazyradio, RadioDriver::mock, RadioDriver::udp};
 constexpr std::array kMockDongles{MockDongle::crazyradio2, MockDongle::crazyradio_pa};
 constexpr std::array kLostPolicies{LostPolicy::land, LostPolicy::stop};
@@ -412,6 +416,9 @@ void ConfigReader::read_stream(const Field& f, StreamConfig& s) {
   m.number("lookahead_s", s.lookahead_s, Range::closed(0, 1));
   m.integer("priority", s.priority, 0, 99);
   m.boolean("lock_memory", s.lock_memory);
+  m.enumeration("mode", s.mode, kStreamModes);
+  m.enumeration("onboard_format", s.onboard_format, kOnboardFormats);
+  m.number("onboard_lead_s", s.onboard_lead_s, Range::closed(0.2, 10));
   m.finish();
 }
 

@@ -258,6 +258,9 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "lookahead_s", number(c.stream.lookahead_s));
   w.key(2, "priority", std::to_string(c.stream.priority));
   w.key(2, "lock_memory", boolean(c.stream.lock_memory));
+  w.key(2, "mode", to_string(c.stream.mode));
+  w.key(2, "onboard_format", to_string(c.stream.onboard_format));
+  w.key(2, "onboard_lead_s", number(c.stream.onboard_lead_s));
 
   w.section("radios");
   for (const auto& r : c.radios) {

@@ -14,6 +14,30 @@ std::string_view to_string(SetpointKind k) {
   return "?";
 }
 
+std::string_view to_string(StreamMode m) {
+  switch (m) {
+    case StreamMode::streaming:
+      return "streaming";
+    case StreamMode::onboard:
+      return "onboard";
+    case StreamMode::auto_select:
+      return "auto";
+  }
+  return "?";
+}
+
+std::string_view to_string(OnboardFormat f) {
+  switch (f) {
+    case OnboardFormat::auto_select:
+      return "auto";
+    case OnboardFormat::compressed:
+      return "compressed";
+    case OnboardFormat::poly4d:
+      return "poly4d";
+  }
+  return "?";
+}
+
 std::string_view to_string(RadioDriver d) {
   switch (d) {
     case RadioDriver::crazyradio:

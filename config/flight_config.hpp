@@ -23,6 +23,16 @@ using formation::Vec3;
 enum class SetpointKind { full_state, position };
 std::string_view to_string(SetpointKind k);
 
+// How the flight phase reaches the drones: setpoints streamed every tick, trajectories
+// compiled and uploaded to their high-level planners (docs/onboard.md), or onboard when the
+// air budget says streaming does not fit (auto).
+enum class StreamMode { streaming, onboard, auto_select };
+std::string_view to_string(StreamMode m);  // "streaming", "onboard", "auto"
+
+// The onboard format: compressed where the yaw stays zero, else poly4d (auto).
+enum class OnboardFormat { auto_select, compressed, poly4d };
+std::string_view to_string(OnboardFormat f);  // "auto", "compressed", "poly4d"
+
 // crazyradio: a dongle over libusb; mock: the simulator's; udp: Crazyflies over UDP
 // (udp:// links, e.g. CrazySim's), on a virtual dongle whose serial is UDP.
 enum class RadioDriver { crazyradio, mock, udp };
@@ -113,6 +123,9 @@ struct StreamConfig {
   double lookahead_s = 0.0;  // sample references this far ahead of the tick
   int priority = 0;          // SCHED_FIFO priority of the streaming loop; 0: normal scheduling
   bool lock_memory = false;  // mlockall at start-up
+  StreamMode mode = StreamMode::streaming;
+  OnboardFormat onboard_format = OnboardFormat::auto_select;
+  double onboard_lead_s = 1.0;  // go -> the trajectories start: compiled, uploaded, defined
 };
 
 struct RadioConfig {

@@ -15,6 +15,8 @@ add_library(flockd_daemon STATIC
   mission.cpp
   reshape_planner.cpp
   settle_tracker.cpp
+  # the flight phase compiled into onboard trajectories (stream.mode onboard)
+  onboard_flight.cpp
   # the station: radios, links, telemetry, the tick; recording and lateness
   station.cpp
   reference_setpoint.cpp
@@ -40,7 +42,8 @@ add_library(flockd_daemon STATIC
   # systemd's notify protocol (READY, STATUS, WATCHDOG)
   service_notify.cpp)
 target_link_libraries(flockd_daemon
-  PUBLIC flockd_config flockd_formation flockd_crtp flockd_mocap nlohmann_json::nlohmann_json
+  PUBLIC flockd_config flockd_formation flockd_crtp flockd_trajectory flockd_mocap
+         nlohmann_json::nlohmann_json
          Boost::headers
          spdlog::spdlog
   PRIVATE flockd_sim PkgConfig::LIBSYSTEMD)

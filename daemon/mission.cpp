@@ -270,6 +270,13 @@ SlotState Mission::member_slot(std::size_t k, double t) const {
   return slots_[s];
 }
 
+formation::Reference Mission::predicted_member_reference(std::size_t k, double t) const {
+  // As member_slot, but a transition over by t has its targets, which install() put in slots_.
+  const std::size_t s = slot_of_[k];
+  const bool moving = transition_active_ && t < transition_.t_end();
+  return formation::reference_for(clock_.state(t), moving ? transition_.sample(s, t) : slots_[s]);
+}
+
 std::optional<formation::Vec3> Mission::slot_target(std::size_t k, double t) const {
   if (!formation_phase() || k >= slot_of_.size() || slot_of_[k] >= slots_.size()) {
     return std::nullopt;

@@ -12,6 +12,7 @@ using nlohmann::json;
 
 bool MissionScript::settled(const Station& station, double t) const {
   const Mission& m = station.mission();
+  if (station.onboard_go_pending()) return false;  // an onboard go waits for its start
   switch (m.state()) {
     case MissionState::idle:
     case MissionState::connecting:

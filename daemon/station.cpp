@@ -156,6 +156,15 @@ Result<void> Station::build() {
     radio_list_.push_back(radios_[rc.id].get());
   }
   for (const AirDemand& d : air_demand(config_)) air_[d.radio].demand = d;
+  onboard_mode_ = config_.stream.mode == config::StreamMode::onboard;
+  if (config_.stream.mode == config::StreamMode::auto_select) {
+    for (const auto& [id, a] : air_) {
+      if (a.demand.share(DongleKind::crazyradio2_inline) > kAirHeadroom) onboard_mode_ = true;
+    }
+    spdlog::info("stream.mode auto: {}", onboard_mode_ ? "onboard (streaming does not fit the air)"
+                                                       : "streaming (it fits the air)");
+  }
+  onboard_ = std::make_unique<OnboardFlight>(config_.stream, config_.drones.size());
   toc_cache_ = std::make_unique<crtp::TocCache>();
   param_toc_cache_ = std::make_unique<crtp::TocCache>();
   std::vector<int> drone_radios;
@@ -550,6 +559,7 @@ void Station::poll_radios(double t) {
     if (!dl.connected && dl.link->stats().counters.acked > 0) dl.connected = true;
     for (const auto& r : dl.link->take_results()) {
       if (on_version_result(dl, r)) continue;
+      if (onboard_->on_result(i, r, t, now)) continue;
       if (dl.params && dl.params->on_result(r, now)) continue;
       if (dl.telemetry && dl.telemetry->on_result(r, now)) continue;
       if (dl.power && dl.power->on_result(r, now)) continue;
@@ -926,7 +936,9 @@ void Station::tick(Nanos deadline, Nanos now) {
   if (sim_ && !options_.simulated_clock) sim_->step_mocap();  // real time: at the tick
   check_tracking(t, now);
   if (mission_.state() == MissionState::connecting) finish_connecting(t);
-  if (config_.health.estop_watchdog && t >= next_estop_watchdog_ &&
+  // Onboard, a drone that stops hearing the station flies on along its trajectory: only the
+  // watchdog stops it, so onboard mode always feeds it.
+  if ((config_.health.estop_watchdog || onboard_mode_) && t >= next_estop_watchdog_ &&
       mission_.state() != MissionState::emergency) {
     // The firmware stops the motors of a drone that has not heard this for a second
     // (flockd crashed, or its radio went away): fed four times a second, on every dongle.
@@ -940,7 +952,9 @@ void Station::tick(Nanos deadline, Nanos now) {
   }
   const double ts = t + config_.stream.lookahead_s;
   exchange_reshape_jobs(ts);
+  tick_onboard(t, now);
   mission_.tick(ts, outputs_);
+  onboard_->check(ts, mission_);
   stream(now);
   handle_mission_events();
   sample_metrics(t);
@@ -951,6 +965,11 @@ void Station::stream(Nanos now) {
   for (std::size_t i = 0; i < links_.size(); ++i) {
     auto& dl = links_[i];
     const DroneOutput& o = outputs_[i];
+    if (o.kind == DroneOutput::Kind::setpoint && !onboard_->streamed(i)) {
+      // Its planner flies it: nothing is streamed (the start emptied its mailbox).
+      dl.mailbox_cleared = true;
+      continue;
+    }
     switch (o.kind) {
       case DroneOutput::Kind::setpoint: {
         dl.mailbox_cleared = false;
@@ -1347,6 +1366,15 @@ Result<json, CommandError> Station::command(const std::string& cmd, const json& 
     if (last_scan_.is_null()) return unexpected(CommandError{"not_found", "no scan has run yet"});
     return last_scan_;
   }
+  if (pending_go_ && cmd != "go") {
+    static const std::vector<std::string> kMoving = {
+        "takeoff", "assemble", "pause", "resume", "formation", "attach", "detach", "land", "estop"};
+    if (std::find(kMoving.begin(), kMoving.end(), cmd) != kMoving.end()) {
+      onboard_->cancel(t, cmd + " before the onboard start");
+      pending_go_.reset();
+      for (auto& e : onboard_->take_events()) emit(std::move(e));
+    }
+  }
   if (cmd == "takeoff") {
     if (scan_) {
       return unexpected(CommandError{"invalid_state",
@@ -1380,12 +1408,16 @@ Result<json, CommandError> Station::command(const std::string& cmd, const json& 
   if (cmd == "pause") return done(mission_.pause(t));
   if (cmd == "resume") return done(mission_.resume(t));
   if (cmd == "go") {
+    std::optional<formation::VcTrajectory> traj;
     if (body.contains("trajectory")) {
-      auto traj = parse_trajectory(body["trajectory"], t);
-      if (!traj) return unexpected(traj.error());
-      return done(mission_.go(t, std::move(*traj)));
+      auto parsed = parse_trajectory(body["trajectory"], t);
+      if (!parsed) return unexpected(parsed.error());
+      traj = std::move(*parsed);
     }
-    return done(mission_.go(t));
+    if (onboard_mode_ && mission_.state() == MissionState::holding && !mission_.reshaping(t)) {
+      return onboard_go(t, std::move(traj), origin);
+    }
+    return done(traj ? mission_.go(t, std::move(*traj)) : mission_.go(t));
   }
   if (cmd == "formation") {
     if (!body.contains("shape")) return unexpected(bad_request("shape is required"));
@@ -1441,9 +1473,61 @@ Result<json, CommandError> Station::change_formation_to(const formation::ShapeSp
 
 // ---- Status, metrics, report ----
 
+Result<json, CommandError> Station::onboard_go(double t,
+                                               std::optional<formation::VcTrajectory> traj,
+                                               const CommandOrigin& origin) {
+  const double t0 = t + config_.stream.onboard_lead_s;
+  // The mission as it will be after go at t0: refused now if it would be refused then.
+  Mission future = mission_;
+  auto r = traj ? future.go(t0, *traj) : future.go(t0);
+  if (!r) return unexpected(r.error());
+  std::vector<OnboardMember> members;
+  const auto& ms = future.members();
+  for (std::size_t k = 0; k < ms.size(); ++k) {
+    const std::size_t i = ms[k];
+    const auto& dl = links_[i];
+    OnboardMember m;
+    m.drone = i;
+    m.member = k;
+    m.name = dl.name;
+    m.link = dl.link;
+    m.protocol_version = dl.protocol_version;
+    members.push_back(std::move(m));
+  }
+  onboard_->prepare(t, t0, future, std::move(members));
+  pending_go_ = PendingGo{t0, std::move(traj)};
+  for (auto& e : onboard_->take_events()) emit(std::move(e));
+  char msg[160];
+  std::snprintf(msg, sizeof msg,
+                "onboard: compiling and uploading; the VC starts at t = %.2f s (in %.1f s)", t0,
+                t0 - t);
+  spdlog::info("ctl: go by {}: {}", origin.who, msg);
+  return json{{"message", msg}, {"state", to_string(mission_.state())}, {"start_t", t0}};
+}
+
+void Station::tick_onboard(double t, Nanos now) {
+  onboard_->tick(t, now);
+  if (pending_go_ && t >= pending_go_->t0) {
+    // The start: the VC from now, as the trajectories (compiled for a VC started at t0, a
+    // function of the time since it started) from the broadcast.
+    PendingGo go = std::move(*pending_go_);
+    pending_go_.reset();
+    auto r = go.trajectory ? mission_.go(t, std::move(*go.trajectory)) : mission_.go(t);
+    if (!r) {
+      onboard_->cancel(t, "go at the start was refused: " + r.error().message);
+    } else {
+      spdlog::info("onboard: the VC starts ({})", *r);
+      onboard_->start(t, radio_list_);
+    }
+  }
+  for (auto& e : onboard_->take_events()) emit(std::move(e));
+}
+
 json Station::stream_json() const {
   return {{"rate_hz", config_.stream.rate_hz},
           {"setpoint", config::to_string(config_.stream.setpoint)},
+          {"mode", onboard_mode_ ? "onboard" : "streaming"},
+          {"onboard", onboard_->status_json()},
           {"ticks", ticks_},
           {"late_ticks", late_ticks_},
           {"lateness_ms",
@@ -1597,6 +1681,7 @@ json Station::metrics() const {
 
 json Station::report() const {
   json r;
+  r["onboard"] = onboard_mode_ ? onboard_->report_json() : json(nullptr);
   r["config"] = config_.source;
   r["seed"] = config_.simulation.seed;
   r["simulated"] = sim_ != nullptr;

@@ -34,6 +34,7 @@
 #include "daemon/channel_scan.hpp"
 #include "daemon/marker_tracker.hpp"
 #include "daemon/mission.hpp"
+#include "daemon/onboard_flight.hpp"
 #include "daemon/pose_forwarder.hpp"
 #include "daemon/preflight.hpp"
 #include "daemon/recorder.hpp"
@@ -183,6 +184,8 @@ class Station {
   // reshaped around still counts as completed: that is the design working).
   bool flight_completed() const;
   const std::vector<ReshapeRecord>& reshapes() const { return reshapes_; }
+  // An onboard go is compiling and uploading: the VC starts at its start.
+  bool onboard_go_pending() const { return pending_go_.has_value(); }
   // Status shows a settle time once every member has stayed within for this long (the
   // report's value is final when the next reshape or the landing begins).
   static constexpr double kSettleConfirm_s = 0.5;
@@ -364,6 +367,21 @@ class Station {
   std::uint64_t scans_started_ = 0;
   nlohmann::json last_scan_;
   const mocap::PoseSource* pose_source_ = nullptr;
+  // stream.mode onboard (or auto, resolved at build): the flight phase compiled and
+  // uploaded; a go waits for its start (daemon/onboard_flight.hpp).
+  bool onboard_mode_ = false;
+  std::unique_ptr<OnboardFlight> onboard_;
+  struct PendingGo {
+    double t0 = 0.0;
+    std::optional<formation::VcTrajectory> trajectory;
+  };
+  std::optional<PendingGo> pending_go_;
+  // go in onboard mode: the members compiled and uploaded, the VC started at the start.
+  Result<nlohmann::json, CommandError> onboard_go(double t,
+                                                  std::optional<formation::VcTrajectory> traj,
+                                                  const CommandOrigin& origin);
+  // Each tick: the onboard flight's steps, its start when due, its events.
+  void tick_onboard(double t, Nanos now);
   static constexpr double kMalformedReport_s = 5.0;
   std::uint64_t malformed_reported_ = 0;
   double malformed_reported_t_ = 0.0;

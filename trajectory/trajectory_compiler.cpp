@@ -258,30 +258,38 @@ class Compiler {
         candidate_ = build(at, n);
         return candidate_ok_ && within(piece_errors(candidate_.piece, s_, at, n), o_.tolerance);
       };
+      // Halving from the longest until one fits, then bisection between it and the one
+      // twice as long. Too long a piece misses the reference; too short a compressed one
+      // misses its velocity (a millimetre of a control point is 7 mm / T of speed), so
+      // the shortest is not the safest and is tried last.
       std::size_t best = 0;
       Candidate best_piece;
       const std::size_t first = std::min(max_n, left);
-      if (fits(first)) {
-        best = first;
+      std::size_t fail = 0;
+      for (std::size_t n = first;; n = std::max(min_n, n / 2)) {
+        if (fits(n)) {
+          best = n;
+          best_piece = candidate_;
+          break;
+        }
+        fail = n;
+        if (n <= min_n) break;
+      }
+      if (best == 0 && left <= 2 * min_n && fits(left)) {
+        best = left;
         best_piece = candidate_;
-      } else {
-        std::size_t lo = std::min(min_n, first), hi = first;  // hi fails
-        if (lo < hi && fits(lo)) {
-          best = lo;
-          best_piece = candidate_;
-          while (hi - lo > 1) {
-            const std::size_t mid = (lo + hi) / 2;
-            if (fits(mid)) {
-              lo = mid;
-              best = mid;
-              best_piece = candidate_;
-            } else {
-              hi = mid;
-            }
+      }
+      if (best > 0 && fail > best) {
+        std::size_t lo = best, hi = fail;  // lo fits, hi does not
+        while (hi - lo > 1) {
+          const std::size_t mid = (lo + hi) / 2;
+          if (fits(mid)) {
+            lo = mid;
+            best = mid;
+            best_piece = candidate_;
+          } else {
+            hi = mid;
           }
-        } else if (left <= 2 * min_n && left != first && fits(left)) {
-          best = left;
-          best_piece = candidate_;
         }
       }
       if (best == 0) {

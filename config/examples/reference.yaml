@@ -20,6 +20,13 @@ stream:
                           # scheduling; default 0
   lock_memory: false      # mlockall at start-up, so the streaming loop never waits for pages;
                           # default false
+  mode: streaming         # streaming | onboard (the flight compiled into trajectories the
+                          # drones' planners fly, docs/onboard.md) | auto (onboard when the
+                          # air budget says streaming does not fit); default streaming
+  onboard_format: auto    # auto (compressed where the yaw stays 0, else poly4d) | compressed
+                          # | poly4d; default auto
+  onboard_lead_s: 1.0     # onboard: from go to the start, to compile, upload and define;
+                          # [0.2, 10] s; default 1.0
 
 # ---- Crazyradio dongles ---------------------------------------------------------------
 # Left out: one crazyradio with id 0. Every radio a drone URI names must be declared here.

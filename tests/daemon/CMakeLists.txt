@@ -21,6 +21,7 @@ add_test(NAME flockd_capture_tool
 # case in exactly one of them.
 flockd_unit_test(test_mission
   SOURCES test_mission.cpp test_vc_clock.cpp test_station.cpp test_safety_property.cpp
+          test_onboard.cpp
           test_settle_tracker.cpp
   LIBS flockd_daemon NO_TEST)
 set(_random_draws "random formations*")

@@ -66,12 +66,13 @@ TEST_SUITE("trajectory compiler") {
     const auto ref = circle(1.0, 1.0);
     const auto c = compile_trajectory(ref, 0.0, 10.0, {});
     REQUIRE_MESSAGE(c, c.error());
-    MESSAGE("pieces ", c->report.pieces, ", bytes ", c->report.bytes, ", position ",
+    MESSAGE("compressed: pieces ", c->report.pieces, ", bytes ", c->report.bytes, ", position ",
             c->report.max_position_error_m, ", velocity ", c->report.max_velocity_error_m_s);
     CHECK(c->report.duration_s == doctest::Approx(10.0));
     CHECK(c->report.max_position_error_m <= 0.005);
     CHECK(c->report.max_velocity_error_m_s <= 0.05);
     const Played p = play(*c, ref, 10.0);
+    MESSAGE("compressed as flown: ", p.position, " m, ", p.velocity, " m/s");
     CHECK(p.position <= 0.005);
     CHECK(p.velocity <= 0.05);
     // z is constant: 2 axes of 7 points a piece, 31 bytes; the start and end 11.
@@ -89,6 +90,8 @@ TEST_SUITE("trajectory compiler") {
     REQUIRE_MESSAGE(c, c.error());
     CHECK(c->bytes.size() == 132 * c->n_pieces);
     const Played p = play(*c, ref, 10.0);
+    MESSAGE("poly4d: pieces ", c->report.pieces, ", bytes ", c->report.bytes, ", as flown ",
+            p.position, " m, ", p.velocity, " m/s, ", p.yaw, " rad");
     CHECK(p.position <= 0.005);
     CHECK(p.velocity <= 0.05);
     CHECK(p.yaw <= 2.0 * std::numbers::pi / 180.0);
