@@ -6,6 +6,8 @@ add_executable(bench_crtp bench_crtp.cpp)
 target_link_libraries(bench_crtp PRIVATE flockd_crtp flockd_sim benchmark::benchmark)
 add_executable(bench_sim bench_sim.cpp)
 target_link_libraries(bench_sim PRIVATE flockd_sim benchmark::benchmark)
+add_executable(bench_trajectory bench_trajectory.cpp)
+target_link_libraries(bench_trajectory PRIVATE flockd_trajectory benchmark::benchmark)
 add_executable(bench_mocap bench_mocap.cpp)
 target_link_libraries(bench_mocap PRIVATE flockd_mocap_codec flockd_daemon benchmark::benchmark)
 # The daemon in real time: spawns the flockd built here (and flies the same in-process).

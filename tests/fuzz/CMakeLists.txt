@@ -88,3 +88,10 @@ flockd_fuzz_target(fuzz_mocap_natnet
 flockd_fuzz_target(fuzz_mocap_qtm
   SOURCES fuzz_mocap_qtm.cpp
   LIBS flockd_mocap_codec_fuzz)
+
+flockd_fuzz_library(flockd_trajectory)
+flockd_fuzz_library(flockd_sim)
+# The trajectory memory formats, and the simulated firmware playing any memory image.
+flockd_fuzz_target(fuzz_trajectory
+  SOURCES fuzz_trajectory.cpp
+  LIBS flockd_trajectory_fuzz flockd_sim_fuzz)
