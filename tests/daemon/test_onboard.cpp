@@ -154,7 +154,9 @@ TEST_SUITE("onboard flight") {
     // A repeated start restarts the trajectory (t_begin = now): a drone starts at the last
     // copy it heard, so the worst skew is from the earliest first copy to the latest last.
     double first = 1e9, last = -1e9;
-    for (const auto& [radio, ts] : copies) {
+    for (const auto& entry : copies) {
+      const int radio = entry.first;
+      const std::vector<double>& ts = entry.second;
       CAPTURE(radio);
       CHECK(ts.size() == 2);
       first = std::min(first, ts.front());
