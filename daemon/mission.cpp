@@ -270,11 +270,11 @@ SlotState Mission::member_slot(std::size_t k, double t) const {
   return slots_[s];
 }
 
-formation::Reference Mission::predicted_member_reference(std::size_t k, double t) const {
+SlotState Mission::predicted_member_slot(std::size_t k, double t) const {
   // As member_slot, but a transition over by t has its targets, which install() put in slots_.
   const std::size_t s = slot_of_[k];
   const bool moving = transition_active_ && t < transition_.t_end();
-  return formation::reference_for(clock_.state(t), moving ? transition_.sample(s, t) : slots_[s]);
+  return moving ? transition_.sample(s, t) : slots_[s];
 }
 
 std::optional<formation::Vec3> Mission::slot_target(std::size_t k, double t) const {

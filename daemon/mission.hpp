@@ -124,10 +124,10 @@ class Mission {
   // ended, at the VC's pose at t: the slot it is heading for, moving with the VC. None
   // outside the formation phases.
   std::optional<formation::Vec3> slot_target(std::size_t k, double t) const;
-  // Member k's reference at a later time t if no command and no event comes before it: the
-  // VC clock's state and the member's slot (a transition's while one runs), as tick() would
-  // compute it. What onboard trajectories are compiled from. Only in a formation phase.
-  formation::Reference predicted_member_reference(std::size_t k, double t) const;
+  // Member k's slot at a later time t if no command and no event comes before it (a
+  // transition's while one runs): with vc(t), its reference as tick() would compute it. What
+  // onboard trajectories are compiled from. Only in a formation phase.
+  formation::SlotState predicted_member_slot(std::size_t k, double t) const;
   double trajectory_progress(double t) const;  // tau / duration
 
   // ---- Start-up ----

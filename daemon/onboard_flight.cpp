@@ -9,6 +9,8 @@
 #include "crtp/high_level_codec.hpp"
 #include "crtp/setpoint_codec.hpp"
 #include "crtp/supervisor_codec.hpp"
+#include "formation/references.hpp"
+#include "formation/se3.hpp"
 
 namespace flockd::daemon {
 
@@ -48,7 +50,7 @@ constexpr int kStartCopies = 2;
 constexpr double kConfirmAfter_s = 0.03;
 constexpr double kDivergence_m = 0.02;
 constexpr std::array<double, 4> kLookahead_s{0.0, 0.25, 0.5, 1.0};
-constexpr double kDivergence_rad = 3.0 * 3.14159265358979323846 / 180.0;
+constexpr double kDivergence_rad = 3.0 * formation::kPi / 180.0;
 constexpr double kMinWindow_s = 1.0;
 constexpr int kFirstSupervisorQueryProtocol = 12;
 
@@ -60,10 +62,6 @@ trajectory::ReferencePoint point_of(const formation::Reference& r) {
   p.yaw = r.yaw;
   p.yaw_rate = r.yaw_rate;
   return p;
-}
-
-double wrap(double a) {
-  return std::remainder(a, 2.0 * 3.14159265358979323846);
 }
 
 }  // namespace
@@ -85,6 +83,12 @@ void OnboardFlight::prepare(double t, double t0, const Mission& future,
   id_ = static_cast<std::uint8_t>(1 + flights_++ % 9);
   const auto& clock = future.vc_clock();
   window_s_ = std::max(0.0, clock.trajectory().duration() - clock.tau(t0));
+  future_.emplace(future);  // Mission copies, but does not assign (its config is const)
+  vc_.clear();
+  const auto n = static_cast<std::size_t>(std::llround(window_s_ / kSampleStep_s));
+  for (std::size_t k = 0; k <= n; ++k) {
+    vc_.push_back(future.vc(t0 + static_cast<double>(k) * kSampleStep_s));
+  }
   for (auto& d : drones_) d = Drone{};
   std::size_t eligible = 0;
   for (auto& m : members) {
@@ -97,13 +101,6 @@ void OnboardFlight::prepare(double t, double t0, const Mission& future,
                                  : "its protocol version is not known";
       event(t, "onboard_fallback", m.name, {{"why", d.why}});
       continue;
-    }
-    // Sampled now, from the mission as it will be: every 10 ms over the flight.
-    const auto n = static_cast<std::size_t>(std::llround(window_s_ / kSampleStep_s));
-    d.samples.reserve(n + 1);
-    for (std::size_t k = 0; k <= n; ++k) {
-      d.samples.push_back(point_of(future.predicted_member_reference(
-          m.member, t0 + static_cast<double>(k) * kSampleStep_s)));
     }
     d.state = OnboardState::compiling;
     ++eligible;
@@ -120,18 +117,26 @@ void OnboardFlight::prepare(double t, double t0, const Mission& future,
 
 void OnboardFlight::compile(Drone& d) {
   using trajectory::TrajectoryFormat;
+  // Its reference every 10 ms, from the mission as it will be.
+  std::vector<trajectory::ReferencePoint> samples;
+  samples.reserve(vc_.size());
+  for (std::size_t k = 0; k < vc_.size(); ++k) {
+    const double t = t0_ + static_cast<double>(k) * kSampleStep_s;
+    samples.push_back(
+        point_of(formation::reference_for(vc_[k], future_->predicted_member_slot(d.m.member, t))));
+  }
   trajectory::CompileOptions o;
-  bool yaw_zero = std::all_of(d.samples.begin(), d.samples.end(), [](const auto& p) {
-    return std::abs(wrap(p.yaw)) < 0.05 * 3.14159265358979323846 / 180.0;
+  bool yaw_zero = std::all_of(samples.begin(), samples.end(), [](const auto& p) {
+    return std::abs(formation::wrap_angle(p.yaw)) < formation::deg2rad(0.05);
   });
   o.format = cfg_.onboard_format == config::OnboardFormat::poly4d ? TrajectoryFormat::poly4d
              : cfg_.onboard_format == config::OnboardFormat::compressed
                  ? TrajectoryFormat::compressed
              : yaw_zero ? TrajectoryFormat::compressed
                         : TrajectoryFormat::poly4d;
-  std::size_t n = d.samples.size();
+  std::size_t n = samples.size();
   while (true) {
-    auto c = trajectory::compile_samples(std::span(d.samples).first(n), kSampleStep_s, o);
+    auto c = trajectory::compile_samples(std::span(samples).first(n), kSampleStep_s, o);
     if (c) {
       d.compiled = std::move(*c);
       break;
@@ -163,7 +168,6 @@ void OnboardFlight::tick(double t, Nanos now) {
         if (phase_ != Phase::preparing || compiled >= kCompilesPerTick) break;
         ++compiled;
         compile(d);
-        d.samples = {};
         if (!d.compiled) {
           fall_back(t, d, "compile: " + d.why);
           break;
@@ -321,6 +325,9 @@ bool OnboardFlight::on_result(std::size_t i, const crtp::RequestResult& r, doubl
 
 void OnboardFlight::check(double t, const Mission& m) {
   if (phase_ != Phase::flying) return;
+  // The VC ahead, once for every member.
+  std::array<formation::VcState, kLookahead_s.size()> vc_ahead;
+  for (std::size_t j = 1; j < kLookahead_s.size(); ++j) vc_ahead[j] = m.vc(t + kLookahead_s[j]);
   for (std::size_t i = 0; i < drones_.size(); ++i) {
     Drone& d = drones_[i];
     if (d.state != OnboardState::confirming && d.state != OnboardState::handing_over &&
@@ -341,19 +348,21 @@ void OnboardFlight::check(double t, const Mission& m) {
     const auto& members = m.members();
     const auto k =
         static_cast<std::size_t>(std::find(members.begin(), members.end(), i) - members.begin());
-    for (double ahead : kLookahead_s) {
+    for (std::size_t j = 0; j < kLookahead_s.size(); ++j) {
+      const double ahead = kLookahead_s[j];
       const trajectory::DecodedPoint p = d.plays(t + ahead - t0_);
       const formation::Reference r =
-          ahead == 0.0 ? m.reference(i) : m.predicted_member_reference(k, t + ahead);
+          j == 0 ? m.reference(i)
+                 : formation::reference_for(vc_ahead[j], m.predicted_member_slot(k, t + ahead));
       off = std::max(off, (p.position - r.position).norm());
-      yaw_off = std::max(yaw_off, std::abs(wrap(p.yaw - r.yaw)));
+      yaw_off = std::max(yaw_off, std::abs(formation::wrap_angle(p.yaw - r.yaw)));
     }
     if (off > kDivergence_m || yaw_off > kDivergence_rad) {
       char why[160];
       std::snprintf(why, sizeof why,
                     "the mission's plan leaves its trajectory by %.3f m, %.1f deg within 1 s (a "
                     "reshape, a formation change, a pause, or the end of what was uploaded)",
-                    off, yaw_off * 180.0 / 3.14159265358979323846);
+                    off, yaw_off * 180.0 / formation::kPi);
       fall_back(t, d, why);
     }
   }
@@ -391,10 +400,6 @@ json OnboardFlight::status_json() const {
                       : phase_ == Phase::flying  ? "flying"
                                                  : "off";
   return {{"phase", phase}, {"start_t", t0_}, {"trajectory_id", id_}, {"drones", drones}};
-}
-
-json OnboardFlight::report_json() const {
-  return status_json();
 }
 
 }  // namespace flockd::daemon

@@ -4,10 +4,11 @@
 // tick. Its steps, on the station's thread:
 //
 //   go at t            the VC is not started yet: the start is t0 = t + onboard_lead_s. A
-//                      copy of the mission goes at t0, and each member's reference over the
-//                      flight is sampled from it (every 10 ms), as the mission will compute it.
-//   compiling          a few members a tick: compile_samples (trajectory/), compressed where
-//                      the yaw stays zero (or as stream.onboard_format says), at most the
+//                      copy of the mission goes at t0; its VC is sampled every 10 ms over the
+//                      flight.
+//   compiling          a few members a tick: each member's reference sampled from the copy
+//                      (as the mission will compute it), compile_samples (trajectory/), compressed
+//                      where the yaw stays zero (or as stream.onboard_format says), at most the
 //                      trajectory memory; a flight longer than fits is cut, and the rest is
 //                      streamed (no rolling upload yet).
 //   uploading          TrajectoryUpload into each member's memory at 0, read back.
@@ -86,9 +87,6 @@ class OnboardFlight {
 
   // A go in onboard mode at t: `future` is the mission as it will be after go at t0.
   void prepare(double t, double t0, const Mission& future, std::vector<OnboardMember> members);
-  bool preparing() const { return phase_ == Phase::preparing; }
-  bool flying() const { return phase_ == Phase::flying; }
-  double start_t() const { return t0_; }
   // Compiles a few members, drives uploads and definitions. `now` the clock's.
   void tick(double t, Nanos now);
   // The start is due (t >= t0 while preparing): the station starts the VC, then calls this.
@@ -102,11 +100,9 @@ class OnboardFlight {
   void check(double t, const Mission& m);
   // False while drone i's planner flies it (or waits for the answer that it does).
   bool streamed(std::size_t i) const;
-  OnboardState state(std::size_t i) const { return drones_[i].state; }
   std::vector<nlohmann::json> take_events() { return std::exchange(events_, {}); }
+  // For status and the report.
   nlohmann::json status_json() const;
-  nlohmann::json report_json() const;
-  std::uint8_t trajectory_id() const { return id_; }
 
  private:
   enum class Phase { off, preparing, flying };
@@ -114,7 +110,6 @@ class OnboardFlight {
     OnboardState state = OnboardState::streaming;
     std::string why;
     OnboardMember m;
-    std::vector<trajectory::ReferencePoint> samples;
     std::optional<trajectory::CompiledTrajectory> compiled;
     std::function<trajectory::DecodedPoint(double)> plays;  // seconds from t0
     std::unique_ptr<crtp::TrajectoryUpload> upload;
@@ -123,6 +118,7 @@ class OnboardFlight {
     double upload_air_s = 0.0;
     double onboard_t = -1.0;  // when it was handed over
   };
+  // Samples drone d's reference from the future mission, then compiles it.
   void compile(Drone& d);
   void fall_back(double t, Drone& d, std::string why);
   void event(double t, std::string kind, const std::string& drone, nlohmann::json fields);
@@ -132,6 +128,10 @@ class OnboardFlight {
   Phase phase_ = Phase::off;
   double t0_ = 0.0;
   double window_s_ = 0.0;
+  // The mission as it will be after go at t0, and its VC every sample step over the flight
+  // (one VC for every member: computed once).
+  std::optional<Mission> future_;
+  std::vector<formation::VcState> vc_;
   std::uint8_t id_ = 0;
   std::uint64_t flights_ = 0;
   std::vector<nlohmann::json> events_;

@@ -1681,7 +1681,7 @@ json Station::metrics() const {
 
 json Station::report() const {
   json r;
-  r["onboard"] = onboard_mode_ ? onboard_->report_json() : json(nullptr);
+  r["onboard"] = onboard_mode_ ? onboard_->status_json() : json(nullptr);
   r["config"] = config_.source;
   r["seed"] = config_.simulation.seed;
   r["simulated"] = sim_ != nullptr;

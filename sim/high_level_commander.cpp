@@ -188,7 +188,18 @@ void HighLevelCommander::run(Nanos t, Commander& commander, const Eigen::Vector3
 }
 
 bool HighLevelCommander::finished(Nanos now) const {
-  return !have_plan_ || current(now).finished;
+  // plan_is_finished: the plan's duration only (asked every stabilizer tick by the
+  // supervisor), no evaluation.
+  if (!have_plan_) return true;
+  switch (type_) {
+    case PlanType::move:
+      return evaluate(plan_, now).finished;
+    case PlanType::poly4d:
+      return piecewise_is_finished(memory_, piecewise_, firmware_time(now));
+    case PlanType::compressed:
+      return compressed_.is_finished(firmware_time(now));
+  }
+  return true;
 }
 
 Handling HighLevelCommander::on_packet(const crtp::CrtpPacket& p, Nanos t, std::uint8_t group_mask,

@@ -19,10 +19,12 @@
 #include <cstdint>
 #include <optional>
 
+#include "crtp/mem_codec.hpp"
+
 namespace flockd::sim {
 
-inline constexpr std::size_t kTrajectoryMemoryBytes = 4096;  // TRAJECTORY_MEMORY_SIZE
-using TrajectoryMemory = std::array<std::uint8_t, kTrajectoryMemoryBytes>;
+// TRAJECTORY_MEMORY_SIZE (crtp_commander_high_level.c), 4096 bytes.
+using TrajectoryMemory = std::array<std::uint8_t, crtp::kTrajectoryMemorySize>;
 
 // struct poly4d: x, y, z, yaw coefficients (ascending powers), the duration.
 struct FwPoly4d {

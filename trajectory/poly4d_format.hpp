@@ -27,13 +27,14 @@
 #include <vector>
 
 #include "base/result.hpp"
+#include "crtp/mem_codec.hpp"
 
 namespace flockd::trajectory {
 
 inline constexpr std::size_t kPolyCoefficients = 8;  // PP_SIZE: degree 7
 inline constexpr std::size_t kPoly4dPieceSize = 132;
-inline constexpr std::uint32_t kTrajectoryMemorySize = 4096;  // TRAJECTORY_MEMORY_SIZE
-inline constexpr std::size_t kTrajectoryIds = 10;             // NUM_TRAJECTORY_DEFINITIONS
+using crtp::kTrajectoryMemorySize;                 // TRAJECTORY_MEMORY_SIZE, 4096
+inline constexpr std::size_t kTrajectoryIds = 10;  // NUM_TRAJECTORY_DEFINITIONS
 inline constexpr std::size_t kMaxPoly4dPieces = kTrajectoryMemorySize / kPoly4dPieceSize;
 
 // One piece: x, y, z (m) and yaw (rad) as polynomials of the time since the piece began.

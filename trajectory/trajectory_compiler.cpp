@@ -7,6 +7,7 @@
 #include <cmath>
 #include <span>
 
+#include "formation/se3.hpp"
 #include "trajectory/compressed_format.hpp"
 #include "trajectory/poly4d_format.hpp"
 
@@ -26,12 +27,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 using Poly = std::array<double, 8>;  // ascending powers
-
-double wrap(double a) {
-  a = std::fmod(a + kPi, 2.0 * kPi);
-  if (a < 0) a += 2.0 * kPi;
-  return a - kPi;
-}
 
 double polyval(const Poly& p, double x) {
   double v = 0.0;
@@ -215,7 +210,7 @@ Errors piece_errors(const Piece& p, const Samples& s, std::size_t a, std::size_t
     const Eigen::Vector3d vel(polyval(d[0], t), polyval(d[1], t), polyval(d[2], t));
     e.position = std::max(e.position, (pos - r.position).norm());
     e.velocity = std::max(e.velocity, (vel - r.velocity).norm());
-    e.yaw = std::max(e.yaw, std::abs(wrap(polyval(p.p[3], t) - r.yaw)));
+    e.yaw = std::max(e.yaw, std::abs(formation::wrap_angle(polyval(p.p[3], t) - r.yaw)));
   }
   return e;
 }
@@ -228,7 +223,7 @@ std::string yaw_error(double yaw, double t) {
   return fmt::format(
       "compile: the yaw is {:.2f} deg at t = {:.3f} s; the compressed format "
       "carries only a zero yaw (use poly4d)",
-      wrap(yaw) * 180.0 / kPi, t);
+      formation::wrap_angle(yaw) * 180.0 / kPi, t);
 }
 
 class Compiler {
@@ -320,7 +315,7 @@ class Compiler {
   };
 
   Status begin_compressed(const ReferencePoint& r0) {
-    if (std::abs(wrap(r0.yaw)) > 0.5 / kCompressedAngleScale) {
+    if (std::abs(formation::wrap_angle(r0.yaw)) > 0.5 / kCompressedAngleScale) {
       return unexpected(yaw_error(r0.yaw, 0.0));
     }
     for (int a = 0; a < 3; ++a) {
@@ -355,10 +350,10 @@ class Compiler {
       tau.push_back(static_cast<double>(k) / static_cast<double>(n));
       const ReferencePoint& r = s_.at[a + k];
       for (int i = 0; i < 3; ++i) x[static_cast<std::size_t>(i)].push_back(r.position[i]);
-      yaw += wrap(r.yaw - yaw);  // unwrapped along the piece
+      yaw += formation::wrap_angle(r.yaw - yaw);  // unwrapped along the piece
       x[3].push_back(yaw);
     }
-    const double yaw_end = yaw + wrap(re.yaw - yaw);
+    const double yaw_end = yaw + formation::wrap_angle(re.yaw - yaw);
     std::array<State, 4> e;
     for (int i = 0; i < 3; ++i) {
       e[static_cast<std::size_t>(i)] = {re.position[i], re.velocity[i], re.acceleration[i]};
@@ -379,12 +374,12 @@ class Compiler {
       return c;
     }
     // Compressed: yaw must stay zero (see the header); an axis at rest stays constant.
-    if (std::abs(wrap(re.yaw)) > 0.5 / kCompressedAngleScale) {
+    if (std::abs(formation::wrap_angle(re.yaw)) > 0.5 / kCompressedAngleScale) {
       candidate_ok_ = false;
       error_ = yaw_error(re.yaw, s_.time(a + n));
     }
     for (std::size_t k = 0; k < x[3].size(); ++k) {
-      if (std::abs(wrap(x[3][k])) > 0.5 / kCompressedAngleScale) {
+      if (std::abs(formation::wrap_angle(x[3][k])) > 0.5 / kCompressedAngleScale) {
         candidate_ok_ = false;
         error_ = yaw_error(x[3][k], s_.time(a + k + 1));
         break;
