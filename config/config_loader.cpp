@@ -14,6 +14,7 @@
 #include <system_error>
 #include <tuple>
 
+#include "base/listen_address.hpp"
 #include "config/overrides.hpp"
 #include "config/waypoints_csv.hpp"
 #include "config/yaml_reader.hpp"
@@ -21,7 +22,6 @@
 #include "formation/arena.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/vc_trajectory.hpp"
-#include "mocap/endpoint.hpp"
 
 namespace flockd::config {
 
@@ -45,10 +45,13 @@ std::string to_string(const std::vector<Diagnostic>& diagnostics) {
 
 namespace {
 
-const std::vector<std::string> kSections = {
-    "stream",     "radios",  "firmware_params", "drone_types", "drones",     "formation",
-    "trajectory", "mission", "health",          "telemetry",   "battery",    "preflight",
-    "scan",       "control", "recording",       "positioning", "simulation", "arena"};
+const std::vector<std::string> kSections = {"stream",      "radios",      "firmware_params",
+                                            "drone_types", "drones",      "formation",
+                                            "trajectory",  "mission",     "health",
+                                            "telemetry",   "battery",     "preflight",
+                                            "scan",        "control",     "web",
+                                            "recording",   "positioning", "simulation",
+                                            "arena"};
 
 constexpr std::array kSetpointKinds{SetpointKind::full_state, SetpointKind::position};
 constexpr std::array kStreamModes{StreamMode::streaming, StreamMode::onboard,
@@ -308,6 +311,7 @@ class ConfigReader {
   void read_battery_levels(MapReader& m, const Field& f, BatteryLevels& levels);
   void read_control(const Field& f, ControlConfig& c);
   void read_recording(const Field& f, RecordingConfig& r);
+  void read_web(const Field& f, WebConfig& w);
   void read_positioning(const Field& f, PositioningConfig& p);
   void read_mocap(const Field& f, MocapConfig& m);
   // External positioning: a mocap section, every drone's body named once, and on each
@@ -389,6 +393,7 @@ FlightConfig ConfigReader::read(const YAML::Node& root) {
   if (auto f = top.get("scan")) read_scan(*f, cfg.scan);
   if (auto f = top.get("control")) read_control(*f, cfg.control);
   if (auto f = top.get("recording")) read_recording(*f, cfg.recording);
+  if (auto f = top.get("web")) read_web(*f, cfg.web);
   const auto positioning = top.get("positioning");
   if (positioning) read_positioning(*positioning, cfg.positioning);
   check_mocap(cfg, positioning);
@@ -1601,6 +1606,38 @@ void ConfigReader::read_control(const Field& f, ControlConfig& c) {
   m.finish();
 }
 
+void ConfigReader::read_web(const Field& f, WebConfig& w) {
+  MapReader m(sink_, f);
+  m.boolean("enabled", w.enabled);
+  if (auto l = m.get("listen")) {
+    if (auto v = read_string(sink_, *l)) {
+      if (auto a = parse_listen(*v); !a) {
+        sink_.error(l->path, l->mark(), a.error() + " (e.g. 127.0.0.1:8080)");
+      } else if (a->multicast) {
+        sink_.error(l->path, l->mark(), "a multicast group cannot serve a page");
+      } else {
+        w.listen = *v;
+      }
+    }
+  }
+  m.number("rate_hz", w.rate_hz, Range::closed(1, 50));
+  if (auto t = m.get("token_file")) {
+    if (auto v = read_string(sink_, *t)) {
+      if (!v->empty() && v->front() != '/') {
+        sink_.error(t->path, t->mark(),
+                    "must be an absolute path (or \"\": beside the control socket), got " +
+                        describe(t->node));
+      } else if (v->size() > 4096) {
+        sink_.error(t->path, t->mark(), "is longer than 4096 characters");
+      } else {
+        w.token_file = *v;
+      }
+    }
+  }
+  m.integer("max_clients", w.max_clients, 1, 1024);
+  m.finish();
+}
+
 void ConfigReader::read_recording(const Field& f, RecordingConfig& r) {
   MapReader m(sink_, f);
   m.string("path", r.path);
@@ -1627,7 +1664,7 @@ void ConfigReader::read_mocap(const Field& f, MocapConfig& c) {
   m.enumeration("protocol", c.protocol, kMocapProtocols);
   if (auto l = m.get("listen")) {
     if (auto v = read_string(sink_, *l)) {
-      if (auto a = mocap::parse_listen(*v); !a) {
+      if (auto a = parse_listen(*v); !a) {
         sink_.error(l->path, l->mark(), a.error() + " (e.g. 0.0.0.0:5005 or [::1]:5005)");
       } else {
         c.listen = *v;
@@ -1639,7 +1676,7 @@ void ConfigReader::read_mocap(const Field& f, MocapConfig& c) {
   if (auto l = m.get("server")) {
     if (auto v = read_string(sink_, *l)) {
       const std::string port = qtm ? "22223" : "1510";
-      if (auto a = mocap::parse_listen(*v); !a) {
+      if (auto a = parse_listen(*v); !a) {
         sink_.error(l->path, l->mark(), a.error() + " (e.g. 192.168.1.10:" + port + ")");
       } else if (a->multicast || a->port == 0) {
         sink_.error(l->path, l->mark(),

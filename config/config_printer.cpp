@@ -393,6 +393,13 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "mode", mode);
   w.key(2, "max_clients", std::to_string(c.control.max_clients));
 
+  w.section("web");
+  w.key(2, "enabled", boolean(c.web.enabled));
+  w.key(2, "listen", quoted(c.web.listen));
+  w.key(2, "rate_hz", number(c.web.rate_hz));
+  w.key(2, "token_file", quoted(c.web.token_file));
+  w.key(2, "max_clients", std::to_string(c.web.max_clients));
+
   w.section("recording");
   w.key(2, "path", quoted(c.recording.path));
   w.key(2, "flush_interval_s", number(c.recording.flush_interval_s));

@@ -338,6 +338,15 @@ struct ControlConfig {
   int max_clients = 16;
 };
 
+// The live view (docs/live-view.md): a page served by flockd itself, opt-in.
+struct WebConfig {
+  bool enabled = false;
+  std::string listen = "127.0.0.1:8080";  // a non-loopback address is a choice (warned)
+  double rate_hz = 10.0;                  // frames a second to every browser
+  std::string token_file;                 // empty: "web-token" beside control.socket
+  int max_clients = 64;
+};
+
 struct RecordingConfig {
   std::string path;  // empty: no recording
   double flush_interval_s = 0.5;
@@ -391,6 +400,7 @@ struct FlightConfig {
   PreflightConfig preflight;
   ScanConfig scan;
   ControlConfig control;
+  WebConfig web;
   RecordingConfig recording;
   PositioningConfig positioning;
   SimulationConfig simulation;

@@ -6,7 +6,7 @@ find_package(Boost 1.74 REQUIRED)
 # The codec, the table and the listen address parser: no I/O (what the fuzz harness and the
 # config link).
 add_library(flockd_mocap_codec STATIC plain_codec.cpp natnet_codec.cpp qtm_codec.cpp
-            pose_table.cpp endpoint.cpp up_axis.cpp)
+            pose_table.cpp up_axis.cpp)
 target_link_libraries(flockd_mocap_codec PUBLIC flockd_base Eigen3::Eigen
                       PRIVATE nlohmann_json::nlohmann_json)
 

@@ -1,6 +1,6 @@
 #include "mocap/plain_udp_source.hpp"
 
-#include "mocap/endpoint.hpp"
+#include "base/listen_address.hpp"
 
 namespace flockd::mocap {
 

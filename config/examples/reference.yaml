@@ -278,6 +278,16 @@ control:
                           # swarm); default "0660"
   max_clients: 16         # [1, 1024]; default 16
 
+# ---- the live view (docs/live-view.md) ---------------------------------------------------
+web:
+  enabled: false          # serve the live view's page; default false
+  listen: 127.0.0.1:8080  # address:port (numeric); another than loopback is warned about: use
+                          # an SSH tunnel (docs/operations.md); default 127.0.0.1:8080
+  rate_hz: 10             # frames a second; [1, 50]; default 10
+  token_file: ""          # where the command token is written; "" = web-token beside the
+                          # control socket; absolute; default ""
+  max_clients: 64         # browsers at once; [1, 1024]; default 64
+
 # ---- flight recorder --------------------------------------------------------------------
 recording:
   path: ""                # file to record every tick to; "" = no recording; default ""

@@ -240,6 +240,17 @@ const std::vector<BadConfig>& bad_configs() {
       {"the real firmware on the simulated clock",
        with("simulation:\n  firmware: sitl\n  sitl_binary: /opt/cf2\n"), 2, 13,
        "simulation.firmware", "sitl needs simulation.realtime: true"},
+      {"a live view on a name (nothing is resolved)", with("web:\n  listen: example.org:8080\n"), 2,
+       11, "web.listen", "is not a numeric address"},
+      {"a live view on a multicast group", with("web:\n  listen: 239.255.42.99:8080\n"), 2, 11,
+       "web.listen", "a multicast group cannot serve a page"},
+      {"a live view without a port", with("web:\n  listen: 127.0.0.1\n"), 2, 11, "web.listen",
+       "expected address:port"},
+      {"live view frames at 0 Hz", with("web:\n  rate_hz: 0\n"), 2, 12, "web.rate_hz", "[1, 50]"},
+      {"a relative token file", with("web:\n  token_file: web-token\n"), 2, 15, "web.token_file",
+       "must be an absolute path"},
+      {"a live view key misspelt", with("web:\n  enable: true\n"), 2, 3, "web.enable",
+       "unknown key"},
   };
   return cases;
 }

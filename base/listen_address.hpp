@@ -1,12 +1,27 @@
-#include "mocap/endpoint.hpp"
+#pragma once
+// A listening address as a config spells it: "address:port" with a numeric IPv4 address,
+// or "[IPv6]:port". Pure (no sockets, no resolver), so the config refuses a bad one at load
+// time with the same parser the pose sources and the live view open it with.
 
 #include <arpa/inet.h>
 
 #include <charconv>
+#include <cstdint>
+#include <string>
+#include <string_view>
 
-namespace flockd::mocap {
+#include "base/result.hpp"
 
-Result<ListenAddress> parse_listen(std::string_view text) {
+namespace flockd {
+
+struct ListenAddress {
+  std::string address;  // numeric, without brackets
+  std::uint16_t port = 0;
+  bool v6 = false;
+  bool multicast = false;  // 224.0.0.0/4 or ff00::/8: joined, not bound
+};
+
+inline Result<ListenAddress> parse_listen(std::string_view text) {
   const std::string quoted = "\"" + std::string(text) + "\"";
   std::string_view host, port;
   if (!text.empty() && text.front() == '[') {
@@ -42,4 +57,14 @@ Result<ListenAddress> parse_listen(std::string_view text) {
   return a;
 }
 
-}  // namespace flockd::mocap
+// 127.0.0.0/8 and ::1: addresses no other machine can reach.
+inline bool is_loopback(const ListenAddress& a) {
+  unsigned char bytes[16];
+  if (!a.v6) return inet_pton(AF_INET, a.address.c_str(), bytes) == 1 && bytes[0] == 127;
+  static constexpr unsigned char kV6Loopback[16] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1};
+  return inet_pton(AF_INET6, a.address.c_str(), bytes) == 1 &&
+         std::char_traits<char>::compare(reinterpret_cast<const char*>(bytes),
+                                         reinterpret_cast<const char*>(kV6Loopback), 16) == 0;
+}
+
+}  // namespace flockd
