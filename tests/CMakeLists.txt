@@ -34,6 +34,7 @@ add_subdirectory(sim)
 # The firmware's controllers (docs/controllers.md); not flown by the simulator yet.
 add_subdirectory(sim/controller)
 add_subdirectory(config)
+add_subdirectory(web)
 add_subdirectory(daemon)
 add_subdirectory(hil)
 add_subdirectory(systemd)
