@@ -39,10 +39,14 @@ add_library(flockd_daemon STATIC
   report.cpp
   # the control socket (docs/control-protocol.md)
   control_server.cpp
+  # the live view's scene and frames, its token, and the replayer's recordings
+  live_view.cpp
+  web_token.cpp
+  recording_reader.cpp
   # systemd's notify protocol (READY, STATUS, WATCHDOG)
   service_notify.cpp)
 target_link_libraries(flockd_daemon
-  PUBLIC flockd_config flockd_formation flockd_crtp flockd_trajectory flockd_mocap
+  PUBLIC flockd_config flockd_formation flockd_crtp flockd_trajectory flockd_mocap flockd_web
          nlohmann_json::nlohmann_json
          Boost::headers
          spdlog::spdlog
@@ -55,10 +59,14 @@ target_compile_definitions(flockd PRIVATE FLOCKD_VERSION="${PROJECT_VERSION}")
 add_executable(flockd-sitl sitl_swarm_tool.cpp)
 target_link_libraries(flockd-sitl PRIVATE flockd_daemon flockd_sim)
 add_executable(flockd-capture capture_tool.cpp)
+# Serves the live view's page over a flight recording (docs/live-view.md).
+add_executable(flockd-view view_tool.cpp)
+target_link_libraries(flockd-view PRIVATE flockd_daemon CLI11::CLI11)
+target_compile_definitions(flockd-view PRIVATE FLOCKD_VERSION="${PROJECT_VERSION}")
 target_link_libraries(flockd-capture PRIVATE flockd_crtp)
 # The control socket's client.
 add_executable(flockctl flockctl.cpp scan_table.cpp)
 target_link_libraries(flockctl PRIVATE flockd_base nlohmann_json::nlohmann_json CLI11::CLI11)
 
 include(GNUInstallDirs)
-install(TARGETS flockd flockd-capture flockctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS flockd flockd-capture flockd-view flockctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

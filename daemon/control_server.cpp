@@ -112,23 +112,6 @@ Status prepare_socket_path(const std::string& path) {
   return {};
 }
 
-Result<gid_t> lookup_group(const std::string& name) {
-  long size = ::sysconf(_SC_GETGR_R_SIZE_MAX);
-  std::vector<char> buf(size > 0 ? static_cast<std::size_t>(size) : 4096);
-  for (;;) {
-    group gr{};
-    group* found = nullptr;
-    const int err = ::getgrnam_r(name.c_str(), &gr, buf.data(), buf.size(), &found);
-    if (err == ERANGE && buf.size() < (1u << 20)) {
-      buf.resize(buf.size() * 2);
-      continue;
-    }
-    if (err != 0) return unexpected("group '" + name + "': " + errno_text(err));
-    if (found == nullptr) return unexpected("unknown group '" + name + "'");
-    return found->gr_gid;
-  }
-}
-
 // One connection.
 // Lines one client gets handled per turn of the event loop.
 constexpr std::size_t kLinesPerTurn = 32;
@@ -161,6 +144,23 @@ struct Client : std::enable_shared_from_this<Client> {
 };
 
 }  // namespace
+
+Result<unsigned> lookup_group(const std::string& name) {
+  long size = ::sysconf(_SC_GETGR_R_SIZE_MAX);
+  std::vector<char> buf(size > 0 ? static_cast<std::size_t>(size) : 4096);
+  for (;;) {
+    group gr{};
+    group* found = nullptr;
+    const int err = ::getgrnam_r(name.c_str(), &gr, buf.data(), buf.size(), &found);
+    if (err == ERANGE && buf.size() < (1u << 20)) {
+      buf.resize(buf.size() * 2);
+      continue;
+    }
+    if (err != 0) return unexpected("group '" + name + "': " + errno_text(err));
+    if (found == nullptr) return unexpected("unknown group '" + name + "'");
+    return found->gr_gid;
+  }
+}
 
 struct ControlServer::Impl : std::enable_shared_from_this<ControlServer::Impl> {
   Impl(asio::io_context& context, ControlServerConfig cfg, ControlHandler h, json hello_info)

@@ -88,6 +88,10 @@ std::optional<Result<ParsedRequest, RejectedRequest>> parse_request_line(std::st
 // sent as "internal"). Strings that are not UTF-8 are replaced, never thrown on.
 std::string reply_line(const nlohmann::json& id, Result<nlohmann::json, ControlError> outcome);
 
+// A group's id by name ("unknown group 'x'" when there is none): the socket's, and the
+// live view's token file's.
+Result<unsigned> lookup_group(const std::string& name);
+
 class ControlServer {
  public:
   // Protocol version sent in the hello.

@@ -452,7 +452,25 @@ struct Invocation {
   bool status = false;     // human output: the status block
   bool preflight = false;  // human output: the preflight table; exit 3 on a no-go
   bool scan = false;       // waits for the scan's event; its table; exit 3 unless all found
+  bool web_url = false;    // status, then the live view's address with the token read
 };
+
+// The live view's address with its token (docs/live-view.md): read from the token file
+// status names, so only who may read that file (the socket's group) gets a working URL.
+void print_web_url(const json& status) {
+  const json* web = field(status, "web");
+  if (web == nullptr || !web->is_object()) {
+    fail(kExitErrorReply, "the live view is not enabled (web.enabled: true in the config)");
+  }
+  const std::string path = web->value("token_file", std::string());
+  std::ifstream in(path);
+  std::string token;
+  if (!in || !std::getline(in, token) || token.empty()) {
+    fail(kExitErrorReply, "cannot read the token file " + path +
+                              " (it is readable by the control socket's group only)");
+  }
+  std::cout << "http://" << web->value("listen", std::string()) << "/#token=" << token << '\n';
+}
 
 // The reply to the request with this id (skipping events); fails on an error reply.
 json wait_reply(Connection& conn, const Invocation& inv, const json& id,
@@ -552,6 +570,8 @@ int run(const Invocation& inv) {
   if (!inv.watch) {
     if (inv.json_output) {
       std::cout << compact(result) << '\n';
+    } else if (inv.web_url) {
+      print_web_url(result);
     } else if (inv.status) {
       print_status(result);
     } else if (inv.preflight) {
@@ -603,6 +623,9 @@ int main(int argc, char** argv) {
   auto simple = [&](const char* name, const char* help) { return app.add_subcommand(name, help); };
   simple("status", "mission state, virtual centroid, stream and drones");
   simple("metrics", "the flight's metrics so far");
+  simple("web-url",
+         "the live view's address with its command token (needs read access to the token "
+         "file: the control socket's group)");
   simple("preflight",
          "check every drone on the ground (link, params, position, battery): go or no-go; "
          "exit 3 on a no-go");
@@ -726,6 +749,10 @@ int main(int argc, char** argv) {
       g_signals.install();
     } else {
       req = {{"cmd", name}};
+      if (name == "web-url") {
+        req = {{"cmd", "status"}};
+        inv.web_url = true;
+      }
       inv.status = name == "status";
       inv.preflight = name == "preflight";
       inv.scan = name == "scan";

@@ -14,6 +14,7 @@
 #include <fstream>
 #include <iostream>
 
+#include "base/listen_address.hpp"
 #include "config/config_loader.hpp"
 #include "daemon/air_budget.hpp"
 #include "daemon/control_server.hpp"
@@ -25,9 +26,11 @@
 #include "daemon/sim_flight.hpp"
 #include "daemon/station.hpp"
 #include "daemon/station_loop.hpp"
+#include "daemon/web_token.hpp"
 #include "mocap/natnet_source.hpp"
 #include "mocap/plain_udp_source.hpp"
 #include "mocap/qtm_source.hpp"
+#include "web/web_server.hpp"
 
 namespace {
 
@@ -259,6 +262,33 @@ std::unique_ptr<daemon::Station> create_station(const Options& o, const config::
   return std::move(*created);
 }
 
+// The live view's server, its token written where the socket's group can read it; the
+// handler is set by the caller.
+Result<std::unique_ptr<web::WebServer>> open_live_view(boost::asio::io_context& io,
+                                                       const config::FlightConfig& cfg,
+                                                       const daemon::Station& station,
+                                                       std::string& token_path) {
+  token_path = cfg.web.token_file.empty() ? daemon::default_token_path(cfg.control.socket_path)
+                                          : cfg.web.token_file;
+  auto token = daemon::write_web_token(token_path, cfg.control.group);
+  if (!token) return unexpected(token.error());
+  web::WebServerConfig wc;
+  wc.listen = cfg.web.listen;
+  wc.max_clients = static_cast<std::size_t>(cfg.web.max_clients);
+  wc.token = *token;
+  if (auto a = parse_listen(cfg.web.listen); a && !is_loopback(*a)) {
+    spdlog::warn(
+        "web: serving on {}, which other machines can reach: anyone there sees the "
+        "swarm (commands still need the token); an SSH tunnel is safer "
+        "(docs/operations.md)",
+        cfg.web.listen);
+  }
+  json hello{{"server", "flockd"}, {"version", FLOCKD_VERSION},
+             {"mode", "live"},     {"rate_hz", cfg.web.rate_hz},
+             {"commands", true},   {"scene", station.view_scene()}};
+  return web::WebServer::open(io, wc, std::move(hello), nullptr);
+}
+
 // Real time: the event loop with the control socket, systemd notification and signals.
 int run_station(const Options& o, const config::FlightConfig& cfg) {
   apply_realtime(cfg);
@@ -275,6 +305,44 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
     return kUnavailableExit;
   }
 
+  // The live view (web.enabled): opened before the socket's handler, which reports it.
+  std::unique_ptr<web::WebServer> view;
+  std::string token_path;
+  if (cfg.web.enabled) {
+    auto opened = open_live_view(io, cfg, station, token_path);
+    if (!opened) {
+      spdlog::error("web: {}", opened.error());
+      return kUnavailableExit;
+    }
+    view = std::move(*opened);
+  }
+  auto handle = [&station, &view, &token_path](
+                    const std::string& cmd, const json& body,
+                    const daemon::CommandOrigin& origin) -> Result<json, daemon::ControlError> {
+    auto r = station.command(cmd, body, origin);
+    if (!r) return unexpected(daemon::ControlError{r.error().code, r.error().message});
+    if (cmd == "status") {
+      (*r)["web"] =
+          view ? json{{"listen", view->address()},
+                      {"clients", view->stats().clients},
+                      {"token_file", token_path},
+                      {"dropped", view->stats().dropped_slow + view->stats().dropped_stalled},
+                      {"forbidden", view->stats().forbidden}}
+               : json(nullptr);
+    }
+    return std::move(*r);
+  };
+  if (view) {
+    // The page's commands take the socket's path: the same parser, handler and reply.
+    view->set_handler([&handle](const json& request) {
+      const json id = request.contains("id") ? request["id"] : json(nullptr);
+      auto reply = daemon::reply_line(
+          id, handle(request["cmd"].get<std::string>(), request, daemon::CommandOrigin{"web"}));
+      if (!reply.empty() && reply.back() == '\n') reply.pop_back();
+      return reply;
+    });
+  }
+
   daemon::ControlServerConfig cc;
   cc.socket_path = cfg.control.socket_path;
   cc.group = cfg.control.group;
@@ -287,27 +355,37 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
              {"simulated", all_mock(cfg)}};
   auto server = daemon::ControlServer::open(
       io, cc,
-      [&station](const daemon::ControlRequest& req) -> Result<json, daemon::ControlError> {
-        daemon::CommandOrigin origin{"uid " + std::to_string(req.peer.uid) + " pid " +
-                                     std::to_string(req.peer.pid)};
-        auto r = station.command(req.cmd, req.body, origin);
-        if (!r) return unexpected(daemon::ControlError{r.error().code, r.error().message});
-        return std::move(*r);
+      [&handle](const daemon::ControlRequest& req) {
+        return handle(req.cmd, req.body,
+                      daemon::CommandOrigin{"uid " + std::to_string(req.peer.uid) + " pid " +
+                                            std::to_string(req.peer.pid)});
       },
       hello);
   if (!server) {
     spdlog::error("ctl: {}", server.error());
     return kUnavailableExit;
   }
-  station.set_event_sink([&server](const json& e) { (*server)->publish_event(e); });
+  station.set_event_sink([&server, &view](const json& e) {
+    (*server)->publish_event(e);
+    if (view) view->publish_event(e);
+  });
 
   auto notifier = daemon::ServiceNotifier::from_environment();
   daemon::MissionScript script(cfg.mission.script);
   daemon::LoopOptions lo;
   lo.exit_when_done = o.exit_when_done;
   Nanos last_status{0};
-  lo.after_tick = [&notifier, &last_status](const daemon::Station& s, Nanos now) {
+  Nanos last_frame{0};
+  const auto frame_period =
+      std::chrono::duration_cast<Nanos>(std::chrono::duration<double>(1.0 / cfg.web.rate_hz));
+  const daemon::StationLoop* running = nullptr;
+  lo.after_tick = [&notifier, &last_status, &view, &last_frame, frame_period, &running](
+                      const daemon::Station& s, Nanos now) {
     if (s.healthy_tick()) notifier.watchdog_if_due(now);
+    if (view && now - last_frame >= frame_period) {
+      last_frame = now;
+      view->publish_frame(s.view_frame(running ? running->missed_ticks() : 0));
+    }
     if (now - last_status >= std::chrono::seconds(1)) {
       last_status = now;
       std::size_t ok = 0, n = s.mission().drones();
@@ -325,8 +403,12 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
     notifier.stopping(why + ": landing every flying drone, then exiting");
   };
   daemon::StationLoop loop(station, io, script.empty() ? nullptr : &script, lo);
+  running = &loop;
   notifier.ready("connecting to " + std::to_string(cfg.drones.size()) + " drones");
   const int code = loop.run();
+  // The station outlives the socket and the page: what it emits from here on (its
+  // destructor's shutdown) must not reach them.
+  station.set_event_sink(nullptr);
   notifier.stopping("stopped");
   if (!o.report_path.empty()) {
     const json report = station.report();

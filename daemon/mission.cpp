@@ -664,6 +664,14 @@ void Mission::on_position(std::size_t i, const Vec3& p, std::optional<Vec3> v) {
   if (v && v->allFinite()) drones_[i].velocity = v;
 }
 
+std::vector<formation::KeepOut> Mission::active_keep_outs(double t) const {
+  std::vector<formation::KeepOut> out;
+  for (const auto& k : keep_outs_) {
+    if (k.keep_out.until > t) out.push_back(k.keep_out);
+  }
+  return out;
+}
+
 formation::KeepOut Mission::drift_keep_out(double t, std::size_t i) const {
   const Drone& d = drones_[i];
   formation::KeepOut k;

@@ -170,6 +170,9 @@ class Mission {
   // Where a drone lost at t may be from then on under its firmware's watchdog (on its last
   // setpoint, levelled and drifting, motors off, falling), from its last known state.
   formation::KeepOut drift_keep_out(double t, std::size_t drone) const;
+  // The neighbourhoods of lost or stopped drones every plan keeps out of at t (the live
+  // view draws them).
+  std::vector<formation::KeepOut> active_keep_outs(double t) const;
 
   // ---- Every tick ----
   // Advances phases by time, then writes every drone's output. out.size() == drones().

@@ -167,6 +167,10 @@ class Station {
   // The closest two drones have been while any flew (null before): distance, when, the
   // pair, and the uncertainty of the positions it was measured on.
   nlohmann::json min_separation_json() const;
+  // The live view (docs/live-view.md, daemon/live_view.cpp): its scene, sent once to a
+  // browser, and a frame of now; `missed_ticks` from the loop.
+  nlohmann::json view_scene() const;
+  nlohmann::json view_frame(std::uint64_t missed_ticks) const;
   // Called with every event (state changes, link changes, detach, reshape, faults...).
   void set_event_sink(std::function<void(const nlohmann::json&)> sink) { sink_ = std::move(sink); }
 

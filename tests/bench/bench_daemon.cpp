@@ -127,6 +127,7 @@ struct Setup {
   double seconds = 60.0;
   int priority = 0;
   std::string socket_path;
+  double formation_radius = 1.5;  // m: the polygon's (and d_max)
 };
 
 Setup make_setup(double seconds) {
@@ -160,7 +161,8 @@ std::string flight_yaml(const Setup& s) {
                   i + 1, radio, 80 + 10 * radio, i + 1, (i % 4) - 1.5, (i / 4) - 1.0);
     y << line;
   }
-  y << "formation: { shape: polygon, radius: 1.5, d_max: 1.5, d_min: 0.5 }\n";
+  y << "formation: { shape: polygon, radius: " << s.formation_radius
+    << ", d_max: " << s.formation_radius << ", d_min: 0.5 }\n";
   y << "trajectory:\n  max_speed: " << kSpeed
     << "\n  segments:\n    - circle: { radius: " << kCircleRadius << ", turns: " << turns << " }\n";
   y << "mission:\n  script: [takeoff, assemble, go]\n";
@@ -589,6 +591,20 @@ void run_in_process(benchmark::State& state, double seconds) {
   if (code != 0) state.SkipWithError("the loop ended with a non-zero status");
 }
 
+// The station of `cfg` on a SimulatedClock; null (the benchmark skipped, saying why) when it
+// cannot be built.
+std::unique_ptr<daemon::Station> simulated_station(benchmark::State& state,
+                                                   const config::FlightConfig& cfg) {
+  daemon::StationOptions so;
+  so.simulated_clock = true;
+  auto created = daemon::Station::create(cfg, so);
+  if (!created) {
+    state.SkipWithError(created.error().c_str());
+    return nullptr;
+  }
+  return std::move(*created);
+}
+
 // ---- Where the CPU goes: the same flight on the simulated clock, and the swarm alone ----
 
 // The flight of the benchmarks above on a SimulatedClock, as fast as it runs, on one
@@ -608,14 +624,9 @@ void run_simulated_clock(benchmark::State& state, double seconds) {
   double tick_cpu = 0, radio_cpu = 0, mission_s = 0;
   json report;
   for (auto _ : state) {
-    daemon::StationOptions so;
-    so.simulated_clock = true;
-    auto created = daemon::Station::create(*cfg, so);
-    if (!created) {
-      state.SkipWithError(created.error().c_str());
-      return;
-    }
-    daemon::Station& st = **created;
+    auto created = simulated_station(state, *cfg);
+    if (!created) return;
+    daemon::Station& st = *created;
     daemon::MissionScript script(cfg->mission.script);
     const Nanos period = from_seconds(st.period_s());
     st.start();
@@ -779,6 +790,50 @@ void BM_Mission12DronesFailureEvents(benchmark::State& state) {
   state.counters["link_back_tick_max_ms"] = max_of(back_tick);
 }
 
+// What the live view costs the loop thread (docs/live-view.md): one frame of 50 drones on 3
+// dongles in flight (Station::view_frame, then serialised once, as WebServer::publish_frame
+// does), beside the control socket's status of the same station. At 10 frames a second, a
+// frame's time ×10 is the loop's share per second.
+void BM_LiveViewFrame(benchmark::State& state, bool status) {
+  Setup s = make_setup(20.0);
+  s.drones = 50;
+  s.radios = 3;
+  s.formation_radius = 5.0;  // 50 slots 0.63 m apart
+  s.rate_hz = 20.0;          // 17 drones a dongle: streamed at 100 Hz they do not fit (issue 13)
+  auto cfg = config::load_config_from_string(flight_yaml(s), "bench_daemon.yaml");
+  if (!cfg) {
+    state.SkipWithError(config::to_string(cfg.error()).c_str());
+    return;
+  }
+  spdlog::set_level(spdlog::level::warn);
+  auto created = simulated_station(state, *cfg);
+  if (!created) return;
+  daemon::Station& st = *created;
+  daemon::MissionScript script(cfg->mission.script);
+  const Nanos period = from_seconds(st.period_s());
+  st.start();
+  // Off the ground, assembled and on the trajectory (or 60 s of mission: the counter says).
+  for (std::int64_t k = 0; st.mission().state() != daemon::MissionState::flying &&
+                           st.mission_time(st.epoch() + period * k) < 60.0;
+       ++k) {
+    const Nanos deadline = st.epoch() + period * k;
+    st.advance_to(deadline);
+    st.tick(deadline, st.clock().now());
+    script.tick(st.mission_time(deadline), st);
+  }
+  std::size_t bytes = 0;
+  for (auto _ : state) {
+    const json j = status ? st.status() : st.view_frame(0);
+    const std::string text = j.dump();
+    bytes = text.size();
+    benchmark::DoNotOptimize(text.data());
+  }
+  state.counters["bytes"] = static_cast<double>(bytes);
+  state.counters["flying"] = st.mission().state() == daemon::MissionState::flying ? 1 : 0;
+  state.counters["members"] = static_cast<double>(st.mission().members().size());
+  st.shutdown();
+}
+
 void BM_BareTimerLoop100Hz(benchmark::State& state) {
   const double seconds = make_setup(60.0).seconds;
   const std::int64_t period = 10'000'000;  // ns
@@ -836,6 +891,14 @@ int main(int argc, char** argv) {
   benchmark::RegisterBenchmark("BM_Mission12DronesFailureEvents", BM_Mission12DronesFailureEvents)
       ->Iterations(12)
       ->Unit(benchmark::kMillisecond);
+  benchmark::RegisterBenchmark("BM_LiveViewFrame50Drones", BM_LiveViewFrame, false)
+      ->Unit(benchmark::kMicrosecond)
+      ->Repetitions(3)
+      ->ReportAggregatesOnly(true);
+  benchmark::RegisterBenchmark("BM_StatusJson50Drones", BM_LiveViewFrame, true)
+      ->Unit(benchmark::kMicrosecond)
+      ->Repetitions(3)
+      ->ReportAggregatesOnly(true);
   benchmark::RegisterBenchmark("BM_BareTimerLoop100Hz", BM_BareTimerLoop100Hz)
       ->Iterations(1)
       ->Unit(benchmark::kSecond)

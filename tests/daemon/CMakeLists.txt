@@ -2,7 +2,7 @@ flockd_unit_test(test_daemon
   SOURCES test_flight_planner.cpp test_flockd_cli.cpp test_sim_flight.cpp
         test_control_server.cpp test_service_notify.cpp test_reference_setpoint.cpp
         test_air_budget.cpp test_marker_tracker.cpp test_battery_monitor.cpp test_preflight.cpp
-        test_channel_scan.cpp test_recorder.cpp
+        test_channel_scan.cpp test_recorder.cpp test_recording_reader.cpp test_web_token.cpp
   LIBS flockd_daemon)
 add_dependencies(test_daemon flockd flockd-capture flockctl)
 set_tests_properties(test_daemon PROPERTIES COST 500)  # long under ASan: started early

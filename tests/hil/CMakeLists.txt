@@ -54,7 +54,11 @@ set(_hil_tests
     sitl_demo      test_sitl.py          SitlDemoTest
     sitl_controllers test_sitl.py        SitlControllersTest
     sitl_udp       test_sitl.py          SitlUdpTest
-    sitl_mocap     test_sitl.py          SitlMocapTest)
+    sitl_mocap     test_sitl.py          SitlMocapTest
+    web_live       test_web.py           WebLiveTest
+    web_replay     test_web.py           WebReplayTest
+    web_fifty      test_web.py           WebFiftyDronesTest
+    web_abuse      test_web_abuse.py     WebAbuseTest)
 
 set(_n 0)
 list(LENGTH _hil_tests _count)
@@ -71,6 +75,9 @@ while(_n LESS _count)
                    FLOCKD_SITL_TOOL=$<TARGET_FILE:flockd-sitl>
                    FLOCKD_HIL_SLOW_DEFAULT=${_hil_slow}
                    FLOCKD_SITL_CF2=${_sitl_cf2} "FLOCKD_SITL_SKIP=${_sitl_skip}"
+                   FLOCKD_VIEW_EXE=$<TARGET_FILE:flockd-view>
+                   # what a test keeps for people to look at (the live view's screenshot)
+                   FLOCKD_TEST_ARTIFACTS=${CMAKE_CURRENT_BINARY_DIR}/artifacts
                    PYTHONDONTWRITEBYTECODE=1  # no __pycache__ in the source tree
                    ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/${_script} ${_class}
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

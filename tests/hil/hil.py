@@ -30,6 +30,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import unittest
 
@@ -209,6 +210,40 @@ class Client:
                 self.events.append(m)
                 if predicate(m):
                     return m
+
+
+class StatusProbe(threading.Thread):
+    """A well-behaved control-socket client on a thread: status every 50 ms, the slowest
+    answer kept (and in which `phase` the test said it was), the last status kept."""
+
+    def __init__(self, path):
+        super().__init__(daemon=True)
+        self.client = Client(path, timeout=scaled(2.0))
+        self.stop = threading.Event()
+        self.worst = 0.0
+        self.worst_at = ""
+        self.count = 0
+        self.error = None
+        self.phase = "start"
+        self.last = None
+
+    def run(self):
+        try:
+            while not self.stop.is_set():
+                t = time.monotonic()
+                self.last = self.client.ok("status")
+                took = time.monotonic() - t
+                self.count += 1
+                if took > self.worst:
+                    self.worst, self.worst_at = took, self.phase
+                self.stop.wait(0.05)
+        except Exception as e:  # noqa: BLE001 - reported by the test
+            self.error = "%s: %r (phase %s)" % (type(e).__name__, e, self.phase)
+
+    def finish(self):
+        self.stop.set()
+        self.join(timeout=scaled(5.0))
+        self.client.close()
 
 
 def min_separation(recording):

@@ -34,39 +34,6 @@ CONFIG = hil.config_path("flight3.yaml")
 MAX_CLIENTS = 4
 
 
-class StatusProbe(threading.Thread):
-    """The well-behaved client: status every 50 ms, the slowest answer kept."""
-
-    def __init__(self, path):
-        super().__init__(daemon=True)
-        self.client = hil.Client(path, timeout=scaled(2.0))
-        self.stop = threading.Event()
-        self.worst = 0.0
-        self.worst_at = ""
-        self.count = 0
-        self.error = None
-        self.phase = "start"
-        self.last = None
-
-    def run(self):
-        try:
-            while not self.stop.is_set():
-                t = time.monotonic()
-                self.last = self.client.ok("status")
-                took = time.monotonic() - t
-                self.count += 1
-                if took > self.worst:
-                    self.worst, self.worst_at = took, self.phase
-                self.stop.wait(0.05)
-        except Exception as e:  # noqa: BLE001 - reported by the test
-            self.error = "%s: %r (phase %s)" % (type(e).__name__, e, self.phase)
-
-    def finish(self):
-        self.stop.set()
-        self.join(timeout=scaled(5.0))
-        self.client.close()
-
-
 def drain_until_closed(sock, timeout):
     """Reads (and drops) until the peer closes; True if it did within timeout."""
     deadline = time.monotonic() + timeout
@@ -88,7 +55,7 @@ class SocketAbuseTest(hil.HilTestCase):
         # FLOCKD_HIL_PRIORITY > 0 runs flockd under SCHED_FIFO (as the service may).
         self.d = self.started(CONFIG, sets=["control.max_clients=%d" % MAX_CLIENTS,
                                             "stream.priority=%d" % hil.PRIORITY])
-        self.probe = StatusProbe(self.d.socket)
+        self.probe = hil.StatusProbe(self.d.socket)
         self.probe.start()
         self.addCleanup(self.probe.finish)
 
