@@ -262,20 +262,20 @@ std::unique_ptr<daemon::Station> create_station(const Options& o, const config::
   return std::move(*created);
 }
 
-// The live view's server, its token written where the socket's group can read it; the
-// handler is set by the caller.
+// The live view's server, bound, commands refused until the caller writes the token
+// (write_live_view_token) and sets the handler.
 Result<std::unique_ptr<web::WebServer>> open_live_view(boost::asio::io_context& io,
                                                        const config::FlightConfig& cfg,
                                                        const daemon::Station& station,
                                                        std::string& token_path) {
   token_path = cfg.web.token_file.empty() ? daemon::default_token_path(cfg.control.socket_path)
                                           : cfg.web.token_file;
-  auto token = daemon::write_web_token(token_path, cfg.control.group);
-  if (!token) return unexpected(token.error());
   web::WebServerConfig wc;
   wc.listen = cfg.web.listen;
   wc.max_clients = static_cast<std::size_t>(cfg.web.max_clients);
-  wc.token = *token;
+  // A placeholder no message can match (a token is 32 hex digits) until the real one is
+  // written, once the control socket is ours too.
+  wc.token = "-";
   if (auto a = parse_listen(cfg.web.listen); a && !is_loopback(*a)) {
     spdlog::warn(
         "web: serving on {}, which other machines can reach: anyone there sees the "
@@ -364,6 +364,23 @@ int run_station(const Options& o, const config::FlightConfig& cfg) {
   if (!server) {
     spdlog::error("ctl: {}", server.error());
     return kUnavailableExit;
+  }
+  // Both sockets are ours: only now the token, so that a daemon that could not start never
+  // replaces a running one's.
+  struct TokenFile {
+    std::string path;
+    ~TokenFile() {
+      if (!path.empty()) ::unlink(path.c_str());
+    }
+  } token_file;
+  if (view) {
+    auto token = daemon::write_web_token(token_path, cfg.control.group, cfg.control.mode);
+    if (!token) {
+      spdlog::error("web: {}", token.error());
+      return kUnavailableExit;
+    }
+    token_file.path = token_path;
+    view->set_token(*token);
   }
   station.set_event_sink([&server, &view](const json& e) {
     (*server)->publish_event(e);

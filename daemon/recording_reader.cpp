@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cmath>
 #include <string_view>
 
 namespace flockd::daemon {
@@ -9,6 +10,8 @@ namespace flockd::daemon {
 namespace {
 
 constexpr std::size_t kColumns = 19;  // t,who,state,role,link,x,y,z,yaw,vx,vy,vz,px..pvz,vbat
+// The recorder's longest row is under 400 characters (its buffer); a longer line is not its.
+constexpr std::size_t kMaxLine = 4096;
 
 std::optional<double> number(std::string_view s) {
   if (s.empty()) return std::nullopt;
@@ -36,10 +39,24 @@ Result<Recording> read_recording(std::istream& in, const std::string& source) {
   auto fail = [&](const std::string& why) -> Result<Recording> {
     return unexpected(source + ":" + std::to_string(line_no) + ": " + why);
   };
+  // A flight that ended in a crash leaves its last line half-written: that line (and only
+  // the last) is dropped, and said, instead of refusing the whole flight.
+  auto last_line = [&in] { return in.peek() == std::char_traits<char>::eof(); };
+  auto broken = [&](const std::string& why) -> std::optional<Result<Recording>> {
+    if (last_line() && !r.ticks.empty()) {
+      r.dropped_last_line = source + ":" + std::to_string(line_no) + ": " + why;
+      return std::nullopt;
+    }
+    return fail(why);
+  };
   while (std::getline(in, line)) {
     ++line_no;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty()) continue;
+    if (line.size() > kMaxLine) {
+      if (auto e = broken("a line of " + std::to_string(line.size()) + " characters")) return *e;
+      break;
+    }
     if (line_no == 1 && line.rfind("t,who,", 0) == 0) continue;  // the header
     cols.clear();
     std::string_view rest(line);
@@ -50,15 +67,27 @@ Result<Recording> read_recording(std::istream& in, const std::string& source) {
       rest.remove_prefix(comma + 1);
     }
     if (cols.size() != kColumns) {
-      return fail(std::to_string(cols.size()) + " columns, not " + std::to_string(kColumns));
+      if (auto e =
+              broken(std::to_string(cols.size()) + " columns, not " + std::to_string(kColumns))) {
+        return *e;
+      }
+      break;
     }
     const auto t = number(cols[0]);
-    if (!t) return fail("t '" + std::string(cols[0]) + "' is not a number");
+    if (!t || !std::isfinite(*t)) {
+      if (auto e = broken("t '" + std::string(cols[0]) + "' is not a number")) return *e;
+      break;
+    }
     std::array<double, 3> xyz{};
+    bool numbers = true;
     for (int k = 0; k < 3; ++k) {
       const auto v = number(cols[5 + static_cast<std::size_t>(k)]);
-      if (!v) return fail("x, y or z is not a number");
-      xyz[static_cast<std::size_t>(k)] = *v;
+      numbers = numbers && v.has_value();
+      if (v) xyz[static_cast<std::size_t>(k)] = *v;
+    }
+    if (!numbers) {
+      if (auto e = broken("x, y or z is not a number")) return *e;
+      break;
     }
     if (cols[1] == "vc") {
       if (!r.ticks.empty() && *t < r.ticks.back().t) return fail("t goes backwards");

@@ -36,12 +36,18 @@ struct Recording {
   std::vector<std::string> drones;  // names, in order of first appearance
   std::vector<std::string> labels;  // states, roles and links
   std::vector<RecordedTick> ticks;  // by t, ascending
+  // A last line that was not whole (the flight ended mid-write), dropped: "file:line: why";
+  // empty when every line was read.
+  std::string dropped_last_line;
   double duration() const { return ticks.empty() ? 0.0 : ticks.back().t; }
 };
 
 // `source` names the input in errors: "flight.csv:12: ...". A row before the first VC row,
-// a wrong column count or a number that does not parse is an error; so is a t that goes
-// backwards.
+// a wrong column count, a number that does not parse (or a t that is not finite), a line
+// over 4096 characters, a t that goes backwards: an error, except on the last line, which
+// a crash can leave half-written: dropped and said in dropped_last_line. The whole
+// recording is held in memory (about 80 bytes a drone row: 250 MB for ten minutes of 50
+// drones at 100 Hz).
 Result<Recording> read_recording(std::istream& in, const std::string& source);
 
 // The tick shown at t: the last one with tick.t <= t (the first when t is before it);

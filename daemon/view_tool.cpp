@@ -100,6 +100,10 @@ int main(int argc, char** argv) {
     std::cerr << "flockd-view: " << recording.error() << '\n';
     return kDataErrorExit;
   }
+  if (!recording->dropped_last_line.empty()) {
+    std::cerr << "flockd-view: warning: " << recording->dropped_last_line
+              << " (a last line cut short: dropped)\n";
+  }
   if (recording->ticks.empty()) {
     std::cerr << "flockd-view: " << recording_path << ": no rows\n";
     return kDataErrorExit;

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstring>
 #include <optional>
+#include <string_view>
 
 #include "base/unique_fd.hpp"
 #include "daemon/control_server.hpp"
@@ -15,12 +16,17 @@
 namespace flockd::daemon {
 
 std::string default_token_path(const std::string& socket_path) {
-  const auto slash = socket_path.rfind('/');
-  const std::string dir = slash == std::string::npos ? "." : socket_path.substr(0, slash);
-  return (dir.empty() ? std::string("") : dir) + "/web-token";
+  constexpr std::string_view kSock = ".sock";
+  std::string base = socket_path;
+  if (base.size() > kSock.size() &&
+      base.compare(base.size() - kSock.size(), kSock.size(), kSock) == 0) {
+    base.resize(base.size() - kSock.size());
+  }
+  return base + ".web-token";
 }
 
-Result<std::string> write_web_token(const std::string& path, const std::string& group) {
+Result<std::string> write_web_token(const std::string& path, const std::string& group,
+                                    unsigned socket_mode) {
   auto fail = [&](const std::string& what) -> Result<std::string> {
     return unexpected(path + ": " + what + ": " + std::strerror(errno));
   };
@@ -53,7 +59,8 @@ Result<std::string> write_web_token(const std::string& path, const std::string& 
     ::unlink(tmp.c_str());
     return fail("chown to group '" + group + "'");
   }
-  if (::fchmod(fd.get(), 0640) != 0) {
+  // Readable by whom may use the socket, writable by no one but the daemon.
+  if (::fchmod(fd.get(), static_cast<mode_t>(socket_mode & 0640)) != 0) {
     ::unlink(tmp.c_str());
     return fail("chmod");
   }

@@ -9,12 +9,14 @@
 
 namespace flockd::daemon {
 
-// The file's default place: "web-token" in the socket's directory.
+// The file's default place: beside the socket, named after it (control.sock:
+// control.web-token), so two daemons in one directory never share a token file.
 std::string default_token_path(const std::string& socket_path);
 
-// A fresh token (getrandom), written with a newline to `path`, mode 0640, group `group`
-// (empty: the process's), replacing the old one atomically (a reader never sees half a
-// token). Returns the token.
-Result<std::string> write_web_token(const std::string& path, const std::string& group);
+// A fresh token (getrandom), written with a newline to `path`, group `group` (empty: the
+// process's), mode the socket's without any write or execute bit (0660: 0640), replacing
+// the old one atomically (a reader never sees half a token). Returns the token.
+Result<std::string> write_web_token(const std::string& path, const std::string& group,
+                                    unsigned socket_mode);
 
 }  // namespace flockd::daemon

@@ -62,7 +62,7 @@ void harden(http::response<Body>& res) {
   res.set("Referrer-Policy", "no-referrer");
   res.set("Content-Security-Policy",
           "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
-          "connect-src 'self' ws: wss:; frame-ancestors 'none'");
+          "connect-src 'self'; frame-ancestors 'none'");
 }
 
 std::string_view path_of(std::string_view target) {
@@ -87,6 +87,29 @@ bool same_origin(const http::request<http::string_body>& req) {
   }
   return false;
 }
+
+// A page fetched through a name that resolves to the station (DNS rebinding) carries that
+// name in Host: on a loopback address only loopback names are ours. A server on another
+// address was opened to the network on purpose and takes any Host.
+bool host_allowed(const http::request<http::string_body>& req, const tcp::endpoint& bound) {
+  if (!bound.address().is_loopback()) return true;
+  const auto host = req.find(http::field::host);
+  if (host == req.end()) return false;
+  std::string_view h(host->value().data(), host->value().size());
+  const std::string port = ":" + std::to_string(bound.port());
+  if (h.size() <= port.size() || h.substr(h.size() - port.size()) != port) return false;
+  h.remove_suffix(port.size());
+  if (h == "localhost" || h == "[::1]") return true;
+  error_code ec;
+  const auto a = asio::ip::make_address_v4(std::string(h), ec);
+  return !ec && a.is_loopback();
+}
+
+// A forbidden command is logged this many times a client, then only counted (a page
+// without its token, or a script probing, must not flood the journal from the loop thread).
+constexpr int kForbiddenLogs = 3;
+// A pipelined or keep-alive HTTP connection serves this many requests, then is closed.
+constexpr int kRequestsPerConnection = 100;
 
 }  // namespace
 
@@ -115,9 +138,16 @@ struct WebServer::Impl : std::enable_shared_from_this<Impl> {
   std::map<std::uint64_t, std::weak_ptr<WsSession>> sessions;
   std::map<std::uint64_t, std::weak_ptr<HttpSession>> http_sessions;
   std::uint64_t next_id = 1;
+  std::size_t pending_upgrades = 0;  // handshakes under way: they count against max_clients
+  tcp::endpoint bound;
   Stats stats;
   asio::steady_timer accept_retry;
   bool closed = false;
+
+  // A slot for one more WebSocket client: free, or made by closing the oldest client that
+  // never showed the token (a read-only page cannot lock the operator out). False when
+  // every client has the token.
+  bool make_room();
 };
 
 // One WebSocket client.
@@ -150,6 +180,8 @@ struct WsSession : std::enable_shared_from_this<WsSession> {
   SteadyClock::time_point write_started{};
   bool registered = false;
   bool finished = false;
+  bool authenticated = false;  // has sent the token: never evicted for a newcomer
+  int forbidden_logged = 0;
 };
 
 // One HTTP connection: static assets, or the upgrade to a WsSession.
@@ -170,6 +202,7 @@ struct HttpSession : std::enable_shared_from_this<HttpSession> {
   std::optional<http::request_parser<http::string_body>> parser;
   http::response<http::string_body> response;
   bool finished = false;
+  int requests = 0;
 };
 
 // ---- WsSession ----
@@ -187,8 +220,10 @@ void WsSession::start(http::request<http::string_body> req) {
   ws.auto_fragment(false);  // one frame a message: simpler for every client, no cost here
   ws.set_option(websocket::stream_base::decorator(
       [](websocket::response_type& res) { res.set(http::field::server, "flockd"); }));
+  ++srv->pending_upgrades;
   ws.async_accept(req, [self = shared_from_this()](const error_code& ec) {
     auto s = self->server.lock();
+    if (s) --s->pending_upgrades;
     if (!s || s->closed) return self->finish();
     if (ec) {
       // Beast has answered a bad upgrade (no key, wrong version) with a 400 already.
@@ -239,50 +274,66 @@ void WsSession::on_read(const error_code& ec) {
 }
 
 void WsSession::handle(std::string_view text, WebServer::Impl& srv) {
+  auto answer = [this](std::string line) {
+    enqueue(std::make_shared<const std::string>(std::move(line)), false);
+  };
   json request = json::parse(text, nullptr, false);
   if (request.is_discarded() || !request.is_object()) {
-    enqueue(std::make_shared<const std::string>(
-                error_reply(nullptr, "bad_request", "a message is one JSON object")),
-            false);
-    return;
+    return answer(error_reply(nullptr, "bad_request", "a message is one JSON object"));
   }
-  const json request_id = request.contains("id") ? request["id"] : json(nullptr);
+  json request_id = nullptr;
+  if (const auto it = request.find("id"); it != request.end()) {
+    // As the control socket: an id is a scalar (a nested one would be copied and dumped
+    // recursively into every reply).
+    if (it->is_structured()) {
+      return answer(
+          error_reply(nullptr, "bad_request", "\"id\" must be a string, number, boolean or null"));
+    }
+    request_id = *it;
+  }
   const auto cmd = request.find("cmd");
   if (cmd == request.end() || !cmd->is_string()) {
-    enqueue(std::make_shared<const std::string>(
-                error_reply(request_id, "bad_request", "\"cmd\" (a string) is missing")),
-            false);
-    return;
+    return answer(error_reply(request_id, "bad_request", "\"cmd\" (a string) is missing"));
   }
   if (!srv.config.token.empty()) {
     const auto token = request.find("token");
     if (token == request.end() || !token->is_string() ||
         !token_matches(srv.config.token, token->get_ref<const std::string&>())) {
       ++srv.stats.forbidden;
-      spdlog::info("web: client {}: {} refused: no valid token", id, cmd->dump());
-      enqueue(std::make_shared<const std::string>(error_reply(
-                  request_id, "forbidden",
-                  "commands need the token: `flockctl web-url` prints the page's address "
-                  "with it")),
-              false);
-      return;
+      if (forbidden_logged < kForbiddenLogs) {
+        ++forbidden_logged;
+        const std::string& name = cmd->get_ref<const std::string&>();
+        spdlog::info("web: client {}: \"{}\" refused: no valid token{}", id,
+                     name.size() > 40 ? name.substr(0, 40) + "..." : name,
+                     forbidden_logged == kForbiddenLogs ? " (more are only counted)" : "");
+      }
+      return answer(error_reply(request_id, "forbidden",
+                                "commands need the token: `flockctl web-url` prints the page's "
+                                "address with it"));
     }
+    authenticated = true;
+  }
+  // The page shows the token as soon as it has one, so that it keeps its slot.
+  if (cmd->get_ref<const std::string&>() == "auth") {
+    const json r{
+        {"type", "reply"}, {"id", request_id}, {"ok", true}, {"result", {{"commands", true}}}};
+    return answer(r.dump());
   }
   request.erase("token");
-  std::string reply;
   if (!srv.handler) {
-    enqueue(std::make_shared<const std::string>(
-                error_reply(request_id, "unknown_command", "this server takes no commands")),
-            false);
-    return;
+    return answer(error_reply(request_id, "unknown_command", "this server takes no commands"));
   }
+  std::string reply;
   try {
     reply = srv.handler(request);
   } catch (const std::exception& e) {
     spdlog::error("web: client {}: handler threw: {}", id, e.what());
     reply = error_reply(request_id, "internal", "internal error");
+  } catch (...) {
+    spdlog::error("web: client {}: handler threw", id);
+    reply = error_reply(request_id, "internal", "internal error");
   }
-  enqueue(std::make_shared<const std::string>(std::move(reply)), false);
+  answer(std::move(reply));
 }
 
 void WsSession::enqueue(Message m, bool is_frame) {
@@ -362,6 +413,7 @@ void WsSession::finish() {
 void HttpSession::read() {
   auto srv = server.lock();
   if (!srv || finished) return finish();
+  if (++requests > kRequestsPerConnection) return finish();
   parser.emplace();
   parser->header_limit(kHeaderLimit);
   parser->body_limit(kBodyLimit);
@@ -389,6 +441,13 @@ void HttpSession::on_read(const error_code& ec) {
   }
   http::request<http::string_body> req = parser->release();
   const std::string_view target(req.target().data(), req.target().size());
+  if (!host_allowed(req, srv->bound)) {
+    ++srv->stats.http_requests;
+    ++srv->stats.http_errors;
+    return respond(http::status::forbidden, "text/plain; charset=utf-8",
+                   "this station is served as 127.0.0.1 or localhost only\n", false, false,
+                   req.version());
+  }
   if (websocket::is_upgrade(req)) {
     if (path_of(target) != "/ws") {
       ++srv->stats.http_requests;
@@ -403,7 +462,7 @@ void HttpSession::on_read(const error_code& ec) {
       return respond(http::status::forbidden, "text/plain; charset=utf-8",
                      "cross-origin WebSocket refused\n", false, false, req.version());
     }
-    if (srv->sessions.size() >= srv->config.max_clients) {
+    if (!srv->make_room()) {
       ++srv->stats.rejected_full;
       ++srv->stats.http_requests;
       ++srv->stats.http_errors;
@@ -479,9 +538,15 @@ void WebServer::Impl::on_accept(const error_code& ec, tcp::socket socket) {
     return;
   }
   if (http_sessions.size() >= config.max_http_connections) {
-    error_code ignored;
-    socket.close(ignored);
-  } else {
+    // Full: the oldest connection makes way (held-open connections cannot keep the page
+    // from loading; each is a request or a keep-alive wait).
+    if (auto oldest = http_sessions.begin()->second.lock()) {
+      oldest->finish();
+    } else {
+      http_sessions.erase(http_sessions.begin());
+    }
+  }
+  {
     error_code ignored;
     socket.set_option(tcp::no_delay(true), ignored);
     const std::uint64_t id = next_id++;
@@ -490,6 +555,24 @@ void WebServer::Impl::on_accept(const error_code& ec, tcp::socket socket) {
     s->read();
   }
   start_accept();
+}
+
+bool WebServer::Impl::make_room() {
+  if (sessions.size() + pending_upgrades < config.max_clients) return true;
+  std::shared_ptr<WsSession> oldest;
+  for (auto& [id, w] : sessions) {  // by id: the oldest first
+    auto s = w.lock();
+    if (s && !s->authenticated) {
+      oldest = std::move(s);
+      break;
+    }
+  }
+  if (!oldest) return false;
+  ++stats.evicted;
+  spdlog::info("web: client {} closed for a newcomer: {} connected, it never showed the token",
+               oldest->id, sessions.size());
+  oldest->finish();
+  return sessions.size() + pending_upgrades < config.max_clients;
 }
 
 void WebServer::Impl::upgrade(tcp::socket socket, http::request<http::string_body> req) {
@@ -549,6 +632,7 @@ Result<std::unique_ptr<WebServer>> WebServer::open(asio::io_context& io, WebServ
   if (!ec) impl->acceptor.bind(endpoint, ec);
   if (!ec) impl->acceptor.listen(asio::socket_base::max_listen_connections, ec);
   if (ec) return unexpected("web.listen " + impl->config.listen + ": " + ec.message());
+  impl->bound = impl->acceptor.local_endpoint(ec);
   std::unique_ptr<WebServer> server(new WebServer(impl));
   server->set_hello(std::move(hello));
   impl->start_accept();
@@ -563,6 +647,9 @@ WebServer::~WebServer() {
 
 void WebServer::set_handler(CommandHandler handler) {
   impl_->handler = std::move(handler);
+}
+void WebServer::set_token(std::string token) {
+  impl_->config.token = std::move(token);
 }
 
 void WebServer::set_hello(json hello) {

@@ -29,14 +29,19 @@ namespace flockd::web {
 
 struct WebServerConfig {
   std::string listen = "127.0.0.1:8080";  // host:port; port 0 picks a free one
-  std::size_t max_clients = 64;           // WebSocket clients; one more gets HTTP 503
-  std::size_t max_http_connections = 64;  // plain HTTP connections open at once
+  // WebSocket clients. When full, a newcomer closes the oldest client that never showed the
+  // token; with every client holding it, the newcomer gets HTTP 503.
+  std::size_t max_clients = 64;
+  // Plain HTTP connections open at once (a newcomer closes the oldest); each serves 100
+  // requests at most.
+  std::size_t max_http_connections = 64;
   std::size_t max_message_bytes = 64 * 1024;
   std::size_t max_queue_bytes = 4 * 1024 * 1024;
   double stall_s = 5.0;
   double idle_s = 10.0;
   double http_timeout_s = 10.0;
-  // Empty: commands need no token (the replayer). Else a message's "token" must equal it.
+  // Empty: commands need no token (the replayer). Else a message's "token" must equal it;
+  // {"cmd":"auth"} with it marks the client as the operator's (never evicted; below).
   std::string token;
 };
 
@@ -59,6 +64,9 @@ class WebServer {
 
   // Replaces the command handler (null: every command is answered "unknown_command").
   void set_handler(CommandHandler handler);
+  // Replaces the token (empty: commands need none). The daemon sets it once every socket
+  // is bound, so that a second daemon that fails to start never overwrites the first's.
+  void set_token(std::string token);
   // The hello for clients that connect from now on (the scene may change: a reshape).
   void set_hello(nlohmann::json hello);
   // Serialised once, coalesced per client ("type":"frame" set).
@@ -73,7 +81,8 @@ class WebServer {
   struct Stats {
     std::size_t clients = 0;             // WebSocket clients connected now
     std::uint64_t accepted = 0;          // WebSocket handshakes completed
-    std::uint64_t rejected_full = 0;     // upgrades refused: max_clients
+    std::uint64_t rejected_full = 0;     // upgrades refused: max_clients, all with the token
+    std::uint64_t evicted = 0;           // clients without the token closed for a newcomer
     std::uint64_t http_requests = 0;     // HTTP requests answered (assets, errors)
     std::uint64_t http_errors = 0;       // of which 4xx/5xx
     std::uint64_t messages = 0;          // WebSocket messages received

@@ -284,8 +284,8 @@ web:
   listen: 127.0.0.1:8080  # address:port (numeric); another than loopback is warned about: use
                           # an SSH tunnel (docs/operations.md); default 127.0.0.1:8080
   rate_hz: 10             # frames a second; [1, 50]; default 10
-  token_file: ""          # where the command token is written; "" = web-token beside the
-                          # control socket; absolute; default ""
+  token_file: ""          # where the command token is written; "" = beside the control
+                          # socket, named after it (control.web-token); absolute; default ""
   max_clients: 64         # browsers at once; [1, 1024]; default 64
 
 # ---- flight recorder --------------------------------------------------------------------

@@ -98,6 +98,21 @@ TEST_CASE("recording: what is not a recording is refused with its line") {
         "flight.csv:3: a drone's row at another t than its VC row");
   CHECK(error_of(header + "1.000,vc,flying,,,1,nan?,3,0,0,0,0,,,,,,,\n") ==
         "flight.csv:2: x, y or z is not a number");
+  CHECK(error_of(header + "inf,vc,flying,,,1,2,3,0,0,0,0,,,,,,,\n") ==
+        "flight.csv:2: t 'inf' is not a number");
+  CHECK(error_of(header + std::string(5000, ',') + "\n") ==
+        "flight.csv:2: a line of 5000 characters");
+}
+
+TEST_CASE("recording: a last line cut short (a crash mid-write) is dropped and said") {
+  const std::string cut = std::string(kTwoTicks) + "1.020,vc,flying,,,1.0100,2.00";
+  const auto r = read(cut);
+  CHECK(r.ticks.size() == 2);
+  CHECK(r.dropped_last_line == "flight.csv:8: 7 columns, not 19");
+  CHECK(read(kTwoTicks).dropped_last_line.empty());
+  // The same line anywhere but last is an error: that file is not a recording.
+  CHECK(error_of(std::string(kTwoTicks) + "1.020,vc,flying,,,1.0100,2.00\n" + kTwoTicks) ==
+        "flight.csv:8: 7 columns, not 19");
 }
 
 }  // namespace

@@ -89,3 +89,8 @@ endwhile()
 # starved by the other tests.
 set_tests_properties(hil_sitl_demo hil_sitl_controllers hil_sitl_udp hil_sitl_mocap PROPERTIES
                      LABELS "hil;sitl" PROCESSORS 2 TIMEOUT 400)
+
+# The live view's abuse test holds the daemon's tick to the 0.5 s floor while 50 clients and
+# malformed traffic hit the server: alone on the machine, so what it measures is the server
+# (beside the sanitized test_daemon the VM starves the whole process for 0.7 s).
+set_tests_properties(hil_web_abuse PROPERTIES PROCESSORS 2)

@@ -366,8 +366,8 @@ class WebLiveTest(hil.HilTestCase):
         m = re.fullmatch(r"127\.0\.0\.1:(\d+)", str(web.get("listen")))
         self.assertTrue(m and int(m.group(1)) != 0, "web.listen: %s" % web)
         port = int(m.group(1))
-        self.assertEqual(web.get("token_file"), os.path.join(self.tmp, "web-token"),
-                         "the token file's default: web-token next to the control socket")
+        self.assertEqual(web.get("token_file"), os.path.join(self.tmp, "flockd.web-token"),
+                         "the token file's default: named after the control socket, beside it")
         with open(web["token_file"]) as f:
             content = f.read()
         self.assertRegex(content, r"^[0-9a-f]{32}\n$", "the token file")

@@ -65,6 +65,15 @@ struct Fixture {
     }
     return done.get();
   }
+  // Runs the loop while `cond` holds (at most 10 s: a failure, not a hang).
+  template <class F>
+  void run_while(F cond) {
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (cond()) {
+      io.run_for(std::chrono::milliseconds(5));
+      REQUIRE(std::chrono::steady_clock::now() < give_up);
+    }
+  }
   void run_for(double s) {
     io.run_for(
         std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::duration<double>(s)));
@@ -78,12 +87,12 @@ struct HttpAnswer {
 };
 
 HttpAnswer http_request(std::uint16_t port, http::verb verb, const std::string& target,
-                        std::size_t extra_header_bytes = 0) {
+                        std::size_t extra_header_bytes = 0, std::string host = "") {
   asio::io_context io;
   beast::tcp_stream stream(io);
   stream.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), port));
   http::request<http::empty_body> req{verb, target, 11};
-  req.set(http::field::host, "127.0.0.1");
+  req.set(http::field::host, host.empty() ? "127.0.0.1:" + std::to_string(port) : host);
   if (extra_header_bytes > 0) req.set("X-Padding", std::string(extra_header_bytes, 'a'));
   http::write(stream, req);
   beast::flat_buffer buffer;
@@ -181,11 +190,24 @@ TEST_CASE("HTTP: assets with their hardening, errors for the rest") {
   CHECK(index.content_type == "text/html; charset=utf-8");
   CHECK(index.body == web::find_asset("/")->body);
   CHECK(index.csp.find("default-src 'self'") != std::string::npos);
+  CHECK(index.csp.find("connect-src 'self';") != std::string::npos);  // no other host
   CHECK(get(http::verb::get, "/app.js").body == web::find_asset("/app.js")->body);
   CHECK(get(http::verb::get, "/secret").status == 404);
   CHECK(get(http::verb::post, "/").status == 405);
   CHECK(get(http::verb::get, "/", 32 * 1024).status == 431);
   CHECK(f.server->stats().http_errors == 3);
+  // DNS rebinding: a page that reached 127.0.0.1 through another name says so in Host.
+  auto as = [&](std::string host) {
+    auto done = std::async(std::launch::async, [&f, host] {
+      return http_request(f.port, http::verb::get, "/", 0, host);
+    });
+    return f.run_until(done).status;
+  };
+  const std::string port = std::to_string(f.port);
+  CHECK(as("evil.example:" + port) == 403);
+  CHECK(as("127.0.0.1:1") == 403);
+  CHECK(as("localhost:" + port) == 200);
+  CHECK(as("127.0.0.1:" + port) == 200);
 }
 
 TEST_CASE("WebSocket: hello first, frames, and the upgrade's checks") {
@@ -199,7 +221,7 @@ TEST_CASE("WebSocket: hello first, frames, and the upgrade's checks") {
       got.push_back(c.read_type("event"));
       return got;
     });
-    while (f.server->stats().clients == 0) f.run_for(0.005);
+    f.run_while([&] { return f.server->stats().clients == 0; });
     f.server->publish_frame({{"t", 1.5}});
     f.server->publish_event({{"kind", "link"}});
     const auto got = f.run_until(done);
@@ -222,21 +244,40 @@ TEST_CASE("WebSocket: hello first, frames, and the upgrade's checks") {
     CHECK(refused[1]);        // 403: another site's page in the operator's browser
     CHECK_FALSE(refused[2]);  // the page itself
   }
-  SUBCASE("a full server refuses the next one") {
+  SUBCASE("full: a newcomer closes the oldest client without the token, never one with it") {
     web::WebServerConfig c;
     c.max_clients = 2;
     Fixture small(c);
-    Client x, y, z;
-    auto done = std::async(std::launch::async, [&] {
-      return std::vector<bool>{static_cast<bool>(x.connect(small.port)),
-                               static_cast<bool>(y.connect(small.port)),
-                               static_cast<bool>(z.connect(small.port))};
+    Client x, y, z, w;
+    auto connect = [&](Client& k, bool auth) {
+      auto done = std::async(std::launch::async, [&k, &small, auth] {
+        if (k.connect(small.port)) return false;
+        k.read();  // hello
+        if (auth) {
+          k.send(std::string(R"({"id":"auth","cmd":"auth","token":")") + kToken + "\"}");
+          return k.read_type("reply").value("ok", false);
+        }
+        return true;
+      });
+      return small.run_until(done);
+    };
+    CHECK(connect(x, false));  // read-only
+    CHECK(connect(y, true));   // the operator's page
+    CHECK(connect(z, false));  // x makes way
+    CHECK(small.server->stats().evicted == 1);
+    CHECK(small.server->stats().clients == 2);
+    CHECK(connect(w, false));  // z makes way; y never does
+    CHECK(small.server->stats().evicted == 2);
+    // y still answers commands.
+    auto still = std::async(std::launch::async, [&] {
+      y.send(std::string(R"({"id":9,"cmd":"land","token":")") + kToken + "\"}");
+      return y.read_type("reply");
     });
-    // The third upgrade is answered after the first two are in the table.
-    const auto refused = small.run_until(done);
-    CHECK_FALSE(refused[0]);
-    CHECK_FALSE(refused[1]);
-    CHECK(refused[2]);
+    CHECK(small.run_until(still)["ok"] == true);
+    // Two clients with the token: the next is refused.
+    Client v, u;
+    CHECK(connect(v, true));  // w makes way
+    CHECK_FALSE(connect(u, false));
     CHECK(small.server->stats().rejected_full == 1);
   }
 }
@@ -260,10 +301,16 @@ TEST_CASE("commands: the token, the handler's reply, bad messages") {
     c.ws.binary(true);
     c.send(R"({"id":6,"cmd":"land"})");
     replies.push_back(c.read_type("reply"));
+    c.ws.text(true);
+    // An id nested 20000 deep would be copied and dumped recursively into the reply.
+    c.send("{\"cmd\":\"land\",\"id\":" + std::string(20000, '[') + std::string(20000, ']') + "}");
+    replies.push_back(c.read_type("reply"));
     return replies;
   });
   const auto r = f.run_until(done);
-  REQUIRE(r.size() == 6);
+  REQUIRE(r.size() == 7);
+  CHECK(r[6]["error"]["code"] == "bad_request");
+  CHECK(r[6]["id"].is_null());
   CHECK(r[0]["error"]["code"] == "forbidden");
   CHECK(r[0]["id"] == 1);
   CHECK(r[1]["error"]["code"] == "forbidden");
@@ -311,10 +358,11 @@ TEST_CASE("a client that does not read: frames coalesce, events overflow, writes
   tcp::socket raw(cio);
   raw.connect(tcp::endpoint(asio::ip::make_address("127.0.0.1"), f.port));
   const std::string upgrade =
-      "GET /ws HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+      "GET /ws HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(f.port) +
+      "\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
       "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n";
   asio::write(raw, asio::buffer(upgrade));
-  while (f.server->stats().clients == 0) f.run_for(0.005);
+  f.run_while([&] { return f.server->stats().clients == 0; });
   const std::string big(64 * 1024, 'y');
 
   SUBCASE("frames: the queue holds one, however many are published") {

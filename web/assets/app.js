@@ -704,7 +704,16 @@
     return bits.length ? ' · ' + bits.join(' ') : '';
   }
 
+  // The token shown to the server at connect (and on every change), so that this page keeps
+  // its slot when the server is full; its reply is not an operator's command to show.
+  const AUTH_ID = 'auth';
+  function authenticate() {
+    if (mode === 'replay' || !token || !ws || ws.readyState !== WebSocket.OPEN) return;
+    ws.send(JSON.stringify({ id: AUTH_ID, cmd: 'auth', token }));
+  }
+
   function onReply(m) {
+    if (m.id === AUTH_ID) return;
     const p = pending.get(m.id);
     pending.delete(m.id);
     if (p && p.button) p.button.classList.remove('busy');
@@ -748,12 +757,17 @@
   }
 
   function setToken(v) {
+    const changed = str(v).trim() !== token;
     token = str(v).trim();
     if (ui.token.value.trim() !== token) ui.token.value = token;
     updateCommandState();
+    if (changed) authenticate();
   }
+  // The token leaves the address bar and the history once read (it stays in the page).
   function tokenFromHash() {
-    return (new URLSearchParams(location.hash.replace(/^#/, '')).get('token') || '').trim();
+    const t = (new URLSearchParams(location.hash.replace(/^#/, '')).get('token') || '').trim();
+    if (t && history.replaceState) history.replaceState(null, '', location.pathname + location.search);
+    return t;
   }
 
   document.addEventListener('click', (ev) => {
@@ -819,6 +833,7 @@
     if (mode === 'replay') setText(ui.replayT, replayLabel(0));
     updateCommandState();
     updateConnText();
+    authenticate();
   }
 
   function onMessage(data) {
