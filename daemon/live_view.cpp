@@ -83,7 +83,8 @@ json Station::view_scene() const {
 }
 
 json Station::view_frame(std::uint64_t missed_ticks) const {
-  const double t = mission_time(clock_->now());
+  const Nanos now = clock_->now();
+  const double t = mission_time(now);
   const auto vc = mission_.vc(t);
   json drones = json::array();
   for (std::size_t i = 0; i < links_.size(); ++i) {
@@ -100,8 +101,8 @@ json Station::view_frame(std::uint64_t missed_ticks) const {
     d["p"] = p ? finite_vec(*p) : json(nullptr);
     const auto v = dl.battery ? dl.battery->volts() : std::nullopt;
     d["vbat"] = v && std::isfinite(*v) ? json(round4(*v)) : json(nullptr);
-    d["track"] = poses_ ? json(std::string(mocap::to_string(poses_->state(i, clock_->now()))))
-                        : json(nullptr);
+    d["track"] =
+        poses_ ? json(std::string(mocap::to_string(poses_->state(i, now)))) : json(nullptr);
     drones.push_back(std::move(d));
   }
   json keep_outs = json::array();

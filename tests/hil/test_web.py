@@ -328,6 +328,20 @@ def describe(s):
     return json.dumps(out, indent=1)[:6000]
 
 
+def finish_view(test, b, view):
+    """No JavaScript error in the page, then the browser closed and flockd-view stopped by
+    SIGTERM; its exit status."""
+    errors = b.js_errors()
+    b.quit()
+    test.assertEqual(errors, [], "errors in the browser's log:\n%s" %
+                     "\n".join(json.dumps(e) for e in errors))
+    view.send_signal(signal.SIGTERM)
+    try:
+        return view.wait(scaled(5.0))
+    except subprocess.TimeoutExpired:
+        test.fail("flockd-view still running %.1f s after SIGTERM" % scaled(5.0))
+
+
 def artifacts_dir(test):
     path = os.environ.get("FLOCKD_TEST_ARTIFACTS") or test.tmp
     os.makedirs(path, exist_ok=True)
@@ -920,15 +934,7 @@ class WebReplayTest(hil.HilTestCase):
         self.assertLess(abs(slope - 4.0), 0.6, "replay at speed 4: frames at x%.2f" % slope)
         self.assertLess(abs(slope_shown - 4.0), 0.6, "replay at speed 4: #replay-t at x%.2f" %
                         slope_shown)
-        errors = b.js_errors()
-        b.quit()
-        self.assertEqual(errors, [], "errors in the browser's log:\n%s" %
-                         "\n".join(json.dumps(e) for e in errors))
-        view.send_signal(signal.SIGTERM)
-        try:
-            code = view.wait(scaled(5.0))
-        except subprocess.TimeoutExpired:
-            self.fail("flockd-view still running %.1f s after SIGTERM" % scaled(5.0))
+        code = finish_view(self, b, view)
         hil.log("flockd-view exited %s on SIGTERM" % code)
         self.assertEqual(self.problems, [], "\n".join(self.problems))
 
@@ -1232,15 +1238,7 @@ class WebFiftyDronesTest(hil.HilTestCase):
                 % (f["t"], ", ".join(lost)))
 
         # (4) Nothing went wrong in the page.
-        errors = b.js_errors()
-        b.quit()
-        self.assertEqual(errors, [], "errors in the browser's log:\n%s" %
-                         "\n".join(json.dumps(e) for e in errors))
-        view.send_signal(signal.SIGTERM)
-        try:
-            view.wait(scaled(5.0))
-        except subprocess.TimeoutExpired:
-            self.fail("flockd-view still running %.1f s after SIGTERM" % scaled(5.0))
+        finish_view(self, b, view)
         hil.log("%.1f s in all" % (time.monotonic() - t_start))
 
 
