@@ -2,6 +2,7 @@
 // The Clock seam: the steady clock in production; a simulated clock for the mock radio
 // and the tests, so a 60 s flight runs in a second, deterministically.
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -48,6 +49,30 @@ class SimulatedClock final : public Clock {
 
  private:
   std::atomic<std::int64_t> now_;
+};
+
+// One dongle's own time on a shared SimulatedClock. Dongles on their own USB ports work side
+// by side (in real time each has its worker thread): a transfer's sleep moves only its
+// dongle's lane, and crtp::run_until steps the lane that is furthest behind, moving the
+// shared clock to it, so every dongle gets all of its own air time instead of a share of
+// one. now() is never behind the shared clock.
+class LaneClock final : public Clock {
+ public:
+  explicit LaneClock(SimulatedClock& shared) : shared_(shared) {}
+  Nanos now() const override {
+    return std::max(shared_.now(), Nanos(until_.load(std::memory_order_acquire)));
+  }
+  void sleep_until(Nanos t) override {
+    std::int64_t cur = until_.load(std::memory_order_acquire);
+    while (t.count() > cur &&
+           !until_.compare_exchange_weak(cur, t.count(), std::memory_order_acq_rel)) {
+    }
+  }
+  SimulatedClock& shared() const { return shared_; }
+
+ private:
+  SimulatedClock& shared_;
+  std::atomic<std::int64_t> until_{0};
 };
 
 inline double to_seconds(Nanos t) {

@@ -117,6 +117,10 @@ std::string validate(const LinkConfig& c) {
   if (c.target.address > kMaxAddress) return "address is longer than 40 bits";
   if (c.target.address == kBroadcastAddress) return "the broadcast address is not a link";
   if (c.poll_period < Nanos(0)) return "poll_period is negative";
+  if (c.keepalive_max_gap < Nanos(0) ||
+      (c.keepalive_max_gap > Nanos(0) && c.keepalive_max_gap < c.poll_period)) {
+    return "keepalive_max_gap must be 0 or at least poll_period";
+  }
   if (c.setpoint_max_age <= Nanos(0)) return "setpoint_max_age must be positive";
   if (c.echo_period < Nanos(0) || c.echo_period_streaming < Nanos(0) ||
       c.echo_background_for < Nanos(0)) {
@@ -371,6 +375,11 @@ std::optional<Nanos> CrazyflieLink::keepalive_due_locked(Nanos now) const {
   return due;
 }
 
+bool CrazyflieLink::keepalive_overdue_locked(Nanos now) const {
+  return config_.keepalive_max_gap > Nanos(0) && last_attempt_ &&
+         now >= *last_attempt_ + config_.keepalive_max_gap;
+}
+
 bool CrazyflieLink::wants_slot_locked(Nanos now) {
   drop_stale_locked(now);
   if (safelink_ == SafelinkState::pending || pending_ || setpoint_ || pose_) return true;
@@ -419,8 +428,10 @@ SlotClaim CrazyflieLink::claim_locked(Nanos now) {
         c.since = std::min(c.since, r.sent ? r.attempt_started + r.options.timeout : r.created);
     }
   } else if (echo_due_locked(now)) {
+    // An echo is acked like a poll: it keeps the link alive as well.
     c.since = next_echo_;
-    c.background = !echo_overdue_locked(now);
+    c.background = !echo_overdue_locked(now) && !keepalive_overdue_locked(now);
+    if (!c.background && !echo_overdue_locked(now)) c.since = last + config_.poll_period;
   } else if (setpoint_ || pose_) {
     c.since = pose_first_locked() ? pose_->created : setpoint_since;
   } else if (poll_due_locked(now)) {
@@ -429,7 +440,7 @@ SlotClaim CrazyflieLink::claim_locked(Nanos now) {
       c.since = last;
     } else {
       c.since = last + config_.poll_period;
-      c.background = true;
+      c.background = !keepalive_overdue_locked(now);
     }
   } else {
     c.wants = false;

@@ -17,7 +17,8 @@
 //     statistics, everything else (console, log data, ...) to a bounded queue.
 //   - polling with the null packet 0xFF when there is nothing to send: every poll_period
 //     (not while setpoints stream: their acks do it), and at once while a reply is awaited
-//     or the last ack carried data.
+//     or the last ack carried data. A keep-alive poll takes only free air, until
+//     keepalive_max_gap has passed since the last exchange: then it competes as work.
 //   - echo latency: 15:0 with a timestamp every echo_period, in air nothing else wants
 //     (an echo never displaces a setpoint or a request, and waits at most
 //     echo_background_for before it competes like other work).
@@ -78,6 +79,12 @@ struct LinkConfig {
   bool safelink = true;
   bool autoping = true;  // poll with null packets when idle; without it, only for replies
   Nanos poll_period = std::chrono::milliseconds(10);  // 0: poll in every free slot
+  // A keep-alive poll waits for air nothing else wants, but no longer than this after the
+  // link's last exchange: then it competes as work. A busy dongle (other links' requests
+  // and downlink, broadcasts) would otherwise leave an idle link untried until its health
+  // called it lost, a silence of the scheduler's making (at least poll_period; 0: always
+  // background).
+  Nanos keepalive_max_gap = std::chrono::milliseconds(40);
   Nanos setpoint_max_age = std::chrono::milliseconds(100);
   Nanos echo_period = std::chrono::milliseconds(100);  // 0: no latency probes
   // While setpoints stream (one posted within setpoint_max_age): echoes this far apart
@@ -303,6 +310,8 @@ class CrazyflieLink {
   bool poll_due_locked(Nanos now) const;
   // When the next keep-alive poll is due (nullopt: never, autoping off).
   std::optional<Nanos> keepalive_due_locked(Nanos now) const;
+  // keepalive_max_gap has passed since the last exchange: background work competes.
+  bool keepalive_overdue_locked(Nanos now) const;
   bool awaiting_reply_locked() const;
   RequestId enqueue_locked(const CrtpPacket& packet, std::optional<ExpectedReply> expect,
                            const RequestOptions& options);

@@ -758,8 +758,48 @@ std::vector<DongleEvent> RadioScheduler::take_dongle_events() {
   return out;
 }
 
+namespace {
+
+// Every scheduler on its own LaneClock of one SimulatedClock: the dongles run side by side.
+SimulatedClock* shared_lane_clock(std::span<RadioScheduler* const> schedulers) {
+  SimulatedClock* shared = nullptr;
+  for (RadioScheduler* s : schedulers) {
+    auto* lane = dynamic_cast<LaneClock*>(&s->clock());
+    if (lane == nullptr || (shared != nullptr && &lane->shared() != shared)) return nullptr;
+    shared = &lane->shared();
+  }
+  return shared;
+}
+
+}  // namespace
+
 void run_until(std::span<RadioScheduler* const> schedulers, Nanos t) {
   if (schedulers.empty()) return;
+  if (SimulatedClock* shared = shared_lane_clock(schedulers)) {
+    // The lane furthest behind goes next, with the shared clock (the drones' time) moved to
+    // it: the air's events happen in time order across dongles, and each dongle's sleeps
+    // cost only its own lane. An idle lane sleeps to its next due time (nothing posts work
+    // to a dongle while this runs: the caller does, between calls).
+    while (true) {
+      RadioScheduler* next = nullptr;
+      Nanos at = Nanos::max();
+      for (RadioScheduler* s : schedulers) {
+        const Nanos n = s->clock().now();
+        if (n < at) {
+          at = n;
+          next = s;
+        }
+      }
+      if (at >= t) break;
+      shared->advance_to(at);
+      const StepResult r = next->step();
+      if (r.kind == StepResult::Kind::idle) {
+        next->clock().sleep_until(std::min(t, std::max(r.next_due, at + Nanos(1))));
+      }
+    }
+    shared->advance_to(t);
+    return;
+  }
   Clock& clock = schedulers.front()->clock();
   while (clock.now() < t) {
     bool worked = false;

@@ -277,10 +277,13 @@ class RadioScheduler {
   std::thread worker_;
 };
 
-// Several schedulers on one simulated clock (the mock's dongles share the air and time):
-// steps them in turn until the clock reaches t, sleeping on the clock when all are idle.
-// With a shared simulated clock the dongles take turns, so each gets a share of the time
-// rather than all of it (a conservative model of parallel dongles).
+// Several schedulers on simulated time, until it reaches t:
+//   - each on its own LaneClock of one SimulatedClock (the station's simulated runs): the
+//     dongles work side by side, as on separate USB ports in real time; the lane furthest
+//     behind steps next, with the shared clock moved to it, so the air's events stay in
+//     time order;
+//   - all on the one SimulatedClock: they take turns, each getting a share of the time
+//     rather than all of it (the model before lanes; kept for tests of one dongle's time).
 void run_until(std::span<RadioScheduler* const> schedulers, Nanos t);
 
 }  // namespace flockd::crtp

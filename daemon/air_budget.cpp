@@ -20,6 +20,7 @@ constexpr double kPaControl_s = 1.0e-3;         // one vendor request on a Crazy
 constexpr double kEchoesPerDrone_s = 1.0;       // LinkConfig::echo_period_streaming
 constexpr double kWatchdogBroadcasts_s = 16.0;  // two encodings, twice each, every 0.25 s
 constexpr double kAssumedMocapHz = 100.0;       // a real mocap's frame rate, until it streams
+constexpr double kSupervisorLogHz = 2.0;        // the station's supervisor.info block (0.5 s)
 
 std::string fmt(const char* f, double v) {
   char b[32];
@@ -42,9 +43,16 @@ double unicasts_per_drone(const AirDemand& d) {
   return d.drones > 0 ? d.pose_unicasts_s / d.drones : 0.0;
 }
 
-// Air a second of one drone's stream (its setpoints, echoes, unicast poses) and of the rest.
+// Polls a second to fetch what a drone's acks do not bring down: one packet an ack.
+double downlink_polls(const AirDemand& d, double rate_hz) {
+  return std::max(0.0, d.downlink_hz - rate_hz - kEchoesPerDrone_s - unicasts_per_drone(d));
+}
+
+// Air a second of one drone's stream (its setpoints, echoes, unicast poses, the polls for
+// its log data) and of the rest.
 double per_drone_s(const AirDemand& d, DongleKind kind, double rate_hz) {
-  return (rate_hz + kEchoesPerDrone_s + unicasts_per_drone(d)) * exchange_s(d, kind);
+  return (rate_hz + kEchoesPerDrone_s + unicasts_per_drone(d) + downlink_polls(d, rate_hz)) *
+         exchange_s(d, kind);
 }
 
 double broadcasts_s(const AirDemand& d, DongleKind kind) {
@@ -76,7 +84,8 @@ double AirDemand::setpoints_per_drone(DongleKind kind, double rate_hz) const {
   if (drones == 0) return 0.0;
   const double left = 1.0 - broadcasts_s(*this, kind);
   if (left <= 0.0) return 0.0;
-  // What fits of the stream in the air the broadcasts leave.
+  // What fits of the stream in the air the broadcasts leave (log data comes down in the
+  // setpoints' acks: it takes no setpoint's place, only the air of its own polls).
   const double fit =
       left / (drones * exchange_s(*this, kind)) - kEchoesPerDrone_s - unicasts_per_drone(*this);
   return std::clamp(fit, 0.0, rate_hz);
@@ -114,7 +123,14 @@ std::vector<AirDemand> air_demand(const config::FlightConfig& config) {
     d.channels = static_cast<int>(channels[k].size());
     d.setpoints_s = d.drones * config.stream.rate_hz;
     d.echoes_s = d.drones * kEchoesPerDrone_s;
-    d.watchdog_s = config.health.estop_watchdog ? kWatchdogBroadcasts_s : 0.0;
+    // Onboard mode always feeds the watchdog (daemon/onboard_flight.hpp).
+    const bool watchdog =
+        config.health.estop_watchdog || config.stream.mode == config::StreamMode::onboard;
+    d.watchdog_s = watchdog ? kWatchdogBroadcasts_s : 0.0;
+    if (config.telemetry.period_s > 0.0) {
+      d.downlink_hz = 1.0 / config.telemetry.period_s + kSupervisorLogHz;
+    }
+    if (config.battery.period_s > 0.0) d.downlink_hz += 1.0 / config.battery.period_s;
     if (external && d.drones > 0) {
       const auto& m = *config.positioning.mocap;
       d.poses_per_packet = m.send == config::PoseSend::positions ? 4 : 2;
@@ -142,7 +158,11 @@ std::optional<std::string> describe_air_shortage(const config::FlightConfig& con
   std::string s = std::to_string(d.drones) + " drones ask for " + fmt("%.2f", share) +
                   " s of air a second on a " + std::string(to_string(kind));
   const double rate = config.stream.rate_hz;
-  if (share > 1.0) {
+  if (share > 1.0 && d.setpoints_per_drone(kind, rate) >= rate - 0.5) {
+    // The setpoints fit; the polls for the log data they cannot bring down do not.
+    s += ": over its budget with the polls for its log data, which falls behind (raise "
+         "telemetry.period_s)";
+  } else if (share > 1.0) {
     s += ": over its budget, each drone gets about " +
          fmt("%.0f", d.setpoints_per_drone(kind, rate)) + " setpoints/s of " + fmt("%g", rate);
   } else {
@@ -202,6 +222,12 @@ std::string describe_air_budget(const std::vector<AirDemand>& demands) {
              fmt("%g", d.pose_rate_hz) + " Hz" + (d.pose_rate_assumed ? ", assumed" : "") + ")";
     }
     if (d.watchdog_s > 0.0) out += " + " + fmt("%.0f", d.watchdog_s) + " watchdog broadcasts/s";
+    if (const double polls =
+            d.drones * downlink_polls(d, d.drones > 0 ? d.setpoints_s / d.drones : 0.0);
+        polls > 0.0) {
+      out += " + " + fmt("%.0f", polls) + " polls/s for log data (" + fmt("%g", d.downlink_hz) +
+             " packets/s a drone)";
+    }
     out += ": " + fmt("%.2f", d.share(DongleKind::crazyradio2_inline)) + " s a second on a " +
            std::string(to_string(DongleKind::crazyradio2_inline)) + ", " +
            fmt("%.2f", d.share(DongleKind::crazyradio_pa)) + " on a " +

@@ -1,13 +1,14 @@
 #pragma once
 // The air a config asks of each dongle, a second at a time: the setpoint exchanges of its
-// drones, the pose broadcasts (positioning: external), the e-stop watchdog's broadcasts and
-// the latency echoes, each priced at what a transfer costs on the dongle (the mock radio's
-// timing model, docs/mock-radio.md: 0.7 ms for a Crazyradio 2.0 exchange in inline mode; a
-// Crazyradio PA in legacy mode pays a 1 ms control transfer to change the address between
-// drones, another to change the channel). A dongle asked for more than a second of air a
-// second cannot carry it: its drones get fewer setpoints than the stream sends. Losses
-// make it worse (each retransmission is 0.5 ms more), so a share above kAirHeadroom is
-// flagged too.
+// drones, the polls that fetch the log data their acks cannot carry (a drone sending more
+// log packets a second than it gets setpoints), the pose broadcasts (positioning:
+// external), the e-stop watchdog's broadcasts and the latency echoes, each priced at what a
+// transfer costs on the dongle (the mock radio's timing model, docs/mock-radio.md: 0.7 ms for a
+// Crazyradio 2.0 exchange in inline mode; a Crazyradio PA in legacy mode pays a 1 ms control
+// transfer to change the address between drones, another to change the channel). A dongle asked for
+// more than a second of air a second cannot carry it: its drones get fewer setpoints than the
+// stream sends. Losses make it worse (each retransmission is 0.5 ms more), so a share above
+// kAirHeadroom is flagged too.
 
 #include <optional>
 #include <string>
@@ -41,6 +42,9 @@ struct AirDemand {
   int poses_per_packet = 4;        // positions 4, poses 2
   bool pose_rate_assumed = false;  // the mocap's frame rate is not known from the config
   double watchdog_s = 0.0;         // e-stop watchdog broadcasts a second
+  // Log packets a second each drone sends (telemetry, battery, supervisor blocks). Each
+  // comes down in one ack: a setpoint's while they stream, a poll's for the rest.
+  double downlink_hz = 0.0;
   // Seconds of air a second on each kind of dongle.
   double share(DongleKind kind) const;
   // Setpoints a second each drone gets when the air is short (stream.rate_hz otherwise).

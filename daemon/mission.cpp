@@ -121,6 +121,13 @@ constexpr double kEvadeAccel = 4.8;
 constexpr double kEvadeSpeed = 3.0;
 // Once on the floor it stays there: avoided this much longer.
 constexpr double kDriftOnFloor_s = 1.0;
+// A lost drone flown by its own planner (onboard mode) is stopped by the emergency-stop
+// watchdog only: DEFAULT_EMERGENCY_STOP_WATCHDOG_TIMEOUT 1 s after the last feed it heard
+// (platform_defaults.h), plus a feed period (the station's, 0.25 s) for when it stopped
+// hearing between two.
+constexpr double kOnboardMotorsOff_s = 1.25;
+constexpr double kOnboardPathStep_s = 0.05;
+constexpr double kOnboardGrowth = 0.05;  // m/s
 // How far a lost drone's last speed may carry it before it lies on the ground (its motors
 // stop 2 s after its last setpoint, then about 0.5 s of fall), taken at that speed all the
 // way; an e-stopped one's, its fall. The landing keeps clear of all of it for good.
@@ -674,6 +681,10 @@ std::vector<formation::KeepOut> Mission::active_keep_outs(double t) const {
 
 formation::KeepOut Mission::drift_keep_out(double t, std::size_t i) const {
   const Drone& d = drones_[i];
+  const auto member = std::find(members_.begin(), members_.end(), i);
+  if (d.onboard && member != members_.end()) {
+    return onboard_keep_out(t, static_cast<std::size_t>(member - members_.begin()));
+  }
   formation::KeepOut k;
   // Declared lost lost_after_s after its last ack: the last setpoint it had is that old.
   k.t0 = t - config_.health.lost_after_s;
@@ -697,6 +708,33 @@ formation::KeepOut Mission::drift_keep_out(double t, std::size_t i) const {
   };
   k.until = k.down_at() + kDriftOnFloor_s;
   return k;
+}
+
+formation::KeepOut Mission::onboard_keep_out(double t, std::size_t k) const {
+  const Drone& d = drones_[members_[k]];
+  formation::KeepOut ko;
+  // Last heard lost_after_s ago. Its planner flies on along the uploaded trajectory, which
+  // is its reference (the trajectory was compiled from it, within 5 mm); it last heard the
+  // watchdog then at the latest, and the firmware stops its motors kOnboardMotorsOff_s
+  // after that (supervisor.c, checkEmergencyStopWatchdog); then it falls.
+  ko.t0 = t - config_.health.lost_after_s;
+  ko.fall_at = ko.t0 + kOnboardMotorsOff_s;
+  for (double s = ko.t0;; s += kOnboardPathStep_s) {
+    const double at = std::min(s, ko.fall_at);
+    ko.path.emplace_back(at,
+                         formation::reference_for(clock_.state(at), member_slot(k, at)).position);
+    if (at >= ko.fall_at) break;
+  }
+  const formation::Reference now = formation::reference_for(clock_.state(t), member_slot(k, t));
+  ko.center = now.position;
+  ko.velocity = now.velocity;
+  ko.velocity.z() = 0.0;
+  ko.radius = config_.mission.keep_out_radius;
+  // Its tracking error about the trajectory (the reference error, a few cm), and wind.
+  ko.growth = kOnboardGrowth;
+  ko.floor_z = d.ground.z();
+  ko.until = ko.down_at() + kDriftOnFloor_s;
+  return ko;
 }
 
 void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
@@ -734,9 +772,11 @@ void Mission::on_link(double t, std::size_t i, crtp::LinkHealth health,
     // falls from its height.
     d.down_by = t - config_.health.lost_after_s + kWatchdogMotorsOff_s + fall_time(d);
     if (d.role == DroneRole::member) {
+      formation::KeepOut ko = drift_keep_out(t, i);  // while it is a member: onboard, its path
+      if (!ko.path.empty()) d.down_by = ko.down_at() + 0.1;
       d.role = DroneRole::lost;
       event(t, "lost", d.name, "link lost in flight");
-      remove_member(t, i, drift_keep_out(t, i), "link lost");
+      remove_member(t, i, std::move(ko), "link lost");
     } else if (d.role == DroneRole::solo) {
       d.role = DroneRole::lost;
       d.solo.clear();

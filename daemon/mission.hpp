@@ -170,6 +170,8 @@ class Mission {
   // Where a drone lost at t may be from then on under its firmware's watchdog (on its last
   // setpoint, levelled and drifting, motors off, falling), from its last known state.
   formation::KeepOut drift_keep_out(double t, std::size_t drone) const;
+  // A member k flown by its own planner: where its trajectory takes it until its motors stop.
+  formation::KeepOut onboard_keep_out(double t, std::size_t k) const;
   // The neighbourhoods of lost or stopped drones every plan keeps out of at t (the live
   // view draws them).
   std::vector<formation::KeepOut> active_keep_outs(double t) const;
@@ -184,6 +186,9 @@ class Mission {
   // Plans are made off the tick, in real time: learn how long they take (see
   // kPlanAheadMargin). Not with the simulated clock, whose plans take no simulated time.
   void set_plans_off_tick(bool off) { plans_off_tick_ = off; }
+  // The station says whether drone i's own planner flies it (onboard mode): its reference
+  // is then what its uploaded trajectory plays, and a loss keeps out of where that goes.
+  void set_onboard(std::size_t i, bool onboard) { drones_[i].onboard = onboard; }
 
   // How far after its event a reshape begins: the planner's time budget.
   static constexpr double kPlanAhead_s = 0.05;
@@ -234,6 +239,9 @@ class Mission {
     // Lost or e-stopped: by when it lies on the ground at the latest (its watchdog's motor
     // stop and the fall, or the fall), after which only the ground under its way matters.
     double down_by = std::numeric_limits<double>::infinity();
+    // Its high-level planner flies it along its uploaded trajectory (onboard mode): lost,
+    // it flies on along it until the emergency-stop watchdog stops its motors.
+    bool onboard = false;
   };
 
   // How long a drone falls from where it was last known to its ground, with 0.1 s for what

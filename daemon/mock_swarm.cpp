@@ -69,12 +69,12 @@ class MockSwarm final : public SimulatedSwarm {
   MockSwarm(const config::FlightConfig& config, Clock& clock)
       : config_(config), clock_(clock), medium_(clock) {}
 
-  crtp::UsbBackend& add_radio(int id, const std::string& serial) override {
+  crtp::UsbBackend& add_radio(int id, const std::string& serial, Clock& dongle_clock) override {
     std::uint16_t bcd = kMockCrazyradioBcd;
     for (const auto& r : config_.radios) {
       if (r.id == id) bcd = mock_dongle_bcd(r.mock_dongle);
     }
-    auto dongle = std::make_shared<sim::MockCrazyradio>(bcd, serial, &medium_, clock_);
+    auto dongle = std::make_shared<sim::MockCrazyradio>(bcd, serial, &medium_, dongle_clock);
     backend_.add(dongle);
     dongles_[id] = dongle;
     return backend_;

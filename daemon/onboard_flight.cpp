@@ -228,6 +228,9 @@ void OnboardFlight::tick(double t, Nanos now) {
 void OnboardFlight::start(double t, const std::vector<crtp::RadioScheduler*>& radios) {
   if (phase_ != Phase::preparing) return;
   phase_ = Phase::flying;
+  // The trajectories are functions of the time since their start, and so is the VC the
+  // station starts now: both count from this tick, not from the planned t0.
+  t0_ = t;
   std::size_t starting = 0;
   for (auto& d : drones_) {
     if (d.state == OnboardState::ready) {

@@ -26,6 +26,10 @@
 //   onboard            notify-setpoints-stop hands it to its planner; nothing streamed.
 //   A member that did not start, whose upload failed, or that is not eligible (no supervisor
 //   query before protocol 12) is streamed for the whole flight, with the reason.
+//   Re-entry: once a reshape in flight is over and no member is onboard any more, the
+//   station prepares the rest of the flight the same way (the mission as it is, a start
+//   onboard_lead_s ahead, the next trajectory id) and starts it without a go: the members
+//   go back onboard (Station::tick_onboard).
 //   Each tick, an onboard member whose mission plan leaves what its trajectory plays (its
 //   reference now, and as the mission predicts it 0.25, 0.5 and 1 s ahead: a reshape, a
 //   pause, a formation change, the end of a cut flight show at once) by more than 2 cm or
@@ -37,8 +41,8 @@
 //   hearing it stops its motors a second later.
 //
 // Not yet: rolling uploads across trajectory ids for flights longer than the memory, a
-// reshape compiled and uploaded (the survivors are streamed instead), pause and time
-// scaling as restarts with an offset and timescale, group masks.
+// reshape compiled and uploaded (the survivors are streamed for it, then go back onboard),
+// pause and time scaling as restarts with an offset and timescale, group masks.
 
 #include <nlohmann/json.hpp>
 
@@ -100,6 +104,9 @@ class OnboardFlight {
   void check(double t, const Mission& m);
   // False while drone i's planner flies it (or waits for the answer that it does).
   bool streamed(std::size_t i) const;
+  // Preparing or flying: some member is (or is to be) flown by its planner. Off, none
+  // is, so memory can be written again without disturbing a trajectory being played.
+  bool active() const { return phase_ != Phase::off; }
   std::vector<nlohmann::json> take_events() { return std::exchange(events_, {}); }
   // For status and the report.
   nlohmann::json status_json() const;

@@ -46,19 +46,23 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
     capture = std::move(*opened);
   }
   sim::RadioMedium medium(clock);
+  // Each dongle on its own lane of the clock: they work side by side (crtp::run_until).
+  std::vector<std::unique_ptr<LaneClock>> lanes;
   sim::MockUsbBackend backend;
   std::map<int, std::unique_ptr<crtp::RadioScheduler>> radios;
   std::vector<std::shared_ptr<sim::MockCrazyradio>> dongles;
   for (const auto& r : cfg.radios) {
     const std::string serial = "MOCK" + std::to_string(r.id);
+    lanes.push_back(std::make_unique<LaneClock>(clock));
+    LaneClock& lane = *lanes.back();
     auto dongle = std::make_shared<sim::MockCrazyradio>(mock_dongle_bcd(r.mock_dongle), serial,
-                                                        &medium, clock);
+                                                        &medium, lane);
     backend.add(dongle);
     dongles.push_back(dongle);
     crtp::RadioSchedulerConfig rc;
     rc.serial = serial;
     rc.radio_index = r.id;
-    radios[r.id] = std::make_unique<crtp::RadioScheduler>(backend, clock, rc, capture.get());
+    radios[r.id] = std::make_unique<crtp::RadioScheduler>(backend, lane, rc, capture.get());
   }
 
   const std::size_t n = cfg.drones.size();

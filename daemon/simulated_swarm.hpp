@@ -36,8 +36,10 @@ class SimulatedSwarm {
   virtual ~SimulatedSwarm() = default;
 
   // A mock Crazyradio for radio `id` on the swarm's air; returns the backend that lists and
-  // opens it (one backend for all of them, as libusb is one for the real ones).
-  virtual crtp::UsbBackend& add_radio(int id, const std::string& serial) = 0;
+  // opens it (one backend for all of them, as libusb is one for the real ones). Its
+  // transfers sleep on `dongle_clock` (the dongle's LaneClock in simulated runs, so that
+  // dongles pass their time side by side); it must outlive the swarm.
+  virtual crtp::UsbBackend& add_radio(int id, const std::string& serial, Clock& dongle_clock) = 0;
   virtual bool has_radio(int id) const = 0;
   // Drone `index` of the config as a simulated Crazyflie listening where `uri` says, booted
   // at the clock's time. Throws std::invalid_argument on a bad config (a start-up error).

@@ -32,6 +32,8 @@ constexpr std::size_t kMaxReportEvents = 10000;
 constexpr int kModernProtocol = 12;
 constexpr int kLegacyProtocol = 11;
 constexpr double kEstopWatchdogPeriod_s = 0.25;
+// Onboard mode: a restart after a reshape is not worth an upload for less flight than this.
+constexpr double kMinReentry_s = 3.0;
 // supervisor.info, for preflight: a state that changes on the ground only by events.
 constexpr Nanos kSupervisorLogPeriod = std::chrono::milliseconds(500);
 // Late ticks are logged at most this often (with their count and the worst).
@@ -127,10 +129,16 @@ Result<void> Station::build() {
     crtp::UsbBackend* backend = nullptr;
     crtp::RadioSchedulerConfig sc;
     sc.radio_index = rc.id;
+    Clock* radio_clock = clock_.get();
     if (rc.driver == config::RadioDriver::mock) {
       if (!sim_) sim_ = make_mock_swarm(config_, *clock_);
       sc.serial = rc.serial.empty() ? "MOCK" + std::to_string(rc.id) : rc.serial;
-      backend = &sim_->add_radio(rc.id, sc.serial);
+      if (options_.simulated_clock) {
+        // Its own lane: simulated dongles work side by side, as real ones do.
+        lanes_.push_back(std::make_unique<LaneClock>(static_cast<SimulatedClock&>(*clock_)));
+        radio_clock = lanes_.back().get();
+      }
+      backend = &sim_->add_radio(rc.id, sc.serial, *radio_clock);
     } else if (rc.driver == config::RadioDriver::udp) {
       std::vector<crtp::UdpEndpoint> endpoints;
       for (const auto& u : uris) {
@@ -152,7 +160,8 @@ Result<void> Station::build() {
       sc.serial = rc.serial;
       backend = usb_.get();
     }
-    radios_[rc.id] = std::make_unique<crtp::RadioScheduler>(*backend, *clock_, sc, capture_.get());
+    radios_[rc.id] =
+        std::make_unique<crtp::RadioScheduler>(*backend, *radio_clock, sc, capture_.get());
     radio_list_.push_back(radios_[rc.id].get());
   }
   for (const AirDemand& d : air_demand(config_)) air_[d.radio].demand = d;
@@ -472,6 +481,11 @@ double Station::position_uncertainty(std::size_t i, double t) const {
   const double since = std::max(0.0, t - mission_time(s->received));
   const double speed = s->velocity.allFinite() ? s->velocity.norm() : 0.0;
   return since * speed;
+}
+
+std::optional<formation::Vec3> Station::simulated_position(std::size_t i) const {
+  if (!sim_ || i >= links_.size() || !links_[i].simulated) return std::nullopt;
+  return sim_->truth(i).position;
 }
 
 std::optional<formation::Vec3> Station::known_position(std::size_t i) const {
@@ -891,6 +905,7 @@ void Station::handle_mission_events() {
       for (auto& r : reshapes_) {
         if (r.completed_t < 0.0) r.completed_t = e.t;
       }
+      if (onboard_mode_ && mission_.state() == MissionState::flying) reentry_wanted_ = true;
     }
     emit(std::move(j));
   }
@@ -1366,12 +1381,14 @@ Result<json, CommandError> Station::command(const std::string& cmd, const json& 
     if (last_scan_.is_null()) return unexpected(CommandError{"not_found", "no scan has run yet"});
     return last_scan_;
   }
-  if (pending_go_ && cmd != "go") {
+  if ((pending_go_ && cmd != "go") || pending_reentry_) {
     static const std::vector<std::string> kMoving = {
         "takeoff", "assemble", "pause", "resume", "formation", "attach", "detach", "land", "estop"};
     if (std::find(kMoving.begin(), kMoving.end(), cmd) != kMoving.end()) {
       onboard_->cancel(t, cmd + " before the onboard start");
       pending_go_.reset();
+      pending_reentry_.reset();
+      reentry_wanted_ = false;
       for (auto& e : onboard_->take_events()) emit(std::move(e));
     }
   }
@@ -1473,16 +1490,8 @@ Result<json, CommandError> Station::change_formation_to(const formation::ShapeSp
 
 // ---- Status, metrics, report ----
 
-Result<json, CommandError> Station::onboard_go(double t,
-                                               std::optional<formation::VcTrajectory> traj,
-                                               const CommandOrigin& origin) {
-  const double t0 = t + config_.stream.onboard_lead_s;
-  // The mission as it will be after go at t0: refused now if it would be refused then.
-  Mission future = mission_;
-  auto r = traj ? future.go(t0, *traj) : future.go(t0);
-  if (!r) return unexpected(r.error());
+std::vector<OnboardMember> Station::onboard_members(const std::vector<std::size_t>& ms) const {
   std::vector<OnboardMember> members;
-  const auto& ms = future.members();
   for (std::size_t k = 0; k < ms.size(); ++k) {
     const std::size_t i = ms[k];
     const auto& dl = links_[i];
@@ -1494,7 +1503,18 @@ Result<json, CommandError> Station::onboard_go(double t,
     m.protocol_version = dl.protocol_version;
     members.push_back(std::move(m));
   }
-  onboard_->prepare(t, t0, future, std::move(members));
+  return members;
+}
+
+Result<json, CommandError> Station::onboard_go(double t,
+                                               std::optional<formation::VcTrajectory> traj,
+                                               const CommandOrigin& origin) {
+  const double t0 = t + config_.stream.onboard_lead_s;
+  // The mission as it will be after go at t0: refused now if it would be refused then.
+  Mission future = mission_;
+  auto r = traj ? future.go(t0, *traj) : future.go(t0);
+  if (!r) return unexpected(r.error());
+  onboard_->prepare(t, t0, future, onboard_members(future.members()));
   pending_go_ = PendingGo{t0, std::move(traj)};
   for (auto& e : onboard_->take_events()) emit(std::move(e));
   char msg[160];
@@ -1507,7 +1527,10 @@ Result<json, CommandError> Station::onboard_go(double t,
 
 void Station::tick_onboard(double t, Nanos now) {
   onboard_->tick(t, now);
-  if (pending_go_ && t >= pending_go_->t0) {
+  // A loss keeps out of where a drone's own planner takes it (Mission::onboard_keep_out).
+  for (std::size_t i = 0; i < links_.size(); ++i) mission_.set_onboard(i, !onboard_->streamed(i));
+  // The tick at t0: a microsecond short of it is rounding, not a tick early.
+  if (pending_go_ && t >= pending_go_->t0 - 1e-6) {
     // The start: the VC from now, as the trajectories (compiled for a VC started at t0, a
     // function of the time since it started) from the broadcast.
     PendingGo go = std::move(*pending_go_);
@@ -1520,7 +1543,39 @@ void Station::tick_onboard(double t, Nanos now) {
       onboard_->start(t, radio_list_);
     }
   }
+  reenter_onboard(t);
   for (auto& e : onboard_->take_events()) emit(std::move(e));
+}
+
+void Station::reenter_onboard(double t) {
+  if (pending_reentry_) {
+    const bool same = mission_.state() == MissionState::flying && !mission_.reshaping(t) &&
+                      mission_.members() == pending_reentry_->members;
+    if (!same) {
+      // A reshape, a pause or the landing came first: what was compiled is not the plan.
+      onboard_->cancel(t, "the plan changed before the onboard restart");
+      pending_reentry_.reset();
+      reentry_wanted_ = mission_.state() == MissionState::flying;
+    } else if (t >= pending_reentry_->t0 - 1e-6) {
+      pending_reentry_.reset();
+      spdlog::info("onboard: the members go back onboard");
+      onboard_->start(t, radio_list_);
+    }
+    return;
+  }
+  if (!reentry_wanted_ || pending_go_ || onboard_->active()) return;
+  if (mission_.state() != MissionState::flying) {
+    reentry_wanted_ = false;
+    return;
+  }
+  if (mission_.reshaping(t)) return;
+  reentry_wanted_ = false;
+  const double t0 = t + config_.stream.onboard_lead_s;
+  const auto& clock = mission_.vc_clock();
+  const double left = clock.trajectory().duration() - clock.tau(t0);
+  if (left < kMinReentry_s) return;  // too little flight left to be worth an upload
+  onboard_->prepare(t, t0, mission_, onboard_members(mission_.members()));
+  pending_reentry_ = PendingReentry{t0, mission_.members()};
 }
 
 json Station::stream_json() const {

@@ -195,6 +195,8 @@ class Station {
   static constexpr double kSettleConfirm_s = 0.5;
   // What settle times are measured on: "simulated truth" or "estimate".
   const char* position_source() const { return sim_ ? "simulated truth" : "estimate"; }
+  // Where the simulator has drone i now (a mock-radio drone only; nullopt otherwise).
+  std::optional<formation::Vec3> simulated_position(std::size_t i) const;
   // A reshape's settle times, reason and position source; `live`: for status (a time shown
   // once confirmed), else for the report (the run's end closes an open window).
   nlohmann::json settle_json(const ReshapeRecord& rs, bool live) const;
@@ -296,6 +298,8 @@ class Station {
   const config::FlightConfig config_;
   const StationOptions options_;
   std::unique_ptr<Clock> clock_;
+  // Simulated runs: each mock dongle's own time on clock_ (declared before what uses them).
+  std::vector<std::unique_ptr<LaneClock>> lanes_;
   Nanos epoch_{0};
   std::unique_ptr<crtp::CaptureWriter> capture_;
   std::unique_ptr<SimulatedSwarm> sim_;         // the radios with driver: mock, and their drones
@@ -380,6 +384,17 @@ class Station {
     std::optional<formation::VcTrajectory> trajectory;
   };
   std::optional<PendingGo> pending_go_;
+  // Onboard mode in flight: the rest of the flight prepared after a reshape; its start, and
+  // the members it was compiled for.
+  struct PendingReentry {
+    double t0 = 0.0;
+    std::vector<std::size_t> members;
+  };
+  std::optional<PendingReentry> pending_reentry_;
+  bool reentry_wanted_ = false;  // a reshape in flight ended while onboard mode flies
+  void reenter_onboard(double t);
+  // The members (in the mission's order) as the onboard flight is told of them.
+  std::vector<OnboardMember> onboard_members(const std::vector<std::size_t>& members) const;
   // go in onboard mode: the members compiled and uploaded, the VC started at the start.
   Result<nlohmann::json, CommandError> onboard_go(double t,
                                                   std::optional<formation::VcTrajectory> traj,

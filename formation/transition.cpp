@@ -512,12 +512,31 @@ std::optional<std::vector<Slot>> rise_slots(const TransitionRequest& req) {
 }
 
 bool KeepOut::drifts() const {
-  return velocity.head<2>().squaredNorm() > 0.0 || growth > 0.0 || std::isfinite(fall_at);
+  return !path.empty() || velocity.head<2>().squaredNorm() > 0.0 || growth > 0.0 ||
+         std::isfinite(fall_at);
 }
+
+namespace {
+
+// Where a path keep-out is at t (clamped to its samples), and its velocity there.
+std::pair<Vec3, Vec3> path_at(const std::vector<std::pair<double, Vec3>>& path, double t) {
+  if (path.size() == 1 || t <= path.front().first) return {path.front().second, Vec3::Zero()};
+  const auto it = std::lower_bound(path.begin(), path.end(), t,
+                                   [](const auto& s, double tt) { return s.first < tt; });
+  const auto& b = it == path.end() ? path.back() : *it;
+  const auto& a = it == path.end() ? path[path.size() - 2] : *(it - 1);
+  const double span = b.first - a.first;
+  const Vec3 v = span > 0.0 ? Vec3((b.second - a.second) / span) : Vec3::Zero();
+  const double u = span > 0.0 ? std::clamp((t - a.first) / span, 0.0, 1.0) : 1.0;
+  return {a.second + u * (b.second - a.second), v};
+}
+
+}  // namespace
 
 double KeepOut::down_at() const {
   if (!std::isfinite(fall_at)) return drifts() ? kInf : t0;
-  const double h = std::max(0.0, center.z() - floor_z);
+  const double z = path.empty() ? center.z() : path_at(path, fall_at).first.z();
+  const double h = std::max(0.0, z - floor_z);
   return fall_at + std::sqrt(2.0 * h / kGravity);
 }
 
@@ -528,6 +547,19 @@ double KeepOut::radius_at(double t) const {
 
 std::pair<Vec3, Vec3> KeepOut::ends_at(double t) const {
   if (!drifts()) return {center, center};
+  if (!path.empty()) {
+    if (!(t > fall_at)) {
+      const Vec3 p = path_at(path, t).first;
+      return {p, p};
+    }
+    // Motors off: it keeps its horizontal velocity while it falls, until it is down.
+    const auto [p, v] = path_at(path, fall_at);
+    const double f = std::min(t, down_at()) - fall_at;
+    Vec3 q = p;
+    q.head<2>() += v.head<2>() * f;
+    q.z() = std::max(floor_z, p.z() - 0.5 * kGravity * f * f);
+    return {q, q};
+  }
   const double dt = std::clamp(t, t0, std::max(t0, down_at())) - t0;
   Vec3 fast = center;
   fast.head<2>() += velocity.head<2>() * dt;

@@ -55,6 +55,11 @@ struct KeepOut {
   double growth = 0.0;                                       // m/s
   double fall_at = std::numeric_limits<double>::infinity();  // absolute; motors off
   double floor_z = 0.0;
+  // Or a known path instead of a drift: a lost drone that flies its uploaded trajectory on
+  // (onboard mode) is where that trajectory puts it, (time, world position) samples in time
+  // order, until fall_at; then it falls with the path's last velocity, ballistically.
+  // center, velocity and slow only describe it (its start) then.
+  std::vector<std::pair<double, Vec3>> path = {};
 
   // An obstacle of the arena (a pillar, a table) instead of a sphere: the set is the
   // obstacle grown by `radius` (the arena's margin); center is unused. It never drifts.

@@ -5,15 +5,10 @@
 #
 #   flockd --config config/examples/swarm-50.yaml --exit-when-done --report out/swarm-50.json
 #
-# UNFINISHED: this scenario does not meet the issue's targets yet, and has no bands. Flown on
-# the mock radio (2026-12-25), 17 links a dongle with 100 Hz of poses saturate the dongles
-# beyond what the air budget counts (it prices setpoints, echoes and poses, not the polls
-# every idle link sends each 10 ms for its replies): echoes take 110-730 ms, links flap
-# between OK and DEGRADED thousands of times, 8 drones fail preflight, every upload's first
-# request goes unanswered for 1 s, so all 42 members are streamed (onboard_fallback), the
-# minimum separation falls to 0.07 m at the landing and the largest reference error is 2.7 m.
-# What is needed: a poll budget in the radio scheduler and the air budget, uploads ahead of
-# take-off, and a landing planned for 41 drones (docs/onboard.md, "Not yet").
+# Held to config/examples/swarm-50.bands.json (tests/hil_results). Two of the issue's targets
+# are not met yet: the survivors settle within 0.10 m of their new slots 4.1 s after the
+# fault (target 2.5 s), and the poly4d upload costs 26.9 ms of air per 10 s of flight (target
+# 20 ms); docs/onboard.md, "50 drones on 3 dongles", says why and what would meet them.
 #
 # Streaming 50 drones at 100 Hz with poses does not fit 3 dongles (flockd --check-config says
 # by how much). Take-off, assembly, the reshape after the fault and the landing are streamed
@@ -94,11 +89,17 @@ stream:
   mode: onboard
   rate_hz: 30     # take-off, assembly, reshapes and landing are streamed: 17 drones and 100 Hz
                   # of poses fit a Crazyradio 2.0 at 30 setpoints/s (flockd --check-config)
+  onboard_lead_s: 4.0  # go -> start: 17 uploads a dongle (660 bytes each, read back) take
+                       # 2.4-2.7 s beside the poses, after the compiles (a few a tick)
 
 preflight:
   # 17 links share a dongle's slots (and 100 Hz of poses): an echo waits for its link's turn
   # twice, 110-135 ms measured on the mock radio, where one drone a dongle answers in 1-2 ms.
   max_latency_ms: 250
+
+telemetry:
+  period_s: 0.1   # 10 Hz of state a drone: 17 drones a dongle at 50 Hz would need 850 polls a
+                  # second to fetch it, with 500 pose broadcasts a second already on the air
 
 positioning:
   source: external

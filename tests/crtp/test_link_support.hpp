@@ -59,22 +59,32 @@ inline std::optional<double> setpoint_number(std::span<const std::uint8_t> wire)
 
 class SimSwarm {
  public:
+  // parallel: each dongle on its own LaneClock of `clock`, side by side as the station's
+  // simulated runs have them; otherwise all on `clock`, taking turns.
+  explicit SimSwarm(bool parallel = false) : parallel_(parallel) {}
+
   SimulatedClock clock;
   RadioMedium medium{clock};
   MockUsbBackend backend;
   std::ostringstream capture_text;
   CaptureWriter capture{capture_text, Nanos(0)};
+  std::vector<std::unique_ptr<LaneClock>> lanes;  // before what sleeps on them
   std::vector<std::shared_ptr<MockCrazyradio>> dongles;
   std::vector<std::unique_ptr<RadioScheduler>> radios;
 
   RadioScheduler& add_dongle(std::uint16_t bcd, std::string serial,
                              RadioSchedulerConfig config = {}) {
-    auto dongle = std::make_shared<MockCrazyradio>(bcd, serial, &medium, clock);
+    Clock* dongle_clock = &clock;
+    if (parallel_) {
+      lanes.push_back(std::make_unique<LaneClock>(clock));
+      dongle_clock = lanes.back().get();
+    }
+    auto dongle = std::make_shared<MockCrazyradio>(bcd, serial, &medium, *dongle_clock);
     backend.add(dongle);
     dongles.push_back(dongle);
     config.serial = serial;
     config.radio_index = static_cast<int>(radios.size());
-    radios.push_back(std::make_unique<RadioScheduler>(backend, clock, config, &capture));
+    radios.push_back(std::make_unique<RadioScheduler>(backend, *dongle_clock, config, &capture));
     return *radios.back();
   }
 
@@ -147,6 +157,9 @@ class SimSwarm {
     }
     return out;
   }
+
+ private:
+  bool parallel_ = false;
 };
 
 inline bool is_probe(const CaptureRecord& r) {

@@ -68,6 +68,90 @@ TEST_CASE("fairness: links that all want every slot get equal shares") {
   }
 }
 
+TEST_CASE("dongles side by side: on lanes three dongles carry three dongles' exchanges") {
+  // Three Crazyradio 2.0s, 8 drones each streaming 100 setpoints/s: 800 exchanges a second
+  // a dongle, 0.56 s of its air at 0.7 ms each (the timing model), which each dongle has
+  // alone. Taking turns on one clock, the three would need 1.68 s a second: each drone
+  // would get at most 1 / (24 x 0.7 ms) = 59.5 of its 100.
+  for (const bool parallel : {true, false}) {
+    CAPTURE(parallel);
+    SimSwarm s(parallel);
+    std::vector<std::shared_ptr<CrazyflieLink>> links;
+    for (int d = 0; d < 3; ++d) {
+      auto& radio = s.add_dongle(kCr2, "D" + std::to_string(d));
+      const int channel = 60 + 10 * d;
+      for (int k = 1; k <= 8; ++k) {
+        const int i = 8 * d + k;
+        s.add_drone("cf" + std::to_string(i), address_of(i), channel);
+        links.push_back(s.add_link(
+            radio, SimSwarm::link_config("cf" + std::to_string(i), address_of(i), channel)));
+      }
+    }
+    s.connect();
+    std::vector<std::uint64_t> before;
+    for (auto& l : links) before.push_back(l->stats().counters.setpoints_acked);
+    const Nanos t0 = s.clock.now();
+    for (int tick = 1; tick <= 200; ++tick) {
+      for (auto& l : links) l->post_setpoint(numbered_setpoint(tick), s.clock.now());
+      s.run_until(t0 + tick * 10ms);
+    }
+    std::uint64_t lo = ~0ULL, hi = 0;
+    for (std::size_t i = 0; i < links.size(); ++i) {
+      const std::uint64_t n = links[i]->stats().counters.setpoints_acked - before[i];
+      lo = std::min(lo, n);
+      hi = std::max(hi, n);
+    }
+    if (parallel) {
+      CHECK(lo >= 196);  // every one of the 200 but a tick or two at the edges
+      for (auto& r : s.radios) {
+        // 0.56 s of a second busy each, not a third of the time shared.
+        CHECK(to_seconds(r->stats().busy) / 2.0 == doctest::Approx(0.56).epsilon(0.1));
+      }
+    } else {
+      CHECK(hi <= 125);  // 59.5 a second for 2 s, and a little of what was queued
+    }
+  }
+}
+
+TEST_CASE("an idle link on a saturated dongle is still tried every keepalive_max_gap") {
+  // Eight links streaming 200 setpoints/s ask 1600 exchanges a second of a dongle that does
+  // 1/0.7 ms = 1429: setpoints (work) always wait. A ninth link with nothing to send polls
+  // only in free air, which never comes: without the gap bound its health would read
+  // DEGRADED at 0.1 s and LOST at 0.3 s of the scheduler's own silence.
+  SimSwarm s;
+  auto& radio = s.add_dongle(kCr2, "D1");
+  std::vector<std::shared_ptr<CrazyflieLink>> busy;
+  for (int i = 1; i <= 8; ++i) {
+    s.add_drone("cf" + std::to_string(i), address_of(i));
+    LinkConfig c = SimSwarm::link_config("cf" + std::to_string(i), address_of(i));
+    c.echo_period = Nanos(0);
+    busy.push_back(s.add_link(radio, c));
+  }
+  s.add_drone("idle", address_of(9));
+  auto idle = s.add_link(radio, SimSwarm::link_config("idle", address_of(9)));
+  s.connect();
+  const Nanos t0 = s.clock.now();
+  for (int tick = 1; tick <= 400; ++tick) {  // 2 s at 200 Hz
+    for (auto& l : busy) l->post_setpoint(numbered_setpoint(tick), s.clock.now());
+    s.run_until(t0 + tick * 5ms);
+    REQUIRE(idle->stats().health == LinkHealth::ok);
+  }
+  std::vector<double> at;
+  for (const auto& r : s.records_of("idle")) {
+    if (r.t >= to_seconds(t0)) at.push_back(r.t);
+  }
+  REQUIRE(at.size() >= 40);
+  double gap = 0.0;
+  for (std::size_t k = 1; k < at.size(); ++k) gap = std::max(gap, at[k] - at[k - 1]);
+  // 40 ms, plus the exchange in progress when it became due and the scheduler's choice among
+  // equally old claims (a slot or two).
+  CHECK(gap <= 0.040 + 0.003);
+  // The busy links lose only those slots: 2 s x 25 polls of 1429 exchanges a second.
+  std::uint64_t acked = 0;
+  for (auto& l : busy) acked += l->stats().counters.setpoints_acked;
+  CHECK(acked >= 2 * 1429 - 2 * 30 - 20);
+}
+
 TEST_CASE("dead-link containment: one dead drone, the others keep their rate") {
   for (const std::uint16_t bcd : {kCr2, kPa}) {
     CAPTURE(bcd);

@@ -129,4 +129,22 @@ TEST_SUITE("air budget") {
                      "broadcasts/s: 0.44 s a second") != std::string::npos);
     CHECK(lines.find("air: radio 1, 0 drones") != std::string::npos);
   }
+
+  TEST_CASE("log data the setpoints' acks cannot bring down is polled for, by hand") {
+    // Ten drones at 30 Hz with the default log blocks: telemetry every 20 ms (50 packets/s),
+    // supervisor.info every 0.5 s and the battery every 0.5 s (2 each): 54 packets/s a drone.
+    // The acks of its 30 setpoints and 1 echo bring 31 down; 23 polls fetch the rest.
+    const auto cfg = config::test::load_ok(swarm(10, 30.0, false, ""));
+    const auto d = daemon::air_demand(cfg)[0];
+    CHECK(close(d.downlink_hz, 54.0));
+    CHECK(close(d.share(DongleKind::crazyradio2_inline), (300 + 10 + 230) * 0.7e-3));
+    CHECK(daemon::describe_air_budget(daemon::air_demand(cfg)).find("230 polls/s for log data") !=
+          std::string::npos);
+    // Telemetry at 10 Hz: 14 packets/s, which the acks carry; no polls.
+    const auto slow =
+        config::test::load_ok(swarm(10, 30.0, false, "telemetry: { period_s: 0.1 }\n"));
+    const auto e = daemon::air_demand(slow)[0];
+    CHECK(close(e.downlink_hz, 14.0));
+    CHECK(close(e.share(DongleKind::crazyradio2_inline), (300 + 10) * 0.7e-3));
+  }
 }

@@ -4,9 +4,11 @@
 #include <doctest/doctest.h>
 
 #include <unistd.h>
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -207,5 +209,93 @@ TEST_SUITE("onboard flight") {
     CHECK(r.report["metrics"]["min_separation"]["distance"].get<double>() >=
           cfg.formation.limits.d_min);
     CHECK(first_t(ev, "onboard_prepare") > 0.0);
+  }
+
+  TEST_CASE(
+      "a drone dead in onboard flight flies on: its keep-out follows it, the others back onboard") {
+    // cf3 (radio 1) dies about 1.3 s after the start, while the VC still
+    // accelerates: its planner flies it on along its trajectory until the emergency-stop
+    // watchdog stops its motors (1 s after the last feed it heard), then it falls. Checked on
+    // the simulated drone, each tick: while it flies, it is within 0.15 m of the middle of
+    // the keep-out the reshape avoids (the path its trajectory takes, not a straight drift
+    // from its last telemetry); the survivors go back onboard after the reshape.
+    auto cfg = load_ok(kThreeDongles, {{"mission.script", "[]"},
+                                       {"telemetry.period_s", "0.1"},
+                                       {"trajectory.max_speed", "1.0"},
+                                       {"trajectory.waypoints", "[[0, 0, 1], [12, 0, 1]]"}});
+    auto st = daemon::test::make_station(cfg);
+    std::vector<json> events;
+    st->set_event_sink([&](const json& e) { events.push_back(e); });
+    st->start();
+    std::int64_t k = 0;
+    const auto t = [&] { return st->mission_time(st->clock().now()); };
+    const auto tick = [&] {
+      const Nanos deadline = st->epoch() + from_seconds(st->period_s()) * k++;
+      st->advance_to(deadline);
+      st->tick(deadline, deadline);
+    };
+    const auto run_until = [&](const std::function<bool()>& done, double max_s) {
+      const double end = t() + max_s;
+      while (t() < end) {
+        tick();
+        if (done()) return true;
+      }
+      return false;
+    };
+    const auto cmd = [&](const std::string& c, const json& body = json::object()) {
+      auto r = st->command(c, body, daemon::CommandOrigin{"test"});
+      REQUIRE_MESSAGE(r.has_value(), (r ? std::string() : r.error().message));
+    };
+    const auto count = [&](const std::string& kind) {
+      return std::count_if(events.begin(), events.end(),
+                           [&](const json& e) { return e["kind"] == kind; });
+    };
+    REQUIRE(run_until([&] { return st->mission().state() == daemon::MissionState::ready; }, 5.0));
+    cmd("takeoff");
+    REQUIRE(
+        run_until([&] { return st->mission().state() == daemon::MissionState::hovering; }, 15.0));
+    cmd("assemble");
+    REQUIRE(
+        run_until([&] { return st->mission().state() == daemon::MissionState::holding; }, 20.0));
+    cmd("go");
+    REQUIRE(run_until([&] { return count("onboard_flying") == 5; }, 10.0));
+    run_until([] { return false; }, 0.5);  // the VC still speeds up
+    const std::size_t dead = 2;            // cf3
+    cmd("sim.fault", {{"drone", "cf3"}, {"fault", "dead"}});
+    const double fault_t = t();
+    const formation::Vec3 at_fault = *st->simulated_position(dead);
+    double worst = 0.0, flew = 0.0;
+    int checked = 0;
+    REQUIRE(run_until([&] { return st->mission().role(dead) == daemon::DroneRole::lost; }, 1.0));
+    const double lost_t = t();
+    run_until(
+        [&] {
+          const formation::Vec3 p = *st->simulated_position(dead);
+          flew = std::max(flew, (p - at_fault).head<2>().norm());
+          // Still up: in the air the keep-out must hold it closely (down, it only must hold it).
+          if (p.z() > 0.5 && t() < fault_t + 1.0) {
+            for (const auto& ko : st->mission().active_keep_outs(t())) {
+              if (ko.shaped()) continue;
+              const auto [a, b] = ko.ends_at(t());
+              const formation::Vec3 ab = b - a;
+              const double u = ab.squaredNorm() > 0.0
+                                   ? std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0)
+                                   : 0.0;
+              worst = std::max(worst, (p - (a + u * ab)).norm());
+              ++checked;
+            }
+          }
+          return false;
+        },
+        3.0);
+    CAPTURE(lost_t - fault_t);
+    CHECK(checked > 10);
+    CHECK(flew > 0.4);  // it flew on (0.5 m/s and more), it did not stop where it was lost
+    MESSAGE("the dead drone's largest distance from its keep-out's middle: ", worst, " m");
+    CHECK(worst <= 0.15);
+    // The reshape came, and after it the survivors flew onboard again.
+    REQUIRE(run_until([&] { return count("onboard_flying") >= 5 + 4; }, 8.0));
+    CHECK(st->report()["metrics"]["min_separation"]["distance"].get<double>() >=
+          cfg.formation.limits.d_min);
   }
 }

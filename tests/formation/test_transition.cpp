@@ -927,4 +927,31 @@ TEST_SUITE("transition") {
     CHECK(plain_ok >= plain * 9 / 10);
     CHECK(keep_out_ok > 0);
   }
+
+  TEST_CASE("a path keep-out: along its samples, then a ballistic fall, by hand") {
+    // A lost drone flying its uploaded trajectory on (onboard mode): 1 m/s along x at 1.5 m,
+    // motors off at t = 1 s. Then it keeps 1 m/s across while it falls from 1.5 m:
+    // sqrt(2 x 1.5 / 9.81) = 0.5530 s, landing at x = 1.5530.
+    KeepOut k;
+    k.radius = 0.6;
+    k.t0 = 0.0;
+    k.fall_at = 1.0;
+    k.floor_z = 0.0;
+    for (int i = 0; i <= 10; ++i) k.path.emplace_back(0.1 * i, Vec3(0.1 * i, 0.0, 1.5));
+    k.center = k.path.front().second;
+    CHECK(k.drifts());
+    CHECK(k.down_at() == doctest::Approx(1.0 + std::sqrt(3.0 / 9.81)));
+    const auto [a, b] = k.ends_at(0.55);
+    CHECK((a - Vec3(0.55, 0.0, 1.5)).norm() < 1e-12);
+    CHECK((b - a).norm() < 1e-12);
+    // 0.2 s into the fall: 0.2 m further, 0.5 x 9.81 x 0.04 = 0.1962 m lower.
+    CHECK((k.ends_at(1.2).first - Vec3(1.2, 0.0, 1.5 - 0.1962)).norm() < 1e-9);
+    // Down, and it stays there.
+    const Vec3 down(1.0 + std::sqrt(3.0 / 9.81), 0.0, 0.0);
+    CHECK((k.ends_at(2.0).first - down).norm() < 1e-9);
+    CHECK((k.ends_at(5.0).first - down).norm() < 1e-9);
+    // Before its first sample it is at the first.
+    CHECK((k.ends_at(-1.0).first - Vec3(0.0, 0.0, 1.5)).norm() < 1e-12);
+    CHECK(k.clearance(Vec3(0.55, 0.3, 1.5), 0.55) == doctest::Approx(0.3 - 0.6));
+  }
 }

@@ -8,10 +8,11 @@ if(NOT Python3_Interpreter_FOUND)
   return()
 endif()
 
-# All twenty variants take ~6 s in Release, where the bands are held. Under ASan+UBSan
-# (~55 s for all, the last test to finish) the point is memory safety of the same code, so
-# it flies the two scenarios that reach most of it: paper-dynamic (a fault, detection,
-# reshape around a keep-out) and paper-12 (two radios, layers, ordered landing).
+# All twenty paper variants take ~6 s in Release, swarm-50 (50 drones) 12 s more, where the
+# bands are held. Under ASan+UBSan (~55 s for the paper's, the last test to finish) the
+# point is memory safety of the same code, so it flies the two scenarios that reach most of
+# it: paper-dynamic (a fault, detection, reshape around a keep-out) and paper-12 (two
+# radios, layers, ordered landing).
 # FLOCKD_RESULTS_ONLY in the environment (comma-separated scenario names) runs fewer.
 if(FLOCKD_SANITIZE)
   set(_results_timeout 180)

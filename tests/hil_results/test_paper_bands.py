@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The paper's scenarios, each metric held to its band (tests/hil_results/README.md).
 
-For every config/examples/paper-*.yaml this checks the config (--check-config), flies each
+For every config/examples/paper-*.yaml (and swarm-*.yaml) this checks the config (--check-config), flies each
 variant its bands file (paper-*.bands.json, next to it) names with --runs 2 --seed 1 on the
 mock radio and the simulated clock, and fails when a value leaves its band, printing the
 band's reason. Python 3 standard library only.
@@ -136,8 +136,11 @@ def main():
         sys.exit("test_paper_bands: set FLOCKD_EXE or --flockd")
     only = {s.strip() for s in args.only.split(",") if s.strip()}
 
-    configs = sorted(glob.glob(os.path.join(EXAMPLES, "paper-*.yaml")))
-    bands_files = sorted(glob.glob(os.path.join(EXAMPLES, "paper-*.bands.json")))
+    # The paper's scenarios, and the swarms at scale (issue 13's swarm-50).
+    configs = sorted(glob.glob(os.path.join(EXAMPLES, "paper-*.yaml")) +
+                     glob.glob(os.path.join(EXAMPLES, "swarm-*.yaml")))
+    bands_files = sorted(glob.glob(os.path.join(EXAMPLES, "paper-*.bands.json")) +
+                         glob.glob(os.path.join(EXAMPLES, "swarm-*.bands.json")))
     problems = []
     have = {os.path.basename(p)[: -len(".bands.json")] for p in bands_files}
     for c in configs:
