@@ -357,6 +357,7 @@ CommandResult Mission::takeoff(double t) {
   slots_.clear();
   descending_ = false;
   landing_plan_.reset();
+  pending_landing_.reset();
   for (std::size_t i : members_) {
     Drone& d = drones_[i];
     d.role = DroneRole::member;
@@ -1029,6 +1030,7 @@ void Mission::set_members(std::vector<std::size_t> members) {
 
 void Mission::request_reshape(double t, std::vector<formation::KeepOut> keep_outs, std::string why,
                               bool last_try, double retry_at, double ahead) {
+  pending_landing_.reset();  // the members change: a landing is planned again after this
   PendingReshape p;
   // Ticks may run ahead of the events' time (stream.lookahead_s): begin after both; and
   // after the time this machine's plans have been taking.
@@ -1062,12 +1064,21 @@ void Mission::refresh_pending(double t) {
 }
 
 std::optional<ReshapeJob> Mission::take_reshape_job() {
+  if (pending_landing_ && !pending_landing_->taken && !pending_landing_->outcome) {
+    pending_landing_->taken = true;
+    return pending_landing_->job;
+  }
   if (!pending_ || pending_->taken || pending_->outcome) return std::nullopt;
   pending_->taken = true;
   return pending_->job;
 }
 
 void Mission::reshape_planned(double t, ReshapeOutcome outcome) {
+  if (pending_landing_ && outcome.id == pending_landing_->job.id) {
+    pending_landing_->outcome = std::move(outcome);
+    advance_pending_landing(t);
+    return;
+  }
   if (!pending_ || outcome.id != pending_->job.id) return;  // superseded
   pending_->outcome = std::move(outcome);
   if (t >= pending_->job.t_start) apply_pending(t);
@@ -1597,6 +1608,7 @@ void Mission::start_landing(double t, std::string_view why) {
   const bool in_formation = formation_phase();
   set_state(t, MissionState::landing, std::string(why));
   landing_plan_.reset();
+  pending_landing_.reset();
   landing_mode_ = config_.mission.landing;
   landing_group_.clear();
   landing_retry_at_ = -1.0;
@@ -1690,6 +1702,12 @@ void Mission::plan_members_landing(double t) {
     begin_descent_of_members(t);
     return;
   }
+  // Off the tick it begins later than the slowest recent plan took (the members hover at
+  // rest until then); on the simulated clock at once.
+  if (plans_off_tick_) {
+    t += std::min(kMaxLandingPlanAhead_s,
+                  std::max(kLandingPlanAhead_s, kPlanAheadMargin * landing_planning_s_));
+  }
   // Where the members are and what they keep clear of, as for a reshape (lost drones' keep-
   // outs, the ways of drones flying on their own), with the setup phase's gentle limits.
   const ReshapeJob job = make_job(t, members_, shape_, {}, ReshapeKind::assembly);
@@ -1711,7 +1729,40 @@ void Mission::plan_members_landing(double t) {
   for (const auto& k : ground_keep_outs()) req.keep_outs.push_back(k);
   req.t_start = t;
   req.limits = job.limits;
-  auto plan = formation::plan_landing(req);
+  // Planned as a job (off the tick in real time): it begins later, the members holding at
+  // rest meanwhile; on the simulated clock now, in this tick.
+  PendingLanding p;
+  p.job.id = next_job_id_++;
+  p.job.t_start = t;
+  p.job.landing = std::move(req);
+  p.members = members_;
+  pending_landing_ = std::move(p);
+}
+
+void Mission::advance_pending_landing(double t) {
+  PendingLanding& p = *pending_landing_;
+  if (t < p.job.t_start - 1e-9) return;
+  if (!p.outcome) {
+    if (p.taken) return;              // on the worker: the members hold until it is back
+    p.outcome = plan_reshape(p.job);  // nobody took it: planned here
+  }
+  PendingLanding done = std::move(p);
+  pending_landing_.reset();
+  if (state_ != MissionState::landing || done.members != members_ || descending_) return;
+  const ReshapeOutcome& o = *done.outcome;
+  if (plans_off_tick_) landing_planning_s_ = std::max(o.planning_s, 0.8 * landing_planning_s_);
+  const double late = t - done.job.t_start;
+  if (late > kLatePlanAccept_s) {
+    // Its transfer began while the members held: planned again, further ahead.
+    event(t, "landing_replanned", "",
+          "the plan came " + seconds(late) + " s after its start (planning took " +
+              seconds(o.planning_s) + " s)");
+    return;
+  }
+  install_landing(t, *o.landing_plan);
+}
+
+void Mission::install_landing(double t, Result<formation::LandingPlan> plan) {
   // The planner counts the members 0, 1, ...: which drones those are.
   std::string legend = " (";
   for (std::size_t k = 0; k < members_.size(); ++k) {
@@ -1867,7 +1918,7 @@ void Mission::tick(double t, std::span<DroneOutput> out) {
       }
       break;
     case MissionState::landing:
-      if (!descending_ && clock_.at_rest(t) && !reshaping(t)) {
+      if (!pending_landing_ && !descending_ && clock_.at_rest(t) && !reshaping(t)) {
         const bool group_down =
             std::none_of(landing_group_.begin(), landing_group_.end(),
                          [&](std::size_t i) { return drones_[i].role == DroneRole::solo; });
@@ -1881,6 +1932,7 @@ void Mission::tick(double t, std::span<DroneOutput> out) {
           plan_members_landing(t);
         }
       }
+      if (pending_landing_) advance_pending_landing(t);
       break;
     default:
       break;

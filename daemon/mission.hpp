@@ -11,7 +11,9 @@
 // formation::plan_landing, the dry-run planner's landing: every member to the point above its
 // pad (mission.landing) on a transfer checked like a reshape, then straight down, all at once.
 // No safe plan: the formation holds where it is (landing_unsafe) and plans again every
-// kLandingRetry_s; it never descends two drones onto each other.
+// kLandingRetry_s; it never descends two drones onto each other. In real time the landing
+// is planned off the tick, as a reshape is (49 drones take the planner 1.5 s): it begins
+// kLandingPlanAhead_s or more after it is asked for, the members hovering meanwhile.
 //
 // Formation phases (assembling, flying, holding, and landing's braking) compute every
 // member's reference as P_i(t) = sigma_VC(t) * G_i(t): the VC from a VcClock, G_i from the
@@ -203,9 +205,15 @@ class Mission {
   static constexpr double kMaxPlanAhead_s = 0.6;
   // No safe landing plan: the formation holds and plans again this much later.
   static constexpr double kLandingRetry_s = 1.0;
-  // The reshape waiting to be planned, once (the caller plans it on a ReshapeWorker and
-  // gives the outcome to reshape_planned). One nobody takes is planned inline by the tick
-  // that reaches its start: deterministic on a simulated clock.
+  // A landing planned off the tick begins at least this much after it is asked for, and at
+  // most kMaxLandingPlanAhead_s (the members hover at rest meanwhile, so waiting costs only
+  // time; fifty drones take the planner 1.5 s).
+  static constexpr double kLandingPlanAhead_s = 0.5;
+  static constexpr double kMaxLandingPlanAhead_s = 10.0;
+  // The reshape (or the members' landing: job.landing) waiting to be planned, once (the
+  // caller plans it on a ReshapeWorker and gives the outcome to reshape_planned). One nobody
+  // takes is planned inline by the tick that reaches its start: deterministic on a
+  // simulated clock, where a landing starts in the tick it is asked for.
   std::optional<ReshapeJob> take_reshape_job();
   void reshape_planned(double t, ReshapeOutcome outcome);
 
@@ -366,6 +374,17 @@ class Mission {
   bool descending_ = false;  // landing: members left the formation and descend
   // The landing planned for landing_members_ (its transfer is transition_ while it runs).
   std::optional<formation::LandingPlan> landing_plan_;
+  struct PendingLanding {
+    ReshapeJob job;  // job.landing set
+    std::vector<std::size_t> members;
+    bool taken = false;
+    std::optional<ReshapeOutcome> outcome;
+  };
+  std::optional<PendingLanding> pending_landing_;
+  double landing_planning_s_ = 0.0;  // the slowest recent landing plan, off the tick
+  // Plans it inline when nobody took it by its start; installs it once it is back.
+  void advance_pending_landing(double t);
+  void install_landing(double t, Result<formation::LandingPlan> plan);
   std::vector<std::size_t> landing_members_;
   // The mode the next landing plan is asked for: the configured one, then the one the
   // first plan flew (a fallback holds for the drones landed by the later plans too).

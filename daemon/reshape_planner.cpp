@@ -16,6 +16,12 @@ ReshapeOutcome plan_reshape(const ReshapeJob& job) {
   const auto started = std::chrono::steady_clock::now();
   ReshapeOutcome out;
   out.id = job.id;
+  if (job.landing) {
+    out.landing_plan = formation::plan_landing(*job.landing);
+    out.planning_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    return out;
+  }
   const std::size_t n = job.request.from.size();
   std::optional<formation::Transition> best;
   std::string last_error = "no candidate shape";

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "base/result.hpp"
+#include "formation/flight_plan.hpp"
 #include "formation/formation_shape.hpp"
 #include "formation/transition.hpp"
 
@@ -36,12 +37,16 @@ struct ReshapeJob {
   formation::FormationLimits formation_limits;
   formation::TransitionLimits limits;
   std::vector<double> phases{0.0};  // rotations of the shape tried, radians added to its phase
+  // Or the members' landing (formation::plan_landing), which the same worker plans: a
+  // swarm of 49 takes it a second and a half, far more than a tick may.
+  std::optional<formation::LandingRequest> landing;
 };
 
 struct ReshapeOutcome {
   std::uint64_t id = 0;
   Result<formation::Transition> plan = unexpected(std::string("not planned"));
-  double planning_s = 0.0;  // wall time the planner took
+  std::optional<Result<formation::LandingPlan>> landing_plan;  // for a landing job
+  double planning_s = 0.0;                                     // wall time the planner took
 };
 
 // Every candidate rotation; the fastest plan, preferring the first (unrotated) one unless

@@ -13,7 +13,8 @@ target_link_libraries(bench_mocap PRIVATE flockd_mocap_codec flockd_daemon bench
 # The daemon in real time: spawns the flockd built here (and flies the same in-process).
 add_executable(bench_daemon bench_daemon.cpp)
 target_link_libraries(bench_daemon PRIVATE flockd_daemon flockd_sim benchmark::benchmark)
-target_compile_definitions(bench_daemon PRIVATE FLOCKD_BINARY="$<TARGET_FILE:flockd>")
+target_compile_definitions(bench_daemon PRIVATE FLOCKD_BINARY="$<TARGET_FILE:flockd>"
+                                                FLOCKD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(bench_daemon flockd)
 
 # scripts/bench builds and runs exactly the benchmarks listed here: every bench_* executable

@@ -93,6 +93,7 @@
 #include "daemon/station.hpp"
 #include "daemon/station_loop.hpp"
 #include "daemon/tick_stats.hpp"
+#include "mocap/plain_udp_source.hpp"
 #include "sim/radio_medium.hpp"
 #include "sim/simulated_crazyflie.hpp"
 
@@ -716,6 +717,92 @@ void BM_MockSwarm12Drones(benchmark::State& state) {
   state.counters["z_mean"] = z;
 }
 
+// Issue 13's scenario, config/examples/swarm-50.yaml (50 drones on 3 dongles, onboard, 100 Hz
+// of poses, a drone dead mid-flight), on the simulated clock as StationLoop steps it. What
+// the loop thread would pay in real time: Station::tick, the script and the pose input (the
+// frames received and forwarded), thread CPU per tick (tick_p50_us, tick_p99_us, tick_max_us)
+// and per simulated second (tick_cpu_pct, % of one core). sim_radio_pct is the radios' side with
+// the 50 simulated Crazyflies, which in real time run on the dongles' threads and, for the
+// simulation, in this process only.
+void BM_Swarm50SimClock(benchmark::State& state) {
+  const std::string path = std::string(FLOCKD_SOURCE_DIR) + "/config/examples/swarm-50.yaml";
+  auto cfg = config::load_config(path);
+  if (!cfg) {
+    state.SkipWithError(("cannot load " + path).c_str());
+    return;
+  }
+  spdlog::set_level(spdlog::level::warn);
+  std::vector<double> tick_us;
+  double tick_cpu = 0, radio_cpu = 0, mission_s = 0;
+  bool completed = false;
+  for (auto _ : state) {
+    tick_us.clear();
+    tick_cpu = radio_cpu = 0;
+    auto created = simulated_station(state, *cfg);
+    if (!created) return;
+    daemon::Station& st = *created;
+    daemon::MissionScript script(cfg->mission.script);
+    // The mock mocap's frames come over loopback UDP to the plain pose input, as in flockd.
+    boost::asio::io_context io;
+    auto source = mocap::PlainUdpSource::open(
+        io, cfg->positioning.mocap->listen, st.clock(),
+        [&st](const mocap::PoseFrame& f, Nanos t) { st.on_pose_frame(f, t); });
+    if (!source) {
+      state.SkipWithError("cannot open the pose input");
+      return;
+    }
+    st.set_mock_mocap_target((*source)->port());
+    st.set_pose_source(source->get());
+    const Nanos period = from_seconds(st.period_s());
+    st.start();
+    for (std::int64_t k = 0;; ++k) {
+      const Nanos deadline = st.epoch() + period * k;
+      double pose_cpu = 0.0;  // receiving and forwarding the frames: the loop thread's
+      for (auto e = st.next_sim_event(); e && *e < deadline; e = st.next_sim_event()) {
+        const double a = thread_cpu_s();
+        st.advance_to(*e);
+        const double b = thread_cpu_s();
+        io.poll();
+        pose_cpu += thread_cpu_s() - b;
+        radio_cpu += b - a;
+      }
+      const double c0 = thread_cpu_s();
+      st.advance_to(deadline);
+      const double c1 = thread_cpu_s();
+      io.poll();
+      st.tick(deadline, st.clock().now());
+      script.tick(st.mission_time(deadline), st);
+      const double c2 = thread_cpu_s();
+      radio_cpu += c1 - c0;
+      tick_cpu += c2 - c1 + pose_cpu;
+      tick_us.push_back((c2 - c1 + pose_cpu) * 1e6);
+      if (tick_us.back() > 20000.0 && std::getenv("FLOCKD_BENCH_SLOW_TICKS")) {
+        std::fprintf(stderr, "slow tick at t = %.3f s: %.1f ms (%s)\n", st.mission_time(deadline),
+                     tick_us.back() / 1e3, daemon::to_string(st.mission().state()).data());
+      }
+      const double t = st.mission_time(deadline);
+      if (script.done(st, t) || t > 300.0) break;
+    }
+    st.shutdown();
+    const json report = st.report();
+    mission_s = report.value("duration_s", 0.0);
+    completed = report.value("completed", false);
+  }
+  std::sort(tick_us.begin(), tick_us.end());
+  const auto pct = [&](double q) {
+    return tick_us.empty() ? 0.0 : tick_us[static_cast<std::size_t>(q * (tick_us.size() - 1))];
+  };
+  state.counters["tick_p50_us"] = pct(0.5);
+  state.counters["tick_p99_us"] = pct(0.99);
+  state.counters["tick_max_us"] = tick_us.empty() ? 0.0 : tick_us.back();
+  if (mission_s > 0) {
+    state.counters["tick_cpu_pct"] = 100.0 * tick_cpu / mission_s;
+    state.counters["sim_radio_pct"] = 100.0 * radio_cpu / mission_s;
+  }
+  state.counters["mission_s"] = mission_s;
+  state.counters["completed"] = completed ? 1.0 : 0.0;
+}
+
 // What the loop thread pays for the events of a failure, 12 drones flying the circle
 // (the Mission alone, ticked 100 times a second): the tick in which a member's link goes
 // LOST (since reshapes are planned off the tick: detach and the job), the reshape's planning
@@ -890,6 +977,10 @@ int main(int argc, char** argv) {
   }
   benchmark::RegisterBenchmark("BM_Mission12DronesFailureEvents", BM_Mission12DronesFailureEvents)
       ->Iterations(12)
+      ->Unit(benchmark::kMillisecond);
+  benchmark::RegisterBenchmark("BM_Swarm50SimClock", BM_Swarm50SimClock)
+      ->Iterations(1)
+      ->Repetitions(3)
       ->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("BM_LiveViewFrame50Drones", BM_LiveViewFrame, false)
       ->Unit(benchmark::kMicrosecond)

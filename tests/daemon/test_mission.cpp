@@ -752,6 +752,56 @@ mission:
     f.check_continuous();
   }
 
+  TEST_CASE("the landing planned off the tick: the members hover until it is back, then land") {
+    // Real time (plans off the tick): fifty drones take plan_landing 1.5 s, which no tick
+    // may take. The landing becomes a job; the members hold where the braking left them until
+    // its start; a plan that comes too late is made again, further ahead.
+    using daemon::Mission;
+    for (const bool late : {false, true}) {
+      CAPTURE(late);
+      Flight f(load_ok(kSquare));
+      Flight inline_plan(load_ok(kSquare));  // the simulated clock's way: in the tick
+      f.m.set_plans_off_tick(true);
+      for (Flight* x : {&f, &inline_plan}) {
+        x->cruise(6.0);
+        REQUIRE(x->m.land(x->t()));
+      }
+      std::optional<daemon::ReshapeJob> job;
+      REQUIRE(f.run_until([&] { return (job = f.m.take_reshape_job()).has_value(); }, 15.0));
+      REQUIRE(job->landing);
+      CHECK(job->t_start == doctest::Approx(f.t() + Mission::kLandingPlanAhead_s));
+      REQUIRE(
+          inline_plan.run_until([&] { return inline_plan.count("landing_planned") == 1; }, 15.0));
+      const std::vector<Vec3> held = f.positions({0, 1, 2, 3});
+      const double until = job->t_start + (late ? Mission::kLatePlanAccept_s + 0.1 : -0.1);
+      REQUIRE(f.run_until([&] { return f.t() >= until; }, 5.0));
+      CHECK(f.count("landing_planned") == 0);
+      const std::vector<Vec3> now = f.positions({0, 1, 2, 3});
+      for (std::size_t i = 0; i < 4; ++i) CHECK((now[i] - held[i]).norm() < 1e-9);
+      daemon::ReshapeOutcome o = daemon::plan_reshape(*job);
+      REQUIRE(o.landing_plan);
+      REQUIRE(o.landing_plan->has_value());
+      o.planning_s = 0.8;
+      f.m.reshape_planned(f.t(), o);
+      f.collect();
+      if (late) {
+        CHECK(f.count("landing_replanned") == 1);
+        std::optional<daemon::ReshapeJob> again;
+        REQUIRE(f.run_until([&] { return (again = f.m.take_reshape_job()).has_value(); }, 2.0));
+        REQUIRE(again->landing);
+        // Further ahead by what the late one took: 1.5 x 0.8 s.
+        CHECK(again->t_start == doctest::Approx(f.t() + 1.2));
+        f.m.reshape_planned(f.t(), daemon::plan_reshape(*again));
+        job = again;
+      }
+      REQUIRE(f.run_until([&] { return f.count("landing_planned") == 1; }, 3.0));
+      CHECK(f.last("landing_planned")->t >= job->t_start - 1e-9);
+      REQUIRE(f.run_until_state(daemon::MissionState::landed, 60.0));
+      CHECK(f.count("landed") == 4);
+      CHECK(f.last("landing_planned")->detail == inline_plan.last("landing_planned")->detail);
+    }
+  }
+
   TEST_CASE("a plan that comes too late is planned again, from where the old plan put them") {
     using daemon::Mission;
     Flight f(load_ok(kSquare));
