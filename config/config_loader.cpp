@@ -1878,6 +1878,17 @@ void ConfigReader::read_simulation(const Field& f, const std::vector<DroneConfig
   m.number("gust_time_s", s.gust_time_s, Range::closed(0.01, 60));
   m.number("mass_spread", s.mass_spread, Range::closed(0, 0.3));
   m.integer("protocol_version", s.protocol_version, 1, 100);
+  if (auto fw = m.get("firmware_version")) {
+    if (auto v = read_string(sink_, *fw)) {
+      if (v->empty() || v->size() > 29) {
+        sink_.error(fw->path, fw->mark(),
+                    "a firmware tag of 1 to 29 characters (the platform service's reply), got " +
+                        std::to_string(v->size()));
+      } else {
+        s.firmware_version = std::move(*v);
+      }
+    }
+  }
   m.number("motor_spread", s.motor_spread, Range::closed(0, 0.3));
   m.number("tilt_spread_deg", s.tilt_spread_deg, Range::closed(0, 5));
   std::optional<Field> firmware = m.get("firmware");

@@ -436,6 +436,7 @@ std::string print_config(const FlightConfig& c) {
   w.key(2, "gust_time_s", number(c.simulation.gust_time_s));
   w.key(2, "mass_spread", number(c.simulation.mass_spread));
   w.key(2, "protocol_version", std::to_string(c.simulation.protocol_version));
+  w.key(2, "firmware_version", quoted(c.simulation.firmware_version));
   w.key(2, "motor_spread", number(c.simulation.motor_spread));
   w.key(2, "tilt_spread_deg", number(c.simulation.tilt_spread_deg));
   w.key(2, "firmware", to_string(c.simulation.firmware));

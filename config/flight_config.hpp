@@ -120,7 +120,9 @@ struct PositioningConfig {
 struct StreamConfig {
   double rate_hz = 100.0;  // setpoints per drone per second
   SetpointKind setpoint = SetpointKind::full_state;
-  double lookahead_s = 0.0;  // sample references this far ahead of the tick
+  // Stream each setpoint this far ahead of its reference (extrapolated: lead_reference), for
+  // the hold until the next setpoint and the radio's delay; the mission stays at the tick.
+  double lookahead_s = 0.0;
   int priority = 0;          // SCHED_FIFO priority of the streaming loop; 0: normal scheduling
   bool lock_memory = false;  // mlockall at start-up
   StreamMode mode = StreamMode::streaming;
@@ -362,10 +364,13 @@ struct SimulationConfig {
   double position_bias_m = 0.0;     // std of each drone's constant offset, per axis
   // The real world's spread, drawn per drone and per run from the seed (sim/dynamics.hpp):
   formation::Vec3 wind = formation::Vec3::Zero();  // steady, m/s, world
-  double gusts_m_s = 0.1;        // std of the gusts per horizontal axis (indoor drafts)
-  double gust_time_s = 2.0;      // their correlation time
-  double mass_spread = 0.02;     // relative std of each drone's mass (27 g nominal)
-  int protocol_version = 12;     // what the simulated drones' platform service answers
+  double gusts_m_s = 0.1;     // std of the gusts per horizontal axis (indoor drafts)
+  double gust_time_s = 2.0;   // their correlation time
+  double mass_spread = 0.02;  // relative std of each drone's mass (27 g nominal)
+  int protocol_version = 12;  // what the simulated drones' platform service answers
+  // Their firmware tag (13:1): where releases differ, the simulated build behaves as the
+  // tag's (the compressed trajectories' yaw scale changed in 2026.08).
+  std::string firmware_version = "2026.08";
   double motor_spread = 0.03;    // relative std of each motor's thrust
   double tilt_spread_deg = 0.5;  // std of each drone's thrust axis tilt, per body axis
   // The mock mocap (positioning.source: external): every drone's truth served over the

@@ -114,6 +114,52 @@ Result<VersionTextReply> decode_version_text_reply(const CrtpPacket& p) {
   return reply;
 }
 
+namespace {
+
+// Leading decimal digits of `s` (at most 6) as a number, removed from s.
+std::optional<int> take_number(std::string_view& s) {
+  std::size_t n = 0;
+  int v = 0;
+  while (n < s.size() && n < 6 && s[n] >= '0' && s[n] <= '9') v = v * 10 + (s[n++] - '0');
+  if (n == 0) return std::nullopt;
+  s.remove_prefix(n);
+  return v;
+}
+
+}  // namespace
+
+std::optional<FirmwareTag> parse_firmware_tag(std::string_view text) {
+  FirmwareTag tag;
+  std::string_view s = text;
+  const auto year = take_number(s);
+  if (!year || *year < 2000 || *year > 9999 || s.empty() || s.front() != '.') return std::nullopt;
+  s.remove_prefix(1);
+  const auto month = take_number(s);
+  if (!month || *month < 1 || *month > 12) return std::nullopt;
+  tag.year = *year;
+  tag.month = *month;
+  if (!s.empty() && s.front() == '.') {
+    s.remove_prefix(1);
+    const auto patch = take_number(s);
+    if (!patch) return std::nullopt;
+    tag.patch = *patch;
+  }
+  if (!s.empty() && s.front() == '-') {
+    const std::size_t end = s.find(' ');
+    tag.pre_release = std::string(s.substr(1, end == std::string_view::npos ? s.npos : end - 1));
+    if (tag.pre_release.empty()) return std::nullopt;
+    s.remove_prefix(end == std::string_view::npos ? s.size() : end);
+  }
+  if (s.starts_with(" +")) {
+    s.remove_prefix(2);
+    const auto after = take_number(s);
+    if (!after) return std::nullopt;
+    tag.commits_after = *after;
+  }
+  if (!s.empty()) return std::nullopt;
+  return tag;
+}
+
 Result<CrtpPacket> encode_echo(std::span<const std::uint8_t> payload) {
   return CrtpPacket::make(Port::link, kLinkEchoChannel, payload);
 }

@@ -61,6 +61,21 @@ Result<CrtpPacket> encode_version_text_reply(const VersionTextReply& r);  // tex
 // The text ends at the packet end (or at a NUL, if any).
 Result<VersionTextReply> decode_version_text_reply(const CrtpPacket& p);
 
+// The firmware tag (13:1 [0x01]) as the firmware's tools/make/versionTemplate.py builds it:
+// `git describe --tags` of the build, e.g. "2026.08", "2025.12.1", "2026.08-rc1", with
+// " +N" when the build is N commits past that tag ("2026.04 +12"); "NA" without git.
+// Release tags are YEAR.MONTH[.PATCH] ("2013.4" and "2015.08" both occur).
+struct FirmwareTag {
+  int year = 0;
+  int month = 0;
+  int patch = 0;
+  std::string pre_release;  // "rc1", "beta1"; empty for a release
+  int commits_after = 0;    // the N of " +N"
+  bool operator==(const FirmwareTag&) const = default;
+};
+// Nothing for a tag that is not a release's (a branch build, "NA", a fork's own names).
+std::optional<FirmwareTag> parse_firmware_tag(std::string_view text);
+
 // 15:0 echo (request and reply are the same packet).
 Result<CrtpPacket> encode_echo(std::span<const std::uint8_t> payload);  // <= 30 bytes
 Result<SmallBytes<kMaxPayload>> decode_echo(const CrtpPacket& p);

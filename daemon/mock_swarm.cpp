@@ -31,6 +31,7 @@ sim::SimulatedCrazyflieConfig simulated_crazyflie_config(const config::FlightCon
   c.initial_yaw = d.initial_yaw;
   const config::SimulationConfig& s = config.simulation;
   c.protocol_version = s.protocol_version;
+  c.firmware_version = s.firmware_version;
   c.dynamics.positioning = config.positioning.source == config::PositioningSource::external
                                ? sim::SimDynamicsParams::Positioning::external
                                : sim::SimDynamicsParams::Positioning::onboard;

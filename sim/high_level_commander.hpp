@@ -113,6 +113,9 @@ class HighLevelCommander {
   Handling on_packet(const crtp::CrtpPacket& p, Nanos t, std::uint8_t group_mask,
                      TransmitQueue& out);
 
+  // The build's STORED_ANGLE_SCALE (stored_angle_scale_of its firmware tag); kept by reset.
+  void set_stored_angle_scale(float scale) { compressed_.stored_angle_scale = scale; }
+
   HighLevelState state() const { return state_; }
   PlanType plan_type() const { return type_; }
   bool blocked() const { return blocked_; }

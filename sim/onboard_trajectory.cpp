@@ -6,6 +6,8 @@
 #include <cmath>
 #include <limits>
 
+#include "crtp/platform_codec.hpp"
+
 namespace flockd::sim {
 
 namespace {
@@ -14,10 +16,9 @@ constexpr float kGravity = 9.81f;  // pptraj.c GRAV
 constexpr float kPiF = 3.14159265358979323846f;
 constexpr std::int64_t kPieceBytes = 132;  // 33 floats
 constexpr std::array<int, 8> kFactorials{1, 1, 2, 6, 24, 120, 720, 5040};
-// pptraj_compressed.c: stored durations in ms, distances in mm, angles in 1/10 degree.
+// pptraj_compressed.c: stored durations in ms, distances in mm (angles: stored_angle_scale).
 constexpr double kStoredDurationScale = 1000.0;
 constexpr double kStoredDistanceScale = 1000.0;
-constexpr float kStoredAngleScale = 1800.0f / kPiF;
 constexpr std::array<int, 4> kStoredPoints{0, 1, 3, 7};  // control_points_by_type
 
 using Poly = std::array<float, 8>;
@@ -273,6 +274,12 @@ struct CompressedReader {
 
 }  // namespace
 
+float stored_angle_scale_of(std::string_view firmware_tag) {
+  const auto tag = crtp::parse_firmware_tag(firmware_tag);
+  const bool fixed = tag && (tag->year > 2026 || (tag->year == 2026 && tag->month >= 8));
+  return fixed ? kStoredAngleScale : kStoredAngleScaleBefore2026_08;
+}
+
 void FwCompressed::load(const TrajectoryMemory& m, std::uint32_t offset) {
   t_begin = 0.0f;
   shift.setZero();
@@ -300,7 +307,7 @@ void FwCompressed::rewind(const TrajectoryMemory& m) {
     pos[a] = static_cast<float>(v / kStoredDistanceScale);
   }
   const auto yaw =
-      static_cast<float>(static_cast<std::int16_t>(r.u16(data_ + 6))) / kStoredAngleScale;
+      static_cast<float>(static_cast<std::int16_t>(r.u16(data_ + 6))) / stored_angle_scale;
   if (!r.ok) overran_ = true;
   t_begin_relative_ = 0.0f;
   current_ = data_ + 8;
@@ -321,7 +328,7 @@ void FwCompressed::update_piece(const TrajectoryMemory& m, const Eigen::Vector3f
       const auto v = static_cast<std::int16_t>(r.u16(ptr));
       ptr += 2;
       cp[static_cast<std::size_t>(i)] = a < 3 ? static_cast<float>(v / kStoredDistanceScale)
-                                              : static_cast<float>(v) / kStoredAngleScale;
+                                              : static_cast<float>(v) / stored_angle_scale;
     }
     polybezier(poly_.p[a], poly_.duration, cp, n);
   }

@@ -18,6 +18,7 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <string_view>
 
 #include "crtp/mem_codec.hpp"
 
@@ -67,6 +68,16 @@ FwTrajEval piecewise_eval_reversed(const TrajectoryMemory& m, const FwPiecewise&
 // piecewise_is_finished; a trajectory that cannot be read counts as finished.
 bool piecewise_is_finished(const TrajectoryMemory& m, const FwPiecewise& tr, float t);
 
+// STORED_ANGLE_SCALE (pptraj_compressed.c): a stored yaw v is v / scale radians. 1800 / pi
+// (tenths of a degree) since commit 7ce8c762 ("Fixed yaw stored angle scale", first in
+// 2026.08-rc1); 0.1 before it, so a stored v was read as 10 v radians.
+inline constexpr float kStoredAngleScale = 1800.0f / 3.14159265358979323846f;
+inline constexpr float kStoredAngleScaleBefore2026_08 = 0.1f;
+// The scale of a build by its firmware tag: a tag of 2026.08 or later (its pre-releases and
+// the builds past them included) has the fix; any other, an older tag's " +N" builds
+// included (they may or may not have it), the old scale.
+float stored_angle_scale_of(std::string_view firmware_tag);
+
 // struct piecewise_traj_compressed and its playhead.
 class FwCompressed {
  public:
@@ -82,6 +93,7 @@ class FwCompressed {
 
   float t_begin = 0.0f;
   Eigen::Vector3f shift = Eigen::Vector3f::Zero();
+  float stored_angle_scale = kStoredAngleScale;  // the build's (stored_angle_scale_of)
 
  private:
   void rewind(const TrajectoryMemory& m);

@@ -77,6 +77,7 @@ struct SimulatedCrazyflie::Impl {
         downlink_loss(config.downlink_loss),
         extra_latency(config.extra_latency) {
     for (const auto& f : config.faults) schedule(f.at, f.fault);
+    high_level.set_stored_angle_scale(stored_angle_scale_of(config.firmware_version));
     dynamics.reset(config.initial_position, config.initial_yaw);
     if (config.sitl) {
       SitlFirmwareConfig sc = *config.sitl;

@@ -99,10 +99,12 @@ struct SimulatedCrazyflieConfig {
   SimDynamicsParams dynamics{};
   std::uint64_t seed = 1;  // dynamics noise and packet loss
 
-  int protocol_version = 12;                 // 13:1 [0x00]
-  std::string firmware_version = "2026.04";  // 13:1 [0x01], at most 29 characters
-  std::string device_type = "CF21";          // 13:1 [0x02]
-  bool requires_arming = false;              // brushless builds; brushed ones auto-arm
+  int protocol_version = 12;  // 13:1 [0x00]
+  // 13:1 [0x01], at most 29 characters. The build's behaviour follows it where releases
+  // differ: the compressed format's stored yaw scale (sim/onboard_trajectory.hpp).
+  std::string firmware_version = "2026.08";
+  std::string device_type = "CF21";  // 13:1 [0x02]
+  bool requires_arming = false;      // brushless builds; brushed ones auto-arm
 
   Nanos firmware_tick = std::chrono::milliseconds(2);       // commander/supervisor/log rate
   Nanos reboot_duration = std::chrono::milliseconds(1500);  // silent time of a reboot

@@ -14,8 +14,9 @@ stream:
   setpoint: full_state    # full_state (position, velocity, acceleration, attitude, rates:
                           # the formation's feed-forward) | position (position and yaw only);
                           # default full_state
-  lookahead_s: 0.0        # sample each reference this far ahead of the tick, to make up for
-                          # radio latency; [0, 1] s; default 0
+  lookahead_s: 0.0        # stream each setpoint this far ahead of its reference (extrapolated),
+                          # for the hold until the next one and the radio's delay; the
+                          # mission and its metrics stay at the tick; [0, 1] s; default 0
   priority: 0             # SCHED_FIFO priority of the streaming loop; [0, 99]; 0 = normal
                           # scheduling; default 0
   lock_memory: false      # mlockall at start-up, so the streaming loop never waits for pages;
@@ -344,6 +345,8 @@ simulation:
   gusts_m_s: 0.1          # gusts: std per horizontal axis, m/s; [0, 5]; default 0.1 (drafts)
   gust_time_s: 2          # their correlation time, s; [0.01, 60]; default 2
   protocol_version: 12    # what the simulated drones answer for their CRTP protocol
+  firmware_version: "2026.08"  # their firmware tag; before 2026.08 a compressed yaw reads at
+                               # the old scale, so flockd writes yawing trajectories as poly4d
   mass_spread: 0.02       # relative std of each drone's mass; [0, 0.3]; default 0.02
   motor_spread: 0.03      # relative std of each motor's thrust; [0, 0.3]; default 0.03
   tilt_spread_deg: 0.5    # std of each drone's thrust axis tilt per body axis, deg; [0, 5];

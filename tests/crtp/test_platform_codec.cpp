@@ -161,3 +161,23 @@ TEST_CASE("VersionCommand to_string") {
   CHECK(to_string(VersionCommand::firmware_version) == "firmware_version");
   CHECK(to_string(VersionCommand::device_type) == "device_type");
 }
+
+// The tags of bitcraze/crazyflie-firmware (git tag) as versionTemplate.py reports them: the
+// nearest tag, then " +N" for the commits past it.
+TEST_CASE("firmware tags") {
+  using flockd::crtp::FirmwareTag;
+  using flockd::crtp::parse_firmware_tag;
+  CHECK(parse_firmware_tag("2026.08") == FirmwareTag{2026, 8, 0, "", 0});
+  CHECK(parse_firmware_tag("2013.4") == FirmwareTag{2013, 4, 0, "", 0});
+  CHECK(parse_firmware_tag("2025.12.1") == FirmwareTag{2025, 12, 1, "", 0});
+  CHECK(parse_firmware_tag("2025.12.1-rc1") == FirmwareTag{2025, 12, 1, "rc1", 0});
+  CHECK(parse_firmware_tag("2013.11-beta1") == FirmwareTag{2013, 11, 0, "beta1", 0});
+  CHECK(parse_firmware_tag("2026.04 +12") == FirmwareTag{2026, 4, 0, "", 12});
+  CHECK(parse_firmware_tag("2026.08-rc2 +3") == FirmwareTag{2026, 8, 0, "rc2", 3});
+  // Not a release's: a branch build, no git, a fork's names, damage.
+  for (const char* bad :
+       {"NA", "sitl-release", "Production-V2", "fridayhack-170505", "", "2026", "2026.", "2026.13",
+        "2026.0", "2026.08-", "2026.08 +", "2026.08 +x", "2026.08x", "1999.01", "20261.01"}) {
+    CHECK_MESSAGE(!parse_firmware_tag(bad), bad);
+  }
+}

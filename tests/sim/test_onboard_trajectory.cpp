@@ -189,18 +189,42 @@ TEST_SUITE("onboard trajectory (firmware evaluation)") {
     CHECK(c.is_finished(3.5f));
   }
 
-  TEST_CASE("compressed yaw: stored in tenths of a degree (the 2026.08 scale)") {
-    CompressedTrajectory t;
-    t.start = {0, 0, 0, 900};  // 90.0 degrees
-    CompressedPiece a;
-    a.duration_ms = 1000;
-    a.axes[3] = {CompressedCurve::linear, {1800}};  // to 180.0 degrees
-    t.pieces = {a};
-    const auto m = memory_with(*trajectory::encode_compressed(t));
+  TEST_CASE("compressed yaw: a stored v is v / 10 degrees from 2026.08, 10 v radians before") {
+    // One piece of 1 s, the yaw linear from `from` to `to` (stored units).
+    const auto ramp = [](std::int16_t from, std::int16_t to) {
+      CompressedTrajectory t;
+      t.start = {0, 0, 0, from};
+      CompressedPiece a;
+      a.duration_ms = 1000;
+      a.axes[3] = {CompressedCurve::linear, {to}};
+      t.pieces = {a};
+      return memory_with(*trajectory::encode_compressed(t));
+    };
     FwCompressed c;
+    const auto m = ramp(900, 1800);  // 90.0 to 180.0 degrees
     c.load(m, 0);
     CHECK(c.eval(m, 0.0f).yaw == near(std::numbers::pi / 2));
     CHECK(c.eval(m, 0.5f).yaw == near(3 * std::numbers::pi / 4));
+    // pptraj_compressed.c before 7ce8c762: STORED_ANGLE_SCALE 0.1, yaw = v / 0.1.
+    FwCompressed old;
+    old.stored_angle_scale = stored_angle_scale_of("2026.04 +12");
+    const auto m_old = ramp(9, 11);
+    old.load(m_old, 0);
+    CHECK(old.eval(m_old, 0.0f).yaw == near(90.0));
+    CHECK(old.eval(m_old, 0.5f).yaw == near(100.0));
+  }
+
+  TEST_CASE("the stored yaw scale by firmware tag") {
+    const float fixed = 1800.0f / std::numbers::pi_v<float>;
+    CHECK(stored_angle_scale_of("2026.08") == fixed);
+    CHECK(stored_angle_scale_of("2026.08-rc1") == fixed);  // git tag --contains 7ce8c762
+    CHECK(stored_angle_scale_of("2026.08 +40") == fixed);
+    CHECK(stored_angle_scale_of("2027.02") == fixed);
+    CHECK(stored_angle_scale_of("2026.04") == 0.1f);
+    CHECK(stored_angle_scale_of("2026.04 +12") == 0.1f);  // before or after the fix: unknown
+    CHECK(stored_angle_scale_of("2025.12.1") == 0.1f);
+    CHECK(stored_angle_scale_of("sitl-release") == 0.1f);  // the SITL tier's April 2024 build
+    CHECK(stored_angle_scale_of("NA") == 0.1f);
   }
 
   TEST_CASE("compressed: a walk with no end marker runs out of the memory: invalid") {

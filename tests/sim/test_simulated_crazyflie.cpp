@@ -888,7 +888,7 @@ TEST_CASE("platform version, firmware and device strings, echo, source") {
   };
   CHECK(decode_protocol_version_reply(version(VersionCommand::protocol_version)).value() == 12);
   CHECK(decode_version_text_reply(version(VersionCommand::firmware_version)).value().text ==
-        "2026.04");
+        "2026.08");
   CHECK(decode_version_text_reply(version(VersionCommand::device_type)).value().text == "CF21");
   const auto echo = encode_echo(bytes({1, 2, 3})).value();
   CHECK(w.request(echo, Port::link, kLinkEchoChannel) == echo);
