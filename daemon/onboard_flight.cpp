@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "crtp/high_level_codec.hpp"
+#include "crtp/platform_codec.hpp"
 #include "crtp/setpoint_codec.hpp"
 #include "crtp/supervisor_codec.hpp"
 #include "formation/references.hpp"
@@ -46,8 +47,11 @@ constexpr std::size_t kCompilesPerTick = 2;
 // more would widen the window a drone can start in (it starts at the last copy it hears).
 constexpr int kStartCopies = 2;
 // The start's copies are on the air within 2 ms of t0; the question whether it was heard
-// goes after them.
-constexpr double kConfirmAfter_s = 0.03;
+// goes after them and after the supervisor has looked: its info bits are updated at 25 Hz
+// (supervisor.c, supervisorUpdate at RATE_SUPERVISOR -> updateLogData), so an answer within
+// 40 ms of the start can still say "no plan". A "no" is asked again until kConfirmWithin_s.
+constexpr double kConfirmAfter_s = 0.045;
+constexpr double kConfirmWithin_s = 0.2;
 constexpr double kDivergence_m = 0.02;
 constexpr std::array<double, 4> kLookahead_s{0.0, 0.25, 0.5, 1.0};
 constexpr double kDivergence_rad = 3.0 * formation::kPi / 180.0;
@@ -115,6 +119,14 @@ void OnboardFlight::prepare(double t, double t0, const Mission& future,
                eligible, members.size(), window_s_, t0);
 }
 
+bool firmware_reads_compressed_yaw(const std::optional<std::string>& firmware_tag) {
+  if (!firmware_tag) return false;
+  const auto tag = crtp::parse_firmware_tag(*firmware_tag);
+  if (!tag) return false;
+  constexpr int kFixed = 2026 * 12 + 8;  // 2026.08-rc1 is the first tag with 7ce8c762
+  return tag->year * 12 + tag->month >= kFixed;
+}
+
 void OnboardFlight::compile(Drone& d) {
   using trajectory::TrajectoryFormat;
   // Its reference every 10 ms, from the mission as it will be.
@@ -129,11 +141,12 @@ void OnboardFlight::compile(Drone& d) {
   bool yaw_zero = std::all_of(samples.begin(), samples.end(), [](const auto& p) {
     return std::abs(formation::wrap_angle(p.yaw)) < formation::deg2rad(0.05);
   });
+  o.compressed_yaw = firmware_reads_compressed_yaw(d.m.firmware_version);
   o.format = cfg_.onboard_format == config::OnboardFormat::poly4d ? TrajectoryFormat::poly4d
              : cfg_.onboard_format == config::OnboardFormat::compressed
                  ? TrajectoryFormat::compressed
-             : yaw_zero ? TrajectoryFormat::compressed
-                        : TrajectoryFormat::poly4d;
+             : yaw_zero || o.compressed_yaw ? TrajectoryFormat::compressed
+                                            : TrajectoryFormat::poly4d;
   std::size_t n = samples.size();
   while (true) {
     auto c = trajectory::compile_samples(std::span(samples).first(n), kSampleStep_s, o);
@@ -153,7 +166,7 @@ void OnboardFlight::compile(Drone& d) {
   auto plays = trajectory::decoded_trajectory(*d.compiled);
   if (!plays) {
     d.compiled.reset();
-    d.why = plays.error();
+    d.why = "compile: " + plays.error();
     return;
   }
   d.plays = std::move(*plays);
@@ -169,7 +182,7 @@ void OnboardFlight::tick(double t, Nanos now) {
         ++compiled;
         compile(d);
         if (!d.compiled) {
-          fall_back(t, d, "compile: " + d.why);
+          fall_back(t, d, d.why);  // the compiler's error says "compile: ..."
           break;
         }
         const auto& rep = d.compiled->report;
@@ -294,6 +307,9 @@ bool OnboardFlight::on_result(std::size_t i, const crtp::RequestResult& r, doubl
       event(t, "onboard_ready", d.m.name,
             {{"upload_s", d.upload_s},
              {"upload_air_ms_estimated", d.upload_air_s * 1000.0},
+             // The measure: air a drone per 10 s of the flight it uploads.
+             {"upload_air_ms_per_10s",
+              d.upload_air_s * 1000.0 * 10.0 / std::max(d.compiled->report.duration_s, 1e-3)},
              {"requests", d.upload->progress().requests}});
       break;
     }
@@ -303,8 +319,13 @@ bool OnboardFlight::on_result(std::size_t i, const crtp::RequestResult& r, doubl
                   : Result<crtp::SupervisorInfoReply>(unexpected(std::string("no reply")));
       if (!reply) {
         fall_back(t, d, "its start could not be confirmed: " + reply.error());
+      } else if (reply->value == 0 && t < t0_ + kConfirmWithin_s) {
+        d.request = 0;  // asked again next tick: the bits may predate the start
       } else if (reply->value == 0) {
-        fall_back(t, d, "it did not start (its planner follows no plan)");
+        fall_back(t, d,
+                  fmt::format("it did not start (its planner follows no plan {:.0f} ms after "
+                              "the start)",
+                              (t - t0_) * 1000.0));
       } else {
         d.request = d.m.link->command(crtp::encode_notify_setpoints_stop());
         d.state = OnboardState::handing_over;

@@ -8,9 +8,10 @@
 //                      flight.
 //   compiling          a few members a tick: each member's reference sampled from the copy
 //                      (as the mission will compute it), compile_samples (trajectory/), compressed
-//                      where the yaw stays zero (or as stream.onboard_format says), at most the
-//                      trajectory memory; a flight longer than fits is cut, and the rest is
-//                      streamed (no rolling upload yet).
+//                      where the yaw stays zero or the drone's firmware reads a compressed yaw
+//                      (2026.08 and later), else poly4d (or as stream.onboard_format says), at
+//                      most the trajectory memory; a flight longer than fits is cut, and the rest
+//                      is streamed (no rolling upload yet).
 //   uploading          TrajectoryUpload into each member's memory at 0, read back.
 //   defining           define_trajectory (an id per flight, 1..9 in turn) -> its reply.
 //   ready              streamed as before until t0.
@@ -82,8 +83,15 @@ struct OnboardMember {
   std::string name;
   std::shared_ptr<crtp::CrazyflieLink> link;
   std::optional<int> protocol_version;
-  double exchange_air_s = 0.0007;  // one exchange on its dongle (air_budget.hpp)
+  std::optional<std::string> firmware_version;  // its tag (13:1), as it answered at start
+  double exchange_air_s = 0.0007;               // one exchange on its dongle (air_budget.hpp)
 };
+
+// Whether a firmware build reads a compressed trajectory's stored yaw in tenths of a degree
+// (2026.08 and later, its release candidates and the builds past them). Before commit
+// 7ce8c762 a stored v read as 10 v radians; a build past an older tag (" +N") may or may not
+// have the fix, and an unknown tag is treated as old: their yawing trajectories are poly4d.
+bool firmware_reads_compressed_yaw(const std::optional<std::string>& firmware_tag);
 
 class OnboardFlight {
  public:

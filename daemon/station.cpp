@@ -488,6 +488,12 @@ std::optional<formation::Vec3> Station::simulated_position(std::size_t i) const 
   return sim_->truth(i).position;
 }
 
+std::optional<double> Station::simulated_yaw(std::size_t i) const {
+  if (!sim_ || i >= links_.size() || !links_[i].simulated) return std::nullopt;
+  const formation::Vec3 x = sim_->truth(i).attitude * formation::Vec3::UnitX();
+  return std::atan2(x.y(), x.x());
+}
+
 std::optional<formation::Vec3> Station::known_position(std::size_t i) const {
   const auto& dl = links_[i];
   if (dl.telemetry) {
@@ -1501,6 +1507,7 @@ std::vector<OnboardMember> Station::onboard_members(const std::vector<std::size_
     m.name = dl.name;
     m.link = dl.link;
     m.protocol_version = dl.protocol_version;
+    m.firmware_version = dl.firmware_version;
     members.push_back(std::move(m));
   }
   return members;

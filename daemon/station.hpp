@@ -197,6 +197,7 @@ class Station {
   const char* position_source() const { return sim_ ? "simulated truth" : "estimate"; }
   // Where the simulator has drone i now (a mock-radio drone only; nullopt otherwise).
   std::optional<formation::Vec3> simulated_position(std::size_t i) const;
+  std::optional<double> simulated_yaw(std::size_t i) const;  // rad, from its true attitude
   // A reshape's settle times, reason and position source; `live`: for status (a time shown
   // once confirmed), else for the report (the run's end closes an open window).
   nlohmann::json settle_json(const ReshapeRecord& rs, bool live) const;

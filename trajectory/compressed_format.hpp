@@ -21,7 +21,8 @@
 //
 // Yaw: firmware before 2026.08 (commit 7ce8c762, "Fixed yaw stored angle scale") reads a
 // stored yaw v as 10 v radians, not v / 10 degrees. A stored yaw of 0 means 0 on every
-// version; flockd's compiler writes other yaws only in poly4d.
+// version; flockd's compiler writes other yaws only when told the firmware is 2026.08 or
+// later (CompileOptions::compressed_yaw, from the drone's firmware tag), else in poly4d.
 
 #include <array>
 #include <cstdint>

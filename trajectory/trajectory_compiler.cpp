@@ -222,7 +222,7 @@ bool within(const Errors& e, const FitTolerance& tol) {
 std::string yaw_error(double yaw, double t) {
   return fmt::format(
       "compile: the yaw is {:.2f} deg at t = {:.3f} s; the compressed format "
-      "carries only a zero yaw (use poly4d)",
+      "carries only a zero yaw to firmware before 2026.08 (use poly4d)",
       formation::wrap_angle(yaw) * 180.0 / kPi, t);
 }
 
@@ -245,45 +245,56 @@ class Compiler {
     };
     const std::size_t min_n = steps_of(o_.min_piece_s);
     const std::size_t max_n = std::max(min_n, steps_of(o_.max_piece_s));
+    // What a piece may leave of the window: nothing or at least min_rest. A compressed piece
+    // much shorter than 0.15 s cannot hold its velocity (see below), so none is left for
+    // the end unless nothing else fits.
+    const std::size_t careful_rest =
+        o_.format == TrajectoryFormat::compressed ? std::max(min_n, steps_of(0.15)) : min_n;
     std::size_t at = 0;
     while (at < total) {
       const std::size_t left = total - at;
+      std::size_t min_rest = careful_rest;
       auto fits = [&](std::size_t n) {
-        if (left - n != 0 && left - n < min_n) return false;  // no sliver at the end
+        if (left - n != 0 && left - n < min_rest) return false;  // no sliver at the end
         candidate_ = build(at, n);
         return candidate_ok_ && within(piece_errors(candidate_.piece, s_, at, n), o_.tolerance);
       };
-      // Halving from the longest until one fits, then bisection between it and the one
-      // twice as long. Too long a piece misses the reference; too short a compressed one
-      // misses its velocity (a millimetre of a control point is 7 mm / T of speed), so
-      // the shortest is not the safest and is tried last.
       std::size_t best = 0;
       Candidate best_piece;
-      const std::size_t first = std::min(max_n, left);
-      std::size_t fail = 0;
-      for (std::size_t n = first;; n = std::max(min_n, n / 2)) {
-        if (fits(n)) {
-          best = n;
-          best_piece = candidate_;
-          break;
-        }
-        fail = n;
-        if (n <= min_n) break;
-      }
-      if (best == 0 && left <= 2 * min_n && fits(left)) {
-        best = left;
-        best_piece = candidate_;
-      }
-      if (best > 0 && fail > best) {
-        std::size_t lo = best, hi = fail;  // lo fits, hi does not
-        while (hi - lo > 1) {
-          const std::size_t mid = (lo + hi) / 2;
-          if (fits(mid)) {
-            lo = mid;
-            best = mid;
+      // Careful about the rest first; if nothing fits so, as the pieces can.
+      for (int pass = 0; pass < 2 && best == 0; ++pass) {
+        if (pass == 1 && careful_rest == min_n) break;
+        min_rest = pass == 0 ? careful_rest : min_n;
+        // Halving from the longest until one fits, then bisection between it and the one
+        // twice as long. Too long a piece misses the reference; too short a compressed one
+        // misses its velocity (a millimetre of a control point is 7 mm / T of speed), so
+        // the shortest is not the safest and is tried last.
+        const std::size_t first = std::min(max_n, left);
+        std::size_t fail = 0;
+        for (std::size_t n = first;; n = std::max(min_n, n / 2)) {
+          if (fits(n)) {
+            best = n;
             best_piece = candidate_;
-          } else {
-            hi = mid;
+            break;
+          }
+          fail = n;
+          if (n <= min_n) break;
+        }
+        if (best == 0 && left <= 2 * min_n && fits(left)) {
+          best = left;
+          best_piece = candidate_;
+        }
+        if (best > 0 && fail > best) {
+          std::size_t lo = best, hi = fail;  // lo fits, hi does not
+          while (hi - lo > 1) {
+            const std::size_t mid = (lo + hi) / 2;
+            if (fits(mid)) {
+              lo = mid;
+              best = mid;
+              best_piece = candidate_;
+            } else {
+              hi = mid;
+            }
           }
         }
       }
@@ -315,25 +326,28 @@ class Compiler {
   };
 
   Status begin_compressed(const ReferencePoint& r0) {
-    if (std::abs(formation::wrap_angle(r0.yaw)) > 0.5 / kCompressedAngleScale) {
+    if (!o_.compressed_yaw &&
+        std::abs(formation::wrap_angle(r0.yaw)) > 0.5 / kCompressedAngleScale) {
       return unexpected(yaw_error(r0.yaw, 0.0));
     }
-    for (int a = 0; a < 3; ++a) {
-      const double mm = std::round(r0.position[a] * kCompressedDistanceScale);
-      if (std::abs(mm) > 32767.0) {
+    for (std::size_t a = 0; a < 4; ++a) {
+      const double v = a < 3 ? r0.position[static_cast<int>(a)] : r0.yaw;
+      const double stored = a < 3 || o_.compressed_yaw ? std::round(v * scale_of(a)) : 0.0;
+      if (std::abs(stored) > 32767.0) {
         return unexpected(
-            fmt::format("compile: a position of {:.3f} m, outside the compressed "
-                        "format's +-32.767 m",
-                        r0.position[a]));
+            a < 3 ? fmt::format("compile: a position of {:.3f} m, outside the compressed "
+                                "format's +-32.767 m",
+                                v)
+                  : fmt::format("compile: a yaw of {:.1f} deg, outside the compressed "
+                                "format's +-3276.7 deg",
+                                v * 180.0 / kPi));
       }
-      compressed_.start[static_cast<std::size_t>(a)] = static_cast<std::int16_t>(mm);
-      decoded_start_[static_cast<std::size_t>(a)] = mm / kCompressedDistanceScale;
+      compressed_.start[a] = static_cast<std::int16_t>(stored);
+      decoded_start_[a] = stored / scale_of(a);
+      // The piece fits start from the decoded start point.
+      start_[a].x = decoded_start_[a];
     }
-    compressed_.start[3] = 0;
-    decoded_start_[3] = 0.0;
-    // The piece fits start from the decoded start point.
-    for (std::size_t a = 0; a < 3; ++a) start_[a].x = decoded_start_[a];
-    start_[3] = {0.0, 0.0, 0.0};
+    if (!o_.compressed_yaw) start_[3] = {0.0, 0.0, 0.0};
     return {};
   }
 
@@ -373,25 +387,31 @@ class Compiler {
       c.piece = decode_poly4d_piece(c.poly4d);
       return c;
     }
-    // Compressed: yaw must stay zero (see the header); an axis at rest stays constant.
-    if (std::abs(formation::wrap_angle(re.yaw)) > 0.5 / kCompressedAngleScale) {
-      candidate_ok_ = false;
-      error_ = yaw_error(re.yaw, s_.time(a + n));
-    }
-    for (std::size_t k = 0; k < x[3].size(); ++k) {
-      if (std::abs(formation::wrap_angle(x[3][k])) > 0.5 / kCompressedAngleScale) {
+    // Compressed: without compressed_yaw the yaw must stay zero (see the header); an axis
+    // at rest stays constant.
+    if (!o_.compressed_yaw) {
+      if (std::abs(formation::wrap_angle(re.yaw)) > 0.5 / kCompressedAngleScale) {
         candidate_ok_ = false;
-        error_ = yaw_error(x[3][k], s_.time(a + k + 1));
-        break;
+        error_ = yaw_error(re.yaw, s_.time(a + n));
       }
+      for (std::size_t k = 0; k < x[3].size(); ++k) {
+        if (std::abs(formation::wrap_angle(x[3][k])) > 0.5 / kCompressedAngleScale) {
+          candidate_ok_ = false;
+          error_ = yaw_error(x[3][k], s_.time(a + k + 1));
+          break;
+        }
+      }
+      if (!candidate_ok_) return c;
     }
-    if (!candidate_ok_) return c;
     c.compressed.duration_ms = static_cast<std::uint16_t>(std::llround(T * 1000.0));
-    for (std::size_t i = 0; i < 3; ++i) {
-      bool rest = std::abs(e[i].x - decoded_start_[i]) < 0.25e-3 && std::abs(e[i].v) < 1e-4 &&
+    const std::size_t axes = o_.compressed_yaw ? 4 : 3;
+    for (std::size_t i = 0; i < axes; ++i) {
+      // A quarter of a stored unit: 0.25 mm, or 0.025 degree.
+      const double quarter = 0.25 / scale_of(i);
+      bool rest = std::abs(e[i].x - decoded_start_[i]) < quarter && std::abs(e[i].v) < 1e-4 &&
                   std::abs(start_[i].v) < 1e-4 && std::abs(e[i].a) < 1e-3 &&
                   std::abs(start_[i].a) < 1e-3;
-      for (double v : x[i]) rest = rest && std::abs(v - decoded_start_[i]) < 0.25e-3;
+      for (double v : x[i]) rest = rest && std::abs(v - decoded_start_[i]) < quarter;
       if (rest) {
         c.compressed.axes[i] = {CompressedCurve::constant, {}};
         continue;
@@ -399,17 +419,19 @@ class Compiler {
       const auto b = bezier_of(fit(i));
       CompressedAxis axis{CompressedCurve::septic, {}};
       for (std::size_t k = 1; k < 8; ++k) {
-        const double mm = std::round(b[k] * kCompressedDistanceScale);
-        if (std::abs(mm) > 32767.0) {
+        const double stored = std::round(b[k] * scale_of(i));
+        if (std::abs(stored) > 32767.0) {
           candidate_ok_ = false;
-          error_ = "compile: a control point outside the compressed format's +-32.767 m";
+          error_ = i < 3 ? "compile: a control point outside the compressed format's +-32.767 m"
+                         : "compile: a yaw control point outside the compressed format's "
+                           "+-3276.7 deg";
           return c;
         }
-        axis.points.push_back(static_cast<std::int16_t>(mm));
+        axis.points.push_back(static_cast<std::int16_t>(stored));
       }
       c.compressed.axes[i] = std::move(axis);
     }
-    c.compressed.axes[3] = {CompressedCurve::constant, {}};
+    if (!o_.compressed_yaw) c.compressed.axes[3] = {CompressedCurve::constant, {}};
     c.piece = decode_compressed_piece(c.compressed, decoded_start_);
     return c;
   }

@@ -52,6 +52,9 @@ struct CompileOptions {
   // whole steps long, fitted to and checked on the samples.
   double sample_step_s = 0.005;
   std::size_t max_bytes = 4096;  // the part of the trajectory memory this upload may use
+  // The compressed format carries a yaw: only for firmware that reads its stored yaw in
+  // tenths of a degree (2026.08 and later, compressed_format.hpp). Off, a yaw must stay 0.
+  bool compressed_yaw = false;
 };
 
 struct FitReport {
@@ -76,9 +79,9 @@ struct CompiledTrajectory {
 
 // The reference over [t0, t1], as `options.format`. Errors: a stretch that no piece of
 // min_piece_s fits, a trajectory larger than max_bytes (or 255 poly4d pieces), a position
-// outside the compressed format's +-32.767 m, or, for the compressed format, a yaw that is
-// not zero (firmware before 2026.08 reads its stored yaw at another scale: see
-// compressed_format.hpp).
+// outside the compressed format's +-32.767 m, or, for the compressed format without
+// compressed_yaw, a yaw that is not zero (firmware before 2026.08 reads its stored yaw at
+// another scale: see compressed_format.hpp).
 Result<CompiledTrajectory> compile_trajectory(const ReferenceFunction& reference, double t0,
                                               double t1, const CompileOptions& options);
 // The same from samples of the reference, samples[k] at k step_s from the trajectory's start

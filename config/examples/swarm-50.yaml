@@ -5,10 +5,11 @@
 #
 #   flockd --config config/examples/swarm-50.yaml --exit-when-done --report out/swarm-50.json
 #
-# Held to config/examples/swarm-50.bands.json (tests/hil_results). Two of the issue's targets
-# are not met yet: the survivors settle within 0.10 m of their new slots 4.1 s after the
-# fault (target 2.5 s), and the poly4d upload costs 26.9 ms of air per 10 s of flight (target
-# 20 ms); docs/onboard.md, "50 drones on 3 dongles", says why and what would meet them.
+# Held to config/examples/swarm-50.bands.json (tests/hil_results). One of the issue's targets
+# is not met yet: the survivors settle within 0.10 m of their new slots 3.2 s after the fault
+# (target 2.5 s); docs/onboard.md, "50 drones on 3 dongles", says why. The upload is
+# compressed with the yaw (the simulated drones answer firmware 2026.08): 9-15 ms of air per
+# 10 s of flight (target 20 ms).
 #
 # Streaming 50 drones at 100 Hz with poses does not fit 3 dongles (flockd --check-config says
 # by how much). Take-off, assembly, the reshape after the fault and the landing are streamed
@@ -89,8 +90,9 @@ stream:
   mode: onboard
   rate_hz: 30     # take-off, assembly, reshapes and landing are streamed: 17 drones and 100 Hz
                   # of poses fit a Crazyradio 2.0 at 30 setpoints/s (flockd --check-config)
-  onboard_lead_s: 4.0  # go -> start: 17 uploads a dongle (660 bytes each, read back) take
-                       # 2.4-2.7 s beside the poses, after the compiles (a few a tick)
+  onboard_lead_s: 4.0  # go -> start: 17 uploads a dongle (236 bytes at most, read back) take
+                       # 1.1 s beside the poses, after the compiles (two a tick); 2.7 s as
+                       # poly4d (firmware before 2026.08)
 
 preflight:
   # 17 links share a dongle's slots (and 100 Hz of poses): an echo waits for its link's turn

@@ -10,10 +10,12 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <numbers>
 #include <string>
 #include <vector>
 
 #include "crtp/capture.hpp"
+#include "formation/se3.hpp"
 #include "tests/config/config_test_support.hpp"
 #include "tests/daemon/station_test_support.hpp"
 
@@ -90,6 +92,62 @@ double state_t(const json& events, const std::string& to) {
   }
   return -1.0;
 }
+
+// kThree on a quarter circle: the formation turns with the path, 90 degrees of yaw.
+config::FlightConfig turning(std::vector<config::Override> more = {}) {
+  more.insert(more.begin(), {{"trajectory",
+                              "{max_speed: 0.5, start: [0, 0, 1], start_yaw: 0, "
+                              "segments: [{arc: {radius: 3.0, angle: 90, climb: 0}}]}"},
+                             {"stream.mode", "onboard"},
+                             {"mission.script", "[]"}});
+  return load_ok(kThree, more);
+}
+
+// A station stepped tick by tick on the simulated clock, its events kept.
+struct Stepped {
+  explicit Stepped(const config::FlightConfig& cfg) : st(daemon::test::make_station(cfg)) {
+    st->set_event_sink([this](const json& e) { events.push_back(e); });
+    st->start();
+  }
+  double t() const { return st->mission_time(st->clock().now()); }
+  void tick() {
+    const Nanos deadline = st->epoch() + from_seconds(st->period_s()) * k++;
+    st->advance_to(deadline);
+    st->tick(deadline, deadline);
+  }
+  // Ticks until done() (true) or max_s have passed (false).
+  bool run_until(const std::function<bool()>& done, double max_s) {
+    const double end = t() + max_s;
+    while (t() < end) {
+      tick();
+      if (done()) return true;
+    }
+    return false;
+  }
+  void cmd(const std::string& c, const json& body = json::object()) {
+    auto r = st->command(c, body, daemon::CommandOrigin{"test"});
+    REQUIRE_MESSAGE(r.has_value(), (r ? std::string() : r.error().message));
+  }
+  std::ptrdiff_t count(const std::string& kind) const {
+    return std::count_if(events.begin(), events.end(),
+                         [&](const json& e) { return e["kind"] == kind; });
+  }
+  // Take-off, assembly and go; returns once `members` fly onboard.
+  void up_and_go(std::ptrdiff_t members) {
+    using daemon::MissionState;
+    REQUIRE(run_until([&] { return st->mission().state() == MissionState::ready; }, 5.0));
+    cmd("takeoff");
+    REQUIRE(run_until([&] { return st->mission().state() == MissionState::hovering; }, 15.0));
+    cmd("assemble");
+    REQUIRE(run_until([&] { return st->mission().state() == MissionState::holding; }, 20.0));
+    cmd("go");
+    REQUIRE(run_until([&] { return count("onboard_flying") == members; }, 10.0));
+  }
+
+  std::unique_ptr<daemon::Station> st;
+  std::vector<json> events;
+  std::int64_t k = 0;
+};
 
 }  // namespace
 
@@ -223,42 +281,17 @@ TEST_SUITE("onboard flight") {
                                        {"telemetry.period_s", "0.1"},
                                        {"trajectory.max_speed", "1.0"},
                                        {"trajectory.waypoints", "[[0, 0, 1], [12, 0, 1]]"}});
-    auto st = daemon::test::make_station(cfg);
-    std::vector<json> events;
-    st->set_event_sink([&](const json& e) { events.push_back(e); });
-    st->start();
-    std::int64_t k = 0;
-    const auto t = [&] { return st->mission_time(st->clock().now()); };
-    const auto tick = [&] {
-      const Nanos deadline = st->epoch() + from_seconds(st->period_s()) * k++;
-      st->advance_to(deadline);
-      st->tick(deadline, deadline);
-    };
+    Stepped s(cfg);
+    auto& st = s.st;
+    const auto t = [&] { return s.t(); };
     const auto run_until = [&](const std::function<bool()>& done, double max_s) {
-      const double end = t() + max_s;
-      while (t() < end) {
-        tick();
-        if (done()) return true;
-      }
-      return false;
+      return s.run_until(done, max_s);
     };
     const auto cmd = [&](const std::string& c, const json& body = json::object()) {
-      auto r = st->command(c, body, daemon::CommandOrigin{"test"});
-      REQUIRE_MESSAGE(r.has_value(), (r ? std::string() : r.error().message));
+      s.cmd(c, body);
     };
-    const auto count = [&](const std::string& kind) {
-      return std::count_if(events.begin(), events.end(),
-                           [&](const json& e) { return e["kind"] == kind; });
-    };
-    REQUIRE(run_until([&] { return st->mission().state() == daemon::MissionState::ready; }, 5.0));
-    cmd("takeoff");
-    REQUIRE(
-        run_until([&] { return st->mission().state() == daemon::MissionState::hovering; }, 15.0));
-    cmd("assemble");
-    REQUIRE(
-        run_until([&] { return st->mission().state() == daemon::MissionState::holding; }, 20.0));
-    cmd("go");
-    REQUIRE(run_until([&] { return count("onboard_flying") == 5; }, 10.0));
+    const auto count = [&](const std::string& kind) { return s.count(kind); };
+    s.up_and_go(5);
     run_until([] { return false; }, 0.5);  // the VC still speeds up
     const std::size_t dead = 2;            // cf3
     cmd("sim.fault", {{"drone", "cf3"}, {"fault", "dead"}});
@@ -297,5 +330,66 @@ TEST_SUITE("onboard flight") {
     REQUIRE(run_until([&] { return count("onboard_flying") >= 5 + 4; }, 8.0));
     CHECK(st->report()["metrics"]["min_separation"]["distance"].get<double>() >=
           cfg.formation.limits.d_min);
+  }
+
+  TEST_CASE("a turning formation: compressed with its yaw on 2026.08, poly4d before") {
+    // The format follows each drone's firmware tag (13:1): a build before 2026.08 reads a
+    // compressed yaw at another scale. Checked on the simulated drones' true yaw while their
+    // planners fly them, against the formation's reference: a drone playing a yaw it misreads
+    // would be tens of degrees off.
+    struct Case {
+      const char* firmware;
+      const char* format;
+    };
+    for (const Case c : {Case{"2026.08", "compressed"}, Case{"2026.04 +12", "poly4d"},
+                         Case{"2026.08-rc1 +3", "compressed"}}) {
+      const std::string firmware = c.firmware;
+      CAPTURE(firmware);
+      Stepped s(turning({{"simulation.firmware_version", c.firmware}}));
+      s.up_and_go(3);
+      std::size_t bytes = 0;
+      for (const auto& e : s.events) {
+        if (e["kind"] != "onboard_compiled") continue;
+        CHECK(e["format"] == c.format);
+        CHECK(e["max_yaw_error_rad"].get<double>() <= formation::deg2rad(2.0));
+        bytes += e["bytes"].get<std::size_t>();
+      }
+      double worst_deg = 0.0, turned_deg = 0.0;
+      int samples = 0;
+      s.run_until(
+          [&] {
+            if (s.count("onboard_fallback") > 0) return true;  // the arc's end, holding
+            for (std::size_t i = 0; i < 3; ++i) {
+              const double ref = s.st->mission().reference(i).yaw;
+              const double err = formation::wrap_angle(*s.st->simulated_yaw(i) - ref);
+              worst_deg = std::max(worst_deg, std::abs(err) * 180.0 / std::numbers::pi);
+              turned_deg = std::max(turned_deg, std::abs(ref) * 180.0 / std::numbers::pi);
+              ++samples;
+            }
+            return false;
+          },
+          20.0);
+      MESSAGE(std::string(c.firmware), ": ", std::string(c.format), ", ", bytes,
+              " bytes for 3 drones, the true yaw at most ", worst_deg,
+              " deg from the reference over ", turned_deg, " deg of turn");
+      CHECK(samples > 300);
+      CHECK(turned_deg > 80.0);
+      CHECK(worst_deg <= 3.0);
+    }
+  }
+
+  TEST_CASE("the start confirmed whatever the supervisor's phase: every member flies onboard") {
+    // The supervisor's info bits are updated at 25 Hz (supervisor.c, RATE_SUPERVISOR), so
+    // "does the planner follow a plan?" asked 30 ms after the start said "no" to a drone
+    // that had started whenever its last update came before the start. Starts 10 ms apart
+    // cover the 40 ms period; each must end with every member onboard.
+    for (const char* lead : {"1.00", "1.01", "1.02", "1.03"}) {
+      CAPTURE(std::string(lead));
+      Stepped s(turning({{"stream.rate_hz", "100"}, {"stream.onboard_lead_s", lead}}));
+      s.up_and_go(3);  // REQUIREs all three onboard within 10 s
+      for (const auto& e : s.events) {
+        if (e["kind"] == "onboard_fallback") CHECK(e["why"] == "");
+      }
+    }
   }
 }

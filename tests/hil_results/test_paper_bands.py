@@ -89,6 +89,14 @@ def select(report, path, design):
             return [("reshapes.count (per run)", len(rs) / runs)]
         if len(parts) == 3 and parts[1] == "*":
             return [(f"reshapes[{i}].{parts[2]}", r.get(parts[2])) for i, r in enumerate(rs)] or [(path, None)]
+    if parts[0] == "uploads" and len(parts) == 2:
+        # Each onboard upload of every run (its onboard_ready event).
+        out = []
+        for k, run in enumerate(report.get("per_run", [report])):
+            for e in run.get("events", []):
+                if e.get("kind") == "onboard_ready":
+                    out.append((f"run {k} {e['drone']} t={e['t']:.2f} {parts[1]}", e.get(parts[1])))
+        return out or [(path, None)]
     if parts[0] == "drones":
         drones = {d["name"]: d for d in m["drones"]}
         names = list(drones) if parts[1] == "*" else [parts[1]]

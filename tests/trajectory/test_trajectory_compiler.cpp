@@ -105,6 +105,43 @@ TEST_SUITE("trajectory compiler") {
     CHECK_MESSAGE(c.error().find("compile: the yaw is 90.00 deg at t = 0.000 s") == 0, c.error());
   }
 
+  TEST_CASE("compressed with a yaw, for firmware 2026.08: within 5 mm, 2 degrees as flown") {
+    const auto ref = circle(1.0, 1.0, true);
+    CompileOptions o;
+    o.compressed_yaw = true;
+    const auto c = compile_trajectory(ref, 0.0, 10.0, o);
+    REQUIRE_MESSAGE(c, c.error());
+    const Played p = play(*c, ref, 10.0);
+    MESSAGE("compressed with yaw: pieces ", c->report.pieces, ", bytes ", c->report.bytes,
+            ", as flown ", p.position, " m, ", p.velocity, " m/s, ", p.yaw, " rad");
+    CHECK(p.position <= 0.005);
+    CHECK(p.velocity <= 0.05);
+    CHECK(p.yaw <= 2.0 * std::numbers::pi / 180.0);
+    // x, y and yaw of 7 points a piece, z constant: 3 + 2 * 21 = 45 bytes; start and end 11.
+    CHECK(c->report.bytes == 11 + 45 * c->report.pieces);
+    // The start yaw in tenths of a degree: 90.0 degrees.
+    CHECK((c->bytes[6] | (c->bytes[7] << 8)) == 900);
+    // The same bytes on a build before 2026.08 fly another yaw altogether.
+    flockd::sim::TrajectoryMemory m{};
+    std::copy(c->bytes.begin(), c->bytes.end(), m.begin());
+    flockd::sim::FwCompressed old;
+    old.stored_angle_scale = flockd::sim::stored_angle_scale_of("2026.04");
+    old.load(m, 0);
+    CHECK(old.eval(m, 0.0f).yaw == doctest::Approx(9000.0));
+  }
+
+  TEST_CASE("no compressed sliver at the end: 12.03 s of circle is not 4 + 4 + 4 + 0.03 s") {
+    // A 30 ms compressed piece cannot hold 1 m/s within 0.05 m/s (half a millimetre of a
+    // control point is 3.5 mm / 0.03 s = 0.12 m/s), so the last long piece ends earlier.
+    const auto ref = circle(1.0, 1.0);
+    const auto c = compile_trajectory(ref, 0.0, 12.03, {});
+    REQUIRE_MESSAGE(c, c.error());
+    CHECK(c->report.duration_s == doctest::Approx(12.03));
+    const Played p = play(*c, ref, 12.03);
+    CHECK(p.position <= 0.005);
+    CHECK(p.velocity <= 0.05);
+  }
+
   TEST_CASE("a hover is constant pieces: 3 bytes each") {
     const ReferenceFunction hover = [](double) {
       ReferencePoint p;
