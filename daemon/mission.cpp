@@ -1032,8 +1032,8 @@ void Mission::request_reshape(double t, std::vector<formation::KeepOut> keep_out
                               bool last_try, double retry_at, double ahead) {
   pending_landing_.reset();  // the members change: a landing is planned again after this
   PendingReshape p;
-  // Ticks may run ahead of the events' time (stream.lookahead_s): begin after both; and
-  // after the time this machine's plans have been taking.
+  // Begin after the last tick and the request, and after the time this machine's plans
+  // have been taking.
   const double learned = std::min(kMaxPlanAhead_s, kPlanAheadMargin * planning_s_);
   const double t_start = std::max(t, last_tick_t_) + std::max(ahead, learned);
   p.job = make_job(t_start, members_, shape_, std::move(keep_outs), ReshapeKind::in_flight);

@@ -4,6 +4,7 @@
 
 #include "crtp/setpoint_codec.hpp"
 #include "formation/body_rates.hpp"
+#include "formation/se3.hpp"
 
 namespace flockd::daemon {
 
@@ -36,6 +37,15 @@ Result<crtp::CrtpPacket> encode_reference(const formation::Reference& r,
   const formation::BodyRates w = formation::body_rates(r.acceleration, r.jerk, r.yaw, r.yaw_rate);
   sp.angular_rate = {rate_field(w.roll), rate_field(w.pitch), rate_field(w.yaw)};
   return crtp::encode_full_state_setpoint(sp);
+}
+
+formation::Reference lead_reference(const formation::Reference& r, double dt) {
+  formation::Reference out = r;
+  out.position += r.velocity * dt + r.acceleration * (dt * dt / 2) + r.jerk * (dt * dt * dt / 6);
+  out.velocity += r.acceleration * dt + r.jerk * (dt * dt / 2);
+  out.acceleration += r.jerk * dt;
+  out.yaw = formation::wrap_angle(r.yaw + r.yaw_rate * dt);
+  return out;
 }
 
 }  // namespace flockd::daemon

@@ -12,4 +12,11 @@ namespace flockd::daemon {
 
 Result<crtp::CrtpPacket> encode_reference(const formation::Reference& r, config::SetpointKind kind);
 
+// The reference dt later, extrapolated from its own derivatives (constant jerk and yaw
+// rate): what stream.lookahead_s streams, so that a setpoint the drone holds until the
+// next one (the firmware does not extrapolate) is right in the middle of that hold rather
+// than at its start, and the radio's delay is made up for. The mission, its events and the
+// metrics stay at the tick's time.
+formation::Reference lead_reference(const formation::Reference& r, double dt);
+
 }  // namespace flockd::daemon

@@ -113,7 +113,9 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
     crtp::run_until(all, t0 + from_seconds(t));
     plan.sample(t, refs);
     for (std::size_t i = 0; i < n; ++i) {
-      auto packet = encode_reference(refs[i], cfg.stream.setpoint);
+      const double lead = cfg.stream.lookahead_s;
+      auto packet = encode_reference(lead > 0.0 ? lead_reference(refs[i], lead) : refs[i],
+                                     cfg.stream.setpoint);
       if (!packet) return unexpected(cfg.drones[i].name + ": " + packet.error());
       links[i]->post_setpoint(*packet, clock.now());
       const auto snap = cfs[i]->snapshot();

@@ -971,11 +971,10 @@ void Station::tick(Nanos deadline, Nanos now) {
       radio->broadcast(crtp::encode_emergency_stop_watchdog(kLegacyProtocol), bo);
     }
   }
-  const double ts = t + config_.stream.lookahead_s;
-  exchange_reshape_jobs(ts);
+  exchange_reshape_jobs(t);
   tick_onboard(t, now);
-  mission_.tick(ts, outputs_);
-  onboard_->check(ts, mission_);
+  mission_.tick(t, outputs_);
+  onboard_->check(t, mission_);
   stream(now);
   handle_mission_events();
   sample_metrics(t);
@@ -994,7 +993,9 @@ void Station::stream(Nanos now) {
     switch (o.kind) {
       case DroneOutput::Kind::setpoint: {
         dl.mailbox_cleared = false;
-        auto packet = encode_reference(o.reference, config_.stream.setpoint);
+        const double lead = config_.stream.lookahead_s;
+        auto packet = encode_reference(lead > 0.0 ? lead_reference(o.reference, lead) : o.reference,
+                                       config_.stream.setpoint);
         if (packet) dl.link->post_setpoint(*packet, now);
         break;
       }

@@ -3,6 +3,7 @@
 // them. Expected values by hand (g = 9.81).
 #include <doctest/doctest.h>
 
+#include <numbers>
 #include <variant>
 
 #include "crtp/setpoint_codec.hpp"
@@ -42,5 +43,25 @@ TEST_SUITE("reference_setpoint") {
     const auto d = crtp::decode_generic_setpoint(*p);
     REQUIRE(d.has_value());
     CHECK(std::holds_alternative<crtp::PositionSetpoint>(*d));
+  }
+  TEST_CASE("a setpoint led by 0.5 s: constant jerk and yaw rate, worked by hand") {
+    formation::Reference r;
+    r.position = {1.0, 0.0, 1.0};
+    r.velocity = {2.0, 0.0, 0.0};
+    r.acceleration = {0.0, 4.0, 0.0};
+    r.jerk = {0.0, 0.0, 6.0};
+    r.yaw = 3.0;
+    r.yaw_rate = 1.0;
+    const auto l = daemon::lead_reference(r, 0.5);
+    // x: 1 + 2 (0.5); y: 4 (0.25) / 2; z: 1 + 6 (0.125) / 6.
+    CHECK(l.position.x() == doctest::Approx(2.0));
+    CHECK(l.position.y() == doctest::Approx(0.5));
+    CHECK(l.position.z() == doctest::Approx(1.125));
+    CHECK(l.velocity.x() == doctest::Approx(2.0));
+    CHECK(l.velocity.y() == doctest::Approx(2.0));
+    CHECK(l.velocity.z() == doctest::Approx(0.75));  // 6 (0.25) / 2
+    CHECK(l.acceleration.z() == doctest::Approx(3.0));
+    CHECK(l.yaw == doctest::Approx(3.5 - 2 * std::numbers::pi));  // wrapped to [-pi, pi)
+    CHECK(l.jerk.z() == doctest::Approx(6.0));
   }
 }
