@@ -129,6 +129,8 @@ struct Client {
   json read(beast::error_code* error = nullptr) {
     buffer.clear();
     beast::error_code ec;
+    // A message that never comes is a failure, not a hang (the test's thread is joined).
+    beast::get_lowest_layer(ws).expires_after(std::chrono::seconds(5));
     ws.read(buffer, ec);
     if (error) *error = ec;
     if (ec) return json();
@@ -216,9 +218,15 @@ TEST_CASE("WebSocket: hello first, frames, and the upgrade's checks") {
     Client c;
     auto done = std::async(std::launch::async, [&] {
       if (c.connect(f.port)) return std::vector<json>{};
-      std::vector<json> got{c.read()};
-      got.push_back(c.read_type("frame"));
-      got.push_back(c.read_type("event"));
+      std::vector<json> got{c.read(), json(), json()};
+      // A frame waiting to be coalesced may go after an event queued later: either order.
+      for (int i = 0; i < 100 && (got[1].is_null() || got[2].is_null()); ++i) {
+        beast::error_code ec;
+        json m = c.read(&ec);
+        if (ec) break;
+        if (m.value("type", "") == "frame" && got[1].is_null()) got[1] = m;
+        if (m.value("type", "") == "event" && got[2].is_null()) got[2] = m;
+      }
       return got;
     });
     f.run_while([&] { return f.server->stats().clients == 0; });
