@@ -48,4 +48,10 @@ formation::Reference lead_reference(const formation::Reference& r, double dt) {
   return out;
 }
 
+Result<crtp::CrtpPacket> encode_streamed(const formation::Reference& r,
+                                         const config::StreamConfig& stream) {
+  const double lead = stream.lookahead_s;
+  return encode_reference(lead > 0.0 ? lead_reference(r, lead) : r, stream.setpoint);
+}
+
 }  // namespace flockd::daemon

@@ -19,4 +19,8 @@ Result<crtp::CrtpPacket> encode_reference(const formation::Reference& r, config:
 // metrics stay at the tick's time.
 formation::Reference lead_reference(const formation::Reference& r, double dt);
 
+// What is streamed for r: led by stream.lookahead_s, as stream.setpoint says.
+Result<crtp::CrtpPacket> encode_streamed(const formation::Reference& r,
+                                         const config::StreamConfig& stream);
+
 }  // namespace flockd::daemon

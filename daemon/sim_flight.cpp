@@ -113,9 +113,7 @@ Result<SimFlightResult> fly_on_mock(const config::FlightConfig& cfg,
     crtp::run_until(all, t0 + from_seconds(t));
     plan.sample(t, refs);
     for (std::size_t i = 0; i < n; ++i) {
-      const double lead = cfg.stream.lookahead_s;
-      auto packet = encode_reference(lead > 0.0 ? lead_reference(refs[i], lead) : refs[i],
-                                     cfg.stream.setpoint);
+      auto packet = encode_streamed(refs[i], cfg.stream);
       if (!packet) return unexpected(cfg.drones[i].name + ": " + packet.error());
       links[i]->post_setpoint(*packet, clock.now());
       const auto snap = cfs[i]->snapshot();

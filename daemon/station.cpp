@@ -993,9 +993,7 @@ void Station::stream(Nanos now) {
     switch (o.kind) {
       case DroneOutput::Kind::setpoint: {
         dl.mailbox_cleared = false;
-        const double lead = config_.stream.lookahead_s;
-        auto packet = encode_reference(lead > 0.0 ? lead_reference(o.reference, lead) : o.reference,
-                                       config_.stream.setpoint);
+        auto packet = encode_streamed(o.reference, config_.stream);
         if (packet) dl.link->post_setpoint(*packet, now);
         break;
       }

@@ -387,9 +387,12 @@ TEST_SUITE("onboard flight") {
       CAPTURE(std::string(lead));
       Stepped s(turning({{"stream.rate_hz", "100"}, {"stream.onboard_lead_s", lead}}));
       s.up_and_go(3);  // REQUIREs all three onboard within 10 s
+      std::string fallbacks;
       for (const auto& e : s.events) {
-        if (e["kind"] == "onboard_fallback") CHECK(e["why"] == "");
+        if (e["kind"] == "onboard_fallback") fallbacks += e["why"].get<std::string>() + "; ";
       }
+      CAPTURE(fallbacks);
+      CHECK(s.count("onboard_fallback") == 0);
     }
   }
 }
